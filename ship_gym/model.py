@@ -1,0 +1,374 @@
+"""The ship-wave model: one linear Gauss-Markov system for the simulator and every filter.
+
+Seed eq. (1)-(9). The ship obeys ``a q'' + b q' + c q = xi_e(t) + w(t)`` (eq. 1, 6), measured as
+``z(k) = q(k) + v(k)`` (eq. 6), with the wave excitation ``xi_e(t) = sum_i A_i sin(w_ei t + b_i)``
+(eq. 3, 5) at the encounter frequencies ``w_ei = |w_i - w_i^2 v cos(chi) / g|`` (eq. 4).
+
+The excitation is the output of a harmonic exosystem: per component the two states
+``s_i = A_i sin(w_ei t + b_i)`` and ``c_i = A_i cos(w_ei t + b_i)`` with ``s' = w c``, ``c' = -w s``.
+Ship and wave states together form the time-invariant system (state ``x = [q, q', s_1, c_1, ...]``)
+
+    x' = A x + G w(t),   A = [[0, 1, 0, 0, ...], [-c/a, -b/a, 1/a, 0, ...], blocks [[0, w_i], [-w_i, 0]]],
+    G = [0, 1/a, 0, ...]^T,   E[w(t) w(s)] = q_c delta(t - s)   (white random force),
+
+discretized exactly with sample period dt:
+
+    F = expm(A dt),   Q = integral_0^dt expm(A s) G q_c G^T expm(A s)^T ds   (Van Loan, 1978),
+
+    x(k+1) = F x(k) + w(k),  w(k) ~ N(0, Q),   z(k) = H x(k) + v(k),  v(k) ~ N(0, R),  H = [1, 0, 0, ...].
+
+The initial state is ``x(0) ~ N(m0, P0)``: ship states ``N(initial_mean, diag(initial_var))``, wave
+states at their known values ``[A_i sin b_i, A_i cos b_i]`` with zero variance, or, when
+``wave_prior_var > 0``, unknown: ``N(0, wave_prior_var I)`` (an amplitude/phase that a filter must
+estimate is nothing more than P0 > 0 on the wave states).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+from ship_gym.waves import GRAVITY, PAPER_SEA, encounter_frequency
+
+SHIP_STATES = 2
+"""The ship states [q, q'] come first in every state vector."""
+
+
+def _as_tuple(values) -> tuple[float, ...]:
+    return tuple(float(v) for v in np.atleast_1d(np.asarray(values, dtype=float)).ravel())
+
+
+@dataclass(frozen=True)
+class LinearGaussianModel:
+    """Discrete linear Gauss-Markov model ``x(k+1) = F x(k) + w``, ``z(k) = H x(k) + v``.
+
+    ``F (n, n)``, ``H (m, n)``, ``Q (n, n)``, ``R (m, m)``, prior ``x(0) ~ N(m0 (n,), P0 (n, n))``.
+    Each array may carry its own leading batch axis (one per environment) or be shared across the
+    batch (numpy broadcasting); :attr:`batched` tells whether F is per environment.
+    """
+
+    F: np.ndarray
+    H: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+    m0: np.ndarray
+    P0: np.ndarray
+
+    @property
+    def batched(self) -> bool:
+        return self.F.ndim == 3
+
+    @property
+    def dim_x(self) -> int:
+        return self.F.shape[-1]
+
+    @property
+    def dim_z(self) -> int:
+        return self.H.shape[-2]
+
+    @property
+    def n_batch(self) -> int | None:
+        """Number of per-environment models, or None for one shared model."""
+        return self.F.shape[0] if self.batched else None
+
+    @staticmethod
+    def stack(models: "list[LinearGaussianModel]") -> "LinearGaussianModel":
+        """One batched model from per-environment models of equal dimensions."""
+        return LinearGaussianModel(
+            *(np.stack([getattr(m, f.name) for m in models]) for f in dataclasses.fields(LinearGaussianModel))
+        )
+
+    def transition_power(self, h: int) -> np.ndarray:
+        """``F^h``, the h-step transition of the h-step predictor ``x(k+h|k) = F^h x(k|k)``."""
+        return np.linalg.matrix_power(self.F, h)
+
+
+@dataclass(frozen=True)
+class ShipModel:
+    """Physical parameters of the continuous ship-wave model (seed eq. 1-9), defaults of Simulation I.
+
+    Wave components are force amplitudes per unit virtual mass ``A_i`` (m/s^2 when a = 1), wave
+    frequencies ``w_i`` (rad/s) and phases ``b_i`` (rad); ``speed`` v (m/s) and ``heading`` chi (rad)
+    give the encounter frequencies of eq. (4).
+    """
+
+    a: float = 1.0
+    b: float = 0.06
+    c: float = 0.36
+    amplitudes: tuple[float, ...] = PAPER_SEA["amplitudes"]
+    frequencies: tuple[float, ...] = PAPER_SEA["frequencies"]
+    phases: tuple[float, ...] = PAPER_SEA["phases"]
+    speed: float = 0.0
+    heading: float = 0.0
+    process_noise: float = 0.25
+    measurement_noise: float = 0.1
+    dt: float = 0.5
+    initial_mean: tuple[float, float] = (0.0, 0.0)
+    initial_var: tuple[float, float] = (1.0, 1.0)
+    wave_prior_var: float = 0.0
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False, hash=False)
+
+    def __post_init__(self):
+        for name in ("amplitudes", "frequencies", "phases", "initial_mean", "initial_var"):
+            object.__setattr__(self, name, _as_tuple(getattr(self, name)))
+        for name in ("a", "b", "c", "speed", "heading", "process_noise", "measurement_noise", "dt", "wave_prior_var"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+                raise ValueError(f"{name} must be a real number, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first non-physical parameter."""
+        values = dataclasses.asdict(self)
+        values.pop("_cache")
+        for name, value in values.items():
+            if not np.all(np.isfinite(value)):
+                raise ValueError(f"{name} must be finite, got {value!r}")
+        if self.a <= 0:
+            raise ValueError(f"virtual mass a must be > 0, got {self.a}")
+        if self.b < 0:
+            raise ValueError(f"damping b must be >= 0, got {self.b}")
+        if self.c < 0:
+            raise ValueError(f"restoring stiffness c must be >= 0, got {self.c}")
+        if self.b == 0 and self.c == 0:
+            raise ValueError("b = c = 0 leaves the ship without damping or restoring force: the state diverges")
+        if not (len(self.amplitudes) == len(self.frequencies) == len(self.phases)):
+            raise ValueError(
+                "amplitudes, frequencies and phases need one entry per wave component, got lengths "
+                f"{len(self.amplitudes)}, {len(self.frequencies)}, {len(self.phases)}"
+            )
+        if any(A < 0 for A in self.amplitudes):
+            raise ValueError(f"wave amplitudes must be >= 0, got {self.amplitudes}")
+        if any(w < 0 for w in self.frequencies):
+            raise ValueError(f"wave frequencies must be >= 0 rad/s, got {self.frequencies}")
+        if self.speed < 0:
+            raise ValueError(f"ship speed must be >= 0, got {self.speed}")
+        if self.process_noise < 0:
+            raise ValueError(f"process noise intensity must be >= 0, got {self.process_noise}")
+        if self.measurement_noise <= 0:
+            raise ValueError(f"measurement noise variance R must be > 0, got {self.measurement_noise}")
+        if self.dt <= 0:
+            raise ValueError(f"sample period dt must be > 0, got {self.dt}")
+        if len(self.initial_mean) != SHIP_STATES or len(self.initial_var) != SHIP_STATES:
+            raise ValueError("initial_mean and initial_var need two entries, for q and q'")
+        if any(v < 0 for v in self.initial_var):
+            raise ValueError(f"initial_var must be >= 0, got {self.initial_var}")
+        if self.wave_prior_var < 0:
+            raise ValueError(f"wave_prior_var must be >= 0, got {self.wave_prior_var}")
+
+    def replace(self, **changes) -> "ShipModel":
+        """A copy with some parameters changed (``dataclasses.replace``), validated."""
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self) if f.init}
+        if unknown:
+            raise ValueError(f"unknown ship model parameter(s): {', '.join(sorted(unknown))}")
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def n_components(self) -> int:
+        return len(self.amplitudes)
+
+    @property
+    def dim_x(self) -> int:
+        return SHIP_STATES + 2 * self.n_components
+
+    @property
+    def encounter_frequencies(self) -> np.ndarray:
+        """Seed eq. (4), one per wave component (rad/s)."""
+        return encounter_frequency(np.asarray(self.frequencies), self.speed, self.heading)
+
+    @property
+    def natural_frequency(self) -> float:
+        return float(np.sqrt(self.c / self.a))
+
+    def continuous(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """``(A, G, q_c)`` of ``x' = A x + G w`` with ``E[w w^T] = q_c delta``."""
+        return continuous_matrix(self.a, self.b, self.c, self.encounter_frequencies), self.noise_input(), self.process_noise
+
+    def noise_input(self) -> np.ndarray:
+        """``G = [0, 1/a, 0, ...]^T``: the white random force enters the velocity equation."""
+        G = np.zeros((self.dim_x, 1))
+        G[1, 0] = 1.0 / self.a
+        return G
+
+    def wave_state(self, t: float = 0.0) -> np.ndarray:
+        """The exosystem states ``[A_i sin(w_ei t + b_i), A_i cos(w_ei t + b_i)]`` at time t."""
+        arg = self.encounter_frequencies * t + np.asarray(self.phases)
+        amp = np.asarray(self.amplitudes)
+        return np.stack([amp * np.sin(arg), amp * np.cos(arg)], axis=-1).ravel()
+
+    def discretize(self) -> LinearGaussianModel:
+        """The exact discrete model (cached: the dataclass is frozen)."""
+        if "lgm" not in self._cache:
+            A, G, qc = self.continuous()
+            F, Q = van_loan(A, G * np.sqrt(qc), self.dt)
+            n = self.dim_x
+            H = np.zeros((1, n))
+            H[0, 0] = 1.0
+            R = np.array([[self.measurement_noise]])
+            m0 = np.zeros(n)
+            P0 = np.zeros((n, n))
+            m0[:SHIP_STATES] = self.initial_mean
+            P0[:SHIP_STATES, :SHIP_STATES] = np.diag(self.initial_var)
+            if self.wave_prior_var > 0:
+                P0[SHIP_STATES:, SHIP_STATES:] = self.wave_prior_var * np.eye(n - SHIP_STATES)
+            else:
+                m0[SHIP_STATES:] = self.wave_state(0.0)
+            lgm = LinearGaussianModel(F, H, Q, R, m0, P0)
+            for arr in dataclasses.astuple(lgm):
+                arr.setflags(write=False)
+            self._cache["lgm"] = lgm
+        return self._cache["lgm"]
+
+    def sea_vector(self) -> np.ndarray:
+        """The episode's true sea as the flat array of ``info["sea"]`` (see :func:`sea_vectors`)."""
+        return sea_vectors(self.amplitudes, self.frequencies, self.phases, self.speed, self.heading)
+
+    @classmethod
+    def from_sea_vector(cls, sea: np.ndarray, **params) -> "ShipModel":
+        """Inverse of :meth:`sea_vector` (the other parameters from ``params``)."""
+        sea = np.asarray(sea, dtype=float)
+        if sea.ndim != 1 or (sea.size - 2) % 4 != 0:
+            raise ValueError(f"a sea vector has 2 + 4 n entries, got shape {sea.shape}")
+        comps = sea[2:].reshape(-1, 4)
+        return cls(
+            amplitudes=comps[:, 0], frequencies=comps[:, 1], phases=comps[:, 2],
+            speed=sea[0], heading=sea[1], **params,
+        )
+
+
+def sea_vectors(amplitudes, frequencies, phases, speed, heading) -> np.ndarray:
+    """Flat sea arrays ``[v, chi, A_1, w_1, b_1, w_e1, A_2, w_2, b_2, w_e2, ...]``, batched over a
+    leading axis if the inputs have one (amplitudes ``(n, N)``, speed ``(n,)``)."""
+    amplitudes = np.asarray(amplitudes, dtype=float)
+    frequencies = np.asarray(frequencies, dtype=float)
+    speed = np.asarray(speed, dtype=float)
+    heading = np.asarray(heading, dtype=float)
+    we = encounter_frequency(frequencies, speed[..., None], heading[..., None])
+    comps = np.stack([amplitudes, frequencies, np.broadcast_to(phases, amplitudes.shape), we], axis=-1)
+    comps = comps.reshape(amplitudes.shape[:-1] + (-1,))
+    return np.concatenate([speed[..., None], heading[..., None], comps], axis=-1)
+
+
+def continuous_matrix(a: float, b: float, c: float, encounter_frequencies: np.ndarray) -> np.ndarray:
+    """The system matrix A of the ship and its harmonic exosystem (module docstring).
+
+    ``encounter_frequencies`` is ``(N,)`` or batched ``(n, N)``; A is ``(d, d)`` or ``(n, d, d)``.
+    """
+    we = np.asarray(encounter_frequencies, dtype=float)
+    n_comp = we.shape[-1]
+    d = SHIP_STATES + 2 * n_comp
+    A = np.zeros(we.shape[:-1] + (d, d))
+    A[..., 0, 1] = 1.0
+    A[..., 1, 0] = -c / a
+    A[..., 1, 1] = -b / a
+    s = SHIP_STATES + 2 * np.arange(n_comp)
+    A[..., 1, s] = 1.0 / a
+    A[..., s, s + 1] = we
+    A[..., s + 1, s] = -we
+    return A
+
+
+def discretize_seas(base: ShipModel, amplitudes, frequencies, phases, speed, heading) -> LinearGaussianModel:
+    """One discrete model per sea, batched: F ``(n, d, d)`` and m0 ``(n, d)``; H, Q, R, P0 shared.
+
+    Q is shared because the noise drives only the ship states and A is block upper triangular
+    (waves drive the ship, never the reverse), so ``Q = [[Q_ship, 0], [0, 0]]`` with ``Q_ship``
+    fixed by a, b, c, q_c and dt alone. Equals ``ShipModel.discretize()`` sea by sea.
+    """
+    amplitudes = np.asarray(amplitudes, dtype=float)
+    phases = np.asarray(phases, dtype=float)
+    we = encounter_frequency(np.asarray(frequencies, dtype=float), np.asarray(speed, dtype=float)[..., None],
+                             np.asarray(heading, dtype=float)[..., None])
+    shared = base.replace(
+        amplitudes=amplitudes[0], frequencies=np.asarray(frequencies)[0], phases=phases[0],
+        speed=float(np.asarray(speed)[0]), heading=float(np.asarray(heading)[0]),
+    ).discretize()
+    F = scipy.linalg.expm(continuous_matrix(base.a, base.b, base.c, we) * base.dt)
+    m0 = np.broadcast_to(shared.m0, (amplitudes.shape[0], shared.dim_x)).copy()
+    if base.wave_prior_var == 0:
+        m0[:, SHIP_STATES::2] = amplitudes * np.sin(phases)
+        m0[:, SHIP_STATES + 1::2] = amplitudes * np.cos(phases)
+    return LinearGaussianModel(F, shared.H, shared.Q, shared.R, m0, shared.P0)
+
+
+def van_loan(A: np.ndarray, L: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact discretization of ``x' = A x + L w``, ``E[w w^T] = I delta`` (Van Loan, 1978).
+
+    ``expm([[-A, L L^T], [0, A^T]] dt) = [[., M12], [0, M22]]`` gives ``F = M22^T`` and
+    ``Q = F M12``; Q is symmetrised against round-off.
+    """
+    n = A.shape[0]
+    M = np.zeros((2 * n, 2 * n))
+    M[:n, :n] = -A
+    M[:n, n:] = L @ L.T
+    M[n:, n:] = A.T
+    E = scipy.linalg.expm(M * dt)
+    F = E[n:, n:].T
+    Q = F @ E[:n, n:]
+    return F, 0.5 * (Q + Q.T)
+
+
+def psd_sqrt(P: np.ndarray) -> np.ndarray:
+    """A square root ``S`` with ``S S^T = P`` for symmetric PSD P (batched), robust to singular P.
+
+    Raises ValueError when P is not symmetric positive semi-definite (beyond round-off)."""
+    P = np.asarray(P, dtype=float)
+    if not np.allclose(P, np.swapaxes(P, -1, -2), rtol=1e-9, atol=1e-12):
+        raise ValueError("covariance matrix is not symmetric")
+    vals, vecs = np.linalg.eigh(P)
+    scale = np.maximum(np.abs(vals).max(axis=-1, keepdims=True), 1e-300)
+    if np.any(vals < -1e-9 * scale):
+        raise ValueError(f"covariance matrix is not positive semi-definite (eigenvalue {vals.min():.3g})")
+    return vecs * np.sqrt(np.clip(vals, 0.0, None))[..., None, :]
+
+
+def simulate(
+    model: LinearGaussianModel, n_episodes: int, n_steps: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Batched Monte Carlo draw of ``n_episodes`` trajectories of ``n_steps`` transitions.
+
+    Returns ``states (n_episodes, n_steps + 1, n)`` and ``measurements (n_episodes, n_steps + 1, m)``:
+    ``x(0) ~ N(m0, P0)``, ``x(k+1) = F x(k) + w(k)``, ``z(k) = H x(k) + v(k)`` for ``k = 0..n_steps``.
+    A batched model must have ``n_episodes`` models.
+    """
+    if n_episodes < 1 or n_steps < 0:
+        raise ValueError(f"need n_episodes >= 1 and n_steps >= 0, got {n_episodes}, {n_steps}")
+    if model.batched and model.F.shape[0] != n_episodes:
+        raise ValueError(f"batched model holds {model.F.shape[0]} models for {n_episodes} episodes")
+    x = model.m0 + _mvn(psd_sqrt(model.P0), rng, n_episodes)
+    states = np.empty((n_episodes, n_steps + 1, model.dim_x))
+    states[:, 0] = x
+    sq = psd_sqrt(model.Q)
+    noise = _mvn(sq, rng, n_episodes, n_steps)
+    for k in range(n_steps):
+        x = _apply(model.F, x) + noise[:, k]
+        states[:, k + 1] = x
+    meas = _apply_seq(model.H, states) + _mvn(psd_sqrt(model.R), rng, n_episodes, n_steps + 1)
+    return states, meas
+
+
+def _mvn(sqrt_cov: np.ndarray, rng: np.random.Generator, n: int, steps: int | None = None) -> np.ndarray:
+    """Zero-mean Gaussian draws with covariance ``S S^T`` shaped (n, [steps,] dim)."""
+    dim = sqrt_cov.shape[-1]
+    e = rng.standard_normal((n, dim) if steps is None else (n, steps, dim))
+    if sqrt_cov.ndim == 3:
+        return np.einsum("bij,b...j->b...i", sqrt_cov, e)
+    return e @ sqrt_cov.T
+
+
+def _apply(M: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``M x`` for a batch of vectors x (n, d), M shared (r, d) or per batch (n, r, d)."""
+    if M.ndim == 3:
+        return np.einsum("bij,bj->bi", M, x)
+    return x @ M.T
+
+
+def _apply_seq(M: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``M x`` over a batch of sequences x (n, T, d)."""
+    if M.ndim == 3:
+        return np.einsum("bij,btj->bti", M, x)
+    return x @ M.T
