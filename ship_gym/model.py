@@ -283,16 +283,41 @@ def discretize_seas(base: ShipModel, amplitudes, frequencies, phases, speed, hea
     phases = np.asarray(phases, dtype=float)
     we = encounter_frequency(np.asarray(frequencies, dtype=float), np.asarray(speed, dtype=float)[..., None],
                              np.asarray(heading, dtype=float)[..., None])
-    shared = base.replace(
-        amplitudes=amplitudes[0], frequencies=np.asarray(frequencies)[0], phases=phases[0],
-        speed=float(np.asarray(speed)[0]), heading=float(np.asarray(heading)[0]),
-    ).discretize()
-    F = scipy.linalg.expm(continuous_matrix(base.a, base.b, base.c, we) * base.dt)
+    n_comp = amplitudes.shape[-1]
+    key = ("sea-independent", n_comp)
+    if key not in base._cache:
+        base._cache[key] = base.replace(
+            amplitudes=np.zeros(n_comp), frequencies=np.ones(n_comp), phases=np.zeros(n_comp), speed=0.0,
+        ).discretize()
+    shared = base._cache[key]
+    F = expm_batched(continuous_matrix(base.a, base.b, base.c, we) * base.dt)
     m0 = np.broadcast_to(shared.m0, (amplitudes.shape[0], shared.dim_x)).copy()
     if base.wave_prior_var == 0:
         m0[:, SHIP_STATES::2] = amplitudes * np.sin(phases)
         m0[:, SHIP_STATES + 1::2] = amplitudes * np.cos(phases)
     return LinearGaussianModel(F, shared.H, shared.Q, shared.R, m0, shared.P0)
+
+
+def expm_batched(M: np.ndarray) -> np.ndarray:
+    """Matrix exponential of a batch ``(n, d, d)`` by scaling and squaring of a Taylor series.
+
+    ``expm(M) = T(M / 2^s)^(2^s)`` with the Taylor polynomial T of degree 18 evaluated by Horner's
+    rule on ``||M / 2^s||_inf <= 1/2``: the truncation error is below ``0.5^19 / 19! ~ 1e-23``,
+    so the result is exact to round-off (checked against ``scipy.linalg.expm`` in the tests).
+    One batched matmul per term, which for thousands of small matrices is far cheaper than a
+    per-matrix Pade solve.
+    """
+    M = np.asarray(M, dtype=float)
+    norm = np.abs(M).sum(axis=-1).max(initial=0.0)
+    s = max(0, int(np.ceil(np.log2(norm / 0.5)))) if norm > 0 else 0
+    X = M / 2.0**s
+    eye = np.broadcast_to(np.eye(M.shape[-1]), M.shape)
+    E = eye + X / 18.0
+    for k in range(17, 0, -1):
+        E = eye + (X @ E) / k
+    for _ in range(s):
+        E = E @ E
+    return np.ascontiguousarray(E)
 
 
 def van_loan(A: np.ndarray, L: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -307,9 +332,11 @@ def van_loan(A: np.ndarray, L: np.ndarray, dt: float) -> tuple[np.ndarray, np.nd
     M[:n, n:] = L @ L.T
     M[n:, n:] = A.T
     E = scipy.linalg.expm(M * dt)
-    F = E[n:, n:].T
+    # C order everywhere: BLAS sums in an order that depends on the memory layout, and an env
+    # must continue bit-identically after a pickle round trip (which stores C order).
+    F = np.ascontiguousarray(E[n:, n:].T)
     Q = F @ E[:n, n:]
-    return F, 0.5 * (Q + Q.T)
+    return F, np.ascontiguousarray(0.5 * (Q + Q.T))
 
 
 def psd_sqrt(P: np.ndarray) -> np.ndarray:

@@ -82,8 +82,7 @@ class ShipSimulator:
             # Per-episode seas: F and m0 per sub-environment, filled at every reset; H, Q, R, P0
             # do not depend on the sea (discretize_seas).
             n_comp = 3 if sea_kind == "random" else IRREGULAR_SEA_COMPONENTS
-            proto = base_model.replace(amplitudes=np.zeros(n_comp), frequencies=np.ones(n_comp), phases=np.zeros(n_comp))
-            p = proto.discretize()
+            p = base_model.replace(amplitudes=np.zeros(n_comp), frequencies=np.ones(n_comp), phases=np.zeros(n_comp)).discretize()
             self.lgm = LinearGaussianModel(np.zeros((n,) + p.F.shape), p.H, p.Q, p.R, np.zeros((n, p.dim_x)), p.P0)
             self.sea = np.zeros((n, 2 + 4 * n_comp))
         self.dim_x = self.lgm.dim_x
@@ -189,6 +188,8 @@ def _column_space(S: np.ndarray) -> np.ndarray:
 def _apply_t(F: np.ndarray, xt: np.ndarray) -> np.ndarray:
     """``F x`` on transposed states ``xt (d, m)``, F shared ``(d, d)`` or per column ``(m, d, d)``."""
     if F.ndim == 3:
+        if F.shape[0] == 1:
+            return F[0] @ xt
         return np.einsum("mij,jm->im", F, xt)
     return F @ xt
 

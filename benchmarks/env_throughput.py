@@ -1,0 +1,33 @@
+"""Environment throughput, printed as ratios against CartPole-v1 measured in the same run.
+
+    python benchmarks/env_throughput.py [--steps 100000] [--num-envs 4096] [--vec-steps 500] [--repeats 3]
+
+Single env: steps/s through ``gym.make`` (all default wrappers), zero actions, reset on
+truncation. Vector env: env-steps/s of the native vector env (``gym.make_vec``, the id's
+``vector_entry_point``) at ``--num-envs`` sub-environments. Each figure is the best of
+``--repeats`` timings, the anchor interleaved with the ship ids so that a load on the machine hits
+both alike. Targets (issue 2): single >= 1.0 x CartPole; vector >= 1.5 x CartPole's vector env.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import ship_gym
+from ship_gym.bench import measure, report
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=100_000, help="single-env steps per timing")
+    parser.add_argument("--num-envs", type=int, default=4096)
+    parser.add_argument("--vec-steps", type=int, default=500, help="vector steps per timing")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--ids", nargs="*", default=list(ship_gym.ENV_IDS))
+    args = parser.parse_args(argv)
+    print(report(measure(args.ids, args.steps, args.num_envs, args.vec_steps, args.repeats), args.num_envs))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
