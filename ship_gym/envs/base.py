@@ -25,6 +25,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
+from threadpoolctl import ThreadpoolController
 
 from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel, discretize_seas, psd_sqrt, sea_vectors
 from ship_gym.waves import IRREGULAR_SEA_COMPONENTS, PAPER_SEA, sample_irregular_sea, sample_random_sea
@@ -78,6 +79,7 @@ class ShipSimulator:
         if sea_kind == "paper":
             self.lgm = base_model.discretize()
             self.sea = np.tile(base_model.sea_vector(), (n, 1))
+            self.sea.setflags(write=False)
         else:
             # Per-episode seas: F and m0 per sub-environment, filled at every reset; H, Q, R, P0
             # do not depend on the sea (discretize_seas).
@@ -108,7 +110,11 @@ class ShipSimulator:
         part = discretize_seas(self.base_model, sea["amplitudes"], sea["frequencies"], sea["phases"], sea["speed"], sea["heading"])
         self.lgm.F[idx] = part.F
         self.lgm.m0[idx] = part.m0
+        # Copy on write: infos hand out the sea array itself (read-only), so a reset must not
+        # change an array already returned.
+        self.sea = self.sea.copy()
         self.sea[idx] = sea_vectors(sea["amplitudes"], sea["frequencies"], sea["phases"], sea["speed"], sea["heading"])
+        self.sea.setflags(write=False)
 
     def model(self, i: int) -> ShipModel:
         """The continuous model of sub-environment i's current episode."""
@@ -128,6 +134,15 @@ class ShipSimulator:
         The recursion runs on the transposed state ``(d, m)``: each step is one BLAS call and the
         noise lands on contiguous rows.
         """
+        m = self.n if isinstance(idx, slice) else len(idx)
+        if m < 256:  # too small for BLAS to thread: skip the limiter's own cost
+            return self._propagate_chunk(rng, idx, x, start)
+        with _single_thread_blas():
+            self._propagate_chunk(rng, idx, x, start)
+
+    def _propagate_chunk(self, rng, idx, x, start: int) -> None:
+        # Single-threaded BLAS (set by _propagate): the products here are small, and on a loaded
+        # machine a threaded BLAS waiting for its second core costs more than the product.
         F = self._F(idx)
         full = isinstance(idx, slice)
         m = self.n if full else len(idx)
@@ -177,6 +192,17 @@ class ShipSimulator:
             self.col = 0
             self._new_chunk()
             self._propagate(rng, idx, x, 0)
+
+
+_THREADPOOLS = None
+
+
+def _single_thread_blas():
+    """A context limiting BLAS to one thread (the controller is built once: it scans the loaded libraries)."""
+    global _THREADPOOLS
+    if _THREADPOOLS is None:
+        _THREADPOOLS = ThreadpoolController()
+    return _THREADPOOLS.limit(limits=1, user_api="blas")
 
 
 def _column_space(S: np.ndarray) -> np.ndarray:
@@ -357,7 +383,8 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
 
     @property
     def sea(self) -> np.ndarray:
-        return self._sim.sea.copy()
+        """``(num_envs, 2 + 4 N)`` read-only: the current seas (``ShipModel.sea_vector`` layout)."""
+        return self._sim.sea
 
     @property
     def lgm(self) -> LinearGaussianModel:
@@ -385,7 +412,7 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
     def _observation(self):
         sim, col = self._sim, self._sim.col
         ones = np.ones(self.num_envs, dtype=bool)
-        info = {"state": sim.state[col], "_state": ones, "sea": sim.sea.copy(), "_sea": ones.copy()}
+        info = {"state": sim.state[col], "_state": ones, "sea": sim.sea, "_sea": ones.copy()}
         return sim.z[col], info
 
     def step(self, actions):
