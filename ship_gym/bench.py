@@ -65,6 +65,81 @@ def report(best: dict, num_envs: int) -> str:
     return "\n".join(lines)
 
 
+def time_estimator(est, zs: np.ndarray, repeats: int = 5) -> tuple[float, np.ndarray]:
+    """Best-of-``repeats`` seconds for one episode ``zs (T, n, 1)`` (beliefs not kept, as in a rollout),
+    and the full means ``(T, n, d)`` from one more, untimed, pass."""
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        state = None
+        for z in zs:
+            _, state = est.predict(z, state)
+        best = min(best, time.perf_counter() - t0)
+    means, state = [], None
+    for z in zs:
+        _, state = est.predict(z, state)
+        means.append(est.means(state)[0].copy())
+    return best, np.stack(means)
+
+
+def filterpy_loop(model, zs: np.ndarray) -> tuple[float, np.ndarray]:
+    """filterpy KalmanFilter per environment, step by step; seconds and means (T, n, d)."""
+    from filterpy.kalman import KalmanFilter
+
+    T, n, _ = zs.shape
+    filters = []
+    for _ in range(n):
+        kf = KalmanFilter(dim_x=model.dim_x, dim_z=1)
+        kf.F, kf.H, kf.Q, kf.R = model.F.copy(), model.H.copy(), model.Q.copy(), model.R.copy()
+        kf.x, kf.P = model.m0[:, None].copy(), model.P0.copy()
+        filters.append(kf)
+    out = np.empty((T, n, model.dim_x))
+    zd = zs.astype(np.float64)
+    t0 = time.perf_counter()
+    for k in range(T):
+        for i, kf in enumerate(filters):
+            if k:
+                kf.predict()
+            kf.update(zd[k, i])
+            out[k, i] = kf.x[:, 0]
+    return time.perf_counter() - t0, out
+
+
+def filterpy_best(model, zs, repeats: int = 3) -> tuple[float, np.ndarray]:
+    """Best of ``repeats`` filterpy loops (fresh filters each time)."""
+    runs = [filterpy_loop(model, zs) for _ in range(repeats)]
+    return min(t for t, _ in runs), runs[0][1]
+
+
+def filter_throughput_report(quick: bool = False, n_envs: int = 4096, T: int = 200) -> str:
+    """kalman-matched over ``n_envs`` paper-sea envs against a filterpy loop, as text (issue 3)."""
+    from baselines import KalmanEstimator, make_baseline
+    from ship_gym.evaluation import evaluate
+    from ship_gym.model import LinearGaussianModel, ShipModel, simulate
+
+    n_filterpy = 32 if quick else 128
+    lines = []
+    model = ShipModel().discretize()
+    rng = np.random.default_rng(0)
+    _, z = simulate(model, n_envs, T - 1, rng)
+    zs = np.ascontiguousarray(z.transpose(1, 0, 2)).astype(np.float32)  # (T, n, 1), as the env emits
+    est = KalmanEstimator("kalman-matched", LinearGaussianModel.stack([model]))
+    t_ours, ours = time_estimator(est, zs)
+    t_fp, ref = filterpy_best(model, zs[:, :n_filterpy])
+    ours_rate = n_envs * T / t_ours
+    fp_rate = n_filterpy * T / t_fp
+    diff = np.max(np.abs(ours[:, :n_filterpy] - ref))
+    lines.append(f"kalman-matched, paper sea (8 states), {n_envs} envs x {T} steps")
+    lines.append(f"  batched core : {ours_rate:14,.0f} filter-steps/s  ({t_ours * 1e6 / T:.1f} us per batch step)")
+    lines.append(f"  filterpy loop: {fp_rate:14,.0f} filter-steps/s  (best of 3 on {n_filterpy} envs x {T} steps)")
+    lines.append(f"  ratio        : {ours_rate / fp_rate:14,.0f} x   (target >= 1000 x)")
+    lines.append(f"  max |x_ours - x_filterpy| over {n_filterpy} envs x {T} steps x 8 states: {diff:.2e}")
+    for env_id, name in (("ShipEstimateRandomSea-v0", "kalman-matched"), ("ShipEstimateIrregular-v0", "kalman-matched"),
+                         ("ShipEstimateRandomSea-v0", "lainiotis")):
+        res = evaluate(lambda venv, name=name: make_baseline(name, venv), env_id, episodes=n_envs, oracle=False)
+        lines.append(f"  {name} on {env_id} ({n_envs} envs): {res.steps_per_second:14,.0f} filter-steps/s inside predict")
+    return "\n".join(lines)
+
 
 def run_all(quick: bool = False) -> str:
     """Every throughput figure of the suite in one run, as text."""
@@ -75,12 +150,7 @@ def run_all(quick: bool = False) -> str:
     out.append(report(measure(ids, steps, 4096, vec_steps, repeats), 4096))
     out.append("")
     out.append("== filters (issue 3: kalman-matched over 4096 envs >= 1000x a filterpy loop) ==")
-    try:
-        from baselines.benchmark import filter_throughput_report
-    except ImportError as exc:
-        out.append(f"unavailable: {exc}")
-    else:
-        out.append(filter_throughput_report(quick=quick))
+    out.append(filter_throughput_report(quick=quick))
     out.append("")
     out.append("== evaluation (issue 5: full leaderboard <= 60 s, --quick <= 10 s) ==")
     from ship_gym.leaderboard import QUICK_EPISODES, run_leaderboard
