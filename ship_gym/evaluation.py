@@ -202,16 +202,16 @@ def _run(estimator, venv, env_id: str, episodes: int, seed: int, keep_trace: boo
 
 def resolve_entrant(spec: str) -> Callable:
     """An entrant from ``module:attribute`` (an estimator, or a factory taking the vector env), or a
-    checkpoint path (``*.pt``, loaded with ``agents.load_checkpoint``)."""
+    checkpoint path (``NAME.pt`` beside its ``NAME.json``, loaded with ``agents.load_agent``)."""
     import importlib
     import os
 
-    if spec.endswith(".pt") or os.path.sep in spec and os.path.exists(spec):
+    if spec.endswith(".pt") or (os.path.sep in spec and ":" not in spec):
         if not os.path.exists(spec):
             raise ValueError(f"no checkpoint at {spec}")
-        from agents import load_checkpoint
+        from agents import load_agent
 
-        return load_checkpoint(spec)
+        return load_agent(spec[: -len(".pt")] if spec.endswith(".pt") else spec)
     if ":" not in spec:
         raise ValueError(f"entrant {spec!r} is neither module:attribute nor a checkpoint path")
     module_name, attr = spec.split(":", 1)

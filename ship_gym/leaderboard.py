@@ -74,6 +74,10 @@ def run_leaderboard(
     ids = list(ids or ship_gym.ENV_IDS)
     entrants = list(entrants if entrants is not None else default_entrants(ids))
     entrants += [user_entrant(spec) for spec in extra]
+    if not any(e.name == ORACLE for e in entrants):  # every gap needs the oracle's run on the same episodes
+        import baselines
+
+        entrants.insert(0, Entrant(ORACLE, "baseline", lambda env: baselines.make_baseline(ORACLE, env)))
     jobs = [(env_id, e) for env_id in ids for e in entrants if e.ids is None or env_id in e.ids]
     rows, oracle_db = [], {}
     # The oracle of each id first, so that every row can carry its gap.

@@ -151,7 +151,9 @@ def leaderboard_chart(rows: list, path: str) -> str:
                    label=name if i == next(k for k, e in enumerate(ids) if any(
                        q["env_id"] == e and q["entrant"] == name for q in rows)) else None)
     ax.set_xticks(range(len(ids)))
-    ax.set_xticklabels([e.replace("-v0", "").replace("Ship", "") for e in ids], fontsize=9)
+    ax.set_xticklabels([e.replace("-v0", "").replace("Ship", "").replace("RandomSea", "\nRandomSea").replace("Irregular", "\nIrregular")
+                        for e in ids], fontsize=9)
+    ax.axhline(0, color="black", lw=0.6)
     ax.set_ylabel("position MSE (dB, lower is better)")
     ax.set_title("ship-gym leaderboard (hatched: privileged, reads the true sea)")
     ax.grid(axis="y", alpha=0.3)
