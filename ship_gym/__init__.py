@@ -6,6 +6,8 @@
 
 import gymnasium as gym
 
+from ship_gym.buoy.registration import BUOY_ENV_IDS as BUOY_IDS
+from ship_gym.buoy.registration import register_buoy_envs
 from ship_gym.envs import EPISODE_STEPS, SHIP_ENV_IDS
 from ship_gym.model import LinearGaussianModel, ShipModel
 
@@ -23,15 +25,15 @@ def _register() -> None:
             max_episode_steps=EPISODE_STEPS,
             kwargs={"sea": sea},
         )
-    try:
-        from ship_gym.buoy.registration import register_buoy_envs
-    except ImportError:  # the buoy program is optional while it is being built
-        return
     register_buoy_envs()
 
 
 _register()
 
 ENV_IDS = tuple(SHIP_ENV_IDS)
+"""The six ship ids."""
+BUOY_ENV_IDS = BUOY_IDS
+"""The buoy ids of ``ship_gym.buoy``."""
+ALL_ENV_IDS = ENV_IDS + BUOY_ENV_IDS
 
-__all__ = ["ENV_IDS", "LinearGaussianModel", "ShipModel", "__version__"]
+__all__ = ["ALL_ENV_IDS", "BUOY_ENV_IDS", "ENV_IDS", "LinearGaussianModel", "ShipModel", "__version__"]

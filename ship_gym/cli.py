@@ -23,10 +23,9 @@ class CliError(Exception):
 def _check_ids(ids):
     import ship_gym
 
-    known = set(ship_gym.ENV_IDS)
     for env_id in ids:
-        if env_id not in known:
-            raise CliError(f"unknown env id {env_id!r} (known: {', '.join(ship_gym.ENV_IDS)})")
+        if env_id not in ship_gym.ALL_ENV_IDS:
+            raise CliError(f"unknown env id {env_id!r} (known: {', '.join(ship_gym.ALL_ENV_IDS)})")
     return list(ids)
 
 
@@ -37,8 +36,12 @@ def named_entrant(spec: str):
     import baselines
     from ship_gym.leaderboard import user_entrant
 
+    from baselines.buoy import BUOY_BASELINE_NAMES, make_buoy_baseline
+
     if spec in baselines.BASELINE_NAMES:
         return lambda env: baselines.make_baseline(spec, env)
+    if spec in BUOY_BASELINE_NAMES:
+        return lambda env: make_buoy_baseline(spec, env)
     if spec in agents.AGENT_NAMES:
         agent = agents.load_agent(spec)
         return lambda env: agent

@@ -4,7 +4,8 @@
 (100 runs of one 200-step episode each) on the id's native vector env, with the estimator's SB3
 ``predict`` called once per step for all episodes at once, and scores:
 
-* position and velocity MSE, ``10 log10(mean_{episodes, k} (x_hat - x)^2)`` in dB; on Predict ids
+* position and velocity MSE, ``10 log10(mean_{episodes, k} (x_hat - x)^2)`` in dB (buoy ids: the
+  heave, and on BuoyEstimate-v0 the weighted six-DOF displacement error of its reward); on Predict ids
   the position error is that of ``q_hat(k + h | k)`` against ``q(k + h)``, over the predictions the
   env pays for (k + h within the episode) — so ``mean_reward = -sum_k error^2`` per episode exactly;
 * the gap to the oracle (kalman-matched; the clairvoyant filter on random and irregular seas) in dB,
@@ -97,7 +98,7 @@ def evaluate(
     measurements, true positions and actions in ``result.trace`` (for the figures).
     """
     if env_id not in gym.registry:
-        raise ValueError(f"unknown env id {env_id!r}; known: {', '.join(ship_gym.ENV_IDS)}")
+        raise ValueError(f"unknown env id {env_id!r}; known: {', '.join(ship_gym.ALL_ENV_IDS)}")
     if not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     num_envs = int(num_envs or episodes)
@@ -109,7 +110,7 @@ def evaluate(
     if not hasattr(estimator, "predict"):
         raise ValueError(f"{estimator!r} has no predict(observation, state, episode_start, deterministic)")
     result = _run(estimator, venv, env_id, episodes, seed, keep_trace)
-    if oracle:
+    if oracle and hasattr(venv, "sea_kind"):  # the ship ids have a Bayes-optimal oracle; the buoy ids none
         from baselines import make_baseline
 
         ref = _run(make_baseline("kalman-matched", venv), venv, env_id, episodes, seed, False)
@@ -118,17 +119,29 @@ def evaluate(
     return result
 
 
+def _scoring(venv) -> tuple[int, int, int, np.ndarray | None]:
+    """How an id is scored: ``(horizon h, state index of the scored position, action index of it,
+    per-DOF weights of a six-DOF estimate or None)``. Ship ids score q; buoy ids the heave, and
+    BuoyEstimate-v0 its weighted six-DOF displacement error (the env's reward)."""
+    if hasattr(venv, "sea_kind"):
+        return venv.horizon_steps, 0, 0, None
+    config = venv.config
+    if getattr(venv, "predict", False):
+        return config.horizon_steps, 2, 0, None
+    return 0, 2, 2, np.asarray(config.weights, dtype=float)
+
+
 def _run(estimator, venv, env_id: str, episodes: int, seed: int, keep_trace: bool) -> EvaluationResult:
     n = venv.num_envs
     T = venv.max_episode_steps
     if T is None:
         raise ValueError(f"{env_id} has no max_episode_steps: evaluation needs finite episodes")
-    h = getattr(venv, "horizon_steps", 0)
+    h, qi, ai, weights = _scoring(venv)
     rounds = math.ceil(episodes / n)
     act_shape = venv.action_space.shape
-    # Per episode and step: actions (T, E, a) and true ship states at each observation (T + 1, E, 2).
+    # Per episode and step: actions (T, E, a) and true states at each observation (T + 1, E, d).
     actions = np.empty((T, rounds * n) + act_shape[1:])
-    states = np.empty((T + 1, rounds * n, 2))
+    states = None
     obs_trace = np.empty((T + 1, rounds * n)) if keep_trace else None
     rewards = np.zeros(rounds * n)
     predict_time = 0.0
@@ -138,6 +151,7 @@ def _run(estimator, venv, env_id: str, episodes: int, seed: int, keep_trace: boo
         cols = slice(r * n, (r + 1) * n)
         if r == 0:
             obs, info = venv.reset(seed=seed)
+            states = np.empty((T + 1, rounds * n, info["state"].shape[1]))
         else:  # the NEXT_STEP autoreset step starts every sub-environment's next episode
             obs, _, _, _, info = venv.step(zeros)
         episode_start = np.ones(n, dtype=bool)
@@ -162,18 +176,23 @@ def _run(estimator, venv, env_id: str, episodes: int, seed: int, keep_trace: boo
             obs_trace[T, cols] = obs[:, 0]
     E = episodes
     actions, states, rewards = actions[:, :E], states[:, :E], rewards[:E]
+    vel_mse = math.nan
     if h == 0:
-        pos_err = actions[:, :, 0] - states[:T, :, 0]
-        truth = states[:T, :, 0]
-        vel_mse = float(np.mean((actions[:, :, 1] - states[:T, :, 1]) ** 2))
-    else:  # prediction made at k scored against q(k + h): the ones the env pays (k + h <= T - 1)
-        pos_err = actions[: T - h, :, 0] - states[h:T, :, 0]
-        truth = states[h:T, :, 0]
-        vel_mse = math.nan
-    per_step = np.mean(pos_err**2, axis=1)
+        truth = states[:T, :, qi]
+        pos_err = actions[:, :, ai] - truth
+        if weights is not None:  # six-DOF estimate: the weighted squared error of all displacements
+            sq_err = np.sum(weights * (actions - states[:T, :, :6]) ** 2, axis=-1)
+        else:
+            sq_err = pos_err**2
+            vel_mse = float(np.mean((actions[:, :, 1] - states[:T, :, 1]) ** 2))
+    else:  # prediction made at k scored against the truth at k + h: the ones the env pays (k + h <= T - 1)
+        truth = states[h:T, :, qi]
+        pos_err = actions[: T - h, :, ai] - truth
+        sq_err = pos_err**2
+    per_step = np.mean(sq_err, axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         eq10 = np.mean(-pos_err / truth, axis=1)  # (x - x_hat) / x, seed eq. (10)
-        nrmse = np.sqrt(per_step / np.mean(truth**2, axis=1))
+        nrmse = np.sqrt(np.mean(pos_err**2, axis=1) / np.mean(truth**2, axis=1))
     result = EvaluationResult(
         entrant=_entrant_name(estimator),
         env_id=env_id,
@@ -181,7 +200,7 @@ def _run(estimator, venv, env_id: str, episodes: int, seed: int, keep_trace: boo
         seed=seed,
         num_envs=n,
         privileged=bool(getattr(estimator, "privileged", False)),
-        position_mse_db=_db(float(np.mean(pos_err**2))),
+        position_mse_db=_db(float(np.mean(sq_err))),
         velocity_mse_db=_db(vel_mse) if not math.isnan(vel_mse) else math.nan,
         mean_reward=float(np.mean(rewards)),
         std_reward=float(np.std(rewards)),
@@ -193,9 +212,9 @@ def _run(estimator, venv, env_id: str, episodes: int, seed: int, keep_trace: boo
     if keep_trace:
         k = min(E, 4)
         result.trace = {
-            "dt": venv.base_model.dt, "horizon_steps": h,
-            "measurement": obs_trace[:, :k].T.copy(), "position": states[:, :k, 0].T.copy(),
-            "action": actions[:, :k, 0].T.copy(),
+            "dt": venv.base_model.dt if hasattr(venv, "base_model") else venv.config.dt, "horizon_steps": h,
+            "measurement": obs_trace[:, :k].T.copy(), "position": states[:, :k, qi].T.copy(),
+            "action": actions[:, :k, ai].T.copy(),
         }
     return result
 

@@ -2,9 +2,10 @@
 
 Each entrant is scored by :func:`ship_gym.evaluation.evaluate` on the same fixed evaluation
 episodes (seed :data:`~ship_gym.evaluation.EVAL_SEED`, disjoint from every training seed). The
-oracle of an id is kalman-matched (on random and irregular seas the clairvoyant filter, marked
+oracle of a ship id is kalman-matched (on random and irregular seas the clairvoyant filter, marked
 privileged); the gap of an entrant is its position MSE minus the oracle's, in dB. An entrant that
-raises becomes an error row and the rest goes on. Outputs (each written atomically):
+raises becomes an error row and the rest goes on. Outputs (each written atomically). The buoy ids have no
+Bayes-optimal oracle: their gap column is empty.
 ``leaderboard.md``, ``leaderboard.csv``, ``leaderboard.json`` and the figures of :mod:`ship_gym.plots`.
 """
 
@@ -44,8 +45,12 @@ def default_entrants(ids: Iterable[str]) -> list[Entrant]:
     import agents
     import baselines
 
-    out = [Entrant(name, "baseline", (lambda env, name=name: baselines.make_baseline(name, env)))
+    from baselines.buoy import BUOY_BASELINE_NAMES, make_buoy_baseline
+
+    out = [Entrant(name, "baseline", (lambda env, name=name: baselines.make_baseline(name, env)), ship_gym.ENV_IDS)
            for name in baselines.BASELINE_NAMES]
+    out += [Entrant(name, "baseline", (lambda env, name=name: make_buoy_baseline(name, env)), ship_gym.BUOY_ENV_IDS)
+            for name in BUOY_BASELINE_NAMES]
     for name in agents.AGENT_NAMES:
         agent = agents.load_agent(name)
         out.append(Entrant(name, "agent", (lambda env, agent=agent: agent), (agent.env_id,)))
@@ -71,13 +76,13 @@ def run_leaderboard(
     """Evaluate every entrant on every id it applies to; returns one row per (id, entrant)."""
     from tqdm.auto import tqdm
 
-    ids = list(ids or ship_gym.ENV_IDS)
+    ids = list(ids or ship_gym.ALL_ENV_IDS)
     entrants = list(entrants if entrants is not None else default_entrants(ids))
     entrants += [user_entrant(spec) for spec in extra]
     if not any(e.name == ORACLE for e in entrants):  # every gap needs the oracle's run on the same episodes
         import baselines
 
-        entrants.insert(0, Entrant(ORACLE, "baseline", lambda env: baselines.make_baseline(ORACLE, env)))
+        entrants.insert(0, Entrant(ORACLE, "baseline", lambda env: baselines.make_baseline(ORACLE, env), ship_gym.ENV_IDS))
     jobs = [(env_id, e) for env_id in ids for e in entrants if e.ids is None or env_id in e.ids]
     rows, oracle_db = [], {}
     # The oracle of each id first, so that every row can carry its gap.

@@ -1,0 +1,367 @@
+"""Frequency-domain analysis: RAOs, response spectra, spectral moments and probable amplitudes.
+
+Equations of motion about the CG, per frequency (``x = Re{xi e^{i w t}}``, per metre of wave
+amplitude, waves travelling toward +x):
+
+    [-w^2 (M + A(w)) + i w (B(w) + B_v) + C] xi(w) = X(w)
+
+solved as one 6x6 system (surge-pitch coupled, heave alone, yaw unforced). For waves travelling
+toward heading ``beta`` (from +x toward +y), axial symmetry turns the in-line response
+``(xi_1, xi_3, xi_5)`` into
+
+    surge = xi_1 cos(beta), sway = xi_1 sin(beta), heave = xi_3,
+    roll = -xi_5 sin(beta), pitch = xi_5 cos(beta), yaw = 0
+
+(a body of revolution feels no first-order yaw moment). A short-crested sea
+``S(w, theta) = S(w) D(theta - beta)`` with the cos-2s spreading
+``D(theta) = Gamma(s+1) / (2 sqrt(pi) Gamma(s+1/2)) cos^{2s}(theta/2)`` gives the response spectra
+
+    S_j(w) = |xi_j^inline(w)|^2 S(w) E_j,  E = (<cos^2>, <sin^2>, 1, <sin^2>, <cos^2>, 0)
+
+with ``<.>`` the average over D. Moments ``m_n = int w^n S_j dw`` (trapezoidal rule on the grid).
+For a Rayleigh-distributed amplitude of a quantity whose spectrum has moment ``m`` (``m_0`` for
+the displacement/angle, ``m_2`` for velocity/rate, ``m_4`` acceleration, ``m_6`` jerk):
+
+    RMS = sqrt(m),  significant = 2 sqrt(m),  mean of highest tenth = 2.55 sqrt(m),
+    most probable maximum in a duration D = sqrt(2 m ln N),  N = D / T_z,  T_z = 2 pi sqrt(m / m')
+
+where ``m'`` is the next even moment (``m_2`` for displacement, ... ``m_8`` for jerk).
+
+**High-frequency cutoff.** The grid runs from ``0.2 w_p`` to the cutoff ``w_c``, by default
+``w_c = 4 w_p`` (``w_p`` the spectral peak; for a spectrum file ``min(4 w_p, largest file
+frequency)``). Beyond ``4 w_p`` a Pierson-Moskowitz tail holds 0.5 % of ``m_0``, but a wave
+follower's ``m_4`` grows with ``ln w_c`` and its ``m_6`` with ``w_c^2``, so the jerk (and
+acceleration) figures are only meaningful with the cutoff they were computed at, which every
+result states. Give ``cutoff`` to match the bandwidth of the sensor or the requirement.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.special import gammaln
+
+from ..waves import GRAVITY, jonswap
+from .geometry import DOF_NAMES, Body
+from .hydrodynamics import (
+    HydroCoefficients,
+    closed_form,
+    coefficients,
+    natural_frequencies,
+    viscous_damping_matrix,
+)
+from .hydrostatics import hydrostatics
+
+N_FREQUENCIES = 200
+CUTOFF_FACTOR = 4.0
+LOW_FACTOR = 0.2
+DEFAULT_DURATION = 3 * 3600.0
+HIGHEST_TENTH = 2.55
+
+QUANTITIES = {
+    "translation": ("displacement", "velocity", "acceleration", "jerk"),
+    "rotation": ("angle", "rate", "acceleration"),
+}
+
+
+def spreading_factors(heading: float, spread: float | None, n: int = 721) -> tuple[float, float]:
+    """``(<cos^2 theta>, <sin^2 theta>)`` over the cos-2s spreading about ``heading`` (rad).
+
+    ``spread=None`` is a long-crested sea: ``(cos^2 beta, sin^2 beta)``.
+    """
+    if spread is None:
+        return math.cos(heading) ** 2, math.sin(heading) ** 2
+    s = float(spread)
+    if not (math.isfinite(s) and s > 0):
+        raise ValueError(f"cos-2s spreading exponent s must be positive, got {spread!r}")
+    theta = np.linspace(-np.pi, np.pi, n)
+    norm = math.exp(gammaln(s + 1) - gammaln(s + 0.5)) / (2 * math.sqrt(math.pi))
+    d = norm * np.cos(theta / 2) ** (2 * s)
+    c2 = float(np.trapezoid(d * np.cos(theta + heading) ** 2, theta))
+    s2 = float(np.trapezoid(d * np.sin(theta + heading) ** 2, theta))
+    tot = c2 + s2
+    return c2 / tot, s2 / tot
+
+
+def load_spectrum_file(path: str, units: str = "rad") -> tuple[np.ndarray, np.ndarray]:
+    """Read a measured spectrum: two columns, frequency and spectral density (``#`` comments, commas ok).
+
+    ``units="rad"``: omega (rad/s) and S(omega) (m^2 s/rad); ``units="hz"``: f (Hz) and S(f) (m^2/Hz),
+    converted by ``omega = 2 pi f``, ``S(omega) = S(f) / (2 pi)``. Frequencies must be strictly
+    increasing and positive, densities finite and non-negative, with some energy.
+    """
+    if units not in ("rad", "hz"):
+        raise ValueError(f"spectrum units must be 'rad' or 'hz', got {units!r}")
+    try:
+        with open(path, encoding="utf-8") as fh:
+            lines = fh.read().splitlines()
+    except OSError as exc:
+        raise ValueError(f"cannot read spectrum file {path!r}: {exc.strerror}") from None
+    rows = []
+    for i, line in enumerate(lines, 1):
+        line = line.split("#", 1)[0].replace(",", " ").strip()
+        if not line:
+            continue
+        fields = line.split()
+        if len(fields) < 2:
+            raise ValueError(f"spectrum file {path!r} line {i}: expected two columns (frequency, density)")
+        try:
+            rows.append((float(fields[0]), float(fields[1])))
+        except ValueError:
+            raise ValueError(f"spectrum file {path!r} line {i}: not a number: {line!r}") from None
+    if not rows:
+        raise ValueError(f"spectrum file {path!r} is empty")
+    data = np.array(rows)
+    f, s = data[:, 0], data[:, 1]
+    return check_spectrum(f * 2 * np.pi if units == "hz" else f, s / (2 * np.pi) if units == "hz" else s, str(path))
+
+
+def check_spectrum(omega, spectrum, what: str = "spectrum") -> tuple[np.ndarray, np.ndarray]:
+    """Validate a tabulated spectrum (see :func:`load_spectrum_file`)."""
+    w = np.asarray(omega, dtype=float)
+    s = np.asarray(spectrum, dtype=float)
+    if w.ndim != 1 or w.shape != s.shape:
+        raise ValueError(f"{what}: frequency and density must be 1-D arrays of the same length")
+    if len(w) < 3:
+        raise ValueError(f"{what}: needs at least 3 frequencies, got {len(w)}")
+    if not (np.all(np.isfinite(w)) and np.all(np.isfinite(s))):
+        raise ValueError(f"{what}: contains NaN or infinite values")
+    if np.any(np.diff(w) <= 0):
+        i = int(np.nonzero(np.diff(w) <= 0)[0][0])
+        raise ValueError(f"{what}: frequencies are not strictly increasing (row {i + 2}: {w[i + 1]} after {w[i]})")
+    if w[0] <= 0:
+        raise ValueError(f"{what}: frequencies must be positive")
+    if np.any(s < 0):
+        raise ValueError(f"{what}: negative spectral density")
+    if not np.any(s > 0):
+        raise ValueError(f"{what}: all densities are zero")
+    return w, s
+
+
+def probable_amplitudes(m: float, m_next: float, duration: float = DEFAULT_DURATION) -> dict:
+    """Rayleigh amplitude statistics of a process with moment ``m`` and next even moment ``m_next``."""
+    rms = math.sqrt(max(m, 0.0))
+    if m > 0 and m_next > 0:
+        tz = 2 * math.pi * math.sqrt(m / m_next)
+        n = duration / tz
+        mpm = math.sqrt(2 * m * max(math.log(n), 0.0))
+    else:
+        tz, mpm = float("nan"), 0.0
+    return {"rms": rms, "significant": 2 * rms, "highest_tenth": HIGHEST_TENTH * rms, "most_probable_max": mpm, "tz": tz}
+
+
+def solve_raos(body: Body, coeffs: HydroCoefficients, bv: np.ndarray, g: float = GRAVITY) -> np.ndarray:
+    """In-line 6-DOF RAOs ``(n, 6)`` complex (heading 0): the 6x6 solve of the module docstring."""
+    w = coeffs.omega[:, None, None]
+    hs = hydrostatics(body, g)
+    Z = -(w**2) * (body.mass_matrix() + coeffs.added_mass) + 1j * w * (coeffs.radiation_damping + bv) + hs.stiffness
+    return np.linalg.solve(Z, coeffs.excitation[:, :, None].astype(complex))[:, :, 0]
+
+
+def directional_raos(inline: np.ndarray, heading: float) -> np.ndarray:
+    """6-DOF RAOs for waves toward ``heading`` from the in-line RAOs (module docstring)."""
+    c, s = math.cos(heading), math.sin(heading)
+    out = np.zeros_like(inline)
+    out[:, 0] = inline[:, 0] * c
+    out[:, 1] = inline[:, 0] * s
+    out[:, 2] = inline[:, 2]
+    out[:, 3] = -inline[:, 4] * s
+    out[:, 4] = inline[:, 4] * c
+    return out
+
+
+@dataclass
+class BuoyAnalysis:
+    """Result of :func:`analyze` (SI units, angles in rad; the table converts to degrees)."""
+
+    body: Body
+    omega: np.ndarray
+    wave_spectrum: np.ndarray
+    rao: np.ndarray  # (n, 6) complex at the mean heading
+    rao_inline: np.ndarray  # (n, 6) complex at heading 0
+    response_spectra: np.ndarray  # (n, 6) displacement/angle spectra
+    moments: np.ndarray  # (6, 5): m0, m2, m4, m6, m8 per DOF
+    amplitudes: dict
+    hydrostatics: dict
+    natural_periods: dict
+    cutoff: float
+    heading: float
+    spread: float | None
+    duration: float
+    source: str
+    sea: dict = field(default_factory=dict)
+
+    @property
+    def hs(self) -> float:
+        """Significant wave height of the analysed spectrum, ``4 sqrt(m0)``."""
+        return 4 * math.sqrt(float(np.trapezoid(self.wave_spectrum, self.omega)))
+
+    def table(self) -> str:
+        """The seed's table of probable amplitudes."""
+        head = f"{'motion':<8}{'quantity':<14}{'unit':<9}{'RMS':>10}{'signif.':>10}{'1/10 mean':>11}{'MPM':>10}"
+        lines = [
+            f"buoy {self.body.name}: {self.sea.get('description', '')}, heading {math.degrees(self.heading):.0f} deg, "
+            + ("long-crested" if self.spread is None else f"cos-2s spread s={self.spread:g}")
+            + f", source {self.source}",
+            f"cutoff {self.cutoff:.3f} rad/s; most probable maximum (MPM) in {self.duration / 3600:g} h; "
+            f"Hs of the analysed spectrum {self.hs:.3f} m",
+            head,
+            "-" * len(head),
+        ]
+        for dof in DOF_NAMES:
+            for q, vals in self.amplitudes[dof].items():
+                unit = vals["unit"]
+                lines.append(
+                    f"{dof:<8}{q:<14}{unit:<9}{vals['rms']:>10.4g}{vals['significant']:>10.4g}"
+                    f"{vals['highest_tenth']:>11.4g}{vals['most_probable_max']:>10.4g}"
+                )
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        """JSON-serialisable summary (RAOs as amplitude and phase)."""
+        return {
+            "body": self.body.to_dict(),
+            "sea": self.sea,
+            "heading_deg": math.degrees(self.heading),
+            "spread_s": self.spread,
+            "duration_s": self.duration,
+            "source": self.source,
+            "cutoff_rad_s": self.cutoff,
+            "hs_analysed_m": self.hs,
+            "hydrostatics": self.hydrostatics,
+            "natural_periods_s": self.natural_periods,
+            "amplitudes": self.amplitudes,
+            "omega": self.omega.tolist(),
+            "wave_spectrum": self.wave_spectrum.tolist(),
+            "rao_amplitude": {d: np.abs(self.rao[:, j]).tolist() for j, d in enumerate(DOF_NAMES)},
+            "rao_phase_deg": {d: np.degrees(np.angle(self.rao[:, j])).tolist() for j, d in enumerate(DOF_NAMES)},
+            "response_spectra": {d: self.response_spectra[:, j].tolist() for j, d in enumerate(DOF_NAMES)},
+            "moments": {d: dict(zip(("m0", "m2", "m4", "m6", "m8"), self.moments[j].tolist())) for j, d in enumerate(DOF_NAMES)},
+        }
+
+
+def analysis_grid(wp: float, cutoff: float | None = None, n: int = N_FREQUENCIES, w_max: float | None = None):
+    """The analysis grid ``linspace(0.2 w_p, w_c, n)`` and the cutoff ``w_c`` (module docstring)."""
+    if cutoff is None:
+        cutoff = CUTOFF_FACTOR * wp if w_max is None else min(CUTOFF_FACTOR * wp, w_max)
+    cutoff = float(cutoff)
+    lo = LOW_FACTOR * wp
+    if not (math.isfinite(cutoff) and cutoff > lo):
+        raise ValueError(f"cutoff {cutoff!r} rad/s must exceed the lowest analysed frequency {lo:.4g} rad/s")
+    if n < 10:
+        raise ValueError(f"need at least 10 frequencies, got {n}")
+    return np.linspace(lo, cutoff, n), cutoff
+
+
+def motion_coefficients(body: Body, omega, source: str = "closed-form", g: float = GRAVITY, bem_frequencies: int | None = 40, **bem):
+    """``(coeffs on omega, viscous damping matrix, natural frequencies)`` for an analysis.
+
+    The natural frequencies (and so the viscous damping) come from a broad grid; with Capytaine the
+    BEM runs on ``bem_frequencies`` points spanning the analysis grid and the natural frequencies
+    and is interpolated (``None``: solve at every analysis frequency).
+    """
+    omega = np.asarray(omega, dtype=float)
+    if source == "closed-form":
+        coeffs = closed_form(body, omega, g)
+        wide = closed_form(body, np.linspace(0.05, 8.0, 400), g)
+    else:
+        wn = natural_frequencies(body, closed_form(body, np.linspace(0.05, 8.0, 400), g), g)
+        hi = max([omega[-1]] + [1.3 * v for v in wn.values() if np.isfinite(v)])
+        lo = min([omega[0]] + [0.7 * v for v in wn.values() if np.isfinite(v)])
+        if bem_frequencies is None:
+            grid = np.unique(np.r_[omega, np.linspace(lo, hi, 20)])
+        else:
+            grid = np.linspace(lo, hi, int(bem_frequencies))
+        wide = coefficients(body, grid, source, g, **bem)
+        coeffs = wide.interpolate(omega)
+    bv = viscous_damping_matrix(body, wide, g)
+    return coeffs, bv, natural_frequencies(body, wide, g)
+
+
+def analyze(
+    body: Body,
+    hs: float | None = None,
+    tp: float | None = None,
+    gamma: float | None = None,
+    spectrum: tuple | None = None,
+    heading: float = 0.0,
+    spread: float | None = None,
+    duration: float = DEFAULT_DURATION,
+    n_frequencies: int = N_FREQUENCIES,
+    cutoff: float | None = None,
+    source: str = "closed-form",
+    g: float = GRAVITY,
+    **bem,
+) -> BuoyAnalysis:
+    """Six-DOF analysis of ``body`` in a sea given either by ``hs, tp`` (Pierson-Moskowitz, or
+    JONSWAP with ``gamma``) or by a tabulated ``spectrum = (omega, S)``; ``heading`` in rad (waves
+    travelling toward it), ``spread`` the cos-2s exponent (None: long-crested), ``duration`` (s)
+    for the most probable maxima."""
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be positive, got {duration!r}")
+    if not math.isfinite(heading):
+        raise ValueError(f"heading must be finite, got {heading!r}")
+    if spectrum is not None:
+        if hs is not None or tp is not None:
+            raise ValueError("give either hs/tp or a spectrum, not both")
+        ws, ss = check_spectrum(*spectrum)
+        wp = float(ws[np.argmax(ss)])
+        omega, cutoff = analysis_grid(wp, cutoff, n_frequencies, w_max=float(ws[-1]))
+        S = np.interp(omega, ws, ss, left=0.0, right=0.0)
+        sea = {"kind": "tabulated", "peak_omega": wp, "description": f"tabulated spectrum (peak {2 * math.pi / wp:.2f} s)"}
+    else:
+        if hs is None or tp is None:
+            raise ValueError("give hs and tp (or a spectrum)")
+        gam = 1.0 if gamma is None else float(gamma)
+        S_fn = lambda w: jonswap(w, hs, tp, gam)  # noqa: E731 - validates hs, tp, gamma
+        S_fn(np.array([1.0]))
+        wp = 2 * math.pi / tp
+        omega, cutoff = analysis_grid(wp, cutoff, n_frequencies)
+        S = S_fn(omega)
+        kind = "Pierson-Moskowitz" if gam == 1.0 else f"JONSWAP gamma={gam:g}"
+        sea = {"kind": kind, "hs": hs, "tp": tp, "gamma": gam, "description": f"{kind} Hs={hs:g} m Tp={tp:g} s"}
+
+    hs_dict = hydrostatics(body, g).to_dict()
+    coeffs, bv, wn = motion_coefficients(body, omega, source, g, **bem)
+    inline = solve_raos(body, coeffs, bv, g)
+    rao = directional_raos(inline, heading)
+    c2, s2 = spreading_factors(heading, spread)
+    factors = np.array([c2, s2, 1.0, s2, c2, 0.0])
+    # sway/roll respond like surge/pitch turned by the wave direction (axial symmetry)
+    resp = np.abs(inline[:, [0, 0, 2, 4, 4, 5]]) ** 2 * S[:, None] * factors[None, :]
+    powers = np.array([0, 2, 4, 6, 8])
+    moments = np.trapezoid(omega[None, :, None] ** powers[:, None, None] * resp[None], omega, axis=1).T  # (6, 5)
+
+    amplitudes = {}
+    for j, dof in enumerate(DOF_NAMES):
+        rot = j >= 3
+        names = QUANTITIES["rotation" if rot else "translation"]
+        units = ("deg", "deg/s", "deg/s^2") if rot else ("m", "m/s", "m/s^2", "m/s^3")
+        scale = math.degrees(1.0) if rot else 1.0
+        amplitudes[dof] = {}
+        for q, (name, unit) in enumerate(zip(names, units)):
+            a = probable_amplitudes(moments[j, q], moments[j, q + 1], duration)
+            vals = {k: (v * scale if k != "tz" else v) for k, v in a.items()}
+            vals["unit"] = unit
+            amplitudes[dof][name] = vals
+    periods = {k: (2 * math.pi / v if np.isfinite(v) else None) for k, v in wn.items()}
+    return BuoyAnalysis(
+        body=body,
+        omega=omega,
+        wave_spectrum=S,
+        rao=rao,
+        rao_inline=inline,
+        response_spectra=resp,
+        moments=moments,
+        amplitudes=amplitudes,
+        hydrostatics=hs_dict,
+        natural_periods=periods,
+        cutoff=cutoff,
+        heading=float(heading),
+        spread=spread,
+        duration=float(duration),
+        source=source,
+        sea=sea,
+    )

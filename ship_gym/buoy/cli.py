@@ -1,0 +1,190 @@
+"""``ship-gym buoy analyze``: the six-DOF buoy analysis from the command line.
+
+    ship-gym buoy analyze --preset spar-10m --hs 2 --tp 8 --gamma 3.3 --out results/
+    python -m ship_gym.buoy.cli analyze --body my_buoy.toml --spectrum-file measured.txt --units hz
+
+prints the table of probable amplitudes and writes ``<out>/<name>_analysis.json``,
+``<name>_rao.png`` and ``<name>_response_spectra.png`` (each written to a temporary file, then renamed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+
+import numpy as np
+
+
+def add_buoy_parser(subparsers) -> argparse.ArgumentParser:
+    """Add the ``buoy`` command (with its ``analyze`` subcommand) to an argparse subparsers object."""
+    buoy = subparsers.add_parser("buoy", help="six-DOF buoy design and analysis")
+    sub = buoy.add_subparsers(dest="buoy_command", required=True)
+    p = sub.add_parser("analyze", help="RAOs, response spectra and probable amplitudes of a buoy in a sea state")
+    body = p.add_mutually_exclusive_group(required=True)
+    body.add_argument("--preset", help="spar-10m, spar-27m or toroid-2m")
+    body.add_argument("--body", help="body description file (.toml or .json)")
+    p.add_argument("--hs", type=float, help="significant wave height, m")
+    p.add_argument("--tp", type=float, help="peak period, s")
+    p.add_argument("--gamma", type=float, default=None, help="JONSWAP peak enhancement (omit or 1: Pierson-Moskowitz)")
+    p.add_argument("--spectrum-file", help="measured spectrum: two columns, frequency and density")
+    p.add_argument("--units", choices=("rad", "hz"), default="rad", help="spectrum file columns: omega [rad/s], S [m^2 s/rad] (rad) or f [Hz], S [m^2/Hz] (hz)")
+    p.add_argument("--heading", type=float, default=0.0, help="direction the waves travel toward, deg from the buoy x axis")
+    p.add_argument("--spread", type=float, default=None, help="cos-2s spreading exponent s (omit: long-crested)")
+    p.add_argument("--duration", type=float, default=3.0, help="duration for the most probable maxima, hours")
+    p.add_argument("--cutoff", type=float, default=None, help="high-frequency cutoff, rad/s (default 4 w_p)")
+    p.add_argument("--frequencies", type=int, default=200, help="number of analysis frequencies")
+    p.add_argument("--source", choices=("closed-form", "capytaine"), default="closed-form", help="hydrodynamic coefficients")
+    p.add_argument("--out", default=".", help="output directory")
+    p.add_argument("--no-plots", action="store_true", help="write the JSON only")
+    p.set_defaults(func=run_analyze)
+    return buoy
+
+
+def _clean(obj):
+    """JSON-safe copy: NaN/inf become null, numpy scalars floats."""
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
+
+
+def _atomic_write(path: str, write) -> None:
+    d = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=os.path.splitext(path)[1])
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def write_plots(result, out_dir: str, stem: str) -> list[str]:
+    """RAO and response-spectrum figures (matplotlib Agg)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .geometry import DOF_NAMES
+
+    w = result.omega
+    paths = []
+    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for j, dof in enumerate(DOF_NAMES):
+        amp = np.abs(result.rao[:, j])
+        if not np.any(amp > 0):
+            continue
+        if j < 3:
+            axes[0].plot(w, amp, label=dof)
+        else:
+            axes[1].plot(w, np.degrees(amp), label=dof)
+    axes[0].set_ylabel("translation RAO (m/m)")
+    axes[1].set_ylabel("rotation RAO (deg/m)")
+    axes[1].set_xlabel("wave frequency (rad/s)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend()
+    axes[0].set_title(f"{result.body.name}: RAOs at heading {math.degrees(result.heading):.0f} deg ({result.source})")
+    fig.tight_layout()
+    p = os.path.join(out_dir, f"{stem}_rao.png")
+    _atomic_write(p, lambda fh: fig.savefig(fh, format="png", dpi=110))
+    plt.close(fig)
+    paths.append(p)
+
+    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    axes[0].plot(w, result.wave_spectrum, "k--", label="waves")
+    for j, dof in enumerate(DOF_NAMES):
+        s = result.response_spectra[:, j]
+        if not np.any(s > 0):
+            continue
+        if j < 3:
+            axes[0].plot(w, s, label=dof)
+        else:
+            axes[1].plot(w, s * math.degrees(1) ** 2, label=dof)
+    axes[0].set_ylabel("S (m^2 s/rad)")
+    axes[1].set_ylabel("S (deg^2 s/rad)")
+    axes[1].set_xlabel("frequency (rad/s)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend()
+    axes[0].set_title(f"{result.body.name}: response spectra, {result.sea.get('description', '')}")
+    fig.tight_layout()
+    p = os.path.join(out_dir, f"{stem}_response_spectra.png")
+    _atomic_write(p, lambda fh: fig.savefig(fh, format="png", dpi=110))
+    plt.close(fig)
+    paths.append(p)
+    return paths
+
+
+def run_analyze(args) -> int:
+    """Run ``buoy analyze``; bad input raises ``SystemExit`` with a one-line message."""
+    from .analysis import analyze, load_spectrum_file
+    from .geometry import load_body, preset
+
+    try:
+        body = preset(args.preset) if args.preset else load_body(args.body)
+        spectrum = None
+        if args.spectrum_file:
+            if args.hs is not None or args.tp is not None:
+                raise ValueError("give either --hs/--tp or --spectrum-file, not both")
+            spectrum = load_spectrum_file(args.spectrum_file, args.units)
+        elif args.hs is None or args.tp is None:
+            raise ValueError("give --hs and --tp, or --spectrum-file")
+        result = analyze(
+            body,
+            hs=args.hs,
+            tp=args.tp,
+            gamma=args.gamma,
+            spectrum=spectrum,
+            heading=math.radians(args.heading),
+            spread=args.spread,
+            duration=args.duration * 3600.0,
+            n_frequencies=args.frequencies,
+            cutoff=args.cutoff,
+            source=args.source,
+        )
+    except (ValueError, ImportError) as exc:
+        raise SystemExit(f"ship-gym buoy analyze: error: {exc}") from None
+    print(result.table())
+    print("natural periods (s): " + ", ".join(f"{k} {v:.3f}" if v else f"{k} -" for k, v in result.natural_periods.items()))
+    try:
+        os.makedirs(args.out, exist_ok=True)
+    except OSError as exc:
+        raise SystemExit(f"ship-gym buoy analyze: error: cannot create {args.out!r}: {exc.strerror}") from None
+    stem = body.name.replace(os.sep, "_")
+    path = os.path.join(args.out, f"{stem}_analysis.json")
+    payload = json.dumps(_clean(result.to_dict()), indent=1, allow_nan=False).encode()
+    _atomic_write(path, lambda fh: fh.write(payload))
+    written = [path]
+    if not args.no_plots:
+        written += write_plots(result, args.out, stem)
+    print("wrote " + ", ".join(written))
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m ship_gym.buoy.cli", description="six-DOF buoy design and analysis")
+    sub = parser.add_subparsers(dest="command", required=True)
+    buoy = add_buoy_parser(sub)
+    # allow both "python -m ship_gym.buoy.cli analyze ..." and "... buoy analyze ..."
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] != "buoy":
+        argv = ["buoy"] + argv
+    args = parser.parse_args(argv)
+    del buoy
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

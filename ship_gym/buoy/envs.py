@@ -1,0 +1,407 @@
+"""Buoy-motion estimation environments: ``BuoyEstimate-v0`` and ``BuoyPredict-v0``.
+
+Description
+    A free-floating axisymmetric buoy (default the ``toroid-2m`` preset) moves in a random
+    short-crested JONSWAP sea; its six-DOF motion is the random-phase superposition of
+    :mod:`ship_gym.buoy.timedomain` through the RAOs of :mod:`ship_gym.buoy.analysis`. A strap-down
+    motion package at the CG samples three accelerometers (with the gravity component that roll and
+    pitch put on them) and three rate gyros, with per-episode bias and white noise, every ``dt``.
+    The estimator recovers the motion from these samples alone, as the seed's buoy users did.
+
+Spaces
+    Observation: ``Box((6,), float32)``, the IMU sample
+    ``[f_x, f_y, f_z (m/s^2, f_z ~ g), p, q, r (rad/s)]`` in body axes.
+    Action, ``BuoyEstimate-v0``: ``Box((6,), float32)``, the estimate of
+    ``[surge, sway, heave (m), roll, pitch, yaw (rad)]`` at the time of the last observation,
+    bounds +-30 m and +-pi rad. ``BuoyPredict-v0``: ``Box((1,), float32)``, the prediction of the
+    heave ``horizon`` seconds (``h = horizon / dt`` steps) after the last observation, +-30 m.
+
+Rewards
+    Estimate: ``-sum_j w_j (a_j - x_j)^2`` against the true displacement/angle at the time of the
+    observation the action answered (``weights`` default ``(1, 1, 1, 1, 1, 1)`` in m^2 and rad^2).
+    Predict: as the ship ids, the prediction made with observation ``k`` is paid exactly h steps
+    later, by the step that receives the action answering observation ``k + h`` (the step whose
+    true state it predicted): ``r = -(a_k - z(t_{k+h}))^2``; the first ``h`` steps of an episode
+    pay 0 and the last h predictions of an episode are never paid.
+
+Starting state
+    Per episode: ``Hs ~ U(hs_range)``, ``Tp ~ U(tp_range)``, mean wave direction ``~ U(0, 2 pi)``,
+    ``n_components`` components on equal bins of ``[0.5, 4] w_p`` each at a random point of its
+    bin with a random phase and a direction drawn from the cos-2s spreading (``spread``; None for
+    long-crested); IMU biases ``~ N(0, bias^2)``. All draws use the env's ``np_random`` (one
+    generator per sub-env in the vector env, seeded ``seed + i``, so ``make_vec(id, num_envs=1)``
+    reproduces ``make(id)``); noise is drawn in blocks of 256 samples.
+
+Info
+    ``state``: true ``[x, y, z, phi, theta, psi, and their rates]`` (12,) at the time of the
+    returned observation; ``sea``: ``[Hs, Tp, heading, spread or 0, w (K), a (K), phase (K),
+    direction (K)]`` (privileged); Predict also ``target``: the heave ``horizon`` s later (what the
+    prediction made now will be scored against). Vector infos carry ``"_key"`` masks.
+
+Episode end
+    No termination; truncation after ``max_episode_steps`` (600 steps = 300 s at dt = 0.5 s),
+    by ``TimeLimit`` for ``gym.make`` and by the vector env itself. The vector env autoresets in
+    NEXT_STEP mode (the step after a done resets that sub-env, ignores its action, pays 0).
+
+Arguments
+    ``body`` (preset name, :class:`~ship_gym.buoy.geometry.Body` or mapping), ``dt``,
+    ``hs_range``, ``tp_range``, ``gamma``, ``spread``, ``n_components``, ``accel_noise``,
+    ``accel_bias``, ``gyro_noise``, ``gyro_bias``, ``source`` (hydrodynamics), ``weights``
+    (Estimate), ``horizon`` (Predict); the vector env adds ``num_envs`` and ``max_episode_steps``.
+
+Version history
+    v0: initial version.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ..waves import jonswap
+from .analysis import motion_coefficients, solve_raos
+from .geometry import Body, body_from_dict, preset
+from .timedomain import IMUModel, bins, component_coefficients, imu_clean, sample_spread_directions
+
+MAX_EPISODE_STEPS = 600
+NOISE_BLOCK = 256
+DISPLACEMENT_BOUND = 30.0
+OBS_BOUND = np.array([100.0, 100.0, 100.0, 20.0, 20.0, 20.0], dtype=np.float32)
+RAO_GRID = np.linspace(0.02, 10.0, 600)
+
+
+@dataclass(frozen=True)
+class BuoyEnvConfig:
+    """Physical parameters of a buoy env (shared by the single and the vector env and the baselines)."""
+
+    body: Body
+    dt: float = 0.5
+    hs_range: tuple = (0.5, 4.0)
+    tp_range: tuple = (5.0, 14.0)
+    gamma: float = 3.3
+    spread: float | None = 10.0
+    n_components: int = 48
+    imu: IMUModel = field(default_factory=IMUModel)
+    source: str = "closed-form"
+    weights: tuple = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+    horizon: float = 2.0
+    rao_grid: np.ndarray = field(default=None, repr=False, compare=False)
+    rao_inline: np.ndarray = field(default=None, repr=False, compare=False)
+
+    @property
+    def horizon_steps(self) -> int:
+        return int(round(self.horizon / self.dt))
+
+    @property
+    def sea_size(self) -> int:
+        return 4 + 4 * self.n_components
+
+
+def make_config(
+    body="toroid-2m",
+    dt: float = 0.5,
+    hs_range=(0.5, 4.0),
+    tp_range=(5.0, 14.0),
+    gamma: float = 3.3,
+    spread: float | None = 10.0,
+    n_components: int = 48,
+    accel_noise: float = 0.01,
+    accel_bias: float = 0.02,
+    gyro_noise: float = 0.002,
+    gyro_bias: float = 0.005,
+    source: str = "closed-form",
+    weights=(1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+    horizon: float = 2.0,
+) -> BuoyEnvConfig:
+    """Validate the env arguments and compute the RAOs on :data:`RAO_GRID`."""
+    if isinstance(body, str):
+        body = preset(body)
+    elif isinstance(body, dict):
+        body = body_from_dict(body)
+    elif not isinstance(body, Body):
+        raise ValueError(f"body must be a preset name, a Body or a mapping, got {type(body).__name__}")
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be positive, got {dt!r}")
+    for name, rng in (("hs_range", hs_range), ("tp_range", tp_range)):
+        lo, hi = (float(v) for v in rng)
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
+            raise ValueError(f"{name} must be (low, high) with 0 < low <= high, got {rng!r}")
+    if spread is not None and not (math.isfinite(spread) and spread > 0):
+        raise ValueError(f"spread must be positive or None, got {spread!r}")
+    if int(n_components) < 1:
+        raise ValueError(f"n_components must be >= 1, got {n_components!r}")
+    w = np.asarray(weights, dtype=float)
+    if w.shape != (6,) or not np.all(np.isfinite(w)) or np.any(w < 0):
+        raise ValueError(f"weights must be 6 non-negative numbers, got {weights!r}")
+    h = horizon / dt
+    if not (math.isfinite(horizon) and horizon > 0 and abs(h - round(h)) < 1e-9):
+        raise ValueError(f"horizon {horizon!r} s is not a positive whole number of steps of dt = {dt} s")
+    jonswap(np.array([1.0]), 1.0, 10.0, gamma)  # validates gamma
+    imu = IMUModel(accel_noise, accel_bias, gyro_noise, gyro_bias)
+    coeffs, bv, _ = motion_coefficients(body, RAO_GRID, source)
+    inline = solve_raos(body, coeffs, bv)
+    return BuoyEnvConfig(
+        body=body,
+        dt=float(dt),
+        hs_range=tuple(float(v) for v in hs_range),
+        tp_range=tuple(float(v) for v in tp_range),
+        gamma=float(gamma),
+        spread=None if spread is None else float(spread),
+        n_components=int(n_components),
+        imu=imu,
+        source=source,
+        weights=tuple(float(v) for v in w),
+        horizon=float(horizon),
+        rao_grid=RAO_GRID,
+        rao_inline=inline,
+    )
+
+
+class _BuoyCore:
+    """Batched simulator of ``n`` buoys; every draw from the sub-env's own generator."""
+
+    def __init__(self, config: BuoyEnvConfig, n: int):
+        self.cfg = config
+        self.n = n
+        K = config.n_components
+        self.rngs: list[np.random.Generator] = [None] * n
+        self.k = np.zeros(n, dtype=np.int64)
+        self.omega = np.ones((n, K))
+        self.coeffs = np.zeros((n, K, 6), dtype=complex)
+        self.bias = np.zeros((n, 6))
+        self.noise = np.zeros((n, NOISE_BLOCK, 6))
+        self.sea = np.zeros((n, config.sea_size))
+        self.pred = np.zeros((n, max(config.horizon_steps, 1)))
+
+    def reset_one(self, i: int) -> None:
+        cfg, rng = self.cfg, self.rngs[i]
+        K = cfg.n_components
+        hs = rng.uniform(*cfg.hs_range)
+        tp = rng.uniform(*cfg.tp_range)
+        heading = rng.uniform(0.0, 2 * np.pi)
+        wp = 2 * np.pi / tp
+        centres, dw = bins(0.5 * wp, 4.0 * wp, K)
+        omega = centres + rng.uniform(-0.5, 0.5, K) * dw
+        amp = np.sqrt(2.0 * jonswap(omega, hs, tp, cfg.gamma) * dw)
+        phase = rng.uniform(0.0, 2 * np.pi, K)
+        direction = sample_spread_directions(rng, K, heading, cfg.spread)
+        self.bias[i] = rng.normal(0.0, 1.0, 6) * cfg.imu.bias_std
+        self.noise[i] = rng.normal(0.0, 1.0, (NOISE_BLOCK, 6))
+        self.omega[i] = omega
+        self.coeffs[i] = component_coefficients(omega, amp, phase, direction, cfg.rao_grid, cfg.rao_inline)
+        self.sea[i] = np.concatenate([[hs, tp, heading, cfg.spread or 0.0], omega, amp, phase, direction])
+        self.k[i] = 0
+        self.pred[i] = 0.0
+
+    def seed(self, i: int, rng: np.random.Generator) -> None:
+        self.rngs[i] = rng
+
+    def kinematics(self, t: np.ndarray, orders=(0, 1, 2)):
+        e = np.exp(1j * self.omega * t[:, None])
+        iw = 1j * self.omega
+        out = []
+        for order in orders:
+            out.append(np.real(np.einsum("nk,nkj->nj", e * iw**order, self.coeffs)))
+        return out
+
+    def observe(self):
+        """IMU samples, true states and future heave at the current step of every sub-env."""
+        t = self.k * self.cfg.dt
+        disp, vel, acc = self.kinematics(t)
+        block = self.k % NOISE_BLOCK
+        refill = np.nonzero((block == 0) & (self.k > 0))[0]
+        for i in refill:  # once every NOISE_BLOCK steps per sub-env
+            self.noise[i] = self.rngs[i].normal(0.0, 1.0, (NOISE_BLOCK, 6))
+        noise = self.noise[np.arange(self.n), block] * self.cfg.imu.noise_std
+        obs = imu_clean(disp, vel, acc) + self.bias + noise
+        state = np.concatenate([disp, vel], axis=1)
+        (future,) = self.kinematics(t + self.cfg.horizon, orders=(0,))
+        return obs.astype(np.float32), state, future[:, 2]
+
+
+def _check_action(action, shape) -> np.ndarray:
+    a = np.asarray(action, dtype=float)
+    if a.shape != shape:
+        raise ValueError(f"action must have shape {shape}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError("action contains NaN or infinite values")
+    return a
+
+
+class _BuoyEnvBase(gym.Env):
+    metadata = {"render_modes": []}
+    predict = False
+
+    def __init__(self, render_mode=None, **kwargs):
+        if render_mode is not None:
+            raise ValueError("buoy envs do not render")
+        self.config = make_config(**kwargs)
+        self._core = _BuoyCore(self.config, 1)
+        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, dtype=np.float32)
+        if self.predict:
+            self.action_space = spaces.Box(-DISPLACEMENT_BOUND, DISPLACEMENT_BOUND, (1,), dtype=np.float32)
+        else:
+            hi = np.array([DISPLACEMENT_BOUND] * 3 + [np.pi] * 3, dtype=np.float32)
+            self.action_space = spaces.Box(-hi, hi, dtype=np.float32)
+        self._weights = np.asarray(self.config.weights)
+        self._state = None
+
+    def _info(self, state, future):
+        info = {"state": state[0].copy(), "sea": self._core.sea[0].copy()}
+        if self.predict:
+            info["target"] = float(future[0])
+        return info
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self._core.seed(0, self.np_random)
+        self._core.reset_one(0)
+        obs, state, future = self._core.observe()
+        self._state = state
+        return obs[0], self._info(state, future)
+
+    def step(self, action):
+        if self._state is None:
+            raise RuntimeError("call reset() before step()")
+        core = self._core
+        if self.predict:
+            a = _check_action(action, (1,))
+            h = self.config.horizon_steps
+            # As the ship ids: step t pays the prediction made at t - h against the heave at
+            # observation t (the state this step's action answers), exactly h steps later.
+            k, slot = core.k[0], core.k[0] % h
+            reward = -float((core.pred[0, slot] - self._state[0, 2]) ** 2) if k >= h else 0.0
+            core.pred[0, slot] = a[0]
+            core.k += 1
+            obs, state, future = core.observe()
+        else:
+            a = _check_action(action, (6,))
+            reward = -float(np.sum(self._weights * (a - self._state[0, :6]) ** 2))
+            core.k += 1
+            obs, state, future = core.observe()
+        self._state = state
+        return obs[0], reward, False, False, self._info(state, future)
+
+
+class BuoyEstimateEnv(_BuoyEnvBase):
+    __doc__ = __doc__
+    predict = False
+
+
+class BuoyPredictEnv(_BuoyEnvBase):
+    __doc__ = __doc__
+    predict = True
+
+
+class _BuoyVectorEnvBase(VectorEnv):
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+    predict = False
+
+    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = MAX_EPISODE_STEPS, render_mode=None, **kwargs):
+        if render_mode is not None:
+            raise ValueError("buoy envs do not render")
+        if int(num_envs) < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs!r}")
+        if max_episode_steps is not None and int(max_episode_steps) < 1:
+            raise ValueError(f"max_episode_steps must be >= 1 or None, got {max_episode_steps!r}")
+        self.num_envs = int(num_envs)
+        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        self.config = make_config(**kwargs)
+        self._core = _BuoyCore(self.config, self.num_envs)
+        self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, dtype=np.float32)
+        if self.predict:
+            self.single_action_space = spaces.Box(-DISPLACEMENT_BOUND, DISPLACEMENT_BOUND, (1,), dtype=np.float32)
+        else:
+            hi = np.array([DISPLACEMENT_BOUND] * 3 + [np.pi] * 3, dtype=np.float32)
+            self.single_action_space = spaces.Box(-hi, hi, dtype=np.float32)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._weights = np.asarray(self.config.weights)
+        self._state = None
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+
+    def _infos(self, state, future):
+        n = self.num_envs
+        ones = np.ones(n, dtype=bool)
+        info = {"state": state.copy(), "_state": ones, "sea": self._core.sea.copy(), "_sea": ones.copy()}
+        if self.predict:
+            info["target"] = future.copy()
+            info["_target"] = ones.copy()
+        return info
+
+    def _seed(self, seed):
+        n = self.num_envs
+        if seed is None:
+            seeds = [None] * n
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"need {n} seeds, got {len(seeds)}")
+        for i, s in enumerate(seeds):
+            self._core.seed(i, seeding.np_random(s)[0])
+        self._np_random = self._core.rngs[0]
+
+    def reset(self, *, seed=None, options=None):
+        mask = None if not options else options.get("reset_mask")
+        if seed is not None or self._core.rngs[0] is None:
+            self._seed(seed)
+        idx = range(self.num_envs) if mask is None else np.nonzero(np.asarray(mask, dtype=bool))[0]
+        for i in idx:
+            self._core.reset_one(i)
+        self._autoreset[list(idx)] = False
+        obs, state, future = self._core.observe()
+        self._state = state
+        return obs, self._infos(state, future)
+
+    def step(self, actions):
+        if self._state is None:
+            raise RuntimeError("call reset() before step()")
+        core, n = self._core, self.num_envs
+        a = _check_action(actions, (n,) + self.single_action_space.shape)
+        reset_now = self._autoreset.copy()
+        live = ~reset_now
+        rewards = np.zeros(n)
+        if self.predict:
+            h = self.config.horizon_steps
+            rows = np.arange(n)
+            slot = core.k % h
+            paid = live & (core.k >= h)
+            rewards[paid] = -((core.pred[rows, slot] - self._state[:, 2]) ** 2)[paid]
+            core.pred[rows[live], slot[live]] = a[live, 0]
+            core.k[live] += 1
+        else:
+            err = np.sum(self._weights * (a - self._state[:, :6]) ** 2, axis=1)
+            rewards[live] = -err[live]
+            core.k[live] += 1
+        for i in np.nonzero(reset_now)[0]:  # NEXT_STEP autoreset of finished sub-envs
+            core.reset_one(i)
+        obs, state, future = core.observe()
+        self._state = state
+        terminated = np.zeros(n, dtype=bool)
+        if self.max_episode_steps is None:
+            truncated = np.zeros(n, dtype=bool)
+        else:
+            truncated = live & (core.k >= self.max_episode_steps)
+        self._autoreset = terminated | truncated
+        return obs, rewards, terminated, truncated, self._infos(state, future)
+
+
+class BuoyEstimateVectorEnv(_BuoyVectorEnvBase):
+    """Native batched ``BuoyEstimate-v0`` (see :class:`BuoyEstimateEnv`)."""
+
+    predict = False
+
+
+class BuoyPredictVectorEnv(_BuoyVectorEnvBase):
+    """Native batched ``BuoyPredict-v0`` (see :class:`BuoyPredictEnv`)."""
+
+    predict = True

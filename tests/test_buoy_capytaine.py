@@ -1,0 +1,52 @@
+"""Closed-form coefficients against Capytaine (skips without the ``bem`` extra; results cached)."""
+
+import math
+
+import numpy as np
+import pytest
+
+cpt = pytest.importorskip("capytaine")
+
+from ship_gym.buoy.analysis import solve_raos  # noqa: E402
+from ship_gym.buoy.geometry import Body, Cylinder  # noqa: E402
+from ship_gym.buoy.hydrodynamics import capytaine_coefficients, closed_form, natural_frequencies, viscous_damping_matrix  # noqa: E402
+
+BODIES = {
+    "cylinder": (Body(parts=(Cylinder(1.0, 3.0),), draft=2.0, kg=0.8, gyradius_pitch=0.8, gyradius_yaw=0.7, name="cyl"), 0.25),
+    "spar": (Body(parts=(Cylinder(0.5, 11.0),), draft=10.0, kg=3.0, gyradius_pitch=3.0, gyradius_yaw=0.35, name="spar"), 0.4),
+}
+RAO_TOLERANCE = 0.08  # max |RAO_closed - RAO_bem| in heave, relative to max(1, peak RAO)
+
+
+@pytest.fixture(scope="module")
+def results():
+    # BEM results are cached under $SHIP_GYM_CACHE/capytaine (default ~/.cache/ship-gym/capytaine)
+    out = {}
+    for name, (body, h) in BODIES.items():
+        grid = np.linspace(0.3, 2.8, 8)
+        bem = capytaine_coefficients(body, grid, panel_size=h, n_theta=16)
+        out[name] = (body, closed_form(body, grid), bem)
+    return out
+
+
+@pytest.mark.parametrize("name", sorted(BODIES))
+def test_heave_natural_period_within_3_percent(results, name):
+    body, cf, bem = results[name]
+    t_cf = 2 * math.pi / natural_frequencies(body, cf)["heave"]
+    t_bem = 2 * math.pi / natural_frequencies(body, bem)["heave"]
+    assert t_cf == pytest.approx(t_bem, rel=0.03)
+
+
+@pytest.mark.parametrize("name", sorted(BODIES))
+def test_heave_rao_shape(results, name):
+    body, cf, bem = results[name]
+    bv = viscous_damping_matrix(body, bem)  # the same viscous damping for both sources
+    r_cf = np.abs(solve_raos(body, cf, bv)[:, 2])
+    r_bem = np.abs(solve_raos(body, bem, bv)[:, 2])
+    assert np.max(np.abs(r_cf - r_bem)) < RAO_TOLERANCE * max(1.0, r_bem.max())
+
+
+def test_cache_round_trip(results):
+    body, _, bem = results["cylinder"]
+    again = capytaine_coefficients(body, bem.omega, panel_size=0.25, n_theta=16)
+    np.testing.assert_array_equal(again.added_mass, bem.added_mass)

@@ -1,0 +1,171 @@
+"""BuoyEstimate-v0 / BuoyPredict-v0: checkers, seeding, vector env, reward semantics, baselines."""
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env, data_equivalence
+
+from ship_gym.buoy.registration import BUOY_ENV_IDS, register_buoy_envs
+
+
+@pytest.fixture(scope="module", autouse=True)
+def registered():
+    register_buoy_envs()
+    assert all(i in gym.registry for i in BUOY_ENV_IDS)
+    assert register_buoy_envs() == []  # idempotent
+
+
+@pytest.mark.parametrize("env_id", BUOY_ENV_IDS)
+def test_gymnasium_and_sb3_check_env(env_id):
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warnings.filterwarnings("ignore", message=".*normalized")  # physical bounds, not [-1, 1]
+        check_env(gym.make(env_id).unwrapped)
+        sb3_check_env(gym.make(env_id).unwrapped)
+
+
+def _rollout(env, seed, n=50):
+    obs, info = env.reset(seed=seed)
+    out = [(obs, info["state"])]
+    for _ in range(n):
+        obs, r, term, trunc, info = env.step(np.zeros(env.action_space.shape, np.float32))
+        out.append((obs, r, info["state"]))
+    return out
+
+
+@pytest.mark.parametrize("env_id", BUOY_ENV_IDS)
+def test_same_seed_same_trajectory(env_id):
+    a = _rollout(gym.make(env_id), 7)
+    b = _rollout(gym.make(env_id), 7)
+    assert data_equivalence(a, b)
+    c = _rollout(gym.make(env_id), 8)
+    assert not data_equivalence(a, c)
+
+
+@pytest.mark.parametrize("env_id", BUOY_ENV_IDS)
+def test_make_vec_one_env_reproduces_make(env_id):
+    env = gym.make(env_id)
+    venv = gym.make_vec(env_id, num_envs=1)
+    assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+    o, i = env.reset(seed=3)
+    ov, iv = venv.reset(seed=3)
+    assert ov.dtype == np.float32 and o.dtype == np.float32
+    np.testing.assert_array_equal(ov[0], o)
+    np.testing.assert_array_equal(iv["state"][0], i["state"])
+    assert iv["_state"].all()
+    for _ in range(300):  # past a noise-block refill
+        act = env.action_space.sample()
+        o, r, _, _, i = env.step(act)
+        ov, rv, _, _, iv = venv.step(act[None])
+        np.testing.assert_array_equal(ov[0], o)
+        assert rv[0] == pytest.approx(r, rel=1e-12, abs=1e-12)
+
+
+@pytest.mark.parametrize("env_id", BUOY_ENV_IDS)
+def test_vector_env_truncates_and_autoresets(env_id):
+    venv = gym.make_vec(env_id, num_envs=3, max_episode_steps=5)
+    venv.reset(seed=0)
+    act = np.zeros(venv.action_space.shape, np.float32)
+    for k in range(5):
+        obs, r, term, trunc, info = venv.step(act)
+        assert trunc.all() == (k == 4) and not term.any()
+    sea_before = info["sea"].copy()
+    obs, r, term, trunc, info = venv.step(act)  # NEXT_STEP: the reset step
+    assert np.all(r == 0) and not trunc.any()
+    assert not np.allclose(info["sea"], sea_before)
+    assert venv.observation_space.shape == (3, 6)
+
+
+def test_bad_actions_and_kwargs():
+    env = gym.make("BuoyEstimate-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="NaN"):
+        env.step(np.array([np.nan, 0, 0, 0, 0, 0], np.float32))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(5, np.float32))
+    venv = gym.make_vec("BuoyPredict-v0", num_envs=2)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        venv.step(np.zeros((3, 1), np.float32))
+    with pytest.raises(ValueError, match="whole number of steps"):
+        gym.make("BuoyPredict-v0", horizon=1.3)
+    with pytest.raises(ValueError, match="unknown buoy preset"):
+        gym.make("BuoyEstimate-v0", body="raft")
+    with pytest.raises(ValueError, match="dt"):
+        gym.make_vec("BuoyEstimate-v0", num_envs=2, dt=-1.0)
+
+
+def test_estimate_reward_is_weighted_squared_error():
+    env = gym.make("BuoyEstimate-v0", weights=(1, 2, 3, 4, 5, 6)).unwrapped
+    _, info = env.reset(seed=1)
+    truth = info["state"][:6]
+    a = np.array([0.1, -0.2, 0.3, 0.01, 0.02, 0.0], np.float32)
+    _, r, _, _, _ = env.step(a)
+    assert r == pytest.approx(-np.sum(np.arange(1, 7) * (a.astype(float) - truth) ** 2))
+    _, info = env.reset(seed=1)
+    _, r, _, _, _ = env.step(info["state"][:6].astype(np.float32))
+    assert r == pytest.approx(0.0, abs=1e-10)
+
+
+def test_predict_reward_paid_h_steps_later():
+    env = gym.make("BuoyPredict-v0").unwrapped
+    h = env.config.horizon_steps
+    assert h == 4
+    _, info = env.reset(seed=2)
+    preds, targets, rewards, heave = [], [info["target"]], [], [info["state"][2]]
+    for k in range(30):
+        p = np.array([0.05 * k], np.float32)
+        preds.append(float(p[0]))
+        _, r, _, _, info = env.step(p)
+        rewards.append(r)
+        heave.append(info["state"][2])
+        targets.append(info["target"])
+    assert rewards[:h] == [0.0] * h
+    for t in range(h, 30):  # step t pays the prediction made at t - h against the heave at observation t
+        assert rewards[t] == pytest.approx(-((preds[t - h] - heave[t]) ** 2))
+        assert targets[t - h] == pytest.approx(heave[t])  # info["target"] is what the prediction is scored on
+    # perfect predictions from info["target"] earn zero
+    _, info = env.reset(seed=2)
+    total = 0.0
+    for _ in range(20):
+        _, r, _, _, info = env.step(np.array([info["target"]], np.float32))
+        total += r
+    assert total == pytest.approx(0.0, abs=1e-10)
+
+
+@pytest.mark.parametrize("env_id", BUOY_ENV_IDS)
+@pytest.mark.parametrize("name", ["buoy-kalman", "buoy-highpass"])
+def test_baselines_with_sb3_evaluate_policy(env_id, name):
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    from baselines.buoy import BUOY_BASELINE_NAMES, make_buoy_baseline
+
+    assert name in BUOY_BASELINE_NAMES
+    env = gym.make(env_id, max_episode_steps=120)
+    est = make_buoy_baseline(name, env_id)
+    mean, std = evaluate_policy(est, env, n_eval_episodes=2, deterministic=True, warn=False)
+    assert np.isfinite(mean) and mean <= 0
+
+
+def test_kalman_beats_doing_nothing_on_heave():
+    from baselines.buoy import make_buoy_baseline
+
+    venv = gym.make_vec("BuoyEstimate-v0", num_envs=16)
+    est = make_buoy_baseline("buoy-kalman", venv)
+    obs, info = venv.reset(seed=11)
+    state, start = None, np.ones(16, bool)
+    err, var = [], []
+    for k in range(300):
+        act, state = est.predict(obs, state, start)
+        start[:] = False
+        if k > 60:
+            err.append((act[:, 2] - info["state"][:, 2]) ** 2)
+            var.append(info["state"][:, 2] ** 2)
+        obs, _, _, _, info = venv.step(act)
+    assert np.mean(err) < 0.8 * np.mean(var)
+    with pytest.raises(ValueError, match="unknown buoy baseline"):
+        make_buoy_baseline("oracle", venv)
