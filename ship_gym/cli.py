@@ -178,8 +178,9 @@ def main(argv=None) -> int:
         print(f"ship-gym: error: {message}", file=sys.stderr)
         return 2
     except SystemExit as exc:
-        if isinstance(exc.code, str):
-            print(f"ship-gym: error: {exc.code}", file=sys.stderr)
+        if isinstance(exc.code, str):  # a subcommand's one-line error
+            message = exc.code if exc.code.startswith("ship-gym") else f"ship-gym: error: {exc.code}"
+            print(message, file=sys.stderr)
             return 2
         raise
     return int(status or 0)
