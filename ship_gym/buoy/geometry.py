@@ -63,6 +63,16 @@ def _gauss(lo: float, hi: float, n: int = _NQ) -> tuple[np.ndarray, np.ndarray]:
     return 0.5 * (hi - lo) * x + 0.5 * (hi + lo), 0.5 * (hi - lo) * w
 
 
+def _straight_nodes(part, lo: float, hi: float):
+    """Gauss nodes in z over ``[max(lo, bottom), min(hi, top)]`` of a part with straight sides."""
+    a, b = max(lo, part.bottom), min(hi, part.top)
+    if b <= a:
+        return (np.empty(0),) * 4
+    z, w = _gauss(a, b)
+    ri, ro = part.section(z)
+    return z, w, ri, ro
+
+
 @dataclass(frozen=True)
 class Cylinder:
     """Solid vertical cylinder of ``radius`` and ``height`` whose bottom is ``bottom`` above the keel."""
@@ -93,12 +103,7 @@ class Cylinder:
 
     def nodes(self, lo: float, hi: float):
         """Quadrature ``(z, w, r_i, r_o)`` for ``int f dz`` over the part between heights lo and hi."""
-        a, b = max(lo, self.bottom), min(hi, self.top)
-        if b <= a:
-            return (np.empty(0),) * 4
-        z, w = _gauss(a, b)
-        ri, ro = self.section(z)
-        return z, w, ri, ro
+        return _straight_nodes(self, lo, hi)
 
     def profile(self, top: float, h: float) -> np.ndarray:
         """Meridian ``(r, z)`` points of the outer surface from the axis at the bottom up to ``top``."""
@@ -147,12 +152,8 @@ class Frustum:
         return np.zeros_like(z), np.where(inside, self.radius(z), 0.0)
 
     def nodes(self, lo: float, hi: float):
-        a, b = max(lo, self.bottom), min(hi, self.top)
-        if b <= a:
-            return (np.empty(0),) * 4
-        z, w = _gauss(a, b)
-        ri, ro = self.section(z)
-        return z, w, ri, ro
+        """Quadrature ``(z, w, r_i, r_o)`` for ``int f dz`` over the part between heights lo and hi."""
+        return _straight_nodes(self, lo, hi)
 
     def profile(self, top: float, h: float) -> np.ndarray:
         zt = min(top, self.top)
