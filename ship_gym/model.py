@@ -272,6 +272,17 @@ def continuous_matrix(a: float, b: float, c: float, encounter_frequencies: np.nd
     return A
 
 
+def sea_independent_part(base: ShipModel, n_components: int) -> LinearGaussianModel:
+    """The discrete model of ``base``'s ship with ``n_components`` silent wave components (cached):
+    its H, Q, R and P0 are those of every sea with that many components."""
+    key = ("sea-independent", n_components)
+    if key not in base._cache:
+        base._cache[key] = base.replace(
+            amplitudes=np.zeros(n_components), frequencies=np.ones(n_components), phases=np.zeros(n_components), speed=0.0,
+        ).discretize()
+    return base._cache[key]
+
+
 def discretize_seas(base: ShipModel, amplitudes, frequencies, phases, speed, heading) -> LinearGaussianModel:
     """One discrete model per sea, batched: F ``(n, d, d)`` and m0 ``(n, d)``; H, Q, R, P0 shared.
 
@@ -283,13 +294,7 @@ def discretize_seas(base: ShipModel, amplitudes, frequencies, phases, speed, hea
     phases = np.asarray(phases, dtype=float)
     we = encounter_frequency(np.asarray(frequencies, dtype=float), np.asarray(speed, dtype=float)[..., None],
                              np.asarray(heading, dtype=float)[..., None])
-    n_comp = amplitudes.shape[-1]
-    key = ("sea-independent", n_comp)
-    if key not in base._cache:
-        base._cache[key] = base.replace(
-            amplitudes=np.zeros(n_comp), frequencies=np.ones(n_comp), phases=np.zeros(n_comp), speed=0.0,
-        ).discretize()
-    shared = base._cache[key]
+    shared = sea_independent_part(base, amplitudes.shape[-1])
     F = expm_batched(continuous_matrix(base.a, base.b, base.c, we) * base.dt)
     m0 = np.broadcast_to(shared.m0, (amplitudes.shape[0], shared.dim_x)).copy()
     if base.wave_prior_var == 0:

@@ -27,7 +27,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from threadpoolctl import ThreadpoolController
 
-from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel, discretize_seas, psd_sqrt, sea_vectors
+from ship_gym.model import (
+    SHIP_STATES, LinearGaussianModel, ShipModel, discretize_seas, psd_sqrt, sea_independent_part, sea_vectors,
+)
 from ship_gym.waves import IRREGULAR_SEA_COMPONENTS, PAPER_SEA, sample_irregular_sea, sample_random_sea
 
 CHUNK = 64
@@ -84,7 +86,7 @@ class ShipSimulator:
             # Per-episode seas: F and m0 per sub-environment, filled at every reset; H, Q, R, P0
             # do not depend on the sea (discretize_seas).
             n_comp = 3 if sea_kind == "random" else IRREGULAR_SEA_COMPONENTS
-            p = base_model.replace(amplitudes=np.zeros(n_comp), frequencies=np.ones(n_comp), phases=np.zeros(n_comp)).discretize()
+            p = sea_independent_part(base_model, n_comp)
             self.lgm = LinearGaussianModel(np.zeros((n,) + p.F.shape), p.H, p.Q, p.R, np.zeros((n, p.dim_x)), p.P0)
             self.sea = np.zeros((n, 2 + 4 * n_comp))
         self.dim_x = self.lgm.dim_x
@@ -121,7 +123,7 @@ class ShipSimulator:
         if self.sea_kind == "paper":
             return self.base_model
         params = {k: getattr(self.base_model, k) for k in ShipModel.__dataclass_fields__
-                  if k not in {"_cache", "amplitudes", "frequencies", "phases", "speed", "heading"}}
+                  if k != "_cache" and k not in PAPER_SEA}
         return ShipModel.from_sea_vector(self.sea[i], **params)
 
     # -- simulation -----------------------------------------------------------------------------
@@ -224,12 +226,11 @@ class ShipTaskMixin:
     """What the single env and the vector env of an id share: parameters, spaces, validation."""
 
     def _setup(self, sea: str, horizon: float | None, model_kwargs: dict):
-        self.base_model = ShipModel(**_model_params(model_kwargs)) if sea == "paper" else ShipModel(
-            **{**_model_params(model_kwargs), **{k: v for k, v in PAPER_SEA.items() if k not in model_kwargs}})
         if sea != "paper":
-            fixed = {"amplitudes", "frequencies", "phases", "speed", "heading"} & set(model_kwargs)
+            fixed = set(PAPER_SEA) & set(model_kwargs)
             if fixed:
                 raise ValueError(f"the {sea} sea draws {', '.join(sorted(fixed))} per episode: they cannot be set")
+        self.base_model = ShipModel(**_model_params(model_kwargs))
         self.sea_kind = sea
         self.horizon_steps = 0 if horizon is None else horizon_steps(horizon, self.base_model.dt)
         self.action_dim = SHIP_STATES if self.horizon_steps == 0 else 1
