@@ -1,0 +1,67 @@
+"""The SB3 ``PolicyPredictor`` wrapper that serves a trained network like any baseline filter.
+
+    action, state = est.predict(observation, state=None, episode_start=None, deterministic=True)
+
+``observation`` is the measurement batch ``(n_envs, 1)`` (or one unbatched ``(1,)``, answered
+unbatched as SB3 does); ``state`` is the recurrent state ``(n_envs, state_dim)`` float32 returned
+by the previous call (``None`` = every env at its episode start); rows where ``episode_start`` is
+True are reset to zeros -- the network's start state -- before the step. The action is
+``[q_hat, q'_hat](k|k)`` ``(n_envs, 2)`` on Estimate ids and the h-step prediction
+``q_hat(k+h|k)`` ``(n_envs, 1)`` on Predict ids, float32. Every row is computed independently,
+so a batch gives what one-env-at-a-time rollouts give.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+
+class LearnedEstimator:
+    """A trained network behind SB3's ``predict``; ``env_id`` names the id it was trained for."""
+
+    privileged = False
+
+    def __init__(self, net: torch.nn.Module, env_id: str, name: str | None = None, config: dict | None = None):
+        self.net = net.eval()
+        self.env_id = env_id
+        self.name = name or f"{net.arch}-{env_id}"
+        self.config = dict(config or {})
+        self.action_dim = int(net.out_dim)
+        self.state_dim = int(net.state_dim)
+
+    def __repr__(self) -> str:
+        return f"LearnedEstimator({self.name!r}, arch={self.net.arch!r}, env_id={self.env_id!r})"
+
+    def initial_state(self, n_envs: int) -> np.ndarray:
+        return np.zeros((n_envs, self.state_dim), dtype=np.float32)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        obs = np.asarray(observation, dtype=np.float32)
+        single = obs.ndim == 1
+        if single:
+            obs = obs[None]
+        if obs.ndim != 2 or obs.shape[1] != 1:
+            raise ValueError(f"observation must have shape (n_envs, 1) or (1,), got {np.shape(observation)}")
+        if not np.all(np.isfinite(obs)):
+            raise ValueError("observation contains NaN or inf")
+        n = obs.shape[0]
+        if state is None:
+            state = self.initial_state(n)
+        else:
+            state = np.array(state, dtype=np.float32, copy=True)
+            if state.shape != (n, self.state_dim):
+                raise ValueError(f"state must have shape ({n}, {self.state_dim}), got {state.shape}")
+        if episode_start is not None:
+            start = np.asarray(episode_start, dtype=bool).reshape(-1)
+            if start.shape != (n,):
+                raise ValueError(f"episode_start must have {n} entries, got shape {np.shape(episode_start)}")
+            state[start] = 0.0
+        with torch.no_grad():
+            y, new_state = self.net.step(torch.from_numpy(obs), torch.from_numpy(state))
+        action = y.numpy().astype(np.float32, copy=False)
+        new_state = new_state.numpy().astype(np.float32, copy=False)
+        return (action[0] if single else action), new_state
+
+
+__all__ = ["LearnedEstimator"]

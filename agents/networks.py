@@ -1,0 +1,304 @@
+"""The learned estimators: the seed's two networks, a GRU and a KalmanNet-style hybrid.
+
+Every network maps the measurement stream ``z(0), z(1), ...`` of one episode to one output per
+step: the state estimate ``x_hat(k|k) = [q, q']`` on Estimate ids, or the h-step prediction
+``z_hat(k+h|k)`` of the position on Predict ids. They share one recurrent interface:
+
+* ``state_dim`` and :meth:`initial_state` -- the recurrent state is one float tensor
+  ``(n, state_dim)`` that is all zeros at the start of an episode (what ``predict`` resets to);
+* :meth:`forward` ``(z (B, T, 1), state (B, state_dim)) -> (y (B, T, out_dim), state)`` runs a
+  sequence (training, truncated BPTT carries the returned state);
+* :meth:`step` ``(z (n, 1), state) -> (y (n, out_dim), state)`` is one step (``predict``).
+
+Inputs and outputs are in physical units; each network normalises internally with fixed
+per-channel scales (``z_scale``, ``y_scale``, buffers stored in the checkpoint): ``z~ = z / s_z``,
+``y = s_y * y~``. Scale-only normalisation (the signals are zero-mean) keeps the all-zero start
+state equal to the prior mean ``x(0) ~ N(0, I)``.
+
+Seed = ``../shared/seeds/000_92a4b4ecd0cf44bb.txt`` (Section III, Simulations I and II).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+ARCHITECTURES = ("paper-rmlp", "paper-tdl", "gru", "kalmannet")
+
+
+class _Scaled(nn.Module):
+    """Holds the fixed normalisation scales ``z_scale (1,)`` and ``y_scale (out_dim,)``."""
+
+    def __init__(self, out_dim: int, z_scale=1.0, y_scale=None):
+        super().__init__()
+        self.out_dim = int(out_dim)
+        self.register_buffer("z_scale", torch.as_tensor(np.atleast_1d(z_scale), dtype=torch.float32).reshape(1))
+        ys = np.ones(out_dim) if y_scale is None else np.atleast_1d(y_scale)
+        self.register_buffer("y_scale", torch.as_tensor(ys, dtype=torch.float32).reshape(out_dim))
+
+    def initial_state(self, n: int) -> torch.Tensor:
+        return torch.zeros(n, self.state_dim)
+
+    def step(self, z: torch.Tensor, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        y, state = self.forward(z[:, None, :], state)
+        return y[:, 0], state
+
+
+class PaperRMLP(_Scaled):
+    """Seed Simulation I: the recurrent multilayer network (a Jordan network).
+
+    Two inputs, the current measurement and the previous network output (its position
+    component), two tanh hidden layers of 10 and 10, two linear outputs, the state estimate:
+
+        y(k) = W3 tanh(W2 tanh(W1 [z~(k), y~_q(k-1)] + b1) + b2) + b3,   y(-1) = 0.
+
+    Trained by :func:`agents.training.train_paper` with plain back-propagation (SGD, lr 0.005,
+    momentum 0.2) on 150 pairs ``(z(k), x(k))`` against the true states.
+    """
+
+    arch = "paper-rmlp"
+    state_dim = 2
+
+    def __init__(self, out_dim: int = 2, z_scale=1.0, y_scale=None, hidden: tuple[int, ...] = (10, 10)):
+        super().__init__(out_dim, z_scale, y_scale)
+        self.hidden = tuple(hidden)
+        self.mlp = _mlp(2, self.hidden, out_dim)
+
+    def forward(self, z, state):
+        zn = z / self.z_scale
+        prev = state
+        outs = []
+        for k in range(zn.shape[1]):
+            prev = self.mlp(torch.cat([zn[:, k], prev[:, :1]], dim=-1))
+            outs.append(prev)
+        return torch.stack(outs, dim=1) * self.y_scale, prev
+
+    def forward_feedback(self, z: torch.Tensor, feedback: torch.Tensor) -> torch.Tensor:
+        """The whole training record at once, the fed-back output given (normalised, (B, T, 1))."""
+        return self.mlp(torch.cat([z / self.z_scale, feedback], dim=-1))
+
+
+class PaperTDL(_Scaled):
+    """Seed Simulation II: the tapped-delay-line network (the predictor).
+
+    Five inputs, the current and the four previous measurements, three tanh hidden layers of
+    10-10-10, one linear output, the predicted measurement ``z_hat(k+h|k)``:
+
+        z_hat(k+h) = MLP([z~(k), z~(k-1), ..., z~(k-4)]),   z(j < 0) = 0.
+
+    The recurrent state is the delay line ``[z~(k-1), ..., z~(k-4)]``. Trained on measurements
+    only (lr 0.001, momentum 0.1): the network never sees the true states.
+    """
+
+    arch = "paper-tdl"
+
+    def __init__(self, out_dim: int = 1, z_scale=1.0, y_scale=None, taps: int = 5, hidden: tuple[int, ...] = (10, 10, 10)):
+        super().__init__(out_dim, z_scale, y_scale)
+        self.taps = int(taps)
+        self.hidden = tuple(hidden)
+        self.mlp = _mlp(self.taps, self.hidden, out_dim)
+
+    @property
+    def state_dim(self) -> int:
+        return self.taps - 1
+
+    def windows(self, z: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+        """``(B, T, taps)``: row k holds ``[z~(k), z~(k-1), ..., z~(k-taps+1)]``."""
+        zn = (z / self.z_scale)[..., 0]
+        line = torch.cat([state.flip(-1), zn], dim=1)  # oldest first
+        win = line.unfold(1, self.taps, 1)  # (B, T, taps), oldest first
+        return win.flip(-1)
+
+    def forward(self, z, state):
+        win = self.windows(z, state)
+        return self.mlp(win) * self.y_scale, win[:, -1, :-1]
+
+
+class GRUEstimator(_Scaled):
+    """A GRU estimator/predictor with learned sinusoidal time features.
+
+    Input per step: the normalised measurement and ``n_time`` pairs ``sin(w_j t), cos(w_j t)``
+    of the time since the episode start ``t = k dt`` at learnable frequencies ``w_j``
+    (Time2Vec, Kazemi et al. 2019) initialised on the grid ``w_j = j w_max / n_time`` (spacing
+    0.083 rad/s by default, so every frequency below w_max lies within half a spacing, inside the
+    main lobe ``2 pi / (200 dt) = 0.063 rad/s`` of a 200-step episode, of a grid frequency). A sea that is
+    the same every episode (the paper sea) can so be learned from data together with its phase;
+    on random seas the features carry nothing and the GRU tracks the sea from the data:
+
+        u(k) = [z~(k), sin(w t_k), cos(w t_k)],   h(k) = GRU(u(k), h(k-1)),   h(-1) = 0,
+        y(k) = s_y * (W_o [h(k), u(k)] + b_o).
+
+    State: ``[k, h (layers * hidden)]``.
+    """
+
+    arch = "gru"
+
+    def __init__(self, out_dim: int, z_scale=1.0, y_scale=None, hidden: int = 64, layers: int = 1,
+                 n_time: int = 24, w_max: float = 2.0, dt: float = 0.5):
+        super().__init__(out_dim, z_scale, y_scale)
+        self.hidden, self.layers, self.n_time, self.dt = int(hidden), int(layers), int(n_time), float(dt)
+        self.time_freq = nn.Parameter(torch.linspace(w_max / max(self.n_time, 1), w_max, self.n_time))
+        in_dim = 1 + 2 * self.n_time
+        self.gru = nn.GRU(in_dim, self.hidden, self.layers, batch_first=True)
+        self.head = nn.Linear(self.hidden + in_dim, out_dim)
+
+    @property
+    def state_dim(self) -> int:
+        return 1 + self.layers * self.hidden
+
+    def forward(self, z, state):
+        B, T, _ = z.shape
+        k0 = state[:, :1]
+        h0 = state[:, 1:].reshape(B, self.layers, self.hidden).transpose(0, 1).contiguous()
+        t = (k0 + torch.arange(T, dtype=z.dtype)) * self.dt  # (B, T)
+        arg = t[..., None] * self.time_freq
+        u = torch.cat([z / self.z_scale, torch.sin(arg), torch.cos(arg)], dim=-1)
+        h, hT = self.gru(u, h0)
+        y = self.head(torch.cat([h, u], dim=-1)) * self.y_scale
+        new_state = torch.cat([k0 + T, hT.transpose(0, 1).reshape(B, -1)], dim=-1)
+        return y, new_state
+
+
+class KalmanNet(_Scaled):
+    """KalmanNet-style hybrid (Revach et al., IEEE TSP 2022): model-based predict, learned gain.
+
+    The predict step is the exact discrete ship model (a, b, c, dt of the id) augmented with a
+    harmonic exosystem of ``n_waves`` oscillators whose frequencies ``w_j`` (initialised on a grid)
+    and initial wave states ``m_w`` are learned: the filter knows the ship, not the sea.
+
+        x(k|k-1) = F(w) x(k-1|k-1),   x(-1|-1) = [0, 0, m_w],
+        x(k|k)   = x(k|k-1) + K(k) (z(k) - H x(k|k-1)),
+        K(k)     = s_x / s_z * g tanh(FC(GRU(FC(c tanh(f(k) / c)))) / g),
+
+    with the four normalised difference features of KalmanNet: observation difference
+    ``z(k) - z(k-1)``, innovation ``z(k) - H x(k|k-1)``, forward-evolution difference
+    ``x(k-1|k-1) - x(k-2|k-2)`` and forward-update difference ``x(k-1|k-1) - x(k-1|k-2)``,
+    each divided by its scale and soft-clipped at ``c = feature_clip`` (5); the normalised gain is
+    soft-bounded by ``g = gain_bound`` (2): both keep a filter that goes unstable during training
+    from feeding exploding features back into its own gain (off when 0 / large).
+    ``F(w) = expm(A(w) dt)`` is the exact discretisation of the ship of seed eq. (6) driven by
+    ``sum_j s_j`` through ``1/a``, each ``(s_j, c_j)`` a harmonic oscillator ``s' = w_j c``,
+    ``c' = -w_j s`` (DESIGN.md §1), differentiable in ``w``. This is the "ship model but not the
+    sea" choice: the exosystem's structure is kept, its frequencies and initial state are learned
+    (on the paper sea they converge to the one sea of every episode; on random seas they form an
+    assumed frequency grid and the GRU gain tracks the episode's sea through the wave states).
+    The output is ``[q, q'](k|k)`` or ``H F(w)^h x(k|k)`` (Predict ids).
+
+    State: ``[k, x(k|k), x(k-1|k-1) - x(k-1|k-2), x(k|k) - x(k-1|k-1), z(k), h]`` minus the prior
+    (so that all zeros is the episode start).
+    """
+
+    arch = "kalmannet"
+
+    def __init__(self, out_dim: int, z_scale=1.0, y_scale=None, ship=(1.0, 0.06, 0.36), dt: float = 0.5,
+                 horizon: int = 0, n_waves: int = 8, w_min: float = 0.2, w_max: float = 2.0,
+                 hidden: int = 64, x_scale=None, gain_bound: float = 2.0, feature_clip: float = 5.0):
+        super().__init__(out_dim, z_scale, y_scale)
+        self.gain_bound, self.feature_clip = float(gain_bound), float(feature_clip)
+        self.ship = tuple(float(v) for v in ship)
+        self.dt, self.horizon, self.n_waves, self.hidden = float(dt), int(horizon), int(n_waves), int(hidden)
+        self.dim_x = 2 + 2 * self.n_waves
+        self.wave_freq = nn.Parameter(torch.linspace(w_min, w_max, self.n_waves, dtype=torch.float64))
+        self.wave_m0 = nn.Parameter(torch.zeros(2 * self.n_waves, dtype=torch.float64))
+        xs = np.ones(self.dim_x) if x_scale is None else np.asarray(x_scale, dtype=float)
+        self.register_buffer("x_scale", torch.as_tensor(xs, dtype=torch.float32).reshape(self.dim_x))
+        n_feat = 2 + 2 * self.dim_x
+        self.fc_in = nn.Sequential(nn.Linear(n_feat, 2 * hidden), nn.ReLU())
+        self.gru = nn.GRUCell(2 * hidden, hidden)
+        self.fc_out = nn.Sequential(nn.Linear(hidden, 2 * hidden), nn.ReLU(), nn.Linear(2 * hidden, self.dim_x))
+        nn.init.zeros_(self.fc_out[-1].weight)
+        nn.init.zeros_(self.fc_out[-1].bias)
+
+    @property
+    def state_dim(self) -> int:
+        return 1 + 3 * self.dim_x + 1 + self.hidden
+
+    def transition(self) -> torch.Tensor:
+        """``F(w)`` (dim_x, dim_x), differentiable in the learned frequencies (float64).
+
+        Exact discretisation: ``F = expm(A dt)`` of the augmented continuous system."""
+        a, b, c = self.ship
+        n = self.dim_x
+        A = torch.zeros(n, n, dtype=torch.float64)
+        A[0, 1] = 1.0
+        A[1, 0] = -c / a
+        A[1, 1] = -b / a
+        idx = torch.arange(self.n_waves)
+        s = 2 + 2 * idx
+        A[1, s] = 1.0 / a
+        A = A.index_put((s, s + 1), self.wave_freq.abs())
+        A = A.index_put((s + 1, s), -self.wave_freq.abs())
+        return torch.linalg.matrix_exp(A * self.dt)
+
+    def _transitions(self) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """``(F, F^h or None)`` in float32; cached while no gradient is taken (``predict``)."""
+        key = (self.wave_freq._version, self.wave_freq.data_ptr())
+        if torch.is_grad_enabled() or getattr(self, "_cache_key", None) != key:
+            F = self.transition()
+            Fh = torch.linalg.matrix_power(F, self.horizon).float() if self.horizon else None
+            out = (F.float(), Fh)
+            if torch.is_grad_enabled():
+                self._cache_key = None
+                return out
+            self._cache_key, self._cache = key, out
+        return self._cache
+
+    def forward(self, z, state):
+        B, T, _ = z.shape
+        F32, Fh = self._transitions()
+        d = self.dim_x
+        m0 = torch.cat([torch.zeros(2, dtype=torch.float64), self.wave_m0]).float()
+        k0 = state[:, :1]
+        x_post = state[:, 1:1 + d] + m0
+        upd_prev = state[:, 1 + d:1 + 2 * d]  # x(k-1|k-1) - x(k-1|k-2)
+        evo_prev = state[:, 1 + 2 * d:1 + 3 * d]  # x(k-1|k-1) - x(k-2|k-2)
+        z_prev = state[:, 1 + 3 * d:2 + 3 * d]
+        h = state[:, 2 + 3 * d:]
+        first = (k0 == 0).float()
+        outs = []
+        for k in range(T):
+            zk = z[:, k]
+            x_prior = x_post @ F32.T
+            innov = zk - x_prior[:, :1]
+            obs_diff = (zk - z_prev) * (1 - first)
+            feat = torch.cat([obs_diff / self.z_scale, innov / self.z_scale,
+                              evo_prev / self.x_scale, upd_prev / self.x_scale], dim=-1)
+            if self.feature_clip > 0:
+                feat = self.feature_clip * torch.tanh(feat / self.feature_clip)
+            h = self.gru(self.fc_in(feat), h)
+            gain = self.gain_bound * torch.tanh(self.fc_out(h) / self.gain_bound) * self.x_scale / self.z_scale
+            x_new = x_prior + gain * innov
+            upd_prev = x_new - x_prior
+            evo_prev = (x_new - x_post) * (1 - first)
+            x_post, z_prev, first = x_new, zk, torch.zeros_like(first)
+            if Fh is None:
+                outs.append(x_post[:, :self.out_dim])
+            else:
+                outs.append(x_post @ Fh[:1].T)
+        new_state = torch.cat([k0 + T, x_post - m0, upd_prev, evo_prev, z_prev, h], dim=-1)
+        return torch.stack(outs, dim=1), new_state
+
+
+def _mlp(n_in: int, hidden: tuple[int, ...], n_out: int) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for width in hidden:
+        layers += [nn.Linear(n_in, width), nn.Tanh()]
+        n_in = width
+    layers.append(nn.Linear(n_in, n_out))
+    return nn.Sequential(*layers)
+
+
+def build_network(arch: str, out_dim: int, **kwargs) -> _Scaled:
+    """The network of a named architecture (``ARCHITECTURES``); kwargs are its constructor's."""
+    classes = {"paper-rmlp": PaperRMLP, "paper-tdl": PaperTDL, "gru": GRUEstimator, "kalmannet": KalmanNet}
+    if arch not in classes:
+        raise ValueError(f"unknown architecture {arch!r}; choose from {', '.join(ARCHITECTURES)}")
+    return classes[arch](out_dim, **kwargs)
+
+
+def count_parameters(net: nn.Module) -> int:
+    return sum(p.numel() for p in net.parameters())
+
+
+__all__ = ["ARCHITECTURES", "PaperRMLP", "PaperTDL", "GRUEstimator", "KalmanNet", "build_network", "count_parameters"]

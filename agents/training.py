@@ -1,0 +1,550 @@
+"""Training the learned estimators against the environments' own simulator.
+
+Read top to bottom: :class:`TrainConfig` (every argument), the data (:func:`collect_episodes`,
+rolled from the id's native vector env with zero actions), the Kalman reference, the seed's
+back-propagation procedure for the paper networks (:func:`train_paper`), truncated BPTT for the
+GRU and the KalmanNet hybrid (:func:`train_recurrent`), then :func:`train` and the CLI.
+
+**Targets.** Estimate ids train on the true state ``info["state"] = x(k) = [q, q'](k)`` of each
+observation ``z(k)``. Predict ids train on measurements only: the target of the output made
+after ``z(k)`` is the future measurement ``z(k+h)`` (the seed's Simulation II: "the network does
+not know the actual states"); since ``E[(y - z(k+h))^2] = E[(y - q(k+h))^2] + R`` the minimiser
+is the same as for the true position. Validation always scores the true position, like the
+reward: position MSE ``mean_k (q_hat(k) - q(k))^2`` over the paid steps, in dB.
+
+**Seeds.** Evaluation and the leaderboard use env seeds from 10_000_000 upward; everything here
+stays below. The training episodes of training seed ``s`` (``0 <= s < 800``) are played by the
+id's vector env (256 sub-envs) reset with seed ``TRAIN_SEED_BASE + s * SEED_STRIDE``
+(1_000_000 ... 8_990_000); the validation episodes (early stopping, the progress bar) by one reset
+with ``VALIDATION_SEED`` = 9_000_000, the same for every run; torch and numpy draws of the run
+(initial weights, batch order) use ``s`` itself. A run is deterministic for its seed with
+single-threaded torch kernels (``threads=1``, the default) and a fixed iteration budget
+(``max_seconds`` cuts by wall time).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from agents.checkpoints import CHECKPOINT_DIR, save_checkpoint
+from agents.estimator import LearnedEstimator
+from agents.networks import ARCHITECTURES, build_network, count_parameters
+
+TRAIN_SEED_BASE = 1_000_000
+SEED_STRIDE = 10_000
+MAX_TRAIN_SEED = 800
+VALIDATION_SEED = 9_000_000
+EVALUATION_SEED_MIN = 10_000_000
+
+SHIP_IDS = (
+    "ShipEstimate-v0", "ShipPredict-v0",
+    "ShipEstimateRandomSea-v0", "ShipPredictRandomSea-v0",
+    "ShipEstimateIrregular-v0", "ShipPredictIrregular-v0",
+)
+
+
+@dataclass
+class TrainConfig:
+    """Every argument of a training run (CleanRL style); the CLI mirrors these fields."""
+
+    arch: str = "gru"
+    """architecture: paper-rmlp | paper-tdl | gru | kalmannet"""
+    env_id: str = "ShipEstimate-v0"
+    seed: int = 0
+    """training seed in [0, 800): torch/numpy seed and the block of training env seeds"""
+    train_episodes: int = 4096
+    """episodes in the training pool (gru/kalmannet; the paper networks use `paper_pairs`)"""
+    val_episodes: int = 256
+    batch_size: int = 128
+    bptt: int = 50
+    """truncated BPTT length in steps (the state is carried, detached, between chunks)"""
+    lr: float = 3e-3
+    max_iters: int = 100_000
+    """maximum passes over a batch of whole episodes"""
+    max_seconds: float = 600.0
+    eval_every: int = 20
+    patience: int = 12
+    """early stopping: evaluations without a new best validation MSE (lr halves at patience/3)"""
+    grad_clip: float = 1.0
+    hidden: int = 64
+    layers: int = 1
+    n_time: int = 24
+    n_waves: int = 8
+    gain_bound: float = 2.0
+    """kalmannet: soft bound of the normalised gain"""
+    feature_clip: float = 5.0
+    """kalmannet: soft clip of the normalised features (0 = off)"""
+    # the seed's back-propagation (paper-rmlp / paper-tdl)
+    paper_pairs: int = 150
+    paper_lr: float | None = None
+    """None = the seed's value: 0.005 (rmlp) / 0.001 (tdl)"""
+    paper_momentum: float | None = None
+    """None = the seed's value: 0.2 (rmlp) / 0.1 (tdl)"""
+    paper_tolerance: float = 0.01
+    paper_max_passes: int = 5000
+    threads: int = 1
+    progress: bool = True
+    save: str | None = None
+    """checkpoint path stem to write (None: do not save)"""
+    env_kwargs: dict = field(default_factory=dict)
+
+    def validate(self) -> None:
+        if self.arch not in ARCHITECTURES:
+            raise ValueError(f"unknown architecture {self.arch!r}; choose from {', '.join(ARCHITECTURES)}")
+        if not (0 <= self.seed < MAX_TRAIN_SEED):
+            raise ValueError(f"training seed must lie in [0, {MAX_TRAIN_SEED}) (evaluation seeds start at "
+                             f"{EVALUATION_SEED_MIN}), got {self.seed}")
+        for name in ("train_episodes", "val_episodes", "batch_size", "bptt", "max_iters", "eval_every",
+                     "patience", "hidden", "layers", "paper_pairs", "paper_max_passes", "threads", "n_waves"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.n_time < 0:
+            raise ValueError(f"n_time must be >= 0, got {self.n_time}")
+        if self.feature_clip < 0:
+            raise ValueError(f"feature_clip must be >= 0, got {self.feature_clip}")
+        for name in ("lr", "max_seconds", "grad_clip", "paper_tolerance", "gain_bound"):
+            if not (getattr(self, name) > 0 and math.isfinite(getattr(self, name))):
+                raise ValueError(f"{name} must be a positive finite number, got {getattr(self, name)}")
+        for name in ("paper_lr", "paper_momentum"):
+            v = getattr(self, name)
+            if v is not None and not (0 <= v and math.isfinite(v)):
+                raise ValueError(f"{name} must be >= 0, got {v}")
+
+
+# ------------------------------------------------------------------------------------------ data
+
+@dataclass
+class Episodes:
+    """Whole episodes of one id: ``z (N, T+1, 1)`` float32 measurements ``z(0..T)``, ``states
+    (N, T+1, 2)`` the true ``[q, q']`` of each, ``seas (N, sea_dim)`` the episodes' seas."""
+
+    z: np.ndarray
+    states: np.ndarray
+    seas: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.z.shape[0]
+
+
+@dataclass(frozen=True)
+class TaskInfo:
+    env_id: str
+    sea_kind: str
+    horizon: int
+    steps: int
+    """action steps per episode (max_episode_steps)"""
+    base_model: object
+    """the id's ShipModel (ship parameters; wave fields are placeholders on random seas)"""
+
+    @property
+    def out_dim(self) -> int:
+        return 1 if self.horizon else 2
+
+
+def task_info(env_id: str, env_kwargs: dict | None = None) -> TaskInfo:
+    """The id's sea kind, horizon (steps), episode length and base model, read from its env."""
+    import ship_gym  # noqa: F401  (registers the ids)
+
+    if env_id not in gym.registry:
+        raise ValueError(f"unknown env id {env_id!r}; the ship ids are {', '.join(SHIP_IDS)}")
+    env = gym.make(env_id, **(env_kwargs or {}))
+    try:
+        u = env.unwrapped
+        steps = env.spec.max_episode_steps
+        if steps is None:
+            raise ValueError(f"{env_id} has no max_episode_steps: training needs fixed-length episodes")
+        return TaskInfo(env_id, u.sea_kind, int(u.horizon_steps), int(steps), u.base_model)
+    finally:
+        env.close()
+
+
+def collect_episodes(task: TaskInfo, n_episodes: int, seed: int, env_kwargs: dict | None = None,
+                     num_envs: int = 256, reference: str | None = None):
+    """Roll the id's native vector env and keep ``(obs, info["state"], info["sea"])`` of every step.
+
+    The vector env of ``min(num_envs, n_episodes)`` sub-envs is reset once with ``seed`` and plays
+    consecutive episodes (autoreset NEXT_STEP: after the step that ends an episode, one step
+    returns the next episode's ``z(0)``). The actions never influence the ship, so zeros are as
+    good as any -- unless ``reference`` names a baseline (``baselines.make_baseline(reference,
+    vector_env)``, bound to this env so that a clairvoyant filter reads its seas): then its
+    actions are played and ``(episodes, q_hat (N, T))`` is returned, its position output.
+    """
+    num_envs = max(1, min(num_envs, n_episodes))
+    rounds = -(-n_episodes // num_envs)
+    T = task.steps
+    venv = gym.make_vec(task.env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
+    try:
+        act = np.zeros((num_envs,) + venv.single_action_space.shape, dtype=np.float32)
+        z = np.empty((rounds, T + 1, num_envs, 1), dtype=np.float32)
+        x = np.empty((rounds, T + 1, num_envs, 2))
+        q_ref = np.empty((rounds, T, num_envs))
+        est, est_state = None, None
+        if reference is not None:
+            from baselines import make_baseline
+
+            est = make_baseline(reference, venv)
+        obs, info = venv.reset(seed=seed)
+        seas = []
+        for r in range(rounds):
+            if r > 0:  # the autoreset step: z(0) of the next episode
+                obs, _, _, _, info = venv.step(act)
+            seas.append(np.array(info["sea"], dtype=float))
+            z[r, 0], x[r, 0] = obs, info["state"]
+            for k in range(1, T + 1):
+                if est is not None:
+                    act, est_state = est.predict(obs, est_state, np.full(num_envs, k == 1), deterministic=True)
+                    q_ref[r, k - 1] = act[:, 0]
+                obs, _, term, trunc, info = venv.step(act)
+                z[r, k], x[r, k] = obs, info["state"]
+                done = np.logical_or(term, trunc)
+                if done.any() != (k == T) or (k == T and not done.all()):
+                    raise RuntimeError(f"{task.env_id}: episodes must all end after {T} steps (step {k})")
+    finally:
+        venv.close()
+    z = z.transpose(0, 2, 1, 3).reshape(rounds * num_envs, T + 1, 1)[:n_episodes]
+    x = x.transpose(0, 2, 1, 3).reshape(rounds * num_envs, T + 1, 2)[:n_episodes]
+    seas = np.concatenate(seas)[:n_episodes]
+    if est is None:
+        return Episodes(z, x, seas)
+    return Episodes(z, x, seas), q_ref.transpose(0, 2, 1).reshape(rounds * num_envs, T)[:n_episodes]
+
+
+def targets(task: TaskInfo, ep: Episodes) -> tuple[np.ndarray, np.ndarray]:
+    """Training targets and mask ``(N, T, out_dim)``, ``(N, T)`` for the T action steps.
+
+    Estimate: ``x(k)``. Predict: ``z(k+h)`` (measurements only), masked where ``k + h >= T``
+    (those predictions are never paid)."""
+    T, h = task.steps, task.horizon
+    if h == 0:
+        return ep.states[:, :T].astype(np.float32), np.ones((ep.n, T), dtype=bool)
+    y = np.zeros((ep.n, T, 1), dtype=np.float32)
+    y[:, : T - h] = ep.z[:, h:T]
+    mask = np.zeros((ep.n, T), dtype=bool)
+    mask[:, : T - h] = True
+    return y, mask
+
+
+def position_mse(task: TaskInfo, ep: Episodes, q_hat: np.ndarray) -> float:
+    """Position MSE over the paid steps: ``mean (q_hat(k) - q(k+h))^2``, ``q_hat (N, T)``."""
+    T, h = task.steps, task.horizon
+    err = q_hat[:, : T - h] - ep.states[:, h:T, 0]
+    return float(np.mean(err**2))
+
+
+def db(mse: float) -> float:
+    return float(10.0 * np.log10(mse))
+
+
+# ------------------------------------------------------------------- networks and their scales
+
+def make_network(cfg: TrainConfig, task: TaskInfo, ep: Episodes):
+    """The network of ``cfg.arch`` for ``task`` with normalisation scales from the training data."""
+    z_scale = float(ep.z[:, : task.steps].std())
+    y_scale = ep.states[:, : task.steps].reshape(-1, 2).std(axis=0) if task.horizon == 0 else np.array([z_scale])
+    kwargs = {"z_scale": z_scale, "y_scale": [float(v) for v in y_scale]}
+    m = task.base_model
+    if cfg.arch == "gru":
+        kwargs.update(hidden=cfg.hidden, layers=cfg.layers, n_time=cfg.n_time, dt=m.dt)
+    elif cfg.arch == "kalmannet":
+        xs = ep.states[:, : task.steps].reshape(-1, 2).std(axis=0)
+        kwargs.update(ship=[m.a, m.b, m.c], dt=m.dt, horizon=task.horizon, n_waves=cfg.n_waves,
+                      hidden=cfg.hidden, x_scale=[float(xs[0]), float(xs[1])] + [1.0] * (2 * cfg.n_waves),
+                      gain_bound=cfg.gain_bound, feature_clip=cfg.feature_clip)
+    return build_network(cfg.arch, task.out_dim, **kwargs), kwargs
+
+
+def _outputs_q(net, z: np.ndarray, horizon: int, chunk: int = 1024) -> np.ndarray:
+    """Position output ``(N, T)`` of ``net`` on whole episodes ``z (N, T, 1)``."""
+    out = []
+    with torch.no_grad():
+        for i in range(0, z.shape[0], chunk):
+            zz = torch.from_numpy(np.ascontiguousarray(z[i:i + chunk]))
+            y, _ = net(zz, net.initial_state(zz.shape[0]))
+            out.append(y[..., 0].numpy().astype(float))
+    return np.concatenate(out)
+
+
+# -------------------------------------------------------- the seed's back-propagation procedure
+
+def train_paper(cfg: TrainConfig, task: TaskInfo, net, record: Episodes, log=print) -> dict:
+    """The seed's procedure (Section III, Simulations I and II), full batch over the record.
+
+    The training set is the first ``paper_pairs`` (150) steps of one simulated episode, a
+    separate record from the test data. Plain back-propagation with momentum (full batch) on the
+    training error, the mean squared error per output in normalised units,
+
+        E = 1 / (P n_out) sum_p |y~_p - t~_p|^2,   dW(n) = -eta dE/dW + alpha dW(n-1),
+
+    with eta, alpha = 0.005, 0.2 (rmlp) or 0.001, 0.1 (tdl); one pass over the training set =
+    one update. Training stops when E < 0.01 or after 5000 passes. (The summed pattern error
+    ``sum_p 1/2 |y - t|^2`` diverges at eta = 0.005 on these 150 pairs, and per-pattern online
+    updates would be 750 000 sequential steps: the mean keeps eta as the seed gives it.)
+
+    paper-rmlp: pairs ``(z(k), x(k))``, the true state is the target. Its second input, the
+    previous network output, is the network's own output at k-1 from the previous pass (a
+    Jordan network trained without unrolling: the fed-back value is treated as an input, plain
+    back-propagation, and at convergence it is exactly the recurrent network's own output).
+    paper-tdl: inputs ``z(k..k-4)``, target the future measurement ``z(k+h)`` -- measurements only.
+    """
+    P = cfg.paper_pairs
+    T, h = task.steps, task.horizon
+    if net.arch == "paper-rmlp":
+        if h:
+            raise ValueError("paper-rmlp is the seed's state estimator (Simulation I): train it on an Estimate id")
+        if P > T:
+            raise ValueError(f"paper_pairs={P} exceeds the episode length {T}")
+        lr = 0.005 if cfg.paper_lr is None else cfg.paper_lr
+        mom = 0.2 if cfg.paper_momentum is None else cfg.paper_momentum
+        z = torch.from_numpy(record.z[:1, :P].copy())
+        t = torch.from_numpy(record.states[:1, :P].astype(np.float32)) / net.y_scale
+    else:
+        if h == 0:
+            raise ValueError("paper-tdl is the seed's predictor (Simulation II): train it on a Predict id")
+        taps = net.taps
+        if P + taps - 1 + h > T + 1:
+            raise ValueError(f"paper_pairs={P} with {taps} taps and horizon {h} exceeds the episode length {T}")
+        lr = 0.001 if cfg.paper_lr is None else cfg.paper_lr
+        mom = 0.1 if cfg.paper_momentum is None else cfg.paper_momentum
+        zrec = torch.from_numpy(record.z[:1, : P + taps - 1 + h].copy())
+        win = net.windows(zrec[:, taps - 1: taps - 1 + P], (zrec[:, : taps - 1] / net.z_scale)[..., 0].flip(-1))
+        t = zrec[:, taps - 1 + h: taps - 1 + h + P] / net.z_scale
+    opt = torch.optim.SGD(net.parameters(), lr=lr, momentum=mom, dampening=0.0)
+    feedback = torch.zeros(1, P, 1)
+    stop, passes, err = "max_passes", 0, float("nan")
+    for passes in range(1, cfg.paper_max_passes + 1):
+        if net.arch == "paper-rmlp":
+            y = net.forward_feedback(z, feedback)
+        else:
+            y = net.mlp(win)
+        loss = ((y - t) ** 2).mean()
+        err = float(loss.detach())
+        if err < cfg.paper_tolerance:
+            stop = "tolerance"
+            break
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        if net.arch == "paper-rmlp":
+            feedback = torch.cat([torch.zeros(1, 1, 1), y.detach()[:, :-1, :1]], dim=1)
+        if not math.isfinite(err):
+            raise RuntimeError(f"{net.arch} training diverged at pass {passes}")
+    log(f"{net.arch}: stopped by {stop} after {passes} passes, training error {err:.4g}")
+    return {"passes": passes, "stop_reason": stop, "train_error": err, "lr": lr, "momentum": mom, "pairs": P}
+
+
+# --------------------------------------------------------------- truncated BPTT (gru, kalmannet)
+
+def train_recurrent(cfg: TrainConfig, task: TaskInfo, net, train_ep: Episodes, val_ep: Episodes,
+                    kf_val_db: float, rng: np.random.Generator) -> dict:
+    """Adam on the normalised MSE, truncated BPTT over ``cfg.bptt``-step chunks of whole episodes.
+
+    Loss of a chunk: ``mean_{k, o} ((y_o(k) - t_o(k)) / s_o)^2`` over the unmasked steps, the
+    recurrent state carried (detached) from chunk to chunk. Every ``eval_every`` batches the
+    validation position MSE is measured; the best weights are kept, the learning rate halves
+    after ``patience // 3`` evaluations without improvement and training stops after
+    ``patience`` (or ``max_iters`` / ``max_seconds``).
+    """
+    from tqdm import tqdm
+
+    y_all, m_all = targets(task, train_ep)
+    z_all = train_ep.z[:, : task.steps]
+    scale = net.y_scale.detach().clone()
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    best, best_state, best_it, bad, running, skipped = math.inf, None, 0, 0, None, 0
+    history = []
+    t0 = time.perf_counter()
+    bar = tqdm(total=cfg.max_iters, disable=not cfg.progress, dynamic_ncols=True, mininterval=1.0,
+               desc=f"{cfg.arch} {task.env_id}")
+    stop = "max_iters"
+    it = 0
+    for it in range(1, cfg.max_iters + 1):
+        idx = rng.choice(train_ep.n, size=min(cfg.batch_size, train_ep.n), replace=False)
+        z = torch.from_numpy(z_all[idx])
+        y = torch.from_numpy(y_all[idx])
+        m = torch.from_numpy(m_all[idx]).float()
+        state = net.initial_state(len(idx))
+        net.train()
+        for c0 in range(0, task.steps, cfg.bptt):
+            sl = slice(c0, c0 + cfg.bptt)
+            mk = m[:, sl]
+            out, state = net(z[:, sl], state)
+            state = state.detach()
+            if mk.sum() == 0:
+                continue
+            loss = ((((out - y[:, sl]) / scale) ** 2).mean(-1) * mk).sum() / mk.sum()
+            if not torch.isfinite(loss):
+                skipped += 1
+                state = net.initial_state(len(idx)) if not torch.isfinite(state).all() else state
+                continue
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
+            opt.step()
+            running = float(loss.detach()) if running is None else 0.98 * running + 0.02 * float(loss.detach())
+        bar.update(1)
+        elapsed = time.perf_counter() - t0
+        if it % cfg.eval_every == 0 or elapsed > cfg.max_seconds:
+            net.eval()
+            val = db(position_mse(task, val_ep, _outputs_q(net, val_ep.z[:, : task.steps], task.horizon)))
+            val = val if math.isfinite(val) else math.inf
+            history.append((it, round(elapsed, 1), running, val))
+            if val < best - 1e-4:
+                best, best_it, bad = val, it, 0
+                best_state = {k: v.detach().clone() for k, v in net.state_dict().items()}
+            else:
+                bad += 1
+                if bad % max(1, cfg.patience // 3) == 0:
+                    for g in opt.param_groups:
+                        g["lr"] *= 0.5
+            bar.set_postfix_str(f"loss {running:.4f} val {val:.3f} dB (best {best:.3f}) kalman-matched {kf_val_db:.3f} dB")
+            if bad >= cfg.patience:
+                stop = "early_stopping"
+                break
+        if elapsed > cfg.max_seconds:
+            stop = "max_seconds"
+            break
+    bar.close()
+    if best_state is not None:
+        net.load_state_dict(best_state)
+    net.eval()
+    if best_state is None:
+        raise RuntimeError(f"{cfg.arch} on {task.env_id}: no finite validation result in {it} iterations")
+    return {"iterations": it, "best_iteration": best_it, "stop_reason": stop, "skipped_batches": skipped, "train_seconds": round(time.perf_counter() - t0, 1),
+            "history": history}
+
+
+# ------------------------------------------------------------------------------------- train()
+
+def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int | None = None, *,
+          log=print, **overrides) -> LearnedEstimator:
+    """Train an architecture on an id and return the :class:`LearnedEstimator`.
+
+    ``train("gru", "ShipEstimate-v0", 0, max_seconds=60)`` (any :class:`TrainConfig` field as a
+    keyword) or ``train(TrainConfig(...))``. Writes the checkpoint when ``save`` is set.
+    """
+    cfg = arch if isinstance(arch, TrainConfig) else TrainConfig(arch=arch)
+    overrides.update({k: v for k, v in (("env_id", env_id), ("seed", seed)) if v is not None})
+    unknown = set(overrides) - {f.name for f in dataclasses.fields(TrainConfig)}
+    if unknown:
+        raise ValueError(f"unknown training argument(s): {', '.join(sorted(unknown))}")
+    cfg = dataclasses.replace(cfg, **overrides)
+    cfg.validate()
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    t_start = time.perf_counter()
+    task = task_info(cfg.env_id, cfg.env_kwargs)
+    paper = cfg.arch.startswith("paper-")
+    n_train = 1 if paper else cfg.train_episodes
+    train_ep = collect_episodes(task, n_train, TRAIN_SEED_BASE + cfg.seed * SEED_STRIDE, cfg.env_kwargs)
+    val_ep, q_kf = collect_episodes(task, cfg.val_episodes, VALIDATION_SEED, cfg.env_kwargs, reference="kalman-matched")
+    kf_val = db(position_mse(task, val_ep, q_kf))
+    net, net_kwargs = make_network(cfg, task, train_ep)
+    log(f"{cfg.arch} on {cfg.env_id}: {count_parameters(net)} parameters, {train_ep.n} training / {val_ep.n} "
+        f"validation episodes (data {time.perf_counter() - t_start:.1f} s); kalman-matched validation {kf_val:.3f} dB")
+    if paper:
+        info = train_paper(cfg, task, net, train_ep, log=log)
+        net.eval()
+    else:
+        info = train_recurrent(cfg, task, net, train_ep, val_ep, kf_val, rng)
+    val = db(position_mse(task, val_ep, _outputs_q(net, val_ep.z[:, : task.steps], task.horizon)))
+    info.update(val_position_mse_db=round(val, 4), kalman_matched_val_db=round(kf_val, 4),
+                gap_db=round(val - kf_val, 4), total_seconds=round(time.perf_counter() - t_start, 1))
+    log(f"{cfg.arch} on {cfg.env_id}: validation position MSE {val:.3f} dB, kalman-matched {kf_val:.3f} dB "
+        f"(gap {val - kf_val:+.3f} dB), {info['total_seconds']} s")
+    name = f"{cfg.arch}-{cfg.env_id}"
+    config = {"arch": cfg.arch, "env_id": cfg.env_id, "out_dim": task.out_dim, "net_kwargs": net_kwargs,
+              "seed": cfg.seed, "metrics": {k: v for k, v in info.items() if k != "history"},
+              "history": info.get("history", []), "train_config": dataclasses.asdict(cfg),
+              "seeds": {"train_env_seeds": [TRAIN_SEED_BASE + cfg.seed * SEED_STRIDE, n_train],
+                        "validation_env_seeds": [VALIDATION_SEED, cfg.val_episodes]},
+              "torch": torch.__version__}
+    if cfg.save:
+        save_checkpoint(cfg.save, net, config)
+        log(f"saved {cfg.save}.pt / .json")
+    return LearnedEstimator(net, cfg.env_id, name=name, config=config)
+
+
+# ------------------------------------------------------------------------------------------- CLI
+
+_HELP = {
+    "seed": "training seed in [0, 800): weights, batch order and the block of training env seeds",
+    "train_episodes": "episodes in the training pool (gru, kalmannet)",
+    "val_episodes": "validation episodes (env seed 9 000 000) for early stopping and the bar",
+    "batch_size": "episodes per batch",
+    "bptt": "truncated BPTT length in steps",
+    "lr": "Adam learning rate (gru, kalmannet)",
+    "max_iters": "maximum batches",
+    "max_seconds": "wall-time budget of the training loop",
+    "eval_every": "batches between validations",
+    "patience": "validations without improvement before stopping (lr halves every patience/3)",
+    "grad_clip": "gradient-norm clip",
+    "hidden": "GRU units (gru, kalmannet)",
+    "layers": "GRU layers (gru)",
+    "n_time": "learned time-feature frequencies (gru)",
+    "n_waves": "learned oscillators of the predict step (kalmannet)",
+    "gain_bound": "soft bound of the normalised gain (kalmannet)",
+    "feature_clip": "soft clip of the normalised features, 0 = off (kalmannet)",
+    "paper_pairs": "training pairs of the seed's networks",
+    "paper_lr": "learning rate of the seed's networks (default 0.005 rmlp / 0.001 tdl)",
+    "paper_momentum": "momentum of the seed's networks (default 0.2 rmlp / 0.1 tdl)",
+    "paper_tolerance": "stop when the training error falls below this",
+    "paper_max_passes": "stop after this many passes",
+    "threads": "torch threads",
+}
+
+
+def add_train_parser(subparsers) -> argparse.ArgumentParser:
+    """Add the ``train`` subcommand (every :class:`TrainConfig` field as ``--flag``)."""
+    p = subparsers.add_parser("train", help="train a learned estimator against an environment",
+                              description="Train a learned estimator (agents.training.TrainConfig).")
+    p.add_argument("arch", choices=ARCHITECTURES)
+    p.add_argument("env_id")
+    defaults = TrainConfig()
+    for f in dataclasses.fields(TrainConfig):
+        if f.name in ("arch", "env_id", "env_kwargs", "progress", "save"):
+            continue
+        default = getattr(defaults, f.name)
+        kind = float if default is None else type(default)
+        p.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=kind, default=default,
+                       metavar=kind.__name__.upper(), help=f"{_HELP.get(f.name, '')} (default %(default)s)")
+    p.add_argument("--save", default=None, help="checkpoint path stem (default: agents/checkpoints/ARCH-ENV_ID; 'none' to skip)")
+    p.add_argument("--no-progress", dest="progress", action="store_false")
+    p.set_defaults(func=run_train)
+    return p
+
+
+def run_train(args) -> int:
+    values = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig) if hasattr(args, f.name)}
+    if values.get("save") is None:
+        values["save"] = str(CHECKPOINT_DIR / f"{args.arch}-{args.env_id}")
+    elif values["save"].lower() == "none":
+        values["save"] = None
+    try:
+        train(TrainConfig(**values))
+    except ValueError as exc:
+        print(f"ship-gym train: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m agents.training")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_train_parser(sub)
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

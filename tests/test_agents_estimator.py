@@ -1,0 +1,197 @@
+"""The PolicyPredictor wrapper, checkpoints and the shipped agents."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from stable_baselines3.common.evaluation import evaluate_policy
+
+import agents
+import ship_gym  # noqa: F401
+from agents.checkpoints import load_checkpoint, save_checkpoint
+from agents.estimator import LearnedEstimator
+from agents.networks import build_network
+
+EVAL_SEED = 10_000_000
+
+
+def _net(arch: str, env_id: str):
+    torch.manual_seed(0)
+    predict = "Predict" in env_id
+    kwargs = {"z_scale": 4.0, "y_scale": [4.0] if predict else [4.0, 3.0]}
+    if arch == "gru":
+        kwargs.update(hidden=16, n_time=4)
+    if arch == "kalmannet":
+        kwargs.update(hidden=8, n_waves=3, horizon=4 if predict else 0)
+    net = build_network(arch, 1 if predict else 2, **kwargs)
+    with torch.no_grad():  # make the untrained gain non-trivial
+        for p in net.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    return net.eval(), kwargs
+
+
+CASES = [("gru", "ShipEstimate-v0"), ("paper-rmlp", "ShipEstimate-v0"), ("paper-tdl", "ShipPredict-v0"),
+         ("kalmannet", "ShipEstimate-v0"), ("kalmannet", "ShipPredict-v0"), ("gru", "ShipPredictRandomSea-v0")]
+
+
+def _observations(n_envs: int, steps: int, seed: int, env_id: str):
+    venv = gym.make_vec(env_id, num_envs=n_envs)
+    obs, _ = venv.reset(seed=seed)
+    act = np.zeros((n_envs,) + venv.single_action_space.shape, dtype=np.float32)
+    out = [obs.copy()]
+    for _ in range(steps - 1):
+        obs, *_ = venv.step(act)
+        out.append(obs.copy())
+    return np.stack(out)  # (steps, n_envs, 1)
+
+
+@pytest.mark.parametrize("arch, env_id", CASES)
+def test_batched_predict_matches_one_env_at_a_time(arch, env_id):
+    net, _ = _net(arch, env_id)
+    est = LearnedEstimator(net, env_id)
+    n, T = 4, 30
+    z = _observations(n, T, 1, env_id)
+    starts = np.zeros((T, n), dtype=bool)
+    starts[0] = True
+    starts[[7, 19], 1] = True  # sub-env 1 starts new episodes mid-stream
+    starts[12, 3] = True
+    batched, state = [], None
+    for k in range(T):
+        a, state = est.predict(z[k], state, starts[k])
+        assert a.dtype == np.float32 and a.shape == (n, net.out_dim)
+        batched.append(a)
+    batched = np.stack(batched)
+    for i in range(n):
+        single, s = [], None
+        for k in range(T):
+            a, s = est.predict(z[k, i], s, starts[k, i:i + 1])
+            assert a.shape == (net.out_dim,)
+            single.append(a)
+        np.testing.assert_allclose(np.stack(single), batched[:, i], rtol=1e-5, atol=1e-5)
+    # a reset gives the same output as a fresh estimator on the same measurements
+    fresh, s = [], None
+    for k in range(7, 19):
+        a, s = est.predict(z[k, 1:2], s, np.array([k == 7]))
+        fresh.append(a[0])
+    np.testing.assert_allclose(np.stack(fresh), batched[7:19, 1], rtol=1e-5, atol=1e-5)
+
+
+def test_predict_rejects_bad_input():
+    est = LearnedEstimator(_net("gru", "ShipEstimate-v0")[0], "ShipEstimate-v0")
+    with pytest.raises(ValueError, match="shape"):
+        est.predict(np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="NaN"):
+        est.predict(np.array([[np.nan]]))
+    with pytest.raises(ValueError, match="state must have shape"):
+        est.predict(np.zeros((2, 1)), state=np.zeros((3, est.state_dim)))
+
+
+@pytest.mark.parametrize("arch, env_id", CASES)
+def test_checkpoint_round_trip_is_bit_identical(tmp_path, arch, env_id):
+    net, kwargs = _net(arch, env_id)
+    cfg = {"arch": arch, "env_id": env_id, "out_dim": net.out_dim, "net_kwargs": kwargs, "seed": 0}
+    save_checkpoint(tmp_path / "ck", net, cfg)
+    loaded, meta = load_checkpoint(tmp_path / "ck.pt")
+    assert meta["env_id"] == env_id
+    a, b = LearnedEstimator(net, env_id), LearnedEstimator(loaded, env_id)
+    z = _observations(3, 40, 5, env_id)
+    sa = sb = None
+    for k in range(40):
+        ya, sa = a.predict(z[k], sa, np.full(3, k == 0))
+        yb, sb = b.predict(z[k], sb, np.full(3, k == 0))
+        assert np.array_equal(ya, yb) and np.array_equal(sa, sb)
+    assert not list(tmp_path.glob("*.tmp"))  # atomic writes leave no temporary files
+
+
+@pytest.fixture
+def saved(tmp_path):
+    net, kwargs = _net("gru", "ShipEstimate-v0")
+    save_checkpoint(tmp_path / "ck", net, {"arch": "gru", "env_id": "ShipEstimate-v0", "out_dim": 2,
+                                           "net_kwargs": kwargs, "seed": 0})
+    return tmp_path / "ck"
+
+
+def test_truncated_weights_give_a_clear_error(saved):
+    pt = saved.with_suffix(".pt")
+    pt.write_bytes(pt.read_bytes()[:100])
+    with pytest.raises(ValueError, match=r"ck\.pt.*(truncated|corrupt)"):
+        load_checkpoint(saved)
+
+
+def test_corrupt_weights_with_matching_hash_give_a_clear_error(saved):
+    import hashlib
+
+    pt, js = saved.with_suffix(".pt"), saved.with_suffix(".json")
+    junk = b"not a torch file at all" * 10
+    pt.write_bytes(junk)
+    meta = json.loads(js.read_text())
+    meta["weights_sha256"] = hashlib.sha256(junk).hexdigest()
+    js.write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match=r"ck\.pt cannot be read"):
+        load_checkpoint(saved)
+
+
+def test_corrupt_json_gives_a_clear_error(saved):
+    saved.with_suffix(".json").write_text("{ not json")
+    with pytest.raises(ValueError, match=r"ck\.json is not valid JSON"):
+        load_checkpoint(saved)
+    saved.with_suffix(".json").write_text(json.dumps({"format": "ship-gym-agent"}))
+    with pytest.raises(ValueError, match="lacks key"):
+        load_checkpoint(saved)
+
+
+def test_mismatched_architecture_gives_a_clear_error(saved):
+    js = saved.with_suffix(".json")
+    meta = json.loads(js.read_text())
+    meta["net_kwargs"]["hidden"] = 24
+    js.write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match=r"ck\.pt do not fit architecture 'gru'.*wrong shape"):
+        load_checkpoint(saved)
+    meta["arch"], meta["net_kwargs"] = "paper-rmlp", {}
+    js.write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="do not fit architecture 'paper-rmlp'.*missing"):
+        load_checkpoint(saved)
+
+
+def test_missing_weights_and_wrong_env_id(saved):
+    with pytest.raises(ValueError, match="trained for ShipEstimate-v0, not ShipPredict-v0"):
+        load_checkpoint(saved, env_id="ShipPredict-v0")
+    saved.with_suffix(".pt").unlink()
+    with pytest.raises(ValueError, match=r"ck\.pt do not exist"):
+        load_checkpoint(saved)
+
+
+def test_unknown_agent_name():
+    with pytest.raises(ValueError, match="unknown agent"):
+        agents.load_agent("no-such-agent")
+
+
+def test_every_shipped_agent_loads_and_runs_under_evaluate_policy():
+    assert agents.AGENT_NAMES, "no shipped checkpoints"
+    for name in agents.AGENT_NAMES:
+        est = agents.load_agent(name)
+        assert name.endswith(est.env_id)
+        env = gym.make(est.env_id)
+        env.reset(seed=EVAL_SEED)
+        mean, std = evaluate_policy(est, env, n_eval_episodes=1, deterministic=True, warn=False)
+        assert np.isfinite(mean) and mean < 0, name
+
+
+@pytest.mark.parametrize("arch", ["ppo", "recurrent-ppo"])
+def test_rl_route_round_trip(tmp_path, arch):
+    from agents.rl import load_rl_agent, train_rl
+
+    est = train_rl(arch, "ShipEstimate-v0", timesteps=400, n_envs=2, save=str(tmp_path / arch))
+    loaded = agents.load_agent(str(tmp_path / arch))
+    assert isinstance(loaded, type(load_rl_agent(tmp_path / arch)))
+    z = _observations(3, 20, 2, "ShipEstimate-v0")
+    sa = sb = None
+    for k in range(20):
+        ya, sa = est.predict(z[k], sa, np.full(3, k == 0))
+        yb, sb = loaded.predict(z[k], sb, np.full(3, k == 0))
+        assert ya.dtype == np.float32 and ya.shape == (3, 2)
+        assert np.array_equal(ya, yb)
