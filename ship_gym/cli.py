@@ -60,7 +60,9 @@ def cmd_leaderboard(args) -> int:
     ids = _check_ids(args.ids) if args.ids else None
     episodes = args.episodes or (QUICK_EPISODES if args.quick else 100)
     start = time.perf_counter()
-    rows = run_leaderboard(ids=ids, extra=args.entrant, episodes=episodes, seed=args.seed, progress=not args.no_progress)
+    results = {}
+    rows = run_leaderboard(ids=ids, extra=args.entrant, episodes=episodes, seed=args.seed,
+                           progress=not args.no_progress, results=results)
     elapsed = time.perf_counter() - start
     command = "ship-gym " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[0].endswith("ship-gym") else ""
     meta = {"episodes": episodes, "seed": args.seed, "seconds": round(elapsed, 1),
@@ -71,7 +73,7 @@ def cmd_leaderboard(args) -> int:
         from ship_gym.plots import leaderboard_figures
 
         paths.update(leaderboard_figures(rows, args.out, episodes=episodes, seed=args.seed,
-                                         progress=not args.no_progress, ids=ids))
+                                         progress=not args.no_progress, ids=ids, results=results))
     print(to_markdown(rows))
     print(f"{len(rows)} runs in {elapsed:.1f} s; wrote " + ", ".join(sorted(paths.values())))
     return 1 if all(r.get("error") for r in rows) else 0

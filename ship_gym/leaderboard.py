@@ -72,8 +72,12 @@ def run_leaderboard(
     episodes: int = 100,
     seed: int = EVAL_SEED,
     progress: bool = True,
+    results: dict | None = None,
 ) -> list[dict]:
-    """Evaluate every entrant on every id it applies to; returns one row per (id, entrant)."""
+    """Evaluate every entrant on every id it applies to; returns one row per (id, entrant).
+
+    ``results``, if given, receives every ``EvaluationResult`` (with the first runs' traces, for
+    the figures) keyed by ``(env_id, entrant name)``."""
     from tqdm.auto import tqdm
 
     ids = list(ids or ship_gym.ALL_ENV_IDS)
@@ -93,7 +97,8 @@ def run_leaderboard(
         row = {"env_id": env_id, "entrant": entrant.name, "kind": entrant.kind}
         start = time.perf_counter()
         try:
-            result = evaluate(entrant.make, env_id, episodes=episodes, seed=seed, oracle=False)
+            result = evaluate(entrant.make, env_id, episodes=episodes, seed=seed, oracle=False,
+                              keep_trace=results is not None)
         except Exception as exc:  # an entrant that raises is an error row; the others go on
             row.update(error=f"{type(exc).__name__}: {exc}", privileged=False)
         else:
@@ -103,6 +108,8 @@ def run_leaderboard(
                 oracle_db[env_id] = result.position_mse_db
             row["gap_db"] = result.position_mse_db - oracle_db.get(env_id, math.nan)
             row["error"] = ""
+            if results is not None:
+                results[(env_id, entrant.name)] = result
         row["seconds"] = time.perf_counter() - start
         rows.append(row)
     return rows

@@ -173,8 +173,9 @@ def _best_agent(rows, env_id):
 
 
 def leaderboard_figures(rows, out_dir: str, episodes: int = 100, seed: int | None = None,
-                        progress: bool = True, ids=None) -> dict:
-    """The seed's Figs. 1-8 (from fresh evaluations with traces) and the leaderboard chart."""
+                        progress: bool = True, ids=None, results: dict | None = None) -> dict:
+    """The seed's Figs. 1-8 and the leaderboard chart. The runs they show come from ``results``
+    (``run_leaderboard``'s, keyed by ``(env_id, entrant)``) or, where missing, fresh evaluations."""
     import os
 
     import agents
@@ -194,12 +195,15 @@ def leaderboard_figures(rows, out_dir: str, episodes: int = 100, seed: int | Non
     if "ShipPredict-v0" in ids:
         plan += [("ShipPredict-v0", _best_agent(rows, "ShipPredict-v0"), "neural"),
                  ("ShipPredict-v0", "kalman-matched", "matched"), ("ShipPredict-v0", "kalman-mismatched", "mismatched")]
+    known = results or {}
     results = {}
     for env_id, name, role in tqdm([p for p in plan if p[1]], desc="figures", disable=not progress):
-        make = (lambda env, name=name: baselines.make_baseline(name, env)) if name in baselines.BASELINE_NAMES \
-            else (lambda env, agent=agents.load_agent(name): agent)
-        res = evaluate(make, env_id, episodes=episodes, seed=seed, oracle=False, keep_trace=True)
-        res.entrant = name
+        res = known.get((env_id, name))
+        if res is None or not res.trace:
+            make = (lambda env, name=name: baselines.make_baseline(name, env)) if name in baselines.BASELINE_NAMES \
+                else (lambda env, agent=agents.load_agent(name): agent)
+            res = evaluate(make, env_id, episodes=episodes, seed=seed, oracle=False, keep_trace=True)
+            res.entrant = name
         results[(env_id, role)] = res
     figs = [
         ("fig1", ("ShipEstimate-v0", "neural"), "Fig. 1  Ship position estimation: neural estimator"),
