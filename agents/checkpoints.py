@@ -17,36 +17,17 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import torch
 
 from agents.networks import build_network
+from ship_gym.io import atomic_write
 
 FORMAT = "ship-gym-agent"
 FORMAT_VERSION = 1
 CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
 REQUIRED_KEYS = ("format", "version", "arch", "env_id", "out_dim", "net_kwargs", "seed", "weights_sha256")
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600 files; checkpoints are package data
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def save_checkpoint(path, net: torch.nn.Module, config: dict) -> tuple[Path, Path]:
@@ -62,8 +43,8 @@ def save_checkpoint(path, net: torch.nn.Module, config: dict) -> tuple[Path, Pat
     meta = {"format": FORMAT, "version": FORMAT_VERSION, "name": base.name, **config,
             "weights_sha256": hashlib.sha256(data).hexdigest()}
     text = json.dumps(meta, indent=2, sort_keys=True) + "\n"
-    _atomic_write(pt, data)
-    _atomic_write(js, text.encode())
+    atomic_write(pt, data)
+    atomic_write(js, text)
     return pt, js
 
 

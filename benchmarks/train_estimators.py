@@ -34,7 +34,7 @@ sys.path.insert(0, str(ROOT))
 import agents  # noqa: E402
 from agents.checkpoints import read_config  # noqa: E402
 from agents.training import SHIP_IDS, TrainConfig  # noqa: E402
-from baselines import BASELINE_NAMES, PRIVILEGED_ON_RANDOM_SEAS, make_baseline  # noqa: E402
+from baselines import BASELINE_NAMES, make_baseline  # noqa: E402
 from ship_gym.evaluation import EVAL_SEED, evaluate  # noqa: E402
 
 TRAINED_ARCHS = ("gru", "kalmannet")

@@ -16,7 +16,6 @@ import io
 import json
 import math
 import os
-import tempfile
 import time
 from dataclasses import dataclass
 from typing import Callable, Iterable
@@ -25,6 +24,7 @@ import numpy as np
 
 import ship_gym
 from ship_gym.evaluation import EVAL_SEED, evaluate, resolve_entrant
+from ship_gym.io import atomic_write
 
 QUICK_EPISODES = 20
 ORACLE = "kalman-matched"
@@ -169,21 +169,6 @@ def _jsonable(value):
     return value
 
 
-def write_atomic(path: str, data: str | bytes) -> None:
-    """Write a file so that no reader ever sees it half written (temp file + os.replace)."""
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-", suffix=os.path.basename(path))
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data.encode() if isinstance(data, str) else data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def write_outputs(rows: list[dict], out_dir: str, meta: dict) -> dict[str, str]:
     """``leaderboard.md/.csv/.json`` in ``out_dir``; returns their paths."""
     rows = ranked(rows)
@@ -195,5 +180,5 @@ def write_outputs(rows: list[dict], out_dir: str, meta: dict) -> dict[str, str]:
         "json": json.dumps(body, indent=2, allow_nan=False) + "\n",
     }
     for ext, path in paths.items():
-        write_atomic(path, contents[ext])
+        atomic_write(path, contents[ext])
     return paths

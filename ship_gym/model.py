@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from ship_gym.waves import GRAVITY, PAPER_SEA, encounter_frequency
+from ship_gym.waves import PAPER_SEA, encounter_frequency
 
 SHIP_STATES = 2
 """The ship states [q, q'] come first in every state vector."""

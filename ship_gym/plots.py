@@ -62,19 +62,12 @@ def close_render(env) -> None:
 # -- the seed's figures and the leaderboard chart ---------------------------------------------------
 
 def _save(fig, path: str) -> str:
-    """Save a PNG atomically (temp file + os.replace) and close the figure."""
-    import os
-    import tempfile
+    """Save a PNG atomically and close the figure."""
+    from ship_gym.io import atomic_write
 
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), suffix=".png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, path)
+        atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=110))
     finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
         _pyplot().close(fig)
     return path
 

@@ -2,7 +2,6 @@
 
 import json
 import os
-import sys
 import textwrap
 
 import gymnasium as gym
@@ -13,8 +12,9 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import baselines
-from ship_gym.evaluation import EVAL_SEED, evaluate
-from ship_gym.leaderboard import Entrant, run_leaderboard, to_markdown, write_atomic, write_outputs
+from ship_gym.evaluation import evaluate
+from ship_gym.io import atomic_write
+from ship_gym.leaderboard import Entrant, run_leaderboard, to_markdown, write_outputs
 
 
 class ScaledTruth:
@@ -112,7 +112,7 @@ def test_user_estimator_from_module_attribute_is_ranked(tmp_path, monkeypatch):
 
 def test_outputs_are_written_atomically(tmp_path, monkeypatch):
     path = tmp_path / "leaderboard.md"
-    write_atomic(str(path), "old table\n")
+    atomic_write(str(path), "old table\n")
 
     class Interrupted(Exception):
         pass
@@ -122,7 +122,7 @@ def test_outputs_are_written_atomically(tmp_path, monkeypatch):
 
     monkeypatch.setattr(os, "replace", fail)
     with pytest.raises(Interrupted):
-        write_atomic(str(path), "new half-written table")
+        atomic_write(str(path), "new half-written table")
     assert path.read_text() == "old table\n"
     assert sorted(os.listdir(tmp_path)) == ["leaderboard.md"]  # no temp file left behind
     monkeypatch.undo()

@@ -14,9 +14,10 @@ import json
 import math
 import os
 import sys
-import tempfile
 
 import numpy as np
+
+from ship_gym.io import atomic_write
 
 
 def add_buoy_parser(subparsers) -> argparse.ArgumentParser:
@@ -57,18 +58,6 @@ def _clean(obj):
     return obj
 
 
-def _atomic_write(path: str, write) -> None:
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=os.path.splitext(path)[1])
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 def write_plots(result, out_dir: str, stem: str) -> list[str]:
     """RAO and response-spectrum figures (matplotlib Agg)."""
     import matplotlib
@@ -98,7 +87,7 @@ def write_plots(result, out_dir: str, stem: str) -> list[str]:
     axes[0].set_title(f"{result.body.name}: RAOs at heading {math.degrees(result.heading):.0f} deg ({result.source})")
     fig.tight_layout()
     p = os.path.join(out_dir, f"{stem}_rao.png")
-    _atomic_write(p, lambda fh: fig.savefig(fh, format="png", dpi=110))
+    atomic_write(p, lambda fh: fig.savefig(fh, format="png", dpi=110))
     plt.close(fig)
     paths.append(p)
 
@@ -121,7 +110,7 @@ def write_plots(result, out_dir: str, stem: str) -> list[str]:
     axes[0].set_title(f"{result.body.name}: response spectra, {result.sea.get('description', '')}")
     fig.tight_layout()
     p = os.path.join(out_dir, f"{stem}_response_spectra.png")
-    _atomic_write(p, lambda fh: fig.savefig(fh, format="png", dpi=110))
+    atomic_write(p, lambda fh: fig.savefig(fh, format="png", dpi=110))
     plt.close(fig)
     paths.append(p)
     return paths
@@ -165,7 +154,7 @@ def run_analyze(args) -> int:
     stem = body.name.replace(os.sep, "_")
     path = os.path.join(args.out, f"{stem}_analysis.json")
     payload = json.dumps(_clean(result.to_dict()), indent=1, allow_nan=False).encode()
-    _atomic_write(path, lambda fh: fh.write(payload))
+    atomic_write(path, payload)
     written = [path]
     if not args.no_plots:
         written += write_plots(result, args.out, stem)

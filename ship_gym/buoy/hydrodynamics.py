@@ -54,12 +54,12 @@ import json
 import logging
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.special import j1, jv
 
+from ..io import atomic_write
 from ..waves import GRAVITY
 from .geometry import Body, Frustum, Toroid
 from .hydrostatics import hydrostatics
@@ -347,15 +347,8 @@ def capytaine_coefficients(
         "capytaine",
     )
     if use_cache:
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), suffix=".npz.tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, omega=w, A=coeffs.added_mass, B=coeffs.radiation_damping, X=coeffs.excitation)
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        atomic_write(path, lambda fh: np.savez(fh, omega=w, A=coeffs.added_mass, B=coeffs.radiation_damping,
+                                               X=coeffs.excitation))
     return coeffs
 
 
