@@ -28,8 +28,8 @@ Starting state
     Per episode: ``Hs ~ U(hs_range)``, ``Tp ~ U(tp_range)``, mean wave direction ``~ U(0, 2 pi)``,
     ``n_components`` components on equal bins of ``[0.5, 4] w_p`` each at a random point of its
     bin with a random phase and a direction drawn from the cos-2s spreading (``spread``; None for
-    long-crested); IMU biases ``~ N(0, bias^2)``. All draws use the env's ``np_random`` (one
-    generator per sub-env in the vector env, seeded ``seed + i``, so ``make_vec(id, num_envs=1)``
+    long-crested); IMU biases ``~ N(0, bias^2)``. All draws use the env's ``np_random`` (the
+    vector env's one generator, batched over its sub-envs, so ``make_vec(id, num_envs=1)``
     reproduces ``make(id)``); noise is drawn in blocks of 256 samples.
 
 Info
@@ -165,13 +165,13 @@ def make_config(
 
 
 class _BuoyCore:
-    """Batched simulator of ``n`` buoys; every draw from the sub-env's own generator."""
+    """Batched simulator of ``n`` buoys, every draw from one generator (the env's ``np_random``)."""
 
     def __init__(self, config: BuoyEnvConfig, n: int):
         self.cfg = config
         self.n = n
         K = config.n_components
-        self.rngs: list[np.random.Generator] = [None] * n
+        self.rng: np.random.Generator | None = None
         self.k = np.zeros(n, dtype=np.int64)
         self.omega = np.ones((n, K))
         self.coeffs = np.zeros((n, K, 6), dtype=complex)
@@ -180,28 +180,31 @@ class _BuoyCore:
         self.sea = np.zeros((n, config.sea_size))
         self.pred = np.zeros((n, max(config.horizon_steps, 1)))
 
-    def reset_one(self, i: int) -> None:
-        cfg, rng = self.cfg, self.rngs[i]
-        K = cfg.n_components
-        hs = rng.uniform(*cfg.hs_range)
-        tp = rng.uniform(*cfg.tp_range)
-        heading = rng.uniform(0.0, 2 * np.pi)
-        wp = 2 * np.pi / tp
-        centres, dw = bins(0.5 * wp, 4.0 * wp, K)
-        omega = centres + rng.uniform(-0.5, 0.5, K) * dw
-        amp = np.sqrt(2.0 * jonswap(omega, hs, tp, cfg.gamma) * dw)
-        phase = rng.uniform(0.0, 2 * np.pi, K)
-        direction = sample_spread_directions(rng, K, heading, cfg.spread)
-        self.bias[i] = rng.normal(0.0, 1.0, 6) * cfg.imu.bias_std
-        self.noise[i] = rng.normal(0.0, 1.0, (NOISE_BLOCK, 6))
-        self.omega[i] = omega
-        self.coeffs[i] = component_coefficients(omega, amp, phase, direction, cfg.rao_grid, cfg.rao_inline)
-        self.sea[i] = np.concatenate([[hs, tp, heading, cfg.spread or 0.0], omega, amp, phase, direction])
-        self.k[i] = 0
-        self.pred[i] = 0.0
+    def reset(self, idx: np.ndarray) -> None:
+        """New episodes (sea, IMU biases, noise block) for the sub-environments ``idx``, batched.
 
-    def seed(self, i: int, rng: np.random.Generator) -> None:
-        self.rngs[i] = rng
+        JONSWAP depends on omega only through omega / wp: ``S(w; Hs, wp) = Hs^2 / wp S(w / wp; 1, 1)``,
+        so the bins of all the seas come from one unit spectrum."""
+        cfg, rng = self.cfg, self.rng
+        m, K = len(idx), cfg.n_components
+        hs = rng.uniform(*cfg.hs_range, size=m)
+        tp = rng.uniform(*cfg.tp_range, size=m)
+        heading = rng.uniform(0.0, 2 * np.pi, size=m)
+        wp = (2 * np.pi / tp)[:, None]
+        unit_centres, unit_dw = bins(0.5, 4.0, K)
+        nu = unit_centres + rng.uniform(-0.5, 0.5, (m, K)) * unit_dw  # omega / wp
+        omega = wp * nu
+        amp = np.sqrt(2.0 * hs[:, None] ** 2 * jonswap(nu, 1.0, 2 * np.pi, cfg.gamma) * unit_dw)
+        phase = rng.uniform(0.0, 2 * np.pi, (m, K))
+        direction = sample_spread_directions(rng, (m, K), heading[:, None], cfg.spread)
+        self.bias[idx] = rng.normal(0.0, 1.0, (m, 6)) * cfg.imu.bias_std
+        self.noise[idx] = rng.normal(0.0, 1.0, (m, NOISE_BLOCK, 6))
+        self.omega[idx] = omega
+        self.coeffs[idx] = component_coefficients(omega, amp, phase, direction, cfg.rao_grid, cfg.rao_inline)
+        spread = np.full((m, 1), cfg.spread or 0.0)
+        self.sea[idx] = np.concatenate([hs[:, None], tp[:, None], heading[:, None], spread, omega, amp, phase, direction], axis=1)
+        self.k[idx] = 0
+        self.pred[idx] = 0.0
 
     def kinematics(self, t: np.ndarray, orders=(0, 1, 2)):
         e = np.exp(1j * self.omega * t[:, None])
@@ -217,8 +220,8 @@ class _BuoyCore:
         disp, vel, acc = self.kinematics(t)
         block = self.k % NOISE_BLOCK
         refill = np.nonzero((block == 0) & (self.k > 0))[0]
-        for i in refill:  # once every NOISE_BLOCK steps per sub-env
-            self.noise[i] = self.rngs[i].normal(0.0, 1.0, (NOISE_BLOCK, 6))
+        if len(refill):  # once every NOISE_BLOCK steps of each sub-env
+            self.noise[refill] = self.rng.normal(0.0, 1.0, (len(refill), NOISE_BLOCK, 6))
         noise = self.noise[np.arange(self.n), block] * self.cfg.imu.noise_std
         obs = imu_clean(disp, vel, acc) + self.bias + noise
         state = np.concatenate([disp, vel], axis=1)
@@ -261,8 +264,8 @@ class _BuoyEnvBase(gym.Env):
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
-        self._core.seed(0, self.np_random)
-        self._core.reset_one(0)
+        self._core.rng = self.np_random
+        self._core.reset(np.array([0]))
         obs, state, future = self._core.observe()
         self._state = state
         return obs[0], self._info(state, future)
@@ -336,28 +339,16 @@ class _BuoyVectorEnvBase(VectorEnv):
             info["_target"] = ones.copy()
         return info
 
-    def _seed(self, seed):
-        n = self.num_envs
-        if seed is None:
-            seeds = [None] * n
-        elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + i for i in range(n)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ValueError(f"need {n} seeds, got {len(seeds)}")
-        for i, s in enumerate(seeds):
-            self._core.seed(i, seeding.np_random(s)[0])
-        self._np_random = self._core.rngs[0]
-
     def reset(self, *, seed=None, options=None):
+        if seed is not None and not isinstance(seed, (int, np.integer)):
+            raise ValueError("the native buoy vector env takes one integer seed for all sub-environments")
+        if seed is not None or self._np_random is None:
+            self._np_random, self._np_random_seed = seeding.np_random(seed)
+        self._core.rng = self._np_random
         mask = None if not options else options.get("reset_mask")
-        if seed is not None or self._core.rngs[0] is None:
-            self._seed(seed)
-        idx = range(self.num_envs) if mask is None else np.nonzero(np.asarray(mask, dtype=bool))[0]
-        for i in idx:
-            self._core.reset_one(i)
-        self._autoreset[list(idx)] = False
+        idx = np.arange(self.num_envs) if mask is None else np.flatnonzero(np.asarray(mask, dtype=bool))
+        self._core.reset(idx)
+        self._autoreset[idx] = False
         obs, state, future = self._core.observe()
         self._state = state
         return obs, self._infos(state, future)
@@ -382,8 +373,8 @@ class _BuoyVectorEnvBase(VectorEnv):
             err = np.sum(self._weights * (a - self._state[:, :6]) ** 2, axis=1)
             rewards[live] = -err[live]
             core.k[live] += 1
-        for i in np.nonzero(reset_now)[0]:  # NEXT_STEP autoreset of finished sub-envs
-            core.reset_one(i)
+        if reset_now.any():  # NEXT_STEP autoreset of finished sub-envs
+            core.reset(np.flatnonzero(reset_now))
         obs, state, future = core.observe()
         self._state = state
         terminated = np.zeros(n, dtype=bool)
