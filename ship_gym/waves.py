@@ -181,7 +181,7 @@ def irregular_sea_components(
     """A JONSWAP sea as components: ``(frequencies, elevation amplitudes, force amplitudes)``.
 
     Elevation components come from :func:`equal_energy_components` over ``[0.5 wp, 4 wp]``
-    (holding all but about 1.5% of m0); the Froude-Krylov heave force per unit mass is
+    (holding all but about 0.3% of m0); the Froude-Krylov heave force per unit mass is
     ``xi_i = c zeta_i exp(-k_i draft)`` with ``k_i = omega_i^2 / g``. ``hs`` and ``tp`` may be
     arrays of n seas: the outputs are then ``(n, n_components)``.
     """
