@@ -67,53 +67,35 @@ def write_plots(result, out_dir: str, stem: str) -> list[str]:
 
     from .geometry import DOF_NAMES
 
-    w = result.omega
-    paths = []
-    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    for j, dof in enumerate(DOF_NAMES):
-        amp = np.abs(result.rao[:, j])
-        if not np.any(amp > 0):
-            continue
-        if j < 3:
-            axes[0].plot(w, amp, label=dof)
-        else:
-            axes[1].plot(w, np.degrees(amp), label=dof)
-    axes[0].set_ylabel("translation RAO (m/m)")
-    axes[1].set_ylabel("rotation RAO (deg/m)")
-    axes[1].set_xlabel("wave frequency (rad/s)")
-    for ax in axes:
-        ax.grid(alpha=0.3)
-        ax.legend()
-    axes[0].set_title(f"{result.body.name}: RAOs at heading {math.degrees(result.heading):.0f} deg ({result.source})")
-    fig.tight_layout()
-    p = os.path.join(out_dir, f"{stem}_rao.png")
-    atomic_write(p, lambda fh: fig.savefig(fh, format="png", dpi=110))
-    plt.close(fig)
-    paths.append(p)
+    def two_panels(values, rotation_scale, ylabels, xlabel, title, path, waves=None):
+        """Translations on top, rotations (scaled to degrees) below; DOFs that never move are left out."""
+        fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+        if waves is not None:
+            axes[0].plot(result.omega, waves, "k--", label="waves")
+        for j, dof in enumerate(DOF_NAMES):
+            v = values[:, j]
+            if np.any(v > 0):
+                axes[0 if j < 3 else 1].plot(result.omega, v if j < 3 else v * rotation_scale, label=dof)
+        for ax, label in zip(axes, ylabels):
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+            ax.legend()
+        axes[1].set_xlabel(xlabel)
+        axes[0].set_title(title)
+        fig.tight_layout()
+        atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110))
+        plt.close(fig)
+        return path
 
-    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    axes[0].plot(w, result.wave_spectrum, "k--", label="waves")
-    for j, dof in enumerate(DOF_NAMES):
-        s = result.response_spectra[:, j]
-        if not np.any(s > 0):
-            continue
-        if j < 3:
-            axes[0].plot(w, s, label=dof)
-        else:
-            axes[1].plot(w, s * math.degrees(1) ** 2, label=dof)
-    axes[0].set_ylabel("S (m^2 s/rad)")
-    axes[1].set_ylabel("S (deg^2 s/rad)")
-    axes[1].set_xlabel("frequency (rad/s)")
-    for ax in axes:
-        ax.grid(alpha=0.3)
-        ax.legend()
-    axes[0].set_title(f"{result.body.name}: response spectra, {result.sea.get('description', '')}")
-    fig.tight_layout()
-    p = os.path.join(out_dir, f"{stem}_response_spectra.png")
-    atomic_write(p, lambda fh: fig.savefig(fh, format="png", dpi=110))
-    plt.close(fig)
-    paths.append(p)
-    return paths
+    return [
+        two_panels(np.abs(result.rao), math.degrees(1), ("translation RAO (m/m)", "rotation RAO (deg/m)"),
+                   "wave frequency (rad/s)",
+                   f"{result.body.name}: RAOs at heading {math.degrees(result.heading):.0f} deg ({result.source})",
+                   os.path.join(out_dir, f"{stem}_rao.png")),
+        two_panels(result.response_spectra, math.degrees(1) ** 2, ("S (m^2 s/rad)", "S (deg^2 s/rad)"), "frequency (rad/s)",
+                   f"{result.body.name}: response spectra, {result.sea.get('description', '')}",
+                   os.path.join(out_dir, f"{stem}_response_spectra.png"), waves=result.wave_spectrum),
+    ]
 
 
 def run_analyze(args) -> int:

@@ -63,6 +63,11 @@ def _gauss(lo: float, hi: float, n: int = _NQ) -> tuple[np.ndarray, np.ndarray]:
     return 0.5 * (hi - lo) * x + 0.5 * (hi + lo), 0.5 * (hi - lo) * w
 
 
+def _check_bottom(bottom: float) -> None:
+    if not math.isfinite(bottom) or bottom < 0:
+        raise ValueError(f"part bottom must be >= 0 (height above the keel), got {bottom!r}")
+
+
 def _straight_nodes(part, lo: float, hi: float):
     """Gauss nodes in z over ``[max(lo, bottom), min(hi, top)]`` of a part with straight sides."""
     a, b = max(lo, part.bottom), min(hi, part.top)
@@ -84,8 +89,7 @@ class Cylinder:
     def __post_init__(self):
         _positive("cylinder radius", self.radius)
         _positive("cylinder height", self.height)
-        if not math.isfinite(self.bottom) or self.bottom < 0:
-            raise ValueError(f"part bottom must be >= 0 (height above the keel), got {self.bottom!r}")
+        _check_bottom(self.bottom)
 
     @property
     def top(self) -> float:
@@ -131,8 +135,7 @@ class Frustum:
         if max(self.radius_bottom, self.radius_top) <= 0:
             raise ValueError("a frustum needs a positive radius at one end at least")
         _positive("frustum height", self.height)
-        if not math.isfinite(self.bottom) or self.bottom < 0:
-            raise ValueError(f"part bottom must be >= 0 (height above the keel), got {self.bottom!r}")
+        _check_bottom(self.bottom)
 
     @property
     def top(self) -> float:
@@ -186,8 +189,7 @@ class Toroid:
             raise ValueError(
                 f"toroid tube radius {self.tube_radius} exceeds its major radius {self.major_radius} (self-intersecting)"
             )
-        if not math.isfinite(self.bottom) or self.bottom < 0:
-            raise ValueError(f"part bottom must be >= 0 (height above the keel), got {self.bottom!r}")
+        _check_bottom(self.bottom)
 
     @property
     def height(self) -> float:
