@@ -8,8 +8,11 @@ env id, the training seed and configuration, the measured metrics, and the SHA-2
 atomically (temporary file in the same directory, then ``os.replace``).
 
 Every problem with a checkpoint -- missing, truncated or corrupt file, bad JSON, a missing key,
-weights that do not fit the architecture, a checkpoint for another env id -- raises one
-``ValueError`` naming the file and the problem.
+an id that is not a ship-gym ship id, an unknown architecture, sizes out of bounds, an output
+size that is not the id's action size, weights that do not fit the architecture, a checkpoint
+for another env id -- raises one ``ValueError`` naming the file and the problem. The JSON is
+validated before anything is built or imported: its ``env_id`` never reaches ``gym.make``
+unchecked (Gymnasium would import the module of a ``module:Id`` string).
 """
 
 from __future__ import annotations
@@ -21,13 +24,21 @@ from pathlib import Path
 
 import torch
 
-from agents.networks import build_network
+import ship_gym
+from agents.networks import ARCHITECTURES, build_network
 from ship_gym.io import atomic_write
+from ship_gym.task import task_of
 
 FORMAT = "ship-gym-agent"
 FORMAT_VERSION = 1
 CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
 REQUIRED_KEYS = ("format", "version", "arch", "env_id", "out_dim", "net_kwargs", "seed", "weights_sha256")
+RL_ARCHS = ("ppo", "recurrent-ppo")
+"""The SB3 policies of :mod:`agents.rl` (the networks of :mod:`agents.networks` are ``ARCHITECTURES``)."""
+
+SIZE_LIMITS = {"hidden": 4096, "layers": 16, "n_time": 1024, "n_waves": 1024, "taps": 256,
+               "lstm_hidden_size": 4096, "net_arch": 4096}
+"""Upper bounds of the size arguments a checkpoint may ask for (a list: of each entry, at most 16)."""
 
 
 def save_checkpoint(path, net: torch.nn.Module, config: dict) -> tuple[Path, Path]:
@@ -65,7 +76,43 @@ def read_config(path) -> dict:
     if meta["format"] != FORMAT or meta["version"] != FORMAT_VERSION:
         raise ValueError(f"checkpoint config {js} has format {meta['format']!r} v{meta['version']}, "
                          f"expected {FORMAT!r} v{FORMAT_VERSION}")
+    problem = config_problem(meta)
+    if problem:
+        raise ValueError(f"checkpoint config {js}: {problem}")
     return meta
+
+
+def _size_problem(key: str, value) -> str | None:
+    limit = SIZE_LIMITS[key]
+    values = value if isinstance(value, list) else [value]
+    if isinstance(value, list) and len(value) > 16:
+        return f"{key} lists {len(value)} sizes (at most 16)"
+    for v in values:
+        if not isinstance(v, int) or isinstance(v, bool) or not 0 <= v <= limit:
+            return f"{key} must be {'a list of ' if isinstance(value, list) else ''}integers in [0, {limit}], got {value!r}"
+    return None
+
+
+def config_problem(meta: dict) -> str | None:
+    """What is wrong with a checkpoint config, in a few words (None: nothing)."""
+    env_id, arch = meta["env_id"], meta["arch"]
+    if not isinstance(env_id, str) or env_id not in ship_gym.ENV_IDS:
+        return f"env_id {env_id!r} is not a ship-gym ship id ({', '.join(ship_gym.ENV_IDS)})"
+    if arch not in ARCHITECTURES + RL_ARCHS:
+        return f"arch {arch!r} is not one of {', '.join(ARCHITECTURES + RL_ARCHS)}"
+    out_dim = task_of(env_id).action_shape[0]
+    if meta["out_dim"] != out_dim or isinstance(meta["out_dim"], bool):
+        return f"out_dim {meta['out_dim']!r} is not the action size of {env_id} ({out_dim})"
+    if not isinstance(meta["net_kwargs"], dict):
+        return "net_kwargs must be a JSON object"
+    for key, value in meta["net_kwargs"].items():
+        if key in SIZE_LIMITS:
+            problem = _size_problem(key, value)
+            if problem:
+                return problem
+    if not isinstance(meta["seed"], int) or isinstance(meta["seed"], bool):
+        return f"seed must be an integer, got {meta['seed']!r}"
+    return None
 
 
 def load_checkpoint(path, env_id: str | None = None, builder=None) -> tuple[torch.nn.Module, dict]:
@@ -119,4 +166,4 @@ def load_checkpoint(path, env_id: str | None = None, builder=None) -> tuple[torc
     return net, meta
 
 
-__all__ = ["CHECKPOINT_DIR", "save_checkpoint", "load_checkpoint", "read_config"]
+__all__ = ["CHECKPOINT_DIR", "RL_ARCHS", "config_problem", "load_checkpoint", "read_config", "save_checkpoint"]

@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from ship_gym.task import batch_observations
+
 
 class LearnedEstimator:
     """A trained network behind SB3's ``predict``; ``env_id`` names the id it was trained for."""
@@ -37,14 +39,7 @@ class LearnedEstimator:
         return np.zeros((n_envs, self.state_dim), dtype=np.float32)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
-        obs = np.asarray(observation, dtype=np.float32)
-        single = obs.ndim == 1
-        if single:
-            obs = obs[None]
-        if obs.ndim != 2 or obs.shape[1] != 1:
-            raise ValueError(f"observation must have shape (n_envs, 1) or (1,), got {np.shape(observation)}")
-        if not np.all(np.isfinite(obs)):
-            raise ValueError("observation contains NaN or inf")
+        obs, single = batch_observations(observation, (1,), np.float32)
         n = obs.shape[0]
         if state is None:
             state = self.initial_state(n)

@@ -15,7 +15,7 @@ per-channel scales (``z_scale``, ``y_scale``, buffers stored in the checkpoint):
 ``y = s_y * y~``. Scale-only normalisation (the signals are zero-mean) keeps the all-zero start
 state equal to the prior mean ``x(0) ~ N(0, I)``.
 
-Seed = ``../shared/seeds/000_92a4b4ecd0cf44bb.txt`` (Section III, Simulations I and II).
+Seed = *Neural network application to ship position estimation* (Section III, Simulations I and II).
 """
 
 from __future__ import annotations

@@ -18,14 +18,12 @@ from __future__ import annotations
 import argparse
 import time
 
-import gymnasium as gym
 import numpy as np
 import torch
 
-from agents.checkpoints import CHECKPOINT_DIR, load_checkpoint, save_checkpoint
+from agents.checkpoints import CHECKPOINT_DIR, RL_ARCHS, load_checkpoint, save_checkpoint
 from agents.training import TRAIN_SEED_BASE, SEED_STRIDE
-
-RL_ARCHS = ("ppo", "recurrent-ppo")
+from ship_gym.task import batch_observations, task_of
 
 
 class RLEstimator:
@@ -40,24 +38,16 @@ class RLEstimator:
         return f"RLEstimator({self.name!r}, env_id={self.env_id!r})"
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
-        obs = np.asarray(observation, dtype=np.float32)
-        if obs.shape != (1,) and (obs.ndim != 2 or obs.shape[1] != 1):
-            raise ValueError(f"observation must have shape (n_envs, 1) or (1,), got {obs.shape}")
+        obs, single = batch_observations(observation, (1,), np.float32)
         if self.config["arch"] == "recurrent-ppo" and episode_start is None:
-            episode_start = np.zeros(1 if obs.ndim == 1 else obs.shape[0], dtype=bool)
-        action, state = self.policy.predict(obs, state, episode_start, deterministic=True)
+            episode_start = np.zeros(obs.shape[0], dtype=bool)
+        action, state = self.policy.predict(obs[0] if single else obs, state, episode_start, deterministic=True)
         return np.asarray(action, dtype=np.float32), state
 
 
-def _spaces(env_id: str):
-    env = gym.make(env_id)
-    spaces = env.observation_space, env.action_space
-    env.close()
-    return spaces
-
-
 def _build_policy(meta: dict):
-    obs_space, act_space = _spaces(meta["env_id"])
+    task = task_of(meta["env_id"])  # a validated ship id (agents.checkpoints.read_config)
+    obs_space, act_space = task.observation_space, task.action_space
     kwargs = dict(meta["net_kwargs"])
     if meta["arch"] == "ppo":
         from stable_baselines3.common.policies import ActorCriticPolicy as Policy

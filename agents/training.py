@@ -38,18 +38,17 @@ import torch
 from agents.checkpoints import CHECKPOINT_DIR, save_checkpoint
 from agents.estimator import LearnedEstimator
 from agents.networks import ARCHITECTURES, build_network, count_parameters
+from baselines import make_baseline
+from ship_gym import ENV_IDS
+from ship_gym.task import EVAL_SEED, TaskSpec
 
 TRAIN_SEED_BASE = 1_000_000
 SEED_STRIDE = 10_000
 MAX_TRAIN_SEED = 800
 VALIDATION_SEED = 9_000_000
-EVALUATION_SEED_MIN = 10_000_000
 
-SHIP_IDS = (
-    "ShipEstimate-v0", "ShipPredict-v0",
-    "ShipEstimateRandomSea-v0", "ShipPredictRandomSea-v0",
-    "ShipEstimateIrregular-v0", "ShipPredictIrregular-v0",
-)
+SHIP_IDS = ENV_IDS
+"""The ids the learned estimators train on."""
 
 
 @dataclass
@@ -102,7 +101,7 @@ class TrainConfig:
             raise ValueError(f"unknown architecture {self.arch!r}; choose from {', '.join(ARCHITECTURES)}")
         if not (0 <= self.seed < MAX_TRAIN_SEED):
             raise ValueError(f"training seed must lie in [0, {MAX_TRAIN_SEED}) (evaluation seeds start at "
-                             f"{EVALUATION_SEED_MIN}), got {self.seed}")
+                             f"{EVAL_SEED}), got {self.seed}")
         for name in ("train_episodes", "val_episodes", "batch_size", "bptt", "max_iters", "eval_every",
                      "patience", "hidden", "layers", "paper_pairs", "paper_max_passes", "threads", "n_waves"):
             if getattr(self, name) < 1:
@@ -136,39 +135,26 @@ class Episodes:
         return self.z.shape[0]
 
 
-@dataclass(frozen=True)
-class TaskInfo:
-    env_id: str
-    sea_kind: str
-    horizon: int
-    steps: int
-    """action steps per episode (max_episode_steps)"""
-    base_model: object
-    """the id's ShipModel (ship parameters; wave fields are placeholders on random seas)"""
-
-    @property
-    def out_dim(self) -> int:
-        return 1 if self.horizon else 2
-
-
-def task_info(env_id: str, env_kwargs: dict | None = None) -> TaskInfo:
-    """The id's sea kind, horizon (steps), episode length and base model, read from its env."""
-    import ship_gym  # noqa: F401  (registers the ids)
-
-    if env_id not in gym.registry:
-        raise ValueError(f"unknown env id {env_id!r}; the ship ids are {', '.join(SHIP_IDS)}")
-    env = gym.make(env_id, **(env_kwargs or {}))
+def task_info(env_id: str, env_kwargs: dict | None = None) -> TaskSpec:
+    """The declared task of a ship id (with ``env_kwargs``): sea kind, horizon, episode length, model."""
+    if env_id not in ENV_IDS:
+        raise ValueError(f"unknown env id {env_id!r}; the learned estimators train on the ship ids {', '.join(SHIP_IDS)}")
+    venv = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
     try:
-        u = env.unwrapped
-        steps = env.spec.max_episode_steps
-        if steps is None:
-            raise ValueError(f"{env_id} has no max_episode_steps: training needs fixed-length episodes")
-        return TaskInfo(env_id, u.sea_kind, int(u.horizon_steps), int(steps), u.base_model)
+        task = venv.task
     finally:
-        env.close()
+        venv.close()
+    if task.episode_steps is None:
+        raise ValueError(f"{env_id} has no max_episode_steps: training needs fixed-length episodes")
+    return task
 
 
-def collect_episodes(task: TaskInfo, n_episodes: int, seed: int, env_kwargs: dict | None = None,
+def out_dim(task: TaskSpec) -> int:
+    """Outputs of a network for ``task``: ``[q, q']`` on Estimate ids, ``q(k+h)`` on Predict ids."""
+    return task.action_shape[0]
+
+
+def collect_episodes(task: TaskSpec, n_episodes: int, seed: int, env_kwargs: dict | None = None,
                      num_envs: int = 256, reference: str | None = None):
     """Roll the id's native vector env and keep ``(obs, info["state"], info["sea"])`` of every step.
 
@@ -181,7 +167,7 @@ def collect_episodes(task: TaskInfo, n_episodes: int, seed: int, env_kwargs: dic
     """
     num_envs = max(1, min(num_envs, n_episodes))
     rounds = -(-n_episodes // num_envs)
-    T = task.steps
+    T = task.episode_steps
     venv = gym.make_vec(task.env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
     try:
         act = np.zeros((num_envs,) + venv.single_action_space.shape, dtype=np.float32)
@@ -190,8 +176,6 @@ def collect_episodes(task: TaskInfo, n_episodes: int, seed: int, env_kwargs: dic
         q_ref = np.empty((rounds, T, num_envs))
         est, est_state = None, None
         if reference is not None:
-            from baselines import make_baseline
-
             est = make_baseline(reference, venv)
         obs, info = venv.reset(seed=seed)
         seas = []
@@ -219,12 +203,12 @@ def collect_episodes(task: TaskInfo, n_episodes: int, seed: int, env_kwargs: dic
     return Episodes(z, x, seas), q_ref.transpose(0, 2, 1).reshape(rounds * num_envs, T)[:n_episodes]
 
 
-def targets(task: TaskInfo, ep: Episodes) -> tuple[np.ndarray, np.ndarray]:
+def targets(task: TaskSpec, ep: Episodes) -> tuple[np.ndarray, np.ndarray]:
     """Training targets and mask ``(N, T, out_dim)``, ``(N, T)`` for the T action steps.
 
     Estimate: ``x(k)``. Predict: ``z(k+h)`` (measurements only), masked where ``k + h >= T``
     (those predictions are never paid)."""
-    T, h = task.steps, task.horizon
+    T, h = task.episode_steps, task.horizon_steps
     if h == 0:
         return ep.states[:, :T].astype(np.float32), np.ones((ep.n, T), dtype=bool)
     y = np.zeros((ep.n, T, 1), dtype=np.float32)
@@ -234,9 +218,9 @@ def targets(task: TaskInfo, ep: Episodes) -> tuple[np.ndarray, np.ndarray]:
     return y, mask
 
 
-def position_mse(task: TaskInfo, ep: Episodes, q_hat: np.ndarray) -> float:
+def position_mse(task: TaskSpec, ep: Episodes, q_hat: np.ndarray) -> float:
     """Position MSE over the paid steps: ``mean (q_hat(k) - q(k+h))^2``, ``q_hat (N, T)``."""
-    T, h = task.steps, task.horizon
+    T, h = task.episode_steps, task.horizon_steps
     err = q_hat[:, : T - h] - ep.states[:, h:T, 0]
     return float(np.mean(err**2))
 
@@ -247,20 +231,20 @@ def db(mse: float) -> float:
 
 # ------------------------------------------------------------------- networks and their scales
 
-def make_network(cfg: TrainConfig, task: TaskInfo, ep: Episodes):
+def make_network(cfg: TrainConfig, task: TaskSpec, ep: Episodes):
     """The network of ``cfg.arch`` for ``task`` with normalisation scales from the training data."""
-    z_scale = float(ep.z[:, : task.steps].std())
-    y_scale = ep.states[:, : task.steps].reshape(-1, 2).std(axis=0) if task.horizon == 0 else np.array([z_scale])
+    z_scale = float(ep.z[:, : task.episode_steps].std())
+    y_scale = ep.states[:, : task.episode_steps].reshape(-1, 2).std(axis=0) if task.horizon_steps == 0 else np.array([z_scale])
     kwargs = {"z_scale": z_scale, "y_scale": [float(v) for v in y_scale]}
-    m = task.base_model
+    m = task.model
     if cfg.arch == "gru":
         kwargs.update(hidden=cfg.hidden, layers=cfg.layers, n_time=cfg.n_time, dt=m.dt)
     elif cfg.arch == "kalmannet":
-        xs = ep.states[:, : task.steps].reshape(-1, 2).std(axis=0)
-        kwargs.update(ship=[m.a, m.b, m.c], dt=m.dt, horizon=task.horizon, n_waves=cfg.n_waves,
+        xs = ep.states[:, : task.episode_steps].reshape(-1, 2).std(axis=0)
+        kwargs.update(ship=[m.a, m.b, m.c], dt=m.dt, horizon=task.horizon_steps, n_waves=cfg.n_waves,
                       hidden=cfg.hidden, x_scale=[float(xs[0]), float(xs[1])] + [1.0] * (2 * cfg.n_waves),
                       gain_bound=cfg.gain_bound, feature_clip=cfg.feature_clip)
-    return build_network(cfg.arch, task.out_dim, **kwargs), kwargs
+    return build_network(cfg.arch, out_dim(task), **kwargs), kwargs
 
 
 def _outputs_q(net, z: np.ndarray, horizon: int, chunk: int = 1024) -> np.ndarray:
@@ -276,7 +260,7 @@ def _outputs_q(net, z: np.ndarray, horizon: int, chunk: int = 1024) -> np.ndarra
 
 # -------------------------------------------------------- the seed's back-propagation procedure
 
-def train_paper(cfg: TrainConfig, task: TaskInfo, net, record: Episodes, log=print) -> dict:
+def train_paper(cfg: TrainConfig, task: TaskSpec, net, record: Episodes, log=print) -> dict:
     """The seed's procedure (Section III, Simulations I and II), full batch over the record.
 
     The training set is the first ``paper_pairs`` (150) steps of one simulated episode, a
@@ -297,7 +281,7 @@ def train_paper(cfg: TrainConfig, task: TaskInfo, net, record: Episodes, log=pri
     paper-tdl: inputs ``z(k..k-4)``, target the future measurement ``z(k+h)`` -- measurements only.
     """
     P = cfg.paper_pairs
-    T, h = task.steps, task.horizon
+    T, h = task.episode_steps, task.horizon_steps
     if net.arch == "paper-rmlp":
         if h:
             raise ValueError("paper-rmlp is the seed's state estimator (Simulation I): train it on an Estimate id")
@@ -344,7 +328,7 @@ def train_paper(cfg: TrainConfig, task: TaskInfo, net, record: Episodes, log=pri
 
 # --------------------------------------------------------------- truncated BPTT (gru, kalmannet)
 
-def train_recurrent(cfg: TrainConfig, task: TaskInfo, net, train_ep: Episodes, val_ep: Episodes,
+def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, val_ep: Episodes,
                     kf_val_db: float, rng: np.random.Generator) -> dict:
     """Adam on the normalised MSE, truncated BPTT over ``cfg.bptt``-step chunks of whole episodes.
 
@@ -357,7 +341,7 @@ def train_recurrent(cfg: TrainConfig, task: TaskInfo, net, train_ep: Episodes, v
     from tqdm import tqdm
 
     y_all, m_all = targets(task, train_ep)
-    z_all = train_ep.z[:, : task.steps]
+    z_all = train_ep.z[:, : task.episode_steps]
     scale = net.y_scale.detach().clone()
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     best, best_state, best_it, bad, running, skipped = math.inf, None, 0, 0, None, 0
@@ -374,7 +358,7 @@ def train_recurrent(cfg: TrainConfig, task: TaskInfo, net, train_ep: Episodes, v
         m = torch.from_numpy(m_all[idx]).float()
         state = net.initial_state(len(idx))
         net.train()
-        for c0 in range(0, task.steps, cfg.bptt):
+        for c0 in range(0, task.episode_steps, cfg.bptt):
             sl = slice(c0, c0 + cfg.bptt)
             mk = m[:, sl]
             out, state = net(z[:, sl], state)
@@ -395,7 +379,7 @@ def train_recurrent(cfg: TrainConfig, task: TaskInfo, net, train_ep: Episodes, v
         elapsed = time.perf_counter() - t0
         if it % cfg.eval_every == 0 or elapsed > cfg.max_seconds:
             net.eval()
-            val = db(position_mse(task, val_ep, _outputs_q(net, val_ep.z[:, : task.steps], task.horizon)))
+            val = db(position_mse(task, val_ep, _outputs_q(net, val_ep.z[:, : task.episode_steps], task.horizon_steps)))
             val = val if math.isfinite(val) else math.inf
             history.append((it, round(elapsed, 1), running, val))
             if val < best - 1e-4:
@@ -457,13 +441,13 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
         net.eval()
     else:
         info = train_recurrent(cfg, task, net, train_ep, val_ep, kf_val, rng)
-    val = db(position_mse(task, val_ep, _outputs_q(net, val_ep.z[:, : task.steps], task.horizon)))
+    val = db(position_mse(task, val_ep, _outputs_q(net, val_ep.z[:, : task.episode_steps], task.horizon_steps)))
     info.update(val_position_mse_db=round(val, 4), kalman_matched_val_db=round(kf_val, 4),
                 gap_db=round(val - kf_val, 4), total_seconds=round(time.perf_counter() - t_start, 1))
     log(f"{cfg.arch} on {cfg.env_id}: validation position MSE {val:.3f} dB, kalman-matched {kf_val:.3f} dB "
         f"(gap {val - kf_val:+.3f} dB), {info['total_seconds']} s")
     name = f"{cfg.arch}-{cfg.env_id}"
-    config = {"arch": cfg.arch, "env_id": cfg.env_id, "out_dim": task.out_dim, "net_kwargs": net_kwargs,
+    config = {"arch": cfg.arch, "env_id": cfg.env_id, "out_dim": out_dim(task), "net_kwargs": net_kwargs,
               "seed": cfg.seed, "metrics": {k: v for k, v in info.items() if k != "history"},
               "history": info.get("history", []), "train_config": dataclasses.asdict(cfg),
               "seeds": {"train_env_seeds": [TRAIN_SEED_BASE + cfg.seed * SEED_STRIDE, n_train],

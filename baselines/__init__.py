@@ -1,8 +1,9 @@
 """Classical baselines of ship-gym: the Kalman filters of the seed wrapped as fixed policies.
 
-``make_baseline(name, env_or_id)`` builds one of :data:`BASELINE_NAMES` for an id (DESIGN.md §3).
-Every baseline is an SB3 ``PolicyPredictor`` (``predict(observation, state, episode_start,
-deterministic) -> (actions, state)``) with attributes ``name``, ``privileged`` and ``env_id``.
+``make_baseline(name, task_or_env)`` builds one of :data:`BASELINE_NAMES` for a ship id. Every
+baseline is an SB3 ``PolicyPredictor`` (``predict(observation, state, episode_start,
+deterministic) -> (actions, state)``) with attributes ``name``, ``privileged``, ``env_id`` and
+``task``.
 
 * ``measurement`` (:mod:`baselines.naive`), the naive estimate z(k);
 * ``kalman-matched``, ``kalman-paper``, ``kalman-mismatched``, ``kalman-steady-state``,
@@ -10,19 +11,21 @@ deterministic) -> (actions, state)``) with attributes ``name``, ``privileged`` a
 * ``lainiotis``, the adaptive partitioned filter (:mod:`baselines.lainiotis`).
 
 On Predict ids each returns the h-step prediction ``q(k+h|k)``. The batched Kalman core is
-:mod:`baselines.kalman`, the estimator machinery :mod:`baselines.estimators`.
+:mod:`baselines.kalman`, the estimator machinery :mod:`baselines.estimators`; the buoy ids have
+theirs in :mod:`baselines.buoy`.
 
 Privileged baselines (``kalman-matched``, ``kalman-paper``, ``kalman-steady-state`` on random and
-irregular seas) read each episode's true sea from the env they were built with: pass the env you
-evaluate on, or ``est.bind(env)``; built from an id string they are bound to their own
-``gym.make(id)`` env, ``est.env``.
+irregular seas) need each episode's true sea. Built from a :class:`~ship_gym.task.TaskSpec` (the
+sealed form, what the arena uses) they receive it through ``observe_seas`` before the ``predict``
+in which the episodes start; built from an env (single env, native vector env or SB3 VecEnv, for
+scripts and SB3's ``evaluate_policy``) they read it from that env, or from ``est.bind(env)``;
+built from an id string they are bound to their own ``gym.make(id)`` env, ``est.env``.
 """
 
 from __future__ import annotations
 
-from baselines.estimators import KalmanEstimator, env_sea_reader, mixture_moments
+from baselines.estimators import KalmanEstimator, mixture_moments, resolve_task
 from baselines.filters import (
-    EnvInfo,
     augmented_design,
     matched_design,
     mismatched_design,
@@ -31,6 +34,7 @@ from baselines.filters import (
 from baselines.lainiotis import lainiotis_bank
 from baselines.naive import MeasurementEstimator
 from ship_gym.model import LinearGaussianModel
+from ship_gym.task import TaskSpec
 
 BASELINE_NAMES = (
     "measurement",
@@ -46,39 +50,44 @@ PRIVILEGED_ON_RANDOM_SEAS = ("kalman-matched", "kalman-paper", "kalman-steady-st
 """Baselines that read the episode's true sea on random and irregular seas."""
 
 
-def _single(name, design, info, env, **kw) -> KalmanEstimator:
-    clairvoyant = info.sea_kind != "paper" and name in PRIVILEGED_ON_RANDOM_SEAS
+def _single(name, design, task: TaskSpec, env, **kw) -> KalmanEstimator:
+    clairvoyant = task.sea_kind != "paper" and name in PRIVILEGED_ON_RANDOM_SEAS
     est = KalmanEstimator(
-        name, LinearGaussianModel.stack([design]), horizon_steps=info.horizon_steps, env_id=info.env_id,
-        privileged=clairvoyant, sea_reader=env_sea_reader(env) if clairvoyant else None, **kw,
+        name, LinearGaussianModel.stack([design]), horizon_steps=task.horizon_steps, env_id=task.env_id,
+        privileged=clairvoyant, sea_model=task.model if clairvoyant else None, **kw,
     )
-    if clairvoyant:
-        est.env = env
+    if clairvoyant and env is not None:
+        est.bind(env)
     return est
 
 
-def make_baseline(name: str, env_or_id):
-    """The baseline ``name`` for an env instance (single env, native vector env or SB3 VecEnv) or an id."""
+def make_baseline(name: str, task_or_env):
+    """The baseline ``name`` for a ship task (:class:`TaskSpec`), an env instance or an id."""
     if name not in BASELINE_NAMES:
         raise ValueError(f"unknown baseline {name!r}; choose one of {', '.join(BASELINE_NAMES)}")
-    info, env = EnvInfo.resolve(env_or_id)
+    task, env = resolve_task(task_or_env)
+    if task.family != "ship":
+        raise ValueError(f"{name} is a ship baseline; {task.env_id} is a {task.family} id")
     if name == "measurement":
-        return MeasurementEstimator(info.base_model.dt, info.horizon_steps, info.env_id)
-    if name == "kalman-matched":
-        return _single(name, matched_design(info), info, env)
-    if name == "kalman-paper":
-        return _single(name, paper_prior_design(info), info, env)
-    if name == "kalman-mismatched":
-        return _single(name, mismatched_design(info), info, env)
-    if name == "kalman-steady-state":
-        return _single(name, matched_design(info), info, env, steady=True)
-    if name == "kalman-augmented":
-        return _single(name, augmented_design(info), info, env)
-    bank, _ = lainiotis_bank(info)
-    return KalmanEstimator(name, bank, horizon_steps=info.horizon_steps, env_id=info.env_id)
+        est = MeasurementEstimator(task.dt, task.horizon_steps, task.env_id)
+    elif name == "kalman-matched":
+        est = _single(name, matched_design(task), task, env)
+    elif name == "kalman-paper":
+        est = _single(name, paper_prior_design(task), task, env)
+    elif name == "kalman-mismatched":
+        est = _single(name, mismatched_design(task), task, env)
+    elif name == "kalman-steady-state":
+        est = _single(name, matched_design(task), task, env, steady=True)
+    elif name == "kalman-augmented":
+        est = _single(name, augmented_design(task), task, env)
+    else:
+        bank, _ = lainiotis_bank(task)
+        est = KalmanEstimator(name, bank, horizon_steps=task.horizon_steps, env_id=task.env_id)
+    est.task = task
+    return est
 
 
 __all__ = [
-    "BASELINE_NAMES", "EnvInfo", "KalmanEstimator", "MeasurementEstimator", "PRIVILEGED_ON_RANDOM_SEAS",
-    "make_baseline", "mixture_moments",
+    "BASELINE_NAMES", "KalmanEstimator", "MeasurementEstimator", "PRIVILEGED_ON_RANDOM_SEAS",
+    "make_baseline", "mixture_moments", "resolve_task",
 ]

@@ -34,33 +34,25 @@ from __future__ import annotations
 
 from typing import Callable
 
+import gymnasium as gym
 import numpy as np
 from scipy.special import logsumexp
 
-from baselines.kalman import GainSequence, covariance_support, shares_covariance, validate_model
-from ship_gym.model import SHIP_STATES, LinearGaussianModel
+from baselines.kalman import GainSequence, covariance_support, innovation_loglik, shares_covariance, validate_model
+from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel, discretize_sea_vectors
+from ship_gym.task import TaskSpec, batch_observations, env_task
 
-SeaReader = Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray]]
-"""``reader(indices, n_envs) -> (F (len(indices), d, d), m0 (len(indices), d))``: the discrete model
-of the current episode of the given sub-environments."""
+SeaSource = Callable[[np.ndarray, int], np.ndarray]
+"""``source(indices, n_envs) -> seas (len(indices), sea_size)``: the sea vectors (the layout of
+``info["sea"]``) of the current episodes of the given sub-environments."""
 
 
 # ---------------------------------------------------------------------------------------------
 # input handling shared by every estimator
 def batch_observation(observation) -> tuple[np.ndarray, bool]:
     """``(z (n_envs,) float64, single)`` from a ``(n_envs, 1)`` batch or one ``(1,)`` observation."""
-    obs = np.asarray(observation, dtype=np.float64)
-    if obs.ndim == 1 and obs.shape == (1,):
-        z, single = obs, True
-    elif obs.ndim == 2 and obs.shape[1] == 1 and obs.shape[0] >= 1:
-        z, single = obs[:, 0], False
-    else:
-        raise ValueError(
-            f"observation must be one measurement z(k) shaped (n_envs, 1), or (1,) for a single env; got shape {obs.shape}"
-        )
-    if not np.all(np.isfinite(z)):
-        raise ValueError("observation contains NaN or inf")
-    return z, single
+    obs, single = batch_observations(observation, (1,))
+    return obs[:, 0], single
 
 
 def episode_starts(episode_start, state, n: int) -> np.ndarray:
@@ -97,39 +89,49 @@ def output_columns(actions: np.ndarray, single: bool) -> np.ndarray:
     return a[0] if single else a
 
 
+def resolve_task(task_or_env) -> tuple[TaskSpec, object | None]:
+    """``(task, env)`` of a :class:`TaskSpec` (env None), an env instance (single, native vector env
+    or SB3 VecEnv) or an id string (made with ``gym.make``: the env is then the baseline's own)."""
+    if isinstance(task_or_env, TaskSpec):
+        return task_or_env, None
+    env = task_or_env
+    if isinstance(env, str):
+        import ship_gym  # noqa: F401  (registers the ids)
+
+        if env not in ship_gym.ALL_ENV_IDS:
+            raise ValueError(f"unknown ship-gym id {env!r}; known: {', '.join(ship_gym.ALL_ENV_IDS)}")
+        env = gym.make(env)
+    if hasattr(env, "env_method") and hasattr(env, "get_attr"):  # SB3 VecEnv
+        return env.get_attr("task", indices=[0])[0], env
+    if hasattr(env, "get_attr") and not hasattr(getattr(env, "unwrapped", env), "task"):  # Gymnasium vector env
+        return env.get_attr("task")[0], env
+    return env_task(env), env
+
+
 # ---------------------------------------------------------------------------------------------
-# reading the true sea of an environment (privileged)
-def env_sea_reader(env) -> SeaReader:
-    """A :data:`SeaReader` for a ship env: the native vector env (``.lgm``, the simulator's own batched
-    model), an SB3 VecEnv or Gymnasium vector env (``get_attr("model")``), or a single env
-    (``env.unwrapped.model``)."""
+# reading the true sea of an environment (privileged, outside the arena)
+def env_sea_source(env) -> SeaSource:
+    """A :data:`SeaSource` reading the env a caller holds: a ship-gym single env (wrapped or not) or
+    native vector env (``.sea``), an SB3 VecEnv (``get_attr("sea", indices)``) or a Gymnasium
+    vector env of single envs (``get_attr("sea")``). The arena never uses it: there, seas come
+    through its privileged channel (:meth:`KalmanEstimator.observe_seas`)."""
     u = getattr(env, "unwrapped", env)
 
-    def read(idx: np.ndarray, n: int):
-        lgm = getattr(u, "lgm", None)
-        if isinstance(lgm, LinearGaussianModel) and hasattr(u, "num_envs"):
-            if u.num_envs != n:
-                raise ValueError(f"the bound vector env has {u.num_envs} sub-environments, the observation {n}")
-            F = lgm.F[idx] if lgm.F.ndim == 3 else np.broadcast_to(lgm.F, (len(idx),) + lgm.F.shape)
-            m0 = lgm.m0[idx] if lgm.m0.ndim == 2 else np.broadcast_to(lgm.m0, (len(idx),) + lgm.m0.shape)
-            return np.array(F), np.array(m0)
+    def read(idx: np.ndarray, n: int) -> np.ndarray:
         if hasattr(env, "env_method") and hasattr(env, "get_attr"):  # SB3 VecEnv
-            models = env.get_attr("model", indices=[int(i) for i in idx])
             if env.num_envs != n:
                 raise ValueError(f"the bound VecEnv has {env.num_envs} environments, the observation {n}")
-        elif hasattr(u, "model"):
-            if n != 1:
-                raise ValueError(f"the bound env is a single environment, the observation holds {n}")
-            models = [u.model]
-        elif hasattr(env, "get_attr"):  # Gymnasium vector env
-            every = env.get_attr("model")
-            if len(every) != n:
-                raise ValueError(f"the bound vector env has {len(every)} sub-environments, the observation {n}")
-            models = [every[int(i)] for i in idx]
-        else:
-            raise ValueError(f"cannot read the episode's sea from {type(env).__name__}: no .lgm, .model or get_attr")
-        lgms = [m.discretize() for m in models]
-        return np.stack([m.F for m in lgms]), np.stack([m.m0 for m in lgms])
+            return np.stack(env.get_attr("sea", indices=[int(i) for i in idx]))
+        sea = getattr(u, "sea", None)
+        if sea is None and hasattr(env, "get_attr"):  # Gymnasium vector env of single envs
+            sea = np.stack(env.get_attr("sea"))
+        if sea is None:
+            raise ValueError(f"cannot read the episode's sea from {type(env).__name__}: it has no .sea")
+        sea = np.asarray(sea)
+        sea = sea[None] if sea.ndim == 1 else sea
+        if sea.shape[0] != n:
+            raise ValueError(f"the bound env holds {sea.shape[0]} sub-environments, the observation {n}")
+        return sea[idx]
 
     return read
 
@@ -140,9 +142,12 @@ class KalmanEstimator:
 
     ``bank`` holds the hypotheses' models stacked on a leading axis (``LinearGaussianModel.stack``):
     F, Q, P0 ``(M, d, d)``, H ``(M, 1, d)``, R ``(M, 1, 1)``, m0 ``(M, d)``. ``steady=True`` uses the
-    constant DARE gain. With ``sea_reader`` (M = 1 only) the filter is clairvoyant: at each
-    episode_start it takes F and the wave states of m0 from the environment, keeping the bank's
-    ship prior (m0 and P0 of the ship states) and the shared gains.
+    constant DARE gain. With ``sea_model`` (M = 1 only; the ship model whose seas the episodes
+    draw) the filter is clairvoyant: at each episode_start it takes F and the wave states of m0
+    from the episode's sea, keeping the bank's ship prior (m0 and P0 of the ship states) and the
+    shared gains. The sea arrives through :meth:`observe_seas` (the arena's privileged channel,
+    called before the ``predict`` in which the episodes start) or is read from an env the filter
+    is bound to (:meth:`bind`, what ``make_baseline(name, env)`` does).
 
     State: ``(xz (M, d + 1, n), k (n,), log_w (M, n), F_env (n, d, d), Fh_env (n, d))``, state-major
     (environments along the last axis, so that a step is a wide matmul): the means x_i(k|k) are
@@ -164,7 +169,7 @@ class KalmanEstimator:
         horizon_steps: int = 0,
         env_id: str | None = None,
         privileged: bool = False,
-        sea_reader: SeaReader | None = None,
+        sea_model: ShipModel | None = None,
         steady: bool = False,
         weight_floor: float = 1e-4,
         log_prior: np.ndarray | None = None,
@@ -180,8 +185,8 @@ class KalmanEstimator:
             raise ValueError(f"{name}: the estimators take a scalar measurement z(k); H has {bank.H.shape[-2]} rows")
         if not isinstance(horizon_steps, (int, np.integer)) or horizon_steps < 0:
             raise ValueError(f"horizon_steps must be an integer >= 0, got {horizon_steps!r}")
-        if sea_reader is not None and M != 1:
-            raise ValueError("a clairvoyant filter (sea_reader) is a single filter, M = 1")
+        if sea_model is not None and M != 1:
+            raise ValueError("a clairvoyant filter (sea_model) is a single filter, M = 1")
         if not 0 <= weight_floor < 1.0 / M:
             raise ValueError(f"weight_floor must lie in [0, 1/M) = [0, {1.0 / M:.3g}), got {weight_floor}")
         self.name = name
@@ -201,7 +206,9 @@ class KalmanEstimator:
         self.log_prior = log_prior - logsumexp(log_prior)
         self.gains = GainSequence(bank.F, bank.H, bank.Q, bank.R, bank.P0, steady=steady)
         self.Fh = np.linalg.matrix_power(bank.F, self.horizon_steps)  # (M, d, d)
-        self._sea_reader = sea_reader
+        self.sea_model = sea_model
+        self._sea_source: SeaSource | None = None
+        self._delivered: tuple[np.ndarray, np.ndarray] | None = None
         self.support = covariance_support(bank.F, bank.Q, bank.P0)
         self.action_dim = 2 if self.horizon_steps == 0 else 1
         self.env = None
@@ -210,28 +217,54 @@ class KalmanEstimator:
     # -- privileged ---------------------------------------------------------------------------
     @property
     def clairvoyant(self) -> bool:
-        return self._sea_reader is not None
+        return self.sea_model is not None
+
+    def observe_seas(self, indices, seas) -> None:
+        """The privileged channel: the sea vectors ``seas (len(indices), sea_size)`` of the episodes
+        that start at the next ``predict`` in the sub-environments ``indices``."""
+        if not self.clairvoyant:
+            raise ValueError(f"{self.name} does not read the sea")
+        self._delivered = (np.asarray(indices, dtype=np.int64), np.asarray(seas, dtype=float))
 
     def bind(self, env) -> "KalmanEstimator":
-        """Read the true sea of ``env`` from now on (a clairvoyant filter must be bound to the env it
-        is evaluated on; a fresh ``predict(state=None)`` or ``episode_start`` then reads it)."""
+        """Read the true sea of ``env`` from now on (outside the arena: a clairvoyant filter must be
+        bound to the env it is evaluated on; a fresh ``predict(state=None)`` or ``episode_start``
+        then reads it)."""
         if not self.clairvoyant:
             raise ValueError(f"{self.name} does not read the sea: nothing to bind")
-        self._sea_reader = env_sea_reader(env)
+        theirs, ours = resolve_task(env)[0].model.ship_parameters(), self.sea_model.ship_parameters()
+        differ = [k for k in ours if not np.array_equal(ours[k], theirs[k])]
+        if differ:
+            raise ValueError(f"{self.name}: the env's ship differs from the filter's ({', '.join(differ)}): "
+                             "build the filter from that env's task")
+        self._sea_source = env_sea_source(env)
         self.env = env
         return self
 
+    def _seas(self, idx: np.ndarray, n: int) -> np.ndarray:
+        if self._delivered is not None:
+            delivered, seas = self._delivered
+            self._delivered = None
+            if not np.array_equal(delivered, idx):
+                raise ValueError(f"{self.name}: seas were delivered for sub-environments {delivered.tolist()}, "
+                                 f"but episodes start in {idx.tolist()}")
+            return seas
+        if self._sea_source is None:
+            raise ValueError(f"{self.name} is privileged: it needs each episode's sea at its start, through "
+                             "observe_seas (the arena's channel) or an env it is bound to (make_baseline(name, env))")
+        return self._sea_source(idx, n)
+
     def _read_seas(self, idx: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-        F, m0 = self._sea_reader(idx, n)
-        d = self.dim_x
+        episode = discretize_sea_vectors(self.sea_model, self._seas(idx, n))
+        F, d = episode.F, self.dim_x
         if F.shape[1:] != (d, d):
-            raise ValueError(f"{self.name}: the env's model has {F.shape[-1]} states, the filter {d}")
+            raise ValueError(f"{self.name}: the episode's model has {F.shape[-1]} states, the filter {d}")
         if not shares_covariance(F, self.bank.F[0], self.support):
             raise ValueError(
-                f"{self.name}: the env's episode model changes the covariance recursion (its ship block differs "
+                f"{self.name}: the episode's model changes the covariance recursion (its ship block differs "
                 "from the filter's), so the shared gains do not apply"
             )
-        m0 = m0.copy()
+        m0 = episode.m0.copy()
         m0[:, self.support] = self.bank.m0[0, self.support]  # the filter's own prior on the uncertain states
         return F, m0
 
@@ -295,8 +328,8 @@ class KalmanEstimator:
             log_w = log_w.copy()
             log_w[:, start] = self.log_prior[:, None]
         if M > 1:
-            s = self.gains.S[rows, :, 0, 0].T  # (M, n)
-            log_w = log_w - 0.5 * (np.log(2 * np.pi * s) + nu**2 / s)
+            S = self.gains.S[rows].transpose(1, 0, 2, 3)  # (M, n, 1, 1)
+            log_w = log_w + innovation_loglik(nu[..., None], S)
             log_w = log_w - logsumexp(log_w, axis=0)
             if self.weight_floor > 0:
                 w = np.maximum(np.exp(log_w), self.weight_floor)

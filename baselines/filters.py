@@ -29,12 +29,10 @@ exosystem, ship states [q, q'] first, then [s_i, c_i] per wave component).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-import gymnasium as gym
 import numpy as np
 
 from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel
+from ship_gym.task import TaskSpec
 from ship_gym.waves import PAPER_SEA, RANDOM_SEA_RANGES, IRREGULAR_SEA_RANGES, irregular_sea_components
 
 MISMATCH_FREQUENCY_FACTOR = 0.8
@@ -42,58 +40,6 @@ MISMATCH_FREQUENCY_FACTOR = 0.8
 
 PAPER_PRIOR_VAR = 100.0
 """The seed's P(0/0) = 100 (Simulation I)."""
-
-SEA_FIELDS = ("amplitudes", "frequencies", "phases", "speed", "heading")
-
-
-@dataclass(frozen=True)
-class EnvInfo:
-    """What a baseline needs to know about an id: read from the env (single, native vector or SB3 VecEnv)."""
-
-    env_id: str | None
-    sea_kind: str
-    horizon_steps: int
-    base_model: ShipModel
-    n_components: int
-
-    @staticmethod
-    def of(env) -> "EnvInfo":
-        u = getattr(env, "unwrapped", env)
-
-        def attr(name):
-            if hasattr(u, name):
-                return getattr(u, name)
-            if hasattr(env, "get_attr"):
-                return env.get_attr(name)[0] if not hasattr(env, "env_method") else env.get_attr(name, indices=[0])[0]
-            raise ValueError(f"{type(env).__name__} is not a ship-gym environment: it has no {name!r}")
-
-        spec = getattr(env, "spec", None)
-        if spec is None and hasattr(env, "env_method"):
-            spec = env.get_attr("spec", indices=[0])[0]
-        sea = np.asarray(attr("sea"))
-        return EnvInfo(
-            env_id=None if spec is None else spec.id,
-            sea_kind=attr("sea_kind"),
-            horizon_steps=int(attr("horizon_steps")),
-            base_model=attr("base_model"),
-            n_components=(sea.shape[-1] - 2) // 4,
-        )
-
-    @staticmethod
-    def resolve(env_or_id) -> tuple["EnvInfo", object]:
-        """``(info, env)``; an id string is made with ``gym.make`` (the env is then the baseline's own)."""
-        if isinstance(env_or_id, str):
-            import ship_gym  # noqa: F401  (registers the ids)
-
-            env = gym.make(env_or_id)
-        else:
-            env = env_or_id
-        return EnvInfo.of(env), env
-
-
-def ship_params(model: ShipModel) -> dict:
-    """The non-sea parameters of a model (a, b, c, noises, dt, prior)."""
-    return {k: getattr(model, k) for k in ShipModel.__dataclass_fields__ if k != "_cache" and k not in SEA_FIELDS}
 
 
 def with_ship_prior(model: LinearGaussianModel, mean, var) -> LinearGaussianModel:
@@ -108,25 +54,25 @@ def with_ship_prior(model: LinearGaussianModel, mean, var) -> LinearGaussianMode
 
 # ---------------------------------------------------------------------------------------------
 # designs: the model each filter assumes
-def matched_design(info: EnvInfo) -> LinearGaussianModel:
+def matched_design(task: TaskSpec) -> LinearGaussianModel:
     """The env's model. On random/irregular seas a representative with the episode's number of
     components (its F and wave states are replaced by the episode's at every episode_start)."""
-    base = info.base_model
-    if info.sea_kind == "paper":
+    base = task.model
+    if task.sea_kind == "paper":
         return base.discretize()
-    nc = info.n_components
+    nc = task.n_components
     return base.replace(amplitudes=np.zeros(nc), frequencies=np.ones(nc), phases=np.zeros(nc), speed=0.0,
                         heading=0.0).discretize()
 
 
-def paper_prior_design(info: EnvInfo) -> LinearGaussianModel:
+def paper_prior_design(task: TaskSpec) -> LinearGaussianModel:
     """Matched, with the seed's x(0/0) = 0, P(0/0) = 100 I on the ship states."""
-    return with_ship_prior(matched_design(info), 0.0, PAPER_PRIOR_VAR)
+    return with_ship_prior(matched_design(task), 0.0, PAPER_PRIOR_VAR)
 
 
-def mismatched_design(info: EnvInfo) -> LinearGaussianModel:
-    base = info.base_model
-    if info.sea_kind == "paper":
+def mismatched_design(task: TaskSpec) -> LinearGaussianModel:
+    base = task.model
+    if task.sea_kind == "paper":
         f = MISMATCH_FREQUENCY_FACTOR * np.asarray(base.frequencies)
         return base.replace(frequencies=f).discretize()
     return base.replace(**PAPER_SEA).discretize()
@@ -154,18 +100,18 @@ def nominal_irregular_sea(model: ShipModel, n_components: int) -> tuple[np.ndarr
     return np.ravel(freqs), np.ravel(amps)
 
 
-def augmented_design(info: EnvInfo) -> LinearGaussianModel:
-    base = info.base_model
-    if info.sea_kind == "paper":
+def augmented_design(task: TaskSpec) -> LinearGaussianModel:
+    base = task.model
+    if task.sea_kind == "paper":
         var = float(np.mean(np.square(base.amplitudes))) / 2
         return base.replace(wave_prior_var=var).discretize()
-    params = ship_params(base)
-    if info.sea_kind == "random":
-        nc = info.n_components
+    params = base.ship_parameters()
+    if task.sea_kind == "random":
+        nc = task.n_components
         var = np.full(nc, random_sea_amplitude_power() / 2)
         freqs = nominal_random_frequencies(nc)
     else:
-        freqs, amps = nominal_irregular_sea(base, info.n_components)
+        freqs, amps = nominal_irregular_sea(base, task.n_components)
         var = amps**2 / 2
     params["wave_prior_var"] = 1.0
     lgm = ShipModel(amplitudes=np.zeros(len(freqs)), frequencies=freqs, phases=np.zeros(len(freqs)), **params).discretize()

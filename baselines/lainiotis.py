@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from baselines.filters import EnvInfo, random_sea_amplitude_power, ship_params
+from baselines.filters import random_sea_amplitude_power
 from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel, van_loan
+from ship_gym.task import TaskSpec
 from ship_gym.waves import sample_irregular_sea
 
 GRIDS = {
@@ -41,15 +42,15 @@ def frequency_grid(lo: float, hi: float, n: int) -> np.ndarray:
     return np.geomspace(lo, hi, n) if n > 1 else np.array([np.sqrt(lo * hi)])
 
 
-def excitation_power(info: EnvInfo, draws: int = 4096) -> float:
+def excitation_power(task: TaskSpec, draws: int = 4096) -> float:
     """``E[sum_j A_j^2] / 2``, the variance of the wave force, for the id's sea kind (irregular: Monte
     Carlo over Hs and Tp with a fixed seed)."""
-    if info.sea_kind == "paper":
-        return float(np.sum(np.square(info.base_model.amplitudes))) / 2
-    if info.sea_kind == "random":
-        return info.n_components * random_sea_amplitude_power() / 2
-    sea = sample_irregular_sea(np.random.default_rng(0), draws, stiffness=info.base_model.c,
-                               n_components=info.n_components)
+    if task.sea_kind == "paper":
+        return float(np.sum(np.square(task.model.amplitudes))) / 2
+    if task.sea_kind == "random":
+        return task.n_components * random_sea_amplitude_power() / 2
+    sea = sample_irregular_sea(np.random.default_rng(0), draws, stiffness=task.model.c,
+                               n_components=task.n_components)
     return float(np.mean(np.sum(np.square(sea["amplitudes"]), axis=-1))) / 2
 
 
@@ -57,7 +58,7 @@ def harmonic_hypothesis(base: ShipModel, omega: float, var: float, q_w: float) -
     """Ship + one harmonic component at encounter frequency ``omega``: wave states ``N(0, var I)``,
     white noise of intensity ``q_w`` on each wave state (exact Van Loan discretization)."""
     model = ShipModel(amplitudes=(0.0,), frequencies=(omega,), phases=(0.0,),
-                      **{**ship_params(base), "speed": 0.0, "heading": 0.0, "wave_prior_var": var})
+                      **{**base.ship_parameters(), "speed": 0.0, "heading": 0.0, "wave_prior_var": var})
     lgm = model.discretize()
     A, G, qc = model.continuous()
     L = np.zeros((model.dim_x, 1 + model.dim_x - SHIP_STATES))
@@ -67,10 +68,10 @@ def harmonic_hypothesis(base: ShipModel, omega: float, var: float, q_w: float) -
     return LinearGaussianModel(F, lgm.H, Q, lgm.R, lgm.m0, lgm.P0)
 
 
-def lainiotis_bank(info: EnvInfo, grid: tuple | None = None) -> tuple[LinearGaussianModel, np.ndarray]:
+def lainiotis_bank(task: TaskSpec, grid: tuple | None = None) -> tuple[LinearGaussianModel, np.ndarray]:
     """The bank's stacked models and its frequency grid."""
-    lo, hi, n, q_w = GRIDS[info.sea_kind] if grid is None else grid
+    lo, hi, n, q_w = GRIDS[task.sea_kind] if grid is None else grid
     omegas = frequency_grid(lo, hi, n)
-    var = excitation_power(info)
-    models = [harmonic_hypothesis(info.base_model, w, var, q_w) for w in omegas]
+    var = excitation_power(task)
+    models = [harmonic_hypothesis(task.model, w, var, q_w) for w in omegas]
     return LinearGaussianModel.stack(models), omegas

@@ -6,7 +6,7 @@ Single env: steps/s through ``gym.make`` (all default wrappers), zero actions, r
 truncation. Vector env: env-steps/s of the native vector env (``gym.make_vec``, the id's
 ``vector_entry_point``) at ``--num-envs`` sub-environments. Each figure is the best of
 ``--repeats`` timings, the anchor interleaved with the ship ids so that a load on the machine hits
-both alike. Targets (issue 2): single >= 1.0 x CartPole; vector >= 1.5 x CartPole's vector env.
+both alike. Targets: single >= 1.0 x CartPole; vector >= 1.5 x CartPole's vector env.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 
 import ship_gym
-from ship_gym.bench import measure, report
+from ship_gym.arena.bench import measure, report
 
 
 def main(argv=None) -> int:

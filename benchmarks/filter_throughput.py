@@ -11,7 +11,7 @@ measurements; the estimates are compared (max abs difference). Also timed: the c
 (per-env F on a random sea) and the 24-hypothesis Lainiotis bank.
 
 Part 2 is the MSE table (position, and velocity on Estimate ids, in dB) from
-``ship_gym.evaluation.evaluate`` on each id's native vector env.
+``ship_gym.arena.evaluation.evaluate`` on each id's native vector env.
 """
 
 from __future__ import annotations
@@ -21,19 +21,19 @@ import argparse
 import numpy as np
 
 import ship_gym
-from baselines import BASELINE_NAMES, make_baseline
-from ship_gym.bench import filter_throughput_report
-from ship_gym.evaluation import evaluate
+from baselines import BASELINE_NAMES
+from ship_gym.arena.bench import filter_throughput_report
+from ship_gym.arena.evaluation import evaluate
 
 
 def mse_table(episodes: int) -> None:
     ids = ship_gym.ENV_IDS
     print(f"\nposition MSE in dB (velocity MSE in dB on Estimate ids), {episodes} episodes per id, "
-          "ship_gym.evaluation.evaluate, default seed")
+          "ship_gym.arena.evaluation.evaluate, default seed")
     rows = {}
     for env_id in ids:
         for name in BASELINE_NAMES:
-            res = evaluate(lambda venv, name=name: make_baseline(name, venv), env_id, episodes=episodes, oracle=False)
+            res = evaluate(name, env_id, episodes=episodes, oracle=False)
             rows[(name, env_id)] = res
     print("| baseline | " + " | ".join(ids) + " |")
     print("| --- | " + " | ".join("---:" for _ in ids) + " |")

@@ -1,11 +1,11 @@
-"""Learned estimators against the Kalman baselines: the targets of the agents issue.
+"""Learned estimators against the Kalman baselines: the targets of the learned estimators.
 
     python benchmarks/train_estimators.py                 # score the shipped checkpoints
     python benchmarks/train_estimators.py --train         # retrain gru + kalmannet first (their shipped configs)
     python benchmarks/train_estimators.py --ids ShipEstimate-v0 --episodes 100
 
 Every entrant -- each learned agent of the id and every baseline of ``baselines.BASELINE_NAMES`` --
-is scored by ``ship_gym.evaluation.evaluate`` on the same 100 held-out episodes (seed 10_000_000;
+is scored by ``ship_gym.arena.evaluation.evaluate`` on the same 100 held-out episodes (seed 10_000_000;
 training and validation seeds stay below). Position MSE in dB; "gap" is against kalman-matched
 (the clairvoyant filter on random and irregular seas). Targets checked:
 
@@ -34,8 +34,9 @@ sys.path.insert(0, str(ROOT))
 import agents  # noqa: E402
 from agents.checkpoints import read_config  # noqa: E402
 from agents.training import SHIP_IDS, TrainConfig  # noqa: E402
-from baselines import BASELINE_NAMES, make_baseline  # noqa: E402
-from ship_gym.evaluation import EVAL_SEED, evaluate  # noqa: E402
+from baselines import BASELINE_NAMES  # noqa: E402
+from ship_gym.arena.evaluation import evaluate  # noqa: E402
+from ship_gym.task import EVAL_SEED  # noqa: E402
 
 TRAINED_ARCHS = ("gru", "kalmannet")
 
@@ -76,7 +77,7 @@ def main(argv=None) -> int:
             learned = trained + [n for n in learned if not n.startswith(TRAINED_ARCHS)]
         rows = {}
         for name in BASELINE_NAMES:
-            res = evaluate(lambda venv, name=name: make_baseline(name, venv), env_id, episodes=args.episodes,
+            res = evaluate(name, env_id, episodes=args.episodes,
                            seed=args.seed, oracle=False)
             rows[name] = {"position_mse_db": res.position_mse_db, "velocity_mse_db": res.velocity_mse_db,
                           "privileged": bool(res.privileged), "learned": False}

@@ -10,6 +10,7 @@ from ship_gym.buoy.registration import BUOY_ENV_IDS as BUOY_IDS
 from ship_gym.buoy.registration import register_buoy_envs
 from ship_gym.envs import EPISODE_STEPS, SHIP_ENV_IDS
 from ship_gym.model import LinearGaussianModel, ShipModel
+from ship_gym.task import TaskSpec
 
 __version__ = "0.1.0"
 
@@ -36,4 +37,4 @@ BUOY_ENV_IDS = BUOY_IDS
 """The buoy ids of ``ship_gym.buoy``."""
 ALL_ENV_IDS = ENV_IDS + BUOY_ENV_IDS
 
-__all__ = ["ALL_ENV_IDS", "BUOY_ENV_IDS", "ENV_IDS", "LinearGaussianModel", "ShipModel", "__version__"]
+__all__ = ["ALL_ENV_IDS", "BUOY_ENV_IDS", "ENV_IDS", "LinearGaussianModel", "ShipModel", "TaskSpec", "__version__"]

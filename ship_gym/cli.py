@@ -13,6 +13,10 @@ import shlex
 import sys
 import time
 
+import ship_gym
+from ship_gym.arena.sealed import DEFAULT_TIMEOUT, EntrantFailure
+from ship_gym.task import EVAL_SEED, task_of
+
 DEFAULT_OUT = "results"
 
 
@@ -21,56 +25,31 @@ class CliError(Exception):
 
 
 def _check_ids(ids):
-    import ship_gym
-
     for env_id in ids:
         if env_id not in ship_gym.ALL_ENV_IDS:
             raise CliError(f"unknown env id {env_id!r} (known: {', '.join(ship_gym.ALL_ENV_IDS)})")
     return list(ids)
 
 
-def named_entrant(spec: str):
-    """An entrant factory from a baseline name, a shipped agent name, ``module:attribute`` or a
-    checkpoint path."""
-    import agents
-    import baselines
-    from ship_gym.leaderboard import user_entrant
-
-    from baselines.buoy import BUOY_BASELINE_NAMES, make_buoy_baseline
-
-    if spec in baselines.BASELINE_NAMES:
-        return lambda env: baselines.make_baseline(spec, env)
-    if spec in BUOY_BASELINE_NAMES:
-        return lambda env: make_buoy_baseline(spec, env)
-    if spec in agents.AGENT_NAMES:
-        agent = agents.load_agent(spec)
-        return lambda env: agent
-    if ":" not in spec and not spec.endswith(".pt") and not os.path.exists(spec):
-        raise CliError(
-            f"unknown entrant {spec!r}: not a baseline ({', '.join(baselines.BASELINE_NAMES)}), "
-            f"not a shipped agent ({', '.join(agents.AGENT_NAMES)}), not module:attribute, not a checkpoint path"
-        )
-    return user_entrant(spec).make
-
-
 def cmd_leaderboard(args) -> int:
-    from ship_gym.evaluation import EVAL_SEED
-    from ship_gym.leaderboard import QUICK_EPISODES, run_leaderboard, to_markdown, write_outputs
+    from ship_gym.arena.leaderboard import FULL_EPISODES, QUICK_EPISODES, run_leaderboard, to_markdown, write_outputs
 
     ids = _check_ids(args.ids) if args.ids else None
-    episodes = args.episodes or (QUICK_EPISODES if args.quick else 100)
+    episodes = args.episodes or (QUICK_EPISODES if args.quick else FULL_EPISODES)
+    command = "ship-gym " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[0].endswith("ship-gym") else ""
+    meta = {"episodes": episodes, "seed": args.seed,
+            "command": command or f"ship-gym leaderboard --episodes {episodes} --seed {args.seed}",
+            "eval_seed_default": EVAL_SEED}
     start = time.perf_counter()
     results = {}
     rows = run_leaderboard(ids=ids, extra=args.entrant, episodes=episodes, seed=args.seed,
-                           progress=not args.no_progress, results=results)
+                           progress=not args.no_progress, results=results, out_dir=args.out, meta=meta,
+                           entrant_timeout=args.entrant_timeout)
     elapsed = time.perf_counter() - start
-    command = "ship-gym " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[0].endswith("ship-gym") else ""
-    meta = {"episodes": episodes, "seed": args.seed, "seconds": round(elapsed, 1),
-            "command": command or f"ship-gym leaderboard --episodes {episodes} --seed {args.seed}",
-            "eval_seed_default": EVAL_SEED}
+    meta["seconds"] = round(elapsed, 1)
     paths = write_outputs(rows, args.out, meta)
     if not args.no_figures:
-        from ship_gym.plots import leaderboard_figures
+        from ship_gym.arena.figures import leaderboard_figures
 
         paths.update(leaderboard_figures(rows, args.out, episodes=episodes, seed=args.seed,
                                          progress=not args.no_progress, ids=ids, results=results))
@@ -80,12 +59,18 @@ def cmd_leaderboard(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
-    from ship_gym.evaluation import evaluate
+    from ship_gym.arena.entrants import resolve_entrant
+    from ship_gym.arena.evaluation import evaluate
 
     _check_ids([args.env])
-    factory = named_entrant(args.entrant)
-    result = evaluate(factory, args.env, episodes=args.episodes, seed=args.seed, oracle=not args.no_oracle)
-    result.entrant = args.entrant
+    entrant = resolve_entrant(args.entrant, timeout=args.entrant_timeout)
+    try:
+        reason = entrant.skip_reason(task_of(args.env))
+        if reason is not None:
+            raise CliError(f"{entrant.name} does not run on {args.env}: {reason}")
+        result = evaluate(entrant, args.env, episodes=args.episodes, seed=args.seed, oracle=not args.no_oracle)
+    finally:
+        entrant.close()
     if args.json:
         print(json.dumps(result.to_dict() if args.per_step else result.summary(), indent=2, default=float))
     else:
@@ -95,7 +80,7 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_plot(args) -> int:
-    from ship_gym.plots import leaderboard_figures
+    from ship_gym.arena.figures import leaderboard_figures
 
     path = os.path.join(args.out, "leaderboard.json")
     rows = None
@@ -108,15 +93,13 @@ def cmd_plot(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from ship_gym.bench import run_all
+    from ship_gym.arena.bench import run_all
 
     print(run_all(quick=args.quick))
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from ship_gym.evaluation import EVAL_SEED
-
     parser = argparse.ArgumentParser(prog="ship-gym", description="Learned estimators vs Kalman filters on wave-driven ship and buoy motion.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
@@ -127,7 +110,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=EVAL_SEED, help="evaluation seed (training seeds stay below %(default)s)")
     p.add_argument("--ids", nargs="+", metavar="ID", help="ids to run (default: all)")
     p.add_argument("--entrant", action="append", default=[], metavar="SPEC",
-                   help="add your estimator: module:attribute or a checkpoint path (repeatable)")
+                   help="add your estimator: [LABEL=]module:attribute or [LABEL=]path/to/checkpoint.pt (repeatable); "
+                        "it runs sealed in a worker process that sees only observations")
+    p.add_argument("--entrant-timeout", type=float, default=DEFAULT_TIMEOUT, metavar="SECONDS",
+                   help="time limit of one run of a user entrant (its build and rollout on one id; default %(default)g)")
     p.add_argument("--out", default=DEFAULT_OUT, help="output directory (default %(default)s)")
     p.add_argument("--no-figures", action="store_true", help="tables only")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -135,6 +121,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("evaluate", help="score one estimator on one id")
     p.add_argument("entrant", help="baseline name, shipped agent name, module:attribute or checkpoint path")
+    p.add_argument("--entrant-timeout", type=float, default=DEFAULT_TIMEOUT, metavar="SECONDS",
+                   help="time limit of a user entrant's run (default %(default)g)")
     p.add_argument("--env", required=True, metavar="ID", help="env id, e.g. ShipEstimate-v0")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--seed", type=int, default=EVAL_SEED)
@@ -175,7 +163,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         status = args.func(args)
-    except (CliError, ValueError, FileNotFoundError, KeyError) as exc:
+    except (CliError, ValueError, FileNotFoundError, KeyError, EntrantFailure) as exc:
         message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         print(f"ship-gym: error: {message}", file=sys.stderr)
         return 2

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
-from typing import BinaryIO, Callable
+from typing import Any, BinaryIO, Callable
+
+import numpy as np
 
 
 def atomic_write(path: str | os.PathLike, data: bytes | str | Callable[[BinaryIO], object]) -> None:
@@ -36,3 +39,19 @@ def atomic_write(path: str | os.PathLike, data: bytes | str | Callable[[BinaryIO
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def json_value(obj: Any) -> Any:
+    """``obj`` made strict-JSON-ready: numpy scalars and arrays to Python numbers and lists, tuples
+    to lists, NaN and inf to None (``json.dumps(..., allow_nan=False)`` then never fails on them)."""
+    if isinstance(obj, dict):
+        return {str(k): json_value(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_value(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_value(obj.tolist())
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        return json_value(obj.item())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj

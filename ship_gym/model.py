@@ -34,6 +34,9 @@ import scipy.linalg
 from ship_gym.waves import PAPER_SEA, encounter_frequency
 
 SHIP_STATES = 2
+
+SEA_FIELDS = ("amplitudes", "frequencies", "phases", "speed", "heading")
+"""The fields of a :class:`ShipModel` that describe the sea (drawn per episode on random seas)."""
 """The ship states [q, q'] come first in every state vector."""
 
 
@@ -159,6 +162,10 @@ class ShipModel:
             raise ValueError(f"initial_var must be >= 0, got {self.initial_var}")
         if self.wave_prior_var < 0:
             raise ValueError(f"wave_prior_var must be >= 0, got {self.wave_prior_var}")
+
+    def ship_parameters(self) -> dict:
+        """Every field but the sea's (a, b, c, noises, dt, prior): what stays when the sea changes."""
+        return {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "_cache" and k not in SEA_FIELDS}
 
     def replace(self, **changes) -> "ShipModel":
         """A copy with some parameters changed (``dataclasses.replace``), validated."""
@@ -301,6 +308,19 @@ def discretize_seas(base: ShipModel, amplitudes, frequencies, phases, speed, hea
         m0[:, SHIP_STATES::2] = amplitudes * np.sin(phases)
         m0[:, SHIP_STATES + 1::2] = amplitudes * np.cos(phases)
     return LinearGaussianModel(F, shared.H, shared.Q, shared.R, m0, shared.P0)
+
+
+def discretize_sea_vectors(base: ShipModel, seas: np.ndarray) -> LinearGaussianModel:
+    """:func:`discretize_seas` of flat sea vectors ``seas (n, 2 + 4 N)`` (the layout of
+    ``info["sea"]``, :func:`sea_vectors`): the discrete model of each episode from its sea alone.
+
+    Bit-identical to the env's own model of those episodes when the batch holds the same episodes
+    as the env's reset did (the matrix exponential scales by the largest norm of its batch)."""
+    seas = np.asarray(seas, dtype=float)
+    if seas.ndim != 2 or seas.shape[1] < 2 or (seas.shape[1] - 2) % 4 != 0:
+        raise ValueError(f"sea vectors must be shaped (n, 2 + 4 N), got {seas.shape}")
+    comps = seas[:, 2:].reshape(seas.shape[0], -1, 4)
+    return discretize_seas(base, comps[..., 0], comps[..., 1], comps[..., 2], seas[:, 0], seas[:, 1])
 
 
 def expm_batched(M: np.ndarray) -> np.ndarray:

@@ -42,6 +42,9 @@ RANDOM_SEA_RANGES = {
 }
 """Uniform ranges of the random 3-component sea, drawn independently per episode."""
 
+RANDOM_SEA_COMPONENTS = 3
+"""Wave components of the random sea."""
+
 IRREGULAR_SEA_RANGES = {
     "hs": (1.0, 4.0),  # significant wave height, m
     "tp": (7.0, 14.0),  # peak period, s
@@ -142,7 +145,7 @@ def equal_energy_components(
 
 def sample_random_sea(rng: np.random.Generator, n: int | None = None) -> dict:
     """Draw the random 3-component sea (:data:`RANDOM_SEA_RANGES`); ``n`` seas at once if given."""
-    shape3 = (3,) if n is None else (n, 3)
+    shape3 = (RANDOM_SEA_COMPONENTS,) if n is None else (n, RANDOM_SEA_COMPONENTS)
     shape1 = () if n is None else (n,)
     r = RANDOM_SEA_RANGES
     return {

@@ -111,10 +111,8 @@ def test_privileged_filter_refuses_a_model_with_another_ship():
     venv = gym.make_vec("ShipEstimateRandomSea-v0", num_envs=2)
     est = make_baseline("kalman-matched", venv)
     other = gym.make_vec("ShipEstimateRandomSea-v0", num_envs=2, c=0.5)
-    est.bind(other)
-    obs, _ = other.reset(seed=0)
-    with pytest.raises(ValueError, match="ship block differs"):
-        est.predict(obs)
+    with pytest.raises(ValueError, match=r"ship differs .*\bc\b"):
+        est.bind(other)
     with pytest.raises(ValueError, match="nothing to bind"):
         make_baseline("lainiotis", venv).bind(venv)
 

@@ -1,6 +1,6 @@
 """The physical limit: kalman-matched attains its Riccati covariance, and nothing beats it.
 
-Monte Carlo over N = 1000 episodes (``ship_gym.evaluation.evaluate``, the leaderboard's code).
+Monte Carlo over N = 1000 episodes (``ship_gym.arena.evaluation.evaluate``, the leaderboard's code).
 Statistical tolerances, all derived from N:
 
 * per step k, under the model the N errors are i.i.d. N(0, P_k), so ``N mse_k / P_k ~ chi2(N)``; every
@@ -20,7 +20,7 @@ from scipy.stats import chi2
 
 from baselines import BASELINE_NAMES, make_baseline
 from baselines.kalman import predict_ahead
-from ship_gym.evaluation import evaluate
+from ship_gym.arena.evaluation import evaluate
 
 N = 1000
 SEED = 20_000_000
@@ -38,8 +38,8 @@ def riccati_position_variance(est, T: int) -> np.ndarray:
 def run(name, env_id):
     holder = {}
 
-    def factory(venv):
-        holder["est"] = make_baseline(name, venv)
+    def factory(task):
+        holder["est"] = make_baseline(name, task)
         return holder["est"]
 
     res = evaluate(factory, env_id, episodes=N, seed=SEED, oracle=False)

@@ -1,4 +1,4 @@
-"""The evaluation function and the leaderboard (issue 5)."""
+"""The evaluation function and the leaderboard."""
 
 import json
 import os
@@ -12,13 +12,15 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import baselines
-from ship_gym.evaluation import evaluate
+from ship_gym.arena.entrants import Entrant
+from ship_gym.arena.evaluation import evaluate, make_vector_env, rollout
+from ship_gym.arena.leaderboard import run_leaderboard, to_markdown, write_outputs
 from ship_gym.io import atomic_write
-from ship_gym.leaderboard import Entrant, run_leaderboard, to_markdown, write_outputs
 
 
 class ScaledTruth:
-    """A hand-made 'estimator' that reads the simulator (tests only): q_hat = scale * q."""
+    """A hand-made 'estimator' that reads the simulator (tests only, through ``rollout``, which
+    scores whatever its caller trusts; the arena never hands an entrant an env): q_hat = scale * q."""
 
     def __init__(self, venv, scale):
         self.venv, self.scale, self.name = venv, scale, f"truth-x{scale}"
@@ -31,7 +33,8 @@ class ScaledTruth:
 
 def test_normalized_error_index_eq10_on_hand_made_cases():
     for scale, expected in [(0.0, 1.0), (0.9, 0.1), (1.25, -0.25)]:
-        res = evaluate(lambda env, s=scale: ScaledTruth(env, s), "ShipEstimate-v0", episodes=8, oracle=False)
+        venv = make_vector_env("ShipEstimate-v0", 8)
+        res = rollout(ScaledTruth(venv, scale), venv, venv.task, episodes=8, seed=0)
         # (x - x_hat) / x = 1 - scale at every step and in every run
         np.testing.assert_allclose(res.normalized_error, expected, atol=1e-5)
         np.testing.assert_allclose(res.normalized_rmse, abs(expected), rtol=1e-4)
@@ -39,7 +42,7 @@ def test_normalized_error_index_eq10_on_hand_made_cases():
 
 def test_evaluate_agrees_with_sb3_evaluate_policy():
     env_id, seed, episodes = "ShipPredict-v0", 123, 3
-    ours = evaluate(lambda env: baselines.make_baseline("kalman-paper", env), env_id, episodes=episodes,
+    ours = evaluate(lambda task: baselines.make_baseline("kalman-paper", task), env_id, episodes=episodes,
                     seed=seed, num_envs=1, oracle=False)
     venv = DummyVecEnv([lambda: Monitor(gym.make(env_id))])
     venv.seed(seed)
@@ -53,9 +56,11 @@ def test_evaluate_agrees_with_sb3_evaluate_policy():
 
 def test_evaluate_rejects_bad_input():
     with pytest.raises(ValueError, match="unknown env id"):
-        evaluate(lambda env: None, "NoSuchShip-v0")
+        evaluate(lambda task: None, "NoSuchShip-v0")
     with pytest.raises(ValueError, match="episodes"):
-        evaluate(lambda env: baselines.make_baseline("measurement", env), "ShipEstimate-v0", episodes=0)
+        evaluate("measurement", "ShipEstimate-v0", episodes=0)
+    with pytest.raises(ValueError, match="unknown entrant"):
+        evaluate("no-such-entrant", "ShipEstimate-v0")
 
 
 class Broken:
@@ -66,12 +71,12 @@ class Broken:
 
 
 def _entrants(*names):
-    return [Entrant(n, "baseline", (lambda env, n=n: baselines.make_baseline(n, env))) for n in names]
+    return [Entrant(n, "baseline", (lambda task, n=n: baselines.make_baseline(n, task))) for n in names]
 
 
 def test_leaderboard_is_bit_identical_twice_and_survives_a_broken_entrant():
     kwargs = dict(ids=["ShipEstimate-v0", "ShipPredictRandomSea-v0"], episodes=6, progress=False)
-    entrants = _entrants("kalman-matched", "measurement") + [Entrant("broken", "user", lambda env: Broken())]
+    entrants = _entrants("kalman-matched", "measurement") + [Entrant("broken", "user", lambda task: Broken())]
     a = run_leaderboard(entrants=entrants, **kwargs)
     b = run_leaderboard(entrants=entrants, **kwargs)
     timing = {"steps_per_second", "seconds"}
@@ -106,8 +111,9 @@ def test_user_estimator_from_module_attribute_is_ranked(tmp_path, monkeypatch):
     # ranked by MSE: the oracle first, the zero estimator last
     lines = [l for l in table.splitlines() if l.startswith("| Ship")]
     assert "kalman-matched" in lines[0] and "my_estimators:zero" in lines[-1]
-    with pytest.raises(ValueError, match="no attribute"):
-        run_leaderboard(ids=["ShipEstimate-v0"], entrants=[], extra=["my_estimators:nothing"], episodes=2, progress=False)
+    rows = run_leaderboard(ids=["ShipEstimate-v0"], entrants=[], extra=["my_estimators:nothing"], episodes=2, progress=False)
+    assert [r["entrant"] for r in rows] == ["kalman-matched", "my_estimators:nothing"]
+    assert rows[1]["error"] == "ValueError: my_estimators has no attribute 'nothing'"
 
 
 def test_outputs_are_written_atomically(tmp_path, monkeypatch):

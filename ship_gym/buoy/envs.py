@@ -65,6 +65,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ..task import TaskSpec, registered_episode_steps
 from ..waves import jonswap
 from .analysis import motion_coefficients, solve_raos
 from .geometry import Body, body_from_dict, preset
@@ -238,7 +239,43 @@ def _check_action(action, shape) -> np.ndarray:
     return a
 
 
-class _BuoyEnvBase(gym.Env):
+HEAVE = 2
+"""Index of the heave in the six DOFs (surge, sway, heave, roll, pitch, yaw) and in ``info["state"]``."""
+
+
+def buoy_task(env_id: str | None, config: BuoyEnvConfig, predict: bool, episode_steps: int | None,
+              observation_space: spaces.Box, action_space: spaces.Box) -> TaskSpec:
+    """The :class:`~ship_gym.task.TaskSpec` of a buoy id: the heave scored (Predict), or the weighted
+    six-DOF displacement (Estimate, its reward); no Bayes-optimal oracle."""
+    return TaskSpec(
+        env_id=env_id, family="buoy", dt=config.dt, horizon_steps=config.horizon_steps if predict else 0,
+        episode_steps=episode_steps, observation_space=observation_space, action_space=action_space,
+        scored_state=HEAVE, scored_action=0 if predict else HEAVE, weights=None if predict else config.weights,
+        has_oracle=False, sea_kind="jonswap", n_components=config.n_components, sea_size=config.sea_size,
+        model=config, sea_prior={"hs": config.hs_range, "tp": config.tp_range, "gamma": config.gamma,
+                                 "spread": config.spread, "components": config.n_components},
+    )
+
+
+class _BuoyTask:
+    """The ``task`` property shared by the single and the vector buoy env."""
+
+    @property
+    def task(self) -> TaskSpec:
+        """The declared task of this env (``ship_gym.task.TaskSpec``): what estimators are built from."""
+        spec = self.spec
+        vector = isinstance(self, VectorEnv)
+        steps = self.max_episode_steps if vector else registered_episode_steps(spec)
+        key = (spec.id if spec else None, steps)
+        if self.__dict__.get("_task_key") != key:
+            obs_space, act_space = ((self.single_observation_space, self.single_action_space) if vector
+                                    else (self.observation_space, self.action_space))
+            self._task = buoy_task(key[0], self.config, self.predict, steps, obs_space, act_space)
+            self._task_key = key
+        return self._task
+
+
+class _BuoyEnvBase(_BuoyTask, gym.Env):
     metadata = {"render_modes": []}
     predict = False
 
@@ -303,7 +340,7 @@ class BuoyPredictEnv(_BuoyEnvBase):
     predict = True
 
 
-class _BuoyVectorEnvBase(VectorEnv):
+class _BuoyVectorEnvBase(_BuoyTask, VectorEnv):
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
     predict = False
 

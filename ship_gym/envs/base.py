@@ -30,7 +30,11 @@ from threadpoolctl import ThreadpoolController
 from ship_gym.model import (
     SHIP_STATES, LinearGaussianModel, ShipModel, discretize_seas, psd_sqrt, sea_independent_part, sea_vectors,
 )
-from ship_gym.waves import IRREGULAR_SEA_COMPONENTS, PAPER_SEA, sample_irregular_sea, sample_random_sea
+from ship_gym.task import TaskSpec, registered_episode_steps
+from ship_gym.waves import (
+    IRREGULAR_SEA_COMPONENTS, IRREGULAR_SEA_DRAFT, IRREGULAR_SEA_GAMMA, IRREGULAR_SEA_RANGES, PAPER_SEA,
+    RANDOM_SEA_COMPONENTS, RANDOM_SEA_RANGES, sample_irregular_sea, sample_random_sea,
+)
 
 CHUNK = 64
 """Steps simulated ahead at a time."""
@@ -85,7 +89,7 @@ class ShipSimulator:
         else:
             # Per-episode seas: F and m0 per sub-environment, filled at every reset; H, Q, R, P0
             # do not depend on the sea (discretize_seas).
-            n_comp = 3 if sea_kind == "random" else IRREGULAR_SEA_COMPONENTS
+            n_comp = sea_components(base_model, sea_kind)
             p = sea_independent_part(base_model, n_comp)
             self.lgm = LinearGaussianModel(np.zeros((n,) + p.F.shape), p.H, p.Q, p.R, np.zeros((n, p.dim_x)), p.P0)
             self.sea = np.zeros((n, 2 + 4 * n_comp))
@@ -122,9 +126,7 @@ class ShipSimulator:
         """The continuous model of sub-environment i's current episode."""
         if self.sea_kind == "paper":
             return self.base_model
-        params = {k: getattr(self.base_model, k) for k in ShipModel.__dataclass_fields__
-                  if k != "_cache" and k not in PAPER_SEA}
-        return ShipModel.from_sea_vector(self.sea[i], **params)
+        return ShipModel.from_sea_vector(self.sea[i], **self.base_model.ship_parameters())
 
     # -- simulation -----------------------------------------------------------------------------
     def _F(self, idx):
@@ -222,8 +224,52 @@ def _apply_t(F: np.ndarray, xt: np.ndarray) -> np.ndarray:
     return F @ xt
 
 
+def sea_components(base_model: ShipModel, sea_kind: str) -> int:
+    """Wave components of every episode of a sea kind."""
+    if sea_kind == "paper":
+        return base_model.n_components
+    return RANDOM_SEA_COMPONENTS if sea_kind == "random" else IRREGULAR_SEA_COMPONENTS
+
+
+def sea_prior(base_model: ShipModel, sea_kind: str) -> dict:
+    """The public distribution of a sea kind's episodes (the paper sea is fixed: its components)."""
+    if sea_kind == "paper":
+        return {name: getattr(base_model, name) for name in PAPER_SEA}
+    if sea_kind == "random":
+        return dict(RANDOM_SEA_RANGES, components=RANDOM_SEA_COMPONENTS)
+    return dict(IRREGULAR_SEA_RANGES, components=IRREGULAR_SEA_COMPONENTS, gamma=IRREGULAR_SEA_GAMMA,
+                draft=IRREGULAR_SEA_DRAFT)
+
+
+def ship_task(env_id: str | None, base_model: ShipModel, sea_kind: str, horizon: int, episode_steps: int | None,
+              observation_space: spaces.Box, action_space: spaces.Box) -> TaskSpec:
+    """The :class:`~ship_gym.task.TaskSpec` of a ship id: q scored (and q' on Estimate ids), an oracle."""
+    n_comp = sea_components(base_model, sea_kind)
+    estimate = horizon == 0
+    return TaskSpec(
+        env_id=env_id, family="ship", dt=base_model.dt, horizon_steps=horizon, episode_steps=episode_steps,
+        observation_space=observation_space, action_space=action_space, scored_state=0, scored_action=0,
+        velocity_state=1 if estimate else None, velocity_action=1 if estimate else None,
+        has_oracle=True, sea_kind=sea_kind, n_components=n_comp, sea_size=2 + 4 * n_comp,
+        model=base_model, sea_prior=sea_prior(base_model, sea_kind),
+    )
+
+
 class ShipTaskMixin:
-    """What the single env and the vector env of an id share: parameters, spaces, validation."""
+    """What the single env and the vector env of an id share: parameters, spaces, validation, task."""
+
+    @property
+    def task(self) -> TaskSpec:
+        """The declared task of this env (``ship_gym.task.TaskSpec``): what estimators are built from."""
+        spec = self.spec
+        steps = self.max_episode_steps if isinstance(self, VectorEnv) else registered_episode_steps(spec)
+        key = (spec.id if spec else None, steps)
+        if self.__dict__.get("_task_key") != key:
+            obs_space, act_space = ((self.single_observation_space, self.single_action_space)
+                                    if isinstance(self, VectorEnv) else (self.observation_space, self.action_space))
+            self._task = ship_task(key[0], self.base_model, self.sea_kind, self.horizon_steps, steps, obs_space, act_space)
+            self._task_key = key
+        return self._task
 
     def _setup(self, sea: str, horizon: float | None, model_kwargs: dict):
         if sea != "paper":
@@ -333,12 +379,12 @@ class ShipEnv(ShipTaskMixin, gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
-        from ship_gym.plots import render_episode
+        from ship_gym.envs.render import render_episode
 
         return render_episode(self, self.render_mode)
 
     def close(self):
-        from ship_gym.plots import close_render
+        from ship_gym.envs.render import close_render
 
         close_render(self)
 

@@ -1,24 +1,31 @@
-"""One evaluation function for tests, benchmarks and the leaderboard (DESIGN.md §3).
+"""Rollout and scoring: one evaluation function for tests, benchmarks and the leaderboard.
 
-``evaluate(estimator, env_id, episodes=100, seed=EVAL_SEED)`` runs the seed's Monte Carlo protocol
+``evaluate(entrant, env_id, episodes=100, seed=EVAL_SEED)`` runs the seed's Monte Carlo protocol
 (100 runs of one 200-step episode each) on the id's native vector env, with the estimator's SB3
-``predict`` called once per step for all episodes at once, and scores:
+``predict`` called once per step for all episodes at once, and scores what the id's
+:class:`~ship_gym.task.TaskSpec` declares:
 
 * position and velocity MSE, ``10 log10(mean_{episodes, k} (x_hat - x)^2)`` in dB (buoy ids: the
   heave, and on BuoyEstimate-v0 the weighted six-DOF displacement error of its reward); on Predict ids
   the position error is that of ``q_hat(k + h | k)`` against ``q(k + h)``, over the predictions the
   env pays for (k + h within the episode) — so ``mean_reward = -sum_k error^2`` per episode exactly;
-* the gap to the oracle (kalman-matched; the clairvoyant filter on random and irregular seas) in dB,
-  measured on the same episodes;
+* the gap to a reference run on the same episodes (the oracle kalman-matched, the clairvoyant
+  filter on random and irregular seas) in dB;
 * per step ``k``: the MSE across episodes, the seed's normalized error index of eq. (10),
   ``(1/mc) sum_i (x_i(k) - x_hat_i(k)) / x_i(k)``, and, since eq. (10) divides by x(k) and explodes
   at its zero crossings, the robust normalized RMSE ``sqrt(mean_i e_i(k)^2 / mean_i x_i(k)^2)``;
 * the estimator's throughput: env-steps per second spent inside ``predict``.
 
+Sealing. The entrant is built from the task (``make(task)``), never from the env, and sees only
+the observations and ``episode_start``. A privileged entrant (``privileged = True``) also gets
+each new episode's sea through the one privileged channel: ``observe_seas(indices, seas)`` right
+before the ``predict`` in which those episodes start, ``seas`` being their rows of
+``info["sea"]``. The truth (``info["state"]``) stays here.
+
 Episodes are fixed by ``(seed, num_envs)``: the vector env is reset once with ``seed`` and, when
 there are more episodes than sub-environments, continues through its NEXT_STEP autoreset, so that
 ``num_envs=1`` reproduces ``evaluate_policy`` on ``gym.make(env_id)`` seeded alike.
-Training must use seeds below :data:`EVAL_SEED` (the agents use 0 .. 9 999 999).
+Training must use seeds below :data:`~ship_gym.task.EVAL_SEED` (the agents use 0 .. 9 999 999).
 """
 
 from __future__ import annotations
@@ -27,15 +34,14 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-import ship_gym  # noqa: F401  (registers the ids)
-
-EVAL_SEED = 10_000_000
-"""First seed of the evaluation episodes; training seeds stay below it."""
+import ship_gym
+from ship_gym.arena.entrants import ORACLE, Entrant, resolve_entrant
+from ship_gym.task import EVAL_SEED, TaskSpec
 
 
 @dataclass
@@ -71,16 +77,24 @@ class EvaluationResult:
         return d
 
 
-def _db(mse: float) -> float:
+def db(mse: float) -> float:
+    """``10 log10(mse)`` (-inf for a zero error)."""
     return 10.0 * math.log10(mse) if mse > 0 else -math.inf
 
 
-def _entrant_name(estimator) -> str:
+def entrant_name(estimator) -> str:
     return str(getattr(estimator, "name", None) or type(estimator).__name__)
 
 
+def make_vector_env(env_id: str, num_envs: int, env_kwargs: dict | None = None):
+    """The id's native vector env; ValueError for an id that is not ship-gym's."""
+    if env_id not in ship_gym.ALL_ENV_IDS:
+        raise ValueError(f"unknown env id {env_id!r}; known: {', '.join(ship_gym.ALL_ENV_IDS)}")
+    return gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
+
+
 def evaluate(
-    estimator,
+    entrant,
     env_id: str,
     episodes: int = 100,
     seed: int = EVAL_SEED,
@@ -88,65 +102,79 @@ def evaluate(
     oracle: bool = True,
     keep_trace: bool = False,
     env_kwargs: dict | None = None,
+    reference: "EvaluationResult | None" = None,
 ) -> EvaluationResult:
-    """Evaluate an SB3-style estimator on ``env_id`` (see the module docstring).
+    """Evaluate an entrant on ``env_id`` (see the module docstring).
 
-    ``estimator`` is an object with ``predict(observation, state, episode_start, deterministic)``
-    or a factory ``estimator(vector_env) -> object with predict`` — the form a privileged estimator
-    needs, as it reads the true sea of the very env it is evaluated on. ``oracle=True`` also runs
-    kalman-matched on the same episodes for ``gap_db``; ``keep_trace`` keeps the first episodes'
-    measurements, true positions and actions in ``result.trace`` (for the figures).
+    ``entrant`` is a name of the entrant registry (a baseline, a shipped agent, ``module:attribute``
+    or a checkpoint path: :func:`ship_gym.arena.entrants.resolve_entrant`), an
+    :class:`~ship_gym.arena.entrants.Entrant`, a factory ``make(task) -> estimator`` or an object
+    with ``predict(observation, state, episode_start, deterministic)``. ``gap_db`` is measured
+    against ``reference`` (a result on the same episodes) or, with ``oracle=True`` on an id that
+    has one, against the oracle run here; ``keep_trace`` keeps the first episodes' measurements,
+    true positions and actions in ``result.trace`` (for the figures).
     """
-    if env_id not in gym.registry:
-        raise ValueError(f"unknown env id {env_id!r}; known: {', '.join(ship_gym.ALL_ENV_IDS)}")
     if not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     num_envs = int(num_envs or episodes)
     if num_envs < 1:
         raise ValueError(f"num_envs must be >= 1, got {num_envs}")
-    venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
-    if not hasattr(estimator, "predict") and callable(estimator):
-        estimator = estimator(venv)
-    if not hasattr(estimator, "predict"):
-        raise ValueError(f"{estimator!r} has no predict(observation, state, episode_start, deterministic)")
-    result = _run(estimator, venv, env_id, episodes, seed, keep_trace)
-    if oracle and hasattr(venv, "sea_kind"):  # the ship ids have a Bayes-optimal oracle; the buoy ids none
-        from baselines import make_baseline
-
-        ref = _run(make_baseline("kalman-matched", venv), venv, env_id, episodes, seed, False)
-        result.gap_db = result.position_mse_db - ref.position_mse_db
-    venv.close()
+    if isinstance(entrant, str):
+        entrant = resolve_entrant(entrant)
+    venv = make_vector_env(env_id, num_envs, env_kwargs)
+    try:
+        task = venv.task
+        if isinstance(entrant, Entrant):
+            name, estimator = entrant.name, entrant.build(task)
+        else:
+            name, estimator = None, entrant
+            if not hasattr(estimator, "predict") and callable(estimator):
+                estimator = estimator(task)
+        if not hasattr(estimator, "predict"):
+            raise ValueError(f"{estimator!r} has no predict(observation, state, episode_start, deterministic)")
+        result = rollout(estimator, venv, task, episodes, seed, keep_trace)
+        if name is not None:
+            result.entrant = name
+        if reference is None and oracle and task.has_oracle:
+            oracle_estimator = resolve_entrant(ORACLE).build(task)
+            reference = rollout(oracle_estimator, venv, task, episodes, seed, False)
+        if reference is not None:
+            score_gap(result, reference)
+    finally:
+        venv.close()
     return result
 
 
-def _scoring(venv) -> tuple[int, int, int, np.ndarray | None]:
-    """How an id is scored: ``(horizon h, state index of the scored position, action index of it,
-    per-DOF weights of a six-DOF estimate or None)``. Ship ids score q; buoy ids the heave, and
-    BuoyEstimate-v0 its weighted six-DOF displacement error (the env's reward)."""
-    if hasattr(venv, "sea_kind"):
-        return venv.horizon_steps, 0, 0, None
-    config = venv.config
-    if getattr(venv, "predict", False):
-        return config.horizon_steps, 2, 0, None
-    return 0, 2, 2, np.asarray(config.weights, dtype=float)
+def score_gap(result: EvaluationResult, reference: EvaluationResult) -> EvaluationResult:
+    """``result.gap_db``: its position MSE minus the reference's, in dB, on the same episodes."""
+    same = lambda r: (r.env_id, r.episodes, r.seed, r.num_envs)  # noqa: E731
+    if same(reference) != same(result):
+        raise ValueError(f"the reference run of {reference.entrant} is not on the episodes of {result.entrant}")
+    result.gap_db = result.position_mse_db - reference.position_mse_db
+    return result
 
 
-def _run(estimator, venv, env_id: str, episodes: int, seed: int, keep_trace: bool) -> EvaluationResult:
+def rollout(estimator, venv, task: TaskSpec, episodes: int, seed: int, keep_trace: bool = False) -> EvaluationResult:
+    """Roll ``estimator`` over ``episodes`` episodes of ``venv`` (reset with ``seed``) and score
+    them as ``task`` declares: the scoring behind :func:`evaluate`, which builds the sealed
+    estimator first. Called directly, the estimator is whatever the caller trusts it to be."""
     n = venv.num_envs
-    T = venv.max_episode_steps
+    T = task.episode_steps
     if T is None:
-        raise ValueError(f"{env_id} has no max_episode_steps: evaluation needs finite episodes")
-    h, qi, ai, weights = _scoring(venv)
+        raise ValueError(f"{task.env_id} has no max_episode_steps: evaluation needs finite episodes")
+    h, qi, ai, weights = task.horizon_steps, task.scored_state, task.scored_action, task.weights
+    privileged = bool(getattr(estimator, "privileged", False))
     rounds = math.ceil(episodes / n)
-    act_shape = venv.action_space.shape
+    act_shape = (n,) + task.action_shape
     # Per episode and step: actions (T, E, a) and true states at each observation (T + 1, E, d).
-    actions = np.empty((T, rounds * n) + act_shape[1:])
+    actions = np.empty((T, rounds * n) + task.action_shape)
     states = None
     obs_trace = np.empty((T + 1, rounds * n)) if keep_trace else None
     rewards = np.zeros(rounds * n)
     predict_time = 0.0
     state = None
     zeros = np.zeros(act_shape, dtype=np.float32)
+    everyone = np.arange(n)
     for r in range(rounds):
         cols = slice(r * n, (r + 1) * n)
         if r == 0:
@@ -160,17 +188,19 @@ def _run(estimator, venv, env_id: str, episodes: int, seed: int, keep_trace: boo
             if keep_trace:
                 obs_trace[t, cols] = obs[:, 0]
             start = time.perf_counter()
+            if privileged and t == 0:  # the privileged channel: the new episodes' seas, nothing else
+                estimator.observe_seas(everyone, np.array(info["sea"]))
             action, state = estimator.predict(obs, state=state, episode_start=episode_start, deterministic=True)
             predict_time += time.perf_counter() - start
             action = np.asarray(action)
             if action.shape != act_shape:
-                raise ValueError(f"{_entrant_name(estimator)} returned actions of shape {action.shape}, {env_id} needs {act_shape}")
+                raise ValueError(f"{entrant_name(estimator)} returned actions of shape {action.shape}, {task.env_id} needs {act_shape}")
             actions[t, cols] = action
             obs, reward, terminated, truncated, info = venv.step(action)
             rewards[cols] += reward
             episode_start = np.zeros(n, dtype=bool)
         if not truncated.all():
-            raise RuntimeError(f"{env_id}: episodes did not end after {T} steps")
+            raise RuntimeError(f"{task.env_id}: episodes did not end after {T} steps")
         states[T, cols] = info["state"]
         if keep_trace:
             obs_trace[T, cols] = obs[:, 0]
@@ -181,10 +211,11 @@ def _run(estimator, venv, env_id: str, episodes: int, seed: int, keep_trace: boo
         truth = states[:T, :, qi]
         pos_err = actions[:, :, ai] - truth
         if weights is not None:  # six-DOF estimate: the weighted squared error of all displacements
-            sq_err = np.sum(weights * (actions - states[:T, :, :6]) ** 2, axis=-1)
+            sq_err = np.sum(np.asarray(weights) * (actions - states[:T, :, :len(weights)]) ** 2, axis=-1)
         else:
             sq_err = pos_err**2
-            vel_mse = float(np.mean((actions[:, :, 1] - states[:T, :, 1]) ** 2))
+            if task.velocity_action is not None:
+                vel_mse = float(np.mean((actions[:, :, task.velocity_action] - states[:T, :, task.velocity_state]) ** 2))
     else:  # prediction made at k scored against the truth at k + h: the ones the env pays (k + h <= T - 1)
         truth = states[h:T, :, qi]
         pos_err = actions[: T - h, :, ai] - truth
@@ -194,14 +225,14 @@ def _run(estimator, venv, env_id: str, episodes: int, seed: int, keep_trace: boo
         eq10 = np.mean(-pos_err / truth, axis=1)  # (x - x_hat) / x, seed eq. (10)
         nrmse = np.sqrt(np.mean(pos_err**2, axis=1) / np.mean(truth**2, axis=1))
     result = EvaluationResult(
-        entrant=_entrant_name(estimator),
-        env_id=env_id,
+        entrant=entrant_name(estimator),
+        env_id=task.env_id,
         episodes=E,
         seed=seed,
         num_envs=n,
-        privileged=bool(getattr(estimator, "privileged", False)),
-        position_mse_db=_db(float(np.mean(sq_err))),
-        velocity_mse_db=_db(vel_mse) if not math.isnan(vel_mse) else math.nan,
+        privileged=privileged,
+        position_mse_db=db(float(np.mean(sq_err))),
+        velocity_mse_db=db(vel_mse) if not math.isnan(vel_mse) else math.nan,
         mean_reward=float(np.mean(rewards)),
         std_reward=float(np.std(rewards)),
         steps_per_second=rounds * n * T / predict_time if predict_time > 0 else math.inf,
@@ -212,35 +243,8 @@ def _run(estimator, venv, env_id: str, episodes: int, seed: int, keep_trace: boo
     if keep_trace:
         k = min(E, 4)
         result.trace = {
-            "dt": venv.base_model.dt if hasattr(venv, "base_model") else venv.config.dt, "horizon_steps": h,
+            "dt": task.dt, "horizon_steps": h,
             "measurement": obs_trace[:, :k].T.copy(), "position": states[:, :k, qi].T.copy(),
             "action": actions[:, :k, ai].T.copy(),
         }
     return result
-
-
-def resolve_entrant(spec: str) -> Callable:
-    """An entrant from ``module:attribute`` (an estimator, or a factory taking the vector env), or a
-    checkpoint path (``NAME.pt`` beside its ``NAME.json``, loaded with ``agents.load_agent``)."""
-    import importlib
-    import os
-
-    if spec.endswith(".pt") or (os.path.sep in spec and ":" not in spec):
-        if not os.path.exists(spec):
-            raise ValueError(f"no checkpoint at {spec}")
-        from agents import load_agent
-
-        return load_agent(spec[: -len(".pt")] if spec.endswith(".pt") else spec)
-    if ":" not in spec:
-        raise ValueError(f"entrant {spec!r} is neither module:attribute nor a checkpoint path")
-    module_name, attr = spec.split(":", 1)
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ValueError(f"cannot import {module_name!r} for entrant {spec!r}: {exc}") from None
-    obj = module
-    for part in attr.split("."):
-        if not hasattr(obj, part):
-            raise ValueError(f"{module_name} has no attribute {attr!r}")
-        obj = getattr(obj, part)
-    return obj

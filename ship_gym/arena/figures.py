@@ -1,80 +1,33 @@
-"""Pictures: the env's render and the figures of the leaderboard (matplotlib, Agg for files)."""
+"""The figures of the leaderboard: the seed's Figs. 1-8 and the chart of every row (matplotlib, Agg)."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
+from tqdm.auto import tqdm
 
-
-def _pyplot(interactive: bool = False):
-    import matplotlib
-
-    if not interactive:
-        matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def render_episode(env, mode: str):
-    """Draw the episode so far: true position, measurements and the estimator's actions.
-
-    ``mode="rgb_array"`` returns an ``(H, W, 3)`` uint8 picture; ``"human"`` shows it in a window
-    (updated in place every step).
-    """
-    plt = _pyplot(interactive=mode == "human")
-    hist = env._history
-    dt = env.base_model.dt
-    h = env.horizon_steps
-    fig = getattr(env, "_render_fig", None)
-    if fig is None:
-        fig, ax = plt.subplots(figsize=(8, 3.6), dpi=80)
-        env._render_fig = fig
-    ax = fig.axes[0]
-    ax.clear()
-    t = np.arange(len(hist["q"])) * dt
-    ax.plot(t, hist["q"], color="black", lw=1.6, label="true position q")
-    ax.plot(t, hist["z"], ".", color="tab:gray", ms=3, label="measurement z")
-    if hist["action"]:
-        a = np.array([v[0] for v in hist["action"]])
-        ta = (np.arange(len(a)) + h) * dt
-        label = "estimate q(k|k)" if h == 0 else f"prediction q(k+{h}|k) at its target time"
-        ax.plot(ta, a, color="tab:red", lw=1.2, label=label)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("heave position (m)")
-    ax.set_title(f"{env.spec.id if env.spec else type(env).__name__}: {env.sea_kind} sea")
-    ax.legend(loc="upper right", fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.canvas.draw()
-    if mode == "human":
-        plt.pause(0.001)
-        return None
-    return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
-
-
-def close_render(env) -> None:
-    fig = getattr(env, "_render_fig", None)
-    if fig is not None:
-        _pyplot().close(fig)
-        env._render_fig = None
+from ship_gym.arena.entrants import default_entrants, resolve_entrant
+from ship_gym.arena.evaluation import evaluate
+from ship_gym.envs.render import pyplot
+from ship_gym.io import atomic_write
+from ship_gym.task import EVAL_SEED
 
 
 # -- the seed's figures and the leaderboard chart ---------------------------------------------------
 
 def _save(fig, path: str) -> str:
     """Save a PNG atomically and close the figure."""
-    from ship_gym.io import atomic_write
-
     try:
         atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=110))
     finally:
-        _pyplot().close(fig)
+        pyplot().close(fig)
     return path
 
 
 def trace_figure(result, title: str, path: str, episode: int = 0) -> str:
     """One Monte Carlo run: true position, measurements and the estimator's output (seed Figs. 1, 2, 4-6)."""
-    plt = _pyplot()
+    plt = pyplot()
     tr = result.trace
     dt, h = tr["dt"], tr["horizon_steps"]
     t = np.arange(tr["position"].shape[1]) * dt
@@ -100,7 +53,7 @@ def trace_figure(result, title: str, path: str, episode: int = 0) -> str:
 def normalized_error_figure(results: dict, title: str, path: str) -> str:
     """The seed's eq. (10) index per step over the Monte Carlo runs (top) and the robust
     normalized RMSE beside it (bottom), one line per estimator (seed Figs. 3, 7, 8)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for label, res in results.items():
         dt = res.trace.get("dt", 0.5) if res.trace else 0.5
@@ -126,7 +79,7 @@ def normalized_error_figure(results: dict, title: str, path: str) -> str:
 
 def leaderboard_chart(rows: list, path: str) -> str:
     """Position MSE in dB per id and entrant (lower is better); privileged entrants hatched."""
-    plt = _pyplot()
+    plt = pyplot()
     rows = [r for r in rows if not r.get("error") and r.get("position_mse_db") is not None]
     ids = list(dict.fromkeys(r["env_id"] for r in rows))
     names = list(dict.fromkeys(r["entrant"] for r in rows))
@@ -156,12 +109,11 @@ def leaderboard_chart(rows: list, path: str) -> str:
 
 
 def _best_agent(rows, env_id):
-    import agents
-
+    """The best shipped agent's name on ``env_id`` in ``rows``, else the first shipped for it."""
     candidates = [r for r in (rows or []) if r["env_id"] == env_id and r.get("kind") == "agent" and not r.get("error")]
     if candidates:
         return min(candidates, key=lambda r: r["position_mse_db"])["entrant"]
-    names = [n for n in agents.AGENT_NAMES if agents.load_agent(n).env_id == env_id]
+    names = [e.name for e in default_entrants() if e.kind == "agent" and env_id in e.env_ids]
     return names[0] if names else None
 
 
@@ -169,14 +121,6 @@ def leaderboard_figures(rows, out_dir: str, episodes: int = 100, seed: int | Non
                         progress: bool = True, ids=None, results: dict | None = None) -> dict:
     """The seed's Figs. 1-8 and the leaderboard chart. The runs they show come from ``results``
     (``run_leaderboard``'s, keyed by ``(env_id, entrant)``) or, where missing, fresh evaluations."""
-    import os
-
-    import agents
-    import baselines
-    from tqdm.auto import tqdm
-
-    from ship_gym.evaluation import EVAL_SEED, evaluate
-
     seed = EVAL_SEED if seed is None else seed
     paths = {}
     if rows:
@@ -193,10 +137,7 @@ def leaderboard_figures(rows, out_dir: str, episodes: int = 100, seed: int | Non
     for env_id, name, role in tqdm([p for p in plan if p[1]], desc="figures", disable=not progress):
         res = known.get((env_id, name))
         if res is None or not res.trace:
-            make = (lambda env, name=name: baselines.make_baseline(name, env)) if name in baselines.BASELINE_NAMES \
-                else (lambda env, agent=agents.load_agent(name): agent)
-            res = evaluate(make, env_id, episodes=episodes, seed=seed, oracle=False, keep_trace=True)
-            res.entrant = name
+            res = evaluate(resolve_entrant(name), env_id, episodes=episodes, seed=seed, oracle=False, keep_trace=True)
         results[(env_id, role)] = res
     figs = [
         ("fig1", ("ShipEstimate-v0", "neural"), "Fig. 1  Ship position estimation: neural estimator"),

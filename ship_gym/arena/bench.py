@@ -16,6 +16,8 @@ import gymnasium as gym
 import numpy as np
 
 import ship_gym
+from ship_gym.arena.evaluation import evaluate
+from ship_gym.arena.leaderboard import FULL_EPISODES, QUICK_EPISODES, run_leaderboard
 
 
 def single_env_rate(env_id: str, steps: int) -> float:
@@ -112,9 +114,8 @@ def filterpy_best(model, zs, repeats: int = 3) -> tuple[float, np.ndarray]:
 
 
 def filter_throughput_report(quick: bool = False, n_envs: int = 4096, T: int = 200) -> str:
-    """kalman-matched over ``n_envs`` paper-sea envs against a filterpy loop, as text (issue 3)."""
-    from baselines import KalmanEstimator, make_baseline
-    from ship_gym.evaluation import evaluate
+    """kalman-matched over ``n_envs`` paper-sea envs against a filterpy loop, as text ."""
+    from baselines import KalmanEstimator
     from ship_gym.model import LinearGaussianModel, ShipModel, simulate
 
     n_filterpy = 32 if quick else 128
@@ -136,7 +137,7 @@ def filter_throughput_report(quick: bool = False, n_envs: int = 4096, T: int = 2
     lines.append(f"  max |x_ours - x_filterpy| over {n_filterpy} envs x {T} steps x 8 states: {diff:.2e}")
     for env_id, name in (("ShipEstimateRandomSea-v0", "kalman-matched"), ("ShipEstimateIrregular-v0", "kalman-matched"),
                          ("ShipEstimateRandomSea-v0", "lainiotis")):
-        res = evaluate(lambda venv, name=name: make_baseline(name, venv), env_id, episodes=n_envs, oracle=False)
+        res = evaluate(name, env_id, episodes=n_envs, oracle=False)
         lines.append(f"  {name} on {env_id} ({n_envs} envs): {res.steps_per_second:14,.0f} filter-steps/s inside predict")
     return "\n".join(lines)
 
@@ -146,16 +147,14 @@ def run_all(quick: bool = False) -> str:
     out = []
     steps, vec_steps, repeats = (20_000, 100, 1) if quick else (100_000, 500, 3)
     ids = ["ShipEstimate-v0", "ShipPredict-v0"] if quick else list(ship_gym.ENV_IDS)
-    out.append("== environments (issue 2: single >= 1.0x, vector@4096 >= 1.5x CartPole) ==")
+    out.append("== environments (targets: single >= 1.0x, vector@4096 >= 1.5x CartPole) ==")
     out.append(report(measure(ids, steps, 4096, vec_steps, repeats), 4096))
     out.append("")
-    out.append("== filters (issue 3: kalman-matched over 4096 envs >= 1000x a filterpy loop) ==")
+    out.append("== filters (target: kalman-matched over 4096 envs >= 1000x a filterpy loop) ==")
     out.append(filter_throughput_report(quick=quick))
     out.append("")
-    out.append("== evaluation (issue 5: full leaderboard <= 60 s, --quick <= 10 s) ==")
-    from ship_gym.leaderboard import QUICK_EPISODES, run_leaderboard
-
-    for label, episodes, budget in ([("quick", QUICK_EPISODES, 10.0)] + ([] if quick else [("full", 100, 60.0)])):
+    out.append("== evaluation (targets: full leaderboard <= 60 s, --quick <= 10 s) ==")
+    for label, episodes, budget in ([("quick", QUICK_EPISODES, 10.0)] + ([] if quick else [("full", FULL_EPISODES, 60.0)])):
         start = time.perf_counter()
         rows = run_leaderboard(episodes=episodes, progress=False)
         elapsed = time.perf_counter() - start

@@ -1,0 +1,201 @@
+"""The entrant registry: one place that maps names to estimator factories.
+
+An entrant is a factory ``make(task: TaskSpec) -> estimator`` (an SB3 ``PolicyPredictor``) with
+the ids it supports. The CLI, the leaderboard, the figures and the benchmarks all resolve names
+here (:func:`resolve_entrant`):
+
+* a baseline of ``baselines.BASELINE_NAMES`` (ship ids) or ``baselines.buoy.BUOY_BASELINE_NAMES``
+  (buoy ids), built in this process from the task;
+* a shipped agent of ``agents.AGENT_NAMES``, on the id it was trained for;
+* a user entrant, ``[LABEL=]module:attribute`` (an estimator object, or a factory ``make(task)``)
+  or ``[LABEL=]path/to/checkpoint.pt``: sealed, it runs in a worker process that holds no env and
+  no truth (:mod:`ship_gym.arena.sealed`); its row is labelled LABEL, or the spec itself.
+
+The ids of a user entrant: a checkpoint's own (read from its validated JSON, no code runs); an
+object or factory's ``env_ids`` (or ``env_id``) attribute; otherwise every id whose action shape
+its estimator answers (probed on one zero observation).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from typing import Callable
+
+import ship_gym
+from ship_gym.arena.sealed import DEFAULT_MEMORY, DEFAULT_TIMEOUT, EntrantFailure, SealedWorker, checkpoint_stem
+from ship_gym.task import TaskSpec
+
+ORACLE = "kalman-matched"
+"""The Bayes-optimal filter of the ship ids (clairvoyant on random and irregular seas): every gap
+is measured against it, on the same episodes."""
+
+KINDS = ("baseline", "agent", "user")
+
+
+@dataclass
+class Entrant:
+    """A named estimator factory and the ids it runs on (``env_ids`` None: every id, or probed).
+
+    In-process entrants have ``make``; a user entrant has ``spec`` and runs sealed in a worker
+    (``timeout`` seconds per run, ``memory`` bytes of address space)."""
+
+    name: str
+    kind: str
+    make: Callable[[TaskSpec], object] | None = None
+    env_ids: tuple[str, ...] | None = None
+    spec: str | None = None
+    timeout: float = DEFAULT_TIMEOUT
+    memory: int | None = DEFAULT_MEMORY
+    _worker: SealedWorker | None = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ValueError(f"entrant kind must be one of {KINDS}, got {self.kind!r}")
+        if (self.make is None) == (self.spec is None):
+            raise ValueError(f"entrant {self.name!r} needs exactly one of make (in process) and spec (sealed)")
+
+    @property
+    def sealed(self) -> bool:
+        return self.spec is not None
+
+    @property
+    def worker(self) -> SealedWorker:
+        if self._worker is None:
+            self._worker = SealedWorker(self.spec, timeout=self.timeout, memory=self.memory)
+        return self._worker
+
+    def build(self, task: TaskSpec):
+        """The estimator for ``task``: built here from the task, or a sealed worker's proxy."""
+        if self.sealed:
+            return self.worker.build(task)
+        est = self.make(task)
+        if not hasattr(est, "predict"):
+            raise ValueError(f"entrant {self.name!r} built {type(est).__name__}, which has no predict")
+        return est
+
+    def skip_reason(self, task: TaskSpec) -> str | None:
+        """Why this entrant does not run on ``task`` (None: it runs)."""
+        ids = self.env_ids
+        if ids is None and self.sealed:
+            try:
+                declared = self.worker.start().get("env_ids")
+            except EntrantFailure:
+                return None  # it runs, and its row records the failure
+            ids = None if declared is None else tuple(declared)
+            if ids is None:
+                return self._probe(task)
+        if ids is not None and task.env_id not in ids:
+            return f"it runs on {', '.join(ids)}"
+        return None
+
+    def _probe(self, task: TaskSpec) -> str | None:
+        """Build on ``task`` and answer one zero observation: a wrong action shape skips the id.
+        A probe that fails is no skip (the run will record the failure as the entrant's error)."""
+        import numpy as np
+
+        try:
+            est = self.build(task)
+            obs = np.zeros((1,) + task.observation_shape, dtype=np.float32)
+            action, _ = est.predict(obs, None, np.ones(1, dtype=bool))
+        except (EntrantFailure, Exception):  # noqa: BLE001
+            return None
+        if np.shape(action) != (1,) + task.action_shape:
+            return f"it answers actions of shape {np.shape(action)[1:]}, the id needs {task.action_shape}"
+        return None
+
+    def close(self) -> None:
+        """Stop a sealed entrant's worker."""
+        if self._worker is not None:
+            self._worker.close()
+
+
+def _baseline(name: str) -> Entrant:
+    import baselines
+
+    return Entrant(name, "baseline", lambda task: baselines.make_baseline(name, task), ship_gym.ENV_IDS)
+
+
+def _buoy_baseline(name: str) -> Entrant:
+    from baselines.buoy import make_buoy_baseline
+
+    return Entrant(name, "baseline", lambda task: make_buoy_baseline(name, task), ship_gym.BUOY_ENV_IDS)
+
+
+def _agent(name: str) -> Entrant:
+    """A shipped checkpoint, loaded (once, when it first runs) on the id it was trained for."""
+    import agents
+    from agents.checkpoints import read_config
+
+    env_id = read_config(agents.CHECKPOINT_DIR / name)["env_id"]
+    loaded = {}
+
+    def make(task: TaskSpec):
+        if task.env_id != env_id:
+            raise ValueError(f"{name} was trained for {env_id}, not {task.env_id}")
+        if "agent" not in loaded:
+            loaded["agent"] = agents.load_agent(name, env_id=env_id)
+        return loaded["agent"]
+
+    return Entrant(name, "agent", make, (env_id,))
+
+
+def default_entrants() -> list[Entrant]:
+    """Every baseline on the ids of its family and every shipped agent on the id it was trained for."""
+    import agents
+    import baselines
+    from baselines.buoy import BUOY_BASELINE_NAMES
+
+    return ([_baseline(n) for n in baselines.BASELINE_NAMES] + [_buoy_baseline(n) for n in BUOY_BASELINE_NAMES]
+            + [_agent(n) for n in agents.AGENT_NAMES])
+
+
+def builtin_names() -> tuple[str, ...]:
+    import agents
+    import baselines
+    from baselines.buoy import BUOY_BASELINE_NAMES
+
+    return tuple(baselines.BASELINE_NAMES) + tuple(BUOY_BASELINE_NAMES) + tuple(agents.AGENT_NAMES)
+
+
+def split_label(spec: str) -> tuple[str, str]:
+    """``(label, target)`` of ``LABEL=target`` (the label defaults to the target itself)."""
+    label, sep, target = spec.partition("=")
+    if sep and label and target and ":" not in label and os.sep not in label:
+        return label, target
+    return spec, spec
+
+
+def resolve_entrant(spec: str, timeout: float = DEFAULT_TIMEOUT, memory: int | None = DEFAULT_MEMORY) -> Entrant:
+    """The entrant named by ``spec`` (module docstring); ValueError naming the problem otherwise.
+
+    A user checkpoint's JSON is validated here (no code runs); a user module is imported only in
+    its worker, when it first runs."""
+    import agents
+    import baselines
+    from baselines.buoy import BUOY_BASELINE_NAMES
+
+    if spec in baselines.BASELINE_NAMES:
+        return _baseline(spec)
+    if spec in BUOY_BASELINE_NAMES:
+        return _buoy_baseline(spec)
+    if spec in agents.AGENT_NAMES:
+        return _agent(spec)
+    label, target = split_label(spec)
+    stem = checkpoint_stem(target)
+    if stem is not None:
+        from agents.checkpoints import read_config
+
+        if not os.path.isfile(stem + ".json"):
+            raise ValueError(f"no checkpoint at {target} (needs {stem}.json beside {stem}.pt)")
+        meta = read_config(stem)  # validated data: the id is known before any code of the checkpoint's runs
+        return Entrant(label, "user", env_ids=(meta["env_id"],), spec=stem + ".pt", timeout=timeout, memory=memory)
+    if ":" not in target:
+        raise ValueError(
+            f"unknown entrant {spec!r}: not a baseline ({', '.join(baselines.BASELINE_NAMES + BUOY_BASELINE_NAMES)}), "
+            f"not a shipped agent ({', '.join(agents.AGENT_NAMES)}), not module:attribute, not a checkpoint path"
+        )
+    return Entrant(label, "user", spec=target, timeout=timeout, memory=memory)
+
+
+__all__ = ["ORACLE", "Entrant", "builtin_names", "default_entrants", "resolve_entrant", "split_label"]

@@ -1,0 +1,182 @@
+"""The leaderboard: every id x every baseline x every shipped agent (+ the user's own), ranked.
+
+Each entrant of the registry (:mod:`ship_gym.arena.entrants`) is scored by
+:func:`ship_gym.arena.evaluation.evaluate` on the same fixed evaluation episodes (seed
+:data:`~ship_gym.task.EVAL_SEED`, disjoint from every training seed). The oracle of a ship id,
+kalman-matched (on random and irregular seas the clairvoyant filter, marked privileged), runs
+first on every id that has one; the gap of an entrant is its position MSE minus the oracle's, in
+dB. The buoy ids have no Bayes-optimal oracle: their gap column is empty. An entrant that fails
+(raises, crashes, hangs past its time limit, answers wrongly shaped actions) becomes an error row
+and the rest goes on; an entrant that does not run on an id says why.
+
+Outputs: ``leaderboard.md``, ``leaderboard.csv``, ``leaderboard.json`` (each written atomically,
+and again after every row: an interrupted run keeps the rows it finished) and the figures of
+:mod:`ship_gym.arena.figures`.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import sys
+import time
+from typing import Callable, Iterable
+
+import ship_gym
+from ship_gym.arena.entrants import ORACLE, Entrant, default_entrants, resolve_entrant
+from ship_gym.arena.evaluation import evaluate, score_gap
+from ship_gym.arena.sealed import DEFAULT_TIMEOUT, EntrantFailure
+from ship_gym.io import atomic_write, json_value
+from ship_gym.task import EVAL_SEED, task_of
+
+QUICK_EPISODES = 20
+FULL_EPISODES = 100
+"""Episodes per run: the seed's protocol of 100 Monte Carlo runs (``--quick``: 20)."""
+
+
+def _stderr(message: str) -> None:
+    print(message, file=sys.stderr)
+
+
+def plan(ids: list[str], entrants: list[Entrant], log: Callable[[str], None] = _stderr) -> list[tuple[str, Entrant]]:
+    """The (id, entrant) runs, the oracle of each id first; every user entrant skipped on an id says why."""
+    jobs = []
+    for env_id in ids:
+        task = task_of(env_id)
+        runs = [e for e in entrants if e.name == ORACLE] if task.has_oracle else []
+        for entrant in entrants:
+            if entrant.name == ORACLE:
+                continue
+            reason = entrant.skip_reason(task)
+            if reason is None:
+                runs.append(entrant)
+            elif entrant.kind == "user":
+                log(f"ship-gym: {entrant.name} does not run on {env_id}: {reason}")
+        jobs += [(env_id, e) for e in runs]
+    for entrant in entrants:
+        if entrant.kind == "user" and not any(e is entrant for _, e in jobs):
+            log(f"ship-gym: {entrant.name} runs on none of the ids {', '.join(ids)}")
+    return jobs
+
+
+def run_leaderboard(
+    ids: Iterable[str] | None = None,
+    entrants: list[Entrant] | None = None,
+    extra: Iterable[str] = (),
+    episodes: int = FULL_EPISODES,
+    seed: int = EVAL_SEED,
+    progress: bool = True,
+    results: dict | None = None,
+    out_dir: str | None = None,
+    meta: dict | None = None,
+    entrant_timeout: float = DEFAULT_TIMEOUT,
+    log: Callable[[str], None] = _stderr,
+) -> list[dict]:
+    """Evaluate every entrant on every id it runs on; returns one row per (id, entrant).
+
+    ``extra`` adds user entrants by spec (sealed, ``entrant_timeout`` seconds per run). With
+    ``out_dir`` the tables are written after every row (``meta`` goes into them). ``results``, if
+    given, receives every ``EvaluationResult`` (with the first runs' traces, for the figures)
+    keyed by ``(env_id, entrant name)``."""
+    from tqdm.auto import tqdm
+
+    ids = list(ids or ship_gym.ALL_ENV_IDS)
+    for env_id in ids:
+        task_of(env_id)  # an unknown id fails here, before anything runs
+    entrants = list(entrants if entrants is not None else default_entrants())
+    entrants += [resolve_entrant(spec, timeout=entrant_timeout) for spec in extra]
+    if not any(e.name == ORACLE for e in entrants):  # every gap needs the oracle's run on the same episodes
+        entrants.insert(0, resolve_entrant(ORACLE))
+    rows, oracles = [], {}
+    try:
+        jobs = plan(ids, entrants, log)
+        bar = tqdm(jobs, desc="leaderboard", unit="run", disable=not progress)
+        for env_id, entrant in bar:
+            bar.set_postfix_str(f"{env_id} {entrant.name}")
+            row = {"env_id": env_id, "entrant": entrant.name, "kind": entrant.kind}
+            start = time.perf_counter()
+            try:
+                result = evaluate(entrant, env_id, episodes=episodes, seed=seed, oracle=False,
+                                  keep_trace=results is not None, reference=oracles.get(env_id))
+            except Exception as exc:  # an entrant that fails is an error row; the others go on
+                row.update(error=str(exc) if isinstance(exc, EntrantFailure) else f"{type(exc).__name__}: {exc}",
+                           privileged=False)
+            else:
+                if entrant.name == ORACLE:
+                    oracles[env_id] = score_gap(result, result)
+                row.update(result.summary())
+                row["error"] = ""
+                if results is not None:
+                    results[(env_id, entrant.name)] = result
+            row["seconds"] = time.perf_counter() - start
+            rows.append(row)
+            if out_dir is not None:
+                write_outputs(rows, out_dir, meta or {})
+    finally:
+        for entrant in entrants:
+            entrant.close()
+    return rows
+
+
+COLUMNS = [
+    ("env_id", "id"), ("entrant", "entrant"), ("kind", "kind"), ("privileged", "privileged"),
+    ("position_mse_db", "position MSE (dB)"), ("velocity_mse_db", "velocity MSE (dB)"),
+    ("gap_db", "gap to oracle (dB)"), ("mean_reward", "mean episode reward"),
+    ("steps_per_second", "estimator env-steps/s"), ("error", "error"),
+]
+
+
+def _fmt(key, value) -> str:
+    if value is None or value == "":
+        return ""
+    if isinstance(value, bool):
+        return "yes" if value else ""
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "n/a"
+        if key == "steps_per_second":
+            return f"{value:,.0f}"
+        if key == "mean_reward":
+            return f"{value:.1f}"
+        return f"{value:+.2f}" if key == "gap_db" else f"{value:.2f}"
+    return str(value)
+
+
+def ranked(rows: list[dict]) -> list[dict]:
+    """Rows by id, then by position MSE (error rows last)."""
+    order = {env_id: i for i, env_id in enumerate(dict.fromkeys(r["env_id"] for r in rows))}
+    return sorted(rows, key=lambda r: (order[r["env_id"]], bool(r.get("error")), r.get("position_mse_db", math.inf)))
+
+
+def to_markdown(rows: list[dict]) -> str:
+    lines = ["| " + " | ".join(h for _, h in COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    for r in ranked(rows):
+        lines.append("| " + " | ".join(_fmt(k, r.get(k)) for k, _ in COLUMNS) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def to_csv(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=[k for k, _ in COLUMNS] + ["episodes", "seed", "seconds"], extrasaction="ignore")
+    writer.writeheader()
+    for r in ranked(rows):
+        writer.writerow(r)
+    return buf.getvalue()
+
+
+def write_outputs(rows: list[dict], out_dir: str, meta: dict) -> dict[str, str]:
+    """``leaderboard.md/.csv/.json`` in ``out_dir``; returns their paths."""
+    rows = ranked(rows)
+    paths = {ext: os.path.join(out_dir, f"leaderboard.{ext}") for ext in ("md", "csv", "json")}
+    body = {"meta": json_value(meta), "rows": [json_value(r) for r in rows]}
+    contents = {
+        "md": f"# ship-gym leaderboard\n\n{meta.get('command', '')}\n\n" + to_markdown(rows),
+        "csv": to_csv(rows),
+        "json": json.dumps(body, indent=2, allow_nan=False) + "\n",
+    }
+    for ext, path in paths.items():
+        atomic_write(path, contents[ext])
+    return paths

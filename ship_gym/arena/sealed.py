@@ -1,0 +1,332 @@
+"""Sealed entrants: a user's estimator in a worker process that holds no env and no truth.
+
+The arena starts the worker from a fork server (a fresh interpreter that imported only this
+module, numpy and the library: nothing of the arena's process, no env, no state), sends it the
+entrant spec and then, per run, the :class:`~ship_gym.task.TaskSpec` to build from, the
+observations and ``episode_start`` of every step (and, for an entrant that declares itself
+privileged, each new episode's sea); the worker answers actions. Its answers are read as data
+(a JSON header and raw array bytes), never unpickled, so nothing the worker sends can run code in
+the arena.
+
+Every way a worker can fail becomes an :class:`EntrantFailure` with the reason, and the arena
+records it as that entrant's error row: an exception in the entrant's code (``SystemExit``
+included), a crash (a signal such as SIGSEGV, ``os._exit``), memory beyond the worker's limit
+(an address-space rlimit: the allocation fails inside the worker), a malformed answer, or no
+answer before the run's deadline (the worker is killed). A failed worker is replaced by a fresh
+one for the entrant's next run.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import signal
+import struct
+import sys
+import time
+import traceback
+
+import numpy as np
+
+DEFAULT_TIMEOUT = 300.0
+"""Seconds one run of a sealed entrant (its build and its whole rollout on one id) may take."""
+
+DEFAULT_MEMORY = 4 * 2**30
+"""Bytes of address space a worker may add to what it holds after start (RLIMIT_AS)."""
+
+MAX_MESSAGE = 64 * 2**20
+"""Largest answer the arena reads from a worker."""
+
+ANSWER_DTYPES = ("float32", "float64")
+
+
+class EntrantFailure(RuntimeError):
+    """A sealed entrant failed; the message says how (the error row's text)."""
+
+
+# -- the worker side ---------------------------------------------------------------------------------
+
+def _answer(conn, status: str, info: dict | None = None, array: np.ndarray | None = None) -> None:
+    header = {"status": status, "info": info or {}}
+    data = b""
+    if array is not None:
+        header["array"] = {"dtype": array.dtype.name, "shape": list(array.shape)}
+        data = np.ascontiguousarray(array).tobytes()
+    raw = json.dumps(header).encode()
+    conn.send_bytes(struct.pack("<I", len(raw)) + raw + data)
+
+
+def _failure(exc: BaseException) -> dict:
+    return {"error": f"{type(exc).__name__}: {exc}",
+            "where": "".join(traceback.format_exception(exc)[-3:])[-2000:]}
+
+
+def _describe(obj) -> dict:
+    ids = getattr(obj, "env_ids", None)
+    if ids is None and getattr(obj, "env_id", None):
+        ids = (obj.env_id,)
+    return {"name": getattr(obj, "name", None), "env_ids": None if ids is None else [str(i) for i in ids]}
+
+
+def _build(obj, task):
+    """The estimator of ``obj`` for ``task``: an object with ``predict`` as it is, else ``obj(task)``."""
+    if hasattr(obj, "predict"):
+        return obj
+    if not callable(obj):
+        raise TypeError(f"{obj!r} is neither an estimator (no predict) nor a factory make(task)")
+    est = obj(task)
+    if not hasattr(est, "predict"):
+        raise TypeError(f"the factory returned {type(est).__name__}, which has no predict")
+    return est
+
+
+def checkpoint_stem(target: str) -> str | None:
+    """The checkpoint stem that ``target`` names (``NAME.pt``, ``NAME.json`` or ``NAME`` beside its
+    ``NAME.json``), or None when it names no checkpoint."""
+    stem = target[: -len(".pt")] if target.endswith(".pt") else target[: -len(".json")] if target.endswith(".json") else target
+    if target.endswith((".pt", ".json")) or os.path.isfile(stem + ".json"):
+        return stem
+    return None
+
+
+def load_user_object(target: str):
+    """The estimator or factory that ``target`` names: a checkpoint (``agents.load_agent``) or
+    ``module:attribute`` (the module imported, the attribute path followed). ValueError if neither."""
+    import importlib
+
+    stem = checkpoint_stem(target)
+    if stem is not None:
+        if not os.path.isfile(stem + ".json"):
+            raise ValueError(f"no checkpoint at {target} (needs {stem}.json beside {stem}.pt)")
+        from agents import load_agent
+
+        return load_agent(stem)
+    if ":" not in target:
+        raise ValueError(f"entrant {target!r} is neither module:attribute nor a checkpoint path")
+    module_name, attr = target.split(":", 1)
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ValueError(f"cannot import {module_name!r} for entrant {target!r}: {exc}") from None
+    obj = module
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise ValueError(f"{module_name} has no attribute {attr!r}")
+        obj = getattr(obj, part)
+    return obj
+
+
+def worker_main(conn, spec: str, sys_path: list[str], cwd: str, memory: int | None) -> None:
+    """The worker process: load ``spec``, then answer build / predict / seas requests until told to stop."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the arena's to handle
+    sys.path[:] = [cwd] + [p for p in sys_path if p not in ("", cwd)]  # as `python -m` from the caller's directory
+    os.chdir(cwd)
+    if memory:
+        import resource
+
+        with open("/proc/self/statm") as f:
+            held = int(f.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+        resource.setrlimit(resource.RLIMIT_AS, (held + memory, held + memory))
+    try:
+        obj = load_user_object(spec)
+    except BaseException as exc:  # noqa: BLE001  (SystemExit included: it is the entrant's error)
+        _answer(conn, "error", _failure(exc))
+        return
+    _answer(conn, "ready", _describe(obj))
+    est, state = None, None
+    while True:
+        try:
+            request = conn.recv()
+        except (EOFError, OSError):
+            return
+        kind = request[0]
+        if kind == "stop":
+            return
+        try:
+            if kind == "build":
+                est, state = _build(obj, request[1]), None
+                _answer(conn, "ok", {**_describe(est), "privileged": bool(getattr(est, "privileged", False))})
+            elif kind == "predict":
+                obs, episode_start = request[1], request[2]
+                action, state = est.predict(obs, state=state, episode_start=episode_start, deterministic=True)
+                action = np.asarray(action)
+                if action.dtype.name not in ANSWER_DTYPES:
+                    action = action.astype(np.float64)  # raises for a non-numeric answer
+                _answer(conn, "ok", array=action)
+            elif kind == "seas":
+                est.observe_seas(request[1], request[2])
+                _answer(conn, "ok")
+            else:
+                raise ValueError(f"unknown request {kind!r}")
+        except BaseException as exc:  # noqa: BLE001
+            _answer(conn, "error", _failure(exc))
+
+
+# -- the arena side --------------------------------------------------------------------------------
+
+_CONTEXT = None
+
+
+def _context():
+    """The fork-server context, its server preloaded with the library (forked workers start fast)."""
+    global _CONTEXT
+    if _CONTEXT is None:
+        _CONTEXT = multiprocessing.get_context("forkserver")
+        _CONTEXT.set_forkserver_preload(["numpy", "gymnasium", "ship_gym", "ship_gym.arena.sealed"])
+    return _CONTEXT
+
+
+def _died(process) -> str:
+    code = process.exitcode
+    if code is None:
+        return "the worker stopped answering"
+    if code < 0:
+        try:
+            return f"the worker was killed by signal {signal.Signals(-code).name}"
+        except ValueError:
+            return f"the worker was killed by signal {-code}"
+    return f"the worker exited with status {code}"
+
+
+class SealedWorker:
+    """One user entrant's worker process, started on demand and replaced after a failure."""
+
+    def __init__(self, spec: str, timeout: float = DEFAULT_TIMEOUT, memory: int | None = DEFAULT_MEMORY):
+        if not (timeout > 0):
+            raise ValueError(f"the entrant time limit must be positive, got {timeout!r}")
+        self.spec = spec
+        self.timeout = float(timeout)
+        self.memory = memory
+        self.process = None
+        self.conn = None
+        self.info: dict = {}
+        self.deadline = None
+        self.load_error: str | None = None
+
+    # -- process --------------------------------------------------------------------------------
+    def start(self) -> dict:
+        """Start the worker (if needed) and load the entrant; returns what it declares (name, env_ids)."""
+        if self.process is not None and self.process.is_alive():
+            return self.info
+        if self.load_error is not None:  # the entrant's own code failed to load: it will again
+            raise EntrantFailure(self.load_error)
+        ctx = _context()
+        parent, child = ctx.Pipe(duplex=True)
+        self.process = ctx.Process(target=worker_main, args=(child, self.spec, list(sys.path), os.getcwd(), self.memory),
+                                   daemon=True, name=f"ship-gym entrant {self.spec}")
+        self.process.start()
+        child.close()
+        self.conn = parent
+        deadline = self.deadline or time.monotonic() + self.timeout
+        status, info, _ = self._receive(deadline)
+        if status == "error":
+            self.kill()
+            self.load_error = info.get("error", "the entrant failed to load")
+            raise EntrantFailure(self.load_error)
+        self.info = info
+        return info
+
+    def kill(self) -> None:
+        if self.process is not None:
+            if self.process.is_alive():
+                self.process.kill()
+            self.process.join(5)
+        if self.conn is not None:
+            self.conn.close()
+        self.process = self.conn = None
+
+    def close(self) -> None:
+        """Stop the worker (politely, then by force)."""
+        if self.process is not None and self.process.is_alive():
+            try:
+                self.conn.send(("stop",))
+                self.process.join(2)
+            except (OSError, BrokenPipeError):
+                pass
+        self.kill()
+
+    # -- messages -------------------------------------------------------------------------------
+    def _receive(self, deadline: float):
+        remaining = deadline - time.monotonic()
+        if remaining <= 0 or not self.conn.poll(remaining):
+            self.kill()
+            raise EntrantFailure(f"timeout: no answer within the entrant time limit of {self.timeout:g} s (worker killed)")
+        try:
+            raw = self.conn.recv_bytes(MAX_MESSAGE)
+        except (EOFError, OSError) as exc:
+            self.process.join(5)
+            reason = _died(self.process) if isinstance(exc, EOFError) else f"unreadable answer ({exc})"
+            self.kill()
+            raise EntrantFailure(reason) from None
+        return _parse(raw)
+
+    def request(self, *message):
+        """Send one request and wait for its answer (until the run's deadline)."""
+        if self.process is None:
+            raise EntrantFailure("the worker is not running")
+        try:
+            self.conn.send(message)
+        except (OSError, BrokenPipeError):
+            self.process.join(5)
+            reason = _died(self.process)
+            self.kill()
+            raise EntrantFailure(reason) from None
+        status, info, array = self._receive(self.deadline)
+        if status == "error":
+            raise EntrantFailure(info.get("error", "the entrant failed"))
+        return info, array
+
+    # -- a run ----------------------------------------------------------------------------------
+    def build(self, task) -> "SealedEstimator":
+        """Begin a run on ``task`` (its deadline starts now) and return the estimator's proxy."""
+        self.deadline = time.monotonic() + self.timeout
+        self.start()
+        info, _ = self.request("build", task)
+        return SealedEstimator(self, info.get("name") or self.spec, bool(info.get("privileged")))
+
+
+def _parse(raw: bytes):
+    """``(status, info, array or None)`` of a worker's answer; EntrantFailure if it is malformed."""
+    try:
+        (size,) = struct.unpack_from("<I", raw)
+        header = json.loads(raw[4:4 + size].decode())
+        status, info = header["status"], header.get("info", {})
+        if status not in ("ok", "ready", "error") or not isinstance(info, dict):
+            raise ValueError(f"status {status!r}")
+        array = None
+        if "array" in header:
+            dtype, shape = header["array"]["dtype"], tuple(int(s) for s in header["array"]["shape"])
+            if dtype not in ANSWER_DTYPES or any(s < 0 for s in shape):
+                raise ValueError(f"array {dtype} {shape}")
+            data = raw[4 + size:]
+            array = np.frombuffer(data, dtype=dtype).reshape(shape).copy()
+        return status, info, array
+    except (ValueError, KeyError, TypeError, struct.error, UnicodeDecodeError) as exc:
+        raise EntrantFailure(f"malformed answer from the worker ({exc})") from None
+
+
+class SealedEstimator:
+    """The arena's side of a sealed entrant on one task: an SB3 ``predict`` that asks the worker.
+
+    The recurrent state lives in the worker; ``state`` here is only a token."""
+
+    def __init__(self, worker: SealedWorker, name: str, privileged: bool):
+        self.worker = worker
+        self.name = name
+        self.privileged = privileged
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        obs = np.asarray(observation)
+        start = None if episode_start is None else np.asarray(episode_start, dtype=bool)
+        _, action = self.worker.request("predict", obs, start)
+        if action is None:
+            raise EntrantFailure("the worker answered predict without an action")
+        return action, None
+
+    def observe_seas(self, indices, seas) -> None:
+        self.worker.request("seas", np.asarray(indices), np.asarray(seas))
+
+
+__all__ = ["DEFAULT_MEMORY", "DEFAULT_TIMEOUT", "EntrantFailure", "SealedEstimator", "SealedWorker", "checkpoint_stem",
+           "load_user_object"]

@@ -1,0 +1,162 @@
+"""The declared task of an id: what an estimator is asked, what it may know, how it is scored.
+
+Every env of the suite (single and vector, ship and buoy) exposes one frozen :class:`TaskSpec`
+as ``env.unwrapped.task`` / ``vector_env.task``. It is the only thing an estimator is built from
+(``make(task) -> estimator``): it holds the id's public information and nothing of an episode —
+no state, no sea draw, no random generator. Scoring reads it too, so that no part of the suite
+has to guess an env's kind from its attributes.
+
+Fields
+    ``env_id``: the registered id (None for an env made outside the registry).
+    ``family``: ``"ship"`` or ``"buoy"``.
+    ``dt``: sample period (s); ``horizon_steps``: h, the prediction horizon in steps (0 on
+    Estimate ids); ``episode_steps``: steps per episode (the id's ``max_episode_steps``).
+    ``observation_space`` / ``action_space``: one sub-environment's spaces (float32 Boxes).
+    ``scored_state`` / ``scored_action``: index of the scored position in ``info["state"]`` and in
+    the action (ship: q; buoy: the heave). ``velocity_state`` / ``velocity_action``: the scored
+    velocity (ship Estimate ids) or None. ``weights``: per-DOF weights of a six-DOF displacement
+    estimate (BuoyEstimate-v0, its reward) or None.
+    ``has_oracle``: whether a Bayes-optimal filter exists for the id (the ship ids; on random and
+    irregular seas it is clairvoyant: it reads each episode's sea).
+    ``sea_kind``: ``"paper"``, ``"random"``, ``"irregular"`` (ship) or ``"jonswap"`` (buoy);
+    ``n_components``: wave components per episode; ``sea_size``: length of ``info["sea"]``.
+    ``model``: the public model — the id's :class:`~ship_gym.model.ShipModel` (on random and
+    irregular seas its sea fields are placeholders: the sea is drawn per episode) or the buoy's
+    :class:`~ship_gym.buoy.envs.BuoyEnvConfig` (body, RAOs, IMU, sea ranges).
+    ``sea_prior``: the distribution each episode's sea is drawn from (its ranges), public.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+FAMILIES = ("ship", "buoy")
+
+EVAL_SEED = 10_000_000
+"""First env seed of the evaluation episodes; every training seed stays below it."""
+
+
+@dataclass(frozen=True, eq=False)
+class TaskSpec:
+    """The declared task of an id (module docstring)."""
+
+    env_id: str | None
+    family: str
+    dt: float
+    horizon_steps: int
+    episode_steps: int | None
+    observation_space: spaces.Box
+    action_space: spaces.Box
+    scored_state: int
+    scored_action: int
+    has_oracle: bool
+    sea_kind: str
+    n_components: int
+    sea_size: int
+    model: Any = field(repr=False)
+    sea_prior: dict = field(default_factory=dict, repr=False)
+    velocity_state: int | None = None
+    velocity_action: int | None = None
+    weights: tuple[float, ...] | None = None
+
+    def __post_init__(self):
+        if self.family not in FAMILIES:
+            raise ValueError(f"task family must be one of {FAMILIES}, got {self.family!r}")
+        if self.horizon_steps < 0:
+            raise ValueError(f"horizon_steps must be >= 0, got {self.horizon_steps}")
+
+    @property
+    def predicts(self) -> bool:
+        """True on Predict ids (the action is the position h steps ahead)."""
+        return self.horizon_steps > 0
+
+    @property
+    def action_shape(self) -> tuple[int, ...]:
+        return tuple(self.action_space.shape)
+
+    @property
+    def observation_shape(self) -> tuple[int, ...]:
+        return tuple(self.observation_space.shape)
+
+    def replace(self, **changes) -> "TaskSpec":
+        """A copy with some fields changed (``dataclasses.replace``)."""
+        return dataclasses.replace(self, **changes)
+
+
+def env_task(env) -> TaskSpec:
+    """The :class:`TaskSpec` of a ship-gym env: a single env (wrapped or not) or a native vector env.
+
+    ``ValueError`` for anything else, naming its type."""
+    inner = getattr(env, "unwrapped", env)
+    task = getattr(inner, "task", None)
+    if not isinstance(task, TaskSpec):
+        raise ValueError(f"{type(env).__name__} is not a ship-gym environment: it declares no TaskSpec (.task)")
+    spec = getattr(env, "spec", None)
+    if spec is None or inner is env:
+        return task
+    # A wrapper knows what the bare env does not: the TimeLimit that gym.make put around it.
+    return task.replace(env_id=spec.id, episode_steps=spec.max_episode_steps)
+
+
+
+
+
+def batch_observations(observation, shape: tuple[int, ...], dtype=np.float64) -> tuple[np.ndarray, bool]:
+    """``(observations (n_envs, *shape), single)`` from a batch, or from one unbatched observation of
+    ``shape`` (``single`` True: the estimator answers unbatched, as SB3 does).
+
+    ``ValueError`` naming the shapes for anything else, and for NaN or inf: every estimator of the
+    suite checks its input here."""
+    obs = np.asarray(observation, dtype=dtype)
+    shape = tuple(shape)
+    single = obs.shape == shape
+    if single:
+        obs = obs[None]
+    elif obs.ndim != len(shape) + 1 or obs.shape[1:] != shape or obs.shape[0] < 1:
+        raise ValueError(f"observation must be shaped (n_envs, {', '.join(map(str, shape))}), or {shape} for a "
+                         f"single env; got shape {obs.shape}")
+    if not np.all(np.isfinite(obs)):
+        raise ValueError("observation contains NaN or inf")
+    return obs, single
+
+
+def suite_ids() -> tuple[str, ...]:
+    """The registered ids whose envs are ship-gym's (registered by ``import ship_gym``)."""
+    import gymnasium as gym
+
+    return tuple(i for i, spec in gym.registry.items() if str(spec.entry_point).startswith("ship_gym."))
+
+
+@functools.lru_cache(maxsize=None)
+def task_of(env_id: str) -> TaskSpec:
+    """The :class:`TaskSpec` of a registered id with its default arguments (read off its vector env)."""
+    import gymnasium as gym
+
+    if env_id not in suite_ids():
+        raise ValueError(f"unknown env id {env_id!r}; known: {', '.join(suite_ids())}")
+    venv = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point")
+    try:
+        return venv.task
+    finally:
+        venv.close()
+
+
+def registered_episode_steps(spec) -> int | None:
+    """Steps per episode of a single env made from ``spec``: gym.make puts the limit in a TimeLimit
+    wrapper and leaves the bare env's spec without it, so the registry's value stands in."""
+    if spec is None:
+        return None
+    if spec.max_episode_steps is not None:
+        return spec.max_episode_steps
+    import gymnasium as gym
+
+    registered = gym.registry.get(spec.id)
+    return None if registered is None else registered.max_episode_steps
+
+__all__ = ["EVAL_SEED", "TaskSpec", "batch_observations", "env_task", "registered_episode_steps", "suite_ids", "task_of"]
