@@ -9,14 +9,16 @@ import numpy as np
 import pytest
 import torch
 from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 import agents
 import ship_gym  # noqa: F401
 from agents.checkpoints import load_checkpoint, save_checkpoint
 from agents.estimator import LearnedEstimator
 from agents.networks import build_network
+from ship_gym.arena.evaluation import evaluate
 
-EVAL_SEED = 10_000_000
+from ship_gym.task import EVAL_SEED  # noqa: E402
 
 
 def _net(arch: str, env_id: str):
@@ -170,15 +172,17 @@ def test_unknown_agent_name():
         agents.load_agent("no-such-agent")
 
 
-def test_every_shipped_agent_loads_and_runs_under_evaluate_policy():
+def test_every_shipped_agent_scores_under_evaluate_policy_as_in_the_arena():
     assert agents.AGENT_NAMES, "no shipped checkpoints"
     for name in agents.AGENT_NAMES:
         est = agents.load_agent(name)
         assert name.endswith(est.env_id)
-        env = gym.make(est.env_id)
-        env.reset(seed=EVAL_SEED)
-        mean, std = evaluate_policy(est, env, n_eval_episodes=1, deterministic=True, warn=False)
-        assert np.isfinite(mean) and mean < 0, name
+        env = DummyVecEnv([lambda: gym.make(est.env_id)])
+        env.seed(EVAL_SEED)
+        returns, _ = evaluate_policy(est, env, n_eval_episodes=1, deterministic=True, warn=False,
+                                     return_episode_rewards=True)
+        arena = evaluate(name, est.env_id, episodes=1, seed=EVAL_SEED, num_envs=1, oracle=False)
+        assert returns[0] == pytest.approx(arena.mean_reward, rel=1e-6), name
 
 
 @pytest.mark.parametrize("arch", ["ppo", "recurrent-ppo"])

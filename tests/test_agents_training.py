@@ -10,7 +10,7 @@ import torch
 import ship_gym  # noqa: F401
 from agents.training import TrainConfig, main, train
 
-EVAL_SEED = 10_000_000
+from ship_gym.task import EVAL_SEED  # noqa: E402
 
 
 def rollout(est, env_id: str, n_envs: int, seed: int) -> tuple[np.ndarray, np.ndarray]:

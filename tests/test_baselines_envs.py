@@ -4,24 +4,31 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 import ship_gym
 from baselines import BASELINE_NAMES, PRIVILEGED_ON_RANDOM_SEAS, make_baseline
+from ship_gym.arena.evaluation import evaluate
 from test_baselines_kalman import filterpy_run
 
 IDS = ship_gym.ENV_IDS
 
 
 @pytest.mark.parametrize("env_id", IDS)
-def test_evaluate_policy_runs_on_every_baseline(env_id):
+def test_evaluate_policy_scores_every_baseline_as_the_arena_does(env_id):
+    """SB3's evaluate_policy on a seeded DummyVecEnv (the baseline built from that env, reading its
+    seas when privileged) gives the episode returns of the arena's sealed run on the same episodes."""
+    seed = 77
     for name in BASELINE_NAMES:
-        env = gym.make(env_id)
+        env = DummyVecEnv([lambda: gym.make(env_id)])
+        env.seed(seed)
         est = make_baseline(name, env)
         assert est.name == name and est.env_id == env_id
         assert est.privileged == (name in PRIVILEGED_ON_RANDOM_SEAS and "Estimate-v0" not in env_id
                                   and "Predict-v0" not in env_id)
-        mean, std = evaluate_policy(est, env, n_eval_episodes=2, warn=False)
-        assert np.isfinite(mean) and np.isfinite(std) and mean < 0
+        returns, _ = evaluate_policy(est, env, n_eval_episodes=2, warn=False, return_episode_rewards=True)
+        arena = evaluate(name, env_id, episodes=2, seed=seed, num_envs=1, oracle=False)
+        assert np.mean(returns) == pytest.approx(arena.mean_reward, rel=1e-6), name
         env.close()
 
 

@@ -68,7 +68,7 @@ class Entrant:
     def build(self, task: TaskSpec):
         """The estimator for ``task``: built here from the task, or a sealed worker's proxy."""
         if self.sealed:
-            return self.worker.build(task)
+            return self.worker.build(task, self.name)
         est = self.make(task)
         if not hasattr(est, "predict"):
             raise ValueError(f"entrant {self.name!r} built {type(est).__name__}, which has no predict")

@@ -278,12 +278,13 @@ class SealedWorker:
         return info, array
 
     # -- a run ----------------------------------------------------------------------------------
-    def build(self, task) -> "SealedEstimator":
-        """Begin a run on ``task`` (its deadline starts now) and return the estimator's proxy."""
+    def build(self, task, label: str | None = None) -> "SealedEstimator":
+        """Begin a run on ``task`` (its deadline starts now) and return the estimator's proxy,
+        named ``label`` (default: the spec)."""
         self.deadline = time.monotonic() + self.timeout
         self.start()
         info, _ = self.request("build", task)
-        return SealedEstimator(self, info.get("name") or self.spec, bool(info.get("privileged")))
+        return SealedEstimator(self, label or self.spec, bool(info.get("privileged")))
 
 
 def _parse(raw: bytes):
