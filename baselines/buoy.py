@@ -1,9 +1,13 @@
 """Classical baselines for ``BuoyEstimate-v0`` / ``BuoyPredict-v0`` as SB3-style predictors.
 
-``make_buoy_baseline(name, env_or_id)`` builds one of :data:`BUOY_BASELINE_NAMES`; each has
+``make_buoy_baseline(name, task)`` builds one of :data:`BUOY_BASELINE_NAMES` from the id's
+:class:`~ship_gym.task.TaskSpec` (a buoy env or id is resolved to it by
+:func:`ship_gym.task.env_task`): the model is ``task.model`` (the env's ``BuoyEnvConfig``: body,
+RAOs, IMU, sea ranges), the horizon ``task.horizon_steps``. Each has
 ``predict(observation, state=None, episode_start=None, deterministic=True) -> (actions, state)``
-with ``observation`` batched ``(n_envs, 6)`` (the IMU sample) and the belief carried in ``state``,
-reset where ``episode_start`` is True. On Predict ids they return the heave ``h`` steps ahead.
+with ``observation`` batched ``(n_envs, 6)`` (the IMU sample; one unbatched ``(6,)`` sample is
+answered unbatched, as SB3 does) and the belief carried in ``state``, reset where
+``episode_start`` is True. On Predict ids they return the heave ``h`` steps ahead.
 
 Both are designed from the env's *nominal* sea (mid-range Hs and Tp, uniformly random direction,
 so horizontal DOFs get half the variance) through the env's RAOs: per DOF j the response spectrum
@@ -14,16 +18,23 @@ so horizontal DOFs get half the variance) through the env's RAOs: per DOF j the 
     A Kalman filter on a second-order wave-response model per DOF: ``y`` is white noise through
     two identical resonators ``1 / (s^2 + 2 zeta0 w0 s + w0^2)^2`` (``zeta0 = 0.5``; the cascade
     makes the acceleration ``y''`` a state, so the accelerometer has no direct feedthrough), state
-    ``[y, y', y'', y''', b]`` with a random-walk sensor bias ``b``; the intensity is set so that the
-    stationary variance of ``y`` is ``m0_j``. Measurements (to first order in the angles):
-    ``f_x = x'' - g theta + b``, ``f_y = y'' + g phi + b``, ``f_z - g = z'' + b``, gyros
-    ``(p, q, r) = (phi', theta', psi') + b``; the vertical channel is first levelled with the
-    predicted roll and pitch. The accelerometer noise variance is inflated by ``(0.3 m/s^2)^2``
-    of model error (the broadband wave acceleration a narrow-band model cannot explain; without
-    it the filter chases the high-frequency acceleration and its heave error exceeds the heave
-    variance). The model is linear time-invariant and the prior the
-    same every episode, so the gain sequence ``K_k`` is precomputed (until it converges) and the
-    batched update is ``x <- F x; x <- x + K_k (z - H x)``. Prediction: ``H_z F^h x``.
+    ``[y, y', y'', y''', b]`` per DOF (:data:`STATES_PER_DOF`, 30 states in all) with a
+    random-walk sensor bias ``b``; the intensity is set so that the stationary variance of ``y``
+    is ``m0_j``. Continuous model ``x' = A x + G w``, ``E[w w^T] = q_c delta`` (``q_c`` diagonal:
+    unit intensity for the resonators, ``(1e-3 sd(b))^2`` per second for the bias walks),
+    discretised exactly by :func:`ship_gym.model.van_loan` with the noise input
+    ``L = G q_c^{1/2}``: ``x(k+1) = F x(k) + w(k)``, ``w ~ N(0, Q)``. Measurements (to first
+    order in the angles): ``f_x = x'' - g theta + b``, ``f_y = y'' + g phi + b``,
+    ``f_z - g = z'' + b``, gyros ``(p, q, r) = (phi', theta', psi') + b``; the vertical channel is
+    first levelled with the predicted roll and pitch. The accelerometer noise variance is
+    inflated by ``(0.3 m/s^2)^2`` of model error (the broadband wave acceleration a narrow-band
+    model cannot explain; without it the filter chases the high-frequency acceleration and its
+    heave error exceeds the heave variance). The model is linear time-invariant and the prior the
+    same every episode, so the gain sequence ``K_k`` is data-independent: it is the shared
+    :class:`baselines.kalman.GainSequence` (Joseph-form Riccati recursion
+    ``P(k|k) = (I - K H) P (I - K H)^T + K R K^T``), precomputed for the episode length, extended
+    on demand and clamped once stationary, and the batched update is
+    ``x <- F x; x <- x + K_k (z - H x)``. Prediction: ``H_z F^h x``.
 
 ``buoy-highpass``
     The wave buoy's double integration with high-pass filtering: each angle is its rate through
@@ -33,7 +44,7 @@ so horizontal DOFs get half the variance) through the env's RAOs: per DOF j the 
     acceleration through two such sections in series, ``s^2 / (s^2 + 2 zeta w_c s + w_c^2)^2``
     (= 1/s^2 above ``w_c``). ``w_c = 0.15`` rad/s (42 s), ``zeta = 1/sqrt(2)``, discretised exactly
     for piecewise-linear input (first-order hold). Prediction: harmonic extrapolation at the
-    nominal heave frequency, ``z(t + tau) = z cos(w0 tau) + (v / w0) sin(w0 tau)``.
+    nominal heave frequency, ``z(t + tau) = z cos(w0 tau) + (v / w0) sin(w0 tau)``, ``tau = h dt``.
 """
 
 from __future__ import annotations
@@ -44,7 +55,11 @@ import gymnasium as gym
 import numpy as np
 from scipy.linalg import expm, solve_continuous_lyapunov
 
-from ship_gym.buoy.envs import BuoyEnvConfig
+from baselines.kalman import GainSequence
+from ship_gym.buoy.analysis import response_spectra, spectral_moments
+from ship_gym.buoy.envs import HEAVE, BuoyEnvConfig
+from ship_gym.model import van_loan
+from ship_gym.task import TaskSpec, batch_observations, env_task
 from ship_gym.waves import GRAVITY, jonswap
 
 BUOY_BASELINE_NAMES = ("buoy-kalman", "buoy-highpass")
@@ -54,20 +69,38 @@ MODEL_NOISE = 0.3
 HIGHPASS_OMEGA = 0.15
 HIGHPASS_ZETA = 1 / math.sqrt(2)
 
+# The six DOFs (surge, sway, heave, roll, pitch, yaw). IMU channel j measures DOF j: the
+# accelerometers the translations, the gyros the rotations.
+N_DOF = 6
+SURGE, SWAY, ROLL, PITCH, YAW = 0, 1, 3, 4, 5
+TRANSLATIONS = (SURGE, SWAY, HEAVE)
+ROTATIONS = (ROLL, PITCH, YAW)
+ACCELEROMETERS = slice(SURGE, HEAVE + 1)  # the IMU channels f_x, f_y, f_z
+GYROS = slice(ROLL, YAW + 1)  # the IMU channels p, q, r
+IMU_SHAPE = (N_DOF,)
 
-def _resolve(env_or_id) -> tuple[BuoyEnvConfig, bool, str | None]:
-    if isinstance(env_or_id, str):
-        env = gym.make(env_or_id)
-        env_id = env_or_id
-    else:
-        env = env_or_id
-        spec = getattr(env, "spec", None)
-        env_id = getattr(spec, "id", None)
-    inner = getattr(env, "unwrapped", env)
-    cfg = getattr(inner, "config", None)
-    if not isinstance(cfg, BuoyEnvConfig):
-        raise ValueError("buoy baselines need a BuoyEstimate-v0 / BuoyPredict-v0 env or id")
-    return cfg, bool(getattr(inner, "predict", False)), env_id
+# The Kalman state: per DOF a block [y, y', y'', y''', b].
+STATES_PER_DOF = 5
+DISPLACEMENT, RATE, ACCELERATION, JERK, BIAS = range(STATES_PER_DOF)
+N_STATES = N_DOF * STATES_PER_DOF
+RESONATOR_ORDER = JERK + 1  # the states y, y', y'', y''' of the two cascaded resonators
+NOISES_PER_DOF = 2  # the white noise through the resonators, the bias random walk
+
+
+def state_index(dof, offset: int):
+    """Index in the Kalman state of the state ``offset`` (:data:`DISPLACEMENT` ... :data:`BIAS`) of ``dof``."""
+    return STATES_PER_DOF * dof + offset
+
+
+DISPLACEMENTS = state_index(np.arange(N_DOF), DISPLACEMENT)
+
+MIN_STD = 1e-6
+"""Floor on the IMU noise and bias standard deviations, so that R and P0 stay positive definite
+for an ideal IMU."""
+BIAS_DRIFT = 1e-3
+"""Random-walk intensity of each sensor bias, in its own standard deviation per sqrt(second)."""
+MIN_VARIANCE = 1e-8
+"""Floor on a DOF's nominal variance m0 (yaw has none: a body of revolution feels no yaw moment)."""
 
 
 def nominal_response(cfg: BuoyEnvConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -75,16 +108,13 @@ def nominal_response(cfg: BuoyEnvConfig) -> tuple[np.ndarray, np.ndarray]:
     w = cfg.rao_grid
     hs_lo, hs_hi = cfg.hs_range
     tp = 0.5 * sum(cfg.tp_range)
-    e_hs2 = (hs_lo**2 + hs_lo * hs_hi + hs_hi**2) / 3
+    e_hs2 = (hs_lo**2 + hs_lo * hs_hi + hs_hi**2) / 3  # E[Hs^2], Hs ~ U(hs_range)
     S = jonswap(w, 1.0, tp, cfg.gamma) * e_hs2
-    factor = np.array([0.5, 0.5, 1.0, 0.5, 0.5, 0.0])
-    # sway and roll respond like surge and pitch (axial symmetry)
-    resp = np.abs(cfg.rao_inline[:, [0, 0, 2, 4, 4, 5]]) ** 2 * S[:, None] * factor
-    m0 = np.trapezoid(resp, w, axis=0)
-    m2 = np.trapezoid(resp * w[:, None] ** 2, w, axis=0)
-    heave_w0 = math.sqrt(m2[2] / m0[2])
-    w0 = np.where(m0 > 0, np.sqrt(np.divide(m2, m0, out=np.zeros(6), where=m0 > 0)), heave_w0)
-    return np.maximum(m0, 1e-8), w0
+    # a uniformly random direction: <cos^2> = <sin^2> = 1/2
+    m0, m2 = spectral_moments(w, response_spectra(cfg.rao_inline, S, 0.5, 0.5), (0, 2)).T
+    heave_w0 = math.sqrt(m2[HEAVE] / m0[HEAVE])
+    w0 = np.where(m0 > 0, np.sqrt(np.divide(m2, m0, out=np.zeros(N_DOF), where=m0 > 0)), heave_w0)
+    return np.maximum(m0, MIN_VARIANCE), w0
 
 
 def _foh(A: np.ndarray, B: np.ndarray, dt: float):
@@ -96,17 +126,6 @@ def _foh(A: np.ndarray, B: np.ndarray, dt: float):
     M[n : n + m, n + m :] = np.eye(m)
     E = expm(M)
     return E[:n, :n], E[:n, n : n + m], E[:n, n + m :]
-
-
-def _van_loan(A: np.ndarray, Qc: np.ndarray, dt: float):
-    n = len(A)
-    M = np.zeros((2 * n, 2 * n))
-    M[:n, :n] = -A * dt
-    M[:n, n:] = Qc * dt
-    M[n:, n:] = A.T * dt
-    E = expm(M)
-    F = E[n:, n:].T
-    return F, F @ E[:n, n:]
 
 
 def level(f, phi, theta):
@@ -121,19 +140,16 @@ def level(f, phi, theta):
 class _Base:
     privileged = False
 
-    def __init__(self, cfg: BuoyEnvConfig, predict: bool, env_id: str | None):
-        self.config = cfg
-        self.predict_heave = predict
-        self.env_id = env_id
-        self.h = cfg.horizon_steps
+    def __init__(self, task: TaskSpec):
+        self.task = task
+        self.config: BuoyEnvConfig = task.model
+        self.predict_heave = task.predicts
+        self.env_id = task.env_id
+        self.h = task.horizon_steps
 
-    def _obs(self, observation) -> np.ndarray:
-        z = np.asarray(observation, dtype=float)
-        if z.ndim == 1:
-            z = z[None]
-        if z.ndim != 2 or z.shape[1] != 6:
-            raise ValueError(f"observation must be (n_envs, 6) IMU samples, got shape {z.shape}")
-        return z
+    @staticmethod
+    def _observations(observation) -> tuple[np.ndarray, bool]:
+        return batch_observations(observation, IMU_SHAPE)
 
     @staticmethod
     def _starts(episode_start, n):
@@ -141,72 +157,70 @@ class _Base:
             return np.zeros(n, dtype=bool)
         return np.broadcast_to(np.asarray(episode_start, dtype=bool), (n,)).copy()
 
+    @staticmethod
+    def _answer(actions: np.ndarray, single: bool) -> np.ndarray:
+        actions = actions.astype(np.float32)
+        return actions[0] if single else actions
+
 
 class BuoyKalman(_Base):
     """``buoy-kalman`` (module docstring)."""
 
     name = "buoy-kalman"
 
-    def __init__(self, cfg, predict, env_id, zeta0: float = ZETA0, model_noise: float = MODEL_NOISE, max_gain_steps: int = 2000):
-        super().__init__(cfg, predict, env_id)
+    def __init__(self, task: TaskSpec, zeta0: float = ZETA0, model_noise: float = MODEL_NOISE):
+        super().__init__(task)
+        cfg = self.config
         m0, w0 = nominal_response(cfg)
         self.m0, self.w0 = m0, w0
         g = GRAVITY
-        ns = 30
-        A = np.zeros((ns, ns))
-        G = np.zeros((ns, 12))
-        P0 = np.zeros((ns, ns))
-        for j in range(6):
-            o = 5 * j
+        bias_sd = np.maximum(cfg.imu.bias_std, MIN_STD)
+        A = np.zeros((N_STATES, N_STATES))
+        G = np.zeros((N_STATES, N_DOF * NOISES_PER_DOF))
+        qc = np.ones(N_DOF * NOISES_PER_DOF)
+        P0 = np.zeros((N_STATES, N_STATES))
+        for j in range(N_DOF):
+            res = slice(state_index(j, DISPLACEMENT), state_index(j, JERK) + 1)  # the resonator states y .. y'''
+            b = state_index(j, BIAS)
             w, z = w0[j], zeta0
+            # (s^2 + 2 z w s + w^2)^2 = s^4 + a3 s^3 + a2 s^2 + a1 s + a0, in companion form
             a3, a2, a1, a0 = 4 * z * w, 2 * w**2 + 4 * z**2 * w**2, 4 * z * w**3, w**4
-            Aj = np.zeros((4, 4))
-            Aj[0, 1] = Aj[1, 2] = Aj[2, 3] = 1.0
-            Aj[3] = [-a0, -a1, -a2, -a3]
-            gj = np.array([0.0, 0.0, 0.0, 1.0])
-            Pj = solve_continuous_lyapunov(Aj, -np.outer(gj, gj))
-            q = m0[j] / Pj[0, 0]
-            A[o : o + 4, o : o + 4] = Aj
-            G[o + 3, 2 * j] = math.sqrt(q)
-            G[o + 4, 2 * j + 1] = 1.0
-            P0[o : o + 4, o : o + 4] = Pj * q
-            bias_sd = cfg.imu.bias_std[j]
-            P0[o + 4, o + 4] = max(bias_sd, 1e-6) ** 2
-        qc = np.eye(12)
-        for j in range(6):
-            qc[2 * j + 1, 2 * j + 1] = (1e-3 * max(cfg.imu.bias_std[j], 1e-6)) ** 2
-        F, Q = _van_loan(A, G @ qc @ G.T, cfg.dt)
-        H = np.zeros((6, ns))
-        for j in range(3):  # accelerometers: y'' of the translation + bias
-            H[j, 5 * j + 2] = 1.0
-            H[j, 5 * j + 4] = 1.0
-        H[0, 5 * 4] = -g  # f_x = x'' - g theta
-        H[1, 5 * 3] = g  # f_y = y'' + g phi
-        for j in range(3, 6):  # gyros: angle rate + bias
-            H[j, 5 * j + 1] = 1.0
-            H[j, 5 * j + 4] = 1.0
-        R = np.diag(np.maximum(cfg.imu.noise_std, 1e-6) ** 2 + np.r_[[model_noise] * 3, [0.0] * 3] ** 2)
-        gains, P = [], P0.copy()
-        for k in range(max_gain_steps):
-            if k:
-                P = F @ P @ F.T + Q
-            S = H @ P @ H.T + R
-            K = np.linalg.solve(S, H @ P).T
-            P = (np.eye(ns) - K @ H) @ P
-            P = 0.5 * (P + P.T)
-            gains.append(K)
-            if k > 10 and np.max(np.abs(K - gains[-2])) < 1e-10 * max(1.0, np.max(np.abs(K))):
-                break
+            Aj = np.eye(RESONATOR_ORDER, k=1)  # each state the derivative of the previous one
+            Aj[JERK] = [-a0, -a1, -a2, -a3]
+            gj = np.eye(RESONATOR_ORDER)[JERK]  # the white noise drives the fourth derivative
+            Pj = solve_continuous_lyapunov(Aj, -np.outer(gj, gj))  # stationary covariance per unit intensity
+            q = m0[j] / Pj[DISPLACEMENT, DISPLACEMENT]
+            A[res, res] = Aj
+            G[state_index(j, JERK), NOISES_PER_DOF * j] = math.sqrt(q)
+            G[b, NOISES_PER_DOF * j + 1] = 1.0
+            qc[NOISES_PER_DOF * j + 1] = (BIAS_DRIFT * bias_sd[j]) ** 2
+            P0[res, res] = Pj * q
+            P0[b, b] = bias_sd[j] ** 2
+        F, Q = van_loan(A, G @ np.diag(np.sqrt(qc)), task.dt)
+        H = np.zeros((N_DOF, N_STATES))
+        for j in TRANSLATIONS:  # accelerometers: the translation's y'' + bias
+            H[j, state_index(j, ACCELERATION)] = 1.0
+            H[j, state_index(j, BIAS)] = 1.0
+        H[SURGE, state_index(PITCH, DISPLACEMENT)] = -g  # f_x = x'' - g theta
+        H[SWAY, state_index(ROLL, DISPLACEMENT)] = g  # f_y = y'' + g phi
+        for j in ROTATIONS:  # gyros: the angle's rate + bias
+            H[j, state_index(j, RATE)] = 1.0
+            H[j, state_index(j, BIAS)] = 1.0
+        accel = np.isin(np.arange(N_DOF), TRANSLATIONS)
+        R = np.diag(np.maximum(cfg.imu.noise_std, MIN_STD) ** 2 + np.where(accel, model_noise, 0.0) ** 2)
         self.F, self.H, self.Q, self.R, self.P0 = F, H, Q, R, P0
-        self.gains = np.array(gains)
-        self.out = np.array([5 * j for j in range(6)])
-        self.Fh_heave = np.linalg.matrix_power(F, self.h)[5 * 2]
+        self.gains = GainSequence(F, H, Q, R, P0)
+        if task.episode_steps:
+            self.gains.extend(task.episode_steps)
+        if self.predict_heave:
+            self.heave_ahead = np.linalg.matrix_power(F, self.h)[state_index(HEAVE, DISPLACEMENT)]
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        z = self._obs(observation).copy()
+        z, single = self._observations(observation)
+        z = z.copy()  # its vertical channel is levelled in place below
         n = len(z)
         if state is None:
-            x, k = np.zeros((n, 30)), np.zeros(n, dtype=np.int64)
+            x, k = np.zeros((n, N_STATES)), np.zeros(n, dtype=np.int64)
         else:
             x, k = state[0].copy(), state[1].copy()
         starts = self._starts(episode_start, n)
@@ -215,16 +229,14 @@ class BuoyKalman(_Base):
         moving = k > 0
         x[moving] = x[moving] @ self.F.T
         # vertical channel levelled with the predicted roll and pitch (removes g (1 - cos) terms)
-        z[:, 2] = level(z[:, :3], x[:, 15], x[:, 20])[:, 2]
-        K = self.gains[np.minimum(k, len(self.gains) - 1)]  # (n, 30, 6)
+        roll, pitch = x[:, state_index(ROLL, DISPLACEMENT)], x[:, state_index(PITCH, DISPLACEMENT)]
+        z[:, HEAVE] = level(z[:, ACCELEROMETERS], roll, pitch)[:, HEAVE]
+        K = self.gains.K[self.gains.index(k)]  # (n, 30, 6)
         innov = z - x @ self.H.T
         x = x + np.einsum("nij,nj->ni", K, innov)
         k = k + 1
-        if self.predict_heave:
-            act = (x @ self.Fh_heave)[:, None]
-        else:
-            act = x[:, self.out]
-        return act.astype(np.float32), (x, k)
+        act = (x @ self.heave_ahead)[:, None] if self.predict_heave else x[:, DISPLACEMENTS]
+        return self._answer(act, single), (x, k)
 
 
 class BuoyHighPass(_Base):
@@ -232,8 +244,8 @@ class BuoyHighPass(_Base):
 
     name = "buoy-highpass"
 
-    def __init__(self, cfg, predict, env_id, omega_c: float = HIGHPASS_OMEGA, zeta: float = HIGHPASS_ZETA):
-        super().__init__(cfg, predict, env_id)
+    def __init__(self, task: TaskSpec, omega_c: float = HIGHPASS_OMEGA, zeta: float = HIGHPASS_ZETA):
+        super().__init__(task)
         wc = omega_c
         Asec = np.array([[0.0, 1.0], [-(wc**2), -2 * zeta * wc]])
         Bsec = np.array([[0.0], [1.0]])
@@ -244,14 +256,14 @@ class BuoyHighPass(_Base):
         A4[3, 1] = 1.0  # second section driven by the first one's output x2
         B4 = np.zeros((4, 1))
         B4[1, 0] = 1.0
-        self.disp = _foh(A4, B4, cfg.dt)
-        self.ang = _foh(Asec, Bsec, cfg.dt)
-        _, w0 = nominal_response(cfg)
-        self.w0 = float(w0[2])
-        self.tau = cfg.horizon
+        self.disp = _foh(A4, B4, task.dt)
+        self.ang = _foh(Asec, Bsec, task.dt)
+        _, w0 = nominal_response(self.config)
+        self.w0 = float(w0[HEAVE])
+        self.tau = self.h * task.dt
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        z = self._obs(observation)
+        z, single = self._observations(observation)
         n = len(z)
         if state is None:
             xa, xd, ua, ud, started = np.zeros((n, 3, 2)), np.zeros((n, 3, 4)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n, bool)
@@ -259,14 +271,14 @@ class BuoyHighPass(_Base):
             xa, xd, ua, ud, started = (s.copy() for s in state)
         starts = self._starts(episode_start, n) | ~started
         # angles from the gyros (roll, pitch, yaw)
-        rate = z[:, 3:]
+        rate = z[:, GYROS]
         P, G1, G2 = self.ang
         xa[starts] = 0.0
         ua[starts] = rate[starts]
         xa = xa @ P.T + ua[..., None] * G1[:, 0] + (rate - ua)[..., None] * G2[:, 0]
         xa[starts] = 0.0
         angles = xa[..., 1]
-        acc = level(z[:, :3], angles[:, 0], angles[:, 1])
+        acc = level(z[:, ACCELEROMETERS], angles[:, 0], angles[:, 1])  # roll, pitch
         P, G1, G2 = self.disp
         xd[starts] = 0.0
         ud[starts] = acc[starts]
@@ -275,17 +287,34 @@ class BuoyHighPass(_Base):
         disp = xd[..., 3]
         state = (xa, xd, rate.copy(), acc.copy(), np.ones(n, bool))
         if self.predict_heave:
-            v = xd[:, 2, 1]  # first section's output: the high-passed velocity
+            v = xd[:, HEAVE, 1]  # first section's output: the high-passed velocity
             w0 = self.w0
-            pred = disp[:, 2] * math.cos(w0 * self.tau) + v / w0 * math.sin(w0 * self.tau)
-            return pred[:, None].astype(np.float32), state
-        return np.concatenate([disp, angles], axis=1).astype(np.float32), state
+            pred = disp[:, HEAVE] * math.cos(w0 * self.tau) + v / w0 * math.sin(w0 * self.tau)
+            return self._answer(pred[:, None], single), state
+        return self._answer(np.concatenate([disp, angles], axis=1), single), state
 
 
-def make_buoy_baseline(name: str, env_or_id):
-    """Build baseline ``name`` (one of :data:`BUOY_BASELINE_NAMES`) for a buoy env or id."""
+def buoy_task_of(task_or_env) -> TaskSpec:
+    """The buoy :class:`~ship_gym.task.TaskSpec` of a task, a buoy env (single, wrapped or vector) or
+    a registered buoy id (made with ``gym.make``); ``ValueError`` for any other family."""
+    if isinstance(task_or_env, TaskSpec):
+        task = task_or_env
+    elif isinstance(task_or_env, str):
+        env = gym.make(task_or_env)
+        task = env_task(env)
+        env.close()
+    else:
+        task = env_task(task_or_env)
+    if task.family != "buoy":
+        raise ValueError(f"buoy baselines need a buoy task (BuoyEstimate-v0 / BuoyPredict-v0), "
+                         f"got a {task.family!r} task ({task.env_id})")
+    return task
+
+
+def make_buoy_baseline(name: str, task_or_env):
+    """Build baseline ``name`` (one of :data:`BUOY_BASELINE_NAMES`) for a buoy task, env or id."""
     if name not in BUOY_BASELINE_NAMES:
         raise ValueError(f"unknown buoy baseline {name!r}; choose one of {BUOY_BASELINE_NAMES}")
-    cfg, predict, env_id = _resolve(env_or_id)
+    task = buoy_task_of(task_or_env)
     cls = BuoyKalman if name == "buoy-kalman" else BuoyHighPass
-    return cls(cfg, predict, env_id)
+    return cls(task)

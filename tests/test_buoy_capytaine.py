@@ -46,7 +46,23 @@ def test_heave_rao_shape(results, name):
     assert np.max(np.abs(r_cf - r_bem)) < RAO_TOLERANCE * max(1.0, r_bem.max())
 
 
-def test_cache_round_trip(results):
+def test_cache_round_trip(results, tmp_path, monkeypatch):
+    """A solve writes one file to an empty cache; the same call then reads it back exactly,
+    without solving. (Against the fixture's possibly cached result this could not fail.)"""
     body, _, bem = results["cylinder"]
-    again = capytaine_coefficients(body, bem.omega, panel_size=0.25, n_theta=16)
-    np.testing.assert_array_equal(again.added_mass, bem.added_mass)
+    monkeypatch.setenv("SHIP_GYM_CACHE", str(tmp_path))
+    grid = bem.omega[:2]
+    solved = capytaine_coefficients(body, grid, panel_size=0.25, n_theta=16)
+    files = sorted(p.name for p in (tmp_path / "capytaine").iterdir())
+    assert len(files) == 1 and files[0].endswith(".npz") and not files[0].startswith(".")  # no temporary left
+
+    def no_solver(*args, **kwargs):
+        pytest.fail("the cached result was solved again")
+
+    monkeypatch.setattr(cpt, "BEMSolver", no_solver)
+    again = capytaine_coefficients(body, grid, panel_size=0.25, n_theta=16)
+    for name in ("omega", "added_mass", "radiation_damping", "excitation"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(solved, name))
+    # each frequency is its own BEM problem: the same numbers as in the fixture's longer solve
+    np.testing.assert_allclose(solved.added_mass, bem.added_mass[:2], rtol=1e-9, atol=1e-9 * np.abs(bem.added_mass).max())
+    np.testing.assert_allclose(solved.excitation, bem.excitation[:2], rtol=1e-9, atol=1e-9 * np.abs(bem.excitation).max())

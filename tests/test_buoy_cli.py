@@ -8,6 +8,14 @@ import pytest
 from ship_gym.buoy.cli import add_buoy_parser, main
 
 
+def _strict_json(path):
+    """The file's JSON, refusing the NaN / Infinity extensions that json.loads accepts by default."""
+    def refuse(name):
+        raise ValueError(f"{path.name} contains {name}, which is not JSON")
+
+    return json.loads(path.read_text(), parse_constant=refuse)
+
+
 def test_parser_plugs_into_a_parent_cli(tmp_path, capsys):
     parser = argparse.ArgumentParser(prog="ship-gym")
     add_buoy_parser(parser.add_subparsers(dest="command"))
@@ -15,11 +23,15 @@ def test_parser_plugs_into_a_parent_cli(tmp_path, capsys):
     assert args.func(args) == 0
     out = capsys.readouterr().out
     assert "heave   displacement" in out and "MPM" in out
-    data = json.loads((tmp_path / "toroid-2m_analysis.json").read_text())
+    data = _strict_json(tmp_path / "toroid-2m_analysis.json")
     assert data["amplitudes"]["heave"]["displacement"]["significant"] > 0
+    # head seas: sway never moves, its zero-crossing period (0/0) is written as null, not NaN
+    assert data["amplitudes"]["sway"]["displacement"]["tz"] is None
     assert (tmp_path / "toroid-2m_rao.png").stat().st_size > 1000
     assert (tmp_path / "toroid-2m_response_spectra.png").stat().st_size > 1000
-    assert not list(tmp_path.glob(".tmp-*"))
+    # the three outputs and nothing else: no temporary file of the atomic writes is left behind
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "toroid-2m_analysis.json", "toroid-2m_rao.png", "toroid-2m_response_spectra.png"]
 
 
 def test_body_file_and_spectrum_file(tmp_path):
@@ -28,7 +40,10 @@ def test_body_file_and_spectrum_file(tmp_path):
     spec = tmp_path / "s.txt"
     spec.write_text("0.3 0.0\n0.6 0.5\n0.8 1.0\n1.2 0.3\n2.0 0.01\n")
     assert main(["analyze", "--body", str(body), "--spectrum-file", str(spec), "--out", str(tmp_path), "--no-plots"]) == 0
-    assert (tmp_path / "disc_analysis.json").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d.json", "disc_analysis.json", "s.txt"]
+    data = _strict_json(tmp_path / "disc_analysis.json")
+    assert data["body"]["name"] == "disc" and data["sea"]["kind"] == "tabulated"
+    assert data["amplitudes"]["heave"]["displacement"]["rms"] > 0
 
 
 @pytest.mark.parametrize(

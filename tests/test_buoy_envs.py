@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env, data_equivalence
 
+from ship_gym.buoy.envs import HEAVE
 from ship_gym.buoy.registration import BUOY_ENV_IDS, register_buoy_envs
 
 
@@ -140,15 +141,40 @@ def test_predict_reward_paid_h_steps_later():
 @pytest.mark.parametrize("env_id", BUOY_ENV_IDS)
 @pytest.mark.parametrize("name", ["buoy-kalman", "buoy-highpass"])
 def test_baselines_with_sb3_evaluate_policy(env_id, name):
+    """SB3's evaluate_policy runs the baselines, and its mean return is minus the summed (weighted)
+    squared error of their actions, recomputed here from info["state"] on the same episodes."""
     from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.vec_env import DummyVecEnv
 
     from baselines.buoy import BUOY_BASELINE_NAMES, make_buoy_baseline
 
     assert name in BUOY_BASELINE_NAMES
-    env = gym.make(env_id, max_episode_steps=120)
+    steps, episodes, seed = 120, 2, 5
     est = make_buoy_baseline(name, env_id)
-    mean, std = evaluate_policy(est, env, n_eval_episodes=2, deterministic=True, warn=False)
-    assert np.isfinite(mean) and mean <= 0
+    venv = DummyVecEnv([lambda: gym.make(env_id, max_episode_steps=steps)])
+    venv.seed(seed)  # seeds the first reset; the second episode continues the env's generator
+    mean, std = evaluate_policy(est, venv, n_eval_episodes=episodes, deterministic=True, warn=False)
+
+    task, env = est.task, gym.make(env_id, max_episode_steps=steps)
+    returns = []
+    for episode in range(episodes):
+        obs, info = env.reset(seed=seed if episode == 0 else None)
+        state, actions, truth = None, [], []
+        for k in range(steps):
+            action, state = est.predict(obs, state, episode_start=k == 0)  # one (6,) sample: unbatched
+            actions.append(action.astype(float))
+            truth.append(info["state"])
+            obs, _, _, _, info = env.step(action)
+        actions, truth = np.array(actions), np.array(truth)
+        if task.predicts:  # the prediction made at k is scored on the heave at k + h; the last h never
+            h = task.horizon_steps
+            err = (actions[:-h, 0] - truth[h:, HEAVE]) ** 2
+        else:
+            err = np.sum(np.asarray(task.weights) * (actions - truth[:, :6]) ** 2, axis=1)
+        returns.append(-np.sum(err))
+    # DummyVecEnv stores each reward as float32 (relative round-off 6e-8, summed over positive terms)
+    assert mean == pytest.approx(np.mean(returns), rel=1e-6)
+    assert std == pytest.approx(np.std(returns), abs=1e-6 * abs(mean))
 
 
 def test_kalman_beats_doing_nothing_on_heave():

@@ -6,10 +6,19 @@ import numpy as np
 import pytest
 
 from ship_gym.buoy import analyze, hydrostatics, preset
-from ship_gym.buoy.analysis import analysis_grid, load_spectrum_file, motion_coefficients, solve_raos
+from ship_gym.buoy.analysis import (
+    analysis_grid,
+    directional_raos,
+    load_spectrum_file,
+    motion_coefficients,
+    solve_raos,
+    spreading_factors,
+    spreading_function,
+    spreading_norm,
+)
 from ship_gym.buoy.geometry import Body, Cylinder, Frustum, Toroid, load_body
-from ship_gym.buoy.hydrodynamics import closed_form
-from ship_gym.buoy.timedomain import simulate
+from ship_gym.buoy.hydrodynamics import closed_form, interp_linear
+from ship_gym.buoy.timedomain import component_coefficients, sample_spread_directions, simulate
 from ship_gym.waves import GRAVITY, jonswap, pierson_moskowitz
 
 RHO = 1025.0
@@ -204,3 +213,54 @@ def test_closed_form_cylinder_limits():
     assert c.radiation_damping[0, 2, 2] == pytest.approx(0.05**3 * abs(c.excitation[0, 2]) ** 2 / (2 * RHO * GRAVITY**3))
     assert np.all(c.added_mass[:, 1, 1] == c.added_mass[:, 0, 0])
     assert c.added_mass[0, 1, 3] == -c.added_mass[0, 0, 4]
+
+
+def test_directional_raos_one_rotation_for_a_heading_or_one_per_component():
+    b = preset("toroid-2m")
+    grid = np.linspace(0.1, 3.0, 50)
+    inline = solve_raos(b, *motion_coefficients(b, grid)[:2])
+    heads = np.array([0.0, 0.7, -2.0, np.pi])
+    turned = directional_raos(inline[None], heads[:, None])  # (4, 50, 6): one heading per row
+    for i, h in enumerate(heads):
+        np.testing.assert_array_equal(turned[i], directional_raos(inline, float(h)))
+    c, s = np.cos(0.7), np.sin(0.7)
+    np.testing.assert_array_equal(turned[1], np.stack([inline[:, 0] * c, inline[:, 0] * s, inline[:, 2], -inline[:, 4] * s,
+                                                      inline[:, 4] * c, 0 * inline[:, 5]], axis=1))
+    # the time domain uses the same rotation: unit-amplitude, zero-phase components are the turned RAOs
+    w = np.array([[0.5, 1.1, 2.9]])
+    theta = np.array([[0.3, -1.2, 2.5]])
+    c_kj = component_coefficients(w, np.ones_like(w), np.zeros_like(w), theta, grid, inline)
+    np.testing.assert_array_equal(c_kj, directional_raos(interp_linear(w, grid, inline), theta))
+
+
+def test_cos2s_spreading_is_a_density_and_the_sampler_follows_it():
+    theta = np.linspace(-np.pi, np.pi, 20001)
+    for s in (1.0, 4.5, 10.0):
+        d = spreading_function(theta, s)
+        assert np.trapezoid(d, theta) == pytest.approx(1.0, rel=1e-9)
+        np.testing.assert_array_equal(d, spreading_norm(s) * spreading_function(theta, s, normalised=False))
+        # about heading 0, <cos^2> = (1 + <cos 2 theta>) / 2 with <cos 2 theta> = s (s - 1) / ((s + 1) (s + 2))
+        c2, s2 = spreading_factors(0.0, s)
+        assert c2 == pytest.approx(0.5 + 0.5 * s * (s - 1) / ((s + 1) * (s + 2)), rel=1e-6) and c2 + s2 == 1.0
+    dirs = sample_spread_directions(np.random.default_rng(0), 200_000, 0.0, 4.0)
+    assert np.mean(np.cos(dirs) ** 2) == pytest.approx(spreading_factors(0.0, 4.0)[0], abs=3e-3)
+
+
+def test_interp_linear_real_and_complex():
+    grid = np.array([0.0, 1.0, 3.0])
+    values = np.array([[1.0 + 2.0j, -1.0], [3.0 - 1.0j, 0.0], [7.0 + 3.0j, 4.0]])
+    x = np.array([[0.5, 2.0], [3.0, -1.0]])
+    out = interp_linear(x, grid, values)
+    assert out.shape == (2, 2, 2) and out.dtype == complex
+    np.testing.assert_array_equal(out[..., 0], [[2.0 + 0.5j, 5.0 + 1.0j], [7.0 + 3.0j, 1.0 + 2.0j]])  # ends held
+    np.testing.assert_array_equal(out[..., 1], [[-0.5, 2.0], [4.0, -1.0]])
+    real = interp_linear(x, grid, values.real.reshape(3, 1, 2))
+    assert real.shape == (2, 2, 1, 2) and real.dtype == float
+    np.testing.assert_array_equal(real[:, :, 0], out.real)
+    # HydroCoefficients.interpolate is this interpolation of each coefficient
+    b = preset("spar-10m")
+    c = closed_form(b, np.linspace(0.2, 2.0, 30))
+    w = np.array([0.25, 1.234, 1.9])
+    ci = c.interpolate(w)
+    np.testing.assert_array_equal(ci.excitation, interp_linear(w, c.omega, c.excitation))
+    np.testing.assert_array_equal(ci.added_mass, interp_linear(w, c.omega, c.added_mass))

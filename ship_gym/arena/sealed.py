@@ -1,8 +1,8 @@
 """Sealed entrants: a user's estimator in a worker process that holds no env and no truth.
 
-The arena starts the worker from a fork server (a fresh interpreter that imported only this
-module, numpy and the library: nothing of the arena's process, no env, no state), sends it the
-entrant spec and then, per run, the :class:`~ship_gym.task.TaskSpec` to build from, the
+The arena starts the worker as a fresh interpreter (``python -c`` of :func:`worker_entry`, on a
+socket pair: nothing of the arena's process, no env, no state, not even its main module), sends
+it the entrant spec and then, per run, the :class:`~ship_gym.task.TaskSpec` to build from, the
 observations and ``episode_start`` of every step (and, for an entrant that declares itself
 privileged, each new episode's sea); the worker answers actions. Its answers are read as data
 (a JSON header and raw array bytes), never unpickled, so nothing the worker sends can run code in
@@ -19,13 +19,15 @@ one for the entrant's next run.
 from __future__ import annotations
 
 import json
-import multiprocessing
 import os
 import signal
+import socket
 import struct
+import subprocess
 import sys
 import time
 import traceback
+from multiprocessing.connection import Connection
 
 import numpy as np
 
@@ -117,6 +119,13 @@ def load_user_object(target: str):
     return obj
 
 
+def worker_entry() -> None:
+    """``python -c "from ship_gym.arena.sealed import worker_entry; worker_entry()" FD ARGS``: the
+    worker on the socket ``FD``, with ``ARGS`` the JSON of :func:`worker_main`'s arguments."""
+    fd, args = int(sys.argv[1]), json.loads(sys.argv[2])
+    worker_main(Connection(fd), **args)
+
+
 def worker_main(conn, spec: str, sys_path: list[str], cwd: str, memory: int | None) -> None:
     """The worker process: load ``spec``, then answer build / predict / seas requests until told to stop."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the arena's to handle
@@ -165,20 +174,11 @@ def worker_main(conn, spec: str, sys_path: list[str], cwd: str, memory: int | No
 
 # -- the arena side --------------------------------------------------------------------------------
 
-_CONTEXT = None
-
-
-def _context():
-    """The fork-server context, its server preloaded with the library (forked workers start fast)."""
-    global _CONTEXT
-    if _CONTEXT is None:
-        _CONTEXT = multiprocessing.get_context("forkserver")
-        _CONTEXT.set_forkserver_preload(["numpy", "gymnasium", "ship_gym", "ship_gym.arena.sealed"])
-    return _CONTEXT
+WORKER_COMMAND = "from ship_gym.arena.sealed import worker_entry; worker_entry()"
 
 
 def _died(process) -> str:
-    code = process.exitcode
+    code = process.returncode
     if code is None:
         return "the worker stopped answering"
     if code < 0:
@@ -207,17 +207,17 @@ class SealedWorker:
     # -- process --------------------------------------------------------------------------------
     def start(self) -> dict:
         """Start the worker (if needed) and load the entrant; returns what it declares (name, env_ids)."""
-        if self.process is not None and self.process.is_alive():
+        if self.process is not None and self.process.poll() is None:
             return self.info
         if self.load_error is not None:  # the entrant's own code failed to load: it will again
             raise EntrantFailure(self.load_error)
-        ctx = _context()
-        parent, child = ctx.Pipe(duplex=True)
-        self.process = ctx.Process(target=worker_main, args=(child, self.spec, list(sys.path), os.getcwd(), self.memory),
-                                   daemon=True, name=f"ship-gym entrant {self.spec}")
-        self.process.start()
+        parent, child = socket.socketpair()
+        args = json.dumps({"spec": self.spec, "sys_path": list(sys.path), "cwd": os.getcwd(), "memory": self.memory})
+        # The worker's prints go to stderr: stdout is the arena's (its tables).
+        self.process = subprocess.Popen([sys.executable, "-c", WORKER_COMMAND, str(child.fileno()), args],
+                                        pass_fds=(child.fileno(),), stdin=subprocess.DEVNULL, stdout=2)
         child.close()
-        self.conn = parent
+        self.conn = Connection(parent.detach())
         deadline = self.deadline or time.monotonic() + self.timeout
         status, info, _ = self._receive(deadline)
         if status == "error":
@@ -227,22 +227,28 @@ class SealedWorker:
         self.info = info
         return info
 
+    def _wait(self, seconds: float) -> None:
+        try:
+            self.process.wait(seconds)
+        except subprocess.TimeoutExpired:
+            pass
+
     def kill(self) -> None:
         if self.process is not None:
-            if self.process.is_alive():
+            if self.process.poll() is None:
                 self.process.kill()
-            self.process.join(5)
+            self._wait(5)
         if self.conn is not None:
             self.conn.close()
         self.process = self.conn = None
 
     def close(self) -> None:
         """Stop the worker (politely, then by force)."""
-        if self.process is not None and self.process.is_alive():
+        if self.process is not None and self.process.poll() is None:
             try:
                 self.conn.send(("stop",))
-                self.process.join(2)
-            except (OSError, BrokenPipeError):
+                self._wait(2)
+            except OSError:
                 pass
         self.kill()
 
@@ -255,7 +261,7 @@ class SealedWorker:
         try:
             raw = self.conn.recv_bytes(MAX_MESSAGE)
         except (EOFError, OSError) as exc:
-            self.process.join(5)
+            self._wait(5)
             reason = _died(self.process) if isinstance(exc, EOFError) else f"unreadable answer ({exc})"
             self.kill()
             raise EntrantFailure(reason) from None
@@ -267,8 +273,8 @@ class SealedWorker:
             raise EntrantFailure("the worker is not running")
         try:
             self.conn.send(message)
-        except (OSError, BrokenPipeError):
-            self.process.join(5)
+        except OSError:
+            self._wait(5)
             reason = _died(self.process)
             self.kill()
             raise EntrantFailure(reason) from None

@@ -59,11 +59,26 @@ CUTOFF_FACTOR = 4.0
 LOW_FACTOR = 0.2
 DEFAULT_DURATION = 3 * 3600.0
 HIGHEST_TENTH = 2.55
+BROAD_GRID = np.linspace(0.05, 8.0, 400)
+"""Frequencies (rad/s) on which natural frequencies and viscous damping are found, whatever the analysis grid."""
 
 QUANTITIES = {
     "translation": ("displacement", "velocity", "acceleration", "jerk"),
     "rotation": ("angle", "rate", "acceleration"),
 }
+
+
+def spreading_norm(s: float) -> float:
+    """``Gamma(s+1) / (2 sqrt(pi) Gamma(s+1/2))``: the factor that makes the cos-2s spreading a
+    density on ``(-pi, pi]``."""
+    return math.exp(gammaln(s + 1) - gammaln(s + 0.5)) / (2 * math.sqrt(math.pi))
+
+
+def spreading_function(theta, s: float, normalised: bool = True):
+    """The cos-2s spreading ``D(theta) = spreading_norm(s) cos^{2s}(theta / 2)`` (module docstring);
+    ``normalised=False`` leaves out the constant (for samplers that normalise their own CDF)."""
+    shape = np.cos(np.asarray(theta) / 2) ** (2 * s)
+    return spreading_norm(s) * shape if normalised else shape
 
 
 def spreading_factors(heading: float, spread: float | None, n: int = 721) -> tuple[float, float]:
@@ -77,8 +92,7 @@ def spreading_factors(heading: float, spread: float | None, n: int = 721) -> tup
     if not (math.isfinite(s) and s > 0):
         raise ValueError(f"cos-2s spreading exponent s must be positive, got {spread!r}")
     theta = np.linspace(-np.pi, np.pi, n)
-    norm = math.exp(gammaln(s + 1) - gammaln(s + 0.5)) / (2 * math.sqrt(math.pi))
-    d = norm * np.cos(theta / 2) ** (2 * s)
+    d = spreading_function(theta, s)
     c2 = float(np.trapezoid(d * np.cos(theta + heading) ** 2, theta))
     s2 = float(np.trapezoid(d * np.sin(theta + heading) ** 2, theta))
     tot = c2 + s2
@@ -160,16 +174,44 @@ def solve_raos(body: Body, coeffs: HydroCoefficients, bv: np.ndarray, g: float =
     return np.linalg.solve(Z, coeffs.excitation[:, :, None].astype(complex))[:, :, 0]
 
 
-def directional_raos(inline: np.ndarray, heading: float) -> np.ndarray:
-    """6-DOF RAOs for waves toward ``heading`` from the in-line RAOs (module docstring)."""
-    c, s = math.cos(heading), math.sin(heading)
-    out = np.zeros_like(inline)
-    out[:, 0] = inline[:, 0] * c
-    out[:, 1] = inline[:, 0] * s
-    out[:, 2] = inline[:, 2]
-    out[:, 3] = -inline[:, 4] * s
-    out[:, 4] = inline[:, 4] * c
+def directional_raos(inline: np.ndarray, heading) -> np.ndarray:
+    """6-DOF complex responses for waves toward ``heading`` (rad) from the in-line ones (module
+    docstring): ``inline (..., 6)`` with ``heading`` a number or an array broadcasting against
+    ``inline[..., 0]`` (one direction per frequency or wave component)."""
+    inline = np.asarray(inline)
+    c, s = np.cos(heading), np.sin(heading)
+    out = np.zeros(np.broadcast_shapes(inline.shape[:-1], np.shape(heading)) + (6,), dtype=complex)
+    out[..., 0] = inline[..., 0] * c
+    out[..., 1] = inline[..., 0] * s
+    out[..., 2] = inline[..., 2]
+    out[..., 3] = -inline[..., 4] * s
+    out[..., 4] = inline[..., 4] * c
     return out
+
+
+INLINE_SOURCE = np.array([0, 0, 2, 4, 4, 5])
+"""The in-line RAO each DOF's response spectrum comes from: sway and roll respond like surge and
+pitch turned by the wave direction (axial symmetry)."""
+
+
+def direction_factors(c2: float, s2: float) -> np.ndarray:
+    """``E = (<cos^2>, <sin^2>, 1, <sin^2>, <cos^2>, 0)`` of the module docstring."""
+    return np.array([c2, s2, 1.0, s2, c2, 0.0])
+
+
+def response_spectra(inline: np.ndarray, wave_spectrum: np.ndarray, c2: float, s2: float) -> np.ndarray:
+    """``S_j(w) = |xi_j^inline(w)|^2 S(w) E_j`` ``(n, 6)`` from the in-line RAOs ``(n, 6)``, the wave
+    spectrum ``(n,)`` and the direction averages ``c2 = <cos^2>``, ``s2 = <sin^2>``."""
+    return np.abs(inline[:, INLINE_SOURCE]) ** 2 * wave_spectrum[:, None] * direction_factors(c2, s2)[None, :]
+
+
+SPECTRAL_POWERS = np.array([0, 2, 4, 6, 8])
+
+
+def spectral_moments(omega: np.ndarray, spectra: np.ndarray, powers=SPECTRAL_POWERS) -> np.ndarray:
+    """``m_n = int w^n S_j dw`` (trapezoidal rule) of spectra ``(n_omega, n_dof)``, ``(n_dof, len(powers))``."""
+    powers = np.asarray(powers)
+    return np.trapezoid(omega[None, :, None] ** powers[:, None, None] * spectra[None], omega, axis=1).T
 
 
 @dataclass
@@ -263,11 +305,12 @@ def motion_coefficients(body: Body, omega, source: str = "closed-form", g: float
     and is interpolated (``None``: solve at every analysis frequency).
     """
     omega = np.asarray(omega, dtype=float)
+    broad = closed_form(body, BROAD_GRID, g)
     if source == "closed-form":
         coeffs = closed_form(body, omega, g)
-        wide = closed_form(body, np.linspace(0.05, 8.0, 400), g)
+        wide = broad
     else:
-        wn = natural_frequencies(body, closed_form(body, np.linspace(0.05, 8.0, 400), g), g)
+        wn = natural_frequencies(body, broad, g)
         hi = max([omega[-1]] + [1.3 * v for v in wn.values() if np.isfinite(v)])
         lo = min([omega[0]] + [0.7 * v for v in wn.values() if np.isfinite(v)])
         if bem_frequencies is None:
@@ -328,11 +371,8 @@ def analyze(
     inline = solve_raos(body, coeffs, bv, g)
     rao = directional_raos(inline, heading)
     c2, s2 = spreading_factors(heading, spread)
-    factors = np.array([c2, s2, 1.0, s2, c2, 0.0])
-    # sway/roll respond like surge/pitch turned by the wave direction (axial symmetry)
-    resp = np.abs(inline[:, [0, 0, 2, 4, 4, 5]]) ** 2 * S[:, None] * factors[None, :]
-    powers = np.array([0, 2, 4, 6, 8])
-    moments = np.trapezoid(omega[None, :, None] ** powers[:, None, None] * resp[None], omega, axis=1).T  # (6, 5)
+    resp = response_spectra(inline, S, c2, s2)
+    moments = spectral_moments(omega, resp)  # (6, 5)
 
     amplitudes = {}
     for j, dof in enumerate(DOF_NAMES):

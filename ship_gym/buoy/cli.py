@@ -17,7 +17,7 @@ import sys
 
 import numpy as np
 
-from ship_gym.io import atomic_write
+from ship_gym.io import atomic_write, json_value
 
 
 def add_buoy_parser(subparsers) -> argparse.ArgumentParser:
@@ -43,19 +43,6 @@ def add_buoy_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true", help="write the JSON only")
     p.set_defaults(func=run_analyze)
     return buoy
-
-
-def _clean(obj):
-    """JSON-safe copy: NaN/inf become null, numpy scalars floats."""
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
 
 
 def write_plots(result, out_dir: str, stem: str) -> list[str]:
@@ -135,7 +122,7 @@ def run_analyze(args) -> int:
         raise SystemExit(f"ship-gym buoy analyze: error: cannot create {args.out!r}: {exc.strerror}") from None
     stem = body.name.replace(os.sep, "_")
     path = os.path.join(args.out, f"{stem}_analysis.json")
-    payload = json.dumps(_clean(result.to_dict()), indent=1, allow_nan=False).encode()
+    payload = json.dumps(json_value(result.to_dict()), indent=1, allow_nan=False).encode()
     atomic_write(path, payload)
     written = [path]
     if not args.no_plots:

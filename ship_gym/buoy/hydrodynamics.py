@@ -82,20 +82,27 @@ class HydroCoefficients:
     source: str
 
     def interpolate(self, omega) -> "HydroCoefficients":
-        """Linear interpolation onto another grid (real and imaginary parts separately)."""
+        """Linear interpolation onto another grid (:func:`interp_linear`)."""
         w = np.asarray(omega, dtype=float)
+        A, B, X = (interp_linear(w, self.omega, y) for y in (self.added_mass, self.radiation_damping, self.excitation))
+        return HydroCoefficients(w, A, B, X, self.source)
 
-        def interp(y):
-            flat = y.reshape(len(self.omega), -1)
-            out = np.empty((len(w), flat.shape[1]), dtype=flat.dtype)
-            for j in range(flat.shape[1]):
-                if np.iscomplexobj(flat):
-                    out[:, j] = np.interp(w, self.omega, flat[:, j].real) + 1j * np.interp(w, self.omega, flat[:, j].imag)
-                else:
-                    out[:, j] = np.interp(w, self.omega, flat[:, j])
-            return out.reshape((len(w),) + y.shape[1:])
 
-        return HydroCoefficients(w, interp(self.added_mass), interp(self.radiation_damping), interp(self.excitation), self.source)
+def interp_linear(x, grid, values) -> np.ndarray:
+    """Piecewise-linear interpolation of tabulated ``values (n_grid, ...)`` at the points ``x (...)``,
+    giving ``x.shape + values.shape[1:]``; complex values have their real and imaginary parts
+    interpolated separately (``np.interp`` per column, constant beyond the ends of ``grid``)."""
+    x = np.asarray(x, dtype=float)
+    values = np.asarray(values)
+    flat_x = np.ravel(x)
+    cols = values.reshape(len(grid), -1)
+    out = np.empty((flat_x.size, cols.shape[1]), dtype=cols.dtype)
+    for j in range(cols.shape[1]):  # a loop over the table's columns, never over the points
+        if np.iscomplexobj(cols):
+            out[:, j] = np.interp(flat_x, grid, cols[:, j].real) + 1j * np.interp(flat_x, grid, cols[:, j].imag)
+        else:
+            out[:, j] = np.interp(flat_x, grid, cols[:, j])
+    return out.reshape(x.shape + values.shape[1:])
 
 
 def _check_omega(omega) -> np.ndarray:
@@ -376,6 +383,12 @@ def _natural_frequency(w, inertia, stiffness):
     return float(w[i] - f[i] * (w[i + 1] - w[i]) / (f[i + 1] - f[i]))
 
 
+def _pitch_inertia(M: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """Pitch inertia with surge eliminated (free in surge), per frequency:
+    ``(I55 + A55) - A15^2 / (m + A11)`` (roll identical)."""
+    return (M[4, 4] + A[:, 4, 4]) - A[:, 0, 4] ** 2 / (M[0, 0] + A[:, 0, 0])
+
+
 def natural_frequencies(body: Body, coeffs: HydroCoefficients, g: float = GRAVITY) -> dict:
     """Undamped natural frequencies (rad/s) of heave and of roll/pitch on the coefficient grid.
 
@@ -387,8 +400,7 @@ def natural_frequencies(body: Body, coeffs: HydroCoefficients, g: float = GRAVIT
     A = coeffs.added_mass
     w = coeffs.omega
     heave = _natural_frequency(w, M[2, 2] + A[:, 2, 2], hs.c33)
-    eff = (M[4, 4] + A[:, 4, 4]) - A[:, 0, 4] ** 2 / (M[0, 0] + A[:, 0, 0])
-    pitch = _natural_frequency(w, eff, hs.c55)
+    pitch = _natural_frequency(w, _pitch_inertia(M, A), hs.c55)
     return {"heave": heave, "roll": pitch, "pitch": pitch}
 
 
@@ -421,8 +433,7 @@ def viscous_damping_matrix(body: Body, coeffs: HydroCoefficients, g: float = GRA
     bv[0] = zeta[0] * (M[0, 0] + a11)
     bv[1] = zeta[1] * (M[1, 1] + a11)
     bv[2] = 2 * zeta[2] * math.sqrt((M[2, 2] + at(wn["heave"], A[:, 2, 2])) * hs.c33)
-    eff = (M[4, 4] + A[:, 4, 4]) - A[:, 0, 4] ** 2 / (M[0, 0] + A[:, 0, 0])
-    i_eff = at(wn["pitch"], eff)
+    i_eff = at(wn["pitch"], _pitch_inertia(M, A))
     bv[3] = 2 * zeta[3] * math.sqrt(i_eff * hs.c44)
     bv[4] = 2 * zeta[4] * math.sqrt(i_eff * hs.c55)
     bv[5] = zeta[5] * M[5, 5]

@@ -29,9 +29,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import gammaln
 
 from ..waves import GRAVITY
+from .analysis import directional_raos, spreading_function
+from .hydrodynamics import interp_linear
 
 IMU_CHANNELS = ("accel_x", "accel_y", "accel_z", "gyro_p", "gyro_q", "gyro_r")
 
@@ -70,42 +71,18 @@ def sample_spread_directions(rng: np.random.Generator, size, heading, spread: fl
     if spread is None:
         return np.zeros(u.shape) + heading
     theta = np.linspace(-np.pi, np.pi, n_grid)
-    d = np.cos(theta / 2) ** (2 * float(spread))
+    d = spreading_function(theta, float(spread), normalised=False)  # the CDF is normalised below
     cdf = np.concatenate([[0.0], np.cumsum(0.5 * (d[1:] + d[:-1]) * np.diff(theta))])
     cdf /= cdf[-1]
     return np.interp(u, cdf, theta) + heading
 
 
-def spreading_norm(s: float) -> float:
-    """``Gamma(s+1) / (2 sqrt(pi) Gamma(s+1/2))``."""
-    return math.exp(gammaln(s + 1) - gammaln(s + 0.5)) / (2 * math.sqrt(math.pi))
-
-
-def rotate_inline(inline: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """6-DOF complex responses for directions ``theta`` from in-line ``(..., 6)`` responses."""
-    c, s = np.cos(theta), np.sin(theta)
-    out = np.zeros(inline.shape, dtype=complex)
-    out[..., 0] = inline[..., 0] * c
-    out[..., 1] = inline[..., 0] * s
-    out[..., 2] = inline[..., 2]
-    out[..., 3] = -inline[..., 4] * s
-    out[..., 4] = inline[..., 4] * c
-    return out
-
-
-def interp_complex(w, grid, values):
-    """Linear interpolation of complex ``values (n_grid, m)`` at frequencies ``w (...)`` -> ``(..., m)``."""
-    flat = np.ravel(w)
-    out = np.empty((flat.size, values.shape[1]), dtype=complex)
-    for j in range(values.shape[1]):
-        out[:, j] = np.interp(flat, grid, values[:, j].real) + 1j * np.interp(flat, grid, values[:, j].imag)
-    return out.reshape(np.shape(w) + (values.shape[1],))
-
-
 def component_coefficients(omega, amplitude, phase, direction, rao_grid, rao_inline):
-    """``c_kj = a_k e^{i phi_k} xi_j(w_k, theta_k)`` for components (broadcast over leading axes)."""
-    xi = interp_complex(omega, rao_grid, rao_inline)
-    return (amplitude * np.exp(1j * phase))[..., None] * rotate_inline(xi, direction)
+    """``c_kj = a_k e^{i phi_k} xi_j(w_k, theta_k)`` for components (broadcast over leading axes):
+    the in-line RAOs interpolated linearly (real and imaginary parts) at ``w_k``, then turned to
+    ``theta_k``."""
+    xi = interp_linear(omega, rao_grid, rao_inline)
+    return (amplitude * np.exp(1j * phase))[..., None] * directional_raos(xi, direction)
 
 
 def motion(t, omega, coeffs, order: int = 0):
@@ -181,7 +158,7 @@ def simulate(
     out = {"t": np.asarray(t, dtype=float), "omega": omega, "amplitude": amp, "phase": phase, "direction": direction, "coeffs": c}
     for order, name in enumerate(("displacement", "velocity", "acceleration", "jerk")):
         out[name] = motion(t, omega, c, order)
-    out["elevation"] = np.real(np.exp(1j * np.outer(out["t"], omega)) @ (amp * np.exp(1j * phase)))
+    out["elevation"] = motion(t, omega, (amp * np.exp(1j * phase))[:, None])[:, 0]  # a unit RAO: the surface at the buoy
     if imu is not None:
         bias = rng.normal(0.0, 1.0, 6) * imu.bias_std
         noise = rng.normal(0.0, 1.0, (len(out["t"]), 6)) * imu.noise_std
