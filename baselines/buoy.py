@@ -2,7 +2,7 @@
 
 ``make_buoy_baseline(name, task)`` builds one of :data:`BUOY_BASELINE_NAMES` from the id's
 :class:`~ship_gym.task.TaskSpec` (a buoy env or id is resolved to it by
-:func:`ship_gym.task.env_task`): the model is ``task.model`` (the env's ``BuoyEnvConfig``: body,
+:func:`baselines.estimators.resolve_task`): the model is ``task.model`` (the env's ``BuoyEnvConfig``: body,
 RAOs, IMU, sea ranges), the horizon ``task.horizon_steps``. Each has
 ``predict(observation, state=None, episode_start=None, deterministic=True) -> (actions, state)``
 with ``observation`` batched ``(n_envs, 6)`` (the IMU sample; one unbatched ``(6,)`` sample is
@@ -51,15 +51,15 @@ from __future__ import annotations
 
 import math
 
-import gymnasium as gym
 import numpy as np
 from scipy.linalg import expm, solve_continuous_lyapunov
 
+from baselines.estimators import resolve_task
 from baselines.kalman import GainSequence
 from ship_gym.buoy.analysis import response_spectra, spectral_moments
 from ship_gym.buoy.envs import HEAVE, BuoyEnvConfig
 from ship_gym.model import van_loan
-from ship_gym.task import TaskSpec, batch_observations, env_task
+from ship_gym.task import TaskSpec, batch_observations
 from ship_gym.waves import GRAVITY, jonswap
 
 BUOY_BASELINE_NAMES = ("buoy-kalman", "buoy-highpass")
@@ -297,14 +297,7 @@ class BuoyHighPass(_Base):
 def buoy_task_of(task_or_env) -> TaskSpec:
     """The buoy :class:`~ship_gym.task.TaskSpec` of a task, a buoy env (single, wrapped or vector) or
     a registered buoy id (made with ``gym.make``); ``ValueError`` for any other family."""
-    if isinstance(task_or_env, TaskSpec):
-        task = task_or_env
-    elif isinstance(task_or_env, str):
-        env = gym.make(task_or_env)
-        task = env_task(env)
-        env.close()
-    else:
-        task = env_task(task_or_env)
+    task, _ = resolve_task(task_or_env)
     if task.family != "buoy":
         raise ValueError(f"buoy baselines need a buoy task (BuoyEstimate-v0 / BuoyPredict-v0), "
                          f"got a {task.family!r} task ({task.env_id})")

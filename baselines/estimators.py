@@ -40,7 +40,7 @@ from scipy.special import logsumexp
 
 from baselines.kalman import GainSequence, covariance_support, innovation_loglik, shares_covariance, validate_model
 from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel, discretize_sea_vectors
-from ship_gym.task import TaskSpec, batch_observations, env_task
+from ship_gym.task import TaskSpec, batch_observations, check_env_id, env_task
 
 SeaSource = Callable[[np.ndarray, int], np.ndarray]
 """``source(indices, n_envs) -> seas (len(indices), sea_size)``: the sea vectors (the layout of
@@ -90,21 +90,11 @@ def output_columns(actions: np.ndarray, single: bool) -> np.ndarray:
 
 
 def resolve_task(task_or_env) -> tuple[TaskSpec, object | None]:
-    """``(task, env)`` of a :class:`TaskSpec` (env None), an env instance (single, native vector env
-    or SB3 VecEnv) or an id string (made with ``gym.make``: the env is then the baseline's own)."""
+    """``(task, env)`` of a :class:`TaskSpec` (env None), an env instance (``ship_gym.task.env_task``)
+    or an id string (made with ``gym.make``: the env is then the baseline's own)."""
     if isinstance(task_or_env, TaskSpec):
         return task_or_env, None
-    env = task_or_env
-    if isinstance(env, str):
-        import ship_gym  # noqa: F401  (registers the ids)
-
-        if env not in ship_gym.ALL_ENV_IDS:
-            raise ValueError(f"unknown ship-gym id {env!r}; known: {', '.join(ship_gym.ALL_ENV_IDS)}")
-        env = gym.make(env)
-    if hasattr(env, "env_method") and hasattr(env, "get_attr"):  # SB3 VecEnv
-        return env.get_attr("task", indices=[0])[0], env
-    if hasattr(env, "get_attr") and not hasattr(getattr(env, "unwrapped", env), "task"):  # Gymnasium vector env
-        return env.get_attr("task")[0], env
+    env = gym.make(check_env_id(task_or_env)) if isinstance(task_or_env, str) else task_or_env
     return env_task(env), env
 
 

@@ -13,9 +13,8 @@ import shlex
 import sys
 import time
 
-import ship_gym
 from ship_gym.arena.sealed import DEFAULT_TIMEOUT, EntrantFailure
-from ship_gym.task import EVAL_SEED, task_of
+from ship_gym.task import EVAL_SEED, check_env_id, task_of
 
 DEFAULT_OUT = "results"
 
@@ -25,10 +24,7 @@ class CliError(Exception):
 
 
 def _check_ids(ids):
-    for env_id in ids:
-        if env_id not in ship_gym.ALL_ENV_IDS:
-            raise CliError(f"unknown env id {env_id!r} (known: {', '.join(ship_gym.ALL_ENV_IDS)})")
-    return list(ids)
+    return [check_env_id(env_id) for env_id in ids]
 
 
 def cmd_leaderboard(args) -> int:

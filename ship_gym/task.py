@@ -90,10 +90,16 @@ class TaskSpec:
 
 
 def env_task(env) -> TaskSpec:
-    """The :class:`TaskSpec` of a ship-gym env: a single env (wrapped or not) or a native vector env.
+    """The :class:`TaskSpec` of a ship-gym env: a single env (wrapped or not), a native vector env,
+    or an SB3 VecEnv / Gymnasium vector env of ship-gym single envs (their first one's).
 
     ``ValueError`` for anything else, naming its type."""
     inner = getattr(env, "unwrapped", env)
+    if not isinstance(getattr(inner, "task", None), TaskSpec) and hasattr(env, "get_attr"):
+        try:  # SB3's VecEnv takes indices, Gymnasium's vector env does not
+            return env.get_attr("task", indices=[0])[0] if hasattr(env, "env_method") else env.get_attr("task")[0]
+        except AttributeError:
+            pass
     task = getattr(inner, "task", None)
     if not isinstance(task, TaskSpec):
         raise ValueError(f"{type(env).__name__} is not a ship-gym environment: it declares no TaskSpec (.task)")
@@ -104,7 +110,26 @@ def env_task(env) -> TaskSpec:
     return task.replace(env_id=spec.id, episode_steps=spec.max_episode_steps)
 
 
+class DeclaresTask:
+    """The ``task`` property of an env (single or native vector): built by the env's
+    ``_declare_task(env_id, episode_steps, observation_space, action_space)`` and kept until the
+    id or the episode length it was made for changes."""
 
+    @property
+    def task(self) -> TaskSpec:
+        """The declared task of this env: what estimators are built from."""
+        from gymnasium.vector import VectorEnv
+
+        vector = isinstance(self, VectorEnv)
+        spec = self.spec
+        steps = self.max_episode_steps if vector else _registered_episode_steps(spec)
+        key = (spec.id if spec else None, steps)
+        if self.__dict__.get("_task_key") != key:
+            spaces_ = ((self.single_observation_space, self.single_action_space) if vector
+                       else (self.observation_space, self.action_space))
+            self._task = self._declare_task(key[0], steps, *spaces_)
+            self._task_key = key
+        return self._task
 
 
 def batch_observations(observation, shape: tuple[int, ...], dtype=np.float64) -> tuple[np.ndarray, bool]:
@@ -133,21 +158,26 @@ def suite_ids() -> tuple[str, ...]:
     return tuple(i for i, spec in gym.registry.items() if str(spec.entry_point).startswith("ship_gym."))
 
 
+def check_env_id(env_id: str) -> str:
+    """``env_id`` if it is a ship-gym id, else a ``ValueError`` listing the known ones."""
+    if env_id not in suite_ids():
+        raise ValueError(f"unknown env id {env_id!r}; known: {', '.join(suite_ids())}")
+    return env_id
+
+
 @functools.lru_cache(maxsize=None)
 def task_of(env_id: str) -> TaskSpec:
     """The :class:`TaskSpec` of a registered id with its default arguments (read off its vector env)."""
     import gymnasium as gym
 
-    if env_id not in suite_ids():
-        raise ValueError(f"unknown env id {env_id!r}; known: {', '.join(suite_ids())}")
-    venv = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec(check_env_id(env_id), num_envs=1, vectorization_mode="vector_entry_point")
     try:
         return venv.task
     finally:
         venv.close()
 
 
-def registered_episode_steps(spec) -> int | None:
+def _registered_episode_steps(spec) -> int | None:
     """Steps per episode of a single env made from ``spec``: gym.make puts the limit in a TimeLimit
     wrapper and leaves the bare env's spec without it, so the registry's value stands in."""
     if spec is None:
@@ -159,4 +189,4 @@ def registered_episode_steps(spec) -> int | None:
     registered = gym.registry.get(spec.id)
     return None if registered is None else registered.max_episode_steps
 
-__all__ = ["EVAL_SEED", "TaskSpec", "batch_observations", "env_task", "registered_episode_steps", "suite_ids", "task_of"]
+__all__ = ["EVAL_SEED", "DeclaresTask", "TaskSpec", "batch_observations", "check_env_id", "env_task", "suite_ids", "task_of"]

@@ -114,7 +114,7 @@ def filterpy_best(model, zs, repeats: int = 3) -> tuple[float, np.ndarray]:
 
 
 def filter_throughput_report(quick: bool = False, n_envs: int = 4096, T: int = 200) -> str:
-    """kalman-matched over ``n_envs`` paper-sea envs against a filterpy loop, as text ."""
+    """kalman-matched over ``n_envs`` paper-sea envs against a filterpy loop, as text."""
     from baselines import KalmanEstimator
     from ship_gym.model import LinearGaussianModel, ShipModel, simulate
 

@@ -22,8 +22,12 @@ import os
 from dataclasses import dataclass, field
 from typing import Callable
 
+import numpy as np
+
 import ship_gym
-from ship_gym.arena.sealed import DEFAULT_MEMORY, DEFAULT_TIMEOUT, EntrantFailure, SealedWorker, checkpoint_stem
+from ship_gym.arena.sealed import (
+    DEFAULT_MEMORY, DEFAULT_TIMEOUT, EntrantFailure, SealedWorker, build_estimator, checkpoint_stem,
+)
 from ship_gym.task import TaskSpec
 
 ORACLE = "kalman-matched"
@@ -69,10 +73,7 @@ class Entrant:
         """The estimator for ``task``: built here from the task, or a sealed worker's proxy."""
         if self.sealed:
             return self.worker.build(task, self.name)
-        est = self.make(task)
-        if not hasattr(est, "predict"):
-            raise ValueError(f"entrant {self.name!r} built {type(est).__name__}, which has no predict")
-        return est
+        return build_estimator(self.make, task)
 
     def skip_reason(self, task: TaskSpec) -> str | None:
         """Why this entrant does not run on ``task`` (None: it runs)."""
@@ -92,13 +93,11 @@ class Entrant:
     def _probe(self, task: TaskSpec) -> str | None:
         """Build on ``task`` and answer one zero observation: a wrong action shape skips the id.
         A probe that fails is no skip (the run will record the failure as the entrant's error)."""
-        import numpy as np
-
         try:
             est = self.build(task)
             obs = np.zeros((1,) + task.observation_shape, dtype=np.float32)
             action, _ = est.predict(obs, None, np.ones(1, dtype=bool))
-        except (EntrantFailure, Exception):  # noqa: BLE001
+        except Exception:  # noqa: BLE001  (EntrantFailure included)
             return None
         if np.shape(action) != (1,) + task.action_shape:
             return f"it answers actions of shape {np.shape(action)[1:]}, the id needs {task.action_shape}"
@@ -150,14 +149,6 @@ def default_entrants() -> list[Entrant]:
             + [_agent(n) for n in agents.AGENT_NAMES])
 
 
-def builtin_names() -> tuple[str, ...]:
-    import agents
-    import baselines
-    from baselines.buoy import BUOY_BASELINE_NAMES
-
-    return tuple(baselines.BASELINE_NAMES) + tuple(BUOY_BASELINE_NAMES) + tuple(agents.AGENT_NAMES)
-
-
 def split_label(spec: str) -> tuple[str, str]:
     """``(label, target)`` of ``LABEL=target`` (the label defaults to the target itself)."""
     label, sep, target = spec.partition("=")
@@ -198,4 +189,4 @@ def resolve_entrant(spec: str, timeout: float = DEFAULT_TIMEOUT, memory: int | N
     return Entrant(label, "user", spec=target, timeout=timeout, memory=memory)
 
 
-__all__ = ["ORACLE", "Entrant", "builtin_names", "default_entrants", "resolve_entrant", "split_label"]
+__all__ = ["ORACLE", "Entrant", "default_entrants", "resolve_entrant", "split_label"]

@@ -39,9 +39,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-import ship_gym
 from ship_gym.arena.entrants import ORACLE, Entrant, resolve_entrant
-from ship_gym.task import EVAL_SEED, TaskSpec
+from ship_gym.arena.sealed import build_estimator
+from ship_gym.task import EVAL_SEED, TaskSpec, check_env_id
 
 
 @dataclass
@@ -88,9 +88,7 @@ def entrant_name(estimator) -> str:
 
 def make_vector_env(env_id: str, num_envs: int, env_kwargs: dict | None = None):
     """The id's native vector env; ValueError for an id that is not ship-gym's."""
-    if env_id not in ship_gym.ALL_ENV_IDS:
-        raise ValueError(f"unknown env id {env_id!r}; known: {', '.join(ship_gym.ALL_ENV_IDS)}")
-    return gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
+    return gym.make_vec(check_env_id(env_id), num_envs=num_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
 
 
 def evaluate(
@@ -127,11 +125,7 @@ def evaluate(
         if isinstance(entrant, Entrant):
             name, estimator = entrant.name, entrant.build(task)
         else:
-            name, estimator = None, entrant
-            if not hasattr(estimator, "predict") and callable(estimator):
-                estimator = estimator(task)
-        if not hasattr(estimator, "predict"):
-            raise ValueError(f"{estimator!r} has no predict(observation, state, episode_start, deterministic)")
+            name, estimator = None, build_estimator(entrant, task)
         result = rollout(estimator, venv, task, episodes, seed, keep_trace)
         if name is not None:
             result.entrant = name

@@ -71,15 +71,16 @@ def _describe(obj) -> dict:
     return {"name": getattr(obj, "name", None), "env_ids": None if ids is None else [str(i) for i in ids]}
 
 
-def _build(obj, task):
-    """The estimator of ``obj`` for ``task``: an object with ``predict`` as it is, else ``obj(task)``."""
+def build_estimator(obj, task):
+    """The estimator of ``obj`` for ``task``: an object with ``predict`` as it is, else ``obj(task)``
+    (a factory); ValueError when neither gives an object with ``predict``."""
     if hasattr(obj, "predict"):
         return obj
     if not callable(obj):
-        raise TypeError(f"{obj!r} is neither an estimator (no predict) nor a factory make(task)")
+        raise ValueError(f"{obj!r} is neither an estimator (no predict) nor a factory make(task)")
     est = obj(task)
     if not hasattr(est, "predict"):
-        raise TypeError(f"the factory returned {type(est).__name__}, which has no predict")
+        raise ValueError(f"the factory returned {type(est).__name__}, which has no predict")
     return est
 
 
@@ -99,8 +100,6 @@ def load_user_object(target: str):
 
     stem = checkpoint_stem(target)
     if stem is not None:
-        if not os.path.isfile(stem + ".json"):
-            raise ValueError(f"no checkpoint at {target} (needs {stem}.json beside {stem}.pt)")
         from agents import load_agent
 
         return load_agent(stem)
@@ -154,7 +153,7 @@ def worker_main(conn, spec: str, sys_path: list[str], cwd: str, memory: int | No
             return
         try:
             if kind == "build":
-                est, state = _build(obj, request[1]), None
+                est, state = build_estimator(obj, request[1]), None
                 _answer(conn, "ok", {**_describe(est), "privileged": bool(getattr(est, "privileged", False))})
             elif kind == "predict":
                 obs, episode_start = request[1], request[2]
@@ -335,5 +334,5 @@ class SealedEstimator:
         self.worker.request("seas", np.asarray(indices), np.asarray(seas))
 
 
-__all__ = ["DEFAULT_MEMORY", "DEFAULT_TIMEOUT", "EntrantFailure", "SealedEstimator", "SealedWorker", "checkpoint_stem",
-           "load_user_object"]
+__all__ = ["DEFAULT_MEMORY", "DEFAULT_TIMEOUT", "EntrantFailure", "SealedEstimator", "SealedWorker", "build_estimator",
+           "checkpoint_stem", "load_user_object"]

@@ -65,7 +65,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..task import TaskSpec, registered_episode_steps
+from ..task import DeclaresTask, TaskSpec
 from ..waves import jonswap
 from .analysis import motion_coefficients, solve_raos
 from .geometry import Body, body_from_dict, preset
@@ -257,22 +257,11 @@ def buoy_task(env_id: str | None, config: BuoyEnvConfig, predict: bool, episode_
     )
 
 
-class _BuoyTask:
-    """The ``task`` property shared by the single and the vector buoy env."""
+class _BuoyTask(DeclaresTask):
+    """The declared task shared by the single and the vector buoy env."""
 
-    @property
-    def task(self) -> TaskSpec:
-        """The declared task of this env (``ship_gym.task.TaskSpec``): what estimators are built from."""
-        spec = self.spec
-        vector = isinstance(self, VectorEnv)
-        steps = self.max_episode_steps if vector else registered_episode_steps(spec)
-        key = (spec.id if spec else None, steps)
-        if self.__dict__.get("_task_key") != key:
-            obs_space, act_space = ((self.single_observation_space, self.single_action_space) if vector
-                                    else (self.observation_space, self.action_space))
-            self._task = buoy_task(key[0], self.config, self.predict, steps, obs_space, act_space)
-            self._task_key = key
-        return self._task
+    def _declare_task(self, env_id, episode_steps, observation_space, action_space) -> TaskSpec:
+        return buoy_task(env_id, self.config, self.predict, episode_steps, observation_space, action_space)
 
 
 class _BuoyEnvBase(_BuoyTask, gym.Env):

@@ -30,7 +30,7 @@ from threadpoolctl import ThreadpoolController
 from ship_gym.model import (
     SHIP_STATES, LinearGaussianModel, ShipModel, discretize_seas, psd_sqrt, sea_independent_part, sea_vectors,
 )
-from ship_gym.task import TaskSpec, registered_episode_steps
+from ship_gym.task import DeclaresTask, TaskSpec
 from ship_gym.waves import (
     IRREGULAR_SEA_COMPONENTS, IRREGULAR_SEA_DRAFT, IRREGULAR_SEA_GAMMA, IRREGULAR_SEA_RANGES, PAPER_SEA,
     RANDOM_SEA_COMPONENTS, RANDOM_SEA_RANGES, sample_irregular_sea, sample_random_sea,
@@ -255,21 +255,12 @@ def ship_task(env_id: str | None, base_model: ShipModel, sea_kind: str, horizon:
     )
 
 
-class ShipTaskMixin:
+class ShipTaskMixin(DeclaresTask):
     """What the single env and the vector env of an id share: parameters, spaces, validation, task."""
 
-    @property
-    def task(self) -> TaskSpec:
-        """The declared task of this env (``ship_gym.task.TaskSpec``): what estimators are built from."""
-        spec = self.spec
-        steps = self.max_episode_steps if isinstance(self, VectorEnv) else registered_episode_steps(spec)
-        key = (spec.id if spec else None, steps)
-        if self.__dict__.get("_task_key") != key:
-            obs_space, act_space = ((self.single_observation_space, self.single_action_space)
-                                    if isinstance(self, VectorEnv) else (self.observation_space, self.action_space))
-            self._task = ship_task(key[0], self.base_model, self.sea_kind, self.horizon_steps, steps, obs_space, act_space)
-            self._task_key = key
-        return self._task
+    def _declare_task(self, env_id, episode_steps, observation_space, action_space) -> TaskSpec:
+        return ship_task(env_id, self.base_model, self.sea_kind, self.horizon_steps, episode_steps,
+                         observation_space, action_space)
 
     def _setup(self, sea: str, horizon: float | None, model_kwargs: dict):
         if sea != "paper":
