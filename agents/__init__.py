@@ -13,11 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from agents.checkpoints import CHECKPOINT_DIR, load_checkpoint, read_config
-from agents.estimator import LearnedEstimator
-
-AGENT_NAMES: tuple[str, ...] = tuple(sorted(p.stem for p in CHECKPOINT_DIR.glob("*.json")))
-"""The shipped checkpoints, ``ARCH-ENV_ID`` (e.g. ``gru-ShipEstimate-v0``)."""
+from agents.config import AGENT_NAMES, CHECKPOINT_DIR, checkpoint_files
 
 
 def load_agent(name: str, env_id: str | None = None):
@@ -26,9 +22,12 @@ def load_agent(name: str, env_id: str | None = None):
     ``env_id``, when given, must be the id the checkpoint was trained for (ValueError otherwise).
     """
     path = CHECKPOINT_DIR / name if name in AGENT_NAMES else Path(name)
-    if name not in AGENT_NAMES and not path.with_suffix(".json").is_file():
+    if name not in AGENT_NAMES and not checkpoint_files(path)[1].is_file():
         raise ValueError(f"unknown agent {name!r}: not a shipped agent ({', '.join(AGENT_NAMES) or 'none'}) "
                          "nor a checkpoint path")
+    from agents.checkpoints import load_checkpoint, read_config
+    from agents.estimator import LearnedEstimator
+
     meta = read_config(path)
     if meta["arch"] in ("ppo", "recurrent-ppo"):
         from agents.rl import load_rl_agent
@@ -39,12 +38,20 @@ def load_agent(name: str, env_id: str | None = None):
 
 
 def __getattr__(name: str):
-    # agents.train / agents.TrainConfig, imported lazily so that `python -m agents.training` runs cleanly
-    if name in ("train", "TrainConfig"):
-        from agents import training
+    # torch is imported only by what needs it (and `python -m agents.training` runs cleanly)
+    if name == "train":
+        from agents.training import train
 
-        return getattr(training, name)
+        return train
+    if name == "TrainConfig":
+        from agents.config import TrainConfig
+
+        return TrainConfig
+    if name == "LearnedEstimator":
+        from agents.estimator import LearnedEstimator
+
+        return LearnedEstimator
     raise AttributeError(f"module 'agents' has no attribute {name!r}")
 
 
-__all__ = ["AGENT_NAMES", "load_agent", "train", "TrainConfig", "LearnedEstimator"]
+__all__ = ["AGENT_NAMES", "CHECKPOINT_DIR", "load_agent", "train", "TrainConfig", "LearnedEstimator"]

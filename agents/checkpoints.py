@@ -25,20 +25,14 @@ from pathlib import Path
 import torch
 
 import ship_gym
-from agents.networks import ARCHITECTURES, build_network
+from agents.config import ARCHITECTURES, CHECKPOINT_DIR, RL_ARCHS, SIZE_LIMITS, checkpoint_files, checkpoint_stem
+from agents.networks import build_network
 from ship_gym.io import atomic_write
 from ship_gym.task import task_of
 
 FORMAT = "ship-gym-agent"
 FORMAT_VERSION = 1
-CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
 REQUIRED_KEYS = ("format", "version", "arch", "env_id", "out_dim", "net_kwargs", "seed", "weights_sha256")
-RL_ARCHS = ("ppo", "recurrent-ppo")
-"""The SB3 policies of :mod:`agents.rl` (the networks of :mod:`agents.networks` are ``ARCHITECTURES``)."""
-
-SIZE_LIMITS = {"hidden": 4096, "layers": 16, "n_time": 1024, "n_waves": 1024, "taps": 256,
-               "lstm_hidden_size": 4096, "net_arch": 4096}
-"""Upper bounds of the size arguments a checkpoint may ask for (a list: of each entry, at most 16)."""
 
 
 def save_checkpoint(path, net: torch.nn.Module, config: dict) -> tuple[Path, Path]:
@@ -46,8 +40,8 @@ def save_checkpoint(path, net: torch.nn.Module, config: dict) -> tuple[Path, Pat
 
     ``config`` must hold ``arch, env_id, out_dim, net_kwargs, seed`` (and may hold metrics,
     training configuration, ...); it must be JSON-serialisable."""
-    base = Path(path).with_suffix("")
-    pt, js = base.with_suffix(".pt"), base.with_suffix(".json")
+    base = checkpoint_stem(path)
+    pt, js = checkpoint_files(base)
     buf = io.BytesIO()
     torch.save({k: v.detach().cpu().clone() for k, v in net.state_dict().items()}, buf)
     data = buf.getvalue()
@@ -61,7 +55,7 @@ def save_checkpoint(path, net: torch.nn.Module, config: dict) -> tuple[Path, Pat
 
 def read_config(path) -> dict:
     """The validated JSON config of checkpoint ``path`` (``.pt``, ``.json`` or the bare stem)."""
-    js = Path(path).with_suffix(".json")
+    js = checkpoint_files(path)[1]
     if not js.is_file():
         raise ValueError(f"checkpoint config {js} does not exist")
     try:
@@ -125,7 +119,7 @@ def load_checkpoint(path, env_id: str | None = None, builder=None) -> tuple[torc
     does not match the config, weights that do not fit the architecture, or ``env_id`` given and
     different from the checkpoint's."""
     meta = read_config(path)
-    pt = Path(path).with_suffix(".pt")
+    pt, js = checkpoint_files(path)
     if env_id is not None and meta["env_id"] != env_id:
         raise ValueError(f"checkpoint {pt} was trained for {meta['env_id']}, not {env_id}")
     if not pt.is_file():
@@ -133,7 +127,7 @@ def load_checkpoint(path, env_id: str | None = None, builder=None) -> tuple[torc
     data = pt.read_bytes()
     if hashlib.sha256(data).hexdigest() != meta["weights_sha256"]:
         raise ValueError(f"checkpoint weights {pt} do not match their config "
-                         f"{pt.with_suffix('.json').name} (SHA-256 differs: truncated, corrupt or from another run)")
+                         f"{js.name} (SHA-256 differs: truncated, corrupt or from another run)")
     try:
         state = torch.load(io.BytesIO(data), weights_only=True, map_location="cpu")
     except Exception as exc:  # torch raises many types for a bad file
@@ -143,7 +137,7 @@ def load_checkpoint(path, env_id: str | None = None, builder=None) -> tuple[torc
     try:
         net = builder(meta) if builder else build_network(meta["arch"], int(meta["out_dim"]), **meta["net_kwargs"])
     except (TypeError, ValueError, KeyError) as exc:
-        raise ValueError(f"checkpoint config {pt.with_suffix('.json')} describes no valid network ({exc})") from None
+        raise ValueError(f"checkpoint config {js} describes no valid network ({exc})") from None
     own = net.state_dict()
     missing = sorted(set(own) - set(state))
     unexpected = sorted(set(state) - set(own))

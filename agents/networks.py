@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from torch import nn
 
-ARCHITECTURES = ("paper-rmlp", "paper-tdl", "gru", "kalmannet")
+from agents.config import ARCHITECTURES
 
 
 class _Scaled(nn.Module):

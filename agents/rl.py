@@ -16,13 +16,20 @@ The trained policy is saved like every agent (``state_dict`` ``.pt`` + JSON conf
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 import numpy as np
 import torch
 
-from agents.checkpoints import CHECKPOINT_DIR, RL_ARCHS, load_checkpoint, save_checkpoint
-from agents.training import TRAIN_SEED_BASE, SEED_STRIDE
+from agents.checkpoints import load_checkpoint, save_checkpoint
+from agents.config import (
+    RL_ARCHS,
+    SEED_STRIDE,
+    TRAIN_SEED_BASE,
+    check_save_stem,
+    default_save_stem,
+)
 from ship_gym.task import batch_observations, task_of
 
 
@@ -52,7 +59,9 @@ def _build_policy(meta: dict):
     if meta["arch"] == "ppo":
         from stable_baselines3.common.policies import ActorCriticPolicy as Policy
     else:
-        from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy as Policy
+        from sb3_contrib.common.recurrent.policies import (
+            RecurrentActorCriticPolicy as Policy,
+        )
     return Policy(obs_space, act_space, lambda _: 0.0, **kwargs)
 
 
@@ -108,13 +117,15 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--timesteps", type=int, default=200_000)
     p.add_argument("--n-envs", type=int, default=16)
-    p.add_argument("--save", default=None, help="checkpoint stem (default agents/checkpoints/ARCH-ENV_ID)")
+    p.add_argument("--save", default=None, metavar="STEM",
+                   help="checkpoint stem: STEM.pt and STEM.json (default ./checkpoints/ARCH-ENV_ID)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing checkpoint at the stem")
     args = p.parse_args(argv)
-    save = args.save or str(CHECKPOINT_DIR / f"{args.arch}-{args.env_id}")
     try:
+        save = str(check_save_stem(args.save or default_save_stem(args.arch, args.env_id), force=args.force))
         est = train_rl(args.arch, args.env_id, args.seed, args.timesteps, args.n_envs, save)
     except ValueError as exc:
-        print(f"agents.rl: error: {exc}")
+        print(f"agents.rl: error: {exc}", file=sys.stderr)
         return 2
     print(f"{est.name}: {est.config['metrics']}")
     return 0

@@ -29,111 +29,32 @@ import dataclasses
 import math
 import sys
 import time
-from dataclasses import dataclass, field
 
 import gymnasium as gym
 import numpy as np
 import torch
 
-from agents.checkpoints import CHECKPOINT_DIR, save_checkpoint
+from agents.checkpoints import save_checkpoint
+from agents.config import (
+    SEED_STRIDE,
+    TRAIN_SEED_BASE,
+    VALIDATION_SEED,
+    TrainConfig,
+    add_train_parser,
+    config_from_args,
+)
 from agents.estimator import LearnedEstimator
-from agents.networks import ARCHITECTURES, build_network, count_parameters
+from agents.networks import build_network, count_parameters
 from baselines import make_baseline
 from ship_gym import ENV_IDS
-from ship_gym.task import EVAL_SEED, TaskSpec
-
-TRAIN_SEED_BASE = 1_000_000
-SEED_STRIDE = 10_000
-MAX_TRAIN_SEED = 800
-VALIDATION_SEED = 9_000_000
+from ship_gym.data import Episodes, rollout
+from ship_gym.task import TaskSpec
 
 SHIP_IDS = ENV_IDS
 """The ids the learned estimators train on."""
 
 
-@dataclass
-class TrainConfig:
-    """Every argument of a training run (CleanRL style); the CLI mirrors these fields."""
-
-    arch: str = "gru"
-    """architecture: paper-rmlp | paper-tdl | gru | kalmannet"""
-    env_id: str = "ShipEstimate-v0"
-    seed: int = 0
-    """training seed in [0, 800): torch/numpy seed and the block of training env seeds"""
-    train_episodes: int = 4096
-    """episodes in the training pool (gru/kalmannet; the paper networks use `paper_pairs`)"""
-    val_episodes: int = 256
-    batch_size: int = 128
-    bptt: int = 50
-    """truncated BPTT length in steps (the state is carried, detached, between chunks)"""
-    lr: float = 3e-3
-    max_iters: int = 100_000
-    """maximum passes over a batch of whole episodes"""
-    max_seconds: float = 600.0
-    eval_every: int = 20
-    patience: int = 12
-    """early stopping: evaluations without a new best validation MSE (lr halves at patience/3)"""
-    grad_clip: float = 1.0
-    hidden: int = 64
-    layers: int = 1
-    n_time: int = 24
-    n_waves: int = 8
-    gain_bound: float = 2.0
-    """kalmannet: soft bound of the normalised gain"""
-    feature_clip: float = 5.0
-    """kalmannet: soft clip of the normalised features (0 = off)"""
-    # the seed's back-propagation (paper-rmlp / paper-tdl)
-    paper_pairs: int = 150
-    paper_lr: float | None = None
-    """None = the seed's value: 0.005 (rmlp) / 0.001 (tdl)"""
-    paper_momentum: float | None = None
-    """None = the seed's value: 0.2 (rmlp) / 0.1 (tdl)"""
-    paper_tolerance: float = 0.01
-    paper_max_passes: int = 5000
-    threads: int = 1
-    progress: bool = True
-    save: str | None = None
-    """checkpoint path stem to write (None: do not save)"""
-    env_kwargs: dict = field(default_factory=dict)
-
-    def validate(self) -> None:
-        if self.arch not in ARCHITECTURES:
-            raise ValueError(f"unknown architecture {self.arch!r}; choose from {', '.join(ARCHITECTURES)}")
-        if not (0 <= self.seed < MAX_TRAIN_SEED):
-            raise ValueError(f"training seed must lie in [0, {MAX_TRAIN_SEED}) (evaluation seeds start at "
-                             f"{EVAL_SEED}), got {self.seed}")
-        for name in ("train_episodes", "val_episodes", "batch_size", "bptt", "max_iters", "eval_every",
-                     "patience", "hidden", "layers", "paper_pairs", "paper_max_passes", "threads", "n_waves"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.n_time < 0:
-            raise ValueError(f"n_time must be >= 0, got {self.n_time}")
-        if self.feature_clip < 0:
-            raise ValueError(f"feature_clip must be >= 0, got {self.feature_clip}")
-        for name in ("lr", "max_seconds", "grad_clip", "paper_tolerance", "gain_bound"):
-            if not (getattr(self, name) > 0 and math.isfinite(getattr(self, name))):
-                raise ValueError(f"{name} must be a positive finite number, got {getattr(self, name)}")
-        for name in ("paper_lr", "paper_momentum"):
-            v = getattr(self, name)
-            if v is not None and not (0 <= v and math.isfinite(v)):
-                raise ValueError(f"{name} must be >= 0, got {v}")
-
-
 # ------------------------------------------------------------------------------------------ data
-
-@dataclass
-class Episodes:
-    """Whole episodes of one id: ``z (N, T+1, 1)`` float32 measurements ``z(0..T)``, ``states
-    (N, T+1, 2)`` the true ``[q, q']`` of each, ``seas (N, sea_dim)`` the episodes' seas."""
-
-    z: np.ndarray
-    states: np.ndarray
-    seas: np.ndarray
-
-    @property
-    def n(self) -> int:
-        return self.z.shape[0]
-
 
 def task_info(env_id: str, env_kwargs: dict | None = None) -> TaskSpec:
     """The declared task of a ship id (with ``env_kwargs``): sea kind, horizon, episode length, model."""
@@ -156,51 +77,14 @@ def out_dim(task: TaskSpec) -> int:
 
 def collect_episodes(task: TaskSpec, n_episodes: int, seed: int, env_kwargs: dict | None = None,
                      num_envs: int = 256, reference: str | None = None):
-    """Roll the id's native vector env and keep ``(obs, info["state"], info["sea"])`` of every step.
-
-    The vector env of ``min(num_envs, n_episodes)`` sub-envs is reset once with ``seed`` and plays
-    consecutive episodes (autoreset NEXT_STEP: after the step that ends an episode, one step
-    returns the next episode's ``z(0)``). The actions never influence the ship, so zeros are as
-    good as any -- unless ``reference`` names a baseline (``baselines.make_baseline(reference,
-    vector_env)``, bound to this env so that a clairvoyant filter reads its seas): then its
-    actions are played and ``(episodes, q_hat (N, T))`` is returned, its position output.
-    """
-    num_envs = max(1, min(num_envs, n_episodes))
-    rounds = -(-n_episodes // num_envs)
-    T = task.episode_steps
-    venv = gym.make_vec(task.env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
-    try:
-        act = np.zeros((num_envs,) + venv.single_action_space.shape, dtype=np.float32)
-        z = np.empty((rounds, T + 1, num_envs, 1), dtype=np.float32)
-        x = np.empty((rounds, T + 1, num_envs, 2))
-        q_ref = np.empty((rounds, T, num_envs))
-        est, est_state = None, None
-        if reference is not None:
-            est = make_baseline(reference, venv)
-        obs, info = venv.reset(seed=seed)
-        seas = []
-        for r in range(rounds):
-            if r > 0:  # the autoreset step: z(0) of the next episode
-                obs, _, _, _, info = venv.step(act)
-            seas.append(np.array(info["sea"], dtype=float))
-            z[r, 0], x[r, 0] = obs, info["state"]
-            for k in range(1, T + 1):
-                if est is not None:
-                    act, est_state = est.predict(obs, est_state, np.full(num_envs, k == 1), deterministic=True)
-                    q_ref[r, k - 1] = act[:, 0]
-                obs, _, term, trunc, info = venv.step(act)
-                z[r, k], x[r, k] = obs, info["state"]
-                done = np.logical_or(term, trunc)
-                if done.any() != (k == T) or (k == T and not done.all()):
-                    raise RuntimeError(f"{task.env_id}: episodes must all end after {T} steps (step {k})")
-    finally:
-        venv.close()
-    z = z.transpose(0, 2, 1, 3).reshape(rounds * num_envs, T + 1, 1)[:n_episodes]
-    x = x.transpose(0, 2, 1, 3).reshape(rounds * num_envs, T + 1, 2)[:n_episodes]
-    seas = np.concatenate(seas)[:n_episodes]
-    if est is None:
-        return Episodes(z, x, seas)
-    return Episodes(z, x, seas), q_ref.transpose(0, 2, 1).reshape(rounds * num_envs, T)[:n_episodes]
+    """:func:`ship_gym.data.rollout` of ``task``'s id; with ``reference`` (a baseline name, bound
+    to the rollout's env so that a clairvoyant filter reads its seas) also its position output
+    ``q_hat (N, T)``: ``(episodes, q_hat)``."""
+    if reference is None:
+        return rollout(task.env_id, n_episodes, seed, env_kwargs, num_envs)
+    ep, actions = rollout(task.env_id, n_episodes, seed, env_kwargs, num_envs,
+                          make_estimator=lambda venv: make_baseline(reference, venv))
+    return ep, actions[..., task.scored_action].astype(float)
 
 
 def targets(task: TaskSpec, ep: Episodes) -> tuple[np.ndarray, np.ndarray]:
@@ -328,6 +212,27 @@ def train_paper(cfg: TrainConfig, task: TaskSpec, net, record: Episodes, log=pri
 
 # --------------------------------------------------------------- truncated BPTT (gru, kalmannet)
 
+class _BudgetBar:
+    """A progress bar over whichever limit will end the run: ``max_iters`` batches, or the
+    ``max_seconds`` wall-time budget when, at the rate so far, the iterations would outlast it
+    (then its total is the budget in seconds)."""
+
+    def __init__(self, bar, max_iters: int, max_seconds: float):
+        self.bar, self.max_iters, self.max_seconds = bar, max_iters, max_seconds
+        self.by_time = False
+
+    def update(self, it: int, elapsed: float) -> None:
+        by_time = elapsed / it * self.max_iters > self.max_seconds
+        if by_time != self.by_time:
+            self.by_time = by_time
+            self.bar.reset(total=self.max_seconds if by_time else self.max_iters)
+            self.bar.unit = "s" if by_time else "it"
+            self.bar.bar_format = ("{l_bar}{bar}| {n:.0f}/{total:.0f} s of budget [{elapsed}<{remaining}{postfix}]"
+                                   if by_time else None)
+        value = min(elapsed, self.max_seconds) if by_time else it
+        self.bar.update(value - self.bar.n)
+
+
 def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, val_ep: Episodes,
                     kf_val_db: float, rng: np.random.Generator) -> dict:
     """Adam on the normalised MSE, truncated BPTT over ``cfg.bptt``-step chunks of whole episodes.
@@ -347,8 +252,8 @@ def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, v
     best, best_state, best_it, bad, running, skipped = math.inf, None, 0, 0, None, 0
     history = []
     t0 = time.perf_counter()
-    bar = tqdm(total=cfg.max_iters, disable=not cfg.progress, dynamic_ncols=True, mininterval=1.0,
-               desc=f"{cfg.arch} {task.env_id}")
+    bar = _BudgetBar(tqdm(total=cfg.max_iters, disable=not cfg.progress, dynamic_ncols=True, mininterval=1.0,
+                          desc=f"{cfg.arch} {task.env_id}", unit="it"), cfg.max_iters, cfg.max_seconds)
     stop = "max_iters"
     it = 0
     for it in range(1, cfg.max_iters + 1):
@@ -375,8 +280,8 @@ def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, v
             torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
             opt.step()
             running = float(loss.detach()) if running is None else 0.98 * running + 0.02 * float(loss.detach())
-        bar.update(1)
         elapsed = time.perf_counter() - t0
+        bar.update(it, elapsed)
         if it % cfg.eval_every == 0 or elapsed > cfg.max_seconds:
             net.eval()
             val = db(position_mse(task, val_ep, _outputs_q(net, val_ep.z[:, : task.episode_steps], task.horizon_steps)))
@@ -390,14 +295,14 @@ def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, v
                 if bad % max(1, cfg.patience // 3) == 0:
                     for g in opt.param_groups:
                         g["lr"] *= 0.5
-            bar.set_postfix_str(f"loss {running:.4f} val {val:.3f} dB (best {best:.3f}) kalman-matched {kf_val_db:.3f} dB")
+            bar.bar.set_postfix_str(f"val MSE {val:.3f} dB (best {best:.3f}, kalman-matched {kf_val_db:.3f}) loss {running:.4f}")
             if bad >= cfg.patience:
                 stop = "early_stopping"
                 break
         if elapsed > cfg.max_seconds:
             stop = "max_seconds"
             break
-    bar.close()
+    bar.bar.close()
     if best_state is not None:
         net.load_state_dict(best_state)
     net.eval()
@@ -461,61 +366,11 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
 
 # ------------------------------------------------------------------------------------------- CLI
 
-_HELP = {
-    "seed": "training seed in [0, 800): weights, batch order and the block of training env seeds",
-    "train_episodes": "episodes in the training pool (gru, kalmannet)",
-    "val_episodes": "validation episodes (env seed 9 000 000) for early stopping and the bar",
-    "batch_size": "episodes per batch",
-    "bptt": "truncated BPTT length in steps",
-    "lr": "Adam learning rate (gru, kalmannet)",
-    "max_iters": "maximum batches",
-    "max_seconds": "wall-time budget of the training loop",
-    "eval_every": "batches between validations",
-    "patience": "validations without improvement before stopping (lr halves every patience/3)",
-    "grad_clip": "gradient-norm clip",
-    "hidden": "GRU units (gru, kalmannet)",
-    "layers": "GRU layers (gru)",
-    "n_time": "learned time-feature frequencies (gru)",
-    "n_waves": "learned oscillators of the predict step (kalmannet)",
-    "gain_bound": "soft bound of the normalised gain (kalmannet)",
-    "feature_clip": "soft clip of the normalised features, 0 = off (kalmannet)",
-    "paper_pairs": "training pairs of the seed's networks",
-    "paper_lr": "learning rate of the seed's networks (default 0.005 rmlp / 0.001 tdl)",
-    "paper_momentum": "momentum of the seed's networks (default 0.2 rmlp / 0.1 tdl)",
-    "paper_tolerance": "stop when the training error falls below this",
-    "paper_max_passes": "stop after this many passes",
-    "threads": "torch threads",
-}
-
-
-def add_train_parser(subparsers) -> argparse.ArgumentParser:
-    """Add the ``train`` subcommand (every :class:`TrainConfig` field as ``--flag``)."""
-    p = subparsers.add_parser("train", help="train a learned estimator against an environment",
-                              description="Train a learned estimator (agents.training.TrainConfig).")
-    p.add_argument("arch", choices=ARCHITECTURES)
-    p.add_argument("env_id")
-    defaults = TrainConfig()
-    for f in dataclasses.fields(TrainConfig):
-        if f.name in ("arch", "env_id", "env_kwargs", "progress", "save"):
-            continue
-        default = getattr(defaults, f.name)
-        kind = float if default is None else type(default)
-        p.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=kind, default=default,
-                       metavar=kind.__name__.upper(), help=f"{_HELP.get(f.name, '')} (default %(default)s)")
-    p.add_argument("--save", default=None, help="checkpoint path stem (default: agents/checkpoints/ARCH-ENV_ID; 'none' to skip)")
-    p.add_argument("--no-progress", dest="progress", action="store_false")
-    p.set_defaults(func=run_train)
-    return p
-
-
 def run_train(args) -> int:
-    values = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig) if hasattr(args, f.name)}
-    if values.get("save") is None:
-        values["save"] = str(CHECKPOINT_DIR / f"{args.arch}-{args.env_id}")
-    elif values["save"].lower() == "none":
-        values["save"] = None
+    """``ship-gym train``: the checkpoint stem is checked before any training (nothing is overwritten
+    without ``--force``)."""
     try:
-        train(TrainConfig(**values))
+        train(config_from_args(args))
     except ValueError as exc:
         print(f"ship-gym train: error: {exc}", file=sys.stderr)
         return 2
@@ -525,7 +380,7 @@ def run_train(args) -> int:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m agents.training")
     sub = parser.add_subparsers(dest="command", required=True)
-    add_train_parser(sub)
+    add_train_parser(sub).set_defaults(func=run_train)
     args = parser.parse_args(argv)
     return args.func(args)
 

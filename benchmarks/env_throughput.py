@@ -1,4 +1,4 @@
-"""Environment throughput, printed as ratios against CartPole-v1 measured in the same run.
+"""Environment throughput against CartPole-v1 in the same run: the environments section of ``ship-gym bench``.
 
     python benchmarks/env_throughput.py [--steps 100000] [--num-envs 4096] [--vec-steps 500] [--repeats 3]
 
@@ -6,7 +6,9 @@ Single env: steps/s through ``gym.make`` (all default wrappers), zero actions, r
 truncation. Vector env: env-steps/s of the native vector env (``gym.make_vec``, the id's
 ``vector_entry_point``) at ``--num-envs`` sub-environments. Each figure is the best of
 ``--repeats`` timings, the anchor interleaved with the ship ids so that a load on the machine hits
-both alike. Targets: single >= 1.0 x CartPole; vector >= 1.5 x CartPole's vector env.
+both alike. Each line of the table: the figure, its anchor (CartPole-v1's one env, or its native
+vector env at the same size), the anchor's value, the ratio and the target with whether it is met:
+one env >= 1.0x CartPole-v1's one env; vector env >= 1.5x CartPole-v1's native vector env.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from __future__ import annotations
 import argparse
 
 import ship_gym
-from ship_gym.arena.bench import measure, report
+from ship_gym.arena.bench import env_figures, format_table, measure
 
 
 def main(argv=None) -> int:
@@ -25,7 +27,8 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--ids", nargs="*", default=list(ship_gym.ENV_IDS))
     args = parser.parse_args(argv)
-    print(report(measure(args.ids, args.steps, args.num_envs, args.vec_steps, args.repeats), args.num_envs))
+    best = measure(args.ids, args.steps, args.num_envs, args.vec_steps, args.repeats)
+    print(format_table(env_figures(best, args.num_envs), "environment throughput; ratio = value / anchor value"))
     return 0
 
 

@@ -3,12 +3,15 @@
     python benchmarks/filter_throughput.py            # 4096 envs, 1000 evaluation episodes per id
     python benchmarks/filter_throughput.py --quick    # 4096 envs, 100 episodes
 
-Part 1 runs kalman-matched (the shared-gain path: one matmul for all means per step) over 4096
-environments of the paper-sea model for one 200-step episode, and a filterpy ``KalmanFilter`` loop
-(predict + update per environment per step) on the same model and measurements for the first few
-environments; filterpy's cost per env-step is extrapolated to the batch. Both runs see the same
-measurements; the estimates are compared (max abs difference). Also timed: the clairvoyant path
-(per-env F on a random sea) and the 24-hypothesis Lainiotis bank.
+Part 1 is the filters section of ``ship-gym bench``. kalman-matched, as the arena builds it, runs
+over 4096 episodes of each id's native vector env (the evaluation seed, one 200-step episode
+each): on ShipEstimate-v0 one shared model (the shared-gain path: one matmul for all means per
+step), on ShipEstimateRandomSea-v0 and ShipEstimateIrregular-v0 clairvoyant, with each episode's
+own model (8 and 26 states). Its anchor is a filterpy ``KalmanFilter`` loop (predict + update per
+environment per step) on the same episodes' models (the vector env's ``lgm``) and the same
+measurements, on the first 128 environments (32 with ``--quick``); the estimates of both are
+compared (max abs difference). Target: >= 1000x the filterpy loop. The 24-hypothesis Lainiotis
+bank is compared with kalman-matched on the same episodes (the cost of adaptivity, no target).
 
 Part 2 is the MSE table (position, and velocity on Estimate ids, in dB) from
 ``ship_gym.arena.evaluation.evaluate`` on each id's native vector env.
@@ -22,7 +25,7 @@ import numpy as np
 
 import ship_gym
 from baselines import BASELINE_NAMES
-from ship_gym.arena.bench import filter_throughput_report
+from ship_gym.arena.bench import filter_figures, format_table
 from ship_gym.arena.evaluation import evaluate
 
 
@@ -60,8 +63,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="100 evaluation episodes per id, 32 filterpy envs")
     parser.add_argument("--envs", type=int, default=4096)
+    parser.add_argument("--filterpy-envs", type=int, default=None, help="envs of the filterpy anchor (default 128, 32 --quick)")
     args = parser.parse_args()
-    print(filter_throughput_report(quick=args.quick, n_envs=args.envs))
+    figures = filter_figures(quick=args.quick, n_envs=args.envs, n_filterpy=args.filterpy_envs)
+    print(format_table(figures, "filter throughput; ratio = value / anchor value"))
     mse_table(100 if args.quick else 1000)
 
 

@@ -48,7 +48,7 @@ def retrain(env_id: str, out: Path, log) -> list[str]:
         name = f"{arch}-{env_id}"
         if name not in agents.AGENT_NAMES:
             continue
-        shipped = read_config(agents.checkpoints.CHECKPOINT_DIR / name)["train_config"]
+        shipped = read_config(agents.CHECKPOINT_DIR / name)["train_config"]
         fields = {f.name for f in dataclasses.fields(TrainConfig)}
         cfg = TrainConfig(**{k: v for k, v in shipped.items() if k in fields})
         cfg = dataclasses.replace(cfg, save=str(out / name), progress=False)

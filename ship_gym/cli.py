@@ -8,34 +8,95 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import shlex
 import sys
 import time
 
+# What --help needs and nothing more: torch, matplotlib, scipy and the simulators are imported by
+# the command that runs (``ship-gym --help`` answers in a fraction of a second).
+from ship_gym.arena.leaderboard import FULL_EPISODES, QUICK_EPISODES
 from ship_gym.arena.sealed import DEFAULT_TIMEOUT, EntrantFailure
-from ship_gym.task import EVAL_SEED, check_env_id, task_of
+from ship_gym.task import EVAL_SEED
 
 DEFAULT_OUT = "results"
+MAX_EPISODES = 1_000_000
+MAX_SEED = 2**63 - 1
 
 
 class CliError(Exception):
     """A user error: printed as one line, exit status 2."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with bad arguments said in one line, ``ship-gym: error: ...``, exit status 2."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _int_in(low: int, high: int):
+    """An argparse type: an integer in [low, high]."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{value} is outside [{low:,}, {high:,}]")
+        return value
+    parse.__name__ = "integer"
+    return parse
+
+
+def _positive_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"{text} is not a positive number of seconds")
+    return value
+
+
 def _check_ids(ids):
+    from ship_gym.task import check_env_id
+
     return [check_env_id(env_id) for env_id in ids]
 
 
-def cmd_leaderboard(args) -> int:
-    from ship_gym.arena.leaderboard import FULL_EPISODES, QUICK_EPISODES, run_leaderboard, to_markdown, write_outputs
+def check_out_dir(path: str) -> str:
+    """``path`` if the outputs can go there (an existing writable directory, or one that can be
+    created); CliError naming the problem otherwise -- before any run, so that nothing is lost."""
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise CliError(f"--out {path} is a file, not a directory")
+    ancestor = os.path.abspath(path)
+    while not os.path.exists(ancestor):
+        ancestor = os.path.dirname(ancestor)
+    if not os.path.isdir(ancestor):
+        raise CliError(f"--out {path}: {ancestor} is a file, not a directory")
+    try:  # a real write: permissions, read-only mounts and root's exemptions all answer the same way
+        import tempfile
 
+        with tempfile.TemporaryFile(dir=ancestor):
+            pass
+    except OSError as exc:
+        raise CliError(f"--out {path}: cannot write in {ancestor} ({exc.strerror})") from None
+    return path
+
+
+def cmd_leaderboard(args) -> int:
     ids = _check_ids(args.ids) if args.ids else None
-    episodes = args.episodes or (QUICK_EPISODES if args.quick else FULL_EPISODES)
+    check_out_dir(args.out)
+    from ship_gym.arena.leaderboard import run_leaderboard, to_markdown, write_outputs
+    from ship_gym.arena.report import versions, write_index
+
+    episodes = args.episodes if args.episodes is not None else QUICK_EPISODES if args.quick else FULL_EPISODES
     command = "ship-gym " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[0].endswith("ship-gym") else ""
     meta = {"episodes": episodes, "seed": args.seed,
             "command": command or f"ship-gym leaderboard --episodes {episodes} --seed {args.seed}",
-            "eval_seed_default": EVAL_SEED}
+            "eval_seed_default": EVAL_SEED, "versions": versions()}
     start = time.perf_counter()
     results = {}
     rows = run_leaderboard(ids=ids, extra=args.entrant, episodes=episodes, seed=args.seed,
@@ -44,21 +105,25 @@ def cmd_leaderboard(args) -> int:
     elapsed = time.perf_counter() - start
     meta["seconds"] = round(elapsed, 1)
     paths = write_outputs(rows, args.out, meta)
+    figures = {}
     if not args.no_figures:
         from ship_gym.arena.figures import leaderboard_figures
 
-        paths.update(leaderboard_figures(rows, args.out, episodes=episodes, seed=args.seed,
-                                         progress=not args.no_progress, ids=ids, results=results))
+        figures = leaderboard_figures(rows, args.out, episodes=episodes, seed=args.seed,
+                                      progress=not args.no_progress, ids=ids, results=results)
+    paths.update(figures, page=write_index(rows, args.out, meta, figures))
     print(to_markdown(rows))
     print(f"{len(rows)} runs in {elapsed:.1f} s; wrote " + ", ".join(sorted(paths.values())))
     return 1 if all(r.get("error") for r in rows) else 0
 
 
 def cmd_evaluate(args) -> int:
+    _check_ids([args.env])
     from ship_gym.arena.entrants import resolve_entrant
     from ship_gym.arena.evaluation import evaluate
+    from ship_gym.io import json_value
+    from ship_gym.task import task_of
 
-    _check_ids([args.env])
     entrant = resolve_entrant(args.entrant, timeout=args.entrant_timeout)
     try:
         reason = entrant.skip_reason(task_of(args.env))
@@ -68,7 +133,7 @@ def cmd_evaluate(args) -> int:
     finally:
         entrant.close()
     if args.json:
-        print(json.dumps(result.to_dict() if args.per_step else result.summary(), indent=2, default=float))
+        print(json.dumps(json_value(result.to_dict() if args.per_step else result.summary()), indent=2, allow_nan=False))
     else:
         for key, value in result.summary().items():
             print(f"{key:18s} {value}")
@@ -76,16 +141,33 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_plot(args) -> int:
+    path = os.path.join(args.out, "leaderboard.json")
+    if not os.path.isfile(path):
+        raise CliError(f"no leaderboard at {path}: run ship-gym leaderboard --out {args.out} first")
+    try:
+        with open(path) as f:
+            body = json.load(f)
+        rows, meta = body["rows"], body.get("meta", {})
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError) as exc:
+        raise CliError(f"{path} is not a ship-gym leaderboard ({type(exc).__name__}: {exc})") from None
+    check_out_dir(args.out)
     from ship_gym.arena.figures import leaderboard_figures
 
-    path = os.path.join(args.out, "leaderboard.json")
-    rows = None
-    if os.path.exists(path):
-        with open(path) as f:
-            rows = json.load(f)["rows"]
-    paths = leaderboard_figures(rows, args.out, episodes=args.episodes, seed=args.seed, progress=True)
+    episodes = args.episodes if args.episodes is not None else int(meta.get("episodes", FULL_EPISODES))
+    seed = args.seed if args.seed is not None else int(meta.get("seed", EVAL_SEED))
+    ids = list(dict.fromkeys(r["env_id"] for r in rows))
+    from ship_gym.arena.report import write_index
+
+    paths = leaderboard_figures(rows, args.out, episodes=episodes, seed=seed, progress=True, ids=ids)
+    paths["page"] = write_index(rows, args.out, meta, paths)
     print("wrote " + ", ".join(sorted(paths.values())))
     return 0
+
+
+def cmd_train(args) -> int:
+    from agents.training import run_train
+
+    return run_train(args)
 
 
 def cmd_bench(args) -> int:
@@ -96,19 +178,21 @@ def cmd_bench(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="ship-gym", description="Learned estimators vs Kalman filters on wave-driven ship and buoy motion.")
+    parser = _Parser(prog="ship-gym", description="Learned estimators vs Kalman filters on wave-driven ship and buoy motion.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
     p = sub.add_parser("leaderboard", help="rank every baseline and shipped agent on every id")
-    p.add_argument("--quick", action="store_true", help=f"{20} episodes per run instead of 100")
-    p.add_argument("--episodes", type=int, default=None, help="Monte Carlo episodes per run (default 100, the seed's protocol)")
-    p.add_argument("--seed", type=int, default=EVAL_SEED, help="evaluation seed (training seeds stay below %(default)s)")
+    p.add_argument("--quick", action="store_true", help=f"{QUICK_EPISODES} episodes per run instead of {FULL_EPISODES}")
+    p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES), default=None, metavar="N",
+                   help=f"Monte Carlo episodes per run (default {FULL_EPISODES}, the seed's protocol)")
+    p.add_argument("--seed", type=_int_in(0, MAX_SEED), default=EVAL_SEED,
+                   help="evaluation seed (training seeds stay below %(default)s)")
     p.add_argument("--ids", nargs="+", metavar="ID", help="ids to run (default: all)")
     p.add_argument("--entrant", action="append", default=[], metavar="SPEC",
                    help="add your estimator: [LABEL=]module:attribute or [LABEL=]path/to/checkpoint.pt (repeatable); "
                         "it runs sealed in a worker process that sees only observations")
-    p.add_argument("--entrant-timeout", type=float, default=DEFAULT_TIMEOUT, metavar="SECONDS",
+    p.add_argument("--entrant-timeout", type=_positive_seconds, default=DEFAULT_TIMEOUT, metavar="SECONDS",
                    help="time limit of one run of a user entrant (its build and rollout on one id; default %(default)g)")
     p.add_argument("--out", default=DEFAULT_OUT, help="output directory (default %(default)s)")
     p.add_argument("--no-figures", action="store_true", help="tables only")
@@ -117,28 +201,26 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("evaluate", help="score one estimator on one id")
     p.add_argument("entrant", help="baseline name, shipped agent name, module:attribute or checkpoint path")
-    p.add_argument("--entrant-timeout", type=float, default=DEFAULT_TIMEOUT, metavar="SECONDS",
+    p.add_argument("--entrant-timeout", type=_positive_seconds, default=DEFAULT_TIMEOUT, metavar="SECONDS",
                    help="time limit of a user entrant's run (default %(default)g)")
     p.add_argument("--env", required=True, metavar="ID", help="env id, e.g. ShipEstimate-v0")
-    p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--seed", type=int, default=EVAL_SEED)
+    p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES), default=FULL_EPISODES, metavar="N",
+                   help="Monte Carlo episodes (default %(default)s)")
+    p.add_argument("--seed", type=_int_in(0, MAX_SEED), default=EVAL_SEED, help="evaluation seed (default %(default)s)")
     p.add_argument("--no-oracle", action="store_true", help="skip the kalman-matched run behind gap_db")
-    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--json", action="store_true", help="print strict JSON (null for an undefined number, \"inf\"/\"-inf\" for infinities)")
     p.add_argument("--per-step", action="store_true", help="with --json: include the per-step curves")
     p.set_defaults(func=cmd_evaluate)
 
-    try:
-        from agents.training import add_train_parser
-    except ImportError as exc:
-        p = sub.add_parser("train", help="train a recurrent estimator (unavailable: agents failed to import)")
-        p.set_defaults(func=lambda args, exc=exc: (_ for _ in ()).throw(CliError(f"agents unavailable: {exc}")))
-    else:
-        add_train_parser(sub)
+    from agents.config import add_train_parser
 
-    p = sub.add_parser("plot", help="draw the seed's Figs. 1-8 and the leaderboard chart")
+    add_train_parser(sub).set_defaults(func=cmd_train)
+
+    p = sub.add_parser("plot", help="draw the seed's Figs. 1-8 and the leaderboard chart from a leaderboard.json")
     p.add_argument("--out", default=DEFAULT_OUT, help="directory with leaderboard.json; figures go there (default %(default)s)")
-    p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--seed", type=int, default=EVAL_SEED)
+    p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES), default=None, metavar="N",
+                   help="episodes of the figures' runs (default: the leaderboard's)")
+    p.add_argument("--seed", type=_int_in(0, MAX_SEED), default=None, help="their seed (default: the leaderboard's)")
     p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("bench", help="env, filter and evaluation throughput as ratios against their anchors")

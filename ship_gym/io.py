@@ -4,10 +4,18 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import tempfile
 from typing import Any, BinaryIO, Callable
 
 import numpy as np
+
+
+_TEMP_SUFFIX = ".tmp"
+
+
+def _temp_prefix(path: str) -> str:
+    return f".{os.path.basename(path)}."
 
 
 def atomic_write(path: str | os.PathLike, data: bytes | str | Callable[[BinaryIO], object]) -> None:
@@ -18,11 +26,16 @@ def atomic_write(path: str | os.PathLike, data: bytes | str | Callable[[BinaryIO
     flushed to disk, then ``os.replace`` puts it in place; on any error the temporary file is
     removed and an existing ``path`` is left as it was. The file gets the permissions of the umask
     (``mkstemp``'s own are 0600).
+
+    The temporary file is ``.NAME.PID-XXXXXXXX.tmp`` (NAME the target's file name, PID the writing
+    process, X ``mkstemp``'s random letters). A writer killed before it could clean up leaves its
+    temporary behind; the next write of the same target removes it (:func:`remove_stale_temporaries`).
     """
     path = os.fspath(path)
     directory = os.path.dirname(os.path.abspath(path))
     os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{os.path.basename(path)}.", suffix=".tmp")
+    remove_stale_temporaries(path)
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f"{_temp_prefix(path)}{os.getpid()}-", suffix=_TEMP_SUFFIX)
     try:
         with os.fdopen(fd, "wb") as fh:
             if callable(data):
@@ -41,9 +54,61 @@ def atomic_write(path: str | os.PathLike, data: bytes | str | Callable[[BinaryIO
         raise
 
 
+def remove_stale_temporaries(path: str | os.PathLike) -> list[str]:
+    """Remove the temporaries of :func:`atomic_write` to ``path`` whose writer is dead; returns their paths.
+
+    A file is removed when, and only when, its name is exactly ``.NAME.PID-XXXXXXXX.tmp`` for this
+    target's NAME (PID decimal, X among ``mkstemp``'s ``[a-z0-9_]``) and no process PID exists on
+    this machine. The part between NAME and ``.tmp`` has no dot, so no other target's temporary
+    matches, and its ``-`` is no ``mkstemp`` letter, so neither does an older ``.NAME.XXXXXXXX.tmp``
+    (written before the PID was part of the name: left alone, nothing tells whether it is in
+    use). A live writer (another process, or another thread of this one) keeps its temporary; so
+    does a dead writer whose PID a live process has taken again (until that one ends). A killed
+    writer is dead once its parent has reaped it (a zombie still counts as alive). PIDs are per
+    machine and PID namespace: a directory written at once from several machines (NFS) or
+    containers is not supported. Only on POSIX; failures to list or remove are ignored (the write
+    itself goes on).
+    """
+    if os.name != "posix":
+        return []
+    path = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(path))
+    pattern = re.compile(re.escape(_temp_prefix(path)) + r"([0-9]+)-[a-z0-9_]+" + re.escape(_TEMP_SUFFIX))
+    removed = []
+    try:
+        names = os.listdir(directory)
+    except OSError:
+        return removed
+    for name in names:
+        match = pattern.fullmatch(name)
+        if match is None or _pid_alive(int(match.group(1))):
+            continue
+        stale = os.path.join(directory, name)
+        try:
+            os.unlink(stale)
+        except OSError:  # gone already (another writer cleaned it) or not ours to remove
+            continue
+        removed.append(stale)
+    return removed
+
+
+def _pid_alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists (a zombie counts: its parent has not reaped it yet)."""
+    if pid <= 0:
+        return True  # 0 or negative would signal process groups: never treat as dead
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):  # another user's process, or no pid of this system: keep
+        return True
+    return True
+
+
 def json_value(obj: Any) -> Any:
     """``obj`` made strict-JSON-ready: numpy scalars and arrays to Python numbers and lists, tuples
-    to lists, NaN and inf to None (``json.dumps(..., allow_nan=False)`` then never fails on them)."""
+    to lists, NaN to None (undefined) and the infinities to the strings ``"inf"`` and ``"-inf"`` (kept
+    apart; ``float()`` reads them back), so ``json.dumps(..., allow_nan=False)`` never fails on them."""
     if isinstance(obj, dict):
         return {str(k): json_value(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -53,5 +118,5 @@ def json_value(obj: Any) -> Any:
     if isinstance(obj, (np.floating, np.integer, np.bool_)):
         return json_value(obj.item())
     if isinstance(obj, float) and not math.isfinite(obj):
-        return None
+        return None if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
     return obj

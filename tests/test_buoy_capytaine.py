@@ -1,6 +1,7 @@
 """Closed-form coefficients against Capytaine (skips without the ``bem`` extra; results cached)."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -44,6 +45,21 @@ def test_heave_rao_shape(results, name):
     r_cf = np.abs(solve_raos(body, cf, bv)[:, 2])
     r_bem = np.abs(solve_raos(body, bem, bv)[:, 2])
     assert np.max(np.abs(r_cf - r_bem)) < RAO_TOLERANCE * max(1.0, r_bem.max())
+
+
+@pytest.mark.parametrize("name", sorted(BODIES))
+def test_documented_heave_natural_periods_are_the_fine_grid_ones(name):
+    """docs/buoy.md gives each test body's heave natural period, closed form / Capytaine (test
+    mesh), found on a grid of 0.2 % steps around the resonance: the 8-point grid of the fixture
+    puts the root of ``w^2 (m + A33(w)) = C33`` by linear interpolation over 0.36 rad/s steps
+    (3.236 s for the cylinder instead of 3.224 s)."""
+    body, h = BODIES[name]
+    w0 = natural_frequencies(body, closed_form(body, np.linspace(0.05, 8.0, 4000)))["heave"]
+    fine = np.linspace(0.97 * w0, 1.03 * w0, 31)
+    t_cf = 2 * math.pi / natural_frequencies(body, closed_form(body, fine))["heave"]
+    t_bem = 2 * math.pi / natural_frequencies(body, capytaine_coefficients(body, fine, panel_size=h, n_theta=16))["heave"]
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "buoy.md").read_text()
+    assert f"{t_cf:.3f} s / {t_bem:.3f} s" in docs, (t_cf, t_bem)
 
 
 def test_cache_round_trip(results, tmp_path, monkeypatch):

@@ -2,6 +2,9 @@
 
 import argparse
 import json
+import math
+import subprocess
+import sys
 
 import pytest
 
@@ -46,16 +49,65 @@ def test_body_file_and_spectrum_file(tmp_path):
     assert data["amplitudes"]["heave"]["displacement"]["rms"] > 0
 
 
-@pytest.mark.parametrize(
-    "argv, match",
-    [
-        (["analyze", "--preset", "raft", "--hs", "1", "--tp", "8"], "unknown buoy preset"),
-        (["analyze", "--preset", "spar-10m", "--hs", "1"], "give --hs and --tp"),
-        (["analyze", "--preset", "spar-10m", "--hs", "-1", "--tp", "8"], "significant wave height"),
-    ],
-)
-def test_bad_input_one_line_error(argv, match, tmp_path):
-    with pytest.raises(SystemExit) as exc:
-        main(argv + ["--out", str(tmp_path)])
-    msg = str(exc.value.code)
-    assert match in msg and "\n" not in msg
+BAD_INPUTS = [
+    (["analyze", "--preset", "raft", "--hs", "1", "--tp", "8"], "unknown buoy preset"),
+    (["analyze", "--preset", "spar-10m", "--hs", "1"], "give --hs and --tp"),
+    (["analyze", "--preset", "spar-10m", "--hs", "-1", "--tp", "8"], "significant wave height"),
+    (["analyze", "--preset", "toroid-2m", "--hs", "2", "--tp", "8", "--duration", "1e-9"],
+     "duration 3.6e-06 s is shorter than the zero-crossing period T_z = "),
+    (["analyze", "--preset", "toroid-2m", "--hs", "2", "--tp", "1e6"], "peak period tp must lie in [1, 30] s"),
+    (["analyze", "--preset", "toroid-2m", "--hs", "1", "--tp", "0.001"], "peak period tp must lie in [1, 30] s"),
+    (["analyze", "--preset", "toroid-2m", "--hs", "2", "--tp", "8", "--cutoff", "1e9"], "k R_eq <= 2.5"),
+    (["analyze", "--preset", "toroid-2m", "--hs", "2", "--tp", "8", "--frequencies", "100000000"],
+     "--frequencies must lie in [10, 10000], got 100000000"),
+    (["analyze", "--preset", "toroid-2m", "--hs", "2", "--tp", "8", "--duration", "1e308"], "--duration must lie in (0, 1000] hours"),
+    (["analyze", "--preset", "toroid-2m", "--hs", "2", "--tp", "8", "--heading", "1e300"], "--heading must lie in [-360, 360] deg"),
+    (["analyze", "--preset", "toroid-2m", "--hs", "2", "--tp", "8", "--spread", "1e6"], "spreading exponent s must lie in (0, 1000]"),
+    (["analyze", "--preset", "toroid-2m", "--hs", "2", "--tp", "8", "--frequencies", "1e8"], "invalid int value"),  # argparse's own
+]
+
+
+@pytest.mark.parametrize("argv, match", BAD_INPUTS)
+def test_bad_input_one_line_error_status_2_nothing_written(argv, match, tmp_path, capsys):
+    """Both entry points, ``python -m ship_gym.buoy.cli`` (:func:`main`) and ``ship-gym buoy``, go
+    through :func:`run_analyze` and end the same way: one line on stderr, status 2, no file."""
+    from ship_gym.cli import main as ship_gym_main
+
+    out = tmp_path / "out"
+    for entry, args in ((main, argv), (ship_gym_main, ["buoy"] + argv)):
+        status = _status(entry, args + ["--out", str(out)])
+        err = capsys.readouterr().err
+        assert status == 2, (entry.__module__, err)
+        assert err.count("\n") == 1 and "error: " in err and match in err, err
+        assert not out.exists()
+
+
+def _status(entry, argv):
+    """The exit status of a CLI entry point (argparse's own errors raise SystemExit)."""
+    try:
+        return entry(argv)
+    except SystemExit as exc:
+        return exc.code
+
+
+def test_module_entry_point_exits_2(tmp_path):
+    """The real ``python -m ship_gym.buoy.cli`` process (it used to exit 1: an uncaught SystemExit string)."""
+    proc = subprocess.run([sys.executable, "-m", "ship_gym.buoy.cli", "analyze", "--preset", "toroid-2m", "--hs", "1",
+                           "--tp", "0.001", "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.splitlines() == ["ship-gym buoy analyze: error: peak period tp must lie in [1, 30] s, got 0.001"]
+    assert proc.stdout == "" and not (tmp_path / "out").exists()
+
+
+def test_help_states_the_analysis_ranges():
+    """--help is written without importing the analysis (scipy); its ranges must be the analysis's."""
+    from ship_gym.buoy import analysis as an
+    from ship_gym.buoy.cli import RANGE_HELP
+
+    assert RANGE_HELP["hs"].startswith(f"0 < Hs <= {an.HS_MAX:g}") and f"1/{1 / an.STEEPNESS_MAX:g}" in RANGE_HELP["hs"]
+    assert RANGE_HELP["tp"] == f"{an.TP_RANGE[0]:g} <= Tp <= {an.TP_RANGE[1]:g}"
+    assert RANGE_HELP["spread"] == f"0 < s <= {an.SPREAD_MAX:g}"
+    assert RANGE_HELP["duration"].endswith(f"{an.DURATION_MAX / 3600:g} h")
+    assert f"[{an.OMEGA_MIN:g}, sqrt({an.FIT_KR_MAX:g} g / R_eq)]" in RANGE_HELP["cutoff"]
+    assert RANGE_HELP["frequencies"] == f"{an.N_FREQUENCIES_RANGE[0]} to {an.N_FREQUENCIES_RANGE[1]}"
+    assert f"{an.HEADING_MAX:.6f}" == f"{math.radians(360):.6f}" and RANGE_HELP["heading"] == "|heading| <= 360"

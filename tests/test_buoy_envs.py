@@ -195,3 +195,128 @@ def test_kalman_beats_doing_nothing_on_heave():
     assert np.mean(err) < 0.8 * np.mean(var)
     with pytest.raises(ValueError, match="unknown buoy baseline"):
         make_buoy_baseline("oracle", venv)
+
+
+# -- bad input: the rule of the ship ids (ship_gym.checks), single and vector alike -----------------
+
+BAD_BUOY_ACTIONS = [
+    ("1", "real numbers"), (np.array(["0"] * 6), "real numbers"), (np.full(6, 1.0 + 0.5j), "real numbers"),
+    (np.zeros(6, bool), "real numbers"), ([0.0] * 5 + [None], "real numbers"),
+    (np.array([np.nan, 0, 0, 0, 0, 0]), "finite"), (np.zeros(5), "shape"),
+]
+
+
+@pytest.mark.parametrize("bad,match", BAD_BUOY_ACTIONS, ids=[f"{i}-{m}" for i, (_, m) in enumerate(BAD_BUOY_ACTIONS)])
+def test_bad_actions_follow_one_rule_single_and_vector(bad, match):
+    env = gym.make("BuoyEstimate-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=f"action.*{match}|{match}"):
+        env.step(bad)
+    venv = gym.make_vec("BuoyEstimate-v0", num_envs=1)
+    venv.reset(seed=0)
+    batch = np.asarray(bad)[None] if isinstance(bad, np.ndarray) else [bad]
+    with pytest.raises(ValueError, match=f"action.*{match}|{match}"):
+        venv.step(batch)
+    penv = gym.make("BuoyPredict-v0").unwrapped
+    penv.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        penv.step(np.array(["0.1"]) if match != "shape" else np.zeros(2))
+
+
+def test_integer_actions_score_as_floats():
+    env, venv = gym.make("BuoyEstimate-v0"), gym.make_vec("BuoyEstimate-v0", num_envs=1)
+    env.reset(seed=5)
+    venv.reset(seed=5)
+    _, r, *_ = env.step(np.array([1, 0, -1, 0, 0, 0]))
+    _, vr, *_ = venv.step([[1, 0, -1, 0, 0, 0]])
+    ref = gym.make("BuoyEstimate-v0")
+    ref.reset(seed=5)
+    _, rf, *_ = ref.step(np.array([1.0, 0, -1.0, 0, 0, 0], np.float32))
+    assert r == rf == pytest.approx(vr[0], rel=1e-12)
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"num_envs": True}, "num_envs must be a positive integer"),
+    ({"num_envs": 2.0}, "num_envs must be a positive integer"),
+    ({"num_envs": "2"}, "num_envs must be a positive integer"),
+    ({"num_envs": 2, "max_episode_steps": True}, "max_episode_steps must be a positive integer"),
+    ({"num_envs": 2, "max_episode_steps": 7.5}, "max_episode_steps must be a positive integer"),
+    ({"num_envs": 2, "horizon": "2"}, "horizon must be a real number"),
+    ({"num_envs": 2, "dt": True}, "dt must be a real number"),
+    ({"num_envs": 2, "n_components": 3.7}, "n_components must be a positive integer"),
+    ({"num_envs": 2, "spread": "10"}, "spread must be a real number"),
+    ({"num_envs": 2, "hs_range": (True, 2.0)}, "hs_range must be a real number"),
+    ({"num_envs": 2, "hs_range": 1.0}, r"hs_range must be \(low, high\)"),
+    ({"num_envs": 2, "weights": ["1"] * 6}, "weights must be a real number"),
+])
+def test_bad_arguments_raise_naming_them(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        gym.make_vec("BuoyPredict-v0", **kwargs)
+    single = {k: v for k, v in kwargs.items() if k not in ("num_envs", "max_episode_steps")}
+    if single:
+        with pytest.raises(ValueError, match=match):
+            gym.make("BuoyPredict-v0", **single)
+
+
+def test_numpy_numbers_are_fine():
+    venv = gym.make_vec("BuoyPredict-v0", num_envs=np.int64(2), max_episode_steps=np.int32(9), horizon=np.float32(1.0),
+                        n_components=np.int64(8), spread=None)
+    assert venv.num_envs == 2 and venv.max_episode_steps == 9 and venv.config.horizon_steps == 2
+
+
+@pytest.mark.parametrize("options,match", [
+    ([1, 2], "options must be a dict or None"), ("reset_mask", "options must be a dict or None"),
+    ({"reset_mak": np.array([True, False])}, "unknown reset option.*'reset_mak'"),
+    ({"reset_mask": np.array([1, 0])}, "reset_mask must be booleans"),
+    ({"reset_mask": np.array([True])}, r"reset_mask must have shape \(2,\)"),
+])
+def test_vector_reset_options_are_checked(options, match):
+    venv = gym.make_vec("BuoyEstimate-v0", num_envs=2)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match=match):
+        venv.reset(options=options)
+
+
+def test_single_reset_options_are_checked():
+    env = gym.make("BuoyEstimate-v0")
+    for options, match in (([1], "options must be a dict"), ({"reset_mask": np.array([True])}, "unknown reset option")):
+        with pytest.raises(ValueError, match=match):
+            env.reset(seed=0, options=options)
+    a, _ = env.reset(seed=0, options={})
+    b, _ = env.reset(seed=0)
+    np.testing.assert_array_equal(a, b)
+
+
+def test_a_reset_mask_before_the_first_reset_starts_every_sub_env():
+    masked, full = gym.make_vec("BuoyEstimate-v0", num_envs=2), gym.make_vec("BuoyEstimate-v0", num_envs=2)
+    o1, i1 = masked.reset(seed=4, options={"reset_mask": np.array([True, False])})
+    o2, i2 = full.reset(seed=4)
+    np.testing.assert_array_equal(o1, o2)
+    np.testing.assert_array_equal(i1["sea"], i2["sea"])
+
+
+@pytest.mark.parametrize("env_id", BUOY_ENV_IDS)
+def test_reset_mask_never_changes_arrays_already_returned(env_id):
+    venv = gym.make_vec(env_id, num_envs=3)
+    obs, info = venv.reset(seed=1)
+    act = np.zeros(venv.action_space.shape, np.float32)
+    for _ in range(5):
+        obs, _, _, _, info = venv.step(act)
+    kept = [obs, *(v for v in info.values() if isinstance(v, np.ndarray))]
+    copies = [x.copy() for x in kept]
+    new_obs, new_info = venv.reset(options={"reset_mask": np.array([True, False, True])})
+    for x, c in zip(kept, copies):
+        np.testing.assert_array_equal(x, c)
+    np.testing.assert_array_equal(new_obs[1], copies[0][1])
+
+
+@pytest.mark.xfail(strict=True, reason="open: _BuoyCore.observe refills the noise block again when reset(mask) "
+                   "observes at a multiple of NOISE_BLOCK, so the unmasked sub-envs get a new sample")
+def test_reset_mask_at_a_noise_block_boundary_keeps_the_other_observations():
+    venv = gym.make_vec("BuoyEstimate-v0", num_envs=2, max_episode_steps=None)
+    venv.reset(seed=0)
+    act = np.zeros(venv.action_space.shape, np.float32)
+    for _ in range(256):
+        obs, *_ = venv.step(act)
+    new_obs, _ = venv.reset(options={"reset_mask": np.array([True, False])})
+    np.testing.assert_array_equal(new_obs[1], obs[1])

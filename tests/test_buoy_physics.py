@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from ship_gym.buoy import analyze, hydrostatics, preset
 from ship_gym.buoy.analysis import (
     analysis_grid,
+    analyze,
     directional_raos,
     load_spectrum_file,
     motion_coefficients,
@@ -16,8 +16,9 @@ from ship_gym.buoy.analysis import (
     spreading_function,
     spreading_norm,
 )
-from ship_gym.buoy.geometry import Body, Cylinder, Frustum, Toroid, load_body
+from ship_gym.buoy.geometry import PRESETS, Body, Cylinder, Frustum, Toroid, load_body, preset
 from ship_gym.buoy.hydrodynamics import closed_form, interp_linear
+from ship_gym.buoy.hydrostatics import hydrostatics  # the function: the package's lazy name can resolve to the module
 from ship_gym.buoy.timedomain import component_coefficients, sample_spread_directions, simulate
 from ship_gym.waves import GRAVITY, jonswap, pierson_moskowitz
 
@@ -92,7 +93,7 @@ def test_body_file_toml_and_errors(tmp_path):
     assert b.name == "d" and b.equilibrium_draft == 0.6
     bad = tmp_path / "bad.json"
     bad.write_text('{"parts": [{"shape": "cylinder", "radius": -1, "height": 2}], "draft": 1}')
-    with pytest.raises(ValueError, match="radius must be positive"):
+    with pytest.raises(ValueError, match="field 'radius' must be positive"):
         load_body(bad)
     bad.write_text('{"parts": [{"shape": "blob"}], "draft": 1}')
     with pytest.raises(ValueError, match="unknown shape"):
@@ -162,6 +163,47 @@ def test_long_wave_limit_wave_follower():
     np.testing.assert_allclose(np.abs(rao[:, 2]), 1.0, atol=0.01)
     k = w**2 / GRAVITY
     np.testing.assert_allclose(np.abs(rao[:, 4]) / k, 1.0, atol=0.05)
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_long_wave_limits_of_every_dof(name):
+    """In waves much longer than the buoy every preset moves with the water, in all six DOFs.
+
+    Conventions of the code: elevation ``eta = Re{e^{i(w t - k (x cos b + y sin b))}}`` for waves
+    toward heading ``b`` (1 at the buoy, x = y = 0), responses ``x_j = Re{xi_j e^{i w t}}``, deep
+    water ``k = w^2 / g``. As ``w -> 0``:
+
+    * surge, sway -> the surface particle displacement ``-i (cos b, sin b)`` (1 at -90 deg): the
+      particle velocity is ``w e^{kz}`` along the waves, its displacement ``w / (i w) = -i``. The
+      surge equation is ``[-w^2 (m + A11) + i w B_v] xi_1 = i w^2 (m + A11) + B_v U`` (Froude-Krylov
+      plus Taylor diffraction on the left of ``+``, the relative-velocity viscous term on the right,
+      ``U -> w``), so ``xi_1 = -i``. Before the fix ``B_v`` acted on the absolute velocity, giving
+      ``xi_1 = -i / (1 - i nu / w)``: 0.71 at -45 deg for ``nu = w = 0.05``.
+    * heave -> 1: ``xi_3 = (C33 - k rho g V - w^2 A33 e^{-kT}) / (C33 - w^2 (m + A33) + i w B_33)``
+      with ``k rho g V = w^2 m`` (free floating), i.e. ``1 + O(2 zeta w / w_n)``.
+    * pitch, roll -> the wave slope, the body axis along the surface normal: pitch ``= -d eta / dx
+      = i k cos b``, roll ``= d eta / dy = -i k sin b``. The Froude-Krylov moment tends to
+      ``i k rho g (V (z_B - z_G) + I_wp) = i k C55`` (``Q(z) -> -i k I(z)``); with surge following
+      the water the added-mass and diffraction moments cancel (``-w^2 A15 (xi_1 + i) = 0``), so
+      ``xi_5 = i k C55 / (C55 - w^2 I_eff + i w B_55) -> i k (1 + O(w^2 / w_n^2, 2 zeta w / w_n))``.
+      (Before the fix the surge error entered at O(1): ``w^2 A15 (xi_1 + i) / (k C55)`` = 0.6 for spar-10m.)
+    * yaw -> 0 exactly: a body of revolution feels no first-order yaw moment.
+
+    The residual errors grow like ``w`` (the damping terms ``2 zeta w / w_n``), at most ``0.28 w`` s
+    (spar-27m's pitch: 1.4 % at 0.05 rad/s), so the tolerance is ``0.4 w``.
+    """
+    b = preset(name)
+    w = np.array([0.01, 0.02, 0.05])
+    k = w**2 / GRAVITY
+    beta = math.radians(30.0)  # an oblique heading: sway and roll move too
+    c, s = math.cos(beta), math.sin(beta)
+    coeffs, bv, _ = motion_coefficients(b, w)
+    rao = directional_raos(solve_raos(b, coeffs, bv), beta)
+    ones = np.ones_like(w)
+    expected = np.stack([-1j * c * ones, -1j * s * ones, ones, -1j * k * s, 1j * k * c], axis=1)
+    err = np.abs(rao[:, :5] / expected - 1)
+    assert np.all(err <= 0.4 * w[:, None]), (name, err)
+    np.testing.assert_array_equal(rao[:, 5], 0.0)
 
 
 @pytest.mark.parametrize("spread", [None, 6.0])

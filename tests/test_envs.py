@@ -220,3 +220,215 @@ def test_step_before_reset_raises():
     env = gym.make("ShipEstimate-v0").unwrapped
     with pytest.raises(gym.error.ResetNeeded):
         env.step(np.zeros(2, np.float32))
+
+
+# -- bad input: one rule for the single and the vector env, a ValueError naming the argument ----------
+
+ESTIMATE_IDS = [i for i in IDS if "Estimate" in i]
+PREDICT_IDS = [i for i in IDS if "Predict" in i]
+
+
+def _both(env_id, **kwargs):
+    """The single and the vector env of an id, each made with ``kwargs`` (a function per env)."""
+    return [lambda: gym.make(env_id, **kwargs), lambda: gym.make_vec(env_id, num_envs=2, **kwargs)]
+
+
+@pytest.mark.parametrize("env_id", ESTIMATE_IDS)
+@pytest.mark.parametrize("horizon", [2.0, "2", None])
+def test_an_estimate_id_takes_no_horizon(env_id, horizon):
+    for make in _both(env_id, horizon=horizon):
+        with pytest.raises(ValueError, match="horizon: an Estimate id .* no prediction horizon"):
+            make()
+
+
+@pytest.mark.parametrize("env_id", ["ShipPredict-v0", "ShipPredictRandomSea-v0"])
+@pytest.mark.parametrize("horizon", ["2", "2.0", True, None, [2.0], np.array([2.0])])
+def test_a_predict_horizon_must_be_a_number(env_id, horizon):
+    for make in _both(env_id, horizon=horizon):
+        with pytest.raises(ValueError, match="horizon must be a real number"):
+            make()
+
+
+def test_a_predict_horizon_may_be_a_numpy_number():
+    for horizon in (np.float32(1.0), np.float64(1.0), np.int64(1), 1):
+        env = gym.make("ShipPredict-v0", horizon=horizon)
+        venv = gym.make_vec("ShipPredict-v0", num_envs=2, horizon=horizon)
+        assert env.unwrapped.horizon_steps == venv.horizon_steps == 2
+
+
+@pytest.mark.parametrize("name,value", [
+    ("dt", True), ("dt", "0.5"), ("measurement_noise", np.True_), ("a", None), ("speed", "3"),
+    ("process_noise", [0.25]), ("amplitudes", "111"), ("amplitudes", [True, 1.0, 1.0]),
+    ("frequencies", ["0.3", "0.6", "0.9"]), ("initial_var", np.array([True, True])),
+    ("initial_mean", [[0.0, 0.0]]), ("phases", [0.0, None, 0.0]),
+])
+def test_numeric_model_arguments_reject_bools_and_strings(name, value):
+    for env_id in ("ShipEstimate-v0", "ShipPredict-v0"):
+        for make in _both(env_id, **{name: value}):
+            with pytest.raises(ValueError, match=f"^{name} must be a real number"):
+                make()
+
+
+def test_numeric_model_arguments_take_numpy_numbers():
+    kwargs = {"dt": np.float32(0.25), "a": np.int64(1), "measurement_noise": np.float64(0.2),
+              "amplitudes": np.array([0.1, 0.2, 0.3], np.float32), "initial_var": (np.float64(1.0), 2)}
+    env, venv = gym.make("ShipEstimate-v0", **kwargs), gym.make_vec("ShipEstimate-v0", num_envs=2, **kwargs)
+    assert env.unwrapped.model == venv.base_model
+    assert env.unwrapped.model.dt == 0.25 and env.unwrapped.model.initial_var == (1.0, 2.0)
+
+
+@pytest.mark.parametrize("num_envs", [True, False, np.True_, 2.0, "2", 0, -1, None])
+def test_num_envs_must_be_a_positive_integer(num_envs):
+    with pytest.raises(ValueError, match="num_envs must be a positive integer"):
+        gym.make_vec("ShipEstimate-v0", num_envs=num_envs)
+
+
+def test_num_envs_and_max_episode_steps_may_be_numpy_integers():
+    venv = gym.make_vec("ShipEstimate-v0", num_envs=np.int64(3), max_episode_steps=np.int32(5))
+    assert venv.num_envs == 3 and type(venv.num_envs) is int and venv.max_episode_steps == 5
+    for bad in (True, 2.5, "5", 0):
+        with pytest.raises(ValueError, match="max_episode_steps must be a positive integer or None"):
+            gym.make_vec("ShipEstimate-v0", num_envs=2, max_episode_steps=bad)
+
+
+@pytest.mark.parametrize("options,match", [
+    ([1, 2], "options must be a dict or None"), ((), "options must be a dict or None"),
+    ("reset_mask", "options must be a dict or None"),
+    ({"reset_mak": np.array([True, False])}, "unknown reset option.*'reset_mak'"),
+    ({"reset_mask": np.array([True, False]), "seed": 3}, "unknown reset option.*'seed'"),
+    ({"reset_mask": np.array([1, 0])}, "reset_mask must be booleans"),
+    ({"reset_mask": np.array([True, False, True])}, r"reset_mask must have shape \(2,\)"),
+])
+def test_vector_reset_options_are_checked(options, match):
+    venv = gym.make_vec("ShipEstimateRandomSea-v0", num_envs=2)
+    with pytest.raises(ValueError, match=match):
+        venv.reset(seed=0, options=options)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match=match):
+        venv.reset(options=options)
+
+
+def test_vector_reset_options_that_are_fine():
+    venv = gym.make_vec("ShipEstimateRandomSea-v0", num_envs=2)
+    for options in (None, {}, {"reset_mask": None}, {"reset_mask": [True, False]}):
+        obs, info = venv.reset(seed=0, options=options)
+        assert obs.shape == (2, 1)
+
+
+@pytest.mark.parametrize("options,match", [
+    ([1, 2], "options must be a dict or None"), ("x", "options must be a dict or None"),
+    ({"reset_mask": np.array([True])}, "unknown reset option.*'reset_mask'.*takes: none"),
+    ({"sea": "random"}, "unknown reset option.*'sea'"),
+])
+def test_single_reset_options_are_checked(options, match):
+    env = gym.make("ShipEstimate-v0")
+    with pytest.raises(ValueError, match=match):
+        env.reset(seed=0, options=options)
+    a, _ = env.reset(seed=0, options={})
+    b, _ = gym.make("ShipEstimate-v0").reset(seed=0, options=None)
+    assert np.array_equal(a, b)
+
+
+BAD_ACTIONS = [  # (2,) actions of ShipEstimate-v0 and what is wrong with them
+    ("1", "real numbers"), (["1", "2"], "real numbers"), (np.array(["1.0", "2.0"]), "real numbers"),
+    (np.array([1.0 + 0.5j, 2.0]), "real numbers"), (np.array([1.0 + 0j, 2.0]), "real numbers"),
+    (np.array([True, False]), "real numbers"), ([True, False], "real numbers"),
+    (np.array([1.0, 2.0], dtype=object), "real numbers"), ([1.0, None], "real numbers"),
+    ([1.0, [2.0, 3.0]], "action must be"), (None, "real numbers"),
+    (np.array([np.nan, 0.0]), "finite"), (np.array([0.0, -np.inf], np.float32), "finite"),
+    (np.zeros(3), "shape"), (np.zeros((1, 2)), "shape"), (0.5, "shape"),
+]
+
+
+@pytest.mark.parametrize("bad,match", BAD_ACTIONS, ids=[f"{i}-{m}" for i, (_, m) in enumerate(BAD_ACTIONS)])
+def test_bad_actions_follow_one_rule_single_and_vector(bad, match):
+    env = gym.make("ShipEstimate-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=f"action.*{match}|{match}"):
+        env.step(bad)
+    venv = gym.make_vec("ShipEstimate-v0", num_envs=1)
+    venv.reset(seed=0)
+    batch = np.asarray(bad)[None] if isinstance(bad, np.ndarray) else [bad]
+    with pytest.raises(ValueError, match=f"action.*{match}|{match}"):
+        venv.step(batch)
+
+
+def test_bad_actions_leave_the_env_where_it_was():
+    env, venv = gym.make("ShipEstimate-v0"), gym.make_vec("ShipEstimate-v0", num_envs=1)
+    env.reset(seed=4)
+    venv.reset(seed=4)
+    for bad in ("1", np.array([1 + 1j, 0]), np.array([True, False]), np.array([np.nan, 0.0])):
+        with pytest.raises(ValueError):
+            env.step(bad)
+        with pytest.raises(ValueError):
+            venv.step(np.asarray(bad)[None])
+    a = np.array([0.25, -1.0], np.float32)
+    obs, r, *_ = env.step(a)
+    vobs, vr, *_ = venv.step(a[None])
+    assert np.array_equal(obs, vobs[0]) and r == vr[0]
+
+
+def test_integer_and_list_actions_score_as_the_same_floats_single_and_vector():
+    rewards = []
+    for action in (np.array([1, -2]), [1, -2], np.array([1.0, -2.0], np.float32), (1.0, -2.0)):
+        env, venv = gym.make("ShipEstimate-v0"), gym.make_vec("ShipEstimate-v0", num_envs=1)
+        env.reset(seed=8)
+        venv.reset(seed=8)
+        _, r, *_ = env.step(action)
+        _, vr, *_ = venv.step(np.asarray(action)[None])
+        assert type(r) is float and r == vr[0]
+        rewards.append(r)
+    assert len(set(rewards)) == 1
+
+
+def test_the_vector_action_check_names_the_first_non_finite_entry():
+    venv = gym.make_vec("ShipEstimate-v0", num_envs=5)
+    venv.reset(seed=0)
+    a = np.zeros((5, 2), np.float32)
+    a[3, 1] = np.nan
+    with pytest.raises(ValueError, match=r"finite.*1 of 10, first at index \(3, 1\)"):
+        venv.step(a)
+    a[3, 1] = 0.0
+    venv.step(a)
+
+
+@pytest.mark.parametrize("env_id", ["ShipEstimate-v0", "ShipPredictRandomSea-v0", "ShipEstimateIrregular-v0"])
+@pytest.mark.parametrize("steps", [3, 63])  # inside a chunk, and at the last column of one
+def test_reset_mask_never_changes_arrays_already_returned(env_id, steps):
+    venv = gym.make_vec(env_id, num_envs=4)
+    obs0, info0 = venv.reset(seed=2)
+    kept0 = (obs0, info0["state"], info0["sea"])
+    copies0 = [x.copy() for x in kept0]
+    a = np.zeros(venv.action_space.shape, np.float32)
+    for _ in range(steps):
+        obs, _, _, _, info = venv.step(a)
+    kept = (obs, info["state"], info["sea"])
+    copies = [x.copy() for x in kept]
+    new_obs, new_info = venv.reset(options={"reset_mask": np.array([True, False, True, False])})
+    for x, c in zip(kept + kept0, copies + copies0):
+        np.testing.assert_array_equal(x, c)
+    # the reset sub-envs start anew, the others return what they returned last
+    assert not np.array_equal(new_info["state"][[0, 2]], copies[1][[0, 2]])
+    np.testing.assert_array_equal(new_obs[[1, 3]], copies[0][[1, 3]])
+    np.testing.assert_array_equal(new_info["state"][[1, 3]], copies[1][[1, 3]])
+    kept = (new_obs, new_info["state"])
+    copies = [x.copy() for x in kept]
+    venv.step(a)
+    venv.reset(options={"reset_mask": np.array([False, True, False, False])})
+    for x, c in zip(kept, copies):
+        np.testing.assert_array_equal(x, c)
+
+
+def test_reset_mask_keeps_the_pending_autoreset_of_the_other_envs():
+    """As Gymnasium's vector envs: reset(mask) clears the autoreset of the masked sub-envs only."""
+    venv = gym.make_vec("ShipEstimateRandomSea-v0", num_envs=2, max_episode_steps=3)
+    venv.reset(seed=0)
+    a = np.zeros((2, 2), np.float32)
+    for _ in range(3):
+        _, _, _, trunc, info = venv.step(a)
+    assert trunc.all()
+    sea = info["sea"].copy()
+    venv.reset(options={"reset_mask": np.array([True, False])})
+    _, r, _, trunc, info = venv.step(a)  # env 1's NEXT_STEP autoreset is still due: reward 0, a new sea
+    assert r[0] < 0 and r[1] == 0.0 and not trunc.any()
+    assert not np.array_equal(info["sea"][1], sea[1])

@@ -74,7 +74,8 @@ def test_the_walk_sees_the_imports_it_should():
     assert "ship_gym.arena.evaluation" in GRAPH["ship_gym.arena.leaderboard"]
     assert "ship_gym.model" in GRAPH["baselines.kalman"]
     assert "ship_gym.task" in GRAPH["ship_gym.envs.base"]  # from a package: `from ship_gym.task import ...`
-    assert "ship_gym.buoy.envs" in GRAPH["ship_gym.buoy.registration"]  # relative: `from .envs import ...`
+    assert "ship_gym.buoy.registration" in GRAPH["ship_gym.buoy.envs"]  # relative: `from .registration import ...`
+    assert "ship_gym.buoy.geometry" in GRAPH["ship_gym.buoy"]  # deferred and relative: `from . import geometry`
 
 
 @pytest.mark.parametrize("module", sorted(MODULES))

@@ -1,26 +1,140 @@
-"""Throughput measurements behind ``ship-gym bench`` and ``benchmarks/``, each as a ratio against an
-anchor measured in the same run (these machines are shared and noisy: never a timed test).
+"""Throughput figures behind ``ship-gym bench`` and ``benchmarks/``, as one table.
 
-* envs: steps/s of one env through ``gym.make`` and env-steps/s of the native vector env at 4096
-  sub-environments, against CartPole-v1 (single, and its native vector env at 4096);
+Every line of the table is one :class:`Figure`: what is measured (with its unit), its value, the
+anchor it is compared with, the anchor's value measured in the same run, the ratio value / anchor
+and, where one exists, the target on that ratio with whether it is met. These machines are shared
+and noisy, so the figures are printed, never asserted in tests.
+
+* environments: steps/s of one env through ``gym.make`` against CartPole-v1's one env (target
+  >= 1.0x), and env-steps/s of the native vector env at 4096 sub-environments against CartPole-v1's
+  native vector env at 4096 (target >= 1.5x);
 * filters: filter-steps/s of kalman-matched over 4096 envs against a filterpy ``KalmanFilter`` loop
-  on the same model (``baselines.benchmark``);
-* evaluation: the leaderboard's wall time against its budget (60 s full, 10 s ``--quick``).
+  on the same model and the same measurements (target >= 1000x), on the paper sea and, clairvoyant,
+  on the per-episode models of the random and irregular seas; the estimates of both are compared
+  (max abs difference). The Lainiotis bank is compared with kalman-matched on the same episodes:
+  the price of adaptivity, no target;
+* evaluation: the wall time of ``ship-gym leaderboard`` run as a user runs it (a fresh process,
+  start-up and figures included) against its budget (10 s ``--quick``, 60 s full).
 """
 
 from __future__ import annotations
 
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
 import time
+from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
 
 import ship_gym
-from ship_gym.arena.evaluation import evaluate
-from ship_gym.arena.leaderboard import FULL_EPISODES, QUICK_EPISODES, run_leaderboard
+from ship_gym.arena.leaderboard import FULL_EPISODES, QUICK_EPISODES
+
+VECTOR_ENVS = 4096
+"""Sub-environments of the vector-env and filter figures."""
+
+QUICK_BUDGET = 10.0
+FULL_BUDGET = 60.0
+"""Wall-time budgets (s) of ``ship-gym leaderboard --quick`` and of the full leaderboard."""
+
+FILTER_IDS = ("ShipEstimate-v0", "ShipEstimateRandomSea-v0", "ShipEstimateIrregular-v0")
+"""The ids of the kalman-matched figures: paper sea (one shared model), random and irregular
+seas (one model per episode, read by the clairvoyant filter)."""
+
+LAINIOTIS_IDS = ("ShipEstimateRandomSea-v0",)
 
 
+# ---------------------------------------------------------------------------------------------
+# the table
+@dataclass(frozen=True)
+class Figure:
+    """One line of the table. ``target`` is ``(">=" or "<=", bound)`` on the ratio, or None."""
+
+    section: str
+    measured: str
+    unit: str
+    value: float
+    anchor: str
+    anchor_value: float
+    target: tuple[str, float] | None = None
+
+    @property
+    def ratio(self) -> float:
+        return self.value / self.anchor_value if self.anchor_value > 0 else math.inf
+
+    @property
+    def met(self) -> bool | None:
+        if self.target is None:
+            return None
+        op, bound = self.target
+        return self.ratio >= bound if op == ">=" else self.ratio <= bound
+
+
+def format_value(value: float, unit: str) -> str:
+    if not math.isfinite(value):
+        return str(value)
+    if unit == "s":
+        return f"{value:,.1f}"
+    return f"{value:,.0f}"
+
+
+def format_ratio(ratio: float) -> str:
+    if not math.isfinite(ratio):
+        return str(ratio)
+    if ratio >= 100:
+        return f"{ratio:,.0f}x"
+    if ratio >= 10:
+        return f"{ratio:.1f}x"
+    return f"{ratio:.2f}x"
+
+
+def format_target(fig: Figure) -> tuple[str, str]:
+    """``(target, result)`` cells: ``(">= 1.5x", "met")`` or ``"not met"``, ``("-", "-")`` without a target."""
+    if fig.target is None:
+        return "-", "-"
+    op, bound = fig.target
+    bound_text = f"{bound:.1f}x" if bound < 10 else f"{bound:.0f}x"
+    return f"{op} {bound_text}", "met" if fig.met else "not met"
+
+
+COLUMNS = ("measured [unit]", "value", "anchor (measured in the same run)", "anchor value", "ratio", "target", "result")
+
+
+def figure_cells(fig: Figure) -> tuple[str, ...]:
+    target, result = format_target(fig)
+    return (f"{fig.measured} [{fig.unit}]", format_value(fig.value, fig.unit), fig.anchor,
+            format_value(fig.anchor_value, fig.unit), format_ratio(fig.ratio), target, result)
+
+
+def format_table(figures: list[Figure], title: str | None = None) -> str:
+    """The figures as one aligned table, a section line wherever the section changes; ratio =
+    value / anchor value."""
+    rows = [figure_cells(f) for f in figures]
+    widths = [max([len(c)] + [len(r[i]) for r in rows]) for i, c in enumerate(COLUMNS)]
+    right = {1, 3, 4}  # numbers
+
+    def line(cells) -> str:
+        return "  ".join(c.rjust(w) if i in right else c.ljust(w) for i, (c, w) in enumerate(zip(cells, widths))).rstrip()
+
+    out = [title] if title else []
+    out += [line(COLUMNS), line("-" * w for w in widths)]
+    section = None
+    for fig, cells in zip(figures, rows):
+        if fig.section != section:
+            section = fig.section
+            out.append(f"-- {section}")
+        out.append(line(cells))
+    return "\n".join(out)
+
+
+# ---------------------------------------------------------------------------------------------
+# environments
 def single_env_rate(env_id: str, steps: int) -> float:
+    """Steps/s of one env through ``gym.make`` (default wrappers), zero actions, reset at the end."""
     env = gym.make(env_id)
     env.reset(seed=0)
     action = env.action_space.sample() * 0
@@ -35,6 +149,7 @@ def single_env_rate(env_id: str, steps: int) -> float:
 
 
 def vector_env_rate(env_id: str, num_envs: int, steps: int) -> float:
+    """Env-steps/s of the id's native vector env (``vector_entry_point``), zero actions."""
     venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
     venv.reset(seed=0)
     actions = np.zeros(venv.action_space.shape, dtype=venv.action_space.dtype)
@@ -45,11 +160,15 @@ def vector_env_rate(env_id: str, num_envs: int, steps: int) -> float:
     return num_envs * steps / (time.perf_counter() - start)
 
 
+ANCHOR_ID = "CartPole-v1"
+
+
 def measure(ids, steps: int, num_envs: int, vec_steps: int, repeats: int) -> dict:
-    """``{id: (single steps/s, vector env-steps/s)}`` for CartPole-v1 and the given ids, best of repeats."""
+    """``{id: (one-env steps/s, vector env-steps/s)}`` for CartPole-v1 and ``ids``, best of
+    ``repeats``; the anchor is interleaved with the ids so that a load on the machine hits both."""
     best = {}
     for _ in range(repeats):
-        for env_id in ["CartPole-v1", *ids]:
+        for env_id in [ANCHOR_ID, *ids]:
             s = single_env_rate(env_id, steps)
             v = vector_env_rate(env_id, num_envs, vec_steps)
             old = best.get(env_id, (0.0, 0.0))
@@ -57,43 +176,119 @@ def measure(ids, steps: int, num_envs: int, vec_steps: int, repeats: int) -> dic
     return best
 
 
-def report(best: dict, num_envs: int) -> str:
-    anchor_s, anchor_v = best["CartPole-v1"]
-    lines = [
-        f"{'id':28s} {'single steps/s':>15s} {'x CartPole':>10s} {f'vec@{num_envs} env-steps/s':>24s} {'x CartPole':>10s}",
-    ]
+def env_figures(best: dict, num_envs: int = VECTOR_ENVS) -> list[Figure]:
+    """Two lines per id of :func:`measure`'s result: its one env and its native vector env (the
+    vector target holds at :data:`VECTOR_ENVS` sub-environments only)."""
+    one, vec = best[ANCHOR_ID]
+    vec_target = (">=", 1.5) if num_envs == VECTOR_ENVS else None
+    figures = []
     for env_id, (s, v) in best.items():
-        lines.append(f"{env_id:28s} {s:15,.0f} {s / anchor_s:10.2f} {v:24,.0f} {v / anchor_v:10.2f}")
-    return "\n".join(lines)
+        if env_id == ANCHOR_ID:
+            continue
+        figures.append(Figure("environments", f"{env_id}, one env via gym.make", "steps/s", s,
+                              f"{ANCHOR_ID}, one env via gym.make", one, (">=", 1.0)))
+        figures.append(Figure("environments", f"{env_id}, native vector env @{num_envs}", "env-steps/s", v,
+                              f"{ANCHOR_ID}, native vector env @{num_envs}", vec, vec_target))
+    return figures
 
 
-def time_estimator(est, zs: np.ndarray, repeats: int = 5) -> tuple[float, np.ndarray]:
-    """Best-of-``repeats`` seconds for one episode ``zs (T, n, 1)`` (beliefs not kept, as in a rollout),
-    and the full means ``(T, n, d)`` from one more, untimed, pass."""
-    best = np.inf
-    for _ in range(repeats):
+# ---------------------------------------------------------------------------------------------
+# filters
+@dataclass
+class Episodes:
+    """Recorded episodes of an id's native vector env: what a filter sees and the env's models."""
+
+    env_id: str
+    task: object
+    zs: np.ndarray  # (T, n, 1) float32 measurements, as the env emits them
+    model: object  # LinearGaussianModel of every episode (F, m0 batched on random seas)
+    seas: np.ndarray  # (n, sea size), ``info["sea"]`` at the reset
+
+    @property
+    def n(self) -> int:
+        return self.zs.shape[1]
+
+    @property
+    def steps(self) -> int:
+        return self.zs.shape[0]
+
+    def subset(self, n: int):
+        """The first n episodes' models, one per episode: a LinearGaussianModel with F ``(n, d, d)``."""
+        from ship_gym.model import LinearGaussianModel
+
+        m = self.model
+        F = m.F[:n] if m.batched else np.broadcast_to(m.F, (n,) + m.F.shape)
+        m0 = m.m0[:n] if m.m0.ndim == 2 else np.broadcast_to(m.m0, (n,) + m.m0.shape)
+        return LinearGaussianModel(F, m.H, m.Q, m.R, m0, m.P0)
+
+
+def record_episodes(env_id: str, n_envs: int, steps: int | None = None, seed: int | None = None) -> Episodes:
+    """The first ``steps`` measurements (default: the whole episode) of ``n_envs`` episodes of the
+    id's native vector env reset with ``seed`` (default: the evaluation seed), with copies of the
+    env's model of each episode (``venv.lgm``) and their seas."""
+    from ship_gym.arena.evaluation import make_vector_env
+    from ship_gym.model import LinearGaussianModel
+    from ship_gym.task import EVAL_SEED
+
+    venv = make_vector_env(env_id, n_envs)
+    try:
+        task = venv.task
+        T = task.episode_steps if steps is None else min(int(steps), task.episode_steps)
+        obs, info = venv.reset(seed=EVAL_SEED if seed is None else seed)
+        lgm = venv.unwrapped.lgm
+        model = LinearGaussianModel(*(np.array(a, copy=True) for a in (lgm.F, lgm.H, lgm.Q, lgm.R, lgm.m0, lgm.P0)))
+        seas = np.array(info["sea"], copy=True)
+        zs = np.empty((T,) + obs.shape, dtype=obs.dtype)
+        zs[0] = obs
+        actions = np.zeros(venv.action_space.shape, dtype=venv.action_space.dtype)
+        for t in range(1, T):
+            obs, *_ = venv.step(actions)
+            zs[t] = obs
+    finally:
+        venv.close()
+    return Episodes(env_id, task, zs, model, seas)
+
+
+def time_estimator(est, ep: Episodes, repeats: int = 5, keep_means: bool = True) -> tuple[float, np.ndarray | None]:
+    """Best-of-``repeats`` seconds of ``predict`` over the episodes ``ep`` (a privileged filter gets
+    their seas through ``observe_seas`` first, as in the arena; beliefs not kept, as in a rollout),
+    and the first hypothesis' means ``(T, n, d)`` from one more, untimed, pass."""
+    everyone = np.arange(ep.n)
+    privileged = bool(getattr(est, "privileged", False))
+
+    def run(means=None) -> float:
         t0 = time.perf_counter()
+        if privileged:
+            est.observe_seas(everyone, ep.seas)
         state = None
-        for z in zs:
+        for z in ep.zs:
             _, state = est.predict(z, state)
-        best = min(best, time.perf_counter() - t0)
-    means, state = [], None
-    for z in zs:
-        _, state = est.predict(z, state)
-        means.append(est.means(state)[0].copy())
+            if means is not None:
+                means.append(est.means(state)[0].copy())
+        return time.perf_counter() - t0
+
+    best = min(run() for _ in range(max(1, repeats)))
+    if not keep_means:
+        return best, None
+    means = []
+    run(means)
     return best, np.stack(means)
 
 
 def filterpy_loop(model, zs: np.ndarray) -> tuple[float, np.ndarray]:
-    """filterpy KalmanFilter per environment, step by step; seconds and means (T, n, d)."""
+    """filterpy ``KalmanFilter`` per environment, step by step (update at k = 0, then predict +
+    update), each on its own episode's model (``model.F``, ``model.m0`` batched or shared);
+    seconds and means ``(T, n, d)``."""
     from filterpy.kalman import KalmanFilter
 
     T, n, _ = zs.shape
     filters = []
-    for _ in range(n):
+    for i in range(n):
         kf = KalmanFilter(dim_x=model.dim_x, dim_z=1)
-        kf.F, kf.H, kf.Q, kf.R = model.F.copy(), model.H.copy(), model.Q.copy(), model.R.copy()
-        kf.x, kf.P = model.m0[:, None].copy(), model.P0.copy()
+        F = model.F[i] if model.F.ndim == 3 else model.F
+        m0 = model.m0[i] if model.m0.ndim == 2 else model.m0
+        kf.F, kf.H, kf.Q, kf.R = np.array(F), np.array(model.H), np.array(model.Q), np.array(model.R)
+        kf.x, kf.P = np.array(m0, dtype=float)[:, None], np.array(model.P0)
         filters.append(kf)
     out = np.empty((T, n, model.dim_x))
     zd = zs.astype(np.float64)
@@ -108,57 +303,154 @@ def filterpy_loop(model, zs: np.ndarray) -> tuple[float, np.ndarray]:
 
 
 def filterpy_best(model, zs, repeats: int = 3) -> tuple[float, np.ndarray]:
-    """Best of ``repeats`` filterpy loops (fresh filters each time)."""
-    runs = [filterpy_loop(model, zs) for _ in range(repeats)]
+    """Best of ``repeats`` filterpy loops (fresh filters each time) and the means of the first."""
+    runs = [filterpy_loop(model, zs) for _ in range(max(1, repeats))]
     return min(t for t, _ in runs), runs[0][1]
 
 
-def filter_throughput_report(quick: bool = False, n_envs: int = 4096, T: int = 200) -> str:
-    """kalman-matched over ``n_envs`` paper-sea envs against a filterpy loop, as text."""
-    from baselines import KalmanEstimator
-    from ship_gym.model import LinearGaussianModel, ShipModel, simulate
+@dataclass
+class FilterComparison:
+    """kalman-matched over all episodes against filterpy on the first ``n_filterpy`` of them."""
 
-    n_filterpy = 32 if quick else 128
-    lines = []
-    model = ShipModel().discretize()
-    rng = np.random.default_rng(0)
-    _, z = simulate(model, n_envs, T - 1, rng)
-    zs = np.ascontiguousarray(z.transpose(1, 0, 2)).astype(np.float32)  # (T, n, 1), as the env emits
-    est = KalmanEstimator("kalman-matched", LinearGaussianModel.stack([model]))
-    t_ours, ours = time_estimator(est, zs)
-    t_fp, ref = filterpy_best(model, zs[:, :n_filterpy])
-    ours_rate = n_envs * T / t_ours
-    fp_rate = n_filterpy * T / t_fp
-    diff = np.max(np.abs(ours[:, :n_filterpy] - ref))
-    lines.append(f"kalman-matched, paper sea (8 states), {n_envs} envs x {T} steps")
-    lines.append(f"  batched core : {ours_rate:14,.0f} filter-steps/s  ({t_ours * 1e6 / T:.1f} us per batch step)")
-    lines.append(f"  filterpy loop: {fp_rate:14,.0f} filter-steps/s  (best of 3 on {n_filterpy} envs x {T} steps)")
-    lines.append(f"  ratio        : {ours_rate / fp_rate:14,.0f} x   (target >= 1000 x)")
-    lines.append(f"  max |x_ours - x_filterpy| over {n_filterpy} envs x {T} steps x 8 states: {diff:.2e}")
-    for env_id, name in (("ShipEstimateRandomSea-v0", "kalman-matched"), ("ShipEstimateIrregular-v0", "kalman-matched"),
-                         ("ShipEstimateRandomSea-v0", "lainiotis")):
-        res = evaluate(name, env_id, episodes=n_envs, oracle=False)
-        lines.append(f"  {name} on {env_id} ({n_envs} envs): {res.steps_per_second:14,.0f} filter-steps/s inside predict")
-    return "\n".join(lines)
+    env_id: str
+    sea_kind: str
+    dim_x: int
+    n_envs: int
+    n_filterpy: int
+    steps: int
+    rate: float  # filter-steps/s of the batched filter
+    filterpy_rate: float
+    max_abs_diff: float  # of the state estimates x(k|k) over n_filterpy envs x steps x dim_x
+
+    def figure(self) -> Figure:
+        """The line of the table; the target (>= 1000x) holds over :data:`VECTOR_ENVS` envs only."""
+        target = (">=", 1000.0) if self.n_envs == VECTOR_ENVS else None
+        what = "clairvoyant: per-episode F" if self.sea_kind != "paper" else "one shared model"
+        return Figure(
+            "filters", f"kalman-matched, {self.env_id}, {what}, {self.dim_x} states, {self.n_envs} envs x "
+            f"{self.steps} steps", "filter-steps/s", self.rate,
+            f"filterpy KalmanFilter loop, same model and measurements, {self.n_filterpy} envs; "
+            f"max |x - x_filterpy| {self.max_abs_diff:.1e}", self.filterpy_rate, target,
+        )
+
+
+def compare_with_filterpy(ep: Episodes, n_filterpy: int, repeats: int = 5, filterpy_repeats: int = 3,
+                          estimator=None) -> tuple[FilterComparison, float]:
+    """kalman-matched (the arena's build for ``ep``'s task; clairvoyant on random seas) over the
+    recorded episodes against filterpy on the same models and measurements of the first
+    ``n_filterpy``; returns the comparison and the batched filter's best seconds."""
+    from baselines import make_baseline
+
+    est = make_baseline("kalman-matched", ep.task) if estimator is None else estimator
+    n_filterpy = min(n_filterpy, ep.n)
+    seconds, ours = time_estimator(est, ep, repeats)
+    fp_seconds, ref = filterpy_best(ep.subset(n_filterpy), ep.zs[:, :n_filterpy], filterpy_repeats)
+    diff = float(np.max(np.abs(ours[:, :n_filterpy] - ref)))
+    cmp = FilterComparison(ep.env_id, ep.task.sea_kind, ep.model.dim_x, ep.n, n_filterpy, ep.steps,
+                           ep.n * ep.steps / seconds, n_filterpy * ep.steps / fp_seconds, diff)
+    return cmp, seconds
+
+
+def lainiotis_figure(ep: Episodes, matched_rate: float, repeats: int = 5) -> Figure:
+    """The Lainiotis bank over the recorded episodes against kalman-matched on the same episodes."""
+    from baselines import make_baseline
+
+    est = make_baseline("lainiotis", ep.task)
+    seconds, _ = time_estimator(est, ep, repeats, keep_means=False)
+    return Figure(
+        "filters", f"lainiotis, {ep.env_id}, bank of {est.n_hypotheses} filters, sea not told, {ep.n} envs x "
+        f"{ep.steps} steps", "filter-steps/s", ep.n * ep.steps / seconds,
+        "kalman-matched (clairvoyant), same episodes: the cost of adaptivity", matched_rate, None,
+    )
+
+
+def filter_figures(quick: bool = False, n_envs: int = VECTOR_ENVS, steps: int | None = None,
+                   n_filterpy: int | None = None, ids=FILTER_IDS, lainiotis_ids=LAINIOTIS_IDS,
+                   repeats: int | None = None) -> list[Figure]:
+    """kalman-matched on ``ids`` against filterpy (``n_filterpy`` envs: 32 quick, 128 otherwise),
+    then the Lainiotis bank on ``lainiotis_ids`` against kalman-matched."""
+    n_filterpy = n_filterpy if n_filterpy is not None else 32 if quick else 128
+    repeats = repeats if repeats is not None else 3 if quick else 5
+    figures, lainiotis = [], []
+    for env_id in ids:
+        ep = record_episodes(env_id, n_envs, steps)
+        cmp, _ = compare_with_filterpy(ep, n_filterpy, repeats)
+        figures.append(cmp.figure())
+        if env_id in lainiotis_ids:
+            lainiotis.append(lainiotis_figure(ep, cmp.rate, repeats))
+    for env_id in lainiotis_ids:
+        if env_id not in ids:
+            ep = record_episodes(env_id, n_envs, steps)
+            from baselines import make_baseline
+
+            seconds, _ = time_estimator(make_baseline("kalman-matched", ep.task), ep, repeats, keep_means=False)
+            lainiotis.append(lainiotis_figure(ep, ep.n * ep.steps / seconds, repeats))
+    return figures + lainiotis
+
+
+# ---------------------------------------------------------------------------------------------
+# evaluation
+def leaderboard_command(out_dir: str, quick: bool) -> list[str]:
+    """``ship-gym leaderboard`` as a user runs it, in a fresh interpreter."""
+    return [sys.executable, "-m", "ship_gym.cli", "leaderboard", *(["--quick"] if quick else []), "--no-progress",
+            "--out", out_dir]
+
+
+def time_command(argv: list[str]) -> tuple[float, subprocess.CompletedProcess]:
+    """Wall time of a whole process (start-up included) and its completed process."""
+    start = time.perf_counter()
+    proc = subprocess.run(argv, check=False, capture_output=True, text=True)
+    return time.perf_counter() - start, proc
+
+
+def command_figure(label: str, seconds: float, budget: float, returncode: int = 0,
+                   detail: str = "") -> Figure:
+    """A whole-process wall time against its budget (target: within it)."""
+    measured = f"{label}, whole process" + (f" ({detail})" if detail else "")
+    if returncode:
+        measured += f", FAILED with exit status {returncode}"
+    return Figure("evaluation", measured, "s", seconds, f"budget of {label}", budget, ("<=", 1.0))
+
+
+def leaderboard_detail(out_dir: str, episodes: int) -> str:
+    """``"65 runs x 20 episodes, 0 errors"`` from the leaderboard.json the run wrote."""
+    try:
+        with open(os.path.join(out_dir, "leaderboard.json")) as f:
+            rows = json.load(f)["rows"]
+    except (OSError, ValueError, KeyError):
+        return f"{episodes} episodes per run, no leaderboard.json written"
+    errors = sum(bool(r.get("error")) for r in rows)
+    return f"{len(rows)} runs x {episodes} episodes, {errors} error{'' if errors == 1 else 's'}"
+
+
+def leaderboard_figures(quick: bool = False) -> list[Figure]:
+    """``ship-gym leaderboard --quick`` against 10 s and, unless ``quick``, the full one against 60 s."""
+    runs = [("ship-gym leaderboard --quick", True, QUICK_EPISODES, QUICK_BUDGET)]
+    if not quick:
+        runs.append(("ship-gym leaderboard", False, FULL_EPISODES, FULL_BUDGET))
+    figures = []
+    for label, q, episodes, budget in runs:
+        with tempfile.TemporaryDirectory(prefix="ship-gym-bench-") as out_dir:
+            seconds, proc = time_command(leaderboard_command(out_dir, q))
+            detail = leaderboard_detail(out_dir, episodes)
+        if proc.returncode:
+            tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or [""]
+            detail += f"; {tail[0][:120]}"
+        figures.append(command_figure(label, seconds, budget, proc.returncode, detail))
+    return figures
+
+
+# ---------------------------------------------------------------------------------------------
+def title(quick: bool) -> str:
+    return (f"ship-gym bench{' --quick' if quick else ''}: each figure against an anchor measured in the same run "
+            "on this machine; ratio = value / anchor value")
 
 
 def run_all(quick: bool = False) -> str:
-    """Every throughput figure of the suite in one run, as text."""
-    out = []
+    """Every figure of the suite in one run, as one table."""
     steps, vec_steps, repeats = (20_000, 100, 1) if quick else (100_000, 500, 3)
     ids = ["ShipEstimate-v0", "ShipPredict-v0"] if quick else list(ship_gym.ENV_IDS)
-    out.append("== environments (targets: single >= 1.0x, vector@4096 >= 1.5x CartPole) ==")
-    out.append(report(measure(ids, steps, 4096, vec_steps, repeats), 4096))
-    out.append("")
-    out.append("== filters (target: kalman-matched over 4096 envs >= 1000x a filterpy loop) ==")
-    out.append(filter_throughput_report(quick=quick))
-    out.append("")
-    out.append("== evaluation (targets: full leaderboard <= 60 s, --quick <= 10 s) ==")
-    for label, episodes, budget in ([("quick", QUICK_EPISODES, 10.0)] + ([] if quick else [("full", FULL_EPISODES, 60.0)])):
-        start = time.perf_counter()
-        rows = run_leaderboard(episodes=episodes, progress=False)
-        elapsed = time.perf_counter() - start
-        errors = sum(bool(r.get("error")) for r in rows)
-        out.append(f"leaderboard {label:5s}: {len(rows)} runs, {episodes} episodes each, {elapsed:6.1f} s "
-                   f"(budget {budget:.0f} s, ratio {elapsed / budget:.2f}), {errors} error rows")
-    return "\n".join(out)
+    figures = env_figures(measure(ids, steps, VECTOR_ENVS, vec_steps, repeats), VECTOR_ENVS)
+    figures += filter_figures(quick=quick)
+    figures += leaderboard_figures(quick=quick)
+    return format_table(figures, title(quick))

@@ -36,6 +36,19 @@ is measured against it, on the same episodes."""
 
 KINDS = ("baseline", "agent", "user")
 
+FAMILIES = ("naive", "kalman", "adaptive", "learned", "user", "privileged")
+"""How the chart and the page group entrants: naive (the measurement, the double integrator), Kalman
+filters, adaptive filters, learned estimators, user entrants; a run that reads the true sea is
+shown as privileged, whatever its family."""
+
+BASELINE_FAMILIES = {"measurement": "naive", "buoy-highpass": "naive", "lainiotis": "adaptive"}
+"""Families of the baselines that are not Kalman filters."""
+
+
+def default_family(kind: str, name: str) -> str:
+    """The family of an entrant that declares none: learned (agents), user, or the baseline's."""
+    return {"agent": "learned", "user": "user"}.get(kind) or BASELINE_FAMILIES.get(name, "kalman")
+
 
 @dataclass
 class Entrant:
@@ -51,6 +64,8 @@ class Entrant:
     spec: str | None = None
     timeout: float = DEFAULT_TIMEOUT
     memory: int | None = DEFAULT_MEMORY
+    family: str = ""
+    """one of FAMILIES (default: from the kind, and for a baseline from BASELINE_FAMILIES)"""
     _worker: SealedWorker | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -58,6 +73,10 @@ class Entrant:
             raise ValueError(f"entrant kind must be one of {KINDS}, got {self.kind!r}")
         if (self.make is None) == (self.spec is None):
             raise ValueError(f"entrant {self.name!r} needs exactly one of make (in process) and spec (sealed)")
+        if not self.family:
+            self.family = default_family(self.kind, self.name)
+        if self.family not in FAMILIES:
+            raise ValueError(f"entrant family must be one of {FAMILIES}, got {self.family!r}")
 
     @property
     def sealed(self) -> bool:
@@ -189,4 +208,4 @@ def resolve_entrant(spec: str, timeout: float = DEFAULT_TIMEOUT, memory: int | N
     return Entrant(label, "user", spec=target, timeout=timeout, memory=memory)
 
 
-__all__ = ["ORACLE", "Entrant", "default_entrants", "resolve_entrant", "split_label"]
+__all__ = ["FAMILIES", "ORACLE", "Entrant", "default_family", "default_entrants", "resolve_entrant", "split_label"]

@@ -7,12 +7,19 @@ import os
 import numpy as np
 from tqdm.auto import tqdm
 
-from ship_gym.arena.entrants import default_entrants, resolve_entrant
+from ship_gym.arena.entrants import FAMILIES, ORACLE, default_entrants, resolve_entrant
 from ship_gym.arena.evaluation import evaluate
+from ship_gym.arena.report import (
+    FAMILY_LABELS,
+    family_of,
+    first_line,
+    ids_in_order,
+    interval,
+    number,
+)
 from ship_gym.envs.render import pyplot
 from ship_gym.io import atomic_write
 from ship_gym.task import EVAL_SEED
-
 
 # -- the seed's figures and the leaderboard chart ---------------------------------------------------
 
@@ -77,35 +84,201 @@ def normalized_error_figure(results: dict, title: str, path: str) -> str:
     return _save(fig, path)
 
 
-def leaderboard_chart(rows: list, path: str) -> str:
-    """Position MSE in dB per id and entrant (lower is better); privileged entrants hatched."""
+_FAMILY_CMAPS = {"naive": "Greys", "kalman": "Blues", "adaptive": "Greens", "learned": "Oranges",
+                 "user": "Purples", "privileged": "Reds"}
+"""The colour map of each family: an entrant gets a shade of its family's, distinct within a panel."""
+
+_GAP_LINTHRESH = 0.01
+"""The symlog gap axis is linear within +-0.01 dB and logarithmic beyond (gaps span 0 to ~20 dB)."""
+
+
+def _short_label(name: str, env_id: str) -> str:
+    """The entrant's name without its id suffix (an agent's ``gru-ShipEstimate-v0`` on
+    ``ShipEstimate-v0`` is ``gru``), mathtext dollars escaped (labels come from the user)."""
+    name = str(name)
+    if name.endswith("-" + env_id) and len(name) > len(env_id) + 1:
+        name = name[: -len(env_id) - 1]
+    return name.replace("$", r"\$")
+
+
+def _panel_metric(rows: list) -> str:
+    """``gap_db`` if any successful row of the id has a gap (the ship ids), else ``position_mse_db``."""
+    return "gap_db" if any(number(r.get("gap_db")) is not None for r in rows if not r.get("error")) else "position_mse_db"
+
+
+def _value_text(value: float, metric: str, ci) -> str:
+    """``+0.024``, ``+2.29``, ``-5.78 ± 0.30``: two decimals, three for gaps under 0.1 dB (the table's)."""
+    decimals = 3 if metric == "gap_db" and 0 < abs(value) < 0.1 else 2
+    if metric == "gap_db":
+        text = f"{value:+.0e}" if 0 < abs(value) < 0.001 else f"{value:+.{decimals}f}"
+    else:
+        text = f"{value:.2f}"
+    if ci is not None:
+        text += f" \u00b1 {(ci[1] - ci[0]) / 2:.{decimals}f}"
+    return text.replace("-", "\u2212")
+
+
+def _panel_slots(rows: list, metric: str) -> list:
+    """The panel's lines top to bottom: ``("family", name)`` headers and ``("row", row)`` entries,
+    grouped by family in FAMILIES order, best first within a family, failed runs last."""
+    slots = []
+    for family in FAMILIES:
+        members = [r for r in rows if family_of(r) == family]
+        if not members:
+            continue
+        members.sort(key=lambda r: (bool(r.get("error")), number(r.get(metric)) is None,
+                                    number(r.get(metric)) if number(r.get(metric)) is not None else 0.0))
+        slots.append(("family", family))
+        slots += [("row", r) for r in members]
+    return slots
+
+
+def _draw_panel(ax, env_id: str, rows: list) -> None:
+    """One id's horizontal bars (see :func:`leaderboard_chart_figure`)."""
     plt = pyplot()
-    rows = [r for r in rows if not r.get("error") and r.get("position_mse_db") is not None]
-    ids = list(dict.fromkeys(r["env_id"] for r in rows))
-    names = list(dict.fromkeys(r["entrant"] for r in rows))
-    fig, ax = plt.subplots(figsize=(max(9, 1.9 * len(ids)), 5.2))
-    width = 0.8 / max(len(names), 1)
-    cmap = plt.get_cmap("tab20")
-    for j, name in enumerate(names):
-        for i, env_id in enumerate(ids):
-            match = [r for r in rows if r["env_id"] == env_id and r["entrant"] == name]
-            if not match:
-                continue
-            r = match[0]
-            ax.bar(i + (j - len(names) / 2 + 0.5) * width, r["position_mse_db"], width, color=cmap(j % 20),
-                   hatch="//" if r.get("privileged") else None, edgecolor="white",
-                   label=name if i == next(k for k, e in enumerate(ids) if any(
-                       q["env_id"] == e and q["entrant"] == name for q in rows)) else None)
-    ax.set_xticks(range(len(ids)))
-    ax.set_xticklabels([e.replace("-v0", "").replace("Ship", "").replace("RandomSea", "\nRandomSea").replace("Irregular", "\nIrregular")
-                        for e in ids], fontsize=9)
-    ax.axhline(0, color="black", lw=0.6)
-    ax.set_ylabel("position MSE (dB, lower is better)")
-    ax.set_title("ship-gym leaderboard (hatched: privileged, reads the true sea)")
-    ax.grid(axis="y", alpha=0.3)
-    ax.legend(fontsize=7, ncol=2, loc="upper left", bbox_to_anchor=(1.0, 1.0))
-    fig.tight_layout()
-    return _save(fig, path)
+    metric = _panel_metric(rows)
+    slots = _panel_slots(rows, metric)
+    y, ys, labels, label_colors = 0.0, [], [], []
+    positions = []
+    for kind, item in slots:
+        if kind == "family":
+            if positions:
+                y += 0.35
+                ax.axhline(y - 0.5 - 0.175, color="#999999", lw=0.6, ls=(0, (4, 3)))
+            positions.append(("family", item, y))
+            y += 0.85
+        else:
+            positions.append(("row", item, y))
+            y += 1.0
+    # the shades: distinct within the panel, darker for the better entrants of a family
+    colors = {}
+    for family in FAMILIES:
+        members = [item for kind, item, _ in positions if kind == "row" and family_of(item) == family
+                   and not item.get("error") and number(item.get(metric)) is not None]
+        if members:
+            cmap = plt.get_cmap(_FAMILY_CMAPS[family])
+            shades = np.linspace(0.85, 0.4, len(members)) if len(members) > 1 else [0.7]
+            for member, shade in zip(members, shades):
+                colors[id(member)] = cmap(float(shade))
+    values = [number(item.get(metric)) for kind, item, _ in positions if kind == "row"]
+    values = [v for v in values if v is not None]
+    his = []
+    for kind, item, pos in positions:
+        if kind == "family":
+            ax.text(0.995, pos - 0.05, FAMILY_LABELS[item],
+                    transform=ax.get_yaxis_transform(), ha="right", va="center", fontsize=7.5,
+                    style="italic", color=plt.get_cmap(_FAMILY_CMAPS[item])(0.75))
+            continue
+        row = item
+        ys.append(pos)
+        labels.append(_short_label(row.get("entrant", "?"), env_id))
+        value = number(row.get(metric))
+        if row.get("error") or value is None:
+            text = ("error: " + first_line(row.get("error"), 70)) if row.get("error") else "n/a"
+            label_colors.append("#b00000" if row.get("error") else "#666666")
+            ax.annotate(text.replace("$", r"\$"), (0.005, pos), xycoords=ax.get_yaxis_transform(),
+                        ha="left", va="center", fontsize=7, color=label_colors[-1], style="italic")
+            continue
+        label_colors.append("black")
+        ci = interval(row, metric)
+        xerr = None
+        if ci is not None:
+            xerr = [[max(value - ci[0], 0.0)], [max(ci[1] - value, 0.0)]]
+        ax.barh(pos, value, height=0.78, color=colors[id(row)], edgecolor="white", lw=0.5,
+                hatch="///" if family_of(row) == "privileged" else None,
+                xerr=xerr, error_kw={"elinewidth": 0.9, "capsize": 2, "ecolor": "#333333"})
+        end = value if ci is None else (ci[1] if value >= 0 else ci[0])
+        his += [end] if ci is None else list(ci)
+        text = _value_text(value, metric, ci)
+        if metric == "gap_db" and row.get("entrant") == ORACLE and value == 0:
+            text = "0  oracle"
+        ax.annotate(text, (end, pos), xytext=(3 if value >= 0 else -3, 0), textcoords="offset points",
+                    ha="left" if value >= 0 else "right", va="center", fontsize=7)
+    ax.set_yticks(ys)
+    ax.set_yticklabels(labels, fontsize=8)
+    for tick, color in zip(ax.get_yticklabels(), label_colors):
+        tick.set_color(color)
+    ax.set_ylim(y - 0.4, -0.6)
+    ax.tick_params(axis="y", length=0)
+    ax.tick_params(axis="x", labelsize=7.5)
+    lo = min([0.0] + values + his)
+    hi = max([0.0] + values + his)
+    if metric == "gap_db":
+        ax.set_xscale("symlog", linthresh=_GAP_LINTHRESH, linscale=0.6)
+        top = max(hi, 1.0) * 5.0
+        bottom = 0.0 if lo >= 0 else lo * 5.0
+        ax.set_xlim(bottom, top)
+        ticks = [t for t in (-10, -1, -0.1, -0.01, 0, 0.01, 0.1, 1, 10, 100) if bottom <= t <= top]
+        ax.xaxis.set_major_locator(plt.FixedLocator(ticks))
+        ax.xaxis.set_minor_locator(plt.NullLocator())
+        ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda v, _: f"{v:g}".replace("-", "\u2212")))
+        ax.set_xlabel("gap to the oracle (dB, symlog axis)", fontsize=8)
+        oracle = [r for r in rows if r.get("entrant") == ORACLE and not r.get("error") and number(r.get("position_mse_db")) is not None]
+        where = f"; oracle {number(oracle[0]['position_mse_db']):.2f} dB".replace("-", "\u2212") if oracle else ""
+        ax.set_title(f"{env_id}: gap to the oracle{where}", fontsize=9.5, loc="left")
+    else:
+        span = max(hi - lo, 1.0)
+        ax.set_xlim(lo - (0.3 * span if lo < 0 else 0.02 * span), hi + (0.3 * span if hi > 0 else 0.15 * span))
+        ax.set_xlabel("position MSE (dB)", fontsize=8)
+        ax.set_title(f"{env_id}: position MSE (no oracle)", fontsize=9.5, loc="left")
+    ax.axvline(0, color="black", lw=0.7)
+    ax.grid(axis="x", alpha=0.3)
+    ax.set_axisbelow(True)
+    for side in ("top", "right"):
+        ax.spines[side].set_visible(False)
+
+
+def leaderboard_chart_figure(rows: list):
+    """The leaderboard chart as a matplotlib figure (the caller closes it): one panel per id, the
+    entrants grouped by family (FAMILIES order, separated, best first within a family) in shades
+    of their family's colour that never repeat within a panel, each bar labelled with its value.
+    Ship ids show the gap to the oracle on a symlog axis (0.02 dB and 20 dB both readable); the ids
+    without an oracle (buoy) get their own panels, on a row of their own, showing the position MSE.
+    Failed runs are listed as "error"; privileged runs are hatched. Intervals (``gap_db_ci``,
+    ``position_mse_db_ci``), when the rows have them, are drawn as error bars."""
+    plt = pyplot()
+    rows = [r for r in rows if r.get("env_id") is not None]
+    ids = ids_in_order(rows) if rows else []
+    by_id = {env_id: [r for r in rows if r["env_id"] == env_id] for env_id in ids}
+    if not ids:
+        fig, ax = plt.subplots(figsize=(6, 2))
+        ax.axis("off")
+        ax.text(0.5, 0.5, "no leaderboard rows", ha="center", va="center")
+        return fig
+    ncols = 1 if len(ids) == 1 else 2
+    gap_ids = [i for i in ids if _panel_metric(by_id[i]) == "gap_db"]
+    other_ids = [i for i in ids if i not in gap_ids]
+    layout = [gap_ids[k: k + ncols] for k in range(0, len(gap_ids), ncols)]
+    layout += [other_ids[k: k + ncols] for k in range(0, len(other_ids), ncols)]
+
+    def lines(env_id):
+        slots = _panel_slots(by_id[env_id], _panel_metric(by_id[env_id]))
+        return sum(1.0 if kind == "row" else 1.2 for kind, _ in slots)
+
+    heights = [max(lines(i) for i in line) + 2.5 for line in layout]
+    fig_height = 0.155 * sum(heights) + 0.9
+    fig = plt.figure(figsize=(14, fig_height), layout="constrained")
+    fig.get_layout_engine().set(h_pad=0.06, w_pad=0.08, hspace=0.02, wspace=0.03)
+    grid = fig.add_gridspec(len(layout), ncols, height_ratios=heights)
+    for r, line in enumerate(layout):
+        for c, env_id in enumerate(line):
+            ax = fig.add_subplot(grid[r, c])
+            ax.set_gid(env_id)
+            _draw_panel(ax, env_id, by_id[env_id])
+    present = [f for f in FAMILIES if any(family_of(r) == f for r in rows)]
+    from matplotlib.patches import Patch
+
+    handles = [Patch(facecolor=plt.get_cmap(_FAMILY_CMAPS[f])(0.65), edgecolor="white",
+                     hatch="///" if f == "privileged" else None,
+                     label=FAMILY_LABELS[f] + (" (reads the true sea)" if f == "privileged" else "")) for f in present]
+    fig.suptitle("ship-gym leaderboard (lower is better)", fontsize=12, x=0.01, ha="left")
+    fig.legend(handles=handles, loc="outside upper right", ncol=len(handles), fontsize=8, frameon=False)
+    return fig
+
+
+def leaderboard_chart(rows: list, path: str) -> str:
+    """Save :func:`leaderboard_chart_figure` of ``rows`` as a PNG at ``path``; returns ``path``."""
+    return _save(leaderboard_chart_figure(rows), path)
 
 
 def _best_agent(rows, env_id):

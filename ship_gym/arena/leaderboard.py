@@ -96,7 +96,7 @@ def run_leaderboard(
         bar = tqdm(jobs, desc="leaderboard", unit="run", disable=not progress)
         for env_id, entrant in bar:
             bar.set_postfix_str(f"{env_id} {entrant.name}")
-            row = {"env_id": env_id, "entrant": entrant.name, "kind": entrant.kind}
+            row = {"env_id": env_id, "entrant": entrant.name, "kind": entrant.kind, "family": entrant.family}
             start = time.perf_counter()
             try:
                 result = evaluate(entrant, env_id, episodes=episodes, seed=seed, oracle=False,
@@ -109,6 +109,8 @@ def run_leaderboard(
                     oracles[env_id] = score_gap(result, result)
                 row.update(result.summary())
                 row["error"] = ""
+                if row.get("privileged"):
+                    row["family"] = "privileged"
                 if results is not None:
                     results[(env_id, entrant.name)] = result
             row["seconds"] = time.perf_counter() - start
@@ -145,16 +147,31 @@ def _fmt(key, value) -> str:
     return str(value)
 
 
+def _mse(row: dict) -> float:
+    """The row's position MSE for sorting: missing, null or NaN last (a table read back from JSON
+    holds ``"inf"`` for an infinity)."""
+    try:
+        value = float(row.get("position_mse_db"))
+    except (TypeError, ValueError):
+        return math.inf
+    return math.inf if math.isnan(value) else value
+
+
 def ranked(rows: list[dict]) -> list[dict]:
     """Rows by id, then by position MSE (error rows last)."""
     order = {env_id: i for i, env_id in enumerate(dict.fromkeys(r["env_id"] for r in rows))}
-    return sorted(rows, key=lambda r: (order[r["env_id"]], bool(r.get("error")), r.get("position_mse_db", math.inf)))
+    return sorted(rows, key=lambda r: (order[r["env_id"]], bool(r.get("error")), _mse(r)))
+
+
+def markdown_cell(text: str) -> str:
+    """``text`` as one table cell: one line, ``|`` escaped (entrant labels and errors are the user's)."""
+    return " ".join(str(text).split()).replace("\\", "\\\\").replace("|", "\\|")
 
 
 def to_markdown(rows: list[dict]) -> str:
     lines = ["| " + " | ".join(h for _, h in COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     for r in ranked(rows):
-        lines.append("| " + " | ".join(_fmt(k, r.get(k)) for k, _ in COLUMNS) + " |")
+        lines.append("| " + " | ".join(markdown_cell(_fmt(k, r.get(k))) for k, _ in COLUMNS) + " |")
     return "\n".join(lines) + "\n"
 
 

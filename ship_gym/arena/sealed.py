@@ -87,9 +87,11 @@ def build_estimator(obj, task):
 def checkpoint_stem(target: str) -> str | None:
     """The checkpoint stem that ``target`` names (``NAME.pt``, ``NAME.json`` or ``NAME`` beside its
     ``NAME.json``), or None when it names no checkpoint."""
-    stem = target[: -len(".pt")] if target.endswith(".pt") else target[: -len(".json")] if target.endswith(".json") else target
-    if target.endswith((".pt", ".json")) or os.path.isfile(stem + ".json"):
-        return stem
+    from agents.config import checkpoint_files, checkpoint_stem as stem_of
+
+    stem = stem_of(target)
+    if target.endswith((".pt", ".json")) or checkpoint_files(stem)[1].is_file():
+        return str(stem)
     return None
 
 

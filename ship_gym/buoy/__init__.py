@@ -13,7 +13,18 @@ about the centre of gravity.
 
 from .geometry import PRESETS, Body, Cylinder, Frustum, Toroid, discus, load_body, preset, spar
 from .hydrostatics import Hydrostatics, hydrostatics
-from .analysis import BuoyAnalysis, analyze, probable_amplitudes
+
+_ANALYSIS = ("BuoyAnalysis", "analyze", "probable_amplitudes")
+
+
+def __getattr__(name: str):
+    # the analysis pulls in scipy: imported when first used, so that registering the ids stays light
+    if name in _ANALYSIS:
+        from . import analysis
+
+        return getattr(analysis, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "PRESETS",

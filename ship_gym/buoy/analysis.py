@@ -3,9 +3,14 @@
 Equations of motion about the CG, per frequency (``x = Re{xi e^{i w t}}``, per metre of wave
 amplitude, waves travelling toward +x):
 
-    [-w^2 (M + A(w)) + i w (B(w) + B_v) + C] xi(w) = X(w)
+    [-w^2 (M + A(w)) + i w (B(w) + B_v) + C] xi(w) = X(w) + B_v U(w)
 
-solved as one 6x6 system (surge-pitch coupled, heave alone, yaw unforced). For waves travelling
+solved as one 6x6 system (surge-pitch coupled, heave alone, yaw unforced). ``B_v U`` is the fluid
+part of the surge/sway viscous damping, which acts on the velocity relative to the water
+(``U = (U_1, 0, ..., 0)``, the mean particle velocity over the immersed volume:
+:func:`ship_gym.buoy.hydrodynamics.viscous_excitation`). Long-wave limits (``w -> 0``, with
+``k = w^2 / g``): surge ``-> -i`` (the particle displacement), heave ``-> 1``, pitch ``-> i k``
+(the surface normal: pitch ``= -d eta / dx``). For waves travelling
 toward heading ``beta`` (from +x toward +y), axial symmetry turns the in-line response
 ``(xi_1, xi_3, xi_5)`` into
 
@@ -33,11 +38,27 @@ frequency)``). Beyond ``4 w_p`` a Pierson-Moskowitz tail holds 0.5 % of ``m_0``,
 follower's ``m_4`` grows with ``ln w_c`` and its ``m_6`` with ``w_c^2``, so the jerk (and
 acceleration) figures are only meaningful with the cutoff they were computed at, which every
 result states. Give ``cutoff`` to match the bandwidth of the sensor or the requirement.
+
+**Validity range** (:func:`analyze` refuses anything outside it with a ``ValueError`` naming the
+input and the range, before any coefficient is computed):
+
+* ``0 < Hs <= 30 m`` and the sea steepness ``2 pi Hs / (g Tp^2) <= 1/15`` (steeper seas break:
+  DNV-RP-C205 3.5.5.4); ``1 s <= Tp <= 30 s``; JONSWAP ``1 <= gamma <= 10``;
+* analysis frequencies ``0.01 rad/s <= w <= w_max = sqrt(2.5 g / R_eq)``, i.e. ``k R_eq <= 2.5``,
+  the range the closed form's heave added mass was fitted over (``R_eq`` the radius of the largest
+  immersed section); the Capytaine source is held to the same range, over which its default panel
+  size (``<= R/5``) puts at least 12 panels in a wavelength ``2 pi / k >= 2.5 R_eq``;
+* ``10 <= n_frequencies <= 10 000``; cos-2s exponent ``0 < s <= 1000`` (the 721-point direction
+  grid resolves the spreading's width ``~ 2 / sqrt(s)`` up to there); ``|heading| <= 2 pi``;
+* ``T_z <= duration <= 1000 h``: the most probable maximum ``sqrt(2 m ln N)`` needs ``N >= 1``
+  zero crossings, so the duration may not be shorter than the longest zero-crossing period ``T_z``
+  of the analysed quantities (a stationary sea state lasts hours, hence the upper bound).
 """
 
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -46,11 +67,14 @@ from scipy.special import gammaln
 from ..waves import GRAVITY, jonswap
 from .geometry import DOF_NAMES, Body
 from .hydrodynamics import (
+    FIT_KR_MAX,
     HydroCoefficients,
     closed_form,
+    closed_form_max_frequency,
     coefficients,
     natural_frequencies,
     viscous_damping_matrix,
+    viscous_excitation,
 )
 from .hydrostatics import hydrostatics
 
@@ -61,6 +85,16 @@ DEFAULT_DURATION = 3 * 3600.0
 HIGHEST_TENTH = 2.55
 BROAD_GRID = np.linspace(0.05, 8.0, 400)
 """Frequencies (rad/s) on which natural frequencies and viscous damping are found, whatever the analysis grid."""
+
+# validity range of an analysis (module docstring)
+HS_MAX = 30.0  # m
+STEEPNESS_MAX = 1 / 15  # 2 pi Hs / (g Tp^2)
+TP_RANGE = (1.0, 30.0)  # s
+OMEGA_MIN = 0.01  # rad/s; the upper end is the body's closed_form_max_frequency
+N_FREQUENCIES_RANGE = (10, 10_000)
+SPREAD_MAX = 1000.0
+DURATION_MAX = 1000 * 3600.0  # s
+HEADING_MAX = 2 * math.pi  # rad
 
 QUANTITIES = {
     "translation": ("displacement", "velocity", "acceleration", "jerk"),
@@ -89,8 +123,8 @@ def spreading_factors(heading: float, spread: float | None, n: int = 721) -> tup
     if spread is None:
         return math.cos(heading) ** 2, math.sin(heading) ** 2
     s = float(spread)
-    if not (math.isfinite(s) and s > 0):
-        raise ValueError(f"cos-2s spreading exponent s must be positive, got {spread!r}")
+    if not (math.isfinite(s) and 0 < s <= SPREAD_MAX):
+        raise ValueError(f"cos-2s spreading exponent s must lie in (0, {SPREAD_MAX:g}], got {spread!r}")
     theta = np.linspace(-np.pi, np.pi, n)
     d = spreading_function(theta, s)
     c2 = float(np.trapezoid(d * np.cos(theta + heading) ** 2, theta))
@@ -154,24 +188,38 @@ def check_spectrum(omega, spectrum, what: str = "spectrum") -> tuple[np.ndarray,
     return w, s
 
 
+def zero_crossing_period(m, m_next):
+    """``T_z = 2 pi sqrt(m / m_next)`` (batched), nan where either moment is not positive (a DOF that never moves)."""
+    m, m_next = np.asarray(m, dtype=float), np.asarray(m_next, dtype=float)
+    moving = (m > 0) & (m_next > 0)
+    return np.where(moving, 2 * np.pi * np.sqrt(np.where(moving, m, 1.0) / np.where(moving, m_next, 1.0)), np.nan)
+
+
 def probable_amplitudes(m: float, m_next: float, duration: float = DEFAULT_DURATION) -> dict:
-    """Rayleigh amplitude statistics of a process with moment ``m`` and next even moment ``m_next``."""
+    """Rayleigh amplitude statistics of a process with moment ``m`` and next even moment ``m_next``.
+
+    Raises ``ValueError`` when ``duration < T_z``: fewer than one zero crossing has no most
+    probable maximum (``ln N < 0``), and clamping it to 0 would report a maximum below the RMS.
+    """
     rms = math.sqrt(max(m, 0.0))
-    if m > 0 and m_next > 0:
-        tz = 2 * math.pi * math.sqrt(m / m_next)
-        n = duration / tz
-        mpm = math.sqrt(2 * m * max(math.log(n), 0.0))
+    tz = float(zero_crossing_period(m, m_next))
+    if math.isfinite(tz):
+        if not duration >= tz:
+            raise ValueError(f"duration {duration:.4g} s is shorter than the zero-crossing period T_z = {tz:.4g} s")
+        mpm = math.sqrt(2 * m * math.log(duration / tz))
     else:
-        tz, mpm = float("nan"), 0.0
+        mpm = 0.0
     return {"rms": rms, "significant": 2 * rms, "highest_tenth": HIGHEST_TENTH * rms, "most_probable_max": mpm, "tz": tz}
 
 
 def solve_raos(body: Body, coeffs: HydroCoefficients, bv: np.ndarray, g: float = GRAVITY) -> np.ndarray:
-    """In-line 6-DOF RAOs ``(n, 6)`` complex (heading 0): the 6x6 solve of the module docstring."""
+    """In-line 6-DOF RAOs ``(n, 6)`` complex (heading 0): the 6x6 solve of the module docstring,
+    with the relative-velocity viscous damping's fluid part ``B_v U`` on the right-hand side."""
     w = coeffs.omega[:, None, None]
     hs = hydrostatics(body, g)
     Z = -(w**2) * (body.mass_matrix() + coeffs.added_mass) + 1j * w * (coeffs.radiation_damping + bv) + hs.stiffness
-    return np.linalg.solve(Z, coeffs.excitation[:, :, None].astype(complex))[:, :, 0]
+    X = coeffs.excitation + viscous_excitation(body, coeffs.omega, bv, g)
+    return np.linalg.solve(Z, X[:, :, None])[:, :, 0]
 
 
 def directional_raos(inline: np.ndarray, heading) -> np.ndarray:
@@ -292,9 +340,37 @@ def analysis_grid(wp: float, cutoff: float | None = None, n: int = N_FREQUENCIES
     lo = LOW_FACTOR * wp
     if not (math.isfinite(cutoff) and cutoff > lo):
         raise ValueError(f"cutoff {cutoff!r} rad/s must exceed the lowest analysed frequency {lo:.4g} rad/s")
-    if n < 10:
-        raise ValueError(f"need at least 10 frequencies, got {n}")
+    n_lo, n_hi = N_FREQUENCIES_RANGE
+    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or not n_lo <= n <= n_hi:
+        raise ValueError(f"number of frequencies must be an integer in [{n_lo}, {n_hi}], got {n!r}")
     return np.linspace(lo, cutoff, n), cutoff
+
+
+def check_frequency_range(body: Body, omega, g: float = GRAVITY) -> None:
+    """Refuse an analysis grid outside ``[OMEGA_MIN, closed_form_max_frequency(body)]`` (module docstring)."""
+    w_max = closed_form_max_frequency(body, g)
+    if omega[0] < OMEGA_MIN:
+        raise ValueError(
+            f"lowest analysed frequency {omega[0]:.4g} rad/s (0.2 w_p) is below {OMEGA_MIN:g} rad/s: the spectrum peaks too low"
+        )
+    if omega[-1] > w_max:
+        raise ValueError(
+            f"cutoff {omega[-1]:.4g} rad/s exceeds {w_max:.4g} rad/s, the top of the validity range "
+            f"k R_eq <= {FIT_KR_MAX:g} of body {body.name!r}: give a lower cutoff or a longer peak period"
+        )
+
+
+def check_sea_state(hs, tp, g: float = GRAVITY) -> None:
+    """Refuse ``hs``, ``tp`` outside the validity range (module docstring)."""
+    if isinstance(hs, bool) or not isinstance(hs, numbers.Real) or not 0 < hs <= HS_MAX:  # NaN fails too
+        raise ValueError(f"significant wave height hs must lie in (0, {HS_MAX:g}] m, got {hs!r}")
+    if isinstance(tp, bool) or not isinstance(tp, numbers.Real) or not TP_RANGE[0] <= tp <= TP_RANGE[1]:
+        raise ValueError(f"peak period tp must lie in [{TP_RANGE[0]:g}, {TP_RANGE[1]:g}] s, got {tp!r}")
+    steepness = 2 * math.pi * hs / (g * tp**2)
+    if steepness > STEEPNESS_MAX:
+        raise ValueError(
+            f"sea steepness 2 pi hs / (g tp^2) = {steepness:.3g} (hs {hs:g} m, tp {tp:g} s) exceeds 1/15: such a sea breaks"
+        )
 
 
 def motion_coefficients(body: Body, omega, source: str = "closed-form", g: float = GRAVITY, bem_frequencies: int | None = 40, **bem):
@@ -342,10 +418,12 @@ def analyze(
     JONSWAP with ``gamma``) or by a tabulated ``spectrum = (omega, S)``; ``heading`` in rad (waves
     travelling toward it), ``spread`` the cos-2s exponent (None: long-crested), ``duration`` (s)
     for the most probable maxima."""
-    if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration must be positive, got {duration!r}")
-    if not math.isfinite(heading):
-        raise ValueError(f"heading must be finite, got {heading!r}")
+    if not 0 < duration <= DURATION_MAX:  # also refuses NaN
+        raise ValueError(f"duration must lie in (0, {DURATION_MAX:g}] s, got {duration!r}")
+    if not abs(heading) <= HEADING_MAX:
+        raise ValueError(f"heading must lie in [-2 pi, 2 pi] rad, got {heading!r}")
+    if spread is not None:
+        spreading_factors(heading, spread)  # validates s before any work
     if spectrum is not None:
         if hs is not None or tp is not None:
             raise ValueError("give either hs/tp or a spectrum, not both")
@@ -357,8 +435,9 @@ def analyze(
     else:
         if hs is None or tp is None:
             raise ValueError("give hs and tp (or a spectrum)")
+        check_sea_state(hs, tp, g)
         gam = 1.0 if gamma is None else float(gamma)
-        S_fn = lambda w: jonswap(w, hs, tp, gam)  # noqa: E731 - validates hs, tp, gamma
+        S_fn = lambda w: jonswap(w, hs, tp, gam)  # noqa: E731 - validates gamma
         S_fn(np.array([1.0]))
         wp = 2 * math.pi / tp
         omega, cutoff = analysis_grid(wp, cutoff, n_frequencies)
@@ -366,6 +445,7 @@ def analyze(
         kind = "Pierson-Moskowitz" if gam == 1.0 else f"JONSWAP gamma={gam:g}"
         sea = {"kind": kind, "hs": hs, "tp": tp, "gamma": gam, "description": f"{kind} Hs={hs:g} m Tp={tp:g} s"}
 
+    check_frequency_range(body, omega, g)
     hs_dict = hydrostatics(body, g).to_dict()
     coeffs, bv, wn = motion_coefficients(body, omega, source, g, **bem)
     inline = solve_raos(body, coeffs, bv, g)
@@ -373,6 +453,15 @@ def analyze(
     c2, s2 = spreading_factors(heading, spread)
     resp = response_spectra(inline, S, c2, s2)
     moments = spectral_moments(omega, resp)  # (6, 5)
+    # every quantity's maximum needs duration >= T_z; name the longest T_z (displacement/angle, usually)
+    tz = zero_crossing_period(moments[:, :-1], moments[:, 1:])  # (6, 4): per DOF, per quantity
+    if np.any(tz > duration):
+        j, q = np.unravel_index(np.nanargmax(tz), tz.shape)
+        quantity = QUANTITIES["rotation" if j >= 3 else "translation"][q]
+        raise ValueError(
+            f"duration {duration:.4g} s is shorter than the zero-crossing period T_z = {tz[j, q]:.4g} s of the "
+            f"{DOF_NAMES[j]} {quantity}: the most probable maximum needs at least one zero crossing"
+        )
 
     amplitudes = {}
     for j, dof in enumerate(DOF_NAMES):

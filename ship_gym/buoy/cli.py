@@ -4,7 +4,10 @@
     python -m ship_gym.buoy.cli analyze --body my_buoy.toml --spectrum-file measured.txt --units hz
 
 prints the table of probable amplitudes and writes ``<out>/<name>_analysis.json``,
-``<name>_rao.png`` and ``<name>_response_spectra.png`` (each written to a temporary file, then renamed).
+``<name>_rao.png`` and ``<name>_response_spectra.png`` (all rendered in memory first, then each
+written to a temporary file and renamed). Bad input — anything outside the validity range of
+:mod:`ship_gym.buoy.analysis` — prints one line ``ship-gym buoy analyze: error: ...`` and exits
+with status 2 through either entry point, before anything is written.
 """
 
 from __future__ import annotations
@@ -19,25 +22,49 @@ import numpy as np
 
 from ship_gym.io import atomic_write, json_value
 
+# The validity range of ship_gym.buoy.analysis, written out for --help: importing the analysis (scipy)
+# to build the parser would make every ``ship-gym --help`` slow. tests/test_buoy_cli.py checks these
+# texts against the analysis's constants.
+RANGE_HELP = {
+    "hs": "0 < Hs <= 30, sea steepness 2 pi Hs / (g Tp^2) <= 1/15",
+    "tp": "1 <= Tp <= 30",
+    "gamma": "1 <= gamma <= 10",
+    "heading": "|heading| <= 360",
+    "spread": "0 < s <= 1000",
+    "duration": "from the longest zero-crossing period T_z up to 1000 h",
+    "cutoff": "the analysis frequencies 0.2 w_p .. cutoff must lie in [0.01, sqrt(2.5 g / R_eq)] rad/s "
+              "(k R_eq <= 2.5, R_eq the radius of the largest immersed section)",
+    "frequencies": "10 to 10000",
+}
+HEADING_MAX_DEG = 360.0
+
 
 def add_buoy_parser(subparsers) -> argparse.ArgumentParser:
     """Add the ``buoy`` command (with its ``analyze`` subcommand) to an argparse subparsers object."""
     buoy = subparsers.add_parser("buoy", help="six-DOF buoy design and analysis")
     sub = buoy.add_subparsers(dest="buoy_command", required=True)
-    p = sub.add_parser("analyze", help="RAOs, response spectra and probable amplitudes of a buoy in a sea state")
+    p = sub.add_parser(
+        "analyze",
+        help="RAOs, response spectra and probable amplitudes of a buoy in a sea state",
+        description="RAOs, response spectra and probable amplitudes of a buoy in a sea state. Inputs outside "
+        "the validity range (given with each option) are refused with a one-line error, exit status 2.",
+    )
     body = p.add_mutually_exclusive_group(required=True)
     body.add_argument("--preset", help="spar-10m, spar-27m or toroid-2m")
     body.add_argument("--body", help="body description file (.toml or .json)")
-    p.add_argument("--hs", type=float, help="significant wave height, m")
-    p.add_argument("--tp", type=float, help="peak period, s")
-    p.add_argument("--gamma", type=float, default=None, help="JONSWAP peak enhancement (omit or 1: Pierson-Moskowitz)")
+    p.add_argument("--hs", type=float, help=f"significant wave height, m: {RANGE_HELP['hs']}")
+    p.add_argument("--tp", type=float, help=f"peak period, s: {RANGE_HELP['tp']}")
+    p.add_argument("--gamma", type=float, default=None,
+                   help=f"JONSWAP peak enhancement, {RANGE_HELP['gamma']} (omit or 1: Pierson-Moskowitz)")
     p.add_argument("--spectrum-file", help="measured spectrum: two columns, frequency and density")
     p.add_argument("--units", choices=("rad", "hz"), default="rad", help="spectrum file columns: omega [rad/s], S [m^2 s/rad] (rad) or f [Hz], S [m^2/Hz] (hz)")
-    p.add_argument("--heading", type=float, default=0.0, help="direction the waves travel toward, deg from the buoy x axis")
-    p.add_argument("--spread", type=float, default=None, help="cos-2s spreading exponent s (omit: long-crested)")
-    p.add_argument("--duration", type=float, default=3.0, help="duration for the most probable maxima, hours")
-    p.add_argument("--cutoff", type=float, default=None, help="high-frequency cutoff, rad/s (default 4 w_p)")
-    p.add_argument("--frequencies", type=int, default=200, help="number of analysis frequencies")
+    p.add_argument("--heading", type=float, default=0.0,
+                   help=f"direction the waves travel toward, deg from the buoy x axis, {RANGE_HELP['heading']}")
+    p.add_argument("--spread", type=float, default=None, help=f"cos-2s spreading exponent, {RANGE_HELP['spread']} (omit: long-crested)")
+    p.add_argument("--duration", type=float, default=3.0,
+                   help=f"duration for the most probable maxima, hours: {RANGE_HELP['duration']}")
+    p.add_argument("--cutoff", type=float, default=None, help=f"high-frequency cutoff, rad/s (default 4 w_p); {RANGE_HELP['cutoff']}")
+    p.add_argument("--frequencies", type=int, default=200, help=f"number of analysis frequencies, {RANGE_HELP['frequencies']}")
     p.add_argument("--source", choices=("closed-form", "capytaine"), default="closed-form", help="hydrodynamic coefficients")
     p.add_argument("--out", default=".", help="output directory")
     p.add_argument("--no-plots", action="store_true", help="write the JSON only")
@@ -45,8 +72,10 @@ def add_buoy_parser(subparsers) -> argparse.ArgumentParser:
     return buoy
 
 
-def write_plots(result, out_dir: str, stem: str) -> list[str]:
-    """RAO and response-spectrum figures (matplotlib Agg)."""
+def render_plots(result, stem: str) -> dict:
+    """RAO and response-spectrum figures (matplotlib Agg) as ``{file name: PNG bytes}``."""
+    import io
+
     import matplotlib
 
     matplotlib.use("Agg")
@@ -54,7 +83,7 @@ def write_plots(result, out_dir: str, stem: str) -> list[str]:
 
     from .geometry import DOF_NAMES
 
-    def two_panels(values, rotation_scale, ylabels, xlabel, title, path, waves=None):
+    def two_panels(values, rotation_scale, ylabels, xlabel, title, waves=None):
         """Translations on top, rotations (scaled to degrees) below; DOFs that never move are left out."""
         fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
         if waves is not None:
@@ -70,27 +99,43 @@ def write_plots(result, out_dir: str, stem: str) -> list[str]:
         axes[1].set_xlabel(xlabel)
         axes[0].set_title(title)
         fig.tight_layout()
-        atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110))
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110)
         plt.close(fig)
-        return path
+        return buf.getvalue()
 
-    return [
-        two_panels(np.abs(result.rao), math.degrees(1), ("translation RAO (m/m)", "rotation RAO (deg/m)"),
-                   "wave frequency (rad/s)",
-                   f"{result.body.name}: RAOs at heading {math.degrees(result.heading):.0f} deg ({result.source})",
-                   os.path.join(out_dir, f"{stem}_rao.png")),
-        two_panels(result.response_spectra, math.degrees(1) ** 2, ("S (m^2 s/rad)", "S (deg^2 s/rad)"), "frequency (rad/s)",
-                   f"{result.body.name}: response spectra, {result.sea.get('description', '')}",
-                   os.path.join(out_dir, f"{stem}_response_spectra.png"), waves=result.wave_spectrum),
-    ]
+    return {
+        f"{stem}_rao.png": two_panels(
+            np.abs(result.rao), math.degrees(1), ("translation RAO (m/m)", "rotation RAO (deg/m)"), "wave frequency (rad/s)",
+            f"{result.body.name}: RAOs at heading {math.degrees(result.heading):.0f} deg ({result.source})"),
+        f"{stem}_response_spectra.png": two_panels(
+            result.response_spectra, math.degrees(1) ** 2, ("S (m^2 s/rad)", "S (deg^2 s/rad)"), "frequency (rad/s)",
+            f"{result.body.name}: response spectra, {result.sea.get('description', '')}", waves=result.wave_spectrum),
+    }
+
+
+def check_arguments(args) -> None:
+    """The CLI's own sizes, named by their flags and in the CLI's units (hours, degrees); the
+    analysis checks the sea state, frequencies and duration against the zero-crossing period."""
+    from .analysis import DURATION_MAX, N_FREQUENCIES_RANGE
+
+    lo, hi = N_FREQUENCIES_RANGE
+    if not lo <= args.frequencies <= hi:
+        raise ValueError(f"--frequencies must lie in [{lo}, {hi}], got {args.frequencies}")
+    if not 0 < args.duration <= DURATION_MAX / 3600:  # NaN fails too
+        raise ValueError(f"--duration must lie in (0, {DURATION_MAX / 3600:g}] hours, got {args.duration:g}")
+    if not abs(args.heading) <= HEADING_MAX_DEG:
+        raise ValueError(f"--heading must lie in [-{HEADING_MAX_DEG:g}, {HEADING_MAX_DEG:g}] deg, got {args.heading:g}")
 
 
 def run_analyze(args) -> int:
-    """Run ``buoy analyze``; bad input raises ``SystemExit`` with a one-line message."""
+    """Run ``buoy analyze``; bad input raises ``SystemExit`` with a one-line message (a string code,
+    which both :func:`main` and the ``ship-gym`` command turn into that line on stderr and exit 2)."""
     from .analysis import analyze, load_spectrum_file
     from .geometry import load_body, preset
 
     try:
+        check_arguments(args)
         body = preset(args.preset) if args.preset else load_body(args.body)
         spectrum = None
         if args.spectrum_file:
@@ -114,34 +159,50 @@ def run_analyze(args) -> int:
         )
     except (ValueError, ImportError) as exc:
         raise SystemExit(f"ship-gym buoy analyze: error: {exc}") from None
+    # everything is rendered before the first file is written: a failure leaves no partial set
+    stem = body.name.replace(os.sep, "_")
+    files = {f"{stem}_analysis.json": json.dumps(json_value(result.to_dict()), indent=1, allow_nan=False).encode()}
+    if not args.no_plots:
+        files.update(render_plots(result, stem))
     print(result.table())
     print("natural periods (s): " + ", ".join(f"{k} {v:.3f}" if v else f"{k} -" for k, v in result.natural_periods.items()))
+    written = [os.path.join(args.out, name) for name in files]
     try:
         os.makedirs(args.out, exist_ok=True)
+        for path, data in zip(written, files.values()):
+            atomic_write(path, data)
     except OSError as exc:
-        raise SystemExit(f"ship-gym buoy analyze: error: cannot create {args.out!r}: {exc.strerror}") from None
-    stem = body.name.replace(os.sep, "_")
-    path = os.path.join(args.out, f"{stem}_analysis.json")
-    payload = json.dumps(json_value(result.to_dict()), indent=1, allow_nan=False).encode()
-    atomic_write(path, payload)
-    written = [path]
-    if not args.no_plots:
-        written += write_plots(result, args.out, stem)
+        raise SystemExit(f"ship-gym buoy analyze: error: cannot write to {args.out!r}: {exc.strerror or exc}") from None
     print("wrote " + ", ".join(written))
     return 0
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse whose usage errors are one line, ``prog: error: ...``, exit status 2 (as ``ship-gym``'s)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m ship_gym.buoy.cli", description="six-DOF buoy design and analysis")
+    """``python -m ship_gym.buoy.cli``: the same parser and :func:`run_analyze` as ``ship-gym buoy``,
+    and the same error handling as :func:`ship_gym.cli.main`: a one-line ``...: error: ...`` on
+    stderr and status 2, for argparse's usage errors as for the analysis's."""
+    parser = _OneLineParser(prog="python -m ship_gym.buoy.cli", description="six-DOF buoy design and analysis")
     sub = parser.add_subparsers(dest="command", required=True)
-    buoy = add_buoy_parser(sub)
+    add_buoy_parser(sub)
     # allow both "python -m ship_gym.buoy.cli analyze ..." and "... buoy analyze ..."
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] != "buoy":
         argv = ["buoy"] + argv
     args = parser.parse_args(argv)
-    del buoy
-    return args.func(args)
+    try:
+        return int(args.func(args) or 0)
+    except SystemExit as exc:
+        if isinstance(exc.code, str):  # run_analyze's one-line error; without this Python would exit 1
+            print(exc.code, file=sys.stderr)
+            return 2
+        raise
 
 
 if __name__ == "__main__":

@@ -65,13 +65,14 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ..checks import check_actions, check_count, check_options, check_real, check_reals, check_reset_mask
 from ..task import DeclaresTask, TaskSpec
 from ..waves import jonswap
 from .analysis import motion_coefficients, solve_raos
 from .geometry import Body, body_from_dict, preset
+from .registration import MAX_EPISODE_STEPS
 from .timedomain import IMUModel, bins, component_coefficients, imu_clean, sample_spread_directions
 
-MAX_EPISODE_STEPS = 600
 NOISE_BLOCK = 256
 DISPLACEMENT_BOUND = 30.0
 OBS_BOUND = np.array([100.0, 100.0, 100.0, 20.0, 20.0, 20.0], dtype=np.float32)
@@ -128,16 +129,23 @@ def make_config(
         body = body_from_dict(body)
     elif not isinstance(body, Body):
         raise ValueError(f"body must be a preset name, a Body or a mapping, got {type(body).__name__}")
+    for name, value in (("dt", dt), ("gamma", gamma), ("accel_noise", accel_noise), ("accel_bias", accel_bias),
+                        ("gyro_noise", gyro_noise), ("gyro_bias", gyro_bias), ("horizon", horizon)):
+        check_real(name, value)
+    check_real("spread", spread, allow_none=True)
+    n_components = check_count("n_components", n_components)
+    for name, value in (("hs_range", hs_range), ("tp_range", tp_range), ("weights", weights)):
+        check_reals(name, value)
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be positive, got {dt!r}")
     for name, rng in (("hs_range", hs_range), ("tp_range", tp_range)):
+        if np.shape(rng) != (2,):
+            raise ValueError(f"{name} must be (low, high), got {rng!r}")
         lo, hi = (float(v) for v in rng)
         if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
             raise ValueError(f"{name} must be (low, high) with 0 < low <= high, got {rng!r}")
     if spread is not None and not (math.isfinite(spread) and spread > 0):
         raise ValueError(f"spread must be positive or None, got {spread!r}")
-    if int(n_components) < 1:
-        raise ValueError(f"n_components must be >= 1, got {n_components!r}")
     w = np.asarray(weights, dtype=float)
     if w.shape != (6,) or not np.all(np.isfinite(w)) or np.any(w < 0):
         raise ValueError(f"weights must be 6 non-negative numbers, got {weights!r}")
@@ -230,15 +238,6 @@ class _BuoyCore:
         return obs.astype(np.float32), state, future[:, 2]
 
 
-def _check_action(action, shape) -> np.ndarray:
-    a = np.asarray(action, dtype=float)
-    if a.shape != shape:
-        raise ValueError(f"action must have shape {shape}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError("action contains NaN or infinite values")
-    return a
-
-
 HEAVE = 2
 """Index of the heave in the six DOFs (surge, sway, heave, roll, pitch, yaw) and in ``info["state"]``."""
 
@@ -289,6 +288,7 @@ class _BuoyEnvBase(_BuoyTask, gym.Env):
         return info
 
     def reset(self, *, seed=None, options=None):
+        check_options(options, ())
         super().reset(seed=seed)
         self._core.rng = self.np_random
         self._core.reset(np.array([0]))
@@ -301,7 +301,7 @@ class _BuoyEnvBase(_BuoyTask, gym.Env):
             raise RuntimeError("call reset() before step()")
         core = self._core
         if self.predict:
-            a = _check_action(action, (1,))
+            a = check_actions(action, (1,))
             h = self.config.horizon_steps
             # As the ship ids: step t pays the prediction made at t - h against the heave at
             # observation t (the state this step's action answers), exactly h steps later.
@@ -311,7 +311,7 @@ class _BuoyEnvBase(_BuoyTask, gym.Env):
             core.k += 1
             obs, state, future = core.observe()
         else:
-            a = _check_action(action, (6,))
+            a = check_actions(action, (6,))
             reward = -float(np.sum(self._weights * (a - self._state[0, :6]) ** 2))
             core.k += 1
             obs, state, future = core.observe()
@@ -336,12 +336,8 @@ class _BuoyVectorEnvBase(_BuoyTask, VectorEnv):
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = MAX_EPISODE_STEPS, render_mode=None, **kwargs):
         if render_mode is not None:
             raise ValueError("buoy envs do not render")
-        if int(num_envs) < 1:
-            raise ValueError(f"num_envs must be >= 1, got {num_envs!r}")
-        if max_episode_steps is not None and int(max_episode_steps) < 1:
-            raise ValueError(f"max_episode_steps must be >= 1 or None, got {max_episode_steps!r}")
-        self.num_envs = int(num_envs)
-        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        self.num_envs = check_count("num_envs", num_envs)
+        self.max_episode_steps = check_count("max_episode_steps", max_episode_steps, allow_none=True)
         self.config = make_config(**kwargs)
         self._core = _BuoyCore(self.config, self.num_envs)
         self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, dtype=np.float32)
@@ -368,11 +364,14 @@ class _BuoyVectorEnvBase(_BuoyTask, VectorEnv):
     def reset(self, *, seed=None, options=None):
         if seed is not None and not isinstance(seed, (int, np.integer)):
             raise ValueError("the native buoy vector env takes one integer seed for all sub-environments")
+        mask = check_options(options, ("reset_mask",)).get("reset_mask")
+        if mask is not None:
+            mask = check_reset_mask(mask, self.num_envs)
         if seed is not None or self._np_random is None:
             self._np_random, self._np_random_seed = seeding.np_random(seed)
         self._core.rng = self._np_random
-        mask = None if not options else options.get("reset_mask")
-        idx = np.arange(self.num_envs) if mask is None else np.flatnonzero(np.asarray(mask, dtype=bool))
+        # A mask before the first reset starts every sub-env (as the ship vector env): none has an episode yet.
+        idx = np.arange(self.num_envs) if mask is None or self._state is None else np.flatnonzero(mask)
         self._core.reset(idx)
         self._autoreset[idx] = False
         obs, state, future = self._core.observe()
@@ -383,7 +382,7 @@ class _BuoyVectorEnvBase(_BuoyTask, VectorEnv):
         if self._state is None:
             raise RuntimeError("call reset() before step()")
         core, n = self._core, self.num_envs
-        a = _check_action(actions, (n,) + self.single_action_space.shape)
+        a = check_actions(actions, (n,) + self.single_action_space.shape)
         reset_now = self._autoreset.copy()
         live = ~reset_now
         rewards = np.zeros(n)

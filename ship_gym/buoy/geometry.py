@@ -38,24 +38,56 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 import os
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from scipy.optimize import brentq
 
 RHO_SEAWATER = 1025.0
 """Sea-water density used throughout, kg/m^3."""
 
 _NQ = 24  # Gauss-Legendre nodes per part
 
+LENGTH_RANGE = (1e-3, 1e3)
+"""Allowed lengths (m) of every size, draft, KG and radius of gyration: 1 mm to 1 km keeps every
+integral and matrix finite (a 1e-300 m radius divides by zero, a 1e200 m gyradius overflows)."""
+RHO_RANGE = (800.0, 1300.0)
+"""Allowed water density, kg/m^3 (any natural water, with margin)."""
+VISCOUS_DAMPING_MAX = 10.0
+"""Largest viscous damping entry (fraction of critical, or decay rate in 1/s)."""
 
-def _positive(name: str, value: float) -> float:
-    value = float(value)
-    if not (math.isfinite(value) and value > 0):
+
+def _number(name: str, value) -> float:
+    """``value`` as a finite float, or a ValueError naming ``name``. Refuses bools (TOML/JSON
+    ``true`` would otherwise read as 1.0, since ``bool`` is an ``int``), strings and other
+    non-numbers (``float("2")`` would accept a quoted number), NaN and infinities."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return v
+
+
+def _positive(name: str, value) -> float:
+    value = _number(name, value)
+    if not value > 0:
         raise ValueError(f"{name} must be positive and finite, got {value!r}")
     return value
+
+
+def _length(name: str, value, allow_zero: bool = False) -> float:
+    """A length (m): a positive number (or 0 with ``allow_zero``) no larger than 1 km and, unless
+    zero, no smaller than 1 mm (:data:`LENGTH_RANGE`)."""
+    v = _number(name, value)
+    lo, hi = LENGTH_RANGE
+    if v < 0 or (v == 0 and not allow_zero):
+        raise ValueError(f"{name} must be {'>= 0' if allow_zero else 'positive'}, got {value!r}")
+    if v > hi or (0 < v < lo and not allow_zero):
+        raise ValueError(f"{name} must lie in [{lo:g}, {hi:g}] m, got {value!r}")
+    return v
 
 
 def _gauss(lo: float, hi: float, n: int = _NQ) -> tuple[np.ndarray, np.ndarray]:
@@ -63,9 +95,8 @@ def _gauss(lo: float, hi: float, n: int = _NQ) -> tuple[np.ndarray, np.ndarray]:
     return 0.5 * (hi - lo) * x + 0.5 * (hi + lo), 0.5 * (hi - lo) * w
 
 
-def _check_bottom(bottom: float) -> None:
-    if not math.isfinite(bottom) or bottom < 0:
-        raise ValueError(f"part bottom must be >= 0 (height above the keel), got {bottom!r}")
+def _check_bottom(bottom) -> None:
+    _length("part bottom (height above the keel)", bottom, allow_zero=True)
 
 
 def _straight_nodes(part, lo: float, hi: float):
@@ -87,8 +118,8 @@ class Cylinder:
     bottom: float = 0.0
 
     def __post_init__(self):
-        _positive("cylinder radius", self.radius)
-        _positive("cylinder height", self.height)
+        _length("cylinder radius", self.radius)
+        _length("cylinder height", self.height)
         _check_bottom(self.bottom)
 
     @property
@@ -130,11 +161,10 @@ class Frustum:
 
     def __post_init__(self):
         for name, v in (("frustum bottom radius", self.radius_bottom), ("frustum top radius", self.radius_top)):
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be >= 0, got {v!r}")
-        if max(self.radius_bottom, self.radius_top) <= 0:
-            raise ValueError("a frustum needs a positive radius at one end at least")
-        _positive("frustum height", self.height)
+            _length(name, v, allow_zero=True)  # a cone's tip may be 0
+        if max(self.radius_bottom, self.radius_top) < LENGTH_RANGE[0]:
+            raise ValueError(f"a frustum needs a radius of at least {LENGTH_RANGE[0]:g} m at one end")
+        _length("frustum height", self.height)
         _check_bottom(self.bottom)
 
     @property
@@ -183,8 +213,8 @@ class Toroid:
     bottom: float = 0.0
 
     def __post_init__(self):
-        _positive("toroid major radius", self.major_radius)
-        _positive("toroid tube radius", self.tube_radius)
+        _length("toroid major radius", self.major_radius)
+        _length("toroid tube radius", self.tube_radius)
         if self.tube_radius > self.major_radius:
             raise ValueError(
                 f"toroid tube radius {self.tube_radius} exceeds its major radius {self.major_radius} (self-intersecting)"
@@ -240,12 +270,12 @@ Part = Cylinder | Frustum | Toroid
 
 def spar(length: float, diameter: float, bottom: float = 0.0) -> Cylinder:
     """A spar: a slender vertical cylinder."""
-    return Cylinder(radius=_positive("spar diameter", diameter) / 2, height=length, bottom=bottom)
+    return Cylinder(radius=_length("spar diameter", diameter) / 2, height=length, bottom=bottom)
 
 
 def discus(diameter: float, height: float, bottom: float = 0.0) -> Cylinder:
     """A discus hull: a flat vertical cylinder (diameter several times its height)."""
-    return Cylinder(radius=_positive("discus diameter", diameter) / 2, height=height, bottom=bottom)
+    return Cylinder(radius=_length("discus diameter", diameter) / 2, height=height, bottom=bottom)
 
 
 DOF_NAMES = ("surge", "sway", "heave", "roll", "pitch", "yaw")
@@ -253,7 +283,8 @@ DOF_NAMES = ("surge", "sway", "heave", "roll", "pitch", "yaw")
 DEFAULT_VISCOUS_DAMPING = (0.05, 0.05, 0.05, 0.05, 0.05, 0.05)
 """Linear viscous damping per DOF. Heave, roll, pitch: fraction of critical,
 ``B_v = 2 zeta sqrt((M + A(w_n)) C)``; surge, sway, yaw (no stiffness): a decay rate in 1/s,
-``B_v = nu (M + A)``."""
+``B_v = nu (M + A)``, surge and sway acting on the velocity relative to the water
+(:func:`ship_gym.buoy.hydrodynamics.viscous_excitation`)."""
 
 
 @dataclass(frozen=True)
@@ -286,7 +317,9 @@ class Body:
                 raise ValueError(f"unknown hull part {p!r}")
         if min(p.bottom for p in self.parts) != 0.0:
             raise ValueError("the lowest part must start at the keel (bottom = 0)")
-        _positive("water density rho", self.rho)
+        rho = _number("water density rho", self.rho)
+        if not RHO_RANGE[0] <= rho <= RHO_RANGE[1]:
+            raise ValueError(f"water density rho must lie in [{RHO_RANGE[0]:g}, {RHO_RANGE[1]:g}] kg/m^3, got {self.rho!r}")
         if (self.mass is None) == (self.draft is None):
             raise ValueError("give exactly one of mass and draft")
         if self.mass is not None:
@@ -296,18 +329,26 @@ class Body:
                     f"body does not float: mass {self.mass:.6g} kg >= displaced mass when fully submerged "
                     f"{self.rho * self.total_volume:.6g} kg"
                 )
+            if self.equilibrium_draft < LENGTH_RANGE[0]:  # the draft the mass gives, held to the draft's range
+                raise ValueError(
+                    f"mass {self.mass:.6g} kg floats the body at a draft of {self.equilibrium_draft:.3g} m, "
+                    f"below {LENGTH_RANGE[0]:g} m"
+                )
         else:
-            _positive("draft", self.draft)
+            _length("draft", self.draft)
             if self.draft >= self.height:
                 raise ValueError(f"draft {self.draft} m is not below the top of the hull ({self.height} m): body would sink")
         for name in ("kg", "gyradius_pitch", "gyradius_yaw"):
             v = getattr(self, name)
             if v is not None:
-                _positive(name, v)
-        vd = np.asarray(self.viscous_damping, dtype=float)
-        if vd.shape != (6,) or not np.all(np.isfinite(vd)) or np.any(vd < 0):
-            raise ValueError(f"viscous_damping must be 6 non-negative numbers, got {self.viscous_damping!r}")
-        object.__setattr__(self, "viscous_damping", tuple(float(v) for v in vd))
+                _length(name, v)
+        vd = self.viscous_damping
+        if isinstance(vd, (str, bytes)) or not hasattr(vd, "__len__") or len(vd) != 6:
+            raise ValueError(f"viscous_damping must be 6 non-negative numbers, got {vd!r}")
+        vd = tuple(_number(f"viscous_damping[{DOF_NAMES[i]}]", v) for i, v in enumerate(vd))
+        if not all(0 <= v <= VISCOUS_DAMPING_MAX for v in vd):
+            raise ValueError(f"viscous_damping entries must lie in [0, {VISCOUS_DAMPING_MAX:g}], got {self.viscous_damping!r}")
+        object.__setattr__(self, "viscous_damping", vd)
 
     # --- hull integrals -------------------------------------------------------------------------
     @property
@@ -349,6 +390,8 @@ class Body:
         if self.draft is not None:
             return float(self.draft)
         target = self.mass / self.rho
+        from scipy.optimize import brentq  # deferred: scipy.optimize is slow to import, and most uses never solve
+
         return float(brentq(lambda h: self.volume_below(h) - target, 0.0, self.height, xtol=1e-12, rtol=1e-14))
 
     @cached_property
@@ -432,6 +475,16 @@ _SHAPES = {
     "frustum": lambda d: Frustum(d["radius_bottom"], d["radius_top"], d["height"], d.get("bottom", 0.0)),
     "toroid": lambda d: Toroid(d["major_radius"], d["tube_radius"], d.get("bottom", 0.0)),
 }
+_SHAPE_FIELDS = {
+    "cylinder": ("radius", "height", "bottom"),
+    "spar": ("length", "diameter", "bottom"),
+    "discus": ("diameter", "height", "bottom"),
+    "frustum": ("radius_bottom", "radius_top", "height", "bottom"),
+    "toroid": ("major_radius", "tube_radius", "bottom"),
+}
+"""The numeric fields of each shape in a body file (checked by name before the part is built:
+``spar``'s ``diameter`` becomes a radius, so the part itself could not name it)."""
+_MAY_BE_ZERO = ("bottom", "radius_bottom", "radius_top")
 
 
 def body_from_dict(spec: dict) -> Body:
@@ -444,13 +497,20 @@ def body_from_dict(spec: dict) -> Body:
     raw_parts = spec.get("parts")
     if not raw_parts:
         raise ValueError("body description has no 'parts'")
+    if not isinstance(raw_parts, (list, tuple)):
+        raise ValueError(f"body description 'parts' must be a list of tables, got {raw_parts!r}")
     parts, top = [], 0.0
     for i, d in enumerate(raw_parts):
+        if not isinstance(d, dict):
+            raise ValueError(f"part {i} must be a table/object, got {d!r}")
         d = dict(d)
         shape = str(d.pop("shape", "")).lower()
         if shape not in _SHAPES:
             raise ValueError(f"part {i}: unknown shape {shape!r}; choose one of {sorted(_SHAPES)}")
         d.setdefault("bottom", top)
+        for key in _SHAPE_FIELDS[shape]:  # all lengths; a bottom and a cone's tip radius may be 0
+            if key in d:
+                d[key] = _length(f"part {i} ({shape}) field {key!r}", d[key], allow_zero=key in _MAY_BE_ZERO)
         try:
             part = _SHAPES[shape](d)
         except KeyError as exc:
@@ -465,16 +525,18 @@ def body_from_dict(spec: dict) -> Body:
         if k in spec and k not in mass_spec and not isinstance(spec[k], dict):
             mass_spec[k] = spec[k]
     for k, v in mass_spec.items():
-        if v is not None and not isinstance(v, (int, float)):
-            raise ValueError(f"mass property {k!r} must be a number, got {v!r}")
+        if v is not None:
+            mass_spec[k] = _number(f"mass property {k!r}", v)
     kw = {k: mass_spec.get(k) for k in ("mass", "draft", "kg", "gyradius_pitch", "gyradius_yaw")}
     damping = spec.get("viscous_damping", spec.get("damping"))
     if isinstance(damping, dict):
         damping = [damping.get(n, DEFAULT_VISCOUS_DAMPING[i]) for i, n in enumerate(DOF_NAMES)]
     if damping is not None:
-        kw["viscous_damping"] = tuple(damping)
+        if not isinstance(damping, (list, tuple)):
+            raise ValueError(f"viscous_damping must be a list of 6 numbers or a table by DOF name, got {damping!r}")
+        kw["viscous_damping"] = tuple(damping)  # each entry checked by Body, named by its DOF
     if "rho" in spec:
-        kw["rho"] = spec["rho"]
+        kw["rho"] = _number("rho", spec["rho"])
     return Body(parts=tuple(parts), name=str(spec.get("name", "buoy")), **kw)
 
 
@@ -495,6 +557,10 @@ def load_body(path: str | os.PathLike) -> Body:
         gyradius_yaw = 1.0
         [damping]             # optional, see DEFAULT_VISCOUS_DAMPING
         heave = 0.05
+
+    Every numeric field must be a number (``true``, ``"1.2"``, NaN and infinities are refused with
+    a ValueError naming the field), lengths within :data:`LENGTH_RANGE`, ``rho`` within
+    :data:`RHO_RANGE`, damping entries within ``[0, VISCOUS_DAMPING_MAX]``.
     """
     path = os.fspath(path)
     try:

@@ -45,6 +45,11 @@ or a flat disc within 5 %).
 
 Viscous damping (:func:`viscous_damping_matrix`): linear, per DOF, from ``Body.viscous_damping``
 — fraction of critical for heave, roll, pitch, a decay rate (1/s) times the inertia for surge, sway, yaw.
+Surge and sway damping act on the velocity *relative to the water*, ``F = -B_v (x' - U)`` with ``U``
+the incident particle velocity averaged over the immersed volume (:func:`mean_particle_velocity`);
+the fluid part ``B_v U`` is an excitation (:func:`viscous_excitation`), so that in long waves the
+buoy drifts with the particles (surge RAO ``-> -i``) instead of being held back by a drag on its
+absolute velocity, which no restoring force balances.
 """
 
 from __future__ import annotations
@@ -67,6 +72,7 @@ from .hydrostatics import hydrostatics
 SOURCES = ("closed-form", "capytaine")
 
 _A33_FIT = (2.03495165, 0.81203964, 1.6197927, 1.82509318, 0.93178352, 0.41849633)
+FIT_KR_MAX = 2.5  # top of the kR range the heave added mass was fitted over (module docstring)
 _END_LENGTH = 0.5  # keel end-effect length, in units of R_eq
 _DISC_PITCH = 0.25  # keel-disc rotational added inertia, in rho R_eq^5
 
@@ -140,6 +146,16 @@ def _keel_projection(body: Body) -> tuple[float, float]:
     return math.sqrt(a_max / math.pi), (first + rest) / a_max
 
 
+def _section_s(k, ri, ro):
+    """``S = int e^{-ikx} dA = (2 pi / k) [r J1(kr)]_{r_i}^{r_o}`` over an annulus (``-> A`` as ``k -> 0``)."""
+    return (2 * np.pi / k) * (ro * j1(k * ro) - ri * j1(k * ri))
+
+
+def closed_form_max_frequency(body: Body, g: float = GRAVITY) -> float:
+    """Top of the closed form's fitted range, ``k R_eq = 2.5``: ``w_max = sqrt(2.5 g / R_eq)`` (rad/s)."""
+    return math.sqrt(FIT_KR_MAX * g / _keel_projection(body)[0])
+
+
 def heave_added_mass_coefficient(kr, tau):
     """``A33 / (rho R^3)`` of the closed form (see the module docstring)."""
     c = _A33_FIT
@@ -163,13 +179,10 @@ def closed_form(body: Body, omega, g: float = GRAVITY) -> HydroCoefficients:
     k = (w**2 / g)[:, None]
     ez = np.exp(k * z)
 
-    def bessel_s(kk, rin, rout):
-        return (2 * np.pi / kk) * (rout * j1(kk * rout) - rin * j1(kk * rin))
-
     def bessel_q(kk, rin, rout):
         return -(2j * np.pi / kk) * (rout**2 * jv(2, kk * rout) - rin**2 * jv(2, kk * rin))
 
-    S = bessel_s(k, ri, ro)
+    S = _section_s(k, ri, ro)
     Q = bessel_q(k, ri, ro)
     wl = np.array([draft])
     q0 = np.zeros(len(w), dtype=complex)
@@ -416,6 +429,10 @@ def viscous_damping_matrix(body: Body, coeffs: HydroCoefficients, g: float = GRA
 
     Heave/roll/pitch: ``B_v = 2 zeta sqrt(I_eff C)`` with the inertia at the natural frequency;
     surge/sway/yaw: ``B_v = nu (M + A)`` with the added mass at the heave natural frequency.
+    Surge and sway act on the velocity relative to the water (:func:`viscous_excitation` gives the
+    fluid part); heave, roll and pitch on the absolute velocity (their stiffness, not the damping,
+    sets the long-wave response; the fraction of critical stands for the still-water decay) and yaw
+    on the absolute rate (the incident flow is irrotational: the water has no yaw rate).
     """
     hs = hydrostatics(body, g)
     M = body.mass_matrix()
@@ -438,3 +455,38 @@ def viscous_damping_matrix(body: Body, coeffs: HydroCoefficients, g: float = GRA
     bv[4] = 2 * zeta[4] * math.sqrt(i_eff * hs.c55)
     bv[5] = zeta[5] * M[5, 5]
     return np.diag(bv)
+
+
+def mean_particle_velocity(body: Body, omega, g: float = GRAVITY) -> np.ndarray:
+    """Horizontal incident-wave particle velocity averaged over the immersed volume ``V`` (n,), complex,
+    per metre of wave amplitude, waves toward +x (``u(t) = Re{U e^{i w t}}``, elevation
+    ``eta = Re{e^{i(w t - k x)}}``, so the deep-water particle velocity is ``w e^{kz} e^{-ikx}``):
+
+        U(w) = (w / V) int e^{kz} S(z) dz,   S(z) = int e^{-ikx} dA   (module docstring).
+
+    ``i w rho V U`` is the Froude-Krylov surge force (displaced mass times mean particle
+    acceleration). In long waves ``U -> w``: the particles' displacement ``U / (i w) -> -i``, one
+    wave amplitude a quarter period behind the elevation.
+    """
+    w = _check_omega(omega)
+    draft = body.equilibrium_draft
+    zk, wq, ri, ro = body.nodes(0.0, draft)
+    k = (w**2 / g)[:, None]
+    volume = np.sum(wq * np.pi * (ro**2 - ri**2))
+    return w * np.sum(wq * np.exp(k * (zk - draft)) * _section_s(k, ri, ro), axis=1) / volume
+
+
+def viscous_excitation(body: Body, omega, bv: np.ndarray, g: float = GRAVITY) -> np.ndarray:
+    """The fluid part of the relative-velocity viscous damping, ``(n, 6)`` complex, heading 0:
+
+        F_v = -B_v (i w xi - U e_1)  =>  X_v = B_v11 U e_1
+
+    (``U`` from :func:`mean_particle_velocity`; only surge, since waves of heading 0 move the water
+    along x, and sway follows by the rotation of :func:`ship_gym.buoy.analysis.directional_raos`
+    with ``B_v22 = B_v11``). Added to ``X`` it makes the long-wave surge equation
+    ``[-w^2 (m + A11) + i w B_v11] xi_1 = i w^2 (m + A11) + B_v11 w``, i.e. ``xi_1 = -i``.
+    """
+    w = _check_omega(omega)
+    out = np.zeros((len(w), 6), dtype=complex)
+    out[:, 0] = np.asarray(bv)[0, 0] * mean_particle_velocity(body, w, g)
+    return out

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from .envs import MAX_EPISODE_STEPS
+MAX_EPISODE_STEPS = 600
+"""Steps per buoy episode (the buoy envs' default ``max_episode_steps``)."""
 
 BUOY_ENV_IDS = ("BuoyEstimate-v0", "BuoyPredict-v0")
 

@@ -2,8 +2,10 @@
 
 The trajectory of the ship does not depend on the estimator's actions, so the simulator draws it
 ahead in chunks of :data:`CHUNK` steps (time-major buffers, one fresh buffer per chunk, so that an
-observation once returned is never overwritten). A step of an env is then a lookup and the reward;
-a step of the vector env is one vectorised expression over all sub-environments.
+observation once returned is never overwritten; a ``reset_mask`` reset, which redraws a column
+already returned, copies the chunk first). A step of an env is then a lookup and the reward; a
+step of the vector env is one vectorised expression over all sub-environments. Arguments, actions
+and reset options are checked by :mod:`ship_gym.checks`, the one rule of every env.
 
 Timing (DESIGN.md §2). ``reset()`` returns ``z(0) = q(0) + v(0)`` with ``x(0) ~ N(m0, P0)``. The
 ``t``-th ``step(action)`` receives the action computed after observing ``z(t)``, pays its reward
@@ -27,6 +29,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from threadpoolctl import ThreadpoolController
 
+from ship_gym.checks import check_actions, check_count, check_options, check_real, check_reals, check_reset_mask
 from ship_gym.model import (
     SHIP_STATES, LinearGaussianModel, ShipModel, discretize_seas, psd_sqrt, sea_independent_part, sea_vectors,
 )
@@ -46,17 +49,36 @@ velocities in m/s. A ship of the suite never moves more than a few tens of metre
 SEA_KINDS = ("paper", "random", "irregular")
 
 
+_SEQUENCE_FIELDS = frozenset(f.name for f in ShipModel.__dataclass_fields__.values() if isinstance(f.default, tuple))
+
+
 def _model_params(kwargs: dict) -> dict:
-    """Split ShipModel kwargs off the env kwargs, naming any unknown one."""
+    """Split ShipModel kwargs off the env kwargs, naming any unknown or non-numeric one."""
     fields = set(ShipModel.__dataclass_fields__) - {"_cache"}
     unknown = set(kwargs) - fields
     if unknown:
         raise ValueError(f"unknown ship-gym env argument(s): {', '.join(sorted(unknown))}")
+    for name, value in kwargs.items():
+        (check_reals if name in _SEQUENCE_FIELDS else check_real)(name, value)
     return kwargs
+
+
+def estimate_kwargs(model_kwargs: dict) -> dict:
+    """The kwargs of an Estimate id, which has no ``horizon``."""
+    if "horizon" in model_kwargs:
+        raise ValueError(f"horizon: an Estimate id estimates the state at the last observation and takes no "
+                         f"prediction horizon (got horizon={model_kwargs['horizon']!r}); the Predict ids take one")
+    return model_kwargs
+
+
+def predict_horizon(horizon) -> float:
+    """The ``horizon`` of a Predict id: a real number of seconds (None is not one)."""
+    return check_real("horizon", horizon)
 
 
 def horizon_steps(horizon: float, dt: float) -> int:
     """The prediction horizon in whole steps; ValueError if ``horizon`` is not a multiple of dt."""
+    check_real("horizon", horizon)
     if not (np.isfinite(horizon) and horizon > 0):
         raise ValueError(f"prediction horizon must be positive and finite, got {horizon!r}")
     steps = round(horizon / dt)
@@ -186,6 +208,13 @@ class ShipSimulator:
         x0 = m0 + rng.standard_normal((m, self._prior_sqrt.shape[1])) @ self._prior_sqrt.T
         self._propagate(rng, idx, x0, self.col)
 
+    def restart(self, rng: np.random.Generator, idx: np.ndarray) -> None:
+        """:meth:`reset` at a column already handed out: copy on write first, so that no
+        observation or state returned before changes."""
+        self.z = self.z.copy()
+        self.state = self.state.copy()
+        self.reset(rng, idx)
+
     def advance(self, rng: np.random.Generator) -> None:
         """One step for every sub-environment; a new chunk when the current one is used up."""
         self.col += 1
@@ -263,6 +292,8 @@ class ShipTaskMixin(DeclaresTask):
                          observation_space, action_space)
 
     def _setup(self, sea: str, horizon: float | None, model_kwargs: dict):
+        if not isinstance(sea, str) or sea not in SEA_KINDS:
+            raise ValueError(f"sea must be one of {SEA_KINDS}, got {sea!r}")
         if sea != "paper":
             fixed = set(PAPER_SEA) & set(model_kwargs)
             if fixed:
@@ -271,14 +302,6 @@ class ShipTaskMixin(DeclaresTask):
         self.sea_kind = sea
         self.horizon_steps = 0 if horizon is None else horizon_steps(horizon, self.base_model.dt)
         self.action_dim = SHIP_STATES if self.horizon_steps == 0 else 1
-
-    def _check_actions(self, actions, shape: tuple[int, ...]) -> np.ndarray:
-        a = np.asarray(actions, dtype=np.float64)
-        if a.shape != shape:
-            raise ValueError(f"action must have shape {shape}, got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {a}")
-        return a
 
 
 class ShipEnv(ShipTaskMixin, gym.Env):
@@ -312,6 +335,7 @@ class ShipEnv(ShipTaskMixin, gym.Env):
         self._q = sim.state[:, 0, 0].tolist()
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        check_options(options, ())
         super().reset(seed=seed)
         if seed is not None or not self._started:
             self._sim.start(self.np_random)
@@ -335,13 +359,7 @@ class ShipEnv(ShipTaskMixin, gym.Env):
     def step(self, action):
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
-        if type(action) is np.ndarray and action.shape == self._act_shape:
-            values = action.tolist()
-        else:
-            values = self._check_actions(action, self._act_shape).tolist()
-        for v in values:
-            if not math.isfinite(v):
-                raise ValueError(f"action must be finite, got {values}")
+        values = check_actions(action, self._act_shape, as_list=True)
         q = self._q[self._sim.col]
         h = self.horizon_steps
         if h == 0:
@@ -385,21 +403,21 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
 
     Autoreset NEXT_STEP: the step after a sub-environment's episode ends ignores its action, pays
     reward 0 and returns the first observation of its next episode. Episodes end by truncation at
-    ``max_episode_steps`` (the ship never terminates).
+    ``max_episode_steps`` (the ship never terminates). ``reset(options={"reset_mask": m})`` (the
+    only option; ``m`` booleans, one per sub-environment) starts new episodes for the True ones and
+    returns the others' last observation again; their pending autoreset stays due.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, num_envs: int = 1, sea: str = "paper", horizon: float | None = None,
                  max_episode_steps: int | None = None, render_mode: str | None = None, **model_kwargs):
-        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        if max_episode_steps is not None and max_episode_steps < 1:
-            raise ValueError(f"max_episode_steps must be >= 1 or None, got {max_episode_steps!r}")
+        num_envs = check_count("num_envs", num_envs)
+        max_episode_steps = check_count("max_episode_steps", max_episode_steps, allow_none=True)
         if render_mode is not None:
             raise ValueError("the native vector env does not render; render a single env instead")
         self._setup(sea, horizon, model_kwargs)
-        self.num_envs = int(num_envs)
+        self.num_envs = num_envs
         self.max_episode_steps = max_episode_steps
         self.render_mode = None
         self.single_observation_space = spaces.Box(-np.inf, np.inf, shape=(1,), dtype=np.float32)
@@ -432,19 +450,21 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
         if isinstance(seed, (list, tuple)):
             raise ValueError("the native ship vector env takes one integer seed for all sub-environments")
+        mask = check_options(options, ("reset_mask",)).get("reset_mask")
+        if mask is not None:
+            mask = check_reset_mask(mask, self.num_envs)
         super().reset(seed=seed)
-        mask = None if options is None else options.get("reset_mask")
         if mask is None or not self._started:
             self._sim.start(self.np_random)
             self._k[:] = 0
+            self._autoreset[:] = False
         else:
-            mask = np.asarray(mask, dtype=bool)
-            if mask.shape != (self.num_envs,):
-                raise ValueError(f"reset_mask must have shape ({self.num_envs},), got {mask.shape}")
-            self._sim.reset(self.np_random, np.flatnonzero(mask))
+            # The current column was returned already: new buffers, so that the observations and
+            # states handed out stay as they were.
+            self._sim.restart(self.np_random, np.flatnonzero(mask))
             self._k[mask] = 0
+            self._autoreset[mask] = False  # the others keep a pending NEXT_STEP autoreset
         self._started = True
-        self._autoreset[:] = False
         return self._observation()
 
     def _observation(self):
@@ -456,7 +476,7 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
     def step(self, actions):
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
-        a = self._check_actions(actions, self._act_shape)
+        a = check_actions(actions, self._act_shape)
         sim = self._sim
         q = sim.state[sim.col, :, 0]
         h = self.horizon_steps

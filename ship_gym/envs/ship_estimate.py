@@ -28,7 +28,9 @@ Truncation after 200 steps (100 s) through ``max_episode_steps``; the ship never
 ## Arguments
 Any ``ShipModel`` field (``a, b, c, amplitudes, frequencies, phases, speed, heading, process_noise,
 measurement_noise, dt, initial_mean, initial_var, wave_prior_var``; the sea fields only on the paper
-sea), ``sea`` and ``render_mode`` ("rgb_array" or "human"):
+sea), ``sea`` and ``render_mode`` ("rgb_array" or "human"). Numbers are int or float (numpy ones
+too), never bool or str; a bad or unknown argument, ``horizon`` among them (an Estimate id has
+none), is a ValueError naming it:
 ``gym.make("ShipEstimate-v0", dt=0.25, measurement_noise=0.2)``.
 ``info["state"]`` is the true ``[q, q']`` at the returned observation; ``info["sea"]`` the
 episode's sea (``ShipModel.sea_vector``), for privileged estimators only.
@@ -39,14 +41,14 @@ episode's sea (``ShipModel.sea_vector``), for privileged estimators only.
 
 from __future__ import annotations
 
-from ship_gym.envs.base import ShipEnv, ShipVectorEnv
+from ship_gym.envs.base import ShipEnv, ShipVectorEnv, estimate_kwargs
 
 
 class ShipEstimateEnv(ShipEnv):
     __doc__ = __doc__
 
     def __init__(self, sea: str = "paper", render_mode: str | None = None, **model_kwargs):
-        super().__init__(sea=sea, horizon=None, render_mode=render_mode, **model_kwargs)
+        super().__init__(sea=sea, horizon=None, render_mode=render_mode, **estimate_kwargs(model_kwargs))
 
 
 class ShipEstimateVectorEnv(ShipVectorEnv):
@@ -55,4 +57,4 @@ class ShipEstimateVectorEnv(ShipVectorEnv):
     def __init__(self, num_envs: int = 1, sea: str = "paper", max_episode_steps: int | None = None,
                  render_mode: str | None = None, **model_kwargs):
         super().__init__(num_envs=num_envs, sea=sea, horizon=None, max_episode_steps=max_episode_steps,
-                         render_mode=render_mode, **model_kwargs)
+                         render_mode=render_mode, **estimate_kwargs(model_kwargs))

@@ -21,8 +21,8 @@ As ``ShipEstimate-v0``.
 Truncation after 200 steps (100 s) through ``max_episode_steps``.
 
 ## Arguments
-As ``ShipEstimate-v0``, plus ``horizon`` (s, default 2.0): a whole number of steps of dt, else
-ValueError.
+As ``ShipEstimate-v0``, plus ``horizon`` (s, default 2.0): a real number (not None, a bool or a
+string) and a whole number of steps of dt, else ValueError.
 
 ## Version History
 * v0: initial version.
@@ -30,7 +30,7 @@ ValueError.
 
 from __future__ import annotations
 
-from ship_gym.envs.base import ShipEnv, ShipVectorEnv
+from ship_gym.envs.base import ShipEnv, ShipVectorEnv, predict_horizon
 
 PREDICTION_HORIZON = 2.0
 """Seconds ahead, as the seed's Simulation II."""
@@ -41,7 +41,7 @@ class ShipPredictEnv(ShipEnv):
 
     def __init__(self, sea: str = "paper", horizon: float = PREDICTION_HORIZON, render_mode: str | None = None,
                  **model_kwargs):
-        super().__init__(sea=sea, horizon=horizon, render_mode=render_mode, **model_kwargs)
+        super().__init__(sea=sea, horizon=predict_horizon(horizon), render_mode=render_mode, **model_kwargs)
 
 
 class ShipPredictVectorEnv(ShipVectorEnv):
@@ -49,5 +49,5 @@ class ShipPredictVectorEnv(ShipVectorEnv):
 
     def __init__(self, num_envs: int = 1, sea: str = "paper", horizon: float = PREDICTION_HORIZON,
                  max_episode_steps: int | None = None, render_mode: str | None = None, **model_kwargs):
-        super().__init__(num_envs=num_envs, sea=sea, horizon=horizon, max_episode_steps=max_episode_steps,
-                         render_mode=render_mode, **model_kwargs)
+        super().__init__(num_envs=num_envs, sea=sea, horizon=predict_horizon(horizon),
+                         max_episode_steps=max_episode_steps, render_mode=render_mode, **model_kwargs)

@@ -1,0 +1,253 @@
+"""What a training run is asked, read without torch: the shipped checkpoints, the architectures,
+the seed ranges, :class:`TrainConfig` and the ``train`` subcommand's arguments.
+
+``ship-gym --help`` and ``ship-gym train --help`` read this module only; the training itself
+(:mod:`agents.training`) imports torch when it runs.
+
+**Seeds.** Evaluation and the leaderboard use env seeds from ``ship_gym.task.EVAL_SEED`` =
+10_000_000 upward; training stays below. The training episodes of training seed ``s`` (``0 <= s <
+800``) come from the env seed ``TRAIN_SEED_BASE + s * SEED_STRIDE`` (1_000_000 ... 8_990_000), the
+validation episodes from ``VALIDATION_SEED`` = 9_000_000.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ship_gym.task import EVAL_SEED
+
+CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
+"""The shipped checkpoints (read only: training writes to ``./checkpoints`` of the working directory)."""
+
+AGENT_NAMES: tuple[str, ...] = tuple(sorted(p.stem for p in CHECKPOINT_DIR.glob("*.json")))
+"""The shipped checkpoints, ``ARCH-ENV_ID`` (e.g. ``gru-ShipEstimate-v0``)."""
+
+ARCHITECTURES = ("paper-rmlp", "paper-tdl", "gru", "kalmannet")
+"""The networks of :mod:`agents.networks`."""
+RL_ARCHS = ("ppo", "recurrent-ppo")
+"""The SB3 policies of :mod:`agents.rl`."""
+
+SIZE_LIMITS = {"hidden": 4096, "layers": 16, "n_time": 1024, "n_waves": 1024, "taps": 256,
+               "lstm_hidden_size": 4096, "net_arch": 4096}
+"""Upper bounds of the size arguments a network or a checkpoint may ask for (a list: of each entry, at most 16)."""
+
+TRAIN_LIMITS = {
+    "train_episodes": (1, 1_000_000), "val_episodes": (1, 100_000), "batch_size": (1, 65_536), "bptt": (1, 100_000),
+    "max_iters": (1, 10**9), "eval_every": (1, 10**9), "patience": (1, 10**6), "hidden": (1, SIZE_LIMITS["hidden"]),
+    "layers": (1, SIZE_LIMITS["layers"]), "n_time": (0, SIZE_LIMITS["n_time"]), "n_waves": (1, SIZE_LIMITS["n_waves"]),
+    "paper_pairs": (1, 1_000_000), "paper_max_passes": (1, 10**9), "threads": (1, 1024),
+}
+"""The integer arguments of :class:`TrainConfig` and their ranges."""
+
+DEFAULT_SAVE_DIR = "checkpoints"
+"""Where ``ship-gym train`` writes by default: ``./checkpoints/ARCH-ENV_ID.{pt,json}``."""
+
+TRAIN_SEED_BASE = 1_000_000
+SEED_STRIDE = 10_000
+MAX_TRAIN_SEED = 800
+VALIDATION_SEED = 9_000_000
+
+@dataclass
+class TrainConfig:
+    """Every argument of a training run (CleanRL style); the CLI mirrors these fields."""
+
+    arch: str = "gru"
+    """architecture: paper-rmlp | paper-tdl | gru | kalmannet"""
+    env_id: str = "ShipEstimate-v0"
+    seed: int = 0
+    """training seed in [0, 800): torch/numpy seed and the block of training env seeds"""
+    train_episodes: int = 4096
+    """episodes in the training pool (gru/kalmannet; the paper networks use `paper_pairs`)"""
+    val_episodes: int = 256
+    batch_size: int = 128
+    bptt: int = 50
+    """truncated BPTT length in steps (the state is carried, detached, between chunks)"""
+    lr: float = 3e-3
+    max_iters: int = 100_000
+    """maximum passes over a batch of whole episodes"""
+    max_seconds: float = 600.0
+    eval_every: int = 20
+    patience: int = 12
+    """early stopping: evaluations without a new best validation MSE (lr halves at patience/3)"""
+    grad_clip: float = 1.0
+    hidden: int = 64
+    layers: int = 1
+    n_time: int = 24
+    n_waves: int = 8
+    gain_bound: float = 2.0
+    """kalmannet: soft bound of the normalised gain"""
+    feature_clip: float = 5.0
+    """kalmannet: soft clip of the normalised features (0 = off)"""
+    # the seed's back-propagation (paper-rmlp / paper-tdl)
+    paper_pairs: int = 150
+    paper_lr: float | None = None
+    """None = the seed's value: 0.005 (rmlp) / 0.001 (tdl)"""
+    paper_momentum: float | None = None
+    """None = the seed's value: 0.2 (rmlp) / 0.1 (tdl)"""
+    paper_tolerance: float = 0.01
+    paper_max_passes: int = 5000
+    threads: int = 1
+    progress: bool = True
+    save: str | None = None
+    """checkpoint path stem to write (None: do not save)"""
+    env_kwargs: dict = field(default_factory=dict)
+
+    def validate(self) -> None:
+        if self.arch not in ARCHITECTURES:
+            raise ValueError(f"unknown architecture {self.arch!r}; choose from {', '.join(ARCHITECTURES)}")
+        if not (0 <= self.seed < MAX_TRAIN_SEED):
+            raise ValueError(f"training seed must lie in [0, {MAX_TRAIN_SEED}) (evaluation seeds start at "
+                             f"{EVAL_SEED}), got {self.seed}")
+        for name, (low, high) in TRAIN_LIMITS.items():
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or not low <= value <= high:
+                raise ValueError(f"{name} must be an integer in [{low:,}, {high:,}], got {value!r}")
+        if self.feature_clip < 0:
+            raise ValueError(f"feature_clip must be >= 0, got {self.feature_clip}")
+        for name in ("lr", "max_seconds", "grad_clip", "paper_tolerance", "gain_bound"):
+            if not (getattr(self, name) > 0 and math.isfinite(getattr(self, name))):
+                raise ValueError(f"{name} must be a positive finite number, got {getattr(self, name)}")
+        for name in ("paper_lr", "paper_momentum"):
+            v = getattr(self, name)
+            if v is not None and not (0 <= v and math.isfinite(v)):
+                raise ValueError(f"{name} must be >= 0, got {v}")
+
+
+_HELP = {
+    "seed": "training seed in [0, 800): weights, batch order and the block of training env seeds",
+    "train_episodes": "episodes in the training pool (gru, kalmannet)",
+    "val_episodes": "validation episodes (env seed 9 000 000) for early stopping and the bar",
+    "batch_size": "episodes per batch",
+    "bptt": "truncated BPTT length in steps",
+    "lr": "Adam learning rate (gru, kalmannet)",
+    "max_iters": "maximum batches",
+    "max_seconds": "wall-time budget of the training loop",
+    "eval_every": "batches between validations",
+    "patience": "validations without improvement before stopping (lr halves every patience/3)",
+    "grad_clip": "gradient-norm clip",
+    "hidden": "GRU units (gru, kalmannet)",
+    "layers": "GRU layers (gru)",
+    "n_time": "learned time-feature frequencies (gru)",
+    "n_waves": "learned oscillators of the predict step (kalmannet)",
+    "gain_bound": "soft bound of the normalised gain (kalmannet)",
+    "feature_clip": "soft clip of the normalised features, 0 = off (kalmannet)",
+    "paper_pairs": "training pairs of the seed's networks",
+    "paper_lr": "learning rate of the seed's networks (default 0.005 rmlp / 0.001 tdl)",
+    "paper_momentum": "momentum of the seed's networks (default 0.2 rmlp / 0.1 tdl)",
+    "paper_tolerance": "stop when the training error falls below this",
+    "paper_max_passes": "stop after this many passes",
+    "threads": "torch threads",
+}
+
+
+def default_save_stem(arch: str, env_id: str) -> str:
+    """``checkpoints/ARCH-ENV_ID`` in the current directory."""
+    return str(Path(DEFAULT_SAVE_DIR) / f"{arch}-{env_id}")
+
+
+def checkpoint_stem(path) -> Path:
+    """The stem of a checkpoint named ``NAME``, ``NAME.pt`` or ``NAME.json`` (only those two
+    suffixes are stripped: ``run.best`` is the stem of ``run.best.pt``)."""
+    text = str(path)
+    for suffix in (".pt", ".json"):
+        if text.endswith(suffix):
+            return Path(text[: -len(suffix)])
+    return Path(text)
+
+
+def checkpoint_files(path) -> tuple[Path, Path]:
+    """``(STEM.pt, STEM.json)`` of a checkpoint path."""
+    stem = checkpoint_stem(path)
+    return stem.with_name(stem.name + ".pt"), stem.with_name(stem.name + ".json")
+
+
+def _package_dirs() -> list[Path]:
+    """The directories of the installed packages (found, not imported)."""
+    import importlib.util
+
+    dirs = []
+    for name in ("agents", "baselines", "ship_gym"):
+        spec = importlib.util.find_spec(name)
+        if spec is not None and spec.submodule_search_locations:
+            dirs += [Path(p).resolve() for p in spec.submodule_search_locations]
+    return dirs
+
+
+def check_save_stem(stem, force: bool = False) -> Path:
+    """The checkpoint stem ``stem`` (``NAME``, ``NAME.pt`` or ``NAME.json``) if it may be written.
+
+    ValueError, naming the file, before any training: an existing ``.pt``/``.json`` without
+    ``force``, a stem inside an installed package (the shipped checkpoints are read only), or a
+    path under a file."""
+    base = checkpoint_stem(stem)
+    if not base.name or base.name in (".", ".."):
+        raise ValueError(f"--save {stem!r} names no file")
+    target = base.resolve()
+    for package in _package_dirs():
+        if target == package or package in target.parents:
+            raise ValueError(f"--save {stem}: refusing to write into the installed package ({package}); "
+                             f"use a path outside it, e.g. the default ./{default_save_stem('ARCH', 'ENV_ID')}")
+    for path in checkpoint_files(base):
+        if path.is_dir():
+            raise ValueError(f"--save {stem}: {path} is a directory")
+        if path.exists() and not force:
+            raise ValueError(f"{path} exists; pass --force to overwrite it or --save another stem")
+    ancestor = base.parent.resolve()
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise ValueError(f"--save {stem}: {ancestor} is a file, not a directory")
+    return base
+
+
+def add_train_parser(subparsers) -> argparse.ArgumentParser:
+    """Add the ``train`` subcommand (every :class:`TrainConfig` field as ``--flag``); the caller sets ``func``."""
+    p = subparsers.add_parser(
+        "train", help="train a learned estimator against an environment",
+        description="Train a learned estimator (agents.training.TrainConfig). The checkpoint goes to "
+                    f"./{DEFAULT_SAVE_DIR}/ARCH-ENV_ID.pt and .json in the current directory unless --save says "
+                    "otherwise; an existing file is never overwritten without --force. Rank it with "
+                    "ship-gym leaderboard --entrant checkpoints/ARCH-ENV_ID (the same stem).")
+    p.add_argument("arch", choices=ARCHITECTURES)
+    p.add_argument("env_id")
+    defaults = TrainConfig()
+    for f in dataclasses.fields(TrainConfig):
+        if f.name in ("arch", "env_id", "env_kwargs", "progress", "save", "force"):
+            continue
+        default = getattr(defaults, f.name)
+        kind = float if default is None else type(default)
+        p.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=kind, default=default,
+                       metavar=kind.__name__.upper(), help=f"{_HELP.get(f.name, '')} (default %(default)s)")
+    p.add_argument("--save", default=None, metavar="STEM",
+                   help=f"checkpoint stem: writes STEM.pt and STEM.json (default ./{DEFAULT_SAVE_DIR}/ARCH-ENV_ID; "
+                        "'none' to skip); --entrant STEM ranks it")
+    p.add_argument("--force", action="store_true", help="overwrite an existing checkpoint at the stem")
+    p.add_argument("--no-progress", dest="progress", action="store_false")
+    return p
+
+
+def config_from_args(args) -> TrainConfig:
+    """The :class:`TrainConfig` of parsed ``train`` arguments, its save stem checked (see :func:`check_save_stem`)."""
+    values = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig) if hasattr(args, f.name)}
+    save = values.get("save")
+    if save is None:
+        save = default_save_stem(args.arch, args.env_id)
+    if save.lower() == "none":
+        values["save"] = None
+    else:
+        values["save"] = str(check_save_stem(save, force=bool(getattr(args, "force", False))))
+    cfg = TrainConfig(**values)
+    cfg.validate()
+    return cfg
+
+
+__all__ = [
+    "AGENT_NAMES", "ARCHITECTURES", "CHECKPOINT_DIR", "DEFAULT_SAVE_DIR", "MAX_TRAIN_SEED", "RL_ARCHS", "SEED_STRIDE",
+    "SIZE_LIMITS", "TRAIN_SEED_BASE", "TrainConfig", "VALIDATION_SEED", "add_train_parser", "check_save_stem",
+    "checkpoint_files", "checkpoint_stem",
+    "config_from_args", "default_save_stem",
+]

@@ -1,0 +1,112 @@
+"""Input checks shared by every env of the suite: one rule for the single and the vector env of
+every id, ship and buoy.
+
+Each check raises a ``ValueError`` naming the argument and what is wrong with it. Numbers are int
+or float, numpy ones included, never bool or str; actions are real arrays (float or integer
+dtype: bool, complex, string and object arrays are refused) of the exact shape, all finite. The
+action check is the vector envs' hot path: O(1) Python work whatever the batch size.
+
+A library module of the lowest layer: numpy and the standard library only.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+_REAL_TYPES = (int, float, np.integer, np.floating)
+_REAL_KINDS = "fiu"
+"""numpy dtype kinds of real numbers: float, signed and unsigned integer (not bool, complex, str, object)."""
+
+
+def check_real(name: str, value, *, allow_none: bool = False):
+    """``value`` if it is one real number (int, float or a numpy one; not a bool, a string or an array)."""
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, _REAL_TYPES):
+        kind = "a real number (int or float)" + (" or None" if allow_none else "")
+        raise ValueError(f"{name} must be {kind}, got {value!r} of type {type(value).__name__}")
+    return value
+
+
+def check_reals(name: str, value):
+    """``value`` if it is a real number or a flat list, tuple or array of them (no bools, strings or objects)."""
+    if isinstance(value, np.ndarray):
+        ok = value.dtype.kind in _REAL_KINDS and value.ndim <= 1
+    elif isinstance(value, (list, tuple)):
+        ok = all(not isinstance(v, bool) and isinstance(v, _REAL_TYPES) for v in value)
+    else:
+        ok = not isinstance(value, bool) and isinstance(value, _REAL_TYPES)
+    if not ok:
+        raise ValueError(f"{name} must be a real number or a flat sequence of them (int or float, not bool or str), "
+                         f"got {value!r}")
+    return value
+
+
+def check_count(name: str, value, *, allow_none: bool = False) -> int | None:
+    """``value`` as an int if it is an integer >= 1 (int or numpy integer; not a bool or a float)."""
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        kind = "a positive integer" + (" or None" if allow_none else "")
+        raise ValueError(f"{name} must be {kind}, got {value!r} of type {type(value).__name__}")
+    return int(value)
+
+
+def check_actions(actions, shape: tuple[int, ...], *, as_list: bool = False):
+    """The action rule of every env: real numbers (float or integer dtype; bool, complex, string and
+    object arrays are refused), exactly ``shape``, all finite. Returns a float64 array, or with
+    ``as_list`` (1-D shapes, the single envs) the Python floats. O(1) Python work for any batch size.
+    """
+    a = actions
+    if type(a) is not np.ndarray:
+        try:
+            a = np.asarray(a)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"action must be an array of real numbers, got {type(actions).__name__} ({exc})") from None
+    kind = a.dtype.kind
+    if kind not in _REAL_KINDS:
+        raise ValueError(f"action must be real numbers (a float or integer array), got dtype {a.dtype}")
+    if a.shape != shape:
+        raise ValueError(f"action must have shape {shape}, got {a.shape}")
+    if kind != "f":
+        a = a.astype(np.float64)
+    if as_list:
+        values = a.tolist()
+        if not all(map(math.isfinite, values)):
+            _raise_not_finite(a)
+        return values
+    a = a.astype(np.float64, copy=False)
+    if not np.isfinite(a).all():
+        _raise_not_finite(a)
+    return a
+
+
+def _raise_not_finite(a: np.ndarray):
+    bad = np.argwhere(~np.isfinite(a))
+    raise ValueError(f"action must be finite: it contains NaN or infinite values ({len(bad)} of {a.size}, "
+                     f"first at index {tuple(int(i) for i in bad[0])}: {a[tuple(bad[0])]})")
+
+
+def check_options(options, allowed: tuple[str, ...]) -> dict:
+    """``reset(options=...)``: None or a dict whose keys are among ``allowed``; returns a dict."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise ValueError(f"options must be a dict or None, got {type(options).__name__}: {options!r}")
+    unknown = [k for k in options if k not in allowed]
+    if unknown:
+        takes = ", ".join(repr(k) for k in allowed) if allowed else "none"
+        raise ValueError(f"unknown reset option(s) {', '.join(repr(k) for k in unknown)}; this env takes: {takes}")
+    return options
+
+
+def check_reset_mask(mask, num_envs: int) -> np.ndarray:
+    """``options["reset_mask"]``: booleans, one per sub-environment."""
+    m = np.asarray(mask)
+    if m.dtype != bool:
+        raise ValueError(f"reset_mask must be booleans, got dtype {m.dtype}")
+    if m.shape != (num_envs,):
+        raise ValueError(f"reset_mask must have shape ({num_envs},), got {m.shape}")
+    return m

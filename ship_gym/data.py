@@ -1,0 +1,117 @@
+"""Training data for your own estimator: whole simulated episodes of an id, with their truth.
+
+    from ship_gym.data import episodes
+    z, states, seas = episodes("ShipEstimate-v0", n=1024, seed=0)
+    # z (1024, 201, 1) float32: z(0..200); states (1024, 201, 2): the true [q, q'] of each z(k)
+
+The episodes are played by the id's native vector env exactly as the arena plays them (the same
+simulator, the same autoreset), so an estimator fitted on them meets the same process in
+evaluation -- but never the same episodes, if the seeds are kept apart:
+
+================================  ====================================================
+env seed                          used by
+================================  ====================================================
+``0 ... 999_999``                 free: your own training and validation
+``1_000_000 ... 8_990_000``       the shipped agents' training (``1_000_000 + 10_000 s``)
+``9_000_000``                     the shipped agents' validation
+``>= EVAL_SEED`` = 10_000_000     evaluation: ``ship-gym leaderboard`` / ``evaluate``
+================================  ====================================================
+
+Each seed starts its own random stream (the vector env is reset once with it), so two different
+seeds never share an episode; the ranges keep the uses apart by name. :func:`episodes` refuses a
+seed at or above ``EVAL_SEED``: training on the evaluation episodes would make a ranking
+meaningless (a ranking meant to be adversarial is run with a private ``--seed`` anyway).
+
+Timing: ``z[:, k]`` is the observation that the k-th ``predict`` of an episode receives and
+``states[:, k]`` its truth (``info["state"]``), ``k = 0 ... T`` (``T = task.episode_steps``;
+the last observation arrives with the truncation and is never acted on). An Estimate id scores
+the action after ``z(k)`` against ``states[:, k]``; a Predict id scores it against ``states[:, k +
+h]`` (``h = task.horizon_steps``), for ``k + h < T``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import NamedTuple
+
+import gymnasium as gym
+import numpy as np
+
+from ship_gym.task import EVAL_SEED, check_env_id
+
+
+class Episodes(NamedTuple):
+    """Whole episodes of one id: ``z (N, T+1, obs)`` float32 measurements ``z(0..T)``, ``states
+    (N, T+1, S)`` the true state of each (``info["state"]``), ``seas (N, sea_size)`` the episodes'
+    seas (``info["sea"]``: privileged, for analysis only)."""
+
+    z: np.ndarray
+    states: np.ndarray
+    seas: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.z.shape[0]
+
+
+def rollout(env_id: str, n_episodes: int, seed: int, env_kwargs: dict | None = None, num_envs: int = 256,
+            make_estimator: Callable[[gym.vector.VectorEnv], object] | None = None):
+    """Play ``n_episodes`` whole episodes of ``env_id``'s native vector env reset once with ``seed``.
+
+    ``min(num_envs, n_episodes)`` sub-envs play consecutive episodes (autoreset NEXT_STEP: after
+    the step that ends an episode, one step returns the next episode's ``z(0)``). The actions
+    never influence the simulated truth, so zeros are played -- unless ``make_estimator(venv)``
+    gives an estimator (e.g. a filter bound to this env): then its actions are played and
+    ``(episodes, actions (N, T, action_dim))`` is returned."""
+    check_env_id(env_id)
+    if isinstance(n_episodes, bool) or not isinstance(n_episodes, (int, np.integer)) or n_episodes < 1:
+        raise ValueError(f"n must be a positive integer, got {n_episodes!r}")
+    num_envs = max(1, min(int(num_envs), int(n_episodes)))
+    rounds = -(-int(n_episodes) // num_envs)
+    venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
+    try:
+        T = venv.task.episode_steps
+        if T is None:
+            raise ValueError(f"{env_id} has no max_episode_steps: whole episodes need a fixed length")
+        act = np.zeros((num_envs,) + venv.single_action_space.shape, dtype=np.float32)
+        est, est_state = (make_estimator(venv), None) if make_estimator is not None else (None, None)
+        obs, info = venv.reset(seed=seed)
+        z = np.empty((rounds, T + 1) + obs.shape, dtype=np.float32)
+        x = np.empty((rounds, T + 1) + np.shape(info["state"]))
+        actions = np.empty((rounds, T) + act.shape, dtype=np.float32) if est is not None else None
+        seas = []
+        for r in range(rounds):
+            if r > 0:  # the autoreset step: z(0) of the next episode
+                obs, _, _, _, info = venv.step(act)
+            seas.append(np.array(info["sea"], dtype=float))
+            z[r, 0], x[r, 0] = obs, info["state"]
+            for k in range(1, T + 1):
+                if est is not None:
+                    act, est_state = est.predict(obs, est_state, np.full(num_envs, k == 1), deterministic=True)
+                    actions[r, k - 1] = act
+                obs, _, term, trunc, info = venv.step(act)
+                z[r, k], x[r, k] = obs, info["state"]
+                done = np.logical_or(term, trunc)
+                if done.any() != (k == T) or (k == T and not done.all()):
+                    raise RuntimeError(f"{env_id}: episodes must all end after {T} steps (step {k})")
+    finally:
+        venv.close()
+
+    def by_episode(a: np.ndarray) -> np.ndarray:  # (rounds, T, envs, ...) -> (rounds * envs, T, ...)
+        return np.swapaxes(a, 1, 2).reshape((rounds * num_envs,) + a.shape[1:2] + a.shape[3:])[:n_episodes]
+
+    ep = Episodes(by_episode(z), by_episode(x), np.concatenate(seas)[:n_episodes])
+    return ep if est is None else (ep, by_episode(actions))
+
+
+def episodes(env_id: str, n: int, seed: int, **env_kwargs) -> Episodes:
+    """``n`` whole episodes of ``env_id`` from env seed ``seed`` in ``[0, EVAL_SEED)`` (module
+    docstring): ``z, states, seas = episodes("ShipPredictRandomSea-v0", 512, seed=1)``. Keyword
+    arguments go to the env (``dt=...``, ``horizon=...``, as in ``gym.make``)."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < EVAL_SEED:
+        raise ValueError(f"seed must be an integer in [0, {EVAL_SEED:,}): seeds from {EVAL_SEED:,} on are the "
+                         f"evaluation's, got {seed!r}")
+    return rollout(env_id, n, int(seed), env_kwargs)
+
+
+__all__ = ["Episodes", "episodes", "rollout"]

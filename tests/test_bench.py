@@ -1,0 +1,136 @@
+"""``ship-gym bench`` on tiny sizes: the table's layout and the same-model filterpy anchors.
+
+Timings are printed by the bench, never asserted here (shared, noisy machines). The leaderboard
+subprocess is not run; its line is built from a trivial command instead.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ship_gym.arena import bench
+from ship_gym.arena.bench import Figure
+
+N_ENVS, STEPS = 4, 20
+BENCHMARK_SCRIPTS = ("env_throughput.py", "filter_throughput.py")
+
+
+@pytest.fixture(scope="module")
+def filter_figures():
+    return bench.filter_figures(n_envs=N_ENVS, steps=STEPS, n_filterpy=N_ENVS, repeats=1)
+
+
+@pytest.mark.parametrize("env_id", bench.FILTER_IDS)
+def test_filterpy_anchor_is_the_same_filter(env_id):
+    ep = bench.record_episodes(env_id, N_ENVS, STEPS)
+    assert ep.zs.shape == (STEPS, N_ENVS, 1)
+    if ep.task.sea_kind != "paper":  # one model per episode, and they differ
+        assert ep.model.F.shape[0] == N_ENVS and not np.allclose(ep.model.F[0], ep.model.F[1])
+    cmp, seconds = bench.compare_with_filterpy(ep, N_ENVS, repeats=1, filterpy_repeats=1)
+    assert cmp.max_abs_diff < 1e-9
+    assert cmp.n_filterpy == N_ENVS and cmp.steps == STEPS and seconds > 0
+    assert cmp.dim_x == (26 if "Irregular" in env_id else 8)
+
+
+def test_filterpy_anchor_sees_a_wrong_model():
+    """The comparison is not vacuous: filterpy on another episode's models disagrees."""
+    ep = bench.record_episodes("ShipEstimateRandomSea-v0", N_ENVS, STEPS)
+    _, ours = bench.time_estimator(bench_matched(ep), ep, repeats=1)
+    wrong = ep.subset(N_ENVS)
+    wrong = type(wrong)(wrong.F[::-1], wrong.H, wrong.Q, wrong.R, wrong.m0[::-1], wrong.P0)
+    _, ref = bench.filterpy_loop(wrong, ep.zs)
+    assert np.max(np.abs(ours - ref)) > 1e-3
+
+
+def bench_matched(ep):
+    from baselines import make_baseline
+
+    return make_baseline("kalman-matched", ep.task)
+
+
+def lines_of(table: str) -> list[str]:
+    """The figure lines of a table: all but the title, the column header, its rule and section lines."""
+    lines = table.splitlines()
+    assert lines[0].startswith("ship-gym bench")
+    assert lines[1].startswith("measured [unit]") and set(lines[2]) <= {"-", " "}
+    return [ln for ln in lines[3:] if not ln.startswith("-- ")]
+
+
+def all_figures(filter_figures) -> list[Figure]:
+    envs = bench.env_figures(bench.measure(["ShipEstimate-v0"], 30, N_ENVS, 3, 1), N_ENVS)
+    seconds, proc = bench.time_command([sys.executable, "-c", "pass"])
+    assert proc.returncode == 0 and seconds > 0
+    runs = [bench.command_figure("ship-gym leaderboard --quick", seconds, bench.QUICK_BUDGET, 0, "65 runs x 20 episodes"),
+            bench.command_figure("ship-gym leaderboard", 75.0, bench.FULL_BUDGET, 1, "no leaderboard.json written")]
+    return envs + filter_figures + runs
+
+
+def test_every_line_has_value_anchor_ratio(filter_figures):
+    figures = all_figures(filter_figures)
+    table = bench.format_table(figures, bench.title(quick=True))
+    lines = lines_of(table)
+    assert len(lines) == len(figures)
+    sections = [ln[3:] for ln in table.splitlines() if ln.startswith("-- ")]
+    assert sections == ["environments", "filters", "evaluation"]
+    for fig, line in zip(figures, lines):
+        cells = re.split(r"\s{2,}", line.strip())
+        assert cells == list(bench.figure_cells(fig))
+        measured, value, anchor, anchor_value, ratio, target, result = cells
+        assert measured.endswith(f"[{fig.unit}]") and anchor == fig.anchor and fig.anchor_value > 0
+        assert re.fullmatch(r"[\d,]+(\.\d)?", value) and re.fullmatch(r"[\d,]+(\.\d)?", anchor_value)
+        assert re.fullmatch(r"[\d,]+(\.\d+)?x", ratio)
+        if fig.target is None:
+            assert (target, result) == ("-", "-")
+        else:
+            assert re.fullmatch(r"(>=|<=) [\d.]+x", target) and result in ("met", "not met")
+    assert "not met" in lines[-1] and "FAILED with exit status 1" in lines[-1]
+
+
+def test_targets_and_anchors(filter_figures):
+    matched = [f for f in filter_figures if f.measured.startswith("kalman-matched")]
+    assert len(matched) == len(bench.FILTER_IDS)
+    for f in matched:
+        assert f.target is None and "filterpy KalmanFilter loop, same model and measurements" in f.anchor
+        diff = float(re.search(r"max \|x - x_filterpy\| ([0-9.e+-]+)", f.anchor).group(1))
+        assert diff < 1e-9
+    (lain,) = [f for f in filter_figures if f.measured.startswith("lainiotis, ShipEstimateRandomSea-v0")]
+    assert lain.target is None and lain.anchor.startswith("kalman-matched (clairvoyant), same episodes")
+    clair = next(f for f in matched if "ShipEstimateRandomSea-v0" in f.measured)
+    assert lain.anchor_value == clair.value
+    # the targets hold at 4096 envs
+    big = bench.FilterComparison("ShipEstimate-v0", "paper", 8, bench.VECTOR_ENVS, 128, 200, 5e7, 4e4, 1e-14).figure()
+    assert big.target == (">=", 1000.0) and big.met and big.anchor_value == 4e4 and "128 envs" in big.anchor
+    envs = bench.env_figures({bench.ANCHOR_ID: (1e5, 2e7), "ShipEstimate-v0": (2e5, 2e7)})
+    assert [f.target for f in envs] == [(">=", 1.0), (">=", 1.5)] and [f.met for f in envs] == [True, False]
+    assert Figure("s", "m", "s", 5.0, "budget", 10.0, ("<=", 1.0)).met
+    assert not Figure("s", "m", "s", 11.0, "budget", 10.0, ("<=", 1.0)).met
+    assert Figure("s", "m", "x/s", 3.0, "a", 2.0, (">=", 1.5)).met
+    assert Figure("s", "m", "x/s", 3.0, "a", 2.0).met is None
+
+
+def test_leaderboard_command_is_a_user_run(tmp_path):
+    argv = bench.leaderboard_command(str(tmp_path), quick=True)
+    assert argv[:3] == [sys.executable, "-m", "ship_gym.cli"]
+    assert argv[3:] == ["leaderboard", "--quick", "--no-progress", "--out", str(tmp_path)]
+    assert "--quick" not in bench.leaderboard_command(str(tmp_path), quick=False)
+    # python -m ship_gym.cli is the ship-gym command
+    _, proc = bench.time_command([sys.executable, "-m", "ship_gym.cli", "bench", "--help"])
+    assert proc.returncode == 0 and "--quick" in proc.stdout
+    assert bench.leaderboard_detail(str(tmp_path), 20) == "20 episodes per run, no leaderboard.json written"
+    (tmp_path / "leaderboard.json").write_text('{"meta": {}, "rows": [{"error": ""}, {"error": "boom"}]}')
+    assert bench.leaderboard_detail(str(tmp_path), 20) == "2 runs x 20 episodes, 1 error"
+
+
+def test_no_issue_numbers_or_internal_documents(filter_figures):
+    root = Path(__file__).resolve().parents[1]
+    scripts = [ast.get_docstring(ast.parse((root / "benchmarks" / f).read_text())) for f in BENCHMARK_SCRIPTS]
+    texts = [bench.format_table(all_figures(filter_figures), bench.title(False)), bench.__doc__, *scripts]
+    texts += [getattr(bench, name).__doc__ or "" for name in dir(bench) if callable(getattr(bench, name))]
+    for text in texts:
+        assert not re.search(r"#\d|\bissue\b|\.md\b|DESIGN|§", text, re.IGNORECASE), text
