@@ -179,7 +179,7 @@ class KalmanNet(_Scaled):
     from feeding exploding features back into its own gain (off when 0 / large).
     ``F(w) = expm(A(w) dt)`` is the exact discretisation of the ship of seed eq. (6) driven by
     ``sum_j s_j`` through ``1/a``, each ``(s_j, c_j)`` a harmonic oscillator ``s' = w_j c``,
-    ``c' = -w_j s`` (DESIGN.md §1), differentiable in ``w``. This is the "ship model but not the
+    ``c' = -w_j s``, differentiable in ``w``. This is the "ship model but not the
     sea" choice: the exosystem's structure is kept, its frequencies and initial state are learned
     (on the paper sea they converge to the one sea of every episode; on random seas they form an
     assumed frequency grid and the GRU gain tracks the episode's sea through the wave states).

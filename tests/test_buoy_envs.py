@@ -310,8 +310,6 @@ def test_reset_mask_never_changes_arrays_already_returned(env_id):
     np.testing.assert_array_equal(new_obs[1], copies[0][1])
 
 
-@pytest.mark.xfail(strict=True, reason="open: _BuoyCore.observe refills the noise block again when reset(mask) "
-                   "observes at a multiple of NOISE_BLOCK, so the unmasked sub-envs get a new sample")
 def test_reset_mask_at_a_noise_block_boundary_keeps_the_other_observations():
     venv = gym.make_vec("BuoyEstimate-v0", num_envs=2, max_episode_steps=None)
     venv.reset(seed=0)

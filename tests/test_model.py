@@ -1,4 +1,4 @@
-"""The ship-wave model against independent computations (DESIGN.md §1, seed eq. 1-9)."""
+"""The ship-wave model against independent computations (seed eq. 1-9)."""
 
 import numpy as np
 import pytest

@@ -223,12 +223,15 @@ class _BuoyCore:
             out.append(np.real(np.einsum("nk,nkj->nj", e * iw**order, self.coeffs)))
         return out
 
-    def observe(self):
-        """IMU samples, true states and future heave at the current step of every sub-env."""
+    def observe(self, stepped: bool = True):
+        """IMU samples, true states and future heave at the current step of every sub-env.
+
+        ``stepped``: called after a step (which may have reached a new block of noise); a reset
+        observes again where the other sub-envs already are and must not draw their noise anew."""
         t = self.k * self.cfg.dt
         disp, vel, acc = self.kinematics(t)
         block = self.k % NOISE_BLOCK
-        refill = np.nonzero((block == 0) & (self.k > 0))[0]
+        refill = np.nonzero((block == 0) & (self.k > 0))[0] if stepped else ()
         if len(refill):  # once every NOISE_BLOCK steps of each sub-env
             self.noise[refill] = self.rng.normal(0.0, 1.0, (len(refill), NOISE_BLOCK, 6))
         noise = self.noise[np.arange(self.n), block] * self.cfg.imu.noise_std
@@ -374,7 +377,7 @@ class _BuoyVectorEnvBase(_BuoyTask, VectorEnv):
         idx = np.arange(self.num_envs) if mask is None or self._state is None else np.flatnonzero(mask)
         self._core.reset(idx)
         self._autoreset[idx] = False
-        obs, state, future = self._core.observe()
+        obs, state, future = self._core.observe(stepped=False)
         self._state = state
         return obs, self._infos(state, future)
 

@@ -7,7 +7,7 @@ already returned, copies the chunk first). A step of an env is then a lookup and
 step of the vector env is one vectorised expression over all sub-environments. Arguments, actions
 and reset options are checked by :mod:`ship_gym.checks`, the one rule of every env.
 
-Timing (DESIGN.md §2). ``reset()`` returns ``z(0) = q(0) + v(0)`` with ``x(0) ~ N(m0, P0)``. The
+Timing. ``reset()`` returns ``z(0) = q(0) + v(0)`` with ``x(0) ~ N(m0, P0)``. The
 ``t``-th ``step(action)`` receives the action computed after observing ``z(t)``, pays its reward
 against ``x(t)``, advances to ``x(t + 1)`` and returns ``z(t + 1)``:
 
@@ -321,7 +321,7 @@ class ShipEnv(ShipTaskMixin, gym.Env):
         self._ring = [0.0] * max(self.horizon_steps, 1)
         self._started = False
 
-    # The current episode's model and sea (DESIGN.md §2).
+    # The current episode's model and sea.
     @property
     def model(self) -> ShipModel:
         return self._sim.model(0)
