@@ -136,7 +136,7 @@ def test_outputs_are_written_atomically(tmp_path, monkeypatch):
     paths = write_outputs(rows, str(tmp_path), {"command": "test"})
     data = json.loads(open(paths["json"]).read())
     assert data["rows"][0]["entrant"] == "kalman-matched"
-    assert open(paths["csv"]).read().startswith("env_id,entrant")
+    assert open(paths["csv"]).read().startswith("env_id,rank,entrant")
 
 
 def test_cli_errors_are_one_line(capsys):

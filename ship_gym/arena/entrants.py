@@ -41,7 +41,7 @@ FAMILIES = ("naive", "kalman", "adaptive", "learned", "user", "privileged")
 filters, adaptive filters, learned estimators, user entrants; a run that reads the true sea is
 shown as privileged, whatever its family."""
 
-BASELINE_FAMILIES = {"measurement": "naive", "buoy-highpass": "naive", "lainiotis": "adaptive"}
+BASELINE_FAMILIES = {"measurement": "naive", "buoy-highpass": "naive", "lainiotis": "adaptive", "bayes": "adaptive"}
 """Families of the baselines that are not Kalman filters."""
 
 

@@ -40,8 +40,14 @@ import gymnasium as gym
 import numpy as np
 
 from ship_gym.arena.entrants import ORACLE, Entrant, resolve_entrant
+from ship_gym.arena.intervals import gap_db_interval, mse_db_interval
 from ship_gym.arena.sealed import build_estimator
 from ship_gym.task import EVAL_SEED, TaskSpec, check_env_id
+
+
+EVAL_BATCH = 1000
+"""Episodes run at once by default (more run batch after batch: the episodes of a run are fixed
+by ``(seed, num_envs)``, so up to 1 000 episodes the batch is the whole run)."""
 
 
 @dataclass
@@ -60,21 +66,34 @@ class EvaluationResult:
     std_reward: float
     steps_per_second: float
     gap_db: float = math.nan
+    position_mse_db_ci: tuple[float, float] = (math.nan, math.nan)
+    """95 % interval over episodes (:func:`ship_gym.arena.intervals.mse_db_interval`)"""
+    velocity_mse_db_ci: tuple[float, float] = (math.nan, math.nan)
+    gap_db_ci: tuple[float, float] = (math.nan, math.nan)
+    """paired 95 % interval of ``gap_db`` (:func:`ship_gym.arena.intervals.gap_db_interval`)"""
     per_step_mse: np.ndarray = field(default_factory=lambda: np.zeros(0))
     normalized_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
     normalized_rmse: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    episode_position_mse: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    """the position MSE of each episode (its scored steps): the unit of the intervals"""
+    episode_velocity_mse: np.ndarray | None = field(default=None, repr=False)
     trace: dict = field(default_factory=dict, repr=False)
 
     def summary(self) -> dict[str, Any]:
         """The scalar fields (for tables and JSON)."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                if f.name not in {"per_step_mse", "normalized_error", "normalized_rmse", "trace"}}
+                if f.name not in _SERIES}
 
     def to_dict(self) -> dict[str, Any]:
+        """The scalar fields and the per-step and per-episode series."""
         d = self.summary()
-        for name in ("per_step_mse", "normalized_error", "normalized_rmse"):
-            d[name] = [float(v) for v in getattr(self, name)]
+        for name in _SERIES - {"trace"}:
+            value = getattr(self, name)
+            d[name] = None if value is None else [float(v) for v in value]
         return d
+
+
+_SERIES = {"per_step_mse", "normalized_error", "normalized_rmse", "episode_position_mse", "episode_velocity_mse", "trace"}
 
 
 def db(mse: float) -> float:
@@ -114,7 +133,7 @@ def evaluate(
     """
     if not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
-    num_envs = int(num_envs or episodes)
+    num_envs = int(num_envs or min(episodes, EVAL_BATCH))
     if num_envs < 1:
         raise ValueError(f"num_envs must be >= 1, got {num_envs}")
     if isinstance(entrant, str):
@@ -145,13 +164,18 @@ def score_gap(result: EvaluationResult, reference: EvaluationResult) -> Evaluati
     if same(reference) != same(result):
         raise ValueError(f"the reference run of {reference.entrant} is not on the episodes of {result.entrant}")
     result.gap_db = result.position_mse_db - reference.position_mse_db
+    if result.episodes >= 2:
+        result.gap_db_ci = gap_db_interval(result.episode_position_mse, reference.episode_position_mse)
     return result
 
 
 def rollout(estimator, venv, task: TaskSpec, episodes: int, seed: int, keep_trace: bool = False) -> EvaluationResult:
     """Roll ``estimator`` over ``episodes`` episodes of ``venv`` (reset with ``seed``) and score
     them as ``task`` declares: the scoring behind :func:`evaluate`, which builds the sealed
-    estimator first. Called directly, the estimator is whatever the caller trusts it to be."""
+    estimator first. Called directly, the estimator is whatever the caller trusts it to be.
+
+    The episodes run ``venv.num_envs`` at a time; each batch is scored as it ends and only running
+    sums and one number per episode are kept (so 10 000 episodes cost no more memory than one batch)."""
     n = venv.num_envs
     T = task.episode_steps
     if T is None:
@@ -160,11 +184,14 @@ def rollout(estimator, venv, task: TaskSpec, episodes: int, seed: int, keep_trac
     privileged = bool(getattr(estimator, "privileged", False))
     rounds = math.ceil(episodes / n)
     act_shape = (n,) + task.action_shape
-    # Per episode and step: actions (T, E, a) and true states at each observation (T + 1, E, d).
-    actions = np.empty((T, rounds * n) + task.action_shape)
-    states = None
-    obs_trace = np.empty((T + 1, rounds * n)) if keep_trace else None
+    scored = T - h  # steps scored per episode: all on Estimate ids, the paid predictions on Predict ids
+    episode_pos = np.empty(rounds * n)
+    episode_vel = np.empty(rounds * n) if (h == 0 and weights is None and task.velocity_action is not None) else None
+    sum_sq, sum_ratio, sum_truth_sq = np.zeros(scored), np.zeros(scored), np.zeros(scored)
     rewards = np.zeros(rounds * n)
+    actions = np.empty((T, n) + task.action_shape)  # one batch: (step, sub-env, action)
+    states = obs_trace = None
+    trace = {}
     predict_time = 0.0
     state = None
     zeros = np.zeros(act_shape, dtype=np.float32)
@@ -173,14 +200,15 @@ def rollout(estimator, venv, task: TaskSpec, episodes: int, seed: int, keep_trac
         cols = slice(r * n, (r + 1) * n)
         if r == 0:
             obs, info = venv.reset(seed=seed)
-            states = np.empty((T + 1, rounds * n, info["state"].shape[1]))
+            states = np.empty((T + 1, n, info["state"].shape[1]))
+            obs_trace = np.empty((T + 1, n)) if keep_trace else None
         else:  # the NEXT_STEP autoreset step starts every sub-environment's next episode
             obs, _, _, _, info = venv.step(zeros)
         episode_start = np.ones(n, dtype=bool)
         for t in range(T):
-            states[t, cols] = info["state"]
-            if keep_trace:
-                obs_trace[t, cols] = obs[:, 0]
+            states[t] = info["state"]
+            if keep_trace and r == 0:
+                obs_trace[t] = obs[:, 0]
             start = time.perf_counter()
             if privileged and t == 0:  # the privileged channel: the new episodes' seas, nothing else
                 estimator.observe_seas(everyone, np.array(info["sea"]))
@@ -189,35 +217,48 @@ def rollout(estimator, venv, task: TaskSpec, episodes: int, seed: int, keep_trac
             action = np.asarray(action)
             if action.shape != act_shape:
                 raise ValueError(f"{entrant_name(estimator)} returned actions of shape {action.shape}, {task.env_id} needs {act_shape}")
-            actions[t, cols] = action
+            actions[t] = action
             obs, reward, terminated, truncated, info = venv.step(action)
             rewards[cols] += reward
             episode_start = np.zeros(n, dtype=bool)
         if not truncated.all():
             raise RuntimeError(f"{task.env_id}: episodes did not end after {T} steps")
-        states[T, cols] = info["state"]
-        if keep_trace:
-            obs_trace[T, cols] = obs[:, 0]
-    E = episodes
-    actions, states, rewards = actions[:, :E], states[:, :E], rewards[:E]
-    vel_mse = math.nan
-    if h == 0:
-        truth = states[:T, :, qi]
-        pos_err = actions[:, :, ai] - truth
-        if weights is not None:  # six-DOF estimate: the weighted squared error of all displacements
-            sq_err = np.sum(np.asarray(weights) * (actions - states[:T, :, :len(weights)]) ** 2, axis=-1)
-        else:
+        states[T] = info["state"]
+        if keep_trace and r == 0:
+            obs_trace[T] = obs[:, 0]
+            k = min(episodes, n, 4)
+            trace = {"dt": task.dt, "horizon_steps": h, "measurement": obs_trace[:, :k].T.copy(),
+                     "position": states[:, :k, qi].T.copy(), "action": actions[:, :k, ai].T.copy()}
+        # this batch's scores; the last batch may hold sub-episodes beyond the ones asked for
+        m = min(n, episodes - r * n)
+        if h == 0:
+            truth = states[:T, :m, qi]
+            pos_err = actions[:, :m, ai] - truth
+            if weights is not None:  # six-DOF estimate: the weighted squared error of all displacements
+                sq_err = np.sum(np.asarray(weights) * (actions[:, :m] - states[:T, :m, :len(weights)]) ** 2, axis=-1)
+            else:
+                sq_err = pos_err**2
+                if episode_vel is not None:
+                    vel_err = actions[:, :m, task.velocity_action] - states[:T, :m, task.velocity_state]
+                    episode_vel[r * n:r * n + m] = np.mean(vel_err**2, axis=0)
+        else:  # prediction made at k scored against the truth at k + h: the ones the env pays (k + h <= T - 1)
+            truth = states[h:T, :m, qi]
+            pos_err = actions[: T - h, :m, ai] - truth
             sq_err = pos_err**2
-            if task.velocity_action is not None:
-                vel_mse = float(np.mean((actions[:, :, task.velocity_action] - states[:T, :, task.velocity_state]) ** 2))
-    else:  # prediction made at k scored against the truth at k + h: the ones the env pays (k + h <= T - 1)
-        truth = states[h:T, :, qi]
-        pos_err = actions[: T - h, :, ai] - truth
-        sq_err = pos_err**2
-    per_step = np.mean(sq_err, axis=1)
+        episode_pos[r * n:r * n + m] = np.mean(sq_err, axis=0)
+        sum_sq += np.sum(sq_err, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sum_ratio += np.sum(-pos_err / truth, axis=1)  # (x - x_hat) / x, seed eq. (10)
+        sum_truth_sq += np.sum(truth**2, axis=1)
+    E = episodes
+    episode_pos, rewards = episode_pos[:E], rewards[:E]
+    if episode_vel is not None:
+        episode_vel = episode_vel[:E]
     with np.errstate(divide="ignore", invalid="ignore"):
-        eq10 = np.mean(-pos_err / truth, axis=1)  # (x - x_hat) / x, seed eq. (10)
-        nrmse = np.sqrt(np.mean(pos_err**2, axis=1) / np.mean(truth**2, axis=1))
+        per_step, eq10 = sum_sq / E, sum_ratio / E
+        nrmse = np.sqrt(sum_sq / sum_truth_sq)
+    pos_mse = float(np.mean(episode_pos))
+    vel_mse = float(np.mean(episode_vel)) if episode_vel is not None else math.nan
     result = EvaluationResult(
         entrant=entrant_name(estimator),
         env_id=task.env_id,
@@ -225,7 +266,7 @@ def rollout(estimator, venv, task: TaskSpec, episodes: int, seed: int, keep_trac
         seed=seed,
         num_envs=n,
         privileged=privileged,
-        position_mse_db=db(float(np.mean(sq_err))),
+        position_mse_db=db(pos_mse),
         velocity_mse_db=db(vel_mse) if not math.isnan(vel_mse) else math.nan,
         mean_reward=float(np.mean(rewards)),
         std_reward=float(np.std(rewards)),
@@ -233,12 +274,12 @@ def rollout(estimator, venv, task: TaskSpec, episodes: int, seed: int, keep_trac
         per_step_mse=per_step,
         normalized_error=eq10,
         normalized_rmse=nrmse,
+        episode_position_mse=episode_pos,
+        episode_velocity_mse=episode_vel,
     )
-    if keep_trace:
-        k = min(E, 4)
-        result.trace = {
-            "dt": task.dt, "horizon_steps": h,
-            "measurement": obs_trace[:, :k].T.copy(), "position": states[:, :k, qi].T.copy(),
-            "action": actions[:, :k, ai].T.copy(),
-        }
+    if E >= 2:
+        result.position_mse_db_ci = mse_db_interval(episode_pos)
+        if episode_vel is not None:
+            result.velocity_mse_db_ci = mse_db_interval(episode_vel)
+    result.trace = trace
     return result

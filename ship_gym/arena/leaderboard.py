@@ -28,6 +28,7 @@ from typing import Callable, Iterable
 import ship_gym
 from ship_gym.arena.entrants import ORACLE, Entrant, default_entrants, resolve_entrant
 from ship_gym.arena.evaluation import evaluate, score_gap
+from ship_gym.arena.intervals import gap_db_interval, tied
 from ship_gym.arena.sealed import DEFAULT_TIMEOUT, EntrantFailure
 from ship_gym.io import atomic_write, json_value
 from ship_gym.task import EVAL_SEED, task_of
@@ -41,14 +42,27 @@ def _stderr(message: str) -> None:
     print(message, file=sys.stderr)
 
 
+BAYES = "bayes"
+"""The Bayes bound without privilege (a Rao-Blackwellized particle filter over the unknown sea):
+on the random and irregular ids every gap is also measured against it, on the same episodes."""
+
+
+def references(task) -> tuple[str, ...]:
+    """The reference runs of an id, made before every other: the oracle, and on the ids whose sea
+    is drawn per episode also ``bayes``."""
+    refs = (ORACLE,) if task.has_oracle else ()
+    return refs + ((BAYES,) if task.has_oracle and task.sea_kind in ("random", "irregular") else ())
+
+
 def plan(ids: list[str], entrants: list[Entrant], log: Callable[[str], None] = _stderr) -> list[tuple[str, Entrant]]:
-    """The (id, entrant) runs, the oracle of each id first; every user entrant skipped on an id says why."""
+    """The (id, entrant) runs, the references of each id first; every user entrant skipped on an id says why."""
     jobs = []
     for env_id in ids:
         task = task_of(env_id)
-        runs = [e for e in entrants if e.name == ORACLE] if task.has_oracle else []
+        refs = references(task)
+        runs = [e for name in refs for e in entrants if e.name == name]
         for entrant in entrants:
-            if entrant.name == ORACLE:
+            if entrant.name in refs:
                 continue
             reason = entrant.skip_reason(task)
             if reason is None:
@@ -90,7 +104,7 @@ def run_leaderboard(
     entrants += [resolve_entrant(spec, timeout=entrant_timeout) for spec in extra]
     if not any(e.name == ORACLE for e in entrants):  # every gap needs the oracle's run on the same episodes
         entrants.insert(0, resolve_entrant(ORACLE))
-    rows, oracles = [], {}
+    rows, oracles, bayes, per_episode = [], {}, {}, {}
     try:
         jobs = plan(ids, entrants, log)
         bar = tqdm(jobs, desc="leaderboard", unit="run", disable=not progress)
@@ -107,14 +121,23 @@ def run_leaderboard(
             else:
                 if entrant.name == ORACLE:
                     oracles[env_id] = score_gap(result, result)
+                if entrant.name == BAYES and BAYES in references(task_of(env_id)):
+                    bayes[env_id] = result
                 row.update(result.summary())
                 row["error"] = ""
                 if row.get("privileged"):
                     row["family"] = "privileged"
+                if env_id in bayes:
+                    ref = bayes[env_id]
+                    row["gap_bayes_db"] = result.position_mse_db - ref.position_mse_db
+                    if episodes >= 2:
+                        row["gap_bayes_db_ci"] = gap_db_interval(result.episode_position_mse, ref.episode_position_mse)
+                per_episode[(env_id, entrant.name)] = result.episode_position_mse
                 if results is not None:
                     results[(env_id, entrant.name)] = result
             row["seconds"] = time.perf_counter() - start
             rows.append(row)
+            rank_with_ties(rows, env_id, per_episode)
             if out_dir is not None:
                 write_outputs(rows, out_dir, meta or {})
     finally:
@@ -123,12 +146,31 @@ def run_leaderboard(
     return rows
 
 
+def rank_with_ties(rows: list[dict], env_id: str, per_episode: dict) -> None:
+    """Rank the finished rows of ``env_id`` by position MSE, ties alike: an entrant whose paired
+    interval with the one above it contains 0 (``tie``: the data cannot order them) shares its rank
+    (``rank``, competition ranking: 1, 2, 2, 4)."""
+    done = [r for r in ranked([r for r in rows if r["env_id"] == env_id]) if not r.get("error")]
+    for i, r in enumerate(done):
+        x = per_episode[(env_id, r["entrant"])]
+        if i == 0 or len(x) < 2:
+            r["tie"], r["rank"] = False, i + 1
+            continue
+        above = done[i - 1]
+        r["tie"] = tied(gap_db_interval(x, per_episode[(env_id, above["entrant"])]))
+        r["rank"] = above["rank"] if r["tie"] else i + 1
+
+
 COLUMNS = [
-    ("env_id", "id"), ("entrant", "entrant"), ("kind", "kind"), ("privileged", "privileged"),
+    ("env_id", "id"), ("rank", "rank"), ("entrant", "entrant"), ("kind", "kind"), ("privileged", "privileged"),
     ("position_mse_db", "position MSE (dB)"), ("velocity_mse_db", "velocity MSE (dB)"),
-    ("gap_db", "gap to oracle (dB)"), ("mean_reward", "mean episode reward"),
+    ("gap_db", "gap to oracle (dB)"), ("gap_bayes_db", "gap to bayes (dB)"), ("mean_reward", "mean episode reward"),
     ("steps_per_second", "estimator env-steps/s"), ("error", "error"),
 ]
+"""The table's columns (key, header). An interval ``KEY_ci`` (95 %, over episodes) is shown beside
+its value as ``value ± half-width``; ``rank`` is marked ``=`` where the entrant ties the one above."""
+
+INTERVALS = ("position_mse_db", "velocity_mse_db", "gap_db", "gap_bayes_db")
 
 
 def _fmt(key, value) -> str:
@@ -143,8 +185,24 @@ def _fmt(key, value) -> str:
             return f"{value:,.0f}"
         if key == "mean_reward":
             return f"{value:.1f}"
-        return f"{value:+.2f}" if key == "gap_db" else f"{value:.2f}"
+        return f"{value:+.2f}" if key.startswith("gap") else f"{value:.2f}"
     return str(value)
+
+
+def cell(row: dict, key: str) -> str:
+    """One table cell of ``row``: the value, its interval as ``± half-width``, the tie mark of a rank."""
+    text = _fmt(key, row.get(key))
+    if key == "rank" and text and row.get("tie"):
+        return "=" + text
+    ci = row.get(f"{key}_ci")
+    if key in INTERVALS and text not in ("", "n/a") and ci is not None:
+        try:
+            half = (float(ci[1]) - float(ci[0])) / 2
+        except (TypeError, ValueError, IndexError):
+            return text
+        if math.isfinite(half):
+            return f"{text} ± {half:.2f}"
+    return text
 
 
 def _mse(row: dict) -> float:
@@ -171,16 +229,23 @@ def markdown_cell(text: str) -> str:
 def to_markdown(rows: list[dict]) -> str:
     lines = ["| " + " | ".join(h for _, h in COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     for r in ranked(rows):
-        lines.append("| " + " | ".join(markdown_cell(_fmt(k, r.get(k))) for k, _ in COLUMNS) + " |")
+        lines.append("| " + " | ".join(markdown_cell(cell(r, k)) for k, _ in COLUMNS) + " |")
     return "\n".join(lines) + "\n"
 
 
 def to_csv(rows: list[dict]) -> str:
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=[k for k, _ in COLUMNS] + ["episodes", "seed", "seconds"], extrasaction="ignore")
+    bounds = [f"{k}_ci_{end}" for k in INTERVALS for end in ("lo", "hi")]
+    writer = csv.DictWriter(buf, fieldnames=[k for k, _ in COLUMNS] + ["tie"] + bounds + ["episodes", "seed", "seconds"],
+                            extrasaction="ignore")
     writer.writeheader()
     for r in ranked(rows):
-        writer.writerow(r)
+        flat = dict(r)
+        for k in INTERVALS:
+            ci = r.get(f"{k}_ci")
+            if ci is not None:
+                flat[f"{k}_ci_lo"], flat[f"{k}_ci_hi"] = ci
+        writer.writerow(flat)
     return buf.getvalue()
 
 

@@ -181,9 +181,10 @@ def _fmt_number(key: str, row: dict) -> tuple[str, str]:
     if key == "steps_per_second":
         return f"{value:,.0f}", repr(value)
     decimals = _DECIMALS.get(key, 2)
-    if key == "gap_db" and 0 < abs(value) < 0.1:  # small gaps keep a digit (0.002 dB is not 0)
+    gap = key.startswith("gap")
+    if gap and 0 < abs(value) < 0.1:  # small gaps keep a digit (0.002 dB is not 0)
         decimals = 3
-    if key == "gap_db":
+    if gap:
         text = f"{value:+.0e}" if 0 < abs(value) < 0.001 else f"{value:+.{decimals}f}"
     else:
         text = f"{value:.{decimals}f}"
@@ -196,8 +197,8 @@ def _fmt_number(key: str, row: dict) -> tuple[str, str]:
 
 
 _FAMILY_TITLES = {"privileged": ' title="this run read the true sea"'}
-_NUMERIC = ("position_mse_db", "velocity_mse_db", "gap_db", "mean_reward", "steps_per_second")
-_TABLE_COLUMNS = [(k, h) for k, h in COLUMNS if k != "env_id"]
+_NUMERIC = ("position_mse_db", "velocity_mse_db", "gap_db", "gap_bayes_db", "mean_reward", "steps_per_second")
+_TABLE_COLUMNS = [(k, h) for k, h in COLUMNS if k not in ("env_id", "rank")]  # the rank is the "#" column
 
 
 def _cell(key: str, row: dict) -> str:
@@ -226,10 +227,11 @@ def _cell(key: str, row: dict) -> str:
 
 def _table(env_id: str, rows: list[dict]) -> str:
     has_gap = any(number(r.get("gap_db")) is not None for r in rows)
+    has_bayes = any(number(r.get("gap_bayes_db")) is not None for r in rows)
     has_velocity = any(number(r.get("velocity_mse_db")) is not None for r in rows)
     has_error = any(r.get("error") for r in rows)
     columns = [(k, h) for k, h in _TABLE_COLUMNS
-               if (k != "gap_db" or has_gap) and (k != "velocity_mse_db" or has_velocity)
+               if (k != "gap_db" or has_gap) and (k != "gap_bayes_db" or has_bayes) and (k != "velocity_mse_db" or has_velocity)
                and (k != "error" or has_error) and k != "privileged"]
     head = ['<th class="num" aria-sort="ascending">#</th>', "<th>family</th>"]
     head += [(f'<th class="num">{_e(h)}</th>' if k in _NUMERIC else f"<th>{_e(h)}</th>") for k, h in columns]
@@ -237,7 +239,7 @@ def _table(env_id: str, rows: list[dict]) -> str:
     for rank, row in enumerate(rows, 1):
         classes = [c for c, on in (("privileged", family_of(row) == "privileged"), ("error", bool(row.get("error")))) if on]
         family = family_of(row)
-        shown_rank = "\u2013" if row.get("error") else str(rank)
+        shown_rank = "\u2013" if row.get("error") else ("=" if row.get("tie") else "") + str(row.get("rank", rank))
         cells = [f'<td class="num" data-sort="{rank}">{shown_rank}</td>',
                  (f'<td class="name" data-sort="{FAMILIES.index(family)}"{_FAMILY_TITLES.get(family, "")}>'
                   f'<span class="fam {family}"></span>{_e(FAMILY_LABELS[family])}</td>')]
@@ -353,6 +355,9 @@ def render_index(rows: list[dict], out_dir: str, meta: dict | None = None, figur
 <h1>ship-gym leaderboard</h1>
 <p class="lead">{_e(summary)}. Lower is better. The gap is an entrant's position MSE minus the oracle's
 (the Bayes-optimal Kalman filter, <code>{_e(ORACLE)}</code>) on the same episodes, in dB.
+On the random and irregular seas the gap to <code>bayes</code> is the gap to the best that an estimator
+without privileged information can reach. Every &plusmn; is a 95 % interval over episodes (paired
+for the gaps); a rank marked = ties the entrant above it (their paired interval contains 0).
 Privileged runs (shaded) read the true sea: they are references, not estimators that could run at sea.
 Click a column header to sort.</p>
 <nav>{nav}</nav>

@@ -1,0 +1,97 @@
+"""Confidence intervals over episodes: how sure each number of the leaderboard is.
+
+Episodes are the independent unit (each has its own sea, initial state and noise; the steps
+within an episode are not independent). With ``x_i`` an entrant's mean squared error over the
+scored steps of episode ``i`` (every episode of an id scores the same number of steps, so the
+run's MSE is ``m = mean_i x_i``):
+
+* **MSE in dB** (delta method): ``10 log10 m`` with the standard error
+  ``se = (10 / ln 10) * s_x / (m sqrt(n))``, ``s_x`` the sample standard deviation of the ``x_i``;
+  the 95 % interval is ``10 log10 m +- 1.96 se``.
+* **Paired gap in dB** between entrants ``a`` and ``b`` scored on the *same* episodes:
+  ``d = 10 log10(m_a / m_b)``; linearised, ``d - d_true ~ (10 / ln 10) mean_i u_i`` with
+  ``u_i = x_ai / m_a - x_bi / m_b``, so ``se = (10 / ln 10) s_u / sqrt(n)``. Because ``x_ai`` and
+  ``x_bi`` share the episode's sea and noise, ``s_u`` is much smaller than the unpaired spread
+  (the interval of a difference is far tighter than the difference of intervals).
+* **Paired bootstrap** (the check of the delta method): ``B`` resamples of the episode indices
+  with replacement, from a generator with a fixed seed, the same indices for both entrants;
+  the 2.5 and 97.5 percentiles of the resampled ``d``. :func:`bootstrap_gap_interval`; the tests
+  show that the two methods agree.
+
+Two entrants are **tied** when the paired interval of their gap contains 0: the data cannot tell
+which is better. The leaderboard ranks tied entrants alike.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+Z95 = 1.959963984540054
+"""The two-sided 95 % quantile of the standard normal."""
+
+DB = 10.0 / math.log(10.0)
+"""d(10 log10 m) / d(ln m)."""
+
+BOOTSTRAP_SEED = 0
+BOOTSTRAP_RESAMPLES = 2000
+
+
+def _per_episode(x, name: str) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 1 or x.size < 2:
+        raise ValueError(f"{name}: an interval needs the errors of at least 2 episodes, got shape {x.shape}")
+    return x
+
+
+def mse_db_interval(x) -> tuple[float, float]:
+    """95 % interval of ``10 log10 mean(x)`` from per-episode MSEs ``x`` (delta method); (nan, nan)
+    when the MSE is not positive and finite."""
+    x = _per_episode(x, "mse_db_interval")
+    m = float(np.mean(x))
+    if not (m > 0 and math.isfinite(m)):
+        return (math.nan, math.nan)
+    half = Z95 * DB * float(np.std(x, ddof=1)) / (m * math.sqrt(x.size))
+    centre = 10.0 * math.log10(m)
+    return (centre - half, centre + half)
+
+
+def gap_db_interval(x, y) -> tuple[float, float]:
+    """95 % interval of the paired gap ``10 log10(mean x / mean y)``, ``x`` and ``y`` the
+    per-episode MSEs of two entrants on the same episodes (delta method)."""
+    x, y = _per_episode(x, "gap_db_interval"), _per_episode(y, "gap_db_interval")
+    if x.shape != y.shape:
+        raise ValueError(f"gap_db_interval: the two runs are not on the same episodes ({x.size} vs {y.size})")
+    mx, my = float(np.mean(x)), float(np.mean(y))
+    if not (mx > 0 and my > 0 and math.isfinite(mx) and math.isfinite(my)):
+        return (math.nan, math.nan)
+    u = x / mx - y / my
+    half = Z95 * DB * float(np.std(u, ddof=1)) / math.sqrt(x.size)
+    centre = 10.0 * math.log10(mx / my)
+    return (centre - half, centre + half)
+
+
+def bootstrap_gap_interval(x, y, resamples: int = BOOTSTRAP_RESAMPLES, seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
+    """95 % paired-bootstrap percentile interval of ``10 log10(mean x / mean y)`` (``y = None``:
+    of ``10 log10 mean x``), episodes resampled with replacement by ``default_rng(seed)``."""
+    x = _per_episode(x, "bootstrap_gap_interval")
+    idx = np.random.default_rng(seed).integers(0, x.size, size=(resamples, x.size))
+    num = x[idx].mean(axis=1)
+    if y is None:
+        d = 10.0 * np.log10(num)
+    else:
+        y = _per_episode(y, "bootstrap_gap_interval")
+        d = 10.0 * np.log10(num / y[idx].mean(axis=1))
+    lo, hi = np.percentile(d, [2.5, 97.5])
+    return (float(lo), float(hi))
+
+
+def tied(interval) -> bool:
+    """Whether a paired interval of a gap contains 0 (the two entrants are not distinguishable)."""
+    lo, hi = interval
+    return bool(lo <= 0.0 <= hi)
+
+
+__all__ = ["BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "Z95", "bootstrap_gap_interval", "gap_db_interval",
+           "mse_db_interval", "tied"]

@@ -1,0 +1,81 @@
+"""Intervals over episodes: the delta method against the paired bootstrap, coverage, pairing,
+ties, and the batched evaluation that feeds them one number per episode."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from baselines import make_baseline
+from ship_gym.arena.evaluation import evaluate
+from ship_gym.arena.intervals import bootstrap_gap_interval, gap_db_interval, mse_db_interval, tied
+from ship_gym.arena.leaderboard import cell, rank_with_ties
+from ship_gym.data import rollout
+
+
+def test_delta_method_agrees_with_the_paired_bootstrap_on_one_id():
+    a = evaluate("lainiotis", "ShipEstimateRandomSea-v0", episodes=300, oracle=False)
+    b = evaluate("kalman-matched", "ShipEstimateRandomSea-v0", episodes=300, oracle=False)
+    x, y = a.episode_position_mse, b.episode_position_mse
+    for delta, boot in ((gap_db_interval(x, y), bootstrap_gap_interval(x, y)),
+                        (mse_db_interval(x), bootstrap_gap_interval(x, None))):
+        half = (delta[1] - delta[0]) / 2
+        assert half > 0
+        assert abs(delta[0] - boot[0]) < 0.15 * half and abs(delta[1] - boot[1]) < 0.15 * half, (delta, boot)
+
+
+def test_intervals_cover_the_truth_95_percent_of_the_time():
+    # per-episode MSEs of a known mean: scaled chi-square with 10 degrees of freedom (skewed, like squared errors)
+    rng = np.random.default_rng(1)
+    true_db = 10 * math.log10(2.0)
+    hits = 0
+    trials = 2000
+    for _ in range(trials):
+        x = 2.0 * rng.chisquare(10, size=100) / 10
+        lo, hi = mse_db_interval(x)
+        hits += lo <= true_db <= hi
+    assert 0.93 <= hits / trials <= 0.97, hits / trials
+
+
+def test_the_paired_interval_is_much_tighter_than_the_difference_of_intervals():
+    rng = np.random.default_rng(2)
+    shared = rng.chisquare(4, size=200)  # the episode's sea and noise, common to both entrants
+    x = shared * (1.05 + 0.02 * rng.standard_normal(200))
+    y = shared
+    paired = gap_db_interval(x, y)
+    (xlo, xhi), (ylo, yhi) = mse_db_interval(x), mse_db_interval(y)
+    assert (paired[1] - paired[0]) < 0.2 * ((xhi - xlo) + (yhi - ylo)) / 2
+    assert not tied(paired) and paired[0] > 0  # x is 5% worse, and the pairing can tell
+    with pytest.raises(ValueError, match="same episodes"):
+        gap_db_interval(x, y[:-1])
+    with pytest.raises(ValueError, match="at least 2 episodes"):
+        mse_db_interval(x[:1])
+
+
+def test_ties_share_a_rank_and_are_marked():
+    rng = np.random.default_rng(3)
+    shared = rng.chisquare(4, size=400)
+    noise = rng.standard_normal((2, 400))
+    per_episode = {("id", "a"): shared, ("id", "b"): shared * (1.0005 + 0.05 * noise[0]), ("id", "c"): shared * 1.3,
+                   ("id", "d"): shared * 1.3 * (1.0005 + 0.05 * noise[1])}
+    rows = [{"env_id": "id", "entrant": k[1], "error": "", "position_mse_db": 10 * math.log10(v.mean())}
+            for k, v in per_episode.items()]
+    rank_with_ties(rows, "id", per_episode)
+    by = {r["entrant"]: r for r in rows}
+    assert [(by[n]["rank"], by[n]["tie"]) for n in "abcd"] == [(1, False), (1, True), (3, False), (3, True)]
+    assert cell(by["b"], "rank") == "=1" and cell(by["c"], "rank") == "3"
+
+
+def test_batched_evaluation_scores_each_episode_as_the_env_played_it():
+    # 7 episodes, 3 at a time: three batches, the last one partial
+    result = evaluate("measurement", "ShipPredict-v0", episodes=7, num_envs=3, oracle=False)
+    ep, actions = rollout("ShipPredict-v0", 7, 10_000_000, num_envs=3,
+                          make_estimator=lambda venv: make_baseline("measurement", venv))
+    h = 4
+    expected = np.mean((actions[:, : 200 - h, 0] - ep.states[:, h:200, 0]) ** 2, axis=1)
+    np.testing.assert_allclose(result.episode_position_mse, expected, rtol=1e-12)
+    assert result.position_mse_db == pytest.approx(10 * math.log10(expected.mean()), abs=1e-12)
+    lo, hi = result.position_mse_db_ci
+    assert lo < result.position_mse_db < hi
