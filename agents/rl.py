@@ -62,7 +62,26 @@ def _build_policy(meta: dict):
         from sb3_contrib.common.recurrent.policies import (
             RecurrentActorCriticPolicy as Policy,
         )
+    # An inference-only policy: SB3 builds an optimizer in the constructor, and a torch optimizer's
+    # first use imports torch._dynamo (about 1.4 s); the loaded weights never need one.
+    kwargs["optimizer_class"] = _NoOptimizer
     return Policy(obs_space, act_space, lambda _: 0.0, **kwargs)
+
+
+class _NoOptimizer:
+    """Stands in for the optimizer of a policy that is only evaluated (never stepped)."""
+
+    def __init__(self, params, lr=None, **kwargs):
+        self.param_groups = []
+
+    def zero_grad(self, set_to_none: bool = True) -> None:
+        pass
+
+    def step(self, closure=None):
+        raise RuntimeError("a loaded ship-gym agent is for evaluation: train a new one with agents.rl.train_rl")
+
+    def state_dict(self) -> dict:
+        return {}
 
 
 def load_rl_agent(path, env_id: str | None = None) -> RLEstimator:

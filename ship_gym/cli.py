@@ -99,22 +99,75 @@ def cmd_leaderboard(args) -> int:
             "eval_seed_default": EVAL_SEED, "versions": versions()}
     start = time.perf_counter()
     results = {}
-    rows = run_leaderboard(ids=ids, extra=args.entrant, episodes=episodes, seed=args.seed,
-                           progress=not args.no_progress, results=results, out_dir=args.out, meta=meta,
-                           entrant_timeout=args.entrant_timeout)
-    elapsed = time.perf_counter() - start
-    meta["seconds"] = round(elapsed, 1)
-    paths = write_outputs(rows, args.out, meta)
-    figures = {}
-    if not args.no_figures:
-        from ship_gym.arena.figures import leaderboard_figures
+    with _FigureProcess(not args.no_figures) as seed_figures:
+        def on_id_done(env_id, id_rows):  # the seed's figures of an id, drawn beside the next ids' runs
+            seed_figures.submit(env_id, id_rows, args.out, episodes, args.seed,
+                                {k: v for k, v in results.items() if k[0] == env_id})
 
-        figures = leaderboard_figures(rows, args.out, episodes=episodes, seed=args.seed,
-                                      progress=not args.no_progress, ids=ids, results=results)
+        rows = run_leaderboard(ids=ids, extra=args.entrant, episodes=episodes, seed=args.seed,
+                               progress=not args.no_progress, results=results, out_dir=args.out, meta=meta,
+                               entrant_timeout=args.entrant_timeout, on_id_done=on_id_done)
+        elapsed = time.perf_counter() - start
+        meta["seconds"] = round(elapsed, 1)
+        paths = write_outputs(rows, args.out, meta)
+        figures = {}
+        if not args.no_figures:
+            seed_figures.chart(rows, os.path.join(args.out, "leaderboard_mse.png"))
+            figures.update(seed_figures.results())
     paths.update(figures, page=write_index(rows, args.out, meta, figures))
     print(to_markdown(rows))
     print(f"{len(rows)} runs in {elapsed:.1f} s; wrote " + ", ".join(sorted(paths.values())))
     return 1 if all(r.get("error") for r in rows) else 0
+
+
+class _FigureProcess:
+    """The seed's Figs. 1-8 drawn in a second process while the leaderboard's other ids run (their
+    ids come first): a second core draws instead of waiting. Disabled, it draws nothing."""
+
+    def __init__(self, enabled: bool):
+        self.enabled, self.pool, self.futures, self.paths = enabled, None, [], {}
+
+    def __enter__(self):
+        return self
+
+    def submit(self, env_id, rows, out_dir, episodes, seed, results) -> None:
+        from ship_gym.arena.figures import SEED_FIGURE_IDS, seed_figures
+
+        if not self.enabled or env_id not in SEED_FIGURE_IDS:
+            return
+        if self.pool is None:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            # spawn: a fresh interpreter (forking a process that holds torch's threads is unsafe)
+            self.pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        self.futures.append(self.pool.submit(seed_figures, rows, out_dir, episodes, seed, False, [env_id], results))
+
+    def chart(self, rows, path) -> None:
+        """The leaderboard chart: in the figure process when there is one (matplotlib is loaded there)."""
+        from ship_gym.arena.figures import leaderboard_chart
+
+        if self.pool is None:
+            self.paths["chart"] = leaderboard_chart(rows, path)
+        else:
+            self.futures.append(self.pool.submit(_named, "chart", leaderboard_chart, rows, path))
+
+    def results(self) -> dict:
+        """The figures' paths, once all are drawn (a figure that failed raises here)."""
+        paths = dict(self.paths)
+        for future in self.futures:
+            paths.update(future.result())
+        return paths
+
+    def __exit__(self, *exc):
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=exc[0] is not None)
+        return False
+
+
+def _named(key, draw, *args) -> dict:
+    """``{key: draw(*args)}`` (a picklable job for the figure process)."""
+    return {key: draw(*args)}
 
 
 def cmd_evaluate(args) -> int:

@@ -145,17 +145,28 @@ def evaluate(
             name, estimator = entrant.name, entrant.build(task)
         else:
             name, estimator = None, build_estimator(entrant, task)
-        result = rollout(estimator, venv, task, episodes, seed, keep_trace)
+        with one_thread():
+            result = rollout(estimator, venv, task, episodes, seed, keep_trace)
         if name is not None:
             result.entrant = name
         if reference is None and oracle and task.has_oracle:
             oracle_estimator = resolve_entrant(ORACLE).build(task)
-            reference = rollout(oracle_estimator, venv, task, episodes, seed, False)
+            with one_thread():
+                reference = rollout(oracle_estimator, venv, task, episodes, seed, False)
         if reference is not None:
             score_gap(result, reference)
     finally:
         venv.close()
     return result
+
+
+def one_thread():
+    """A context running BLAS, OpenMP and torch on one thread each: the estimators' batches are small
+    (an 8x8 product per env, a 64-unit GRU), where threads only add synchronisation, and under load
+    (a second process drawing figures, a sealed worker) spinning threads slow everything down."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1)
 
 
 def score_gap(result: EvaluationResult, reference: EvaluationResult) -> EvaluationResult:

@@ -290,15 +290,28 @@ def _best_agent(rows, env_id):
     return names[0] if names else None
 
 
+SEED_FIGURE_IDS = ("ShipEstimate-v0", "ShipPredict-v0")
+"""The ids of the seed's Figs. 1-8 (Simulation I and II)."""
+
+
 def leaderboard_figures(rows, out_dir: str, episodes: int = 100, seed: int | None = None,
                         progress: bool = True, ids=None, results: dict | None = None) -> dict:
     """The seed's Figs. 1-8 and the leaderboard chart. The runs they show come from ``results``
     (``run_leaderboard``'s, keyed by ``(env_id, entrant)``) or, where missing, fresh evaluations."""
-    seed = EVAL_SEED if seed is None else seed
     paths = {}
     if rows:
         paths["chart"] = leaderboard_chart(rows, os.path.join(out_dir, "leaderboard_mse.png"))
-    ids = ids or ("ShipEstimate-v0", "ShipPredict-v0")
+    paths.update(seed_figures(rows, out_dir, episodes, seed, progress, ids, results))
+    return paths
+
+
+def seed_figures(rows, out_dir: str, episodes: int = 100, seed: int | None = None,
+                 progress: bool = True, ids=None, results: dict | None = None) -> dict:
+    """The seed's Figs. 1-8 of the ``ids`` among :data:`SEED_FIGURE_IDS` (Figs. 1-3:
+    ShipEstimate-v0, Figs. 4-8: ShipPredict-v0), from ``results`` or fresh evaluations."""
+    seed = EVAL_SEED if seed is None else seed
+    paths = {}
+    ids = ids or SEED_FIGURE_IDS
     plan = []
     if "ShipEstimate-v0" in ids:
         plan += [("ShipEstimate-v0", _best_agent(rows, "ShipEstimate-v0"), "neural"), ("ShipEstimate-v0", "kalman-paper", "kalman")]

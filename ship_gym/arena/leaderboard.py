@@ -88,13 +88,15 @@ def run_leaderboard(
     meta: dict | None = None,
     entrant_timeout: float = DEFAULT_TIMEOUT,
     log: Callable[[str], None] = _stderr,
+    on_id_done: Callable[[str, list[dict]], None] | None = None,
 ) -> list[dict]:
     """Evaluate every entrant on every id it runs on; returns one row per (id, entrant).
 
     ``extra`` adds user entrants by spec (sealed, ``entrant_timeout`` seconds per run). With
     ``out_dir`` the tables are written after every row (``meta`` goes into them). ``results``, if
     given, receives every ``EvaluationResult`` (with the first runs' traces, for the figures)
-    keyed by ``(env_id, entrant name)``."""
+    keyed by ``(env_id, entrant name)``. ``on_id_done(env_id, rows of the id)`` is called when the
+    last run of an id has finished (the CLI draws that id's figures in a second process then)."""
     from tqdm.auto import tqdm
 
     ids = list(ids or ship_gym.ALL_ENV_IDS)
@@ -108,7 +110,7 @@ def run_leaderboard(
     try:
         jobs = plan(ids, entrants, log)
         bar = tqdm(jobs, desc="leaderboard", unit="run", disable=not progress)
-        for env_id, entrant in bar:
+        for i, (env_id, entrant) in enumerate(bar):
             bar.set_postfix_str(f"{env_id} {entrant.name}")
             row = {"env_id": env_id, "entrant": entrant.name, "kind": entrant.kind, "family": entrant.family}
             start = time.perf_counter()
@@ -140,6 +142,8 @@ def run_leaderboard(
             rank_with_ties(rows, env_id, per_episode)
             if out_dir is not None:
                 write_outputs(rows, out_dir, meta or {})
+            if on_id_done is not None and (i + 1 == len(jobs) or jobs[i + 1][0] != env_id):
+                on_id_done(env_id, [r for r in rows if r["env_id"] == env_id])
     finally:
         for entrant in entrants:
             entrant.close()

@@ -15,6 +15,7 @@ import math
 import os
 import platform
 import re
+import sys
 from importlib import metadata as importlib_metadata
 from urllib.parse import quote
 
@@ -265,6 +266,10 @@ def versions() -> dict[str, str]:
     package that is not installed shows as such)."""
     out = {"python": platform.python_version()}
     for name in VERSION_PACKAGES:
+        module = sys.modules.get(name.replace("-", "_"))
+        if isinstance(getattr(module, "__version__", None), str):  # imported already: no metadata scan
+            out[name] = module.__version__
+            continue
         try:
             out[name] = importlib_metadata.version(name)
         except importlib_metadata.PackageNotFoundError:
