@@ -224,6 +224,11 @@ def cmd_train(args) -> int:
 
 
 def cmd_bench(args) -> int:
+    if args.scaling:
+        from ship_gym.arena.bench import run_scaling
+
+        print(run_scaling(quick=args.quick))
+        return 0
     from ship_gym.arena.bench import run_all
 
     print(run_all(quick=args.quick))
@@ -278,6 +283,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="env, filter and evaluation throughput as ratios against their anchors")
     p.add_argument("--quick", action="store_true", help="shorter timings")
+    p.add_argument("--scaling", action="store_true",
+                   help="instead: env-steps/s of the native vector env against num_envs (1 ... 65,536) and against "
+                        "the sea's components (3 ... 48), CartPole-v1 alongside, memory per sub-environment; "
+                        "writes results/scaling.png")
     p.set_defaults(func=cmd_bench)
 
     try:

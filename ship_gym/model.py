@@ -26,6 +26,7 @@ estimate is nothing more than P0 > 0 on the wave states).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -424,3 +425,150 @@ def _apply_seq(M: np.ndarray, x: np.ndarray) -> np.ndarray:
     if M.ndim == 3:
         return np.einsum("bij,btj->bti", M, x)
     return x @ M.T
+
+
+# ---------------------------------------------------------------------------------------------
+# The same discretization by blocks: what the simulator propagates.
+@dataclass(frozen=True)
+class ShipWaveBlocks:
+    """The exact discrete transition of the ship-wave model by its blocks, O(N) numbers per sea.
+
+    With ``x = [x_s, x_w]`` (ship ``[q, q']``, waves ``[s_1, c_1, ..., s_N, c_N]``), A is block upper
+    triangular (the waves drive the ship, never the reverse) and each wave component is a harmonic
+    oscillator of its own, so
+
+        F = expm(A dt) = [[ship, coupling], [0, diag(R_1, ..., R_N)]],   R_i = [[cos, sin], [-sin, cos]](w_ei dt):
+
+    * ``ship`` ``(2, 2)``: ``expm(A_ship dt)``, the ship's own transition, the same for every sea;
+    * ``coupling`` ``(..., 2, 2 N)``: the ship rows of F on the wave states, ``F[:2, 2:]``;
+    * ``rotation`` ``(..., N)`` complex: ``exp(j w_ei dt)``, the wave blocks as phasors: the
+      component ``p_i = c_i + j s_i`` advances as ``p_i(k+1) = rotation_i p_i(k)``.
+
+    A leading batch axis (one sea per environment) is optional. :meth:`transition` assembles the
+    dense F; it equals :meth:`ShipModel.discretize`'s (and :func:`discretize_seas`') F to round-off
+    (the tests hold it to 1e-13). Built by :func:`discretize_blocks` / :func:`discretize_seas_blocks`.
+    """
+
+    ship: np.ndarray
+    coupling: np.ndarray
+    rotation: np.ndarray
+
+    @property
+    def n_components(self) -> int:
+        return self.rotation.shape[-1]
+
+    @property
+    def dim_x(self) -> int:
+        return SHIP_STATES + 2 * self.n_components
+
+    def transition(self) -> np.ndarray:
+        """The dense F ``(..., d, d)`` (O(d^2) memory per sea: for analysis and tests)."""
+        batch, n, d = self.rotation.shape[:-1], self.n_components, self.dim_x
+        F = np.zeros(batch + (d, d))
+        F[..., :SHIP_STATES, :SHIP_STATES] = self.ship
+        F[..., :SHIP_STATES, SHIP_STATES:] = self.coupling
+        s = SHIP_STATES + 2 * np.arange(n)
+        cos, sin = self.rotation.real, self.rotation.imag
+        F[..., s, s] = cos
+        F[..., s, s + 1] = sin
+        F[..., s + 1, s] = -sin
+        F[..., s + 1, s + 1] = cos
+        return F
+
+    def coupling_phasors(self) -> np.ndarray:
+        """``gamma (..., 2, N)`` complex with ``coupling @ x_w = Re(gamma @ p)`` for the phasors
+        ``p_i = c_i + j s_i``: ``gamma = coupling[:, c_i] - j coupling[:, s_i]``."""
+        gamma = np.empty(self.coupling.shape[:-1] + (self.n_components,), dtype=complex)
+        gamma.real, gamma.imag = self.coupling[..., 1::2], -self.coupling[..., 0::2]
+        return gamma
+
+
+COUPLING_CANCELLATION_LIMIT = 1.0e3
+"""Above this ratio of the particular solution to the coupling block (a component near an
+undamped resonance, or near zero frequency on a ship without restoring force), the coupling is
+taken from the matrix exponential of the 4x4 ship-component system instead of the closed form."""
+
+
+@functools.lru_cache(maxsize=64)
+def ship_transition(a: float, b: float, c: float, dt: float) -> np.ndarray:
+    """``expm(A_ship dt)`` ``(2, 2)`` of ``a q'' + b q' + c q = 0`` (cached, read-only)."""
+    A = np.array([[0.0, 1.0], [-c / a, -b / a]])
+    F = np.ascontiguousarray(scipy.linalg.expm(A * dt))
+    F.setflags(write=False)
+    return F
+
+
+def wave_blocks(a: float, b: float, c: float, encounter_frequencies, dt: float) -> ShipWaveBlocks:
+    """:class:`ShipWaveBlocks` of the ship (a, b, c) driven by components at ``encounter_frequencies``
+    ``(N,)`` or batched ``(n, N)`` rad/s, in closed form: O(N) work per sea.
+
+    For component i (frequency w, ``theta = w dt``), the ship rows of ``expm(A dt)`` on ``[s_i, c_i]``
+    are ``X = P R_i - ship P``, where ``P`` is the ship's steady response to the component
+    (``A_ship P - P Omega_i = -B``, B the input of ``s_i`` on ``q''``). In complex form, with the
+    ship's frequency response ``g = (1, j w) / (c - a w^2 + j b w)``,
+
+        X[:, s_i] + j X[:, c_i] = (exp(j theta) I - ship) g.
+
+    Where that difference cancels badly (``|g| / |X| > COUPLING_CANCELLATION_LIMIT`` by the
+    estimate ``|X| ~ dt / a``: near an undamped resonance or at w ~ 0 with c = 0), the block is taken
+    from the exponential of the component's own 4x4 system instead.
+    """
+    we = np.asarray(encounter_frequencies, dtype=float)
+    F_ss = ship_transition(float(a), float(b), float(c), float(dt))
+    theta = we * dt
+    rotation = np.empty(we.shape, dtype=complex)
+    rotation.real, rotation.imag = np.cos(theta), np.sin(theta)
+    # g_q = 1 / (c - a w^2 + j b w) = conj(d) / |d|^2, g_v = j w g_q, in real arithmetic
+    w2 = we * we
+    d_re, d_im = c - a * w2, b * we
+    d2 = d_re * d_re + d_im * d_im
+    bad = (a * a) * (1.0 + w2) >= (COUPLING_CANCELLATION_LIMIT * dt) ** 2 * d2
+    if np.any(bad):
+        d_re[bad], d_im[bad], d2[bad] = 1.0, 0.0, 1.0
+    gq_re, gq_im = d_re / d2, -d_im / d2
+    gv_re, gv_im = -we * gq_im, we * gq_re
+    # Z_q = (rho - F00) g_q - F01 g_v,  Z_v = (rho - F11) g_v - F10 g_q
+    cos, sin = rotation.real, rotation.imag
+    X = np.empty(we.shape[:-1] + (SHIP_STATES, 2 * we.shape[-1]))
+    c0, c1 = cos - F_ss[0, 0], cos - F_ss[1, 1]
+    X[..., 0, 0::2] = c0 * gq_re - sin * gq_im - F_ss[0, 1] * gv_re
+    X[..., 0, 1::2] = c0 * gq_im + sin * gq_re - F_ss[0, 1] * gv_im
+    X[..., 1, 0::2] = c1 * gv_re - sin * gv_im - F_ss[1, 0] * gq_re
+    X[..., 1, 1::2] = c1 * gv_im + sin * gv_re - F_ss[1, 0] * gq_im
+    if np.any(bad):
+        w_bad = we[bad]
+        M = np.zeros((w_bad.size, 4, 4))
+        M[:, 0, 1] = 1.0
+        M[:, 1, 0], M[:, 1, 1], M[:, 1, 2] = -c / a, -b / a, 1.0 / a
+        M[:, 2, 3], M[:, 3, 2] = w_bad, -w_bad
+        X_bad = expm_batched(M * dt)[:, :SHIP_STATES, SHIP_STATES:]
+        Xv = X.reshape(X.shape[:-1] + (we.shape[-1], 2))  # (..., 2, N, 2): [s_i, c_i] pairs
+        Xv = np.moveaxis(Xv, -3, -2)  # (..., N, 2, 2)
+        Xv[bad] = X_bad
+    return ShipWaveBlocks(F_ss, X, rotation)
+
+
+def discretize_blocks(model: ShipModel) -> ShipWaveBlocks:
+    """The blocks of ``model.discretize().F`` (:class:`ShipWaveBlocks`), in O(N)."""
+    return wave_blocks(model.a, model.b, model.c, model.encounter_frequencies, model.dt)
+
+
+def discretize_seas_blocks(base: ShipModel, frequencies, speed, heading) -> ShipWaveBlocks:
+    """The blocks of :func:`discretize_seas`' F for a batch of seas: ``frequencies (n, N)`` wave
+    frequencies, ``speed`` and ``heading (n,)``; O(N) per sea where the dense F costs O(N^3)."""
+    we = encounter_frequency(np.asarray(frequencies, dtype=float), np.asarray(speed, dtype=float)[..., None],
+                             np.asarray(heading, dtype=float)[..., None])
+    return wave_blocks(base.a, base.b, base.c, we, base.dt)
+
+
+def seas_initial_mean(base: ShipModel, amplitudes, phases) -> np.ndarray:
+    """``m0 (n, d)`` of :func:`discretize_seas` without its F: the ship's prior mean, and the wave
+    states ``[A_i sin b_i, A_i cos b_i]`` (zero when ``wave_prior_var > 0``: the sea is unknown)."""
+    amplitudes = np.asarray(amplitudes, dtype=float)
+    phases = np.asarray(phases, dtype=float)
+    shared = sea_independent_part(base, amplitudes.shape[-1])
+    m0 = np.broadcast_to(shared.m0, (amplitudes.shape[0], shared.dim_x)).copy()
+    if base.wave_prior_var == 0:
+        m0[:, SHIP_STATES::2] = amplitudes * np.sin(phases)
+        m0[:, SHIP_STATES + 1::2] = amplitudes * np.cos(phases)
+    return m0

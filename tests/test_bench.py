@@ -18,7 +18,7 @@ from ship_gym.arena import bench
 from ship_gym.arena.bench import Figure
 
 N_ENVS, STEPS = 4, 20
-BENCHMARK_SCRIPTS = ("env_throughput.py", "filter_throughput.py")
+BENCHMARK_SCRIPTS = ("env_throughput.py", "filter_throughput.py", "scaling.py")
 
 
 @pytest.fixture(scope="module")
@@ -134,3 +134,46 @@ def test_no_issue_numbers_or_internal_documents(filter_figures):
     texts += [getattr(bench, name).__doc__ or "" for name in dir(bench) if callable(getattr(bench, name))]
     for text in texts:
         assert not re.search(r"#\d|\bissue\b|\.md\b|DESIGN|§", text, re.IGNORECASE), text
+
+
+# -- the scaling benchmark, on tiny sizes ------------------------------------------------------------
+def test_scaling_table_fits_and_figure(tmp_path):
+    result = bench.measure_scaling(num_envs=(1, 4), components=(3, 5), components_envs=8, repeats=1,
+                                   steps=lambda n: 70)
+    ids = (bench.ANCHOR_ID, *bench.SCALING_IDS)
+    assert [(p.label, p.num_envs) for p in result.num_envs] == [(i, n) for n in (1, 4) for i in ids]
+    assert [(p.n_components, p.num_envs) for p in result.components] == [(3, 8), (5, 8)]
+    for p in result.num_envs + result.components:
+        assert p.rate > 0 and p.ns_per_env_step > 0
+        assert (p.bytes_per_env is None) == (p.label == bench.ANCHOR_ID)
+        if p.bytes_per_env is not None:
+            assert 1_000 < p.bytes_per_env < 100_000
+    assert sorted(result.dense_ns) == [3, 5] and all(v > 0 for v in result.dense_ns.values())
+    fits = result.fits()
+    assert all(np.isfinite(v) for v in fits.values())
+    assert "components: ns/env-step = a + b N, b (ns per component)" in fits
+    figures = bench.scaling_figures(result)
+    assert len(figures) == 2 * 3 + 2 and all(f.target is None for f in figures)  # targets hold at 4096 only
+    table = bench.format_table(figures, "ship-gym bench --scaling")
+    assert "-- scaling: num_envs" in table and "-- scaling: components" in table and "B/env" in table
+    path = bench.scaling_plot(result, str(tmp_path / "scaling.png"))
+    with open(path, "rb") as f:
+        assert f.read(8) == b"\x89PNG\r\n\x1a\n"
+
+
+def test_components_env_draws_that_many_components():
+    venv = bench.components_vector_env(4, 7)
+    _, info = venv.reset(seed=0)
+    assert info["sea"].shape == (4, 2 + 4 * 7) and venv.unwrapped._sim.n_components == 7
+    _, _, _, _, info = venv.step(np.zeros((4, 2), np.float32))
+    assert np.isfinite(info["state"]).all()
+
+
+def test_scaling_targets_hold_at_4096():
+    pt = bench.ScalingPoint
+    result = bench.ScalingResult(
+        [pt(bench.ANCHOR_ID, 4096, None, 2e7, None), pt("ShipEstimate-v0", 4096, None, 3.1e7, 7000.0),
+         pt("ShipEstimateRandomSea-v0", 4096, None, 1.9e7, 7000.0), pt("ShipEstimateIrregular-v0", 4096, None, 1.1e7, 8000.0)],
+        [pt("random sea of 3 components", 4096, 3, 1.9e7, 7000.0)], pt(bench.ANCHOR_ID, 4096, None, 2e7, None), {})
+    figures = bench.scaling_figures(result)
+    assert [(f.target, f.met) for f in figures[:3]] == [((">=", 1.5), True), ((">=", 1.0), False), ((">=", 0.5), True)]

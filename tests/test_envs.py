@@ -11,6 +11,18 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import ship_gym
 from ship_gym.envs import ACTION_BOUND
+from ship_gym.envs import base as sim_base
+from ship_gym.envs.base import CHUNK, ShipSimulator, _column_space
+from ship_gym.model import (
+    ShipModel,
+    discretize_blocks,
+    discretize_sea_vectors,
+    discretize_seas,
+    discretize_seas_blocks,
+    psd_sqrt,
+    sea_independent_part,
+)
+from ship_gym.waves import sample_irregular_sea, sample_random_sea
 
 IDS = list(ship_gym.ENV_IDS)
 # Warnings the checkers print that are justified (README, "Checker warnings"): actions are in
@@ -432,3 +444,199 @@ def test_reset_mask_keeps_the_pending_autoreset_of_the_other_envs():
     _, r, _, trunc, info = venv.step(a)  # env 1's NEXT_STEP autoreset is still due: reward 0, a new sea
     assert r[0] < 0 and r[1] == 0.0 and not trunc.any()
     assert not np.array_equal(info["sea"][1], sea[1])
+
+
+# -- the simulator: its structured propagation against the dense product --------------------------
+
+
+class DenseSimulator:
+    """The simulator's draw contract, propagated eagerly by the dense product ``x <- F x + w``
+    (one F per sub-environment): the reference of the structured simulator. ``blocks=True`` takes
+    F from the structured blocks (the same model), otherwise from ``discretize_seas`` (the dense
+    exponential of every reset's batch of seas, as the simulator did before it used the blocks)."""
+
+    def __init__(self, base, sea_kind, n, blocks):
+        self.base, self.kind, self.n, self.blocks = base, sea_kind, n, blocks
+        N = base.n_components if sea_kind == "paper" else (3 if sea_kind == "random" else 12)
+        shared = base.discretize() if sea_kind == "paper" else sea_independent_part(base, N)
+        self.d = shared.dim_x
+        S = _column_space(psd_sqrt(shared.Q))
+        self.rows = np.flatnonzero(np.any(S != 0, axis=1))
+        self.S, self.P = S[self.rows], _column_space(psd_sqrt(shared.P0))
+        self.k = self.S.shape[1]
+        self.F = np.zeros((n, self.d, self.d))
+        self.m0 = np.zeros((n, self.d))
+        if sea_kind == "paper":
+            self.F[:] = discretize_blocks(base).transition() if blocks else shared.F
+            self.m0[:] = shared.m0
+        self.std = np.sqrt(base.measurement_noise)
+
+    def _seas(self, rng, idx, m):
+        if self.kind == "paper":
+            return
+        sea = sample_random_sea(rng, m) if self.kind == "random" else sample_irregular_sea(rng, m, stiffness=self.base.c)
+        dense = discretize_seas(self.base, sea["amplitudes"], sea["frequencies"], sea["phases"], sea["speed"], sea["heading"])
+        self.F[idx] = discretize_seas_blocks(self.base, sea["frequencies"], sea["speed"], sea["heading"]).transition() \
+            if self.blocks else dense.F
+        self.m0[idx] = dense.m0
+
+    def _propagate(self, idx, x, c, e, v):
+        F = self.F[idx]
+        for j in range(c, CHUNK):
+            if j > c:
+                x = np.einsum("mij,mj->mi", F, x)
+                x[:, self.rows] += (self.S @ e[:, j - c - 1]).T
+            self.state[j, idx] = x[:, :2]
+            self.z[j, idx] = x[:, 0] + self.std * v[j - c]
+        self.x_end[idx] = x
+
+    def start(self, rng):
+        self.col = 0
+        self.state, self.z, self.x_end = np.zeros((CHUNK, self.n, 2)), np.zeros((CHUNK, self.n)), np.zeros((self.n, self.d))
+        self.reset(rng, np.arange(self.n))
+
+    def reset(self, rng, idx):
+        m, c = len(idx), self.col
+        self._seas(rng, idx, m)
+        x = self.m0[idx] + rng.standard_normal((m, self.P.shape[1])) @ self.P.T
+        normals = rng.standard_normal(self.k * (CHUNK - 1 - c) * m + (CHUNK - c) * m)
+        e = normals[: self.k * (CHUNK - 1 - c) * m].reshape(self.k, CHUNK - 1 - c, m)
+        self._propagate(idx, x, c, e, normals[self.k * (CHUNK - 1 - c) * m:].reshape(CHUNK - c, m))
+
+    def advance(self, rng):
+        self.col += 1
+        if self.col == CHUNK:
+            n, k = self.n, self.k
+            normals = rng.standard_normal(k * n + k * (CHUNK - 1) * n + CHUNK * n)
+            x = np.einsum("mij,mj->mi", self.F, self.x_end)
+            x[:, self.rows] += (self.S @ normals[: k * n].reshape(k, n)).T
+            e = normals[k * n: k * n + k * (CHUNK - 1) * n].reshape(k, CHUNK - 1, n)
+            self.col = 0
+            self._propagate(np.arange(n), x, 0, e, normals[k * n + k * (CHUNK - 1) * n:].reshape(CHUNK, n))
+
+
+def _drive(sims, steps, seed, n, resets=True):
+    """Step the simulators alike (the same generator seed each) through chunk ends, blocks and
+    masked resets at random columns; yield the states and measurements of every column."""
+    rngs = [np.random.default_rng(seed) for _ in sims]
+    plan = np.random.default_rng(seed + 1)
+    for s, r in zip(sims, rngs):
+        s.start(r)
+    for t in range(steps):
+        if t:
+            for s, r in zip(sims, rngs):
+                s.advance(r)
+        if resets and t and plan.random() < 0.04:
+            idx = np.flatnonzero(plan.random(n) < 0.5)
+            if len(idx):
+                for s, r in zip(sims, rngs):
+                    s.reset(r, idx)
+        yield [(np.array(s.state[s.col]), np.array(s.z[s.col]).reshape(n)) for s in sims]
+
+
+SEA_MODELS = [("paper", ShipModel()), ("random", ShipModel()), ("irregular", ShipModel()),
+              ("random", ShipModel(b=0.01, dt=0.25, process_noise=0.5)), ("paper", ShipModel(wave_prior_var=0.3))]
+
+
+@pytest.mark.parametrize("sea_kind,base", SEA_MODELS)
+@pytest.mark.parametrize("n", [1, 7, 40])  # whole-block products up to SMALL sub-environments, steps above
+def test_simulator_equals_the_dense_product(sea_kind, base, n):
+    """The structured simulator (rotations, 2x2 ship block, its coupling) against the dense
+    product on the same draws, through 5 chunks with masked resets: with the same model (F
+    assembled from the blocks) the states agree to 1e-12 (in practice 1e-13); with the dense
+    exponential of discretize_seas (itself 1e-15 off the exact F) to 1e-12 of the largest state;
+    the float32 measurements to one unit in the last place."""
+    steps = 5 * CHUNK
+    fast, same, dense = ShipSimulator(base, sea_kind, n), DenseSimulator(base, sea_kind, n, True), DenseSimulator(base, sea_kind, n, False)
+    worst_same = worst_dense = scale = 0.0
+    for (xf, zf), (xs, zs), (xd, zd) in _drive([fast, same, dense], steps, seed=3, n=n):
+        worst_same = max(worst_same, np.abs(xf - xs).max())
+        worst_dense = max(worst_dense, np.abs(xf - xd).max())
+        scale = max(scale, np.abs(xd).max())
+        np.testing.assert_array_max_ulp(zf.astype(np.float32), zs.astype(np.float32), maxulp=1)
+    assert worst_same <= 1e-12, worst_same
+    assert worst_dense <= 1e-12 * scale, (worst_dense, scale)
+
+
+@pytest.mark.parametrize("sea_kind", ["paper", "random", "irregular"])
+@pytest.mark.parametrize("n", [9, 40])
+def test_simulator_arithmetic_does_not_depend_on_tiles_blocks_or_groups(sea_kind, n, monkeypatch):
+    """Every sum runs in a fixed order: one column at a time (no blocks), tiles of two phasor
+    columns, and on the paper sea one phasor column per sub-environment instead of per group,
+    all give the same bits (for a given number of sub-environments: up to SMALL they take the
+    whole-block products)."""
+    steps = 3 * CHUNK + 5
+    ref = [x for x in _drive([ShipSimulator(ShipModel(), sea_kind, n)], steps, seed=8, n=n)]
+    monkeypatch.setattr(sim_base, "BLOCK", 1)
+    monkeypatch.setattr(sim_base, "WAVE_TILE", 2 * 2 * 12)
+    ungrouped = ShipSimulator(ShipModel(), sea_kind, n)
+    if sea_kind == "paper":
+        ungrouped._grouped, ungrouped._group = False, None
+        ungrouped._R = np.ascontiguousarray(np.broadcast_to(ungrouped._rotation, (ungrouped._rotation.shape[0], n)))
+    for (a,), (b,) in zip(ref, _drive([ungrouped], steps, seed=8, n=n)):
+        np.testing.assert_array_equal(a[0], b[0])
+        np.testing.assert_array_equal(a[1], b[1])
+
+
+@pytest.mark.parametrize("env_id", ["ShipEstimate-v0", "ShipPredictRandomSea-v0", "ShipEstimateIrregular-v0"])
+def test_vector_env_pickle_mid_chunk_continues_identically(env_id):
+    """Pickled with blocks of the chunk still to propagate, and after a masked reset."""
+    venv = gym.make_vec(env_id, num_envs=5)
+    venv.reset(seed=4)
+    a = np.zeros(venv.action_space.shape, np.float32)
+    for _ in range(20):
+        venv.step(a)
+    venv.reset(options={"reset_mask": np.array([True, False, False, True, False])})
+    clone = pickle.loads(pickle.dumps(venv))
+    for _ in range(150):
+        assert data_equivalence(venv.step(a), clone.step(a), exact=True)
+
+
+def test_observations_held_by_the_caller_never_change_while_chunk_buffers_are_reused():
+    """A retired chunk's memory is reused only when nothing outside the simulator holds it."""
+    import weakref
+
+    venv = gym.make_vec("ShipEstimateRandomSea-v0", num_envs=3)
+    a = np.zeros((3, 2), np.float32)
+    for hold_every in (None, 1, 97):
+        obs, info = venv.reset(seed=0)
+        held, chunks = [(obs, info["state"], obs.copy(), info["state"].copy())], []
+        for t in range(8 * CHUNK):
+            obs, _, _, _, info = venv.step(a)
+            if hold_every and t % hold_every == 0:
+                held.append((obs, info["state"], obs.copy(), info["state"].copy()))
+            buf = venv.unwrapped._sim._planar
+            if not any(c() is buf for c in chunks):
+                chunks.append(weakref.ref(buf))
+        for o, s, oc, sc in held:
+            np.testing.assert_array_equal(o, oc)
+            np.testing.assert_array_equal(s, sc)
+        if hold_every is None:
+            assert len(chunks) <= 3  # the chunk, a retired one still held by the last observation, one spare
+        elif hold_every == 1:
+            assert len(chunks) >= 8  # every chunk's observations are held: never reused
+
+
+def test_vector_env_lgm_is_the_dense_model_of_its_seas():
+    venv = gym.make_vec("ShipEstimateIrregular-v0", num_envs=4)
+    _, info = venv.reset(seed=1)
+    lgm = venv.unwrapped.lgm
+    ref = discretize_sea_vectors(venv.unwrapped.base_model, info["sea"])
+    np.testing.assert_array_equal(lgm.F, ref.F)
+    np.testing.assert_array_equal(lgm.m0, ref.m0)
+    assert lgm.F.shape == (4, 26, 26) and venv.unwrapped.lgm is lgm  # built once per set of seas
+    venv.reset(options={"reset_mask": np.array([True, False, False, False])})
+    assert not np.array_equal(venv.unwrapped.lgm.F[0], lgm.F[0])
+
+
+def test_simulator_takes_any_number_of_components():
+    for sea_kind, N in [("random", 1), ("random", 17), ("irregular", 5), ("random", 0)]:
+        sim = ShipSimulator(ShipModel(), sea_kind, 6, n_components=N)
+        rng = np.random.default_rng(0)
+        sim.start(rng)
+        for _ in range(2 * CHUNK):
+            sim.advance(rng)
+        assert sim.sea.shape == (6, 2 + 4 * N) and np.isfinite(sim.state[sim.col]).all()
+        assert sim.nbytes() > 0
+    with pytest.raises(ValueError, match="paper sea"):
+        ShipSimulator(ShipModel(), "paper", 2, n_components=5)

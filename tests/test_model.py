@@ -5,10 +5,27 @@ import pytest
 import scipy.integrate
 from filterpy.common import van_loan_discretization
 
-from ship_gym.model import ShipModel, discretize_seas, psd_sqrt, simulate
+from ship_gym.model import (
+    COUPLING_CANCELLATION_LIMIT,
+    ShipModel,
+    discretize_blocks,
+    discretize_seas,
+    discretize_seas_blocks,
+    psd_sqrt,
+    seas_initial_mean,
+    simulate,
+    wave_blocks,
+)
 from ship_gym.waves import (
-    GRAVITY, PAPER_SEA, encounter_frequency, irregular_sea_components, jonswap, pierson_moskowitz,
-    sample_irregular_sea, sample_random_sea, significant_height,
+    GRAVITY,
+    PAPER_SEA,
+    encounter_frequency,
+    irregular_sea_components,
+    jonswap,
+    pierson_moskowitz,
+    sample_irregular_sea,
+    sample_random_sea,
+    significant_height,
 )
 
 MODELS = {
@@ -144,3 +161,64 @@ def test_psd_sqrt_rejects_indefinite():
         psd_sqrt(np.array([[1.0, 2.0], [2.0, 1.0]]))
     S = psd_sqrt(ShipModel().discretize().Q)
     np.testing.assert_allclose(S @ S.T, ShipModel().discretize().Q, atol=1e-15)
+
+
+# -- the same discretization by blocks (what the simulator propagates) ---------------------------
+
+BLOCK_MODELS = dict(MODELS, **{
+    "undamped-at-resonance": ShipModel(b=0.0, frequencies=(0.6, 0.6, 0.7)),  # c/a = 0.36: w = 0.6 is the natural frequency
+    "no-restoring-force-at-rest": ShipModel(c=0.0, frequencies=(0.0, 1e-6, 0.5)),
+    "one-component": ShipModel(amplitudes=(0.5,), frequencies=(0.9,), phases=(1.0,), speed=3.0, heading=2.0),
+    "no-components": ShipModel(amplitudes=(), frequencies=(), phases=()),
+})
+
+
+@pytest.mark.parametrize("name", BLOCK_MODELS)
+def test_blocks_are_the_discretization(name):
+    """The closed-form blocks assemble into ShipModel.discretize()'s F (scipy's Van Loan
+    exponential) to 1e-13, the ill-conditioned components (an undamped resonance, zero frequency
+    without restoring force) through the 4x4 exponential fallback."""
+    model = BLOCK_MODELS[name]
+    blocks = discretize_blocks(model)
+    F = model.discretize().F
+    np.testing.assert_allclose(blocks.transition(), F, rtol=0, atol=1e-13)
+    assert blocks.transition().shape == F.shape and blocks.dim_x == model.dim_x
+    # the structure: the wave rows hold nothing but their own rotation
+    np.testing.assert_array_equal(F[2:, :2], 0.0)
+    np.testing.assert_allclose(np.abs(blocks.rotation), 1.0, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(blocks.ship, blocks.transition()[:2, :2])
+
+
+def test_fallback_is_taken_exactly_where_the_closed_form_cancels():
+    w = np.array([0.6, 0.61, 0.9])
+    blocks = wave_blocks(1.0, 0.0, 0.36, w, 0.5)  # undamped: w = 0.6 is singular, 0.61 is fine
+    assert np.all(np.isfinite(blocks.coupling))
+    denom = np.abs(0.36 - w**2) * 0.5
+    assert (np.sqrt(1 + w**2) >= COUPLING_CANCELLATION_LIMIT * denom).tolist() == [True, False, False]
+
+
+def test_batched_blocks_equal_per_sea_discretization():
+    rng = np.random.default_rng(11)
+    base = ShipModel()
+    for sea in (sample_random_sea(rng, 40), sample_irregular_sea(rng, 40, stiffness=0.36)):
+        blocks = discretize_seas_blocks(base, sea["frequencies"], sea["speed"], sea["heading"])
+        dense = discretize_seas(base, sea["amplitudes"], sea["frequencies"], sea["phases"], sea["speed"], sea["heading"])
+        np.testing.assert_allclose(blocks.transition(), dense.F, rtol=0, atol=1e-13)
+        np.testing.assert_array_equal(seas_initial_mean(base, sea["amplitudes"], sea["phases"]), dense.m0)
+        for i in range(0, 40, 13):
+            one = base.replace(amplitudes=sea["amplitudes"][i], frequencies=sea["frequencies"][i],
+                               phases=sea["phases"][i], speed=sea["speed"][i], heading=sea["heading"][i]).discretize()
+            np.testing.assert_allclose(blocks.transition()[i], one.F, rtol=0, atol=1e-13)
+
+
+def test_coupling_phasors_are_the_ship_rows_on_the_waves():
+    """``coupling @ x_w = Re(gamma @ p)`` with the phasors ``p_i = c_i + j s_i``."""
+    rng = np.random.default_rng(2)
+    blocks = discretize_blocks(MODELS["moving"])
+    xw = rng.standard_normal(blocks.dim_x - 2)
+    p = xw[1::2] + 1j * xw[0::2]
+    np.testing.assert_allclose((blocks.coupling_phasors() @ p).real, blocks.coupling @ xw, rtol=0, atol=1e-15)
+    # and a wave block turns p by the rotation: R_i [s, c] <-> rotation_i * (c + j s)
+    R = blocks.transition()[2:4, 2:4]
+    s, c = R @ xw[:2]
+    assert c + 1j * s == pytest.approx(blocks.rotation[0] * p[0], abs=1e-15)
