@@ -8,7 +8,9 @@ deterministic) -> (actions, state)``) with attributes ``name``, ``privileged``, 
 * ``measurement`` (:mod:`baselines.naive`), the naive estimate z(k);
 * ``kalman-matched``, ``kalman-paper``, ``kalman-mismatched``, ``kalman-steady-state``,
   ``kalman-augmented`` (:mod:`baselines.filters`);
-* ``lainiotis``, the adaptive partitioned filter (:mod:`baselines.lainiotis`).
+* ``lainiotis``, the adaptive partitioned filter (:mod:`baselines.lainiotis`);
+* ``bayes``, the Bayes-optimal estimator not told the sea: a Rao-Blackwellized particle filter
+  (:mod:`baselines.bayes`; ``make_baseline("bayes", task, particles=P)``).
 
 On Predict ids each returns the h-step prediction ``q(k+h|k)``. The batched Kalman core is
 :mod:`baselines.kalman`, the estimator machinery :mod:`baselines.estimators`; the buoy ids have
@@ -24,6 +26,7 @@ built from an id string they are bound to their own ``gym.make(id)`` env, ``est.
 
 from __future__ import annotations
 
+from baselines.bayes import BayesEstimator
 from baselines.estimators import KalmanEstimator, mixture_moments, resolve_task
 from baselines.filters import (
     augmented_design,
@@ -44,6 +47,7 @@ BASELINE_NAMES = (
     "kalman-steady-state",
     "kalman-augmented",
     "lainiotis",
+    "bayes",
 )
 
 PRIVILEGED_ON_RANDOM_SEAS = ("kalman-matched", "kalman-paper", "kalman-steady-state")
@@ -61,10 +65,13 @@ def _single(name, design, task: TaskSpec, env, **kw) -> KalmanEstimator:
     return est
 
 
-def make_baseline(name: str, task_or_env):
-    """The baseline ``name`` for a ship task (:class:`TaskSpec`), an env instance or an id."""
+def make_baseline(name: str, task_or_env, *, particles: int | None = None):
+    """The baseline ``name`` for a ship task (:class:`TaskSpec`), an env instance or an id.
+    ``particles``: the particles per episode of ``bayes`` (default: its own, per sea kind)."""
     if name not in BASELINE_NAMES:
         raise ValueError(f"unknown baseline {name!r}; choose one of {', '.join(BASELINE_NAMES)}")
+    if particles is not None and name != "bayes":
+        raise ValueError(f"particles is an argument of bayes, not of {name}")
     task, env = resolve_task(task_or_env)
     if task.family != "ship":
         raise ValueError(f"{name} is a ship baseline; {task.env_id} is a {task.family} id")
@@ -80,14 +87,16 @@ def make_baseline(name: str, task_or_env):
         est = _single(name, matched_design(task), task, env, steady=True)
     elif name == "kalman-augmented":
         est = _single(name, augmented_design(task), task, env)
-    else:
+    elif name == "lainiotis":
         bank, _ = lainiotis_bank(task)
         est = KalmanEstimator(name, bank, horizon_steps=task.horizon_steps, env_id=task.env_id)
+    else:
+        est = BayesEstimator(task, particles)
     est.task = task
     return est
 
 
 __all__ = [
-    "BASELINE_NAMES", "KalmanEstimator", "MeasurementEstimator", "PRIVILEGED_ON_RANDOM_SEAS",
+    "BASELINE_NAMES", "BayesEstimator", "KalmanEstimator", "MeasurementEstimator", "PRIVILEGED_ON_RANDOM_SEAS",
     "make_baseline", "mixture_moments", "resolve_task",
 ]

@@ -1,0 +1,623 @@
+"""``bayes``: the Bayes-optimal estimator that is not told the sea, as a Rao-Blackwellized particle filter.
+
+Conditioned on a few scalars theta (the sea's frequencies, and the ship's speed and heading through
+``u = v cos(chi)``, which only enter the encounter frequencies of eq. 4), the ship-wave model is
+linear-Gaussian in the ship state and the wave states ``x = [q, q', s_1, c_1, ..., s_N, c_N]``:
+
+    x(k+1) = F(theta) x(k) + w(k),  w ~ N(0, Q),     z(k) = H x(k) + v(k),  v ~ N(0, R),
+    x(0) ~ N([m_ship; m_wave], blockdiag(P_ship, Sigma_wave(theta)))
+
+(Q does not depend on the sea: the noise drives only the ship). The posterior is then a mixture of
+Kalman filters over the posterior of theta, ``p(x(k) | z(0..k)) = sum_j w_j N(x_j(k|k), P_j(k|k))``:
+each particle j carries theta_j and the Kalman filter of its model, and its weight follows the
+innovation likelihood in log space,
+
+    log w_j <- log w_j + log N(nu_j(k); 0, S_j(k)),   then normalised (log-sum-exp).
+
+When the effective sample size ``1 / sum_j w_j^2`` falls below ``ess_threshold * P`` the particles of
+that episode are resampled (systematic) and moved by the Liu-West kernel (Liu & West 2001) in an
+unbounded transform phi of theta that keeps every parameter inside its prior support,
+
+    phi_j <- a phi_{anc(j)} + (1 - a) phi_bar + sqrt(1 - a^2) L eps_j,   L L^T = Cov_w(phi),  eps ~ N(0, I),
+
+which keeps the cloud's mean and covariance and stops it from collapsing onto a few values; a moved
+particle keeps its Kalman filter's mean and covariance and continues with the F of its new theta.
+The estimate is the mixture mean ``sum_j w_j x_j(k|k)``; on Predict ids the mixture of the h-step
+predictions ``sum_j w_j e_0^T F_j^h x_j(k|k)``.
+
+Priors (the env's public ``task.sea_prior``; the particles are drawn from exactly the distributions
+the env samples from, and the filter never reads an episode's sea):
+
+* random sea: theta = (w_1 <= w_2 <= w_3, u), the frequencies sorted (the components are
+  exchangeable, so the sorted triple loses nothing and the posterior has one mode instead of 3!);
+  the wave states ``s_i = A sin(.)``, ``c_i = A cos(.)`` get the Gaussian prior of their second
+  moments, ``N(0, E[A^2]/2 I)``;
+* irregular sea: theta = (Hs, Tp, u); the 12 components follow from the env's own band
+  construction (``ship_gym.waves.irregular_sea_components``), wave states ``N(0, A_i^2/2 I)``;
+* paper sea: the sea is known, one particle, the exact prior: the filter is kalman-matched.
+
+Computation. Every particle's filter is the full Kalman filter of its model, organised so that the
+part that does not depend on theta is computed once. Write the ship state as ``x_s(k) = y(k) +
+Psi(k) alpha``, with ``alpha`` the wave states in a frame that turns with the waves (``w(k) = C(k)
+alpha``, C(k) a rotation per component) and y the ship driven by the noise alone, a 2-state model
+that is the same for every theta: one shared gain sequence ``K_y(k), S_y(k)`` whitens the
+measurements, ``eps(k) = z(k) - H y(k|k-1)``, per episode. The same filter applied to the wave
+regressors gives ``g_j(k) = H D_j^-(k)``, ``D_j^-(k) = F_ss D_j(k-1) + F_sw,j C_j(k-1)``,
+``D_j(k) = D_j^-(k) - K_y(k) g_j(k)^T``, and the measurement becomes a Bayesian linear regression
+``eps(k) = g_j(k)^T alpha + eta(k)``, ``eta ~ N(0, S_y(k))`` white. Per particle and step:
+
+    nu_j = eps - g_j^T alpha_j,   S_j = S_y + g_j^T P_j g_j,   alpha_j += P_j g_j nu_j / S_j,
+    P_j -= (P_j g_j)(P_j g_j)^T / S_j,                 x_s,j(k|k) = y(k|k) + D_j(k) alpha_j,
+
+which is algebraically the full-state Kalman filter (``kf_predict`` / ``kf_update`` of
+:mod:`baselines.kalman` on ``F(theta)``: equal to round-off, tested), at the cost of one rank-one
+update of the wave-state covariance instead of an ``F P F^T`` of the whole state. The per-particle
+blocks of F come in closed form (the particular solution of the ship driven by one harmonic:
+``F_sw = Y Rot(w dt) - F_ss Y`` with ``Y`` from ``1 / (c - a w^2 + i b w)``), equal to the batched
+matrix exponential of ``ship_gym.model`` to round-off, with that exponential as the fallback at an
+undamped resonance. A move changes F_sw and the rotation of a particle, nothing else.
+
+Shapes: state-major, the last two axes ``(n_envs, P)``: a step is a few dozen numpy expressions
+over all episodes and particles at once (no Python loop over either). Randomness: one
+``numpy.random.Generator`` per call, seeded from ``(seed, call number)``; every call draws the same
+block for every episode whether or not it resamples, so an episode's output never depends on the
+other rows' observations, and a run is bit-identical for the same inputs and seed.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from scipy.special import expit, logsumexp, ndtri
+
+from baselines.estimators import batch_observation, episode_starts, output_columns
+from baselines.kalman import GainSequence, innovation_loglik
+from ship_gym.model import SHIP_STATES, ShipModel, expm_batched, sea_independent_part
+from ship_gym.task import TaskSpec
+from ship_gym.waves import encounter_frequency, irregular_sea_components
+
+DEFAULT_PARTICLES = {"paper": 1, "random": 1024, "irregular": 64}
+"""Particles per episode, from the convergence study (docs/baselines.md, benchmarks/bayes_convergence.py):
+doubling them changes the MSE by less than 0.01 dB on these ids. The paper sea is known: one."""
+
+SHRINKAGE = 0.998
+"""Liu-West kernel shrinkage a (the kernel variance is (1 - a^2) times the cloud's); a and the ESS
+threshold were picked from a grid on episodes of env seed 1, not the evaluation's."""
+
+ESS_THRESHOLD = 0.5
+"""Resample an episode's particles when their effective sample size drops below this fraction of P."""
+
+DEFAULT_SEED = 0
+
+_TINY = 1e-12
+
+
+# ---------------------------------------------------------------------------------------------
+# theta: prior draws and the bounded transforms the moves live in
+class _Interval:
+    """A parameter on ``[lo, hi]`` moved as ``phi = logit((x - lo) / (hi - lo))``."""
+
+    def __init__(self, lo: float, hi: float):
+        if not hi > lo:
+            raise ValueError(f"a random parameter needs a range lo < hi, got [{lo}, {hi}]")
+        self.lo, self.hi = float(lo), float(hi)
+
+    def to_phi(self, x):
+        p = np.clip((np.asarray(x, dtype=float) - self.lo) / (self.hi - self.lo), _TINY, 1 - _TINY)
+        return np.log(p) - np.log1p(-p)
+
+    def from_phi(self, phi):
+        return self.lo + (self.hi - self.lo) * expit(phi)
+
+
+def _cos_range(lo: float, hi: float) -> tuple[float, float]:
+    """Range of cos over the heading interval [lo, hi]."""
+    if hi - lo >= 2 * np.pi:
+        return -1.0, 1.0
+    ks = np.arange(np.ceil(lo / np.pi), np.floor(hi / np.pi) + 1)
+    vals = np.cos(np.concatenate([[lo, hi], ks * np.pi]))
+    return float(vals.min()), float(vals.max())
+
+
+def _u_interval(speed: tuple, heading: tuple) -> _Interval:
+    """The support of ``u = v cos(chi)`` for v and chi uniform on their ranges."""
+    clo, chi = _cos_range(*heading)
+    corners = [v * c for v in speed for c in (clo, chi)]
+    return _Interval(min(corners), max(corners))
+
+
+def _draw_u(rng: np.random.Generator, prior: dict, shape) -> np.ndarray:
+    v = rng.uniform(*prior["speed"], size=shape)
+    chi = rng.uniform(*prior["heading"], size=shape)
+    return v * np.cos(chi)
+
+
+class PaperSea:
+    """The known sea of the paper ids: no unknown parameter, the model's own wave prior."""
+
+    dim = 0
+
+    def __init__(self, task: TaskSpec):
+        model = task.model
+        lgm = model.discretize()
+        self.n_components = model.n_components
+        self._we = np.asarray(model.encounter_frequencies, dtype=float)
+        self._mean = np.asarray(lgm.m0[SHIP_STATES:], dtype=float)
+        self._var = np.diag(lgm.P0)[SHIP_STATES::2].copy()
+
+    def draw(self, rng, shape) -> np.ndarray:
+        return np.zeros((0,) + tuple(shape))
+
+    def components(self, phi: np.ndarray):
+        shape = phi.shape[1:]
+        we = np.broadcast_to(self._we.reshape((-1,) + (1,) * len(shape)), (self.n_components,) + shape)
+        return we, self._var, self._mean
+
+    def natural(self, phi: np.ndarray) -> dict:
+        return {}
+
+
+class RandomSea:
+    """theta = (w_1 <= ... <= w_N, u): sorted wave frequencies (their gaps on the range moved as
+    additive log-ratios, which keeps the order and the range) and ``u = v cos(chi)`` (a logit)."""
+
+    def __init__(self, task: TaskSpec, wave_var: float | None = None):
+        prior = task.sea_prior
+        self.prior = prior
+        self.n_components = int(prior["components"])
+        self.lo, self.hi = (float(x) for x in prior["frequency"])
+        if not self.hi > self.lo:
+            raise ValueError(f"the frequency range must have lo < hi, got {prior['frequency']}")
+        self.u = _u_interval(prior["speed"], prior["heading"])
+        self.dim = self.n_components + 1
+        a0, a1 = (float(x) for x in prior["amplitude"])
+        power = (a1**3 - a0**3) / (3 * (a1 - a0)) if a1 > a0 else a0**2  # E[A^2], A ~ U(a0, a1)
+        self._var = np.full(self.n_components, power / 2 if wave_var is None else wave_var)
+
+    def draw(self, rng: np.random.Generator, shape) -> np.ndarray:
+        shape = tuple(shape)
+        w = np.sort(rng.uniform(self.lo, self.hi, size=(self.n_components,) + shape), axis=0)
+        return self.to_phi(w, _draw_u(rng, self.prior, shape))
+
+    def to_phi(self, w, u) -> np.ndarray:
+        t = (np.asarray(w, dtype=float) - self.lo) / (self.hi - self.lo)
+        edges = np.concatenate([np.zeros((1,) + t.shape[1:]), t, np.ones((1,) + t.shape[1:])])
+        gaps = np.maximum(np.diff(edges, axis=0), _TINY)
+        return np.concatenate([np.log(gaps[:-1]) - np.log(gaps[-1:]), self.u.to_phi(u)[None]])
+
+    def natural(self, phi: np.ndarray) -> dict:
+        N = self.n_components
+        logits = np.concatenate([phi[:N], np.zeros((1,) + phi.shape[1:])])
+        gaps = np.exp(logits - logits.max(axis=0))
+        gaps /= gaps.sum(axis=0)
+        t = np.minimum(np.cumsum(gaps[:N], axis=0), 1.0)
+        return {"frequencies": self.lo + (self.hi - self.lo) * t, "u": self.u.from_phi(phi[N])}
+
+    def components(self, phi: np.ndarray):
+        p = self.natural(phi)
+        return encounter_frequency(p["frequencies"], p["u"], 0.0), self._var, None
+
+
+class IrregularSea:
+    """theta = (Hs, Tp, u), each moved as a logit on its range; the components (frequencies and
+    Froude-Krylov force amplitudes) are the env's own, :func:`ship_gym.waves.irregular_sea_components`."""
+
+    dim = 3
+
+    def __init__(self, task: TaskSpec, wave_var: float | None = None):
+        prior = task.sea_prior
+        self.prior = prior
+        self.n_components = int(prior["components"])
+        self.hs = _Interval(*prior["hs"])
+        self.tp = _Interval(*prior["tp"])
+        self.u = _u_interval(prior["speed"], prior["heading"])
+        self.stiffness = task.model.c
+        self.gamma = float(prior["gamma"])
+        self.draft = float(prior["draft"])
+        self._fixed_var = wave_var
+
+    def draw(self, rng: np.random.Generator, shape) -> np.ndarray:
+        shape = tuple(shape)
+        hs = rng.uniform(*self.prior["hs"], size=shape)
+        tp = rng.uniform(*self.prior["tp"], size=shape)
+        u = _draw_u(rng, self.prior, shape)
+        return np.stack([self.hs.to_phi(hs), self.tp.to_phi(tp), self.u.to_phi(u)])
+
+    def natural(self, phi: np.ndarray) -> dict:
+        return {"hs": self.hs.from_phi(phi[0]), "tp": self.tp.from_phi(phi[1]), "u": self.u.from_phi(phi[2])}
+
+    def components(self, phi: np.ndarray):
+        p = self.natural(phi)
+        freqs, _, amps = irregular_sea_components(p["hs"], p["tp"], self.n_components, stiffness=self.stiffness,
+                                                  gamma=self.gamma, draft=self.draft)
+        freqs, amps = np.moveaxis(freqs, -1, 0), np.moveaxis(amps, -1, 0)
+        var = np.full_like(amps, self._fixed_var) if self._fixed_var is not None else amps**2 / 2
+        return encounter_frequency(freqs, p["u"], 0.0), var, None
+
+
+def sea_parameters(task: TaskSpec):
+    """The unknowns of the id's sea kind (:class:`PaperSea`, :class:`RandomSea`, :class:`IrregularSea`).
+
+    With ``wave_prior_var > 0`` in the model the env draws the wave states from ``N(0, var I)``
+    (not from the amplitudes and phases): that Gaussian is then the exact prior."""
+    var = task.model.wave_prior_var or None
+    if task.sea_kind == "paper":
+        return PaperSea(task)
+    if task.sea_kind == "random":
+        return RandomSea(task, var)
+    if task.sea_kind == "irregular":
+        return IrregularSea(task, var)
+    raise ValueError(f"bayes knows the paper, random and irregular seas, not {task.sea_kind!r}")
+
+
+# ---------------------------------------------------------------------------------------------
+# the per-particle blocks of F in closed form
+def ship_block(model: ShipModel, steps: int = 1) -> np.ndarray:
+    """``F_ss^steps``: the ship's own 2 x 2 transition (the same for every sea)."""
+    return np.linalg.matrix_power(sea_independent_part(model, 1).F[:SHIP_STATES, :SHIP_STATES], steps)
+
+
+def harmonic_blocks(model: ShipModel, we: np.ndarray, steps: int = 1,
+                    rows: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(cos, sin, F_sw)`` of one harmonic component at encounter frequency ``we`` (any shape) over
+    ``steps`` sample periods: the rotation ``[s, c](t + T) = [[cos, sin], [-sin, cos]] [s, c](t)``,
+    ``cos = cos(we T)``, and the ship's response ``F_sw (rows, 2, *we.shape)`` (rows q, q' -- the
+    first ``rows`` of them; columns s, c), the block ``expm(A T)[0:2, 2:4]`` of the discrete model.
+
+    The ship ``a q'' + b q' + c q = s`` has the particular solution ``[q, q'] = Y [s, c]`` with
+    ``Y = [[Re G, Im G], [-we Im G, we Re G]]``, ``G = 1 / (c - a we^2 + i b we)``, so ``x_s(T) =
+    F_ss^steps (x_s(0) - Y w(0)) + Y w(T)`` and ``F_sw = Y Rot(we T) - F_ss^steps Y``. Where the ship
+    is undamped and resonant (G undefined) the batched matrix exponential of the 4 x 4 block is used.
+    Computed in the dtype of ``we`` (float32 or float64)."""
+    return _harmonic(model, we, ((steps, rows),))[0]
+
+
+def _harmonic(model: ShipModel, we: np.ndarray, plan) -> list:
+    """:func:`harmonic_blocks` for several ``(steps, rows)`` at once (one particular solution)."""
+    we = np.asarray(we)
+    if we.dtype not in (np.float32, np.float64):
+        we = we.astype(float)
+    a, b, c = model.a, model.b, model.c
+    w2 = we * we
+    re, im = c - a * w2, b * we
+    mod2 = re * re + im * im
+    tol = 1e-3 if we.dtype == np.float32 else 1e-9
+    singular = mod2 <= (tol * (c + a * w2 + b * we + 1.0)) ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        Gr, Gi = re / mod2, -im / mod2
+    Y = ((Gr, Gi), (-we * Gi, we * Gr))
+    out = []
+    for steps, rows in plan:
+        T = steps * model.dt
+        Fss = [[float(v) for v in row] for row in ship_block(model, steps)]
+        arg = we * T
+        cs, sn = np.cos(arg), np.sin(arg)
+        F = np.empty((rows, 2) + we.shape, dtype=we.dtype)
+        for r in range(rows):
+            F[r, 0] = Y[r][0] * cs - Y[r][1] * sn - Fss[r][0] * Y[0][0] - Fss[r][1] * Y[1][0]
+            F[r, 1] = Y[r][0] * sn + Y[r][1] * cs - Fss[r][0] * Y[0][1] - Fss[r][1] * Y[1][1]
+        if np.any(singular):
+            idx = np.nonzero(singular)
+            w = we[idx].astype(float)
+            M = np.zeros((w.size, 4, 4))
+            M[:, 0, 1] = 1.0
+            M[:, 1, 0] = -c / a
+            M[:, 1, 1] = -b / a
+            M[:, 1, 2] = 1.0 / a
+            M[:, 2, 3] = w
+            M[:, 3, 2] = -w
+            E = expm_batched(M * T)
+            for r in range(rows):
+                for col in range(2):
+                    F[(r, col) + idx] = E[:, r, 2 + col]
+        out.append((cs, sn, F))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+class BayesBelief(NamedTuple):
+    """The state of :class:`BayesEstimator`, state-major with the last axes ``(n_envs, P)``
+    (m = 2 N wave states, packed = m (m + 1) / 2, d = the number of unknowns):
+
+    ``k (n,)`` step in the episode; ``calls`` predict calls so far (the random stream's position);
+    ``yhat (2, n)`` the shared ship filter y(k|k); ``D (2, m, n, P)``; ``alpha (m, n, P)`` and
+    ``Pa (packed, n, P)`` (upper triangle by rows) the wave-state posterior in the turning frame;
+    ``C (2, N, n, P)`` cos and sin of that frame's angle; ``rot (2, N, n, P)`` cos and sin of one
+    step's rotation; ``Fsw (2, N, 2, n, P)``; ``fh (N, 2, n, P)`` the first row of the h-step block
+    (empty on Estimate ids); ``phi (d, n, P)`` the transformed unknowns; ``log_w (n, P)``.
+
+    The arrays are updated in place by the next ``predict`` (copy a belief to keep it)."""
+
+    k: np.ndarray
+    calls: int
+    yhat: np.ndarray
+    D: np.ndarray
+    alpha: np.ndarray
+    Pa: np.ndarray
+    C: np.ndarray
+    rot: np.ndarray
+    Fsw: np.ndarray
+    fh: np.ndarray
+    phi: np.ndarray
+    log_w: np.ndarray
+
+
+class BayesEstimator:
+    """The Rao-Blackwellized particle filter of the module docstring as an SB3 ``PolicyPredictor``.
+
+    ``particles`` per episode (default :data:`DEFAULT_PARTICLES` of the sea kind; the paper sea,
+    whose sea is known, always runs one), ``shrinkage`` a and ``ess_threshold`` of the move, and the
+    ``seed`` of its random stream. ``dtype`` of the particles' arrays: float32 by default when there
+    is more than one particle (the ship filter, the weights and the unknowns stay float64), float64
+    for one. ``sea``: the unknowns' parametrization (default :func:`sea_parameters` of the task; an
+    object with ``dim``, ``n_components``, ``draw``, ``components`` and ``natural``). Not privileged:
+    it is built from the task alone."""
+
+    privileged = False
+
+    def __init__(self, task: TaskSpec, particles: int | None = None, *, seed: int = DEFAULT_SEED,
+                 shrinkage: float = SHRINKAGE, ess_threshold: float = ESS_THRESHOLD, dtype=None, sea=None,
+                 name: str = "bayes"):
+        if task.family != "ship":
+            raise ValueError(f"{name} is a ship baseline; {task.env_id} is a {task.family} id")
+        if particles is not None and (isinstance(particles, bool) or not isinstance(particles, (int, np.integer))
+                                      or particles < 1):
+            raise ValueError(f"particles must be a positive integer, got {particles!r}")
+        if not 0.0 < shrinkage <= 1.0:
+            raise ValueError(f"shrinkage must lie in (0, 1], got {shrinkage!r}")
+        if not 0.0 <= ess_threshold <= 1.0:
+            raise ValueError(f"ess_threshold must lie in [0, 1], got {ess_threshold!r}")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        self.name = name
+        self.task = task
+        self.env_id = task.env_id
+        self.description = "Rao-Blackwellized particle filter over the unknown sea (not told the sea)"
+        self.horizon_steps = int(task.horizon_steps)
+        self.action_dim = 2 if self.horizon_steps == 0 else 1
+        self.sea = sea_parameters(task) if sea is None else sea
+        self.n_particles = 1 if self.sea.dim == 0 else int(particles or DEFAULT_PARTICLES[task.sea_kind])
+        self.shrinkage = float(shrinkage)
+        self.ess_threshold = float(ess_threshold)
+        self.seed = int(seed)
+        self.dtype = np.dtype(dtype or (np.float64 if self.n_particles == 1 else np.float32))
+        if self.dtype not in (np.float32, np.float64):
+            raise ValueError(f"dtype must be float32 or float64, got {dtype!r}")
+        model = task.model
+        self.model = model
+        N = self.sea.n_components
+        self.n_components, self.m = N, 2 * N
+        ship = sea_independent_part(model, N)
+        s = slice(0, SHIP_STATES)
+        self.Fss = np.ascontiguousarray(ship.F[s, s])
+        self._Fss_list = [[float(v) for v in row] for row in self.Fss]
+        self.m0_ship = ship.m0[s].copy()
+        self.gains = GainSequence(self.Fss, ship.H[:, s], ship.Q[s, s], ship.R, ship.P0[s, s])
+        self.h0 = ship_block(model, self.horizon_steps)[0] if self.horizon_steps else None
+        m = self.m
+        self._offsets = [i * m - i * (i - 1) // 2 for i in range(m)]
+        self._packed = m * (m + 1) // 2
+
+    # -- belief ---------------------------------------------------------------------------------
+    def initial_state(self, n: int) -> BayesBelief:
+        N, m, P, d = self.n_components, self.m, self.n_particles, self.sea.dim
+        f = self.dtype
+        return BayesBelief(
+            k=np.zeros(n, dtype=np.int64), calls=0, yhat=np.zeros((2, n)), D=np.zeros((2, m, n, P), f),
+            alpha=np.zeros((m, n, P), f), Pa=np.zeros((self._packed, n, P), f), C=np.zeros((2, N, n, P), f),
+            rot=np.zeros((2, N, n, P), f), Fsw=np.zeros((2, N, 2, n, P), f),
+            fh=np.zeros((N, 2, n, P), f) if self.horizon_steps else np.zeros((0,), f),
+            phi=np.zeros((d, n, P)), log_w=np.zeros((n, P)),
+        )
+
+    def _generator(self, calls: int, purpose: int) -> np.random.Generator:
+        return np.random.default_rng([self.seed, calls, purpose])
+
+    def _set_blocks(self, b: BayesBelief, rows: np.ndarray, phi: np.ndarray):
+        """rot, Fsw (and fh) of the particles of ``rows`` for their unknowns ``phi (d, r, P)``."""
+        we, var, mean = self.sea.components(phi)
+        plan = ((1, 2),) + (((self.horizon_steps, 1),) if self.horizon_steps else ())
+        blocks = _harmonic(self.model, np.asarray(we, dtype=self.dtype), plan)
+        cs, sn, F = blocks[0]
+        b.rot[0][:, rows] = cs
+        b.rot[1][:, rows] = sn
+        for r in range(2):
+            for col in range(2):
+                b.Fsw[r, :, col][:, rows] = F[r, col]
+        if self.horizon_steps:
+            Fh = blocks[1][2]
+            for col in range(2):
+                b.fh[:, col][:, rows] = Fh[0, col]
+        return var, mean
+
+    def _restart(self, b: BayesBelief, rows: np.ndarray, rng) -> None:
+        """New episodes in ``rows``: particles from the prior, the wave states' prior, equal weights."""
+        r, P = len(rows), self.n_particles
+        phi = self.sea.draw(rng, (r, P))
+        b.phi[:, rows] = phi
+        var, mean = self._set_blocks(b, rows, phi)
+        var_m = np.repeat(np.broadcast_to(var.reshape(var.shape + (1, 1)[: 3 - var.ndim]),
+                                          (self.n_components, r, P)), 2, axis=0)
+        b.alpha[:, rows] = 0.0 if mean is None else mean[:, None, None]
+        b.Pa[:, rows] = 0.0
+        for i, off in enumerate(self._offsets):
+            b.Pa[off, rows] = var_m[i]
+        b.D[:, :, rows] = 0.0
+        b.C[0][:, rows] = 1.0
+        b.C[1][:, rows] = 0.0
+        b.log_w[rows] = -np.log(P)
+
+    # -- the policy -----------------------------------------------------------------------------
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        z, single = batch_observation(observation)
+        n = z.shape[0]
+        start = episode_starts(episode_start, state, n)
+        if state is None:
+            state = self.initial_state(n)
+        if not isinstance(state, BayesBelief) or state.k.shape != (n,) or state.log_w.shape != (n, self.n_particles):
+            raise ValueError(f"{self.name}: state must be the BayesBelief this estimator returned for {n} "
+                             f"environments (or None)")
+        b = state
+        k = np.where(start, 0, b.k + 1)
+        idx = np.flatnonzero(start)
+        dim = self.sea.dim
+        if idx.size:
+            self._restart(b, idx, self._generator(b.calls, 0) if dim else None)
+        rows = self.gains.index(k)
+        f = self.dtype
+        K = self.gains.K[rows, :, 0].T  # (2, n)
+        S = self.gains.S[rows, 0, 0]  # (n,)
+        F = self.Fss
+        # the shared ship filter: y(k|k-1) and the whitened measurement eps(k)
+        y = F @ b.yhat
+        y[:, idx] = self.m0_ship[:, None]
+        eps = z - y[0]
+        # the regressors: D^-(k) = F_ss D(k-1) + F_sw C(k-1), zero at k = 0
+        N, m, P = self.n_components, self.m, self.n_particles
+        Fs, Fc = b.Fsw[:, :, 0], b.Fsw[:, :, 1]  # (2, N, n, P)
+        cc, ss = b.C[0], b.C[1]
+        W = np.empty((2, N, 2, n, P), dtype=f)
+        np.multiply(Fs, cc, out=W[:, :, 0])
+        W[:, :, 0] -= Fc * ss
+        np.multiply(Fs, ss, out=W[:, :, 1])
+        W[:, :, 1] += Fc * cc
+        W = W.reshape(2, m, n, P)
+        D0, D1 = b.D[0], b.D[1]
+        (f00, f01), (f10, f11) = self._Fss_list
+        g = W[0]  # H D^-(k), (m, n, P)
+        g += f00 * D0
+        g += f01 * D1
+        D1 *= f11  # D1 becomes row 1 of D^-(k)
+        D1 += f10 * D0
+        D1 += W[1]
+        if idx.size:
+            g[:, idx] = 0.0
+            D1[:, idx] = 0.0
+        # the frame turns: C(k) = Rot C(k-1), C(0) = I
+        rc, rs = b.rot[0], b.rot[1]
+        t = cc * rs
+        cc *= rc
+        cc -= ss * rs
+        ss *= rc
+        ss += t
+        if idx.size:
+            cc[:, idx] = 1.0
+            ss[:, idx] = 0.0
+        # the regression update of each particle's wave states
+        u = self._pa_times(b.Pa, g)
+        s = np.einsum("mnp,mnp->np", g, u)
+        s += S.astype(f)[:, None]
+        nu = np.einsum("mnp,mnp->np", g, b.alpha)
+        np.subtract(eps.astype(f)[:, None], nu, out=nu)
+        log_w = b.log_w
+        log_w += innovation_loglik(nu[..., None].astype(float), s[..., None, None].astype(float))
+        log_w -= logsumexp(log_w, axis=-1, keepdims=True)
+        u /= s
+        alpha = b.alpha
+        alpha += u * nu
+        self._pa_downdate(b.Pa, u, s)
+        np.multiply(g, (1.0 - K[0]).astype(f)[:, None], out=D0)
+        D1 -= K[1].astype(f)[:, None] * g
+        yhat = y + K * eps
+        # the mixture estimate
+        w = np.exp(log_w)
+        if self.horizon_steps == 0:
+            est = yhat + np.stack([np.sum(w * np.einsum("mnp,mnp->np", Dr, alpha), axis=-1) for Dr in (D0, D1)])
+        else:
+            h00, h01 = (float(v) for v in self.h0)
+            G = h00 * D0
+            G += h01 * D1
+            G2 = G.reshape(N, 2, n, P)
+            fs, fc = b.fh[:, 0], b.fh[:, 1]
+            G2[:, 0] += fs * cc
+            G2[:, 0] -= fc * ss
+            G2[:, 1] += fs * ss
+            G2[:, 1] += fc * cc
+            est = (self.h0 @ yhat + np.sum(w * np.einsum("mnp,mnp->np", G, alpha), axis=-1))[None]
+        if dim and P > 1:
+            self._resample(b, w, self._generator(b.calls, 1))
+        new = b._replace(k=k, calls=b.calls + 1, yhat=yhat, log_w=log_w)
+        return output_columns(est, single), new
+
+    def _pa_times(self, Pa: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """``P g`` of the packed symmetric wave covariances: ``(m, n, P)``."""
+        m = self.m
+        u = np.empty_like(g)
+        buf = np.empty_like(g)
+        for i, off in enumerate(self._offsets):
+            row = Pa[off:off + m - i]  # P[i, i:]
+            np.einsum("jnp,jnp->np", row, g[i:], out=u[i])
+        for i, off in enumerate(self._offsets[:-1]):
+            np.multiply(Pa[off + 1:off + m - i], g[i], out=buf[i + 1:])  # P[i, j] g_i into u_j, j > i
+            u[i + 1:] += buf[i + 1:]
+        return u
+
+    def _pa_downdate(self, Pa: np.ndarray, k: np.ndarray, s: np.ndarray) -> None:
+        """``P -= (P g)(P g)^T / S`` in place, with ``k = P g / S``: ``P_ij -= k_i k_j S``."""
+        m = self.m
+        ks = k * s
+        buf = np.empty_like(k)
+        for i, off in enumerate(self._offsets):
+            np.multiply(k[i:], ks[i], out=buf[i:])
+            Pa[off:off + m - i] -= buf[i:]
+
+    def _resample(self, b: BayesBelief, w: np.ndarray, rng: np.random.Generator) -> None:
+        """Systematic resampling and the Liu-West move for the episodes whose ESS is low. The draws
+        are the same block for every call (uniforms for the systematic offsets and the kernel), so
+        that one episode's randomness never depends on another's weights."""
+        n, P = w.shape
+        d = self.sea.dim
+        uniforms = rng.random((d, n, P), dtype=np.float32)
+        offsets = rng.random(n)
+        ess = 1.0 / np.sum(w * w, axis=-1)
+        rows = np.flatnonzero(ess < self.ess_threshold * P)
+        if rows.size == 0:
+            return
+        r = rows.size
+        wr = w[rows]
+        phi = b.phi[:, rows]  # (d, r, P)
+        mean = np.sum(phi * wr, axis=-1)  # (d, r)
+        dev = phi - mean[..., None]
+        V = np.einsum("arp,brp->rab", dev * wr, dev)
+        V += (1e-12 * np.trace(V, axis1=1, axis2=2) / d + 1e-300)[:, None, None] * np.eye(d)
+        L = np.linalg.cholesky(V)
+        # systematic resampling, one offset per episode, vectorised by shifting each row by its index
+        cum = np.cumsum(wr, axis=-1)
+        cum[:, -1] = 1.0
+        pos = (offsets[rows, None] + np.arange(P)) / P
+        shift = np.arange(r)[:, None]
+        anc = np.searchsorted((cum + shift).ravel(), (pos + shift).ravel(), side="right").reshape(r, P)
+        anc = np.minimum(anc - shift * P, P - 1)
+        sel = rows[:, None]
+        for arr in (b.D, b.alpha, b.Pa, b.C):
+            arr[..., rows, :] = arr[..., sel, anc]
+        eps = ndtri(np.clip(uniforms[:, rows].astype(float), 1e-9, 1 - 1e-9))
+        a = self.shrinkage
+        moved = (a * phi[:, shift, anc] + (1 - a) * mean[..., None]
+                 + np.sqrt(1 - a * a) * np.einsum("rab,brp->arp", L, eps))
+        b.phi[:, rows] = moved
+        self._set_blocks(b, rows, moved)
+        b.log_w[rows] = -np.log(P)
+
+    # -- analysis -------------------------------------------------------------------------------
+    def weights(self, state: BayesBelief) -> np.ndarray:
+        """The particles' normalised weights ``(n, P)``."""
+        return np.exp(state.log_w)
+
+    def parameters(self, state: BayesBelief) -> dict:
+        """The particles' unknowns in their natural units, each ``(..., n, P)``."""
+        return self.sea.natural(state.phi)
+
+    def particle_means(self, state: BayesBelief) -> np.ndarray:
+        """Each particle's ship mean x_s,j(k|k) = y(k|k) + D_j alpha_j, ``(2, n, P)``."""
+        return state.yhat[:, :, None] + np.einsum("rmnp,mnp->rnp", state.D, state.alpha)
+
+
+def make_bayes(task: TaskSpec, particles: int | None = None, **kwargs) -> BayesEstimator:
+    """``bayes`` for a ship task (:class:`BayesEstimator`)."""
+    return BayesEstimator(task, particles, **kwargs)
+
+
+__all__ = ["DEFAULT_PARTICLES", "ESS_THRESHOLD", "SHRINKAGE", "BayesBelief", "BayesEstimator", "harmonic_blocks",
+           "make_bayes", "sea_parameters"]
