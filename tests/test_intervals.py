@@ -79,3 +79,19 @@ def test_batched_evaluation_scores_each_episode_as_the_env_played_it():
     assert result.position_mse_db == pytest.approx(10 * math.log10(expected.mean()), abs=1e-12)
     lo, hi = result.position_mse_db_ci
     assert lo < result.position_mse_db < hi
+
+
+def test_leaderboard_rows_carry_intervals_and_the_gap_to_bayes():
+    from ship_gym.arena.entrants import resolve_entrant
+    from ship_gym.arena.leaderboard import run_leaderboard
+
+    entrants = [resolve_entrant(n) for n in ("measurement", "kalman-matched", "bayes")]
+    rows = run_leaderboard(ids=["ShipEstimateRandomSea-v0", "ShipEstimate-v0"], entrants=entrants, episodes=20, progress=False)
+    random_sea = {r["entrant"]: r for r in rows if r["env_id"] == "ShipEstimateRandomSea-v0"}
+    assert [r["entrant"] for r in rows[:2]] == ["kalman-matched", "bayes"]  # the references run first
+    for r in random_sea.values():
+        lo, hi = r["gap_bayes_db_ci"]
+        assert lo <= r["gap_bayes_db"] <= hi and r["position_mse_db_ci"][0] < r["position_mse_db"] < r["position_mse_db_ci"][1]
+    assert random_sea["bayes"]["gap_bayes_db"] == 0.0
+    assert random_sea["kalman-matched"]["gap_bayes_db"] < 0 < random_sea["measurement"]["gap_bayes_db"]
+    assert all("gap_bayes_db" not in r for r in rows if r["env_id"] == "ShipEstimate-v0")  # the paper sea: bayes is the oracle

@@ -129,12 +129,14 @@ def run_leaderboard(
                 row["error"] = ""
                 if row.get("privileged"):
                     row["family"] = "privileged"
-                if env_id in bayes:
-                    ref = bayes[env_id]
-                    row["gap_bayes_db"] = result.position_mse_db - ref.position_mse_db
-                    if episodes >= 2:
-                        row["gap_bayes_db_ci"] = gap_db_interval(result.episode_position_mse, ref.episode_position_mse)
                 per_episode[(env_id, entrant.name)] = result.episode_position_mse
+                if env_id in bayes:  # this row, and the oracle's that ran before bayes
+                    for done in (r for r in rows + [row] if r["env_id"] == env_id and "gap_bayes_db" not in r
+                                 and (env_id, r["entrant"]) in per_episode):
+                        x, ref = per_episode[(env_id, done["entrant"])], bayes[env_id]
+                        done["gap_bayes_db"] = done["position_mse_db"] - ref.position_mse_db
+                        if episodes >= 2:
+                            done["gap_bayes_db_ci"] = gap_db_interval(x, ref.episode_position_mse)
                 if results is not None:
                     results[(env_id, entrant.name)] = result
             row["seconds"] = time.perf_counter() - start
