@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ship_gym.io import check_output_dir
 from ship_gym.task import EVAL_SEED
 
 CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
@@ -182,7 +183,7 @@ def check_save_stem(stem, force: bool = False) -> Path:
 
     ValueError, naming the file, before any training: an existing ``.pt``/``.json`` without
     ``force``, a stem inside an installed package (the shipped checkpoints are read only), or a
-    path under a file."""
+    directory that cannot be written (:func:`ship_gym.io.check_output_dir`)."""
     base = checkpoint_stem(stem)
     if not base.name or base.name in (".", ".."):
         raise ValueError(f"--save {stem!r} names no file")
@@ -196,11 +197,7 @@ def check_save_stem(stem, force: bool = False) -> Path:
             raise ValueError(f"--save {stem}: {path} is a directory")
         if path.exists() and not force:
             raise ValueError(f"{path} exists; pass --force to overwrite it or --save another stem")
-    ancestor = base.parent.resolve()
-    while not ancestor.exists():
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():
-        raise ValueError(f"--save {stem}: {ancestor} is a file, not a directory")
+    check_output_dir(base.parent, "--save")
     return base
 
 

@@ -18,6 +18,7 @@ import time
 # the command that runs (``ship-gym --help`` answers in a fraction of a second).
 from ship_gym.arena.leaderboard import FULL_EPISODES, QUICK_EPISODES
 from ship_gym.arena.sealed import DEFAULT_TIMEOUT, EntrantFailure
+from ship_gym.io import check_output_dir
 from ship_gym.task import EVAL_SEED
 
 DEFAULT_OUT = "results"
@@ -66,29 +67,9 @@ def _check_ids(ids):
     return [check_env_id(env_id) for env_id in ids]
 
 
-def check_out_dir(path: str) -> str:
-    """``path`` if the outputs can go there (an existing writable directory, or one that can be
-    created); CliError naming the problem otherwise -- before any run, so that nothing is lost."""
-    if os.path.exists(path) and not os.path.isdir(path):
-        raise CliError(f"--out {path} is a file, not a directory")
-    ancestor = os.path.abspath(path)
-    while not os.path.exists(ancestor):
-        ancestor = os.path.dirname(ancestor)
-    if not os.path.isdir(ancestor):
-        raise CliError(f"--out {path}: {ancestor} is a file, not a directory")
-    try:  # a real write: permissions, read-only mounts and root's exemptions all answer the same way
-        import tempfile
-
-        with tempfile.TemporaryFile(dir=ancestor):
-            pass
-    except OSError as exc:
-        raise CliError(f"--out {path}: cannot write in {ancestor} ({exc.strerror})") from None
-    return path
-
-
 def cmd_leaderboard(args) -> int:
     ids = _check_ids(args.ids) if args.ids else None
-    check_out_dir(args.out)
+    check_output_dir(args.out, "--out")
     from ship_gym.arena.leaderboard import run_leaderboard, to_markdown, write_outputs
     from ship_gym.arena.report import versions, write_index
 
@@ -203,7 +184,7 @@ def cmd_plot(args) -> int:
         rows, meta = body["rows"], body.get("meta", {})
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError) as exc:
         raise CliError(f"{path} is not a ship-gym leaderboard ({type(exc).__name__}: {exc})") from None
-    check_out_dir(args.out)
+    check_output_dir(args.out, "--out")
     from ship_gym.arena.figures import leaderboard_figures
 
     episodes = args.episodes if args.episodes is not None else int(meta.get("episodes", FULL_EPISODES))

@@ -105,6 +105,26 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+def check_output_dir(path: str | os.PathLike, label: str) -> str:
+    """``path`` if files can be written there: an existing writable directory, or one that can be
+    created. ValueError naming ``label`` (the option, e.g. ``--out``) and the problem otherwise, so
+    that a command refuses before it runs rather than after."""
+    path = os.fspath(path)
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise ValueError(f"{label} {path} is a file, not a directory")
+    ancestor = os.path.abspath(path)
+    while not os.path.exists(ancestor):
+        ancestor = os.path.dirname(ancestor)
+    if not os.path.isdir(ancestor):
+        raise ValueError(f"{label} {path}: {ancestor} is a file, not a directory")
+    try:  # a real write: permissions, read-only mounts and root's exemptions all answer the same way
+        with tempfile.TemporaryFile(dir=ancestor):
+            pass
+    except OSError as exc:
+        raise ValueError(f"{label} {path}: cannot write in {ancestor} ({exc.strerror})") from None
+    return path
+
+
 def json_value(obj: Any) -> Any:
     """``obj`` made strict-JSON-ready: numpy scalars and arrays to Python numbers and lists, tuples
     to lists, NaN to None (undefined) and the infinities to the strings ``"inf"`` and ``"-inf"`` (kept
