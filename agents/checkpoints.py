@@ -90,8 +90,9 @@ def _size_problem(key: str, value) -> str | None:
 def config_problem(meta: dict) -> str | None:
     """What is wrong with a checkpoint config, in a few words (None: nothing)."""
     env_id, arch = meta["env_id"], meta["arch"]
-    if not isinstance(env_id, str) or env_id not in ship_gym.ENV_IDS:
-        return f"env_id {env_id!r} is not a ship-gym ship id ({', '.join(ship_gym.ENV_IDS)})"
+    ship_ids = ship_gym.ENV_IDS + ship_gym.RECORDED_IDS
+    if not isinstance(env_id, str) or env_id not in ship_ids:
+        return f"env_id {env_id!r} is not a ship-gym ship id ({', '.join(ship_ids)})"
     if arch not in ARCHITECTURES + RL_ARCHS:
         return f"arch {arch!r} is not one of {', '.join(ARCHITECTURES + RL_ARCHS)}"
     out_dim = task_of(env_id).action_shape[0]

@@ -34,6 +34,7 @@ from baselines.filters import (
     mismatched_design,
     paper_prior_design,
 )
+from baselines.known_input import KnownInputKalmanEstimator
 from baselines.lainiotis import lainiotis_bank
 from baselines.naive import MeasurementEstimator
 from ship_gym.model import LinearGaussianModel
@@ -51,11 +52,16 @@ BASELINE_NAMES = (
 )
 
 PRIVILEGED_ON_RANDOM_SEAS = ("kalman-matched", "kalman-paper", "kalman-steady-state")
-"""Baselines that read the episode's true sea on random and irregular seas."""
+"""Baselines that read the episode's true sea on random, irregular and recorded seas (on a
+recorded sea: its measured excitation, as a known input)."""
 
 
 def _single(name, design, task: TaskSpec, env, **kw) -> KalmanEstimator:
     clairvoyant = task.sea_kind != "paper" and name in PRIVILEGED_ON_RANDOM_SEAS
+    if clairvoyant and task.sea_kind == "recorded":  # the measured excitation as a known input
+        est = KnownInputKalmanEstimator(name, design, task.model, horizon_steps=task.horizon_steps,
+                                        env_id=task.env_id, **kw)
+        return est.bind(env) if env is not None else est
     est = KalmanEstimator(
         name, LinearGaussianModel.stack([design]), horizon_steps=task.horizon_steps, env_id=task.env_id,
         privileged=clairvoyant, sea_model=task.model if clairvoyant else None, **kw,
@@ -97,6 +103,6 @@ def make_baseline(name: str, task_or_env, *, particles: int | None = None):
 
 
 __all__ = [
-    "BASELINE_NAMES", "BayesEstimator", "KalmanEstimator", "MeasurementEstimator", "PRIVILEGED_ON_RANDOM_SEAS",
+    "BASELINE_NAMES", "BayesEstimator", "KalmanEstimator", "KnownInputKalmanEstimator", "MeasurementEstimator", "PRIVILEGED_ON_RANDOM_SEAS",
     "make_baseline", "mixture_moments", "resolve_task",
 ]

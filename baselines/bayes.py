@@ -242,13 +242,13 @@ def sea_parameters(task: TaskSpec):
     With ``wave_prior_var > 0`` in the model the env draws the wave states from ``N(0, var I)``
     (not from the amplitudes and phases): that Gaussian is then the exact prior."""
     var = task.model.wave_prior_var or None
-    if task.sea_kind == "paper":
+    if task.design_sea_kind == "paper":
         return PaperSea(task)
-    if task.sea_kind == "random":
+    if task.design_sea_kind == "random":
         return RandomSea(task, var)
-    if task.sea_kind == "irregular":
+    if task.design_sea_kind == "irregular":
         return IrregularSea(task, var)
-    raise ValueError(f"bayes knows the paper, random and irregular seas, not {task.sea_kind!r}")
+    raise ValueError(f"bayes knows the paper, random and irregular seas, not {task.design_sea_kind!r}")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -377,7 +377,7 @@ class BayesEstimator:
         self.horizon_steps = int(task.horizon_steps)
         self.action_dim = 2 if self.horizon_steps == 0 else 1
         self.sea = sea_parameters(task) if sea is None else sea
-        self.n_particles = 1 if self.sea.dim == 0 else int(particles or DEFAULT_PARTICLES[task.sea_kind])
+        self.n_particles = 1 if self.sea.dim == 0 else int(particles or DEFAULT_PARTICLES[task.design_sea_kind])
         self.shrinkage = float(shrinkage)
         self.ess_threshold = float(ess_threshold)
         self.seed = int(seed)

@@ -8,7 +8,8 @@ exosystem, ship states [q, q'] first, then [s_i, c_i] per wave component).
 * ``kalman-matched`` -- the Bayes-optimal oracle: exactly the env's model and prior x(0) ~ N(m0, P0).
   On the paper sea that model is public. On random and irregular seas it is the *clairvoyant*
   filter: at each episode_start it reads the episode's true sea (F and the wave states) from the
-  env it is bound to (privileged).
+  env it is bound to (privileged). On recorded seas it is the ship's filter given the measured
+  excitation as a known input (:mod:`baselines.known_input`).
 * ``kalman-paper`` -- the seed's filter: the matched model with x(0/0) = 0, P(0/0) = 100 I on the ship
   states (the wave states known, as matched; privileged on random/irregular seas like matched).
   Here (x(0/0), P(0/0)) is the prior of x(0), updated with z(0).
@@ -31,7 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel
+from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel, sea_independent_part
 from ship_gym.task import TaskSpec
 from ship_gym.waves import PAPER_SEA, RANDOM_SEA_RANGES, IRREGULAR_SEA_RANGES, irregular_sea_components
 
@@ -60,6 +61,8 @@ def matched_design(task: TaskSpec) -> LinearGaussianModel:
     base = task.model
     if task.sea_kind == "paper":
         return base.discretize()
+    if task.sea_kind == "recorded":  # the ship alone: the measured forcing is a known input
+        return sea_independent_part(base, 0)
     nc = task.n_components
     return base.replace(amplitudes=np.zeros(nc), frequencies=np.ones(nc), phases=np.zeros(nc), speed=0.0,
                         heading=0.0).discretize()
@@ -106,7 +109,7 @@ def augmented_design(task: TaskSpec) -> LinearGaussianModel:
         var = float(np.mean(np.square(base.amplitudes))) / 2
         return base.replace(wave_prior_var=var).discretize()
     params = base.ship_parameters()
-    if task.sea_kind == "random":
+    if task.design_sea_kind == "random":
         nc = task.n_components
         var = np.full(nc, random_sea_amplitude_power() / 2)
         freqs = nominal_random_frequencies(nc)

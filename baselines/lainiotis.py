@@ -45,9 +45,9 @@ def frequency_grid(lo: float, hi: float, n: int) -> np.ndarray:
 def excitation_power(task: TaskSpec, draws: int = 4096) -> float:
     """``E[sum_j A_j^2] / 2``, the variance of the wave force, for the id's sea kind (irregular: Monte
     Carlo over Hs and Tp with a fixed seed)."""
-    if task.sea_kind == "paper":
+    if task.design_sea_kind == "paper":
         return float(np.sum(np.square(task.model.amplitudes))) / 2
-    if task.sea_kind == "random":
+    if task.design_sea_kind == "random":
         return task.n_components * random_sea_amplitude_power() / 2
     sea = sample_irregular_sea(np.random.default_rng(0), draws, stiffness=task.model.c,
                                n_components=task.n_components)
@@ -70,7 +70,7 @@ def harmonic_hypothesis(base: ShipModel, omega: float, var: float, q_w: float) -
 
 def lainiotis_bank(task: TaskSpec, grid: tuple | None = None) -> tuple[LinearGaussianModel, np.ndarray]:
     """The bank's stacked models and its frequency grid."""
-    lo, hi, n, q_w = GRIDS[task.sea_kind] if grid is None else grid
+    lo, hi, n, q_w = GRIDS[task.design_sea_kind] if grid is None else grid
     omegas = frequency_grid(lo, hi, n)
     var = excitation_power(task)
     models = [harmonic_hypothesis(task.model, w, var, q_w) for w in omegas]

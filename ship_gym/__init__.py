@@ -5,16 +5,18 @@
 imported when an id is made, the model classes when first used.
 """
 
-from ship_gym.registration import BUOY_ENV_IDS, SHIP_ENV_IDS, register
+from ship_gym.registration import BUOY_ENV_IDS, RECORDED_ENV_IDS, SHIP_ENV_IDS, register
 
 __version__ = "0.1.0"
 
 register()
 
 ENV_IDS = tuple(SHIP_ENV_IDS)
-"""The six ship ids."""
-ALL_ENV_IDS = ENV_IDS + BUOY_ENV_IDS
-"""Every id: the ship ids, then the buoy ids of ``ship_gym.buoy``."""
+"""The six ship ids of simulated seas."""
+RECORDED_IDS = tuple(RECORDED_ENV_IDS)
+"""The two ship ids of measured seas (``ship_gym.records``: the extra ``records``)."""
+ALL_ENV_IDS = ENV_IDS + RECORDED_IDS + BUOY_ENV_IDS
+"""Every id: the ship ids, the recorded ones, then the buoy ids of ``ship_gym.buoy``."""
 
 
 def __getattr__(name: str):
@@ -30,4 +32,4 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'ship_gym' has no attribute {name!r}")
 
 
-__all__ = ["ALL_ENV_IDS", "BUOY_ENV_IDS", "ENV_IDS", "LinearGaussianModel", "ShipModel", "TaskSpec", "__version__"]
+__all__ = ["ALL_ENV_IDS", "BUOY_ENV_IDS", "ENV_IDS", "RECORDED_IDS", "LinearGaussianModel", "ShipModel", "TaskSpec", "__version__"]

@@ -19,6 +19,7 @@ import time
 from ship_gym.arena.leaderboard import FULL_EPISODES, QUICK_EPISODES
 from ship_gym.arena.sealed import DEFAULT_TIMEOUT, EntrantFailure
 from ship_gym.io import check_output_dir
+from ship_gym.records import MissingRecordsError
 from ship_gym.task import EVAL_SEED
 
 DEFAULT_OUT = "results"
@@ -284,7 +285,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         status = args.func(args)
-    except (CliError, ValueError, FileNotFoundError, KeyError, EntrantFailure) as exc:
+    except (CliError, ValueError, FileNotFoundError, KeyError, EntrantFailure, MissingRecordsError) as exc:
         message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         print(f"ship-gym: error: {message}", file=sys.stderr)
         return 2

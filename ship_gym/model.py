@@ -572,3 +572,31 @@ def seas_initial_mean(base: ShipModel, amplitudes, phases) -> np.ndarray:
         m0[:, SHIP_STATES::2] = amplitudes * np.sin(phases)
         m0[:, SHIP_STATES + 1::2] = amplitudes * np.cos(phases)
     return m0
+
+
+# ---------------------------------------------------------------------------------------------
+# A measured excitation: the ship driven by a known input held first-order between samples.
+@functools.lru_cache(maxsize=64)
+def first_order_hold(a: float, b: float, c: float, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(F, gamma_0, gamma_1)``: the exact discretization of ``a q'' + b q' + c q = u(t) + w(t)``
+    (seed eq. 1, 6 with a known excitation ``u`` per unit virtual mass in place of the harmonic
+    exosystem) when ``u`` is linear between its samples (a first-order hold):
+
+        x(k+1) = F x(k) + gamma_0 u(k) + gamma_1 u(k+1) + w(k),   w(k) ~ N(0, Q_ship),
+
+    from ``expm([[A, B, 0], [0, 0, 1], [0, 0, 0]] dt) = [[F, G1, G2], [0, 1, 1], [0, 0, 1]]`` (Franklin,
+    Powell & Workman, *Digital Control of Dynamic Systems*, 3rd ed., sec. 6.3.2), ``B = [0, 1/a]``:
+    ``x(k+1) = F x(k) + G1 u(k) + G2 (u(k+1) - u(k))``, so ``gamma_0 = G1 - G2``, ``gamma_1 = G2``.
+    F is :func:`ship_transition`'s and ``Q_ship`` the ship block of every id's Q: the input is
+    deterministic. Cached, read-only; ``gamma_*`` are ``(2,)``."""
+    M = np.zeros((4, 4))
+    M[0, 1] = 1.0
+    M[1, 0], M[1, 1], M[1, 2] = -c / a, -b / a, 1.0 / a
+    M[2, 3] = 1.0 / dt
+    E = scipy.linalg.expm(M * dt)
+    F = ship_transition(float(a), float(b), float(c), float(dt))
+    g0 = np.ascontiguousarray(E[:SHIP_STATES, 2] - E[:SHIP_STATES, 3])
+    g1 = np.ascontiguousarray(E[:SHIP_STATES, 3])
+    for arr in (g0, g1):
+        arr.setflags(write=False)
+    return F, g0, g1

@@ -23,10 +23,20 @@ SHIP_ENV_IDS = {
     "ShipPredictIrregular-v0": ("ship_predict:ShipPredictEnv", "ship_predict:ShipPredictVectorEnv", "irregular"),
 }
 
+RECORDED_ENV_IDS = {
+    # the ship at rest in measured seas (ship_gym.records; needs the extra "records")
+    "ShipEstimateRecorded-v0": ("ship_estimate:ShipEstimateEnv", "ship_estimate:ShipEstimateVectorEnv", "recorded"),
+    "ShipPredictRecorded-v0": ("ship_predict:ShipPredictEnv", "ship_predict:ShipPredictVectorEnv", "recorded"),
+}
+
+SIM_TO_REAL = {"ShipEstimateIrregular-v0": "ShipEstimateRecorded-v0", "ShipPredictIrregular-v0": "ShipPredictRecorded-v0"}
+"""The simulated id whose agents also run on a recorded id: the sea model closest to a measured
+sea (the same ship, the same excitation transfer), so that their rows there are the sim-to-real result."""
+
 
 def register() -> None:
     """Register every ship and buoy id that is not yet in ``gymnasium.registry``."""
-    for env_id, (entry, vector_entry, sea) in SHIP_ENV_IDS.items():
+    for env_id, (entry, vector_entry, sea) in {**SHIP_ENV_IDS, **RECORDED_ENV_IDS}.items():
         if env_id in gym.registry:
             continue
         gym.register(
@@ -39,4 +49,4 @@ def register() -> None:
     register_buoy_envs()
 
 
-__all__ = ["BUOY_ENV_IDS", "EPISODE_STEPS", "SHIP_ENV_IDS", "register"]
+__all__ = ["BUOY_ENV_IDS", "EPISODE_STEPS", "RECORDED_ENV_IDS", "SHIP_ENV_IDS", "SIM_TO_REAL", "register"]

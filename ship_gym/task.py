@@ -18,12 +18,14 @@ Fields
     estimate (BuoyEstimate-v0, its reward) or None.
     ``has_oracle``: whether a Bayes-optimal filter exists for the id (the ship ids; on random and
     irregular seas it is clairvoyant: it reads each episode's sea).
-    ``sea_kind``: ``"paper"``, ``"random"``, ``"irregular"`` (ship) or ``"jonswap"`` (buoy);
+    ``sea_kind``: ``"paper"``, ``"random"``, ``"irregular"``, ``"recorded"`` (ship) or ``"jonswap"`` (buoy);
     ``n_components``: wave components per episode; ``sea_size``: length of ``info["sea"]``.
     ``model``: the public model — the id's :class:`~ship_gym.model.ShipModel` (on random and
     irregular seas its sea fields are placeholders: the sea is drawn per episode) or the buoy's
     :class:`~ship_gym.buoy.envs.BuoyEnvConfig` (body, RAOs, IMU, sea ranges).
     ``sea_prior``: the distribution each episode's sea is drawn from (its ranges), public.
+    ``design_sea``: on a recorded sea, ``"irregular"``: the sea model that the filters not told
+    the record assume (:attr:`TaskSpec.design_sea_kind`); None elsewhere.
 """
 
 from __future__ import annotations
@@ -64,6 +66,13 @@ class TaskSpec:
     velocity_state: int | None = None
     velocity_action: int | None = None
     weights: tuple[float, ...] | None = None
+    design_sea: str | None = None
+
+    @property
+    def design_sea_kind(self) -> str:
+        """The sea kind whose model an estimator not told the sea assumes: the id's own, or for a
+        recorded sea the irregular sea's (its ``design_sea``): a measured sea has no model."""
+        return self.design_sea or self.sea_kind
 
     def __post_init__(self):
         if self.family not in FAMILIES:

@@ -11,8 +11,8 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import ship_gym
 from ship_gym.envs import ACTION_BOUND
-from ship_gym.envs import base as sim_base
-from ship_gym.envs.base import CHUNK, ShipSimulator, _column_space
+from ship_gym.envs import simulator as sim_base
+from ship_gym.envs.simulator import CHUNK, ShipSimulator, _column_space
 from ship_gym.model import (
     ShipModel,
     discretize_blocks,
@@ -24,7 +24,7 @@ from ship_gym.model import (
 )
 from ship_gym.waves import sample_irregular_sea, sample_random_sea
 
-IDS = list(ship_gym.ENV_IDS)
+IDS = list(ship_gym.ENV_IDS + ship_gym.RECORDED_IDS)
 # Warnings the checkers print that are justified (README, "Checker warnings"): actions are in
 # physical units (m, m/s), not [-1, 1]; a Gaussian measurement has unbounded support.
 JUSTIFIED = ("symmetric and normalized", "is -infinity", "is infinity")

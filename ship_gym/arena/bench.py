@@ -488,7 +488,7 @@ def components_vector_env(num_envs: int, n_components: int, sea: str = "random")
     drawn as the random sea's (amplitude, frequency, phase each; speed and heading), or the
     irregular sea's JONSWAP split into that many bands: the id's vector env with its simulator
     built for that many components (the ids fix the count; the simulator takes any)."""
-    from ship_gym.envs.base import ShipSimulator
+    from ship_gym.envs.simulator import ShipSimulator
 
     env_id = "ShipEstimateRandomSea-v0" if sea == "random" else "ShipEstimateIrregular-v0"
     venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")

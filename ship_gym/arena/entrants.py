@@ -6,7 +6,8 @@ here (:func:`resolve_entrant`):
 
 * a baseline of ``baselines.BASELINE_NAMES`` (ship ids) or ``baselines.buoy.BUOY_BASELINE_NAMES``
   (buoy ids), built in this process from the task;
-* a shipped agent of ``agents.AGENT_NAMES``, on the id it was trained for;
+* a shipped agent of ``agents.AGENT_NAMES``, on the id it was trained for (an agent of an
+  irregular-sea id also on the recorded id of its task, ``SIM_TO_REAL``);
 * a user entrant, ``[LABEL=]module:attribute`` (an estimator object, or a factory ``make(task)``)
   or ``[LABEL=]path/to/checkpoint.pt``: sealed, it runs in a worker process that holds no env and
   no truth (:mod:`ship_gym.arena.sealed`); its row is labelled LABEL, or the spec itself.
@@ -28,6 +29,7 @@ import ship_gym
 from ship_gym.arena.sealed import (
     DEFAULT_MEMORY, DEFAULT_TIMEOUT, EntrantFailure, SealedWorker, build_estimator, checkpoint_stem,
 )
+from ship_gym.registration import SIM_TO_REAL
 from ship_gym.task import TaskSpec
 
 ORACLE = "kalman-matched"
@@ -131,7 +133,8 @@ class Entrant:
 def _baseline(name: str) -> Entrant:
     import baselines
 
-    return Entrant(name, "baseline", lambda task: baselines.make_baseline(name, task), ship_gym.ENV_IDS)
+    return Entrant(name, "baseline", lambda task: baselines.make_baseline(name, task),
+                   ship_gym.ENV_IDS + ship_gym.RECORDED_IDS)
 
 
 def _buoy_baseline(name: str) -> Entrant:
@@ -155,7 +158,9 @@ def _agent(name: str) -> Entrant:
             loaded["agent"] = agents.load_agent(name, env_id=env_id)
         return loaded["agent"]
 
-    return Entrant(name, "agent", make, (env_id,))
+    # an agent of a simulated sea also meets the measured sea of its task: the sim-to-real rows
+    twin = SIM_TO_REAL.get(env_id)
+    return Entrant(name, "agent", make, (env_id,) if twin is None else (env_id, twin))
 
 
 def default_entrants() -> list[Entrant]:

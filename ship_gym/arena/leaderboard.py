@@ -51,7 +51,20 @@ def references(task) -> tuple[str, ...]:
     """The reference runs of an id, made before every other: the oracle, and on the ids whose sea
     is drawn per episode also ``bayes``."""
     refs = (ORACLE,) if task.has_oracle else ()
-    return refs + ((BAYES,) if task.has_oracle and task.sea_kind in ("random", "irregular") else ())
+    return refs + ((BAYES,) if task.has_oracle and task.sea_kind in ("random", "irregular", "recorded") else ())
+
+
+def default_ids(log: Callable[[str], None] = _stderr) -> tuple[str, ...]:
+    """Every id; without the measured records (the extra ``records``) every id but the recorded
+    ones, said in one line."""
+    from ship_gym.records import MissingRecordsError, check_available
+
+    try:
+        check_available()
+    except MissingRecordsError as exc:
+        log(f"ship-gym: the recorded ids are left out: {exc}")
+        return tuple(i for i in ship_gym.ALL_ENV_IDS if i not in ship_gym.RECORDED_IDS)
+    return ship_gym.ALL_ENV_IDS
 
 
 def plan(ids: list[str], entrants: list[Entrant], log: Callable[[str], None] = _stderr) -> list[tuple[str, Entrant]]:
@@ -99,7 +112,7 @@ def run_leaderboard(
     last run of an id has finished (the CLI draws that id's figures in a second process then)."""
     from tqdm.auto import tqdm
 
-    ids = list(ids or ship_gym.ALL_ENV_IDS)
+    ids = list(ids or default_ids(log))
     for env_id in ids:
         task_of(env_id)  # an unknown id fails here, before anything runs
     entrants = list(entrants if entrants is not None else default_entrants())

@@ -1,11 +1,8 @@
-"""The engine shared by every ship id: the batched simulator, the single env and the native vector env.
+"""The single env and the native vector env shared by every ship id, on :mod:`ship_gym.envs.simulator`.
 
-The trajectory of the ship does not depend on the estimator's actions, so the simulator draws it
-ahead in chunks of :data:`CHUNK` steps (time-major buffers, one fresh buffer per chunk, so that an
-observation once returned is never overwritten; a ``reset_mask`` reset, which redraws a column
-already returned, copies the chunk first). A step of an env is then a lookup and the reward; a
-step of the vector env is one vectorised expression over all sub-environments. Arguments, actions
-and reset options are checked by :mod:`ship_gym.checks`, the one rule of every env.
+A step of an env is a lookup in the simulator's chunk and the reward; a step of the vector env is
+one vectorised expression over all sub-environments. Arguments, actions and reset options are
+checked by :mod:`ship_gym.checks`, the one rule of every env.
 
 Timing. ``reset()`` returns ``z(0) = q(0) + v(0)`` with ``x(0) ~ N(m0, P0)``. The
 ``t``-th ``step(action)`` receives the action computed after observing ``z(t)``, pays its reward
@@ -19,10 +16,6 @@ against ``x(t)``, advances to ``x(t + 1)`` and returns ``z(t + 1)``:
 
 from __future__ import annotations
 
-import contextlib
-import itertools
-import math
-import sys
 from typing import Any
 
 import gymnasium as gym
@@ -30,28 +23,21 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from threadpoolctl import ThreadpoolController
 
 from ship_gym.checks import check_actions, check_count, check_options, check_real, check_reals, check_reset_mask
-from ship_gym.model import (
-    SHIP_STATES, LinearGaussianModel, ShipModel, discretize_blocks, discretize_sea_vectors, discretize_seas_blocks,
-    psd_sqrt, sea_independent_part, sea_vectors, seas_initial_mean, ship_transition,
-)
-from ship_gym.task import DeclaresTask, TaskSpec
+from ship_gym.envs.recorded import RecordedSeaSimulator
+from ship_gym.envs.simulator import CHUNK, SEA_KINDS, ShipSimulator, sea_components
+from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel
+from ship_gym.registration import EPISODE_STEPS
+from ship_gym.task import DeclaresTask, TaskSpec, _registered_episode_steps
 from ship_gym.waves import (
     IRREGULAR_SEA_COMPONENTS, IRREGULAR_SEA_DRAFT, IRREGULAR_SEA_GAMMA, IRREGULAR_SEA_RANGES, PAPER_SEA,
-    RANDOM_SEA_COMPONENTS, RANDOM_SEA_RANGES, sample_irregular_sea, sample_random_sea,
+    RANDOM_SEA_COMPONENTS, RANDOM_SEA_RANGES,
 )
-
-CHUNK = 64
-"""Steps simulated ahead at a time."""
 
 ACTION_BOUND = 1.0e4
 """Finite, physically generous action bounds (SB3 needs finite Box bounds): positions in m,
 velocities in m/s. A ship of the suite never moves more than a few tens of metres."""
-
-SEA_KINDS = ("paper", "random", "irregular")
-
 
 _SEQUENCE_FIELDS = frozenset(f.name for f in ShipModel.__dataclass_fields__.values() if isinstance(f.default, tuple))
 
@@ -91,579 +77,12 @@ def horizon_steps(horizon: float, dt: float) -> int:
     return steps
 
 
-class ShipSimulator:
-    """Batched draws of the ship-wave model for ``n`` sub-environments, chunk by chunk.
-
-    ``z[col]`` (n, 1) float32 and ``state[col]`` (n, 2) are the measurement and ship state at the
-    current column; :meth:`advance` moves every sub-environment one step, :meth:`reset` starts new
-    episodes (new sea, new ``x(0)``) for a mask of sub-environments at the current column.
-    Draw order (the contract behind ``make_vec(id, 1) == make(id)``): a chunk refill draws process
-    then measurement noise; a reset draws the seas, then ``x(0)``, then the noise of the rest of the
-    chunk.
-
-    The propagation follows the structure of the model (:class:`~ship_gym.model.ShipWaveBlocks`):
-    O(N) work per step for N wave components, where the dense ``F x`` is O(N^2).
-
-    * Waves: N independent rotations. The ship sees them through its two rows of F on the wave
-      states, ``u_r = sum_i Re(gamma[r, i] p_i)`` with the phasors ``p_i = c_i + j s_i``; both rows
-      ride on 2N phasors, ``a_i = (gamma_0i + j gamma_1i) p_i / 2`` turning by
-      ``rho_i = exp(j w_ei dt)`` and ``b_i = conj((gamma_0i - j gamma_1i) p_i) / 2`` by
-      ``conj(rho_i)``, so that ``u_0 + j u_1 = sum_i (a_i + b_i)``: per step one complex
-      multiplication per phasor and one sum, in tiles of sub-environments that stay in a core's
-      cache. On the paper sea every episode has the same waves, so they are computed once per
-      group of sub-environments that started together (one group unless ``reset_mask`` split them).
-    * Ship: the 2x2 ``F_ss``, the same for every sea: ``x_s <- F_ss x_s + (S e + u)``, with the
-      process noise ``S e`` (``S S^T = Q``) on the ship states alone: Q is nonzero in the ship
-      block only.
-
-    The random numbers of a chunk are drawn at its refill (the contract); the columns are
-    propagated :data:`BLOCK` at a time, when first needed. An episode that ends mid-chunk (every
-    sub-environment of a vector env at once, at step 200 = 3 x 64 + 8) thus costs the draws of the
-    rest of its chunk but not their propagation.
-
-    Equal to the dense product with the model's F to 1e-12 (tests: 1e-13 in practice). The noise
-    is the BLAS product ``S e`` of every version of this simulator; the waves are elementwise
-    multiplications and row-by-row ``np.add.reduce`` sums, so that for a given ``n`` a
-    sub-environment's arithmetic does not depend on the tiles, the blocks or the groups (up to
-    :data:`SMALL` sub-environments a block is instead a few whole-block products), and a seed
-    replays bit for bit (``make_vec(id, 1) == make(id)``, a pickled env continues the same).
-
-    Memory: the chunk's arrays are time-major and planar, ``(columns, 2, n)`` (``state`` is the
-    ``(columns, n, 2)`` view of the chunk's buffer); the work arrays are kept from one refill to the
-    next, and a retired chunk's buffers are reused once nothing outside the simulator refers to
-    them (fresh memory costs a page fault per 4 KiB, about 1.4 us on this machine: 5.7 ns per
-    env-step for each fresh 4 MiB array of a chunk of 4096 sub-environments). An observation once
-    returned is never changed: only a buffer that nobody else holds is reused.
-
-    Random numbers: ``Generator.standard_normal`` in float64 on ``np_random`` (PCG64, ziggurat),
-    a refill's in one call into the kept buffer, a reset's in two (the process noise's, the
-    measurement noise's: the same stream). Measured on this 2-core machine, ns per normal, best
-    of 3 runs of best-of-15 over 786 432 normals (one 4096-env refill): float64 into a kept buffer
-    10.2, into a new array 10.5, in calls of 4 096 / 12 288 / 262 144 10.4; float32 9.2; a child
-    generator seeded from ``np_random``: SFC64 8.1 (float32 8.2), PCG64DXSM 10.2, MT19937 12.6,
-    Philox 12.8; Box-Muller on uniform doubles 26.4 in float64, 3.6 in float32 (float32
-    logarithm and sines: 24-bit normals); a uniform double alone 1.9. Only the float64 ziggurat on
-    ``np_random`` keeps the streams, hence every published number: the others change every
-    trajectory (and the float32 ones their resolution).
-    """
-
-    def __init__(self, base_model: ShipModel, sea_kind: str, n: int, *, n_components: int | None = None):
-        if sea_kind not in SEA_KINDS:
-            raise ValueError(f"sea must be one of {SEA_KINDS}, got {sea_kind!r}")
-        n_comp = sea_components(base_model, sea_kind) if n_components is None else int(n_components)
-        if sea_kind == "paper" and n_comp != base_model.n_components:
-            raise ValueError(f"the paper sea has the model's {base_model.n_components} components, got n_components={n_comp}")
-        if n_comp < 0:
-            raise ValueError(f"n_components must be >= 0, got {n_comp}")
-        self.base_model = base_model
-        self.sea_kind = sea_kind
-        self.n = n
-        self.n_components = n_comp
-        if sea_kind == "paper":
-            self._shared = base_model.discretize()
-            blocks = discretize_blocks(base_model)
-            self._gamma = blocks.coupling_phasors()  # (2, N): one sea for every sub-environment
-            self._ship_F = blocks.ship
-            self._rotation = _rotations(blocks.rotation[:, None])  # (2N, 1)
-            self.sea = np.tile(base_model.sea_vector(), (n, 1))
-            self.sea.setflags(write=False)
-        else:
-            # Per-episode seas: rotations per sub-environment, set at every reset; H, Q, R, P0
-            # and the ship block do not depend on the sea.
-            self._shared = sea_independent_part(base_model, n_comp)
-            self._gamma = None
-            self._ship_F = ship_transition(base_model.a, base_model.b, base_model.c, base_model.dt)
-            self._rotation = None
-            self.sea = np.zeros((n, 2 + 4 * n_comp))
-        # The same waves in every episode (a known sea, the paper's): one column of phasors per
-        # group of sub-environments that started together; otherwise one per sub-environment.
-        self._grouped = sea_kind == "paper" and base_model.wave_prior_var == 0
-        width = 1 if self._grouped else n
-        self._phi = np.zeros((2 * n_comp, width), dtype=complex)  # the phasors at column _done
-        if self._rotation is None:  # set at every reset
-            self._R = np.ones((2 * n_comp, n), dtype=complex)
-        else:
-            self._R = np.ascontiguousarray(np.broadcast_to(self._rotation, (2 * n_comp, width)))
-        self._group = np.zeros(n, dtype=np.int64) if self._grouped else None  # the column of each sub-environment
-        self._born = np.zeros(1, dtype=np.int64)  # the step at which each group started
-        self._lgm = None
-        self.dim_x = self._shared.dim_x
-        noise_sqrt = _column_space(psd_sqrt(self._shared.Q))
-        rows = np.flatnonzero(np.any(noise_sqrt != 0, axis=1))
-        if np.any(rows >= SHIP_STATES):
-            raise ValueError("the process noise must drive the ship states only")
-        self._noise_rows = [int(r) for r in rows]
-        self._noise_sqrt = np.ascontiguousarray(noise_sqrt[rows])
-        self._prior_sqrt = _column_space(psd_sqrt(self._shared.P0))
-        self._meas_std = math.sqrt(base_model.measurement_noise)
-        self.col = 0
-        self._done = 0  # columns of the chunk propagated for every sub-environment
-        self._steps = 0  # columns of the chunks before this one (the groups' birth times)
-        self._x_front = np.zeros((SHIP_STATES, n))  # the ship state at column _done - 1
-        self._u_front = np.zeros(n, dtype=complex)  # the waves' forcing there, u_0 + j u_1
-        k = self._noise_sqrt.shape[1]
-        self._normals = np.empty((k + k * (CHUNK - 1) + CHUNK) * n)  # the chunk's random numbers
-        self._wb = np.zeros((len(rows), n))  # the process noise into column 0 ...
-        self._we = np.zeros((len(rows), CHUNK - 1, n))  # ... and into columns 1..CHUNK-1
-        self._work = {}  # kept work arrays, never handed out
-        self._spare = []  # retired chunk buffers, reused once nobody else holds them
-        self.z = self._planar = self.state = None
-        self._powers = None
-
-    def __getstate__(self):
-        state = self.__dict__.copy()
-        state["_work"], state["_spare"], state["state"] = {}, [], None  # rebuilt on demand
-        return state
-
-    def __setstate__(self, state):
-        self.__dict__.update(state)
-        if self._planar is not None:
-            self.state = self._planar.transpose(0, 2, 1)
-
-    # -- the model ----------------------------------------------------------------------------------
-    @property
-    def lgm(self) -> LinearGaussianModel:
-        """The discrete model of every sub-environment's current episode: F and m0 batched on
-        random seas (:func:`~ship_gym.model.discretize_sea_vectors` of :attr:`sea`, built when
-        asked: the dense F is O(n N^3) work and O(n N^2) memory that the simulation never needs)."""
-        if self.sea_kind == "paper":
-            return self._shared
-        if self._lgm is None or self._lgm[0] is not self.sea:
-            self._lgm = (self.sea, discretize_sea_vectors(self.base_model, self.sea))
-        return self._lgm[1]
-
-    def nbytes(self) -> int:
-        """Bytes held by the simulator's arrays: the chunk and its spares, the random numbers, the
-        work arrays, the phasors and rotations, the seas (not the dense :attr:`lgm`, built on demand)."""
-        arrays = [self.z, self._planar, self._normals, self._wb, self._we, self._x_front, self._u_front, self._phi, self._R,
-                  self.sea, self._group, self._born, *self._work.values()]
-        arrays += [a for pair in self._spare for a in pair]
-        owners = {id(a if a.base is None else a.base): (a if a.base is None else a.base)
-                  for a in arrays if isinstance(a, np.ndarray)}
-        return sum(a.nbytes for a in owners.values())
-
-    # -- seas -----------------------------------------------------------------------------------
-    def _draw_seas(self, rng: np.random.Generator, idx):
-        """New seas for ``idx``: their rotations set, their ``(m0, gamma)`` returned."""
-        if self.sea_kind == "paper":
-            return self._shared.m0, self._gamma
-        m = self.n if isinstance(idx, slice) else len(idx)
-        if self.sea_kind == "random":
-            sea = _sample_random_sea(rng, m, self.n_components)
-        else:
-            sea = sample_irregular_sea(rng, m, stiffness=self.base_model.c, n_components=self.n_components)
-        blocks = discretize_seas_blocks(self.base_model, sea["frequencies"], sea["speed"], sea["heading"])
-        self._R[: self.n_components, idx] = blocks.rotation.T
-        self._R[self.n_components:, idx] = blocks.rotation.T.conj()
-        # Copy on write: infos hand out the sea array itself (read-only), so a reset must not
-        # change an array already returned.
-        self.sea = self.sea.copy()
-        self.sea[idx] = sea_vectors(sea["amplitudes"], sea["frequencies"], sea["phases"], sea["speed"], sea["heading"])
-        self.sea.setflags(write=False)
-        return seas_initial_mean(self.base_model, sea["amplitudes"], sea["phases"]), blocks.coupling_phasors()
-
-    def model(self, i: int) -> ShipModel:
-        """The continuous model of sub-environment i's current episode."""
-        if self.sea_kind == "paper":
-            return self.base_model
-        return ShipModel.from_sea_vector(self.sea[i], **self.base_model.ship_parameters())
-
-    # -- simulation -----------------------------------------------------------------------------
-    def _buffer(self, name: str, shape: tuple, dtype=np.float64) -> np.ndarray:
-        """A kept work array of ``shape`` (a view of one buffer per name, grown when too small)."""
-        size = math.prod(shape)
-        buf = self._work.get(name)
-        if buf is None or buf.size < size or buf.dtype != dtype:
-            buf = self._work[name] = np.empty(size, dtype=dtype)
-        return buf[:size].reshape(shape)
-
-    def _chunk_noise(self):
-        """Views of the chunk's standard normals in the order they are drawn: ``b (k, n)`` of the
-        process noise into column 0, ``e (k, (CHUNK - 1) n)`` into columns 1.., ``v (CHUNK, n)`` of
-        the measurement noise."""
-        k, n = self._noise_sqrt.shape[1], self.n
-        b, e = k * n, k * n + k * (CHUNK - 1) * n
-        return (self._normals[:b].reshape(k, n), self._normals[b:e].reshape(k, (CHUNK - 1) * n),
-                self._normals[e:].reshape(CHUNK, n))
-
-    def _process_noise(self, b=None, e=None) -> None:
-        """The chunk's process noise ``S b`` into column 0 and ``S e`` into the others, one BLAS
-        product each (the products of every version of this simulator), into ``_wb``, ``_we``."""
-        rows, n = len(self._noise_rows), self.n
-        if b is not None:
-            np.matmul(self._noise_sqrt, b, out=self._wb)
-        if e is not None:
-            np.matmul(self._noise_sqrt, e, out=self._we.reshape(rows, (CHUNK - 1) * n))
-
-    def _run(self, idx, c0: int, c1: int, x, u_prev, phi, R, group=None) -> None:
-        """Columns ``c0..c1-1`` of the sub-environments ``idx`` (a slice: all of them) from the ship
-        state ``x (2, m)``: the state at column ``c0`` itself when ``u_prev`` is None, else at
-        ``c0 - 1`` with ``u_prev (m,)`` its forcing. ``phi (2N, .)``: the phasors at ``c0``
-        (advanced in place to ``c1``), ``R`` their turns, ``group`` the phasor column of each
-        sub-environment (None: one each, or one for all)."""
-        full = isinstance(idx, slice)
-        m = x.shape[1]
-        L = c1 - c0
-        v = self._chunk_noise()[2][c0:c1]
-        we = self._we[:, c0:c1 - 1]
-        if not full:
-            v, we = v[:, idx], we[:, :, idx]
-        small = self.n <= SMALL  # a few sub-environments: a block in a few whole-block products
-        u = self._waves(phi, R, L, group, small)  # the forcing at columns c0..c1-1
-        X = self._planar[c0:c1] if full and self._planar is not None else self._buffer("ship", (L, SHIP_STATES, m))
-        F = self._ship_F
-        if u_prev is None:
-            X[0] = x
-        else:  # the transition into c0 (into column 0: the noise drawn first with the chunk)
-            into = self._wb if c0 == 0 else self._we[:, c0 - 1]
-            g = self._force(self._buffer("force0", (SHIP_STATES, m)), into if full else into[:, idx], u_prev)
-            np.matmul(F, x, out=X[0])
-            X[0] += g
-        if L > 1:
-            G = self._force(self._buffer("force", (SHIP_STATES, L - 1, m)), we, u[: L - 1])
-            if small:  # x(k) = F^k x(0) + sum_j F^(k-1-j) g(j): two products for the block
-                powers, toeplitz = self._ship_powers()
-                n2 = SHIP_STATES * (L - 1)
-                forcing = np.ascontiguousarray(G.transpose(1, 0, 2)).reshape(n2, m)
-                rest = powers[:n2] @ X[0]
-                rest += toeplitz[:n2, :n2] @ forcing
-                X[1:] = rest.reshape(L - 1, SHIP_STATES, m)
-            else:
-                for k in range(1, L):
-                    np.matmul(F, X[k - 1], out=X[k])
-                    X[k] += G[:, k - 1]
-        z = np.multiply(v, self._meas_std, out=self._buffer("z", (L, m)))
-        z += X[:, 0]
-        if full:
-            self.z[c0:c1, :, 0] = z
-            if self._planar is None:
-                self.state[c0:c1] = X.transpose(0, 2, 1)
-            self._x_front[:] = X[-1]
-            self._u_front[:] = u[-1]
-        else:
-            self.z[c0:c1, idx, 0] = z
-            self.state[c0:c1, idx] = X.transpose(0, 2, 1)
-            self._x_front[:, idx] = X[-1]
-            self._u_front[idx] = u[-1]
-
-    def _force(self, out: np.ndarray, w: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``out (2, ..., m)``: the process noise ``w (noisy rows, ..., m)`` plus the waves' forcing
-        ``u (..., m)`` complex (``u_0 + j u_1``; broadcast when one group's)."""
-        parts = (u.real, u.imag)
-        for r in range(SHIP_STATES):
-            if r in self._noise_rows:
-                np.add(w[self._noise_rows.index(r)], parts[r], out=out[r])
-            else:
-                out[r] = parts[r]
-        return out
-
-    def _ship_powers(self):
-        """``(P, T)``: ``P`` stacks ``F^1 .. F^(CHUNK-1)`` ``(2 (CHUNK-1), 2)``, ``T`` the block
-        lower-triangular Toeplitz matrix of ``F^(k-1-j)`` ``(2 (CHUNK-1), 2 (CHUNK-1))``: the ship
-        recursion of a block of columns as two products (built once)."""
-        if getattr(self, "_powers", None) is None:
-            s, n = SHIP_STATES, CHUNK - 1
-            Fp = [np.eye(s)]
-            for _ in range(n):
-                Fp.append(self._ship_F @ Fp[-1])
-            T = np.zeros((s * n, s * n))
-            for k in range(n):
-                for j in range(k + 1):
-                    T[s * k: s * k + s, s * j: s * j + s] = Fp[k - j]
-            self._powers = (np.ascontiguousarray(np.concatenate(Fp[1:])), T)
-        return self._powers
-
-    def _waves(self, phi: np.ndarray, R: np.ndarray, cols: int, group=None, small: bool = False) -> np.ndarray:
-        """The forcing ``u (cols, m)`` of the phasor columns ``phi`` (advanced in place by
-        ``cols``), gathered by ``group`` when they are groups' (one group: ``(cols, 1)``);
-        ``small``: all columns at once (a cumulative product), for a few sub-environments."""
-        n_rows, width = phi.shape
-        if small:
-            u = _wave_forcing_at_once(phi, R, cols)
-        else:
-            u = _wave_forcing(phi, R, cols, self._buffer("forcing", (cols, width), complex),
-                              self._buffer("tile", (2 * n_rows * min(width, _tile_width(n_rows)),), complex))
-        if group is not None and width > 1:
-            return u[:, group]
-        return u
-
-    def _blas(self, m: int | None = None):
-        """Single-threaded BLAS for products of at least 256 columns (smaller ones do not thread:
-        skip the limiter's own cost). The products here are small, and on a loaded machine a
-        threaded BLAS waiting for its second core costs more than the product."""
-        return _single_thread_blas() if (self.n if m is None else m) >= 256 else _NO_LIMIT
-
-    def _extend(self) -> None:
-        """Propagate the next :data:`BLOCK` columns of every sub-environment."""
-        c0 = self._done
-        c1 = min(CHUNK, c0 + (CHUNK if self.n <= SMALL else BLOCK))
-        R = np.broadcast_to(self._rotation, self._phi.shape) if self._grouped else self._R
-        self._run(slice(None), c0, c1, self._x_front, self._u_front, self._phi, R, self._group)
-        self._done = c1
-
-    def _new_chunk(self) -> None:
-        """Fresh chunk arrays: a retired pair that nobody else holds, or new memory."""
-        if self.z is not None and self._planar is not None:
-            self._spare.append((self.z, self._planar))
-        self.z = self._planar = self.state = None
-        reuse = None
-        for i in range(len(self._spare)):
-            if _held_by_pool_only(self._spare, i):
-                reuse = self._spare.pop(i)
-                break
-        del self._spare[:-_SPARES]
-        self.z, self._planar = reuse if reuse is not None else (
-            np.empty((CHUNK, self.n, 1), dtype=np.float32), np.empty((CHUNK, SHIP_STATES, self.n)))
-        self.state = self._planar.transpose(0, 2, 1)
-
-    def start(self, rng: np.random.Generator) -> None:
-        """Fresh buffers and new episodes everywhere, at column 0."""
-        self.col = 0
-        self._done = 0
-        self._new_chunk()
-        self._preallocate()
-        self.reset(rng, slice(None))
-
-    def _preallocate(self) -> None:
-        """Every array a run needs, touched now: the first steps then pay no page faults."""
-        n, block = self.n, (CHUNK if self.n <= SMALL else BLOCK)
-        for a in (self._normals, self._we, self._wb):
-            a.fill(0.0)
-        width = self._phi.shape[1] if self._grouped else n
-        if n > SMALL:
-            self._buffer("forcing", (block, width), complex).fill(0.0)
-            self._buffer("tile", (2 * self._phi.shape[0] * min(width, _tile_width(self._phi.shape[0])),), complex).fill(0.0)
-        self._buffer("force", (SHIP_STATES, block - 1, n)).fill(0.0)
-        self._buffer("force0", (SHIP_STATES, n)).fill(0.0)
-        self._buffer("z", (block, n)).fill(0.0)
-        while len(self._spare) < _SPARES:
-            pair = (np.empty((CHUNK, n, 1), dtype=np.float32), np.empty((CHUNK, SHIP_STATES, n)))
-            for a in pair:
-                a.fill(0.0)
-            self._spare.append(pair)
-
-    def reset(self, rng: np.random.Generator, idx: np.ndarray) -> None:
-        """New episodes for the sub-environments ``idx`` (indices or ``slice(None)``) at the current column."""
-        if not isinstance(idx, slice) and len(idx) == self.n and np.array_equal(idx, np.arange(self.n)):
-            idx = slice(None)  # everyone (a synchronous autoreset): no gathers, the same numbers
-        m0, gamma = self._draw_seas(rng, idx)
-        full = isinstance(idx, slice)
-        m = self.n if full else len(idx)
-        c = self.col
-        x0 = m0 + rng.standard_normal((m, self._prior_sqrt.shape[1])) @ self._prior_sqrt.T
-        k = self._noise_sqrt.shape[1]
-        _, e, v = self._chunk_noise()
-        # The rest of the chunk's normals: the process noise's into the chunk's raw ones (turned
-        # into the process noise at the refill, free since), the measurement noise's into place.
-        ke = k * (CHUNK - 1 - c) * m
-        raw = rng.standard_normal(out=e.reshape(-1)[:ke]).reshape(k, (CHUNK - 1 - c) * m)
-        if full:
-            rng.standard_normal(out=v[c:])
-        else:
-            v[c:, idx] = rng.standard_normal(out=self._buffer("drawn", (CHUNK - c, m)))
-        end = min(CHUNK, c + (CHUNK if self.n <= SMALL else BLOCK)) if self._done <= c else self._done  # propagated so far
-        x = np.ascontiguousarray(x0[:, :SHIP_STATES].T)
-        with self._blas(m):
-            if full and c == 0:
-                self._process_noise(e=raw)
-            else:
-                w = self._noise_sqrt @ raw
-                self._we[:, c:, idx] = w.reshape(len(self._noise_rows), CHUNK - 1 - c, m)
-            if self._grouped:  # every episode's waves are these: one phasor column for the new group
-                phi = _wave_phasors(gamma, x0[:1])
-                self._run(idx, c, end, x, None, phi, self._rotation)
-                if full:
-                    self._phi, self._group[:], self._born = phi, 0, np.array([self._steps + c])
-                else:
-                    self._group[idx] = self._phi.shape[1]
-                    self._phi = np.concatenate([self._phi, phi], axis=1)
-                    self._born = np.append(self._born, self._steps + c)
-            else:
-                phi = _wave_phasors(gamma, x0)
-                self._run(idx, c, end, x, None, phi, self._R if full else self._R[:, idx])
-                if full:
-                    self._phi = phi
-                else:
-                    self._phi[:, idx] = phi
-        if full:
-            self._done = end
-
-    def restart(self, rng: np.random.Generator, idx: np.ndarray) -> None:
-        """:meth:`reset` at a column already handed out: copy on write first, so that no
-        observation or state returned before changes."""
-        self.z = self.z.copy()
-        if self._planar is not None:
-            self._planar = self._planar.copy()
-            self.state = self._planar.transpose(0, 2, 1)
-        else:
-            self.state = self.state.copy()
-        self.reset(rng, idx)
-
-    def _regroup(self) -> None:
-        """Drop the groups without a sub-environment, merge those born at the same step."""
-        born, first, inverse = np.unique(self._born[self._group], return_index=True, return_inverse=True)
-        self._phi = np.ascontiguousarray(self._phi[:, self._group[first]])
-        self._group, self._born = inverse.ravel().astype(np.int64), born
-
-    def advance(self, rng: np.random.Generator) -> None:
-        """One step for every sub-environment: a new block of columns when needed, a new chunk
-        when the current one is used up."""
-        self.col += 1
-        if self.col == CHUNK:
-            rng.standard_normal(out=self._normals)  # the chunk's: into column 0, the others, the measurements
-            with self._blas():
-                b, e, _ = self._chunk_noise()
-                self._process_noise(b, e)
-                self._steps += CHUNK
-                self.col = self._done = 0
-                self._new_chunk()
-                if self._grouped and self._phi.shape[1] > 1:
-                    self._regroup()
-                self._extend()
-        elif self.col >= self._done:
-            with self._blas():
-                self._extend()
-
-
-BLOCK = 16
-"""Columns propagated at a time (a chunk's random numbers are drawn at once, its columns
-propagated a block at a time, when first needed)."""
-
-SMALL = 16
-"""Up to this many sub-environments (a single env: one) a block is a few whole-block products
-(a cumulative product of the phasors, the ship recursion by its block Toeplitz matrix) and a
-block is the whole chunk: numpy's per-call cost, not the arithmetic, is what a step costs there."""
-
-WAVE_TILE = 1 << 15
-"""Complex phasors per tile of the wave recursion: 512 KiB, with their rotations 1 MiB, well
-inside a core's L2 cache over the steps of a block."""
-
-_SPARES = 2
-"""Retired chunk buffers kept for reuse (the last one is usually still held: the observation
-returned before the refill)."""
-
-_NO_LIMIT = contextlib.nullcontext()
-
-
-def _held_by_pool_only(pool: list, i: int) -> bool:
-    """Whether nothing but ``pool`` refers to the arrays of ``pool[i]`` (no view of them is alive)."""
-    return _POOL_REFS > 0 and max(_refcounts(pool[i])) <= _POOL_REFS
-
-
-def _refcounts(arrays) -> list:
-    return [sys.getrefcount(a) for a in arrays]
-
-
-def _pool_refs() -> int:
-    """The reference count that :func:`_held_by_pool_only` sees for an array held by its pool
-    alone, measured the same way (-1 where there are no reference counts: nothing is reused)."""
-    if not hasattr(sys, "getrefcount"):
-        return -1
-    return max(_refcounts((np.empty(1),)))
-
-
-_POOL_REFS = _pool_refs()
-
-
-def _tile_width(n_rows: int) -> int:
-    """Phasor columns per tile of :func:`_wave_forcing` for ``n_rows`` rows."""
-    return max(1, WAVE_TILE // max(1, n_rows))
-
-
-def _rotations(rho: np.ndarray) -> np.ndarray:
-    """``[rho; conj(rho)]`` ``(2N, ...)``: the turn per step of the phasors ``a`` and ``b``."""
-    return np.ascontiguousarray(np.concatenate([rho, rho.conj()]))
-
-
-def _wave_phasors(gamma: np.ndarray, x0: np.ndarray) -> np.ndarray:
-    """The phasors ``phi (2N, m)`` of :class:`ShipSimulator` from the coupling phasors ``gamma``
-    ``(2, N)`` or ``(m, 2, N)`` and the states ``x0 (m, d)``."""
-    m = x0.shape[0]
-    p = np.empty((m, (x0.shape[1] - SHIP_STATES) // 2), dtype=complex)  # c + j s
-    p.real = x0[:, SHIP_STATES + 1::2]
-    p.imag = x0[:, SHIP_STATES::2]
-    h = (gamma if gamma.ndim == 3 else gamma[None]) * p[:, None, :]  # (m, 2, N): gamma_ri p_i
-    h0, h1 = h[:, 0].T, h[:, 1].T
-    return np.ascontiguousarray(np.concatenate([0.5 * (h0 + 1j * h1), 0.5 * np.conj(h0 - 1j * h1)]))
-
-
-def _wave_forcing(phi: np.ndarray, R: np.ndarray, cols: int, u: np.ndarray, tile: np.ndarray) -> np.ndarray:
-    """``u (cols, m)`` complex, ``u_0 + j u_1``: the sum of the phasors ``phi (2N, m)`` at ``cols``
-    columns, turning them in place by ``R`` once per column (``tile``: work memory)."""
-    n_rows, m = phi.shape
-    if n_rows == 0:
-        u[...] = 0.0
-        return u
-    uv = u.view(np.float64)  # (cols, 2m): [u_0, u_1] of each column
-    width = _tile_width(n_rows)
-    n_tiles = -(-m // width)
-    bounds = [(t * m) // n_tiles for t in range(n_tiles + 1)]  # tiles of equal width
-    for lo, hi in itertools.pairwise(bounds):
-        if n_tiles == 1 and phi.flags.c_contiguous and R.flags.c_contiguous:
-            P, Rt = phi, R
-        else:  # contiguous copies: the steps below then stream through the cache
-            P = tile[: n_rows * (hi - lo)].reshape(n_rows, hi - lo)
-            Rt = tile[n_rows * (hi - lo): 2 * n_rows * (hi - lo)].reshape(n_rows, hi - lo)
-            P[...] = phi[:, lo:hi]
-            Rt[...] = R[:, lo:hi]
-        Pv, out = P.view(np.float64), uv[:, 2 * lo:2 * hi]
-        for k in range(cols):
-            np.add.reduce(Pv, axis=0, out=out[k])  # row by row, whatever the width
-            np.multiply(P, Rt, out=P)
-        if P is not phi:
-            phi[:, lo:hi] = P
-    return u
-
-
-def _wave_forcing_at_once(phi: np.ndarray, R: np.ndarray, cols: int) -> np.ndarray:
-    """:func:`_wave_forcing` in two calls: the phasors of all ``cols`` columns by one cumulative
-    product, their sums by one reduction (for a few columns of phasors)."""
-    n_rows, m = phi.shape
-    if n_rows == 0:
-        return np.zeros((cols, m), dtype=complex)
-    A = np.empty((cols + 1, n_rows, m), dtype=complex)
-    A[0] = phi
-    A[1:] = R
-    np.multiply.accumulate(A, axis=0, out=A)
-    phi[...] = A[cols]
-    return np.add.reduce(A[:cols].view(np.float64), axis=1).view(complex)
-
-
-def _sample_random_sea(rng: np.random.Generator, m: int, n_components: int) -> dict:
-    """``sample_random_sea`` with any number of components (the same draws for three)."""
-    if n_components == RANDOM_SEA_COMPONENTS:
-        return sample_random_sea(rng, m)
-    r = RANDOM_SEA_RANGES
-    shape = (m, n_components)
-    return {
-        "amplitudes": rng.uniform(*r["amplitude"], size=shape), "frequencies": rng.uniform(*r["frequency"], size=shape),
-        "phases": rng.uniform(*r["phase"], size=shape), "speed": rng.uniform(*r["speed"], size=m),
-        "heading": rng.uniform(*r["heading"], size=m),
-    }
-
-
-_THREADPOOLS = None
-
-
-def _single_thread_blas():
-    """A context limiting BLAS to one thread (the controller is built once: it scans the loaded libraries)."""
-    global _THREADPOOLS
-    if _THREADPOOLS is None:
-        _THREADPOOLS = ThreadpoolController()
-    return _THREADPOOLS.limit(limits=1, user_api="blas")
-
-
-def _column_space(S: np.ndarray) -> np.ndarray:
-    """Drop the zero columns of a square root (states without noise draw no random numbers)."""
-    keep = np.any(S != 0, axis=tuple(range(S.ndim - 1)))
-    return np.ascontiguousarray(S[..., keep])
-
-
-def sea_components(base_model: ShipModel, sea_kind: str) -> int:
-    """Wave components of every episode of a sea kind."""
-    if sea_kind == "paper":
-        return base_model.n_components
-    return RANDOM_SEA_COMPONENTS if sea_kind == "random" else IRREGULAR_SEA_COMPONENTS
+def make_simulator(base_model: ShipModel, sea_kind: str, n: int, window: int) -> ShipSimulator:
+    """The simulator of a sea kind for ``n`` sub-environments (``window``: the steps of a recorded
+    episode; the other seas run for as long as they are stepped)."""
+    if sea_kind == "recorded":
+        return RecordedSeaSimulator(base_model, n, window)
+    return ShipSimulator(base_model, sea_kind, n)
 
 
 def sea_prior(base_model: ShipModel, sea_kind: str) -> dict:
@@ -672,8 +91,13 @@ def sea_prior(base_model: ShipModel, sea_kind: str) -> dict:
         return {name: getattr(base_model, name) for name in PAPER_SEA}
     if sea_kind == "random":
         return dict(RANDOM_SEA_RANGES, components=RANDOM_SEA_COMPONENTS)
-    return dict(IRREGULAR_SEA_RANGES, components=IRREGULAR_SEA_COMPONENTS, gamma=IRREGULAR_SEA_GAMMA,
-                draft=IRREGULAR_SEA_DRAFT)
+    irregular = dict(IRREGULAR_SEA_RANGES, components=IRREGULAR_SEA_COMPONENTS, gamma=IRREGULAR_SEA_GAMMA,
+                     draft=IRREGULAR_SEA_DRAFT)
+    if sea_kind == "recorded":  # what an estimator not told the record may assume: the irregular sea
+        from ship_gym.records import RECORDS, TRAIN_FRACTION
+
+        return dict(irregular, records=tuple(r.name for r in RECORDS), train_fraction=TRAIN_FRACTION)
+    return irregular
 
 
 def ship_task(env_id: str | None, base_model: ShipModel, sea_kind: str, horizon: int, episode_steps: int | None,
@@ -681,12 +105,14 @@ def ship_task(env_id: str | None, base_model: ShipModel, sea_kind: str, horizon:
     """The :class:`~ship_gym.task.TaskSpec` of a ship id: q scored (and q' on Estimate ids), an oracle."""
     n_comp = sea_components(base_model, sea_kind)
     estimate = horizon == 0
+    recorded = sea_kind == "recorded"
+    sea_size = 2 + (episode_steps or EPISODE_STEPS) + 1 if recorded else 2 + 4 * n_comp
     return TaskSpec(
         env_id=env_id, family="ship", dt=base_model.dt, horizon_steps=horizon, episode_steps=episode_steps,
         observation_space=observation_space, action_space=action_space, scored_state=0, scored_action=0,
         velocity_state=1 if estimate else None, velocity_action=1 if estimate else None,
-        has_oracle=True, sea_kind=sea_kind, n_components=n_comp, sea_size=2 + 4 * n_comp,
-        model=base_model, sea_prior=sea_prior(base_model, sea_kind),
+        has_oracle=True, sea_kind=sea_kind, n_components=n_comp, sea_size=sea_size,
+        model=base_model, sea_prior=sea_prior(base_model, sea_kind), design_sea="irregular" if recorded else None,
     )
 
 
@@ -722,7 +148,7 @@ class ShipEnv(ShipTaskMixin, gym.Env):
         self.render_mode = render_mode
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(1,), dtype=np.float32)
         self.action_space = spaces.Box(-ACTION_BOUND, ACTION_BOUND, shape=(self.action_dim,), dtype=np.float32)
-        self._sim = ShipSimulator(self.base_model, sea, 1)
+        self._sim = make_simulator(self.base_model, sea, 1, EPISODE_STEPS)
         self._act_shape = (self.action_dim,)
         self._ring = [0.0] * max(self.horizon_steps, 1)
         self._started = False
@@ -743,6 +169,12 @@ class ShipEnv(ShipTaskMixin, gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         check_options(options, ())
         super().reset(seed=seed)
+        window = _registered_episode_steps(self.spec) or EPISODE_STEPS
+        if self.sea_kind == "recorded" and window != self._sim.window:  # a window per episode length
+            self._sim = make_simulator(self.base_model, self.sea_kind, 1, window)
+            self._started = False
+        if seed is not None:
+            self._sim.seeded(seed)
         if seed is not None or not self._started:
             self._sim.start(self.np_random)
         else:
@@ -788,7 +220,9 @@ class ShipEnv(ShipTaskMixin, gym.Env):
         obs, info = self._observation()
         if self.render_mode == "human":
             self.render()
-        return obs, reward, False, False, info
+        # a recorded episode is its window: it ends there, with or without a TimeLimit around it
+        truncated = self.sea_kind == "recorded" and self._k >= self._sim.window
+        return obs, reward, False, truncated, info
 
     def render(self):
         if self.render_mode is None:
@@ -823,6 +257,8 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
         if render_mode is not None:
             raise ValueError("the native vector env does not render; render a single env instead")
         self._setup(sea, horizon, model_kwargs)
+        if sea == "recorded" and max_episode_steps is None:  # a recorded episode is a window: it ends
+            max_episode_steps = EPISODE_STEPS
         self.num_envs = num_envs
         self.max_episode_steps = max_episode_steps
         self.render_mode = None
@@ -830,7 +266,7 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
         self.single_action_space = spaces.Box(-ACTION_BOUND, ACTION_BOUND, shape=(self.action_dim,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self._sim = ShipSimulator(self.base_model, sea, self.num_envs)
+        self._sim = make_simulator(self.base_model, sea, self.num_envs, max_episode_steps or EPISODE_STEPS)
         self._act_shape = (self.num_envs, self.action_dim)
         self._ring = np.zeros((max(self.horizon_steps, 1), self.num_envs))
         self._k = np.zeros(self.num_envs, dtype=np.int64)
@@ -860,6 +296,8 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
         if mask is not None:
             mask = check_reset_mask(mask, self.num_envs)
         super().reset(seed=seed)
+        if seed is not None:
+            self._sim.seeded(seed)
         if mask is None or not self._started:
             self._sim.start(self.np_random)
             self._k[:] = 0

@@ -1,0 +1,114 @@
+"""The Bayes-optimal filter of a recorded sea: the ship's Kalman filter with the excitation known.
+
+On ``ShipEstimateRecorded-v0`` / ``ShipPredictRecorded-v0`` the ship is driven by a measured
+excitation held first-order between samples (:func:`~ship_gym.model.first_order_hold`):
+
+    x(k+1) = F x(k) + g(k) + w(k),   g(k) = gamma_0 u(k) + gamma_1 u(k+1),   z(k) = H x(k) + v(k).
+
+Given the excitation sequence ``u`` (privileged: the window of ``info["sea"]``), the ship is
+a linear Gaussian system with a known input, so the Kalman filter with that input is
+Bayes-optimal:
+
+    x(k|k-1) = F x(k-1|k-1) + g(k-1),   x(k|k) = x(k|k-1) + K(k) (z(k) - H x(k|k-1)),
+
+    q(k+h|k) = [F^h x(k|k)]_0 + sum_{j<h} [F^(h-1-j) g(k+j)]_0.
+
+The input changes the means only: the covariance recursion, hence the gains ``K(k)`` and the
+MSE floor, is the one of the ship block of the clairvoyant filter on every other sea (whose
+wave states are known exactly): the same :class:`~baselines.kalman.GainSequence`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from baselines.estimators import KalmanEstimator, batch_observation, check_state, episode_starts, output
+from ship_gym.envs.recorded import recorded_forcing
+from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel
+
+
+class KnownInputKalmanEstimator(KalmanEstimator):
+    """The known-input Kalman filter (module docstring) as a ``PolicyPredictor``.
+
+    ``design``: the ship's 2-state model (F, H, Q, R and the prior m0, P0), ``sea_model``: the
+    ship whose recorded windows are read (privileged, as the clairvoyant filters: through
+    ``observe_seas`` or a bound env). State: ``(x (n, 2), k (n,), forcing (n, W + h, 2), ahead (n,
+    W))``: the means x(k|k), each environment's step, its window's forcing (zero past the window)
+    and, on Predict ids, the forcing's part of ``q(k+h|k)`` at every step."""
+
+    def __init__(self, name: str, design: LinearGaussianModel, sea_model: ShipModel, *, horizon_steps: int = 0,
+                 env_id: str | None = None, steady: bool = False):
+        if design.dim_x != SHIP_STATES:
+            raise ValueError(f"{name}: a known-input design is the ship's {SHIP_STATES}-state model, got {design.dim_x}")
+        super().__init__(name, LinearGaussianModel.stack([design]), horizon_steps=horizon_steps, env_id=env_id,
+                         privileged=True, sea_model=sea_model, steady=steady)
+        h = self.horizon_steps
+        F = self.bank.F[0]
+        # row 0 of F^(h-1-j), j = 0..h-1: how the forcing of step k + j reaches q(k+h)
+        self._reach = np.stack([np.linalg.matrix_power(F, h - 1 - j)[0] for j in range(h)]) if h else np.zeros((0, 2))
+
+    def initial_state(self, n: int) -> tuple:
+        return (np.zeros((n, SHIP_STATES)), np.zeros(n, dtype=np.int64), np.zeros((n, 1, SHIP_STATES)),
+                np.zeros((n, 1)))
+
+    def _read_seas(self, idx: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(forcing (m, W + h, 2), ahead (m, W))`` of the windows starting in ``idx``."""
+        g = recorded_forcing(self._seas(idx, n), self.sea_model)
+        m, W, _ = g.shape
+        h = self.horizon_steps
+        forcing = np.zeros((m, W + h, SHIP_STATES))
+        forcing[:, :W] = g
+        ahead = np.zeros((m, W))
+        for j in range(h):
+            ahead += forcing[:, j:j + W] @ self._reach[j]
+        return forcing, ahead
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        z, single = batch_observation(observation)
+        n = z.shape[0]
+        start = episode_starts(episode_start, state, n)
+        if state is None:
+            state = self.initial_state(n)
+        check_state(state, n, 4, self.name)
+        x, k, forcing, ahead = state
+        k = np.where(start, 0, k + 1)
+        if start.any():
+            idx = np.flatnonzero(start)
+            f_new, a_new = self._read_seas(idx, n)
+            if not start.all():
+                if f_new.shape[1:] != forcing.shape[1:]:
+                    raise ValueError(f"{self.name}: windows of {f_new.shape[1] - self.horizon_steps} steps start "
+                                     f"beside ones of {forcing.shape[1] - self.horizon_steps}")
+                forcing, ahead = forcing.copy(), ahead.copy()
+                forcing[idx], ahead[idx] = f_new, a_new
+            else:
+                forcing, ahead = f_new, a_new
+        rows = np.arange(n)
+        last = forcing.shape[1] - 1
+        prior = x @ self.bank.F[0].T + forcing[rows, np.clip(k - 1, 0, last)]
+        prior[start] = self.bank.m0[0]
+        nu = z - prior[:, 0]
+        gain_rows = self.gains.index(k)  # extends the table first
+        K = self.gains.K[gain_rows, 0, :, 0]  # (n, 2)
+        x = prior + K * nu[:, None]
+        if self.horizon_steps == 0:
+            action = x
+        else:
+            Fh0 = self.Fh[0, 0]
+            action = (x @ Fh0 + ahead[rows, np.clip(k, 0, ahead.shape[1] - 1)])[:, None]
+        return output(action, single), (x, k, forcing, ahead)
+
+    def belief(self, state) -> tuple[np.ndarray, np.ndarray]:
+        """The mean ``(n, 2)`` and covariance ``(n, 2, 2)`` of x(k|k)."""
+        x, gain_rows = state[0], self.gains.index(state[1])
+        return x, self.gains.P_post[gain_rows, 0]
+
+    def weights(self, state) -> np.ndarray:
+        return np.ones((1, state[0].shape[0]))
+
+    @staticmethod
+    def means(state) -> np.ndarray:
+        return state[0][None]
+
+
+__all__ = ["KnownInputKalmanEstimator"]
