@@ -24,27 +24,74 @@ bank is ``sum_i p_i F_i^h x_i(k|k)``.
 Hot path. The covariance of each hypothesis is the data-independent :class:`~baselines.kalman.GainSequence`,
 shared by every environment and indexed by each environment's own step count (episodes may start
 at different steps); the means are one matmul ``F x`` per hypothesis per step for all environments.
-A clairvoyant (privileged) filter reads each episode's true sea from the environment it is bound
-to at ``episode_start``, and uses that environment's own F for the mean while keeping the shared
-gains: valid because its covariance lives on the ship block (see ``baselines.kalman``), checked at
-every read.
+
+Clairvoyant filter. A privileged filter reads each episode's true sea from the environment it is
+bound to at ``episode_start``. Its wave states are known exactly (P0 and Q vanish on them, so the
+covariance lives on the ship block and the gains are shared: ``baselines.kalman``), hence the gain
+is zero on them and they evolve deterministically, N independent rotations. With the blocks of F
+(:class:`~ship_gym.model.ShipWaveBlocks`: ``F_ss`` the ship's own 2x2 transition, ``C`` its rows
+on the waves, ``rho_i = exp(j w_ei dt)`` the turns of the phasors ``p_i = c_i + j s_i``) the filter
+is the 2-state ship filter with a known forcing ``g(k) = C x_w(k)``:
+
+    x_s(k|k-1) = F_ss x_s(k-1|k-1) + g(k-1),    x_s(k|k) = x_s(k|k-1) + K_s(k) (z(k) - [x_s(k|k-1)]_0),
+
+    q(k+h|k) = [F_ss^h x_s(k|k)]_0 + Re(sum_i eta_i p_i(k)),   eta_i = sum_{j<h} ([F_ss^(h-1-j)]_0 gamma_i) rho_i^j,
+
+where ``C x_w = Re(gamma p)`` (``ShipWaveBlocks.coupling_phasors``) and ``K_s`` is the ship part
+of the shared gain. The forcing is the simulator's (``ship_gym.envs.simulator``): ``g_0 + j g_1 =
+sum_i (a_i + b_i)`` over 2N phasors turning by ``rho_i`` and ``conj(rho_i)``, and the prediction's
+part rides on N more, ``e_i = eta_i p_i``: O(N) per step where the dense ``F x`` is O(N^2).
+:class:`~baselines.known_input.KnownInputKalmanEstimator` is the same ship filter with a
+tabulated forcing (:meth:`KalmanEstimator._ship_step`).
 """
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import gymnasium as gym
 import numpy as np
 from scipy.special import logsumexp
 
 from baselines.kalman import GainSequence, covariance_support, innovation_loglik, shares_covariance, validate_model
-from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel, discretize_sea_vectors
+from ship_gym.envs.simulator import _rotations, _tile_width, _wave_forcing, _wave_phasors
+from ship_gym.model import (
+    SHIP_STATES, LinearGaussianModel, ShipModel, discretize_seas_blocks, seas_initial_mean, ship_transition,
+)
 from ship_gym.task import TaskSpec, batch_observations, check_env_id, env_task
 
 SeaSource = Callable[[np.ndarray, int], np.ndarray]
 """``source(indices, n_envs) -> seas (len(indices), sea_size)``: the sea vectors (the layout of
 ``info["sea"]``) of the current episodes of the given sub-environments."""
+
+WAVE_BLOCK = 40
+"""Steps of wave forcing a clairvoyant filter computes at a time: per block the phasors run through
+the cache tile by tile, as in the simulator, instead of streaming from memory once per step. A
+block costs about three steps' worth of copies beside its steps; 40 divides the suite's 200-step
+episodes, so no block runs past an episode's end."""
+
+
+class HarmonicWaves(NamedTuple):
+    """The waves of a clairvoyant filter's episodes, the last entry of its state (module docstring).
+
+    Environments along the last axis. Per episode (set at its start): ``rotation (2N, n)``, the
+    turns ``[rho; conj(rho)]`` of the forcing phasors (the first N rows are ``rho``), and ``p0 (N,
+    n)``, the phasors ``c_i + j s_i`` of x_w(0). Per block of :data:`WAVE_BLOCK` steps: ``forcing
+    (B, n)`` complex, ``g_0 + j g_1`` at each step of the block, and ``phasors (2N, n)``, the forcing
+    phasors at the first step of the next block; on Predict ids likewise ``ahead (B, n)`` (its real
+    part ``[F^h]_{0,w} x_w(k)``) and ``ahead_phasors (N, n)``. ``col`` is the current step's column
+    of the block, ``lo``/``hi`` the least and greatest step count k of the environments. Never
+    changed once returned: a step that changes an entry makes a new array."""
+
+    col: int
+    lo: int
+    hi: int
+    rotation: np.ndarray
+    p0: np.ndarray
+    phasors: np.ndarray
+    forcing: np.ndarray
+    ahead_phasors: np.ndarray | None
+    ahead: np.ndarray | None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -133,22 +180,26 @@ class KalmanEstimator:
     ``bank`` holds the hypotheses' models stacked on a leading axis (``LinearGaussianModel.stack``):
     F, Q, P0 ``(M, d, d)``, H ``(M, 1, d)``, R ``(M, 1, 1)``, m0 ``(M, d)``. ``steady=True`` uses the
     constant DARE gain. With ``sea_model`` (M = 1 only; the ship model whose seas the episodes
-    draw) the filter is clairvoyant: at each episode_start it takes F and the wave states of m0
-    from the episode's sea, keeping the bank's ship prior (m0 and P0 of the ship states) and the
-    shared gains. The sea arrives through :meth:`observe_seas` (the arena's privileged channel,
-    called before the ``predict`` in which the episodes start) or is read from an env the filter
-    is bound to (:meth:`bind`, what ``make_baseline(name, env)`` does).
+    draw) the filter is clairvoyant: at each episode_start it takes the waves (their turns, their
+    coupling to the ship, their initial states) from the episode's sea, keeping the bank's ship
+    prior (m0 and P0 of the ship states) and the shared gains, and runs the ship filter with the
+    waves' known forcing (module docstring). The sea arrives through :meth:`observe_seas` (the
+    arena's privileged channel, called before the ``predict`` in which the episodes start) or is
+    read from an env the filter is bound to (:meth:`bind`, what ``make_baseline(name, env)`` does).
 
-    State: ``(xz (M, d + 1, n), k (n,), log_w (M, n), F_env (n, d, d), Fh_env (n, d))``, state-major
-    (environments along the last axis, so that a step is a wide matmul): the means x_i(k|k) are
-    ``xz[:, :d, :]`` (:meth:`means` gives them as (M, n, d)), the last row is scratch for the fused step; k is
-    each environment's step in its episode; F_env and Fh_env (the episode's F and the first row of
-    F^h) are empty ``(0,)`` arrays unless the filter is clairvoyant.
+    State, environments along the last axis (so that a step is a wide matmul or elementwise
+    operation): ``(xz (M, d + 1, n), k (n,), log_w (M, n))`` for the bank, where the means x_i(k|k)
+    are ``xz[:, :d, :]`` (:meth:`means` gives them as (M, n, d)) and the last row is scratch for the
+    fused step; k is each environment's step in its episode. A clairvoyant filter's state is
+    ``(xg (5, n), k (n,), log_w (1, n), waves)``: the ship means x_s(k|k) are ``xg[:2]``, the other
+    rows scratch for the fused step (:meth:`_ship_step`), and ``waves`` the :class:`HarmonicWaves`
+    (:meth:`means` rebuilds the whole x(k|k) from them, the wave states being ``Rot^k x_w(0)``).
 
     Lockstep (every environment at the same gain row, none or all starting: the common case, and
-    always once the gains are stationary) runs the whole predict + update as one matmul,
+    always once the gains are stationary) runs the bank's whole predict + update as one matmul,
     ``[[(I - K H) F, K], [H F, 0]] @ [x(k-1|k-1); z(k)]``; otherwise the two-step form with
-    each environment's gain gathered from the table.
+    each environment's gain gathered from the table. The clairvoyant filter uses one gain row in
+    lockstep and gathers the ship part of the gains otherwise.
     """
 
     def __init__(
@@ -203,6 +254,40 @@ class KalmanEstimator:
         self.action_dim = 2 if self.horizon_steps == 0 else 1
         self.env = None
         self._fused_cache: dict = {}
+        if sea_model is not None:
+            self._init_ship_filter()
+
+    def _init_ship_filter(self) -> None:
+        """Check that the filter is the ship filter with a known forcing and keep its constants:
+        ``F_ss``, the ship prior, row 0 of ``F_ss^h`` and the rows 0 of ``F_ss^(h-1-j)``, j < h,
+        through which the forcing of step k + j reaches ``q(k+h)``."""
+        F, d, h, ship = self.bank.F[0], self.dim_x, self.horizon_steps, np.arange(SHIP_STATES)
+        if d < SHIP_STATES or (d - SHIP_STATES) % 2:
+            raise ValueError(f"{self.name}: a clairvoyant filter's states are the ship's 2 and 2 per wave "
+                             f"component, got {d}")
+        if np.any(self.support >= SHIP_STATES):
+            raise ValueError(f"{self.name}: a clairvoyant filter needs the wave states known (no prior variance and no "
+                             f"process noise on them); its covariance reaches states {self.support.tolist()}")
+        if not np.array_equal(self.bank.H[0], np.eye(1, d)):
+            raise ValueError(f"{self.name}: a clairvoyant filter measures the position q alone (H = [1, 0, 0, ...]), "
+                             f"got H = {self.bank.H[0].tolist()}")
+        m = self.sea_model
+        reference = np.zeros((d, d))
+        reference[:SHIP_STATES, :SHIP_STATES] = ship_transition(m.a, m.b, m.c, m.dt)
+        if not shares_covariance(F, reference, ship):
+            raise ValueError(
+                f"{self.name}: the episodes' model changes the covariance recursion (its ship block differs "
+                "from the filter's), so the shared gains do not apply"
+            )
+        self.n_components = (d - SHIP_STATES) // 2
+        self._F_ss = np.ascontiguousarray(F[:SHIP_STATES, :SHIP_STATES])
+        self._m0_s = np.array(self.bank.m0[0, :SHIP_STATES])
+        self._Fh_s = np.ascontiguousarray(self.Fh[0, 0, :SHIP_STATES])
+        self._reach = (np.stack([np.linalg.matrix_power(self._F_ss, h - 1 - j)[0] for j in range(h)])
+                       if h else np.zeros((0, SHIP_STATES)))
+        self._ship_gain_table = np.zeros((SHIP_STATES, 0))
+        self._ship_fused_cache: dict = {}
+        self._tile_buffer = np.zeros(0, dtype=complex)
 
     # -- privileged ---------------------------------------------------------------------------
     @property
@@ -244,31 +329,33 @@ class KalmanEstimator:
                              "observe_seas (the arena's channel) or an env it is bound to (make_baseline(name, env))")
         return self._sea_source(idx, n)
 
-    def _read_seas(self, idx: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-        episode = discretize_sea_vectors(self.sea_model, self._seas(idx, n))
-        F, d = episode.F, self.dim_x
-        if F.shape[1:] != (d, d):
-            raise ValueError(f"{self.name}: the episode's model has {F.shape[-1]} states, the filter {d}")
-        if not shares_covariance(F, self.bank.F[0], self.support):
-            raise ValueError(
-                f"{self.name}: the episode's model changes the covariance recursion (its ship block differs "
-                "from the filter's), so the shared gains do not apply"
-            )
-        m0 = episode.m0.copy()
-        m0[:, self.support] = self.bank.m0[0, self.support]  # the filter's own prior on the uncertain states
-        return F, m0
-
     # -- the policy -----------------------------------------------------------------------------
     def initial_state(self, n: int) -> tuple:
+        """The state before any step: zero means (for a clairvoyant filter also no waves, and a
+        block of forcing that ends here); the episodes start at the first ``predict``."""
         M, d = self.n_hypotheses, self.dim_x
-        empty = np.zeros((0,))
-        return (np.zeros((M, d + 1, n)), np.zeros(n, dtype=np.int64), np.tile(self.log_prior[:, None], (1, n)),
-                np.zeros((n, d, d)) if self.clairvoyant else empty, np.zeros((n, d)) if self.clairvoyant else empty)
+        if not self.clairvoyant:
+            return np.zeros((M, d + 1, n)), np.zeros(n, dtype=np.int64), np.tile(self.log_prior[:, None], (1, n))
+        N, h = self.n_components, self.horizon_steps
+        zeros = lambda *shape: np.zeros(shape, dtype=complex)  # noqa: E731
+        waves = HarmonicWaves(WAVE_BLOCK - 1, 0, 0, np.ones((2 * N, n), dtype=complex), zeros(N, n), zeros(2 * N, n),
+                              zeros(WAVE_BLOCK, n), zeros(N, n) if h else None, zeros(WAVE_BLOCK, n) if h else None)
+        return np.zeros((2 * SHIP_STATES + 1, n)), np.zeros(n, dtype=np.int64), np.zeros((1, n)), waves
 
-    @staticmethod
-    def means(state) -> np.ndarray:
-        """The hypotheses' means x_i(k|k), ``(M, n, d)`` (a view into the state)."""
-        return np.swapaxes(state[0][:, :-1, :], -1, -2)
+    def means(self, state) -> np.ndarray:
+        """The hypotheses' means x_i(k|k), ``(M, n, d)`` (a view into the bank's state; rebuilt from
+        the ship means and ``x_w(k) = Rot^k x_w(0)``, i.e. ``p_i(k) = rho_i^k p_i(0)``, for a
+        clairvoyant filter)."""
+        if not self.clairvoyant:
+            return np.swapaxes(state[0][:, :-1, :], -1, -2)
+        xg, k, _, waves = state
+        N = self.n_components
+        p = waves.p0 * waves.rotation[:N] ** k
+        out = np.empty((1, xg.shape[1], self.dim_x))
+        out[0, :, :SHIP_STATES] = xg[:SHIP_STATES].T
+        out[0, :, SHIP_STATES::2] = p.imag.T
+        out[0, :, SHIP_STATES + 1::2] = p.real.T
+        return out
 
     def _fused(self, row: int, first: bool) -> np.ndarray:
         """``(M, d+1, d+1)`` matrices of one whole filter step on state-major columns:
@@ -289,19 +376,21 @@ class KalmanEstimator:
         return W
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        if self.clairvoyant:
+            return self._predict_clairvoyant(observation, state, episode_start)
         z, single = batch_observation(observation)
         n = z.shape[0]
         start = episode_starts(episode_start, state, n)
         if state is None:
             state = self.initial_state(n)
-        check_state(state, n, 5, self.name)
-        xz, k, log_w, F_env, Fh_env = state
+        check_state(state, n, 3, self.name)
+        xz, k, log_w = state
         M, d = self.n_hypotheses, self.dim_x
         k = np.where(start, 0, k + 1)
         rows = self.gains.index(k)
         any_start = bool(start.any())
         all_start = any_start and bool(start.all())
-        if not self.clairvoyant and (all_start or not any_start) and bool(np.all(rows == rows[0])):
+        if (all_start or not any_start) and bool(np.all(rows == rows[0])):
             # lockstep on one shared gain: the whole step is one matmul per hypothesis
             W = self._fused(int(rows[0]), all_start)
             if all_start:
@@ -313,7 +402,7 @@ class KalmanEstimator:
             out = (W[0] @ xin[0])[None] if M == 1 else np.matmul(W, xin)
             nu = z[None, :] - out[:, d, :] if M > 1 else None
         else:
-            out, nu, F_env, Fh_env = self._general_step(xz[:, :d, :], z, start, rows, F_env, Fh_env)
+            out, nu = self._general_step(xz[:, :d, :], z, start, rows)
         if any_start:
             log_w = log_w.copy()
             log_w[:, start] = self.log_prior[:, None]
@@ -328,41 +417,224 @@ class KalmanEstimator:
         x = out[:, :d, :]  # (M, d, n)
         if self.horizon_steps == 0:
             est = x[:, :SHIP_STATES, :]
-        elif self.clairvoyant:
-            est = np.sum(Fh_env.T * x[0], axis=0)[None, None, :]
         elif M == 1:
             est = (self.Fh[0, 0, :] @ x[0])[None, None, :]
         else:
             est = np.matmul(self.Fh[:, :1, :], x)  # (M, 1, n) = q(k+h|k) per hypothesis
         action = est[0] if M == 1 else np.einsum("mn,man->an", w, est)
-        return output_columns(action, single), (out, k, log_w, F_env, Fh_env)
+        return output_columns(action, single), (out, k, log_w)
 
-    def _general_step(self, x, z, start, rows, F_env, Fh_env):
-        """Predict + update when the environments are at different steps (gathered gains) or have
-        their own F (clairvoyant). ``x (M, d, n)``; returns the new ``[x(k|k); H x(k|k-1)]`` buffer,
-        the innovations ``(M, n)`` and the per-env transitions."""
+    def _general_step(self, x, z, start, rows):
+        """Predict + update when the environments are at different steps (gathered gains).
+        ``x (M, d, n)``; returns the new ``[x(k|k); H x(k|k-1)]`` buffer and the innovations ``(M, n)``."""
         M, d = self.n_hypotheses, self.dim_x
         n = len(z)
-        if self.clairvoyant:
-            x = np.matmul(F_env, x[0].T[..., None])[..., 0].T[None]
-        else:
-            x = np.matmul(self.bank.F, x)
+        x = np.matmul(self.bank.F, x)
         if start.any():
-            idx = np.flatnonzero(start)
-            if self.clairvoyant:
-                F_new, m0_new = self._read_seas(idx, n)
-                F_env, Fh_env = F_env.copy(), Fh_env.copy()
-                F_env[idx] = F_new
-                Fh_env[idx] = np.linalg.matrix_power(F_new, self.horizon_steps)[:, 0, :]
-                x[0][:, idx] = m0_new.T
-            else:
-                x[:, :, idx] = self.bank.m0[:, :, None]
+            x[:, :, np.flatnonzero(start)] = self.bank.m0[:, :, None]
         out = np.empty((M, d + 1, n))
         out[:, d, :] = np.matmul(self.bank.H, x)[:, 0, :]
         nu = z[None, :] - out[:, d, :]
         K = self.gains.K[rows, ..., 0].transpose(1, 2, 0)  # (M, d, n)
         out[:, :d, :] = x + K * nu[:, None, :]
-        return out, nu, F_env, Fh_env
+        return out, nu
+
+    # -- the ship filter with a known forcing (clairvoyant; known-input in baselines.known_input) --
+    def _gain_rows(self, k: np.ndarray, lo: int, hi: int):
+        """Gain-table rows of the step counts ``k`` (``lo``, ``hi``: their least and greatest): one
+        int when every environment is on the same row (lockstep, or past the stationary point),
+        else ``(n,)``; the table is extended first."""
+        self.gains.extend(hi + 1)
+        last = len(self.gains) - 1
+        if lo >= last or lo == hi:
+            return min(lo, last)
+        return np.minimum(k, last)
+
+    def _ship_gains(self, rows) -> np.ndarray:
+        """The ship part ``K_s`` of the shared gains at ``rows``: ``(2, 1)`` for one row, else ``(2, n)``."""
+        table = self._ship_gain_table
+        if table.shape[1] != len(self.gains):  # the gain table grew
+            table = self._ship_gain_table = np.ascontiguousarray(self.gains.K[:, 0, :SHIP_STATES, 0].T)
+        if isinstance(rows, (int, np.integer)):
+            return table[:, rows:rows + 1]
+        return table[:, rows]
+
+    def _ship_fused(self, row: int) -> np.ndarray:
+        """``W (2, 5)`` of one whole ship step on one gain row, ``x_s(k|k) = W [x_s(k-1|k-1); g(k-1);
+        z(k)]``: ``W = [(I - K_s H_s) F_ss, I - K_s H_s, K_s]``, ``H_s = [1, 0]``."""
+        W = self._ship_fused_cache.get(row)
+        if W is None:
+            K = self._ship_gains(row)  # (2, 1)
+            I_KH = np.eye(SHIP_STATES)
+            I_KH[:, 0] -= K[:, 0]
+            W = self._ship_fused_cache[row] = np.concatenate([I_KH @ self._F_ss, I_KH, K], axis=1)
+        return W
+
+    def _ship_step(self, xg, z, g, start, rows) -> np.ndarray:
+        """One step of the ship filter with a known forcing, state-major:
+
+            x_s(k|k-1) = F_ss x_s(k-1|k-1) + g(k-1),   nu(k) = z(k) - [x_s(k|k-1)]_0,
+            x_s(k|k) = x_s(k|k-1) + K_s(k) nu(k).
+
+        ``xg (5, n)``: x_s(k-1|k-1) in rows 0-1, the other rows scratch; ``g (2, n)`` the forcing of
+        the previous step. Where an episode starts (``start``: a mask, None for none, True for every
+        environment, xg and g then unused) the prior is the ship's m0. ``rows``: the gain rows
+        (:meth:`_gain_rows`). On one row without starts the step is one matmul, ``W [x; g; z]``
+        (:meth:`_ship_fused`; the input's scratch rows take g and z). Returns the new ``(5, n)``."""
+        s = SHIP_STATES
+        out = np.empty((2 * s + 1, z.shape[0]))
+        x = out[:s]
+        if start is None and isinstance(rows, int):
+            xg[s:2 * s] = g
+            xg[2 * s] = z
+            np.matmul(self._ship_fused(rows), xg, out=x)
+            return out
+        if start is True:
+            x[...] = self._m0_s[:, None]
+        else:
+            np.matmul(self._F_ss, xg[:s], out=x)
+            x += g
+            if start is not None:
+                x[:, start] = self._m0_s[:, None]
+        nu = z - x[0]
+        x += self._ship_gains(rows) * nu
+        return out
+
+    def _ship_actions(self, x: np.ndarray, ahead, single: bool) -> np.ndarray:
+        """The actions of the ship means ``x (2, n)``: ``[q, q']`` on Estimate ids, else
+        ``q(k+h|k) = [F_ss^h x_s(k|k)]_0 + ahead`` with ``ahead (n,)`` the forcing's part."""
+        if self.horizon_steps == 0:
+            return output_columns(x, single)
+        q = self._Fh_s @ x
+        q += ahead
+        return output_columns(q[None], single)
+
+    # -- the clairvoyant filter: the waves as phasors -----------------------------------------
+    def _predict_clairvoyant(self, observation, state, episode_start):
+        z, single = batch_observation(observation)
+        n = z.shape[0]
+        start = episode_starts(episode_start, state, n)
+        if state is not None:
+            check_state(state, n, 4, self.name)
+        any_start = bool(start.any())
+        if any_start and bool(start.all()):
+            waves = self._start_waves(n)
+            k = np.zeros(n, dtype=np.int64)
+            xg, g, log_w, mask = None, None, np.zeros((1, n)), True
+        else:
+            xg, k, log_w, waves = state
+            g = self._forcing_of(waves)  # g(k-1): the forcing of the previous step
+            waves = self._next_column(waves)
+            if any_start:
+                k = np.where(start, 0, k + 1)
+                waves = self._restart_waves(waves, np.flatnonzero(start), n, k)
+                mask = start
+            else:
+                k = k + 1
+                mask = None
+        xg = self._ship_step(xg, z, g, mask, self._gain_rows(k, waves.lo, waves.hi))
+        ahead = waves.ahead[waves.col].real if self.horizon_steps else None
+        return self._ship_actions(xg[:SHIP_STATES], ahead, single), (xg, k, log_w, waves)
+
+    @staticmethod
+    def _forcing_of(waves: HarmonicWaves) -> np.ndarray:
+        """``[g_0; g_1] (2, n)`` at the current column (a view of the complex forcing)."""
+        return waves.forcing[waves.col].view(np.float64).reshape(-1, SHIP_STATES).T
+
+    def _next_column(self, waves: HarmonicWaves) -> HarmonicWaves:
+        """The waves one step on: the next column of the block, or a new block."""
+        col, lo, hi = waves.col + 1, waves.lo + 1, waves.hi + 1
+        if col < WAVE_BLOCK:
+            return waves._replace(col=col, lo=lo, hi=hi)
+        phasors, forcing = self._run_waves(waves.phasors, waves.rotation, WAVE_BLOCK)
+        ahead_phasors, ahead = waves.ahead_phasors, waves.ahead
+        if self.horizon_steps:
+            ahead_phasors, ahead = self._run_waves(ahead_phasors, waves.rotation[:self.n_components], WAVE_BLOCK)
+        return HarmonicWaves(0, lo, hi, waves.rotation, waves.p0, phasors, forcing, ahead_phasors, ahead)
+
+    def _run_waves(self, phasors: np.ndarray, rotation: np.ndarray, cols: int, copy: bool = True):
+        """``(phasors cols steps on, sums (cols, m))``: the sums of the phasors at ``cols`` steps,
+        turning them by ``rotation`` once per step (the simulator's ``_wave_forcing``, tile by tile
+        through the cache); ``copy=False`` turns ``phasors`` itself."""
+        if copy:
+            phasors = np.array(phasors, order="C")  # the state's stay as they were
+        n_rows, m = phasors.shape
+        size = 2 * n_rows * min(m, _tile_width(n_rows))
+        if self._tile_buffer.size < size:
+            self._tile_buffer = np.empty(size, dtype=complex)
+        sums = np.empty((cols, m), dtype=complex)
+        _wave_forcing(phasors, rotation, cols, sums, self._tile_buffer)
+        return phasors, sums
+
+    def _episode_waves(self, seas: np.ndarray):
+        """``(rotation (2N, m), p0 (N, m), phasors (2N, m), ahead_phasors (N, m) or None)`` of new
+        episodes from their sea vectors ``seas (m, 2 + 4 N)``, at their step 0: the blocks of F
+        (``discretize_seas_blocks``), the wave states of m0 (``seas_initial_mean``), the forcing
+        phasors (the simulator's), and ``e_i = eta_i p_i`` (module docstring) on Predict ids."""
+        seas = np.asarray(seas, dtype=float)
+        N, d = self.n_components, self.dim_x
+        if seas.ndim != 2 or seas.shape[1] < 2 or (seas.shape[1] - 2) % 4 != 0:
+            raise ValueError(f"{self.name}: sea vectors must be shaped (n, 2 + 4 N), got {seas.shape}")
+        if seas.shape[1] != 2 + 4 * N:
+            raise ValueError(f"{self.name}: the episode's model has {2 + (seas.shape[1] - 2) // 2} states, "
+                             f"the filter {d}")
+        if not np.all(np.isfinite(seas)):
+            raise ValueError(f"{self.name}: the episodes' sea vectors must be finite")
+        m = seas.shape[0]
+        comps = seas[:, 2:].reshape(m, N, 4)  # [A_i, w_i, b_i, w_ei] per component
+        blocks = discretize_seas_blocks(self.sea_model, comps[..., 1], seas[:, 0], seas[:, 1])
+        gamma = blocks.coupling_phasors()  # (m, 2, N)
+        x0 = seas_initial_mean(self.sea_model, comps[..., 0], comps[..., 2])
+        phasors = _wave_phasors(gamma, x0)
+        rotation = _rotations(blocks.rotation.T)
+        p0 = np.empty((N, m), dtype=complex)
+        p0.real, p0.imag = x0[:, SHIP_STATES + 1::2].T, x0[:, SHIP_STATES::2].T
+        ahead_phasors = None
+        if self.horizon_steps:
+            # eta_i = gamma_0i P_0(rho_i) + gamma_1i P_1(rho_i), P_r(rho) = sum_j [F_ss^(h-1-j)]_0r rho^j
+            # (Horner's rule)
+            rho, reach = blocks.rotation, self._reach
+            P0 = np.full(rho.shape, reach[-1, 0], dtype=complex)
+            P1 = np.full(rho.shape, reach[-1, 1], dtype=complex)
+            for j in range(self.horizon_steps - 2, -1, -1):
+                P0 *= rho
+                P0 += reach[j, 0]
+                P1 *= rho
+                P1 += reach[j, 1]
+            P0 *= gamma[:, 0]
+            P1 *= gamma[:, 1]
+            P0 += P1
+            ahead_phasors = np.ascontiguousarray(P0.T * p0)
+        return rotation, p0, phasors, ahead_phasors
+
+    def _start_waves(self, n: int) -> HarmonicWaves:
+        """The waves of new episodes in every environment, a block starting now."""
+        rotation, p0, phasors, ahead_phasors = self._episode_waves(self._seas(np.arange(n), n))
+        phasors, forcing = self._run_waves(phasors, rotation, WAVE_BLOCK, copy=False)
+        ahead = None
+        if self.horizon_steps:
+            ahead_phasors, ahead = self._run_waves(ahead_phasors, rotation[:self.n_components], WAVE_BLOCK, copy=False)
+        return HarmonicWaves(0, 0, 0, rotation, p0, phasors, forcing, ahead_phasors, ahead)
+
+    def _restart_waves(self, waves: HarmonicWaves, idx: np.ndarray, n: int, k: np.ndarray) -> HarmonicWaves:
+        """``waves`` with new episodes in the environments ``idx`` from the current column on (new
+        arrays: the old state stays valid)."""
+        rotation, p0, phasors, ahead_phasors = self._episode_waves(self._seas(idx, n))
+        c, cols = waves.col, WAVE_BLOCK - waves.col
+        phasors, forcing = self._run_waves(phasors, rotation, cols, copy=False)
+
+        def put(old, new, rows=slice(None)):
+            out = old.copy()
+            out[rows, idx] = new
+            return out
+
+        new = {"lo": 0, "hi": int(k.max()), "rotation": put(waves.rotation, rotation), "p0": put(waves.p0, p0),
+               "phasors": put(waves.phasors, phasors), "forcing": put(waves.forcing, forcing, slice(c, None))}
+        if self.horizon_steps:
+            ahead_phasors, ahead = self._run_waves(ahead_phasors, rotation[:self.n_components], cols, copy=False)
+            new.update(ahead_phasors=put(waves.ahead_phasors, ahead_phasors),
+                       ahead=put(waves.ahead, ahead, slice(c, None)))
+        return waves._replace(**new)
 
     # -- beliefs for analysis -------------------------------------------------------------------
     def weights(self, state) -> np.ndarray:

@@ -36,7 +36,9 @@ the matched (clairvoyant) filter are known exactly (P0 = 0 there) and receive no
 (A is block upper triangular: waves drive the ship, never the reverse), so ``P = [[P_ship, 0],
 [0, 0]]`` for every k and ``F P F^T`` involves only the ship columns of F, which are the same
 for every sea. :func:`covariance_support` finds that subspace and :func:`shares_covariance`
-checks a batch of models against it; the means then use each environment's own F.
+checks a batch of models against it; the means then use each environment's own F (the clairvoyant
+filter of ``baselines.estimators`` runs them as the ship filter with the waves' known forcing,
+O(N) per step, which is the same recursion).
 """
 
 from __future__ import annotations

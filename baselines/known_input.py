@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from baselines.estimators import KalmanEstimator, batch_observation, check_state, episode_starts, output
+from baselines.estimators import KalmanEstimator, batch_observation, check_state, episode_starts
 from ship_gym.envs.recorded import recorded_forcing
 from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel
 
@@ -32,9 +32,10 @@ class KnownInputKalmanEstimator(KalmanEstimator):
 
     ``design``: the ship's 2-state model (F, H, Q, R and the prior m0, P0), ``sea_model``: the
     ship whose recorded windows are read (privileged, as the clairvoyant filters: through
-    ``observe_seas`` or a bound env). State: ``(x (n, 2), k (n,), forcing (n, W + h, 2), ahead (n,
-    W))``: the means x(k|k), each environment's step, its window's forcing (zero past the window)
-    and, on Predict ids, the forcing's part of ``q(k+h|k)`` at every step."""
+    ``observe_seas`` or a bound env). State: ``(xg (5, n), k (n,), forcing (n, W + h, 2), ahead (n,
+    W))``: the means x(k|k) in ``xg[:2]`` (the other rows scratch of the shared ship step,
+    :meth:`KalmanEstimator._ship_step`), each environment's step, its window's forcing (zero past
+    the window) and, on Predict ids, the forcing's part of ``q(k+h|k)`` at every step."""
 
     def __init__(self, name: str, design: LinearGaussianModel, sea_model: ShipModel, *, horizon_steps: int = 0,
                  env_id: str | None = None, steady: bool = False):
@@ -42,13 +43,9 @@ class KnownInputKalmanEstimator(KalmanEstimator):
             raise ValueError(f"{name}: a known-input design is the ship's {SHIP_STATES}-state model, got {design.dim_x}")
         super().__init__(name, LinearGaussianModel.stack([design]), horizon_steps=horizon_steps, env_id=env_id,
                          privileged=True, sea_model=sea_model, steady=steady)
-        h = self.horizon_steps
-        F = self.bank.F[0]
-        # row 0 of F^(h-1-j), j = 0..h-1: how the forcing of step k + j reaches q(k+h)
-        self._reach = np.stack([np.linalg.matrix_power(F, h - 1 - j)[0] for j in range(h)]) if h else np.zeros((0, 2))
 
     def initial_state(self, n: int) -> tuple:
-        return (np.zeros((n, SHIP_STATES)), np.zeros(n, dtype=np.int64), np.zeros((n, 1, SHIP_STATES)),
+        return (np.zeros((2 * SHIP_STATES + 1, n)), np.zeros(n, dtype=np.int64), np.zeros((n, 1, SHIP_STATES)),
                 np.zeros((n, 1)))
 
     def _read_seas(self, idx: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -59,7 +56,7 @@ class KnownInputKalmanEstimator(KalmanEstimator):
         forcing = np.zeros((m, W + h, SHIP_STATES))
         forcing[:, :W] = g
         ahead = np.zeros((m, W))
-        for j in range(h):
+        for j in range(h):  # self._reach[j]: row 0 of F^(h-1-j), how the forcing of step k + j reaches q(k+h)
             ahead += forcing[:, j:j + W] @ self._reach[j]
         return forcing, ahead
 
@@ -70,9 +67,10 @@ class KnownInputKalmanEstimator(KalmanEstimator):
         if state is None:
             state = self.initial_state(n)
         check_state(state, n, 4, self.name)
-        x, k, forcing, ahead = state
+        xg, k, forcing, ahead = state
         k = np.where(start, 0, k + 1)
-        if start.any():
+        any_start = bool(start.any())
+        if any_start:
             idx = np.flatnonzero(start)
             f_new, a_new = self._read_seas(idx, n)
             if not start.all():
@@ -84,23 +82,15 @@ class KnownInputKalmanEstimator(KalmanEstimator):
             else:
                 forcing, ahead = f_new, a_new
         rows = np.arange(n)
-        last = forcing.shape[1] - 1
-        prior = x @ self.bank.F[0].T + forcing[rows, np.clip(k - 1, 0, last)]
-        prior[start] = self.bank.m0[0]
-        nu = z - prior[:, 0]
-        gain_rows = self.gains.index(k)  # extends the table first
-        K = self.gains.K[gain_rows, 0, :, 0]  # (n, 2)
-        x = prior + K * nu[:, None]
-        if self.horizon_steps == 0:
-            action = x
-        else:
-            Fh0 = self.Fh[0, 0]
-            action = (x @ Fh0 + ahead[rows, np.clip(k, 0, ahead.shape[1] - 1)])[:, None]
-        return output(action, single), (x, k, forcing, ahead)
+        g = forcing[rows, np.clip(k - 1, 0, forcing.shape[1] - 1)].T  # g(k-1), (2, n)
+        mask = (True if bool(start.all()) else start) if any_start else None
+        xg = self._ship_step(xg, z, g, mask, self._gain_rows(k, int(k.min()), int(k.max())))
+        a = ahead[rows, np.clip(k, 0, ahead.shape[1] - 1)] if self.horizon_steps else None
+        return self._ship_actions(xg[:SHIP_STATES], a, single), (xg, k, forcing, ahead)
 
     def belief(self, state) -> tuple[np.ndarray, np.ndarray]:
         """The mean ``(n, 2)`` and covariance ``(n, 2, 2)`` of x(k|k)."""
-        x, gain_rows = state[0], self.gains.index(state[1])
+        x, gain_rows = state[0][:SHIP_STATES].T, self.gains.index(state[1])
         return x, self.gains.P_post[gain_rows, 0]
 
     def weights(self, state) -> np.ndarray:
@@ -108,7 +98,7 @@ class KnownInputKalmanEstimator(KalmanEstimator):
 
     @staticmethod
     def means(state) -> np.ndarray:
-        return state[0][None]
+        return state[0][:SHIP_STATES].T[None]
 
 
 __all__ = ["KnownInputKalmanEstimator"]

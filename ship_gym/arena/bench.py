@@ -10,9 +10,12 @@ and noisy, so the figures are printed, never asserted in tests.
   native vector env at 4096 (target >= 1.5x);
 * filters: filter-steps/s of kalman-matched over 4096 envs against a filterpy ``KalmanFilter`` loop
   on the same model and the same measurements (target >= 1000x), on the paper sea and, clairvoyant,
-  on the per-episode models of the random and irregular seas; the estimates of both are compared
-  (max abs difference). The Lainiotis bank is compared with kalman-matched on the same episodes:
-  the price of adaptivity, no target;
+  on the per-episode models of the random and irregular seas (filterpy runs each episode's dense
+  model; the clairvoyant filter is the ship filter with the waves' known forcing, O(N) per step);
+  the estimates of both are compared (max abs difference). The Lainiotis bank is compared with
+  kalman-matched on the same episodes: the price of adaptivity, no target. On the irregular sea
+  the clairvoyant step is broken down by part (ns per filter-step against the whole step: the
+  episode start, the wave forcing, the ship step, the gain rows, the output, the rest);
 * evaluation: the wall time of ``ship-gym leaderboard`` run as a user runs it (a fresh process,
   start-up and figures included) against its budget (10 s ``--quick``, 60 s full).
 """
@@ -46,6 +49,9 @@ FILTER_IDS = ("ShipEstimate-v0", "ShipEstimateRandomSea-v0", "ShipEstimateIrregu
 seas (one model per episode, read by the clairvoyant filter)."""
 
 LAINIOTIS_IDS = ("ShipEstimateRandomSea-v0",)
+
+BREAKDOWN_IDS = ("ShipEstimateIrregular-v0",)
+"""The ids whose clairvoyant kalman-matched step is broken down by part (:func:`clairvoyant_breakdown`)."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -325,7 +331,8 @@ class FilterComparison:
     def figure(self) -> Figure:
         """The line of the table; the target (>= 1000x) holds over :data:`VECTOR_ENVS` envs only."""
         target = (">=", 1000.0) if self.n_envs == VECTOR_ENVS else None
-        what = "clairvoyant: per-episode F" if self.sea_kind != "paper" else "one shared model"
+        what = "clairvoyant: each episode's sea, ship filter + wave phasors" if self.sea_kind != "paper" else \
+            "one shared model"
         return Figure(
             "filters", f"kalman-matched, {self.env_id}, {what}, {self.dim_x} states, {self.n_envs} envs x "
             f"{self.steps} steps", "filter-steps/s", self.rate,
@@ -364,20 +371,88 @@ def lainiotis_figure(ep: Episodes, matched_rate: float, repeats: int = 5) -> Fig
     )
 
 
+def clairvoyant_breakdown(ep: Episodes, repeats: int = 3) -> list[Figure]:
+    """kalman-matched's clairvoyant step over the episodes ``ep`` part by part, in ns per
+    filter-step, each against the whole ``predict`` step on the same episodes (the ratio is the
+    part's share). The parts are timed on their own with the estimator's inputs of a real run:
+    the episode start (each sea to its wave blocks and phasors, once per episode), the wave forcing
+    (the phasors turned a block of ``WAVE_BLOCK`` steps at a time: the blocks of one episode), the
+    ship step, the gain rows, the output; the rest (input checks, state bookkeeping) is what the
+    whole step costs beyond them. Empty for a filter that is not clairvoyant (the paper sea)."""
+    from baselines import make_baseline
+    from baselines.estimators import WAVE_BLOCK
+
+    est = make_baseline("kalman-matched", ep.task)
+    if not getattr(est, "clairvoyant", False) or ep.task.sea_kind == "recorded":
+        return []
+    n, T, N = ep.n, ep.steps, est.n_components
+    total, _ = time_estimator(est, ep, repeats, keep_means=False)
+    est.observe_seas(np.arange(n), ep.seas)
+    _, state = est.predict(ep.zs[0], None)
+    waves, zs = state[3], ep.zs[:, :, 0].astype(np.float64)
+    blocks = -(-T // WAVE_BLOCK)
+    rows = [est._gain_rows(np.full(n, t), t, t) for t in range(T)]
+    g, x = est._forcing_of(waves), state[0][:2]
+    ahead = waves.ahead[0].real if est.horizon_steps else None
+
+    def best(f) -> float:
+        seconds = []
+        for _ in range(max(1, repeats)):
+            t0 = time.perf_counter()
+            f()
+            seconds.append(time.perf_counter() - t0)
+        return min(seconds)
+
+    def forcing():
+        for _ in range(blocks):
+            est._run_waves(waves.phasors, waves.rotation, WAVE_BLOCK)
+            if est.horizon_steps:
+                est._run_waves(waves.ahead_phasors, waves.rotation[:N], WAVE_BLOCK)
+
+    def ship():
+        xg = state[0]
+        for z, r in zip(zs, rows):
+            xg = est._ship_step(xg, z, g, None, r)
+
+    def gains():
+        k = np.zeros(n, dtype=np.int64)
+        for t in range(T):
+            est._ship_gains(est._gain_rows(k, t, t))
+
+    def output():
+        for _ in range(T):
+            est._ship_actions(x, ahead, False)
+
+    phasors = 2 * N + (N if est.horizon_steps else 0)
+    parts = [("episode start: each sea to its wave blocks and phasors", best(lambda: est._episode_waves(ep.seas))),
+             (f"wave forcing: {blocks} blocks of {WAVE_BLOCK} steps, {phasors} phasors", best(forcing)),
+             ("ship step: one matmul per step in lockstep", best(ship)),
+             ("gain rows: one shared row in lockstep, no gather", best(gains)),
+             ("output: float32 actions", best(output))]
+    parts.append(("the rest: input checks, state bookkeeping", max(total - sum(s for _, s in parts), 0.0)))
+    scale = 1e9 / (n * T)
+    return [Figure("filters", f"clairvoyant kalman-matched step, {ep.env_id}, {n} envs, {what}", "ns/filter-step",
+                   seconds * scale, "the whole predict step, same episodes (ratio: the part's share)", total * scale)
+            for what, seconds in parts]
+
+
 def filter_figures(quick: bool = False, n_envs: int = VECTOR_ENVS, steps: int | None = None,
                    n_filterpy: int | None = None, ids=FILTER_IDS, lainiotis_ids=LAINIOTIS_IDS,
-                   repeats: int | None = None) -> list[Figure]:
+                   repeats: int | None = None, breakdown_ids=BREAKDOWN_IDS) -> list[Figure]:
     """kalman-matched on ``ids`` against filterpy (``n_filterpy`` envs: 32 quick, 128 otherwise),
-    then the Lainiotis bank on ``lainiotis_ids`` against kalman-matched."""
+    then the Lainiotis bank on ``lainiotis_ids`` against kalman-matched, then the clairvoyant step
+    by part on those of ``breakdown_ids`` among ``ids`` (:func:`clairvoyant_breakdown`)."""
     n_filterpy = n_filterpy if n_filterpy is not None else 32 if quick else 128
     repeats = repeats if repeats is not None else 3 if quick else 5
-    figures, lainiotis = [], []
+    figures, lainiotis, breakdown = [], [], []
     for env_id in ids:
         ep = record_episodes(env_id, n_envs, steps)
         cmp, _ = compare_with_filterpy(ep, n_filterpy, repeats)
         figures.append(cmp.figure())
         if env_id in lainiotis_ids:
             lainiotis.append(lainiotis_figure(ep, cmp.rate, repeats))
+        if env_id in breakdown_ids:
+            breakdown += clairvoyant_breakdown(ep, repeats)
     for env_id in lainiotis_ids:
         if env_id not in ids:
             ep = record_episodes(env_id, n_envs, steps)
@@ -385,7 +460,7 @@ def filter_figures(quick: bool = False, n_envs: int = VECTOR_ENVS, steps: int | 
 
             seconds, _ = time_estimator(make_baseline("kalman-matched", ep.task), ep, repeats, keep_means=False)
             lainiotis.append(lainiotis_figure(ep, ep.n * ep.steps / seconds, repeats))
-    return figures + lainiotis
+    return figures + lainiotis + breakdown
 
 
 # ---------------------------------------------------------------------------------------------
