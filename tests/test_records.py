@@ -250,3 +250,14 @@ def test_the_recorded_model_is_the_ship_alone():
     assert venv.lgm.dim_x == 2
     with pytest.raises(ValueError, match="recorded sea draws"):
         gym.make("ShipEstimateRecorded-v0", amplitudes=(1.0,))
+
+
+def test_a_recorded_id_is_never_scored_on_training_windows():
+    from ship_gym.arena.evaluation import evaluate
+
+    with pytest.raises(ValueError, match="evaluation windows"):
+        evaluate("measurement", "ShipEstimateRecorded-v0", episodes=4, seed=EVAL_SEED - 1)
+    proc = subprocess.run([sys.executable, "-m", "ship_gym.cli", "evaluate", "measurement", "--env",
+                           "ShipEstimateRecorded-v0", "--episodes", "4", "--seed", "5"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "evaluation windows" in proc.stderr

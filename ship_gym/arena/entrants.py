@@ -144,23 +144,24 @@ def _buoy_baseline(name: str) -> Entrant:
 
 
 def _agent(name: str) -> Entrant:
-    """A shipped checkpoint, loaded (once, when it first runs) on the id it was trained for."""
+    """A shipped checkpoint, loaded (once, when it first runs), on the id it was trained for (and an
+    irregular-sea agent on the recorded id of its task)."""
     import agents
     from agents.checkpoints import read_config
 
     env_id = read_config(agents.CHECKPOINT_DIR / name)["env_id"]
+    # an agent of a simulated sea also meets the measured sea of its task: the sim-to-real rows
+    ids = (env_id,) + ((SIM_TO_REAL[env_id],) if env_id in SIM_TO_REAL else ())
     loaded = {}
 
     def make(task: TaskSpec):
-        if task.env_id != env_id:
+        if task.env_id not in ids:
             raise ValueError(f"{name} was trained for {env_id}, not {task.env_id}")
         if "agent" not in loaded:
             loaded["agent"] = agents.load_agent(name, env_id=env_id)
         return loaded["agent"]
 
-    # an agent of a simulated sea also meets the measured sea of its task: the sim-to-real rows
-    twin = SIM_TO_REAL.get(env_id)
-    return Entrant(name, "agent", make, (env_id,) if twin is None else (env_id, twin))
+    return Entrant(name, "agent", make, ids)
 
 
 def default_entrants() -> list[Entrant]:

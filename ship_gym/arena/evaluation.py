@@ -141,6 +141,9 @@ def evaluate(
     venv = make_vector_env(env_id, num_envs, env_kwargs)
     try:
         task = venv.task
+        if task.sea_kind == "recorded" and seed < EVAL_SEED:
+            raise ValueError(f"{env_id} scores on its evaluation windows, which seeds from {EVAL_SEED:,} on draw; "
+                             f"seed {seed:,} would draw training windows")
         if isinstance(entrant, Entrant):
             name, estimator = entrant.name, entrant.build(task)
         else:

@@ -19,6 +19,7 @@ from ship_gym.arena.report import (
 )
 from ship_gym.envs.render import pyplot
 from ship_gym.io import atomic_write
+from ship_gym.registration import SIM_TO_REAL
 from ship_gym.task import EVAL_SEED
 
 # -- the seed's figures and the leaderboard chart ---------------------------------------------------
@@ -94,9 +95,13 @@ _GAP_LINTHRESH = 0.01
 
 def _short_label(name: str, env_id: str) -> str:
     """The entrant's name without its id suffix (an agent's ``gru-ShipEstimate-v0`` on
-    ``ShipEstimate-v0`` is ``gru``), mathtext dollars escaped (labels come from the user)."""
+    ``ShipEstimate-v0`` is ``gru``; on a recorded id, the irregular sea's ``gru-ShipEstimateIrregular-v0``
+    is ``gru (trained on simulation)``), mathtext dollars escaped (labels come from the user)."""
     name = str(name)
-    if name.endswith("-" + env_id) and len(name) > len(env_id) + 1:
+    twin = {real: sim for sim, real in SIM_TO_REAL.items()}.get(env_id)
+    if twin is not None and name.endswith("-" + twin) and len(name) > len(twin) + 1:
+        name = name[: -len(twin) - 1] + " (trained on simulation)"
+    elif name.endswith("-" + env_id) and len(name) > len(env_id) + 1:
         name = name[: -len(env_id) - 1]
     return name.replace("$", r"\$")
 
