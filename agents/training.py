@@ -25,6 +25,7 @@ single-threaded torch kernels (``threads=1``, the default) and a fixed iteration
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import math
 import sys
@@ -46,19 +47,20 @@ from agents.config import (
 from agents.estimator import LearnedEstimator
 from agents.networks import build_network, count_parameters
 from baselines import make_baseline
-from ship_gym import ENV_IDS
+from ship_gym import ENV_IDS, RECORDED_IDS
 from ship_gym.data import Episodes, rollout
 from ship_gym.task import TaskSpec
 
-SHIP_IDS = ENV_IDS
-"""The ids the learned estimators train on."""
+SHIP_IDS = ENV_IDS + RECORDED_IDS
+"""The ids the learned estimators train on: the ship ids, simulated and recorded (whose training
+seeds draw training windows only)."""
 
 
 # ------------------------------------------------------------------------------------------ data
 
 def task_info(env_id: str, env_kwargs: dict | None = None) -> TaskSpec:
     """The declared task of a ship id (with ``env_kwargs``): sea kind, horizon, episode length, model."""
-    if env_id not in ENV_IDS:
+    if env_id not in SHIP_IDS:
         raise ValueError(f"unknown env id {env_id!r}; the learned estimators train on the ship ids {', '.join(SHIP_IDS)}")
     venv = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
     try:
@@ -234,14 +236,16 @@ class _BudgetBar:
 
 
 def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, val_ep: Episodes,
-                    kf_val_db: float, rng: np.random.Generator) -> dict:
+                    kf_val_db: float, rng: np.random.Generator, on_validation=None) -> dict:
     """Adam on the normalised MSE, truncated BPTT over ``cfg.bptt``-step chunks of whole episodes.
 
     Loss of a chunk: ``mean_{k, o} ((y_o(k) - t_o(k)) / s_o)^2`` over the unmasked steps, the
     recurrent state carried (detached) from chunk to chunk. Every ``eval_every`` batches the
     validation position MSE is measured; the best weights are kept, the learning rate halves
     after ``patience // 3`` evaluations without improvement and training stops after
-    ``patience`` (or ``max_iters`` / ``max_seconds``).
+    ``patience`` (or ``max_iters`` / ``max_seconds``). ``on_validation(record, best_state)``, if
+    given, is called after every validation with the round's ``record`` (iteration, seconds, loss,
+    validation and best validation MSE in dB, the best round's iteration) and the best weights so far.
     """
     from tqdm import tqdm
 
@@ -296,6 +300,9 @@ def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, v
                     for g in opt.param_groups:
                         g["lr"] *= 0.5
             bar.bar.set_postfix_str(f"val MSE {val:.3f} dB (best {best:.3f}, kalman-matched {kf_val_db:.3f}) loss {running:.4f}")
+            if on_validation is not None:
+                on_validation({"iteration": it, "seconds": round(elapsed, 1), "loss": running, "val_position_mse_db": val,
+                               "best_val_position_mse_db": best, "best_iteration": best_it}, best_state)
             if bad >= cfg.patience:
                 stop = "early_stopping"
                 break
@@ -315,11 +322,17 @@ def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, v
 # ------------------------------------------------------------------------------------- train()
 
 def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int | None = None, *,
-          log=print, **overrides) -> LearnedEstimator:
+          log=print, on_validation=None, **overrides) -> LearnedEstimator:
     """Train an architecture on an id and return the :class:`LearnedEstimator`.
 
     ``train("gru", "ShipEstimate-v0", 0, max_seconds=60)`` (any :class:`TrainConfig` field as a
     keyword) or ``train(TrainConfig(...))``. Writes the checkpoint when ``save`` is set.
+
+    ``on_validation(record, save)``, if given, is called after every validation round of a gru or
+    kalmannet run (the paper networks have none): ``record`` as :func:`train_recurrent` gives it,
+    ``save(stem)`` writes the best weights so far as a checkpoint at ``stem`` (the files ``save``
+    writes at the end, with the metrics of the run so far). A hyperparameter search reports and
+    checkpoints through it.
     """
     cfg = arch if isinstance(arch, TrainConfig) else TrainConfig(arch=arch)
     overrides.update({k: v for k, v in (("env_id", env_id), ("seed", seed)) if v is not None})
@@ -341,23 +354,45 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
     net, net_kwargs = make_network(cfg, task, train_ep)
     log(f"{cfg.arch} on {cfg.env_id}: {count_parameters(net)} parameters, {train_ep.n} training / {val_ep.n} "
         f"validation episodes (data {time.perf_counter() - t_start:.1f} s); kalman-matched validation {kf_val:.3f} dB")
+    name = f"{cfg.arch}-{cfg.env_id}"
+
+    def checkpoint_config(info: dict) -> dict:  # the JSON beside the weights
+        return {"arch": cfg.arch, "env_id": cfg.env_id, "out_dim": out_dim(task), "net_kwargs": net_kwargs,
+                "seed": cfg.seed, "metrics": {k: v for k, v in info.items() if k != "history"},
+                "history": info.get("history", []), "train_config": dataclasses.asdict(cfg),
+                "seeds": {"train_env_seeds": [TRAIN_SEED_BASE + cfg.seed * SEED_STRIDE, n_train],
+                          "validation_env_seeds": [VALIDATION_SEED, cfg.val_episodes]},
+                "torch": torch.__version__}
+
+    hook, history = None, []
+    if on_validation is not None:
+        def hook(record, best_state):
+            history.append((record["iteration"], record["seconds"], record["loss"], record["val_position_mse_db"]))
+
+            def save(stem):
+                if best_state is None:
+                    raise ValueError("no finite validation result yet: no weights to save")
+                best = copy.deepcopy(net)
+                best.load_state_dict(best_state)
+                so_far = {"iterations": record["iteration"], "best_iteration": record["best_iteration"],
+                          "stop_reason": "running", "val_position_mse_db": round(record["best_val_position_mse_db"], 4),
+                          "kalman_matched_val_db": round(kf_val, 4),
+                          "gap_db": round(record["best_val_position_mse_db"] - kf_val, 4), "history": list(history)}
+                save_checkpoint(stem, best, checkpoint_config(so_far))
+
+            on_validation(record, save)
+
     if paper:
         info = train_paper(cfg, task, net, train_ep, log=log)
         net.eval()
     else:
-        info = train_recurrent(cfg, task, net, train_ep, val_ep, kf_val, rng)
+        info = train_recurrent(cfg, task, net, train_ep, val_ep, kf_val, rng, on_validation=hook)
     val = db(position_mse(task, val_ep, _outputs_q(net, val_ep.z[:, : task.episode_steps], task.horizon_steps)))
     info.update(val_position_mse_db=round(val, 4), kalman_matched_val_db=round(kf_val, 4),
                 gap_db=round(val - kf_val, 4), total_seconds=round(time.perf_counter() - t_start, 1))
     log(f"{cfg.arch} on {cfg.env_id}: validation position MSE {val:.3f} dB, kalman-matched {kf_val:.3f} dB "
         f"(gap {val - kf_val:+.3f} dB), {info['total_seconds']} s")
-    name = f"{cfg.arch}-{cfg.env_id}"
-    config = {"arch": cfg.arch, "env_id": cfg.env_id, "out_dim": out_dim(task), "net_kwargs": net_kwargs,
-              "seed": cfg.seed, "metrics": {k: v for k, v in info.items() if k != "history"},
-              "history": info.get("history", []), "train_config": dataclasses.asdict(cfg),
-              "seeds": {"train_env_seeds": [TRAIN_SEED_BASE + cfg.seed * SEED_STRIDE, n_train],
-                        "validation_env_seeds": [VALIDATION_SEED, cfg.val_episodes]},
-              "torch": torch.__version__}
+    config = checkpoint_config(info)
     if cfg.save:
         save_checkpoint(cfg.save, net, config)
         log(f"saved {cfg.save}.pt / .json")
@@ -366,11 +401,11 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
 
 # ------------------------------------------------------------------------------------------- CLI
 
-def run_train(args) -> int:
+def run_train(args, on_validation=None) -> int:
     """``ship-gym train``: the checkpoint stem is checked before any training (nothing is overwritten
-    without ``--force``)."""
+    without ``--force``). ``on_validation``: as :func:`train`'s."""
     try:
-        train(config_from_args(args))
+        train(config_from_args(args), on_validation=on_validation)
     except ValueError as exc:
         print(f"ship-gym train: error: {exc}", file=sys.stderr)
         return 2

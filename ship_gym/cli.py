@@ -1,4 +1,4 @@
-"""The ``ship-gym`` command: leaderboard, evaluate, train, plot, bench and buoy analyze.
+"""The ``ship-gym`` command: leaderboard, evaluate, train, sweep, plot, bench and buoy analyze.
 
 Every subcommand has ``--help``. Bad input (an unknown id, entrant or path) prints one line,
 ``ship-gym: error: ...``, and exits with status 2; long runs show a progress bar.
@@ -23,6 +23,7 @@ from ship_gym.records import MissingRecordsError
 from ship_gym.task import EVAL_SEED
 
 DEFAULT_OUT = "results"
+DEFAULT_SWEEP_OUT = os.path.join(DEFAULT_OUT, "sweep")
 MAX_EPISODES = 1_000_000
 MAX_SEED = 2**63 - 1
 
@@ -68,12 +69,30 @@ def _check_ids(ids):
     return [check_env_id(env_id) for env_id in ids]
 
 
+def _require_ray(what: str) -> None:
+    """CliError naming the extra when Ray is not installed (Ray is imported by the command that runs it)."""
+    from ship_gym.arena.ray_backend import require_ray
+
+    try:
+        require_ray(what)
+    except ImportError as exc:
+        raise CliError(str(exc)) from None
+
+
 def cmd_leaderboard(args) -> int:
     ids = _check_ids(args.ids) if args.ids else None
     check_output_dir(args.out, "--out")
+    if args.address is not None and args.backend != "ray":
+        raise CliError("--address needs --backend ray")
+    if args.backend == "ray":
+        _require_ray("--backend ray")
     from ship_gym.arena.leaderboard import run_leaderboard, to_markdown, write_outputs
     from ship_gym.arena.report import versions, write_index
 
+    if ids is None and args.quick:  # a quick look: the simulated seas (the recorded ones by --ids)
+        import ship_gym
+
+        ids = [i for i in ship_gym.ALL_ENV_IDS if i not in ship_gym.RECORDED_IDS]
     episodes = args.episodes if args.episodes is not None else QUICK_EPISODES if args.quick else FULL_EPISODES
     command = "ship-gym " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[0].endswith("ship-gym") else ""
     meta = {"episodes": episodes, "seed": args.seed,
@@ -88,7 +107,8 @@ def cmd_leaderboard(args) -> int:
 
         rows = run_leaderboard(ids=ids, extra=args.entrant, episodes=episodes, seed=args.seed,
                                progress=not args.no_progress, results=results, out_dir=args.out, meta=meta,
-                               entrant_timeout=args.entrant_timeout, on_id_done=on_id_done)
+                               entrant_timeout=args.entrant_timeout, on_id_done=on_id_done,
+                               backend=args.backend, address=args.address)
         elapsed = time.perf_counter() - start
         meta["seconds"] = round(elapsed, 1)
         paths = write_outputs(rows, args.out, meta)
@@ -205,6 +225,22 @@ def cmd_train(args) -> int:
     return run_train(args)
 
 
+def cmd_sweep(args) -> int:
+    _require_ray("sweep")
+    from ship_gym.arena.sweep import run_sweep, to_markdown
+
+    command = "ship-gym " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[0].endswith("ship-gym") else ""
+    outcome = run_sweep(args.config, args.out, resume=args.resume, address=args.address,
+                        progress=not args.no_progress, command=command)
+    if outcome.interrupted:
+        print(f"ship-gym: sweep interrupted with {outcome.done} of {outcome.trials} trials done; continue it with "
+              f"ship-gym sweep {shlex.quote(args.config)} --out {shlex.quote(args.out)} --resume", file=sys.stderr)
+        return 130
+    print(to_markdown(outcome.config, outcome.rows))
+    print(f"{outcome.trials} trials in {outcome.seconds:.1f} s; wrote " + ", ".join(sorted(outcome.paths.values())))
+    return 1 if all(r.get("error") for r in outcome.rows) else 0
+
+
 def cmd_bench(args) -> int:
     if args.scaling:
         from ship_gym.arena.bench import run_scaling
@@ -223,7 +259,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
 
     p = sub.add_parser("leaderboard", help="rank every baseline and shipped agent on every id")
-    p.add_argument("--quick", action="store_true", help=f"{QUICK_EPISODES} episodes per run instead of {FULL_EPISODES}")
+    p.add_argument("--quick", action="store_true",
+                   help=f"{QUICK_EPISODES} episodes per run instead of {FULL_EPISODES}, on the simulated seas' ids "
+                        "(with no --ids)")
     p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES), default=None, metavar="N",
                    help=f"Monte Carlo episodes per run (default {FULL_EPISODES}, the seed's protocol)")
     p.add_argument("--seed", type=_int_in(0, MAX_SEED), default=EVAL_SEED,
@@ -237,6 +275,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=DEFAULT_OUT, help="output directory (default %(default)s)")
     p.add_argument("--no-figures", action="store_true", help="tables only")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="run the runs here (default) or as Ray tasks, batches of a large --episodes too "
+                        "(the same tables; needs pip install 'ship-gym[ray]')")
+    p.add_argument("--address", default=None, metavar="ADDRESS",
+                   help="with --backend ray: the Ray cluster (default: $RAY_ADDRESS, else a local Ray on this "
+                        "machine's cores for the command's duration)")
     p.set_defaults(func=cmd_leaderboard)
 
     p = sub.add_parser("evaluate", help="score one estimator on one id")
@@ -255,6 +299,21 @@ def build_parser() -> argparse.ArgumentParser:
     from agents.config import add_train_parser
 
     add_train_parser(sub).set_defaults(func=cmd_train)
+
+    p = sub.add_parser("sweep", help="a hyperparameter search over the train arguments on Ray Tune",
+                       description="Train every trial of a TOML search (grid and random, ASHA optional) on Ray "
+                                   "Tune, score each on the held-out evaluation episodes and write OUT/sweep.md, "
+                                   "OUT/sweep.csv and the best checkpoint of each (arch, id) as "
+                                   "OUT/best/ARCH-ENV_ID.pt/.json (rank it with ship-gym leaderboard --entrant "
+                                   "LABEL=OUT/best/ARCH-ENV_ID). Needs pip install 'ship-gym[ray]'; the format: docs/ray.md.")
+    p.add_argument("config", metavar="CONFIG.toml", help="the search")
+    p.add_argument("--out", default=DEFAULT_SWEEP_OUT, help="output directory; the Tune experiment is OUT/trials "
+                                                              "(default %(default)s)")
+    p.add_argument("--resume", action="store_true", help="continue the interrupted sweep in --out")
+    p.add_argument("--address", default=None, metavar="ADDRESS",
+                   help="the Ray cluster (default: $RAY_ADDRESS, else a local Ray on this machine's cores)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("plot", help="draw the seed's Figs. 1-8 and the leaderboard chart from a leaderboard.json")
     p.add_argument("--out", default=DEFAULT_OUT, help="directory with leaderboard.json; figures go there (default %(default)s)")

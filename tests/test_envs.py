@@ -44,7 +44,9 @@ def test_gymnasium_and_sb3_checkers(env_id):
         warnings.simplefilter("always")
         check_env(gym.make(env_id).unwrapped, skip_render_check=False)
         sb3_check_env(gym.make(env_id))
-    unexpected = [str(w.message) for w in caught if not any(j in str(w.message) for j in JUSTIFIED)]
+    # (a ResourceWarning is the garbage collector's, about an earlier test's objects, not the env's)
+    unexpected = [str(w.message) for w in caught
+                  if not issubclass(w.category, ResourceWarning) and not any(j in str(w.message) for j in JUSTIFIED)]
     assert not unexpected, unexpected
 
 

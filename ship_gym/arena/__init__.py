@@ -11,7 +11,9 @@ in a worker process that holds no env and no truth.
 * :mod:`ship_gym.arena.evaluation` -- :func:`evaluate`, the one evaluation function;
 * :mod:`ship_gym.arena.leaderboard` -- every entrant on every id, ranked, written row by row;
 * :mod:`ship_gym.arena.figures` -- the seed's Figs. 1-8 and the leaderboard chart;
-* :mod:`ship_gym.arena.bench` -- throughput against anchors measured in the same run.
+* :mod:`ship_gym.arena.bench` -- throughput against anchors measured in the same run;
+* :mod:`ship_gym.arena.ray_backend` -- the leaderboard's runs as Ray tasks (the optional Ray extra);
+* :mod:`ship_gym.arena.sweep` -- hyperparameter sweeps of the learned estimators on Ray Tune.
 """
 
 from ship_gym.arena.entrants import ORACLE, Entrant, default_entrants, resolve_entrant

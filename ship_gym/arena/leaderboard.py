@@ -102,6 +102,8 @@ def run_leaderboard(
     entrant_timeout: float = DEFAULT_TIMEOUT,
     log: Callable[[str], None] = _stderr,
     on_id_done: Callable[[str, list[dict]], None] | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> list[dict]:
     """Evaluate every entrant on every id it runs on; returns one row per (id, entrant).
 
@@ -109,8 +111,13 @@ def run_leaderboard(
     ``out_dir`` the tables are written after every row (``meta`` goes into them). ``results``, if
     given, receives every ``EvaluationResult`` (with the first runs' traces, for the figures)
     keyed by ``(env_id, entrant name)``. ``on_id_done(env_id, rows of the id)`` is called when the
-    last run of an id has finished (the CLI draws that id's figures in a second process then)."""
+    last run of an id has finished (the CLI draws that id's figures in a second process then).
+    ``backend="ray"`` runs the runs as Ray tasks on the cluster at ``address``
+    (:mod:`ship_gym.arena.ray_backend`): the same rows, bit for bit, but for the timing columns."""
     from tqdm.auto import tqdm
+
+    if backend not in ("local", "ray"):
+        raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
 
     ids = list(ids or default_ids(log))
     for env_id in ids:
@@ -120,16 +127,23 @@ def run_leaderboard(
     if not any(e.name == ORACLE for e in entrants):  # every gap needs the oracle's run on the same episodes
         entrants.insert(0, resolve_entrant(ORACLE))
     rows, oracles, bayes, per_episode = [], {}, {}, {}
+    runner = None
     try:
         jobs = plan(ids, entrants, log)
+        run = evaluate
+        if backend == "ray":
+            from ship_gym.arena.ray_backend import RayRuns
+
+            runner = RayRuns(jobs, episodes=episodes, seed=seed, keep_trace=results is not None, address=address)
+            run = runner.evaluate
         bar = tqdm(jobs, desc="leaderboard", unit="run", disable=not progress)
         for i, (env_id, entrant) in enumerate(bar):
             bar.set_postfix_str(f"{env_id} {entrant.name}")
             row = {"env_id": env_id, "entrant": entrant.name, "kind": entrant.kind, "family": entrant.family}
             start = time.perf_counter()
             try:
-                result = evaluate(entrant, env_id, episodes=episodes, seed=seed, oracle=False,
-                                  keep_trace=results is not None, reference=oracles.get(env_id))
+                result = run(entrant, env_id, episodes=episodes, seed=seed, oracle=False,
+                             keep_trace=results is not None, reference=oracles.get(env_id))
             except Exception as exc:  # an entrant that fails is an error row; the others go on
                 row.update(error=str(exc) if isinstance(exc, EntrantFailure) else f"{type(exc).__name__}: {exc}",
                            privileged=False)
@@ -160,6 +174,8 @@ def run_leaderboard(
             if on_id_done is not None and (i + 1 == len(jobs) or jobs[i + 1][0] != env_id):
                 on_id_done(env_id, [r for r in rows if r["env_id"] == env_id])
     finally:
+        if runner is not None:
+            runner.close()
         for entrant in entrants:
             entrant.close()
     return rows
