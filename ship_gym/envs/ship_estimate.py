@@ -1,4 +1,4 @@
-"""Ship position estimation: ``ShipEstimate-v0``, ``ShipEstimateRandomSea-v0``, ``ShipEstimateIrregular-v0``.
+"""Ship position estimation: ``ShipEstimate-v0``, ``ShipEstimateRandomSea-v0``, ``ShipEstimateIrregular-v0``, ``ShipEstimateRecorded-v0``.
 
 ## Description
 Seed Simulation I. A ship ``a q'' + b q' + c q = xi_e(t) + w(t)`` (eq. 1, 8) driven by the wave
@@ -20,10 +20,18 @@ and scored by the evaluation, not rewarded).
 ``x(0) ~ N(0, I)`` for the ship; wave states at their true values (the sea of the episode).
 Seas: ``paper`` = eq. (9); ``random`` = three components, frequency, amplitude, phase, ship speed
 and heading drawn per episode (``ship_gym.waves.RANDOM_SEA_RANGES``); ``irregular`` = a JONSWAP sea
-of random Hs and Tp in 12 equal-energy components with Froude-Krylov heave excitation.
+of random Hs and Tp in 12 equal-energy components with Froude-Krylov heave excitation;
+``recorded`` = a measured sea, the ship at rest (``ship_gym.envs.recorded``): a 100-s window of the
+Froude-Krylov excitation of one of three surface-elevation records read from the installed py3wafo
+distribution (the extra ``records``): Gullfaks C, North Sea, 24 Dec 1989, laser, 2.5 Hz (STATOIL;
+non-commercial use only); Poseidon platform off Yura, Japan Sea, 24-25 Nov 1987, 1 Hz (Ship
+Research Institute, Japan; non-commercial use only); WAT 1.1's sample sea, 4 Hz (source unknown;
+GPL-3.0 as py3wafo). Training seeds draw windows from the first 75 % of each record, seeds from
+``EVAL_SEED`` on from the last 25 % (``ship_gym.records``).
 
 ## Episode End
-Truncation after 200 steps (100 s) through ``max_episode_steps``; the ship never terminates.
+Truncation after 200 steps (100 s) through ``max_episode_steps``; the ship never terminates (a
+recorded episode is its window: the env truncates it there itself).
 
 ## Arguments
 Any ``ShipModel`` field (``a, b, c, amplitudes, frequencies, phases, speed, heading, process_noise,
@@ -33,7 +41,8 @@ too), never bool or str; a bad or unknown argument, ``horizon`` among them (an E
 none), is a ValueError naming it:
 ``gym.make("ShipEstimate-v0", dt=0.25, measurement_noise=0.2)``.
 ``info["state"]`` is the true ``[q, q']`` at the returned observation; ``info["sea"]`` the
-episode's sea (``ShipModel.sea_vector``), for privileged estimators only.
+episode's sea (``ShipModel.sea_vector``; on a recorded sea ``[record, t0, u(0..200)]``, the window's
+excitation), for privileged estimators only.
 
 ## Version History
 * v0: initial version.

@@ -1,4 +1,4 @@
-"""Ship position prediction: ``ShipPredict-v0``, ``ShipPredictRandomSea-v0``, ``ShipPredictIrregular-v0``.
+"""Ship position prediction: ``ShipPredict-v0``, ``ShipPredictRandomSea-v0``, ``ShipPredictIrregular-v0``, ``ShipPredictRecorded-v0``.
 
 ## Description
 Seed Simulation II: the model of ``ShipEstimate-v0`` (``ship_gym.envs.ship_estimate``), but the
