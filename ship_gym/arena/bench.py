@@ -7,7 +7,7 @@ and noisy, so the figures are printed, never asserted in tests.
 
 * environments: steps/s of one env through ``gym.make`` against CartPole-v1's one env (target
   >= 1.0x), and env-steps/s of the native vector env at 4096 sub-environments against CartPole-v1's
-  native vector env at 4096 (target >= 1.5x);
+  native vector env at 4096 (targets by sea: >= 1.5x paper, >= 1.0x random, >= 0.5x irregular);
 * filters: filter-steps/s of kalman-matched over 4096 envs against a filterpy ``KalmanFilter`` loop
   on the same model and the same measurements (target >= 1000x), on the paper sea and, clairvoyant,
   on the per-episode models of the random and irregular seas (filterpy runs each episode's dense
@@ -38,6 +38,16 @@ import ship_gym
 from ship_gym.arena.leaderboard import FULL_EPISODES, QUICK_EPISODES
 
 VECTOR_ENVS = 4096
+
+VECTOR_TARGETS = {"paper": 1.5, "random": 1.0, "irregular": 0.5}
+"""Targets of the native vector env at :data:`VECTOR_ENVS` against CartPole-v1's, by sea kind:
+the more components a sea has, the more work an env-step is."""
+
+
+def vector_target(env_id: str) -> tuple[str, float] | None:
+    """The target of ``env_id``'s native vector env at :data:`VECTOR_ENVS` (None: none)."""
+    entry = ship_gym.registration.SHIP_ENV_IDS.get(env_id)
+    return None if entry is None else (">=", VECTOR_TARGETS[entry[2]])
 """Sub-environments of the vector-env and filter figures."""
 
 QUICK_BUDGET = 10.0
@@ -186,7 +196,6 @@ def env_figures(best: dict, num_envs: int = VECTOR_ENVS) -> list[Figure]:
     """Two lines per id of :func:`measure`'s result: its one env and its native vector env (the
     vector target holds at :data:`VECTOR_ENVS` sub-environments only)."""
     one, vec = best[ANCHOR_ID]
-    vec_target = (">=", 1.5) if num_envs == VECTOR_ENVS else None
     figures = []
     for env_id, (s, v) in best.items():
         if env_id == ANCHOR_ID:
@@ -194,7 +203,8 @@ def env_figures(best: dict, num_envs: int = VECTOR_ENVS) -> list[Figure]:
         figures.append(Figure("environments", f"{env_id}, one env via gym.make", "steps/s", s,
                               f"{ANCHOR_ID}, one env via gym.make", one, (">=", 1.0)))
         figures.append(Figure("environments", f"{env_id}, native vector env @{num_envs}", "env-steps/s", v,
-                              f"{ANCHOR_ID}, native vector env @{num_envs}", vec, vec_target))
+                              f"{ANCHOR_ID}, native vector env @{num_envs}", vec,
+                              vector_target(env_id) if num_envs == VECTOR_ENVS else None))
     return figures
 
 
@@ -691,13 +701,12 @@ def measure_scaling(num_envs=SCALING_NUM_ENVS, components=SCALING_COMPONENTS, id
 def scaling_figures(result: ScalingResult) -> list[Figure]:
     """The table's lines: every ship point against the anchor's native vector env at the same
     num_envs (the 4096 targets: >= 1.5x paper sea, >= 1.0x random, >= 0.5x irregular)."""
-    targets = {"ShipEstimate-v0": 1.5, "ShipEstimateRandomSea-v0": 1.0, "ShipEstimateIrregular-v0": 0.5}
     anchors = {p.num_envs: p for p in result.num_envs if p.label == ANCHOR_ID}
     figures = []
     for p in result.num_envs:
         if p.label == ANCHOR_ID:
             continue
-        target = (">=", targets[p.label]) if p.num_envs == VECTOR_ENVS and p.label in targets else None
+        target = vector_target(p.label) if p.num_envs == VECTOR_ENVS else None
         figures.append(Figure(
             "scaling: num_envs", f"{p.label}, native vector env @{p.num_envs} ({p.ns_per_env_step:.0f} ns/env-step, "
             f"{p.bytes_per_env:,.0f} B/env)", "env-steps/s", p.rate, f"{ANCHOR_ID}, native vector env @{p.num_envs}",
