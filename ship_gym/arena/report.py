@@ -361,7 +361,9 @@ def render_index(rows: list[dict], out_dir: str, meta: dict | None = None, figur
 <p class="lead">{_e(summary)}. Lower is better. The gap is an entrant's position MSE minus the oracle's
 (the Bayes-optimal Kalman filter, <code>{_e(ORACLE)}</code>) on the same episodes, in dB.
 On the random and irregular seas the gap to <code>bayes</code> is the gap to the best that an estimator
-without privileged information can reach. Every &plusmn; is a 95 % interval over episodes (paired
+without privileged information can reach; on the measured (recorded) seas <code>bayes</code> assumes the
+irregular sea's prior, so there it is a strong baseline, not a bound, and the oracle is the filter given
+the measured excitation. Every &plusmn; is a 95 % interval over episodes (paired
 for the gaps); a rank marked = ties the entrant above it (their paired interval contains 0).
 Privileged runs (shaded) read the true sea: they are references, not estimators that could run at sea.
 Click a column header to sort.</p>
