@@ -25,7 +25,7 @@ import agents  # noqa: E402
 from ship_gym.arena.entrants import resolve_entrant  # noqa: E402
 from ship_gym.arena.leaderboard import run_leaderboard  # noqa: E402
 from ship_gym.arena.ray_backend import splits  # noqa: E402
-from ship_gym.arena.sweep import load_config, run_sweep  # noqa: E402
+from ship_gym.arena.sweep import ENDED, load_config, run_sweep  # noqa: E402
 from ship_gym.cli import main  # noqa: E402
 from ship_gym.io import json_value  # noqa: E402
 from ship_gym.task import EVAL_SEED  # noqa: E402
@@ -77,9 +77,11 @@ def test_sweep_resumes_after_interruption_then_writes_table_and_best(local_ray, 
     first = run_sweep(str(config), str(out), progress=False, callbacks=[InterruptOnce(str(tmp_path / "flag"))])
     assert first.interrupted and 1 <= first.done < first.trials == 4
     assert not (out / "sweep.md").exists() and not (out / "best").exists()  # nothing half done
-    finished = {p.parent.name: p.read_text() for p in (out / "trials").glob("*/result.json")
-                if '"finished": true' in p.read_text()}
-    assert len(finished) == first.done
+    # the trials the saved experiment holds as ended (a trial that ended in the very moment of the
+    # interruption may have written its results but be saved as running: it is run again, as it should)
+    ended = [t.trial_id for t in ray.tune.ExperimentAnalysis(str(out / "trials")).trials if t.status in ENDED]
+    finished = {tid: (out / "trials" / tid / "result.json").read_text() for tid in ended}
+    assert len(finished) == first.done and all('"finished": true' in text for text in finished.values())
 
     with pytest.raises(ValueError, match="--resume"):  # the same --out without --resume
         run_sweep(str(config), str(out), progress=False)
