@@ -94,7 +94,7 @@ class KnownInputKalmanEstimator(KalmanEstimator):
         return x, self.gains.P_post[gain_rows, 0]
 
     def weights(self, state) -> np.ndarray:
-        return np.ones((1, state[0].shape[0]))
+        return np.ones((1, state[1].shape[0]))  # one filter: weight 1 in every environment
 
     @staticmethod
     def means(state) -> np.ndarray:

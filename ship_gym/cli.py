@@ -86,13 +86,11 @@ def cmd_leaderboard(args) -> int:
         raise CliError("--address needs --backend ray")
     if args.backend == "ray":
         _require_ray("--backend ray")
-    from ship_gym.arena.leaderboard import run_leaderboard, to_markdown, write_outputs
+    from ship_gym.arena.leaderboard import default_ids, run_leaderboard, to_markdown, write_outputs
     from ship_gym.arena.report import versions, write_index
 
     if ids is None and args.quick:  # a quick look: the simulated seas (the recorded ones by --ids)
-        import ship_gym
-
-        ids = [i for i in ship_gym.ALL_ENV_IDS if i not in ship_gym.RECORDED_IDS]
+        ids = list(default_ids(recorded=False))
     episodes = args.episodes if args.episodes is not None else QUICK_EPISODES if args.quick else FULL_EPISODES
     command = "ship-gym " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[0].endswith("ship-gym") else ""
     meta = {"episodes": episodes, "seed": args.seed,

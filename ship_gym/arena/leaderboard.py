@@ -54,16 +54,19 @@ def references(task) -> tuple[str, ...]:
     return refs + ((BAYES,) if task.has_oracle and task.sea_kind in ("random", "irregular", "recorded") else ())
 
 
-def default_ids(log: Callable[[str], None] = _stderr) -> tuple[str, ...]:
-    """Every id; without the measured records (the extra ``records``) every id but the recorded
-    ones, said in one line."""
+def default_ids(log: Callable[[str], None] = _stderr, recorded: bool = True) -> tuple[str, ...]:
+    """Every id; without the recorded ones if ``recorded`` is False, or (said in one line) when the
+    measured records (the extra ``records``) are not installed."""
     from ship_gym.records import MissingRecordsError, check_available
 
+    simulated = tuple(i for i in ship_gym.ALL_ENV_IDS if i not in ship_gym.RECORDED_IDS)
+    if not recorded:
+        return simulated
     try:
         check_available()
     except MissingRecordsError as exc:
         log(f"ship-gym: the recorded ids are left out: {exc}")
-        return tuple(i for i in ship_gym.ALL_ENV_IDS if i not in ship_gym.RECORDED_IDS)
+        return simulated
     return ship_gym.ALL_ENV_IDS
 
 
