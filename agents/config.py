@@ -27,13 +27,13 @@ CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
 AGENT_NAMES: tuple[str, ...] = tuple(sorted(p.stem for p in CHECKPOINT_DIR.glob("*.json")))
 """The shipped checkpoints, ``ARCH-ENV_ID`` (e.g. ``gru-ShipEstimate-v0``)."""
 
-ARCHITECTURES = ("paper-rmlp", "paper-tdl", "gru", "kalmannet")
+ARCHITECTURES = ("paper-rmlp", "paper-tdl", "gru", "kalmannet", "linear-filter")
 """The networks of :mod:`agents.networks`."""
 RL_ARCHS = ("ppo", "recurrent-ppo")
 """The SB3 policies of :mod:`agents.rl`."""
 
 SIZE_LIMITS = {"hidden": 4096, "layers": 16, "n_time": 1024, "n_waves": 1024, "taps": 256,
-               "lstm_hidden_size": 4096, "net_arch": 4096}
+               "lstm_hidden_size": 4096, "net_arch": 4096, "n_gains": 1_000_000}
 """Upper bounds of the size arguments a network or a checkpoint may ask for (a list: of each entry, at most 16)."""
 
 TRAIN_LIMITS = {
@@ -57,12 +57,12 @@ class TrainConfig:
     """Every argument of a training run (CleanRL style); the CLI mirrors these fields."""
 
     arch: str = "gru"
-    """architecture: paper-rmlp | paper-tdl | gru | kalmannet"""
+    """architecture: paper-rmlp | paper-tdl | gru | kalmannet | linear-filter"""
     env_id: str = "ShipEstimate-v0"
     seed: int = 0
     """training seed in [0, 800): torch/numpy seed and the block of training env seeds"""
     train_episodes: int = 4096
-    """episodes in the training pool (gru/kalmannet; the paper networks use `paper_pairs`)"""
+    """episodes in the training pool (gru/kalmannet/linear-filter; the paper networks use `paper_pairs`)"""
     val_episodes: int = 256
     batch_size: int = 128
     bptt: int = 50
@@ -80,7 +80,7 @@ class TrainConfig:
     n_time: int = 24
     n_waves: int = 8
     gain_bound: float = 2.0
-    """kalmannet: soft bound of the normalised gain"""
+    """kalmannet, linear-filter: soft bound of the normalised gain"""
     feature_clip: float = 5.0
     """kalmannet: soft clip of the normalised features (0 = off)"""
     # the seed's back-propagation (paper-rmlp / paper-tdl)
@@ -91,6 +91,9 @@ class TrainConfig:
     """None = the seed's value: 0.2 (rmlp) / 0.1 (tdl)"""
     paper_tolerance: float = 0.01
     paper_max_passes: int = 5000
+    teacher: str | None = None
+    """a baseline whose outputs on the training episodes are the targets (distillation), e.g. bayes;
+    None: the true states (Estimate) or the future measurements (Predict)"""
     threads: int = 1
     progress: bool = True
     save: str | None = None
@@ -112,6 +115,13 @@ class TrainConfig:
         for name in ("lr", "max_seconds", "grad_clip", "paper_tolerance", "gain_bound"):
             if not (getattr(self, name) > 0 and math.isfinite(getattr(self, name))):
                 raise ValueError(f"{name} must be a positive finite number, got {getattr(self, name)}")
+        if self.teacher is not None:
+            from baselines import BASELINE_NAMES  # at training time only: --help stays light
+
+            if self.teacher not in BASELINE_NAMES:
+                raise ValueError(f"teacher must be a baseline ({', '.join(BASELINE_NAMES)}), got {self.teacher!r}")
+            if self.arch.startswith("paper-"):
+                raise ValueError(f"{self.arch} follows the seed's procedure and takes no teacher")
         for name in ("paper_lr", "paper_momentum"):
             v = getattr(self, name)
             if v is not None and not (0 <= v and math.isfinite(v)):
@@ -120,11 +130,11 @@ class TrainConfig:
 
 _HELP = {
     "seed": "training seed in [0, 800): weights, batch order and the block of training env seeds",
-    "train_episodes": "episodes in the training pool (gru, kalmannet)",
+    "train_episodes": "episodes in the training pool (gru, kalmannet, linear-filter)",
     "val_episodes": "validation episodes (env seed 9 000 000) for early stopping and the bar",
     "batch_size": "episodes per batch",
     "bptt": "truncated BPTT length in steps",
-    "lr": "Adam learning rate (gru, kalmannet)",
+    "lr": "Adam learning rate (gru, kalmannet, linear-filter)",
     "max_iters": "maximum batches",
     "max_seconds": "wall-time budget of the training loop",
     "eval_every": "batches between validations",
@@ -133,8 +143,8 @@ _HELP = {
     "hidden": "GRU units (gru, kalmannet)",
     "layers": "GRU layers (gru)",
     "n_time": "learned time-feature frequencies (gru)",
-    "n_waves": "learned oscillators of the predict step (kalmannet)",
-    "gain_bound": "soft bound of the normalised gain (kalmannet)",
+    "n_waves": "learned oscillators of the predict step (kalmannet, linear-filter)",
+    "gain_bound": "soft bound of the normalised gain (kalmannet, linear-filter)",
     "feature_clip": "soft clip of the normalised features, 0 = off (kalmannet)",
     "paper_pairs": "training pairs of the seed's networks",
     "paper_lr": "learning rate of the seed's networks (default 0.005 rmlp / 0.001 tdl)",
@@ -142,6 +152,7 @@ _HELP = {
     "paper_tolerance": "stop when the training error falls below this",
     "paper_max_passes": "stop after this many passes",
     "threads": "torch threads",
+    "teacher": "a baseline whose outputs on the training episodes are the targets (distillation), e.g. bayes",
 }
 
 
@@ -216,7 +227,7 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
         if f.name in ("arch", "env_id", "env_kwargs", "progress", "save", "force"):
             continue
         default = getattr(defaults, f.name)
-        kind = float if default is None else type(default)
+        kind = (str if f.name == "teacher" else float) if default is None else type(default)
         p.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=kind, default=default,
                        metavar=kind.__name__.upper(), help=f"{_HELP.get(f.name, '')} (default %(default)s)")
     p.add_argument("--save", default=None, metavar="STEM",

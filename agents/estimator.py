@@ -31,6 +31,7 @@ class LearnedEstimator:
         self.config = dict(config or {})
         self.action_dim = int(net.out_dim)
         self.state_dim = int(net.state_dim)
+        self._arrays = None  # a linear filter's numpy arrays, read once from the trained network
 
     def __repr__(self) -> str:
         return f"LearnedEstimator({self.name!r}, arch={self.net.arch!r}, env_id={self.env_id!r})"
@@ -44,18 +45,26 @@ class LearnedEstimator:
         if state is None:
             state = self.initial_state(n)
         else:
-            state = np.array(state, dtype=np.float32, copy=True)
+            state = np.asarray(state, dtype=np.float32)  # read only: the caller's array is never changed
             if state.shape != (n, self.state_dim):
                 raise ValueError(f"state must have shape ({n}, {self.state_dim}), got {state.shape}")
         if episode_start is not None:
             start = np.asarray(episode_start, dtype=bool).reshape(-1)
             if start.shape != (n,):
                 raise ValueError(f"episode_start must have {n} entries, got shape {np.shape(episode_start)}")
-            state[start] = 0.0
-        with torch.no_grad():
-            y, new_state = self.net.step(torch.from_numpy(obs), torch.from_numpy(state))
-        action = y.numpy().astype(np.float32, copy=False)
-        new_state = new_state.numpy().astype(np.float32, copy=False)
+            if start.any():
+                state = state.copy()
+                state[start] = 0.0
+        if hasattr(self.net, "step_numpy"):  # a linear filter: its step in numpy, no torch dispatch
+            if self._arrays is None:
+                self._arrays = self.net.numpy_arrays()
+            action, new_state = self.net.step_numpy(obs, state, self._arrays)
+        else:
+            with torch.no_grad():
+                y, new_state = self.net.step(torch.from_numpy(obs), torch.from_numpy(state))
+            action, new_state = y.numpy(), new_state.numpy()
+        action = action.astype(np.float32, copy=False)
+        new_state = new_state.astype(np.float32, copy=False)
         return (action[0] if single else action), new_state
 
 

@@ -1,4 +1,4 @@
-"""The learned estimators: the seed's two networks, a GRU and a KalmanNet-style hybrid.
+"""The learned estimators: the seed's two networks, a GRU, a KalmanNet-style hybrid and a learned linear filter.
 
 Every network maps the measurement stream ``z(0), z(1), ...`` of one episode to one output per
 step: the state estimate ``x_hat(k|k) = [q, q']`` on Estimate ids, or the h-step prediction
@@ -160,59 +160,30 @@ class GRUEstimator(_Scaled):
         return y, new_state
 
 
-class KalmanNet(_Scaled):
-    """KalmanNet-style hybrid (Revach et al., IEEE TSP 2022): model-based predict, learned gain.
-
-    The predict step is the exact discrete ship model (a, b, c, dt of the id) augmented with a
-    harmonic exosystem of ``n_waves`` oscillators whose frequencies ``w_j`` (initialised on a grid)
-    and initial wave states ``m_w`` are learned: the filter knows the ship, not the sea.
+class _ShipWaves(_Scaled):
+    """The predict step shared by :class:`KalmanNet` and :class:`LinearFilter`: the exact discrete
+    ship model (a, b, c, dt of the id) augmented with a harmonic exosystem of ``n_waves``
+    oscillators whose frequencies ``w_j`` (initialised on a grid ``w_min .. w_max``) and initial
+    wave states ``m_w`` are learned -- the filter knows the ship, not the sea:
 
         x(k|k-1) = F(w) x(k-1|k-1),   x(-1|-1) = [0, 0, m_w],
-        x(k|k)   = x(k|k-1) + K(k) (z(k) - H x(k|k-1)),
-        K(k)     = s_x / s_z * g tanh(FC(GRU(FC(c tanh(f(k) / c)))) / g),
 
-    with the four normalised difference features of KalmanNet: observation difference
-    ``z(k) - z(k-1)``, innovation ``z(k) - H x(k|k-1)``, forward-evolution difference
-    ``x(k-1|k-1) - x(k-2|k-2)`` and forward-update difference ``x(k-1|k-1) - x(k-1|k-2)``,
-    each divided by its scale and soft-clipped at ``c = feature_clip`` (5); the normalised gain is
-    soft-bounded by ``g = gain_bound`` (2): both keep a filter that goes unstable during training
-    from feeding exploding features back into its own gain (off when 0 / large).
-    ``F(w) = expm(A(w) dt)`` is the exact discretisation of the ship of seed eq. (6) driven by
+    ``F(w) = expm(A(w) dt)`` the exact discretisation of the ship of seed eq. (6) driven by
     ``sum_j s_j`` through ``1/a``, each ``(s_j, c_j)`` a harmonic oscillator ``s' = w_j c``,
-    ``c' = -w_j s``, differentiable in ``w``. This is the "ship model but not the
-    sea" choice: the exosystem's structure is kept, its frequencies and initial state are learned
-    (on the paper sea they converge to the one sea of every episode; on random seas they form an
-    assumed frequency grid and the GRU gain tracks the episode's sea through the wave states).
-    The output is ``[q, q'](k|k)`` or ``H F(w)^h x(k|k)`` (Predict ids).
-
-    State: ``[k, x(k|k), x(k-1|k-1) - x(k-1|k-2), x(k|k) - x(k-1|k-1), z(k), h]`` minus the prior
-    (so that all zeros is the episode start).
+    ``c' = -w_j s``, differentiable in ``w``. ``x_scale (dim_x,)`` is the fixed scale of the state
+    (the gains are learned in normalised units, ``K = s_x / s_z * K~``).
     """
 
-    arch = "kalmannet"
-
     def __init__(self, out_dim: int, z_scale=1.0, y_scale=None, ship=(1.0, 0.06, 0.36), dt: float = 0.5,
-                 horizon: int = 0, n_waves: int = 8, w_min: float = 0.2, w_max: float = 2.0,
-                 hidden: int = 64, x_scale=None, gain_bound: float = 2.0, feature_clip: float = 5.0):
+                 horizon: int = 0, n_waves: int = 8, w_min: float = 0.2, w_max: float = 2.0, x_scale=None):
         super().__init__(out_dim, z_scale, y_scale)
-        self.gain_bound, self.feature_clip = float(gain_bound), float(feature_clip)
         self.ship = tuple(float(v) for v in ship)
-        self.dt, self.horizon, self.n_waves, self.hidden = float(dt), int(horizon), int(n_waves), int(hidden)
+        self.dt, self.horizon, self.n_waves = float(dt), int(horizon), int(n_waves)
         self.dim_x = 2 + 2 * self.n_waves
         self.wave_freq = nn.Parameter(torch.linspace(w_min, w_max, self.n_waves, dtype=torch.float64))
         self.wave_m0 = nn.Parameter(torch.zeros(2 * self.n_waves, dtype=torch.float64))
         xs = np.ones(self.dim_x) if x_scale is None else np.asarray(x_scale, dtype=float)
         self.register_buffer("x_scale", torch.as_tensor(xs, dtype=torch.float32).reshape(self.dim_x))
-        n_feat = 2 + 2 * self.dim_x
-        self.fc_in = nn.Sequential(nn.Linear(n_feat, 2 * hidden), nn.ReLU())
-        self.gru = nn.GRUCell(2 * hidden, hidden)
-        self.fc_out = nn.Sequential(nn.Linear(hidden, 2 * hidden), nn.ReLU(), nn.Linear(2 * hidden, self.dim_x))
-        nn.init.zeros_(self.fc_out[-1].weight)
-        nn.init.zeros_(self.fc_out[-1].bias)
-
-    @property
-    def state_dim(self) -> int:
-        return 1 + 3 * self.dim_x + 1 + self.hidden
 
     def transition(self) -> torch.Tensor:
         """``F(w)`` (dim_x, dim_x), differentiable in the learned frequencies (float64).
@@ -244,11 +215,59 @@ class KalmanNet(_Scaled):
             self._cache_key, self._cache = key, out
         return self._cache
 
+    def _prior_mean(self) -> torch.Tensor:
+        """``x(-1|-1) = [0, 0, m_w]`` float32."""
+        return torch.cat([torch.zeros(2, dtype=torch.float64), self.wave_m0]).float()
+
+
+class KalmanNet(_ShipWaves):
+    """KalmanNet-style hybrid (Revach et al., IEEE TSP 2022): model-based predict, learned gain.
+
+    The predict step is :class:`_ShipWaves`' (the ship exact, the sea's oscillators learned):
+
+        x(k|k-1) = F(w) x(k-1|k-1),   x(-1|-1) = [0, 0, m_w],
+        x(k|k)   = x(k|k-1) + K(k) (z(k) - H x(k|k-1)),
+        K(k)     = s_x / s_z * g tanh(FC(GRU(FC(c tanh(f(k) / c)))) / g),
+
+    with the four normalised difference features of KalmanNet: observation difference
+    ``z(k) - z(k-1)``, innovation ``z(k) - H x(k|k-1)``, forward-evolution difference
+    ``x(k-1|k-1) - x(k-2|k-2)`` and forward-update difference ``x(k-1|k-1) - x(k-1|k-2)``,
+    each divided by its scale and soft-clipped at ``c = feature_clip`` (5); the normalised gain is
+    soft-bounded by ``g = gain_bound`` (2): both keep a filter that goes unstable during training
+    from feeding exploding features back into its own gain (off when 0 / large).
+    This is the "ship model but not the sea" choice: the exosystem's structure is kept, its frequencies and initial state are learned
+    (on the paper sea they converge to the one sea of every episode; on random seas they form an
+    assumed frequency grid and the GRU gain tracks the episode's sea through the wave states).
+    The output is ``[q, q'](k|k)`` or ``H F(w)^h x(k|k)`` (Predict ids).
+
+    State: ``[k, x(k|k), x(k-1|k-1) - x(k-1|k-2), x(k|k) - x(k-1|k-1), z(k), h]`` minus the prior
+    (so that all zeros is the episode start).
+    """
+
+    arch = "kalmannet"
+
+    def __init__(self, out_dim: int, z_scale=1.0, y_scale=None, ship=(1.0, 0.06, 0.36), dt: float = 0.5,
+                 horizon: int = 0, n_waves: int = 8, w_min: float = 0.2, w_max: float = 2.0,
+                 hidden: int = 64, x_scale=None, gain_bound: float = 2.0, feature_clip: float = 5.0):
+        super().__init__(out_dim, z_scale, y_scale, ship, dt, horizon, n_waves, w_min, w_max, x_scale)
+        self.gain_bound, self.feature_clip = float(gain_bound), float(feature_clip)
+        self.hidden = int(hidden)
+        n_feat = 2 + 2 * self.dim_x
+        self.fc_in = nn.Sequential(nn.Linear(n_feat, 2 * hidden), nn.ReLU())
+        self.gru = nn.GRUCell(2 * hidden, hidden)
+        self.fc_out = nn.Sequential(nn.Linear(hidden, 2 * hidden), nn.ReLU(), nn.Linear(2 * hidden, self.dim_x))
+        nn.init.zeros_(self.fc_out[-1].weight)
+        nn.init.zeros_(self.fc_out[-1].bias)
+
+    @property
+    def state_dim(self) -> int:
+        return 1 + 3 * self.dim_x + 1 + self.hidden
+
     def forward(self, z, state):
         B, T, _ = z.shape
         F32, Fh = self._transitions()
         d = self.dim_x
-        m0 = torch.cat([torch.zeros(2, dtype=torch.float64), self.wave_m0]).float()
+        m0 = self._prior_mean()
         k0 = state[:, :1]
         x_post = state[:, 1:1 + d] + m0
         upd_prev = state[:, 1 + d:1 + 2 * d]  # x(k-1|k-1) - x(k-1|k-2)
@@ -280,6 +299,83 @@ class KalmanNet(_Scaled):
         return torch.stack(outs, dim=1), new_state
 
 
+class LinearFilter(_ShipWaves):
+    """A learned time-varying linear filter: :class:`KalmanNet`'s predict step with one learned
+    gain per step of the episode in place of the GRU -- a Kalman filter whose wave frequencies,
+    initial wave state and gain sequence are all fitted to the data by back-propagation:
+
+        x(k|k-1) = F(w) x(k-1|k-1),   x(-1|-1) = [0, 0, m_w],
+        x(k|k)   = x(k|k-1) + K(k) (z(k) - H x(k|k-1)),
+        K(k)     = s_x / s_z * g tanh(G[min(k, n_gains - 1)] / g),
+
+    ``G (n_gains, dim_x)`` the learned normalised gains (``n_gains`` = the episode length: the
+    Riccati recursion's transient is learned step by step, its last gain holds after), soft-bounded
+    by ``g = gain_bound``. The output is ``[q, q'](k|k)`` or ``H F(w)^h x(k|k)`` (Predict ids).
+    The estimate is linear in the measurements, so the filter cannot adapt to an episode's sea as
+    the GRU gain of :class:`KalmanNet` does; where a fixed linear filter is already near the bound
+    (irregular seas) it gets there at the cost of a Kalman step. :meth:`step_numpy` is the same
+    step in numpy (what ``predict`` runs: a few array operations, no torch dispatch).
+
+    State: ``[k, x(k|k) - x(-1|-1)]`` (all zeros at the episode start).
+    """
+
+    arch = "linear-filter"
+
+    def __init__(self, out_dim: int, z_scale=1.0, y_scale=None, ship=(1.0, 0.06, 0.36), dt: float = 0.5,
+                 horizon: int = 0, n_waves: int = 8, w_min: float = 0.2, w_max: float = 2.0, x_scale=None,
+                 n_gains: int = 200, gain_bound: float = 2.0):
+        super().__init__(out_dim, z_scale, y_scale, ship, dt, horizon, n_waves, w_min, w_max, x_scale)
+        self.n_gains, self.gain_bound = int(n_gains), float(gain_bound)
+        init = torch.zeros(self.n_gains, self.dim_x)
+        init[:, 0] = 0.5  # half the innovation into the position: a stable, plausible start
+        self.gain = nn.Parameter(init)
+
+    @property
+    def state_dim(self) -> int:
+        return 1 + self.dim_x
+
+    def gains(self) -> torch.Tensor:
+        """``K (n_gains, dim_x)`` in physical units."""
+        return self.gain_bound * torch.tanh(self.gain / self.gain_bound) * self.x_scale / self.z_scale
+
+    def forward(self, z, state):
+        B, T, _ = z.shape
+        F32, Fh = self._transitions()
+        m0 = self._prior_mean()
+        K = self.gains()
+        k0 = state[:, 0].long()
+        x = state[:, 1:] + m0
+        outs = []
+        for k in range(T):
+            x_prior = x @ F32.T
+            innov = z[:, k] - x_prior[:, :1]
+            x = x_prior + K[torch.clamp(k0 + k, max=self.n_gains - 1)] * innov
+            outs.append(x[:, :self.out_dim] if Fh is None else x @ Fh[:1].T)
+        return torch.stack(outs, dim=1), torch.cat([state[:, :1] + T, x - m0], dim=-1)
+
+    def numpy_arrays(self) -> dict:
+        """The trained filter as float32 numpy arrays: ``FT = F^T``, ``K``, ``m0``, ``out`` (the
+        column ``(H F^h)^T`` on Predict ids, else None)."""
+        with torch.no_grad():
+            F32, Fh = self._transitions()
+            return {"FT": np.ascontiguousarray(F32.T.numpy()), "K": self.gains().numpy().copy(),
+                    "m0": self._prior_mean().numpy().copy(),
+                    "out": None if Fh is None else np.ascontiguousarray(Fh[:1].T.numpy())}
+
+    def step_numpy(self, z: np.ndarray, state: np.ndarray, arrays: dict) -> tuple[np.ndarray, np.ndarray]:
+        """One step of :meth:`forward` on numpy float32 ``z (n, 1)``, ``state (n, state_dim)``
+        with :meth:`numpy_arrays`' ``arrays``: ``(y (n, out_dim), new state)``."""
+        k = state[:, 0]
+        x_prior = (state[:, 1:] + arrays["m0"]) @ arrays["FT"]
+        innov = z - x_prior[:, :1]
+        x_prior += arrays["K"][np.minimum(k.astype(np.int64), self.n_gains - 1)] * innov
+        y = x_prior[:, :self.out_dim] if arrays["out"] is None else x_prior @ arrays["out"]
+        new_state = np.empty_like(state)
+        new_state[:, 0] = k + 1
+        np.subtract(x_prior, arrays["m0"], out=new_state[:, 1:])
+        return y, new_state
+
+
 def _mlp(n_in: int, hidden: tuple[int, ...], n_out: int) -> nn.Sequential:
     layers: list[nn.Module] = []
     for width in hidden:
@@ -291,7 +387,8 @@ def _mlp(n_in: int, hidden: tuple[int, ...], n_out: int) -> nn.Sequential:
 
 def build_network(arch: str, out_dim: int, **kwargs) -> _Scaled:
     """The network of a named architecture (``ARCHITECTURES``); kwargs are its constructor's."""
-    classes = {"paper-rmlp": PaperRMLP, "paper-tdl": PaperTDL, "gru": GRUEstimator, "kalmannet": KalmanNet}
+    classes = {"paper-rmlp": PaperRMLP, "paper-tdl": PaperTDL, "gru": GRUEstimator, "kalmannet": KalmanNet,
+               "linear-filter": LinearFilter}
     if arch not in classes:
         raise ValueError(f"unknown architecture {arch!r}; choose from {', '.join(ARCHITECTURES)}")
     return classes[arch](out_dim, **kwargs)
@@ -301,4 +398,4 @@ def count_parameters(net: nn.Module) -> int:
     return sum(p.numel() for p in net.parameters())
 
 
-__all__ = ["ARCHITECTURES", "PaperRMLP", "PaperTDL", "GRUEstimator", "KalmanNet", "build_network", "count_parameters"]
+__all__ = ["ARCHITECTURES", "PaperRMLP", "PaperTDL", "GRUEstimator", "KalmanNet", "LinearFilter", "build_network", "count_parameters"]

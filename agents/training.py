@@ -78,29 +78,41 @@ def out_dim(task: TaskSpec) -> int:
 
 
 def collect_episodes(task: TaskSpec, n_episodes: int, seed: int, env_kwargs: dict | None = None,
-                     num_envs: int = 256, reference: str | None = None):
+                     num_envs: int = 256, reference: str | None = None, all_outputs: bool = False):
     """:func:`ship_gym.data.rollout` of ``task``'s id; with ``reference`` (a baseline name, bound
     to the rollout's env so that a clairvoyant filter reads its seas) also its position output
-    ``q_hat (N, T)``: ``(episodes, q_hat)``."""
+    ``q_hat (N, T)``, or with ``all_outputs`` its whole action ``(N, T, action_dim)`` float32:
+    ``(episodes, q_hat)``."""
     if reference is None:
         return rollout(task.env_id, n_episodes, seed, env_kwargs, num_envs)
     ep, actions = rollout(task.env_id, n_episodes, seed, env_kwargs, num_envs,
                           make_estimator=lambda venv: make_baseline(reference, venv))
+    if all_outputs:
+        return ep, actions[:, : task.episode_steps].astype(np.float32)
     return ep, actions[..., task.scored_action].astype(float)
 
 
-def targets(task: TaskSpec, ep: Episodes) -> tuple[np.ndarray, np.ndarray]:
+def targets(task: TaskSpec, ep: Episodes, teacher: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Training targets and mask ``(N, T, out_dim)``, ``(N, T)`` for the T action steps.
 
     Estimate: ``x(k)``. Predict: ``z(k+h)`` (measurements only), masked where ``k + h >= T``
-    (those predictions are never paid)."""
+    (those predictions are never paid). With ``teacher`` (a filter's actions on the same episodes,
+    ``(N, T, out_dim)``): those actions, under the same mask (distillation). A teacher that is
+    the conditional mean given the measurements and possibly more, ``E[x | z, ...]``, has the
+    same minimiser among functions of the measurements as ``x`` itself (the tower rule), with
+    the noise ``x - E[x | z, ...]`` taken out of the targets: ``bayes`` (``E[x | z]``) takes
+    all of it out, the clairvoyant ``kalman-matched`` (``E[x | z, sea]``) all but the sea's part."""
     T, h = task.episode_steps, task.horizon_steps
-    if h == 0:
-        return ep.states[:, :T].astype(np.float32), np.ones((ep.n, T), dtype=bool)
-    y = np.zeros((ep.n, T, 1), dtype=np.float32)
-    y[:, : T - h] = ep.z[:, h:T]
     mask = np.zeros((ep.n, T), dtype=bool)
     mask[:, : T - h] = True
+    if teacher is not None:
+        if teacher.shape != (ep.n, T, out_dim(task)):
+            raise ValueError(f"teacher outputs must have shape {(ep.n, T, out_dim(task))}, got {teacher.shape}")
+        return np.ascontiguousarray(teacher, dtype=np.float32), mask
+    if h == 0:
+        return ep.states[:, :T].astype(np.float32), mask
+    y = np.zeros((ep.n, T, 1), dtype=np.float32)
+    y[:, : T - h] = ep.z[:, h:T]
     return y, mask
 
 
@@ -125,11 +137,14 @@ def make_network(cfg: TrainConfig, task: TaskSpec, ep: Episodes):
     m = task.model
     if cfg.arch == "gru":
         kwargs.update(hidden=cfg.hidden, layers=cfg.layers, n_time=cfg.n_time, dt=m.dt)
-    elif cfg.arch == "kalmannet":
+    elif cfg.arch in ("kalmannet", "linear-filter"):
         xs = ep.states[:, : task.episode_steps].reshape(-1, 2).std(axis=0)
         kwargs.update(ship=[m.a, m.b, m.c], dt=m.dt, horizon=task.horizon_steps, n_waves=cfg.n_waves,
-                      hidden=cfg.hidden, x_scale=[float(xs[0]), float(xs[1])] + [1.0] * (2 * cfg.n_waves),
-                      gain_bound=cfg.gain_bound, feature_clip=cfg.feature_clip)
+                      x_scale=[float(xs[0]), float(xs[1])] + [1.0] * (2 * cfg.n_waves), gain_bound=cfg.gain_bound)
+        if cfg.arch == "kalmannet":
+            kwargs.update(hidden=cfg.hidden, feature_clip=cfg.feature_clip)
+        else:
+            kwargs.update(n_gains=task.episode_steps)
     return build_network(cfg.arch, out_dim(task), **kwargs), kwargs
 
 
@@ -236,7 +251,7 @@ class _BudgetBar:
 
 
 def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, val_ep: Episodes,
-                    kf_val_db: float, rng: np.random.Generator, on_validation=None) -> dict:
+                    kf_val_db: float, rng: np.random.Generator, on_validation=None, teacher=None) -> dict:
     """Adam on the normalised MSE, truncated BPTT over ``cfg.bptt``-step chunks of whole episodes.
 
     Loss of a chunk: ``mean_{k, o} ((y_o(k) - t_o(k)) / s_o)^2`` over the unmasked steps, the
@@ -246,10 +261,11 @@ def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, v
     ``patience`` (or ``max_iters`` / ``max_seconds``). ``on_validation(record, best_state)``, if
     given, is called after every validation with the round's ``record`` (iteration, seconds, loss,
     validation and best validation MSE in dB, the best round's iteration) and the best weights so far.
+    ``teacher``: the targets are these outputs of a filter on the training episodes (:func:`targets`).
     """
     from tqdm import tqdm
 
-    y_all, m_all = targets(task, train_ep)
+    y_all, m_all = targets(task, train_ep, teacher)
     z_all = train_ep.z[:, : task.episode_steps]
     scale = net.y_scale.detach().clone()
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
@@ -348,7 +364,12 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
     task = task_info(cfg.env_id, cfg.env_kwargs)
     paper = cfg.arch.startswith("paper-")
     n_train = 1 if paper else cfg.train_episodes
-    train_ep = collect_episodes(task, n_train, TRAIN_SEED_BASE + cfg.seed * SEED_STRIDE, cfg.env_kwargs)
+    teacher = None
+    if cfg.teacher is None or paper:
+        train_ep = collect_episodes(task, n_train, TRAIN_SEED_BASE + cfg.seed * SEED_STRIDE, cfg.env_kwargs)
+    else:
+        train_ep, teacher = collect_episodes(task, n_train, TRAIN_SEED_BASE + cfg.seed * SEED_STRIDE, cfg.env_kwargs,
+                                             reference=cfg.teacher, all_outputs=True)
     val_ep, q_kf = collect_episodes(task, cfg.val_episodes, VALIDATION_SEED, cfg.env_kwargs, reference="kalman-matched")
     kf_val = db(position_mse(task, val_ep, q_kf))
     net, net_kwargs = make_network(cfg, task, train_ep)
@@ -386,7 +407,7 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
         info = train_paper(cfg, task, net, train_ep, log=log)
         net.eval()
     else:
-        info = train_recurrent(cfg, task, net, train_ep, val_ep, kf_val, rng, on_validation=hook)
+        info = train_recurrent(cfg, task, net, train_ep, val_ep, kf_val, rng, on_validation=hook, teacher=teacher)
     val = db(position_mse(task, val_ep, _outputs_q(net, val_ep.z[:, : task.episode_steps], task.horizon_steps)))
     info.update(val_position_mse_db=round(val, 4), kalman_matched_val_db=round(kf_val, 4),
                 gap_db=round(val - kf_val, 4), total_seconds=round(time.perf_counter() - t_start, 1))

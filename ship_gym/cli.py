@@ -79,11 +79,22 @@ def _require_ray(what: str) -> None:
         raise CliError(str(exc)) from None
 
 
+def _jobs(jobs: int | None) -> int:
+    """``--jobs``, by default the CPUs this process may use."""
+    if jobs is not None:
+        return jobs
+    from ship_gym.arena.workers import usable_cpus
+
+    return usable_cpus()
+
+
 def cmd_leaderboard(args) -> int:
     ids = _check_ids(args.ids) if args.ids else None
     check_output_dir(args.out, "--out")
     if args.address is not None and args.backend != "ray":
         raise CliError("--address needs --backend ray")
+    if args.jobs is not None and args.backend == "ray":
+        raise CliError("--jobs is for the local backend (Ray places the runs on its cluster's CPUs)")
     if args.backend == "ray":
         _require_ray("--backend ray")
     from ship_gym.arena.leaderboard import default_ids, run_leaderboard, to_markdown, write_outputs
@@ -106,7 +117,7 @@ def cmd_leaderboard(args) -> int:
         rows = run_leaderboard(ids=ids, extra=args.entrant, episodes=episodes, seed=args.seed,
                                progress=not args.no_progress, results=results, out_dir=args.out, meta=meta,
                                entrant_timeout=args.entrant_timeout, on_id_done=on_id_done,
-                               backend=args.backend, address=args.address)
+                               backend=args.backend, address=args.address, jobs=_jobs(args.jobs))
         elapsed = time.perf_counter() - start
         meta["seconds"] = round(elapsed, 1)
         paths = write_outputs(rows, args.out, meta)
@@ -279,6 +290,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--address", default=None, metavar="ADDRESS",
                    help="with --backend ray: the Ray cluster (default: $RAY_ADDRESS, else a local Ray on this "
                         "machine's cores for the command's duration)")
+    p.add_argument("--jobs", type=_int_in(1, 1024), default=None, metavar="N",
+                   help="local backend: runs at once, in N worker processes (default: this machine's usable "
+                        "CPUs; 1 = in this process). The same tables but for the timing columns")
     p.set_defaults(func=cmd_leaderboard)
 
     p = sub.add_parser("evaluate", help="score one estimator on one id")

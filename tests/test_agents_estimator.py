@@ -29,6 +29,8 @@ def _net(arch: str, env_id: str):
         kwargs.update(hidden=16, n_time=4)
     if arch == "kalmannet":
         kwargs.update(hidden=8, n_waves=3, horizon=4 if predict else 0)
+    if arch == "linear-filter":  # fewer gains than steps: the last one holds after
+        kwargs.update(n_waves=3, horizon=4 if predict else 0, n_gains=12)
     net = build_network(arch, 1 if predict else 2, **kwargs)
     with torch.no_grad():  # make the untrained gain non-trivial
         for p in net.parameters():
@@ -37,7 +39,8 @@ def _net(arch: str, env_id: str):
 
 
 CASES = [("gru", "ShipEstimate-v0"), ("paper-rmlp", "ShipEstimate-v0"), ("paper-tdl", "ShipPredict-v0"),
-         ("kalmannet", "ShipEstimate-v0"), ("kalmannet", "ShipPredict-v0"), ("gru", "ShipPredictRandomSea-v0")]
+         ("kalmannet", "ShipEstimate-v0"), ("kalmannet", "ShipPredict-v0"), ("gru", "ShipPredictRandomSea-v0"),
+         ("linear-filter", "ShipEstimateIrregular-v0"), ("linear-filter", "ShipPredictIrregular-v0")]
 
 
 def _observations(n_envs: int, steps: int, seed: int, env_id: str):
@@ -80,6 +83,34 @@ def test_batched_predict_matches_one_env_at_a_time(arch, env_id):
         a, s = est.predict(z[k, 1:2], s, np.array([k == 7]))
         fresh.append(a[0])
     np.testing.assert_allclose(np.stack(fresh), batched[7:19, 1], rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("arch, env_id", CASES)
+def test_predict_steps_equal_the_network_on_the_whole_sequence(arch, env_id):
+    """``predict`` step by step (the numpy step of the linear filter, torch for the others) gives
+    what the network's ``forward`` gives on the whole episode at once (what training runs)."""
+    net, _ = _net(arch, env_id)
+    est = LearnedEstimator(net, env_id)
+    z = _observations(3, 30, 2, env_id)
+    state, steps = None, []
+    for k in range(30):
+        a, state = est.predict(z[k], state, np.full(3, k == 0))
+        steps.append(a)
+    with torch.no_grad():
+        whole, final = net(torch.from_numpy(np.ascontiguousarray(z.transpose(1, 0, 2))), net.initial_state(3))
+    np.testing.assert_allclose(np.stack(steps, axis=1), whole.numpy(), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(state, final.numpy(), rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("arch", ["kalmannet", "linear-filter"])
+def test_predict_never_changes_the_callers_state(arch):
+    net, _ = _net(arch, "ShipEstimateIrregular-v0")
+    est = LearnedEstimator(net, "ShipEstimateIrregular-v0")
+    _, state = est.predict(np.ones((3, 1), dtype=np.float32))
+    kept = state.copy()
+    est.predict(np.ones((3, 1), dtype=np.float32), state, np.array([True, False, True]))
+    est.predict(np.ones((3, 1), dtype=np.float32), state, None)
+    assert np.array_equal(state, kept)
 
 
 def test_predict_rejects_bad_input():

@@ -75,7 +75,29 @@ def test_paper_tdl_uses_the_seed_topology():
     assert est.net.mlp[0].in_features == 5
 
 
+def test_linear_filter_learns_and_a_teacher_sets_the_targets():
+    """A learned linear filter trained on a clairvoyant teacher's outputs beats the measurement;
+    the targets are the teacher's actions under the paid-step mask."""
+    from agents.training import collect_episodes, targets, task_info
+
+    est = train(arch="linear-filter", env_id="ShipEstimateIrregular-v0", seed=1, train_episodes=128, val_episodes=32,
+                batch_size=64, bptt=200, max_iters=60, eval_every=20, n_waves=4, teacher="kalman-matched", lr=0.03,
+                max_seconds=1e9, progress=False, log=lambda *a: None)
+    assert est.config["train_config"]["teacher"] == "kalman-matched" and est.net.n_gains == 200
+    q_hat, q = rollout(est, "ShipEstimateIrregular-v0", 32, EVAL_SEED)
+    assert np.mean((q_hat - q) ** 2) < 0.1  # below the measurement noise R
+    task = task_info("ShipPredictIrregular-v0")
+    ep, teacher = collect_episodes(task, 8, 5, reference="kalman-matched", all_outputs=True)
+    y, mask = targets(task, ep, teacher)
+    assert y.shape == (8, 200, 1) and np.array_equal(y, teacher)
+    assert mask[:, :196].all() and not mask[:, 196:].any()
+    with pytest.raises(ValueError, match="teacher outputs must have shape"):
+        targets(task, ep, teacher[:, :10])
+
+
 @pytest.mark.parametrize("overrides, message", [
+    ({"teacher": "oracle"}, "teacher must be a baseline"),
+    ({"arch": "paper-rmlp", "teacher": "bayes"}, "takes no teacher"),
     ({"arch": "lstm9"}, "unknown architecture"),
     ({"seed": 10_000_000}, "training seed"),
     ({"env_id": "NoSuchShip-v0"}, "unknown env id"),

@@ -48,11 +48,31 @@ def earlier_results(tmp_path):
     (["--seed", "-1"], "--seed: -1 is outside"),
     (["--entrant-timeout", "0"], "not a positive number of seconds"),
     (["--ids", "NoShip-v0"], "unknown env id"),
+    (["--jobs", "0"], "--jobs: 0 is outside"),
+    (["--jobs", "2", "--backend", "ray"], "--jobs is for the local backend"),
 ])
 def test_leaderboard_bad_input_is_one_line_and_overwrites_nothing(capsys, earlier_results, args, says):
     status, err = run(capsys, ["leaderboard", "--out", str(earlier_results), "--no-figures", "--no-progress", *args])
     assert status == 2 and len(err) == 1 and says in err[0], err
     assert (earlier_results / "leaderboard.md").read_text() == SENTINEL
+
+
+def test_leaderboard_in_worker_processes_writes_the_one_process_tables(capsys, tmp_path):
+    """--jobs 2 (runs in two spawned workers, a sealed user entrant among them) gives the rows of
+    --jobs 1 (every run in this process), bit for bit but for the timing columns."""
+    import agents
+
+    mine = f"mine={agents.CHECKPOINT_DIR / 'gru-ShipEstimate-v0'}"
+    common = ["leaderboard", "--ids", "ShipEstimate-v0", "ShipPredictRandomSea-v0", "--episodes", "6",
+              "--entrant", mine, "--no-figures", "--no-progress"]
+    tables = []
+    for jobs in ("1", "2"):
+        status, _ = run(capsys, common + ["--jobs", jobs, "--out", str(tmp_path / jobs)])
+        assert status == 0
+        rows = json.loads((tmp_path / jobs / "leaderboard.json").read_text())["rows"]
+        tables.append([{k: v for k, v in r.items() if k not in ("seconds", "steps_per_second")} for r in rows])
+    assert tables[0] == tables[1] and len(tables[0]) > 20 and not any(r["error"] for r in tables[0])
+    assert any(r["entrant"] == "mine" and r["kind"] == "user" for r in tables[0])
 
 
 def test_leaderboard_out_is_checked_before_the_run(capsys, tmp_path):

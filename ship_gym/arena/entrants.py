@@ -130,38 +130,61 @@ class Entrant:
             self._worker.close()
 
 
-def _baseline(name: str) -> Entrant:
-    import baselines
+class _MakeBaseline:
+    """``make(task)`` of a baseline entrant (a named class, not a closure: worker processes
+    receive entrants pickled)."""
 
-    return Entrant(name, "baseline", lambda task: baselines.make_baseline(name, task),
-                   ship_gym.ENV_IDS + ship_gym.RECORDED_IDS)
+    def __init__(self, name: str, buoy: bool = False):
+        self.name, self.buoy = name, buoy
+
+    def __call__(self, task: TaskSpec):
+        if self.buoy:
+            from baselines.buoy import make_buoy_baseline
+
+            return make_buoy_baseline(self.name, task)
+        import baselines
+
+        return baselines.make_baseline(self.name, task)
+
+
+def _baseline(name: str) -> Entrant:
+    return Entrant(name, "baseline", _MakeBaseline(name), ship_gym.ENV_IDS + ship_gym.RECORDED_IDS)
 
 
 def _buoy_baseline(name: str) -> Entrant:
-    from baselines.buoy import make_buoy_baseline
+    return Entrant(name, "baseline", _MakeBaseline(name, buoy=True), ship_gym.BUOY_ENV_IDS)
 
-    return Entrant(name, "baseline", lambda task: make_buoy_baseline(name, task), ship_gym.BUOY_ENV_IDS)
+
+class _LoadAgent:
+    """``make(task)`` of a shipped agent: its checkpoint, loaded once per process when it first runs
+    (a pickled copy, as a worker process receives it, loads its own)."""
+
+    def __init__(self, name: str, env_id: str, ids: tuple[str, ...]):
+        self.name, self.env_id, self.ids, self._agent = name, env_id, ids, None
+
+    def __getstate__(self):
+        return {**self.__dict__, "_agent": None}
+
+    def __call__(self, task: TaskSpec):
+        if task.env_id not in self.ids:
+            raise ValueError(f"{self.name} was trained for {self.env_id}, not {task.env_id}")
+        if self._agent is None:
+            import agents
+
+            self._agent = agents.load_agent(self.name, env_id=self.env_id)
+        return self._agent
 
 
 def _agent(name: str) -> Entrant:
-    """A shipped checkpoint, loaded (once, when it first runs), on the id it was trained for (and an
-    irregular-sea agent on the recorded id of its task)."""
+    """A shipped checkpoint on the id it was trained for (and an irregular-sea agent on the
+    recorded id of its task)."""
     import agents
     from agents.checkpoints import read_config
 
     env_id = read_config(agents.CHECKPOINT_DIR / name)["env_id"]
     # an agent of a simulated sea also meets the measured sea of its task: the sim-to-real rows
     ids = (env_id,) + ((SIM_TO_REAL[env_id],) if env_id in SIM_TO_REAL else ())
-    loaded = {}
-
-    def make(task: TaskSpec):
-        if task.env_id not in ids:
-            raise ValueError(f"{name} was trained for {env_id}, not {task.env_id}")
-        if "agent" not in loaded:
-            loaded["agent"] = agents.load_agent(name, env_id=env_id)
-        return loaded["agent"]
-
-    return Entrant(name, "agent", make, ids)
+    return Entrant(name, "agent", _LoadAgent(name, env_id, ids), ids)
 
 
 def default_entrants() -> list[Entrant]:

@@ -107,6 +107,7 @@ def run_leaderboard(
     on_id_done: Callable[[str, list[dict]], None] | None = None,
     backend: str = "local",
     address: str | None = None,
+    jobs: int = 1,
 ) -> list[dict]:
     """Evaluate every entrant on every id it runs on; returns one row per (id, entrant).
 
@@ -116,7 +117,8 @@ def run_leaderboard(
     keyed by ``(env_id, entrant name)``. ``on_id_done(env_id, rows of the id)`` is called when the
     last run of an id has finished (the CLI draws that id's figures in a second process then).
     ``backend="ray"`` runs the runs as Ray tasks on the cluster at ``address``
-    (:mod:`ship_gym.arena.ray_backend`): the same rows, bit for bit, but for the timing columns."""
+    (:mod:`ship_gym.arena.ray_backend`), ``jobs > 1`` (local) in that many worker processes of this
+    machine (:mod:`ship_gym.arena.workers`): the same rows, bit for bit, but for the timing columns."""
     from tqdm.auto import tqdm
 
     if backend not in ("local", "ray"):
@@ -132,14 +134,22 @@ def run_leaderboard(
     rows, oracles, bayes, per_episode = [], {}, {}, {}
     runner = None
     try:
-        jobs = plan(ids, entrants, log)
+        if not (isinstance(jobs, int) and jobs >= 1):
+            raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
+        runs = plan(ids, entrants, log)
         run = evaluate
         if backend == "ray":
             from ship_gym.arena.ray_backend import RayRuns
 
-            runner = RayRuns(jobs, episodes=episodes, seed=seed, keep_trace=results is not None, address=address)
+            runner = RayRuns(runs, episodes=episodes, seed=seed, keep_trace=results is not None, address=address)
             run = runner.evaluate
-        bar = tqdm(jobs, desc="leaderboard", unit="run", disable=not progress)
+        elif jobs > 1 and len(runs) > 1:
+            from ship_gym.arena.workers import ProcessRuns
+
+            runner = ProcessRuns(runs, episodes=episodes, seed=seed, keep_trace=results is not None,
+                                 workers=min(jobs, len(runs)))
+            run = runner.evaluate
+        bar = tqdm(runs, desc="leaderboard", unit="run", disable=not progress)
         for i, (env_id, entrant) in enumerate(bar):
             bar.set_postfix_str(f"{env_id} {entrant.name}")
             row = {"env_id": env_id, "entrant": entrant.name, "kind": entrant.kind, "family": entrant.family}
@@ -174,7 +184,7 @@ def run_leaderboard(
             rank_with_ties(rows, env_id, per_episode)
             if out_dir is not None:
                 write_outputs(rows, out_dir, meta or {})
-            if on_id_done is not None and (i + 1 == len(jobs) or jobs[i + 1][0] != env_id):
+            if on_id_done is not None and (i + 1 == len(runs) or runs[i + 1][0] != env_id):
                 on_id_done(env_id, [r for r in rows if r["env_id"] == env_id])
     finally:
         if runner is not None:

@@ -1,0 +1,110 @@
+"""The learned estimators against the Bayes bound: gap, interval and cost of every shipped agent.
+
+    python benchmarks/bayes_bound.py                      # 1 000 episodes on the random, irregular and paper ids
+    python benchmarks/bayes_bound.py --ids ShipPredictIrregular-v0 --episodes 200
+    python benchmarks/bayes_bound.py --entrant runs/kalmannet-ShipEstimateRandomSea-v0   # a checkpoint too
+
+On each id, ``bayes`` (its default particle count) and every shipped learned agent trained for the
+id (plus the ``--entrant`` checkpoints) are scored by ``ship_gym.arena.evaluation.evaluate`` on the
+same held-out episodes (seed 10 000 000), all with the same batch (``--num-envs``, default the
+evaluation's 1 000 at a time), so that their throughputs are comparable. Per agent: parameters,
+training wall time (from its checkpoint), position MSE with its 95 % interval, the gap to the
+reference with its *paired* interval, and its throughput inside ``predict`` against the
+reference's on the same batch. The reference is ``bayes`` on the random and irregular ids and
+``kalman-matched`` (the Bayes-optimal filter there) on the paper-sea ids.
+
+Targets: the best learned agent of an id within 0.1 dB of ``bayes`` (0.05 dB of kalman-matched on
+the paper sea), meaning the paired interval of its gap reaches that bound; and its throughput at
+least 100x the reference's. Prints a markdown table per id and writes ``results/bayes_bound.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import agents  # noqa: E402
+from agents.networks import count_parameters  # noqa: E402
+from ship_gym.arena.evaluation import evaluate, one_thread  # noqa: E402
+from ship_gym.task import EVAL_SEED  # noqa: E402
+
+BOUND_IDS = ("ShipEstimateRandomSea-v0", "ShipPredictRandomSea-v0", "ShipEstimateIrregular-v0",
+             "ShipPredictIrregular-v0", "ShipEstimate-v0", "ShipPredict-v0")
+GAP_TARGET = {"paper": 0.05, "bound": 0.1}
+SPEED_TARGET = 100.0
+
+
+def reference_of(env_id: str) -> str:
+    return "bayes" if ("Random" in env_id or "Irregular" in env_id) else "kalman-matched"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--ids", nargs="+", default=list(BOUND_IDS))
+    p.add_argument("--episodes", type=int, default=1000)
+    p.add_argument("--num-envs", type=int, default=None, help="batch of every run (default: evaluate's)")
+    p.add_argument("--seed", type=int, default=EVAL_SEED)
+    p.add_argument("--entrant", nargs="*", default=[], help="checkpoint stems to score beside the shipped agents")
+    p.add_argument("--out", default=str(ROOT / "results"))
+    args = p.parse_args(argv)
+    torch.set_num_threads(1)
+    report = {"episodes": args.episodes, "seed": args.seed, "ids": {}}
+    for env_id in args.ids:
+        ref_name = reference_of(env_id)
+        kw = {"episodes": args.episodes, "seed": args.seed, "num_envs": args.num_envs, "oracle": False}
+        with one_thread():
+            ref = evaluate(ref_name, env_id, **kw)
+        names = [n for n in agents.AGENT_NAMES if n.endswith("-" + env_id)]
+        loaded = [agents.load_agent(n) for n in names]
+        for stem in args.entrant:
+            est = agents.load_agent(stem)
+            if est.env_id == env_id:
+                loaded.append(est)
+        rows = []
+        for est in loaded:
+            with one_thread():
+                res = evaluate(est, env_id, reference=ref, **kw)
+            metrics = est.config.get("metrics", {})
+            rows.append({
+                "agent": est.name, "arch": est.config.get("arch"),
+                "parameters": count_parameters(est.net) if isinstance(est.net, torch.nn.Module) else None,
+                "train_seconds": metrics.get("total_seconds", metrics.get("train_seconds")),
+                "position_mse_db": res.position_mse_db, "position_mse_db_ci": list(res.position_mse_db_ci),
+                "gap_db": res.gap_db, "gap_db_ci": list(res.gap_db_ci),
+                "steps_per_second": res.steps_per_second, "speed_ratio": res.steps_per_second / ref.steps_per_second,
+            })
+        rows.sort(key=lambda r: r["position_mse_db"])
+        bound = GAP_TARGET["bound" if ref_name == "bayes" else "paper"]
+        for r in rows:
+            r["gap_met"] = r["gap_db_ci"][0] <= bound
+            r["speed_met"] = r["speed_ratio"] >= SPEED_TARGET
+        report["ids"][env_id] = {"reference": ref_name, "reference_mse_db": ref.position_mse_db,
+                                 "reference_mse_db_ci": list(ref.position_mse_db_ci),
+                                 "reference_steps_per_second": ref.steps_per_second, "num_envs": ref.num_envs, "rows": rows}
+        lo, hi = ref.position_mse_db_ci
+        print(f"\n#### {env_id}: {ref_name} {ref.position_mse_db:.3f} dB [{lo:.3f}, {hi:.3f}], "
+              f"{ref.steps_per_second:,.0f} steps/s in predict ({args.episodes} episodes, batch {ref.num_envs})\n")
+        print(f"| agent | parameters | train (s) | position MSE (dB) | gap to {ref_name} (dB), paired | "
+              f"steps/s | x {ref_name} | gap <= {bound} | speed >= {SPEED_TARGET:.0f}x |")
+        print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |")
+        for r in rows:
+            (mlo, mhi), (glo, ghi) = r["position_mse_db_ci"], r["gap_db_ci"]
+            print(f"| {r['agent']} | {r['parameters'] or ''} | {r['train_seconds'] or ''} | {r['position_mse_db']:.3f} "
+                  f"[{mlo:.3f}, {mhi:.3f}] | {r['gap_db']:+.3f} [{glo:+.3f}, {ghi:+.3f}] | {r['steps_per_second']:,.0f} | "
+                  f"{r['speed_ratio']:,.1f} | {'met' if r['gap_met'] else 'not met'} | "
+                  f"{'met' if r['speed_met'] else 'not met'} |", flush=True)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "bayes_bound.json").write_text(json.dumps(report, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,72 @@
+"""The leaderboard's runs in worker processes of this machine: ``ship-gym leaderboard --jobs N``.
+
+Every (id, entrant) run of the plan is submitted at once to a pool of ``N`` spawned processes (a
+fresh interpreter each: forking a process that holds torch's threads is unsafe), each run one call
+of :func:`~ship_gym.arena.evaluation.evaluate` in a worker, exactly the task that
+:mod:`ship_gym.arena.ray_backend` ships to a Ray worker. The leaderboard makes its rows from the
+results in the plan's order, as it does from its own runs: the same rows, bit for bit, but for the
+timing columns (a run's wall time and throughput are measured in its worker, beside the other
+worker's run). A run is never split: each is the one-process run, whatever its episodes.
+
+User entrants keep their sealing: the worker runs them, as one process does, in the arena's sealed
+worker process (:mod:`ship_gym.arena.sealed`), started from the driver's working directory and
+``sys.path``; no env reaches their code.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sys
+from concurrent.futures import ProcessPoolExecutor
+
+from ship_gym.arena.evaluation import EvaluationResult, score_gap
+from ship_gym.arena.ray_backend import _Failed, _run_task, _shippable
+
+
+def usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity where the platform tells it)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
+
+
+class ProcessRuns:
+    """The runs of a leaderboard's plan in ``workers`` processes, all submitted when it is made;
+    :meth:`evaluate` (called in the plan's order, as the one-process loop calls
+    :func:`~ship_gym.arena.evaluation.evaluate`) waits for one run's result. :meth:`close` cancels
+    what has not started and waits for the workers to end."""
+
+    def __init__(self, jobs, episodes: int, seed: int, keep_trace: bool, workers: int):
+        if workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        self.pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+        self.pending: dict = {}
+        try:
+            where = (os.getcwd(), list(sys.path))
+            for env_id, entrant in jobs:
+                self.pending[(env_id, id(entrant))] = self.pool.submit(
+                    _run_task, _shippable(entrant), env_id, episodes, seed, keep_trace, None, False, where)
+        except BaseException:
+            self.close()
+            raise
+
+    def evaluate(self, entrant, env_id: str, episodes: int, seed: int, oracle: bool = False,
+                 keep_trace: bool = False, reference: EvaluationResult | None = None) -> EvaluationResult:
+        """The result of the run of ``entrant`` on ``env_id`` (its gap against ``reference``); its
+        error raised here, as :func:`~ship_gym.arena.evaluation.evaluate` raises it."""
+        answer = self.pending.pop((env_id, id(entrant))).result()
+        if isinstance(answer, _Failed):
+            raise answer.exception
+        if reference is not None:
+            score_gap(answer, reference)
+        return answer
+
+    def close(self) -> None:
+        for future in self.pending.values():
+            future.cancel()
+        self.pending.clear()
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+__all__ = ["ProcessRuns", "usable_cpus"]
