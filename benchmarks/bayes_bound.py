@@ -15,7 +15,8 @@ reference's on the same batch. The reference is ``bayes`` on the random and irre
 
 Targets: the best learned agent of an id within 0.1 dB of ``bayes`` (0.05 dB of kalman-matched on
 the paper sea), meaning the paired interval of its gap reaches that bound; and its throughput at
-least 100x the reference's. Prints a markdown table per id and writes ``results/bayes_bound.json``.
+least 100x that of ``bayes`` (on the random and irregular ids: the particle filter is what a
+learned estimator should be cheaper than). Prints a markdown table per id and writes ``results/bayes_bound.json``.
 """
 
 from __future__ import annotations
@@ -74,7 +75,7 @@ def main(argv=None) -> int:
             metrics = est.config.get("metrics", {})
             rows.append({
                 "agent": est.name, "arch": est.config.get("arch"),
-                "parameters": count_parameters(est.net) if isinstance(est.net, torch.nn.Module) else None,
+                "parameters": count_parameters(getattr(est, "net", None) or est.policy),  # a network, or an SB3 policy
                 "train_seconds": metrics.get("total_seconds", metrics.get("train_seconds")),
                 "position_mse_db": res.position_mse_db, "position_mse_db_ci": list(res.position_mse_db_ci),
                 "gap_db": res.gap_db, "gap_db_ci": list(res.gap_db_ci),
@@ -84,7 +85,7 @@ def main(argv=None) -> int:
         bound = GAP_TARGET["bound" if ref_name == "bayes" else "paper"]
         for r in rows:
             r["gap_met"] = r["gap_db_ci"][0] <= bound
-            r["speed_met"] = r["speed_ratio"] >= SPEED_TARGET
+            r["speed_met"] = r["speed_ratio"] >= SPEED_TARGET if ref_name == "bayes" else None  # paper sea: no target
         report["ids"][env_id] = {"reference": ref_name, "reference_mse_db": ref.position_mse_db,
                                  "reference_mse_db_ci": list(ref.position_mse_db_ci),
                                  "reference_steps_per_second": ref.steps_per_second, "num_envs": ref.num_envs, "rows": rows}
@@ -99,7 +100,7 @@ def main(argv=None) -> int:
             print(f"| {r['agent']} | {r['parameters'] or ''} | {r['train_seconds'] or ''} | {r['position_mse_db']:.3f} "
                   f"[{mlo:.3f}, {mhi:.3f}] | {r['gap_db']:+.3f} [{glo:+.3f}, {ghi:+.3f}] | {r['steps_per_second']:,.0f} | "
                   f"{r['speed_ratio']:,.1f} | {'met' if r['gap_met'] else 'not met'} | "
-                  f"{'met' if r['speed_met'] else 'not met'} |", flush=True)
+                  f"{'-' if r['speed_met'] is None else 'met' if r['speed_met'] else 'not met'} |", flush=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "bayes_bound.json").write_text(json.dumps(report, indent=2))

@@ -120,7 +120,8 @@ def _train_kinds() -> dict[str, str]:
         if f.name in NOT_SWEPT:
             continue
         value = getattr(defaults, f.name)
-        kinds[f.name] = "str" if isinstance(value, str) else "int" if _integer(value) else "float"
+        text = isinstance(value, str) or str(f.type).startswith("str")  # e.g. teacher: str | None
+        kinds[f.name] = "str" if text else "int" if _integer(value) else "float"
     return kinds
 
 
