@@ -235,9 +235,10 @@ class KalmanNet(_ShipWaves):
     each divided by its scale and soft-clipped at ``c = feature_clip`` (5); the normalised gain is
     soft-bounded by ``g = gain_bound`` (2): both keep a filter that goes unstable during training
     from feeding exploding features back into its own gain (off when 0 / large).
-    This is the "ship model but not the sea" choice: the exosystem's structure is kept, its frequencies and initial state are learned
-    (on the paper sea they converge to the one sea of every episode; on random seas they form an
-    assumed frequency grid and the GRU gain tracks the episode's sea through the wave states).
+    This is the "ship model but not the sea" choice: the exosystem's structure is kept, its
+    frequencies and initial state are learned (on the paper sea they converge to the one sea of
+    every episode; on random seas they form an assumed frequency grid and the GRU gain tracks the
+    episode's sea through the wave states).
     The output is ``[q, q'](k|k)`` or ``H F(w)^h x(k|k)`` (Predict ids).
 
     State: ``[k, x(k|k), x(k-1|k-1) - x(k-1|k-2), x(k|k) - x(k-1|k-1), z(k), h]`` minus the prior
