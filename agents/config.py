@@ -229,7 +229,7 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
         default = getattr(defaults, f.name)
         kind = (str if f.name == "teacher" else float) if default is None else type(default)
         p.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=kind, default=default,
-                       metavar=kind.__name__.upper(), help=f"{_HELP.get(f.name, '')} (default %(default)s)")
+                       metavar="BASELINE" if f.name == "teacher" else kind.__name__.upper(), help=f"{_HELP.get(f.name, '')} (default %(default)s)")
     p.add_argument("--save", default=None, metavar="STEM",
                    help=f"checkpoint stem: writes STEM.pt and STEM.json (default ./{DEFAULT_SAVE_DIR}/ARCH-ENV_ID; "
                         "'none' to skip); --entrant STEM ranks it")
