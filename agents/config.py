@@ -156,6 +156,18 @@ _HELP = {
 }
 
 
+_METAVARS = {"teacher": "BASELINE"}
+
+
+def field_type(f: dataclasses.Field) -> type:
+    """The value type of a :class:`TrainConfig` field: its default's, or for an optional field
+    (default None) the type its annotation names first (``str | None``: str, ``float | None``: float)."""
+    default = f.default
+    if default is not None:
+        return type(default)
+    return str if str(f.type).startswith("str") else float
+
+
 def default_save_stem(arch: str, env_id: str) -> str:
     """``checkpoints/ARCH-ENV_ID`` in the current directory."""
     return str(Path(DEFAULT_SAVE_DIR) / f"{arch}-{env_id}")
@@ -226,10 +238,10 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
     for f in dataclasses.fields(TrainConfig):
         if f.name in ("arch", "env_id", "env_kwargs", "progress", "save", "force"):
             continue
-        default = getattr(defaults, f.name)
-        kind = (str if f.name == "teacher" else float) if default is None else type(default)
+        default, kind = getattr(defaults, f.name), field_type(f)
         p.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=kind, default=default,
-                       metavar="BASELINE" if f.name == "teacher" else kind.__name__.upper(), help=f"{_HELP.get(f.name, '')} (default %(default)s)")
+                       metavar=_METAVARS.get(f.name, kind.__name__.upper()),
+                       help=f"{_HELP.get(f.name, '')} (default %(default)s)")
     p.add_argument("--save", default=None, metavar="STEM",
                    help=f"checkpoint stem: writes STEM.pt and STEM.json (default ./{DEFAULT_SAVE_DIR}/ARCH-ENV_ID; "
                         "'none' to skip); --entrant STEM ranks it")
@@ -256,6 +268,6 @@ def config_from_args(args) -> TrainConfig:
 __all__ = [
     "AGENT_NAMES", "ARCHITECTURES", "CHECKPOINT_DIR", "DEFAULT_SAVE_DIR", "MAX_TRAIN_SEED", "RL_ARCHS", "SEED_STRIDE",
     "SIZE_LIMITS", "TRAIN_SEED_BASE", "TrainConfig", "VALIDATION_SEED", "add_train_parser", "check_save_stem",
-    "checkpoint_files", "checkpoint_stem",
+    "checkpoint_files", "checkpoint_stem", "field_type",
     "config_from_args", "default_save_stem",
 ]

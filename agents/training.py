@@ -364,12 +364,12 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
     task = task_info(cfg.env_id, cfg.env_kwargs)
     paper = cfg.arch.startswith("paper-")
     n_train = 1 if paper else cfg.train_episodes
-    teacher = None
-    if cfg.teacher is None or paper:
-        train_ep = collect_episodes(task, n_train, TRAIN_SEED_BASE + cfg.seed * SEED_STRIDE, cfg.env_kwargs)
+    train_seed = TRAIN_SEED_BASE + cfg.seed * SEED_STRIDE
+    if cfg.teacher is None:
+        train_ep, teacher = collect_episodes(task, n_train, train_seed, cfg.env_kwargs), None
     else:
-        train_ep, teacher = collect_episodes(task, n_train, TRAIN_SEED_BASE + cfg.seed * SEED_STRIDE, cfg.env_kwargs,
-                                             reference=cfg.teacher, all_outputs=True)
+        train_ep, teacher = collect_episodes(task, n_train, train_seed, cfg.env_kwargs, reference=cfg.teacher,
+                                             all_outputs=True)
     val_ep, q_kf = collect_episodes(task, cfg.val_episodes, VALIDATION_SEED, cfg.env_kwargs, reference="kalman-matched")
     kf_val = db(position_mse(task, val_ep, q_kf))
     net, net_kwargs = make_network(cfg, task, train_ep)
@@ -381,7 +381,7 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
         return {"arch": cfg.arch, "env_id": cfg.env_id, "out_dim": out_dim(task), "net_kwargs": net_kwargs,
                 "seed": cfg.seed, "metrics": {k: v for k, v in info.items() if k != "history"},
                 "history": info.get("history", []), "train_config": dataclasses.asdict(cfg),
-                "seeds": {"train_env_seeds": [TRAIN_SEED_BASE + cfg.seed * SEED_STRIDE, n_train],
+                "seeds": {"train_env_seeds": [train_seed, n_train],
                           "validation_env_seeds": [VALIDATION_SEED, cfg.val_episodes]},
                 "torch": torch.__version__}
 

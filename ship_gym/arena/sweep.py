@@ -51,7 +51,7 @@ import time
 import tomllib
 from dataclasses import dataclass, field
 
-from agents.config import TrainConfig
+from agents.config import TrainConfig, field_type
 from ship_gym.arena.leaderboard import FULL_EPISODES, cell, markdown_cell
 from ship_gym.arena.ray_backend import ray_session, require_ray
 from ship_gym.io import atomic_write, check_output_dir
@@ -114,14 +114,12 @@ SETTINGS = {
 
 def _train_kinds() -> dict[str, str]:
     """The sweepable TrainConfig fields and their kind: "int", "float" or "str"."""
-    defaults = TrainConfig()
     kinds = {}
     for f in dataclasses.fields(TrainConfig):
         if f.name in NOT_SWEPT:
             continue
-        value = getattr(defaults, f.name)
-        text = isinstance(value, str) or str(f.type).startswith("str")  # e.g. teacher: str | None
-        kinds[f.name] = "str" if text else "int" if _integer(value) else "float"
+        kind = field_type(f)
+        kinds[f.name] = "str" if kind is str else "int" if kind is int else "float"
     return kinds
 
 

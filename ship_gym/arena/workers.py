@@ -38,8 +38,6 @@ class ProcessRuns:
     what has not started and waits for the workers to end."""
 
     def __init__(self, jobs, episodes: int, seed: int, keep_trace: bool, workers: int):
-        if workers < 1:
-            raise ValueError(f"workers must be >= 1, got {workers}")
         self.pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
         self.pending: dict = {}
         try:
