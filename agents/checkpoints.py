@@ -22,11 +22,8 @@ import io
 import json
 from pathlib import Path
 
-import torch
-
 import ship_gym
 from agents.config import ARCHITECTURES, CHECKPOINT_DIR, RL_ARCHS, SIZE_LIMITS, checkpoint_files, checkpoint_stem
-from agents.networks import build_network
 from ship_gym.io import atomic_write
 from ship_gym.task import task_of
 
@@ -40,6 +37,8 @@ def save_checkpoint(path, net: torch.nn.Module, config: dict) -> tuple[Path, Pat
 
     ``config`` must hold ``arch, env_id, out_dim, net_kwargs, seed`` (and may hold metrics,
     training configuration, ...); it must be JSON-serialisable."""
+    import torch
+
     base = checkpoint_stem(path)
     pt, js = checkpoint_files(base)
     buf = io.BytesIO()
@@ -119,6 +118,10 @@ def load_checkpoint(path, env_id: str | None = None, builder=None) -> tuple[torc
     Raises ValueError (naming the file) for a missing/truncated/corrupt file, a weights hash that
     does not match the config, weights that do not fit the architecture, or ``env_id`` given and
     different from the checkpoint's."""
+    import torch  # here, not at import: reading a config (the leaderboard's plan) needs no torch
+
+    from agents.networks import build_network
+
     meta = read_config(path)
     pt, js = checkpoint_files(path)
     if env_id is not None and meta["env_id"] != env_id:

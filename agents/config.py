@@ -83,6 +83,8 @@ class TrainConfig:
     """kalmannet, linear-filter: soft bound of the normalised gain"""
     feature_clip: float = 5.0
     """kalmannet: soft clip of the normalised features (0 = off)"""
+    output_adapt: float = 0.0
+    """kalmannet on Predict ids: bound of the GRU's correction to the prediction row (0 = off)"""
     # the seed's back-propagation (paper-rmlp / paper-tdl)
     paper_pairs: int = 150
     paper_lr: float | None = None
@@ -110,8 +112,11 @@ class TrainConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or not low <= value <= high:
                 raise ValueError(f"{name} must be an integer in [{low:,}, {high:,}], got {value!r}")
-        if self.feature_clip < 0:
-            raise ValueError(f"feature_clip must be >= 0, got {self.feature_clip}")
+        for name in ("feature_clip", "output_adapt"):
+            if not (getattr(self, name) >= 0 and math.isfinite(getattr(self, name))):
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.output_adapt and self.arch != "kalmannet":
+            raise ValueError(f"output_adapt is a kalmannet option, not {self.arch}'s")
         for name in ("lr", "max_seconds", "grad_clip", "paper_tolerance", "gain_bound"):
             if not (getattr(self, name) > 0 and math.isfinite(getattr(self, name))):
                 raise ValueError(f"{name} must be a positive finite number, got {getattr(self, name)}")
@@ -146,6 +151,7 @@ _HELP = {
     "n_waves": "learned oscillators of the predict step (kalmannet, linear-filter)",
     "gain_bound": "soft bound of the normalised gain (kalmannet, linear-filter)",
     "feature_clip": "soft clip of the normalised features, 0 = off (kalmannet)",
+    "output_adapt": "bound of the GRU's correction to the prediction row, 0 = off (kalmannet, Predict ids)",
     "paper_pairs": "training pairs of the seed's networks",
     "paper_lr": "learning rate of the seed's networks (default 0.005 rmlp / 0.001 tdl)",
     "paper_momentum": "momentum of the seed's networks (default 0.2 rmlp / 0.1 tdl)",

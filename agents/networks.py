@@ -239,7 +239,13 @@ class KalmanNet(_ShipWaves):
     frequencies and initial state are learned (on the paper sea they converge to the one sea of
     every episode; on random seas they form an assumed frequency grid and the GRU gain tracks the
     episode's sea through the wave states).
-    The output is ``[q, q'](k|k)`` or ``H F(w)^h x(k|k)`` (Predict ids).
+    The output is ``[q, q'](k|k)`` or ``H F(w)^h x(k|k)`` (Predict ids). With ``output_adapt = b > 0``
+    (Predict ids) the prediction row also follows the GRU state,
+
+        z_hat(k+h|k) = H F(w)^h x(k|k) + s_z * sum_i (x_i(k|k) / s_x,i) * b tanh(FC_p(h(k))_i / b),
+
+    so that the extrapolation over the horizon can follow the episode's sea where the fixed
+    oscillator grid cannot (``FC_p`` starts at zero: the plain output).
 
     State: ``[k, x(k|k), x(k-1|k-1) - x(k-1|k-2), x(k|k) - x(k-1|k-1), z(k), h]`` minus the prior
     (so that all zeros is the episode start).
@@ -249,9 +255,13 @@ class KalmanNet(_ShipWaves):
 
     def __init__(self, out_dim: int, z_scale=1.0, y_scale=None, ship=(1.0, 0.06, 0.36), dt: float = 0.5,
                  horizon: int = 0, n_waves: int = 8, w_min: float = 0.2, w_max: float = 2.0,
-                 hidden: int = 64, x_scale=None, gain_bound: float = 2.0, feature_clip: float = 5.0):
+                 hidden: int = 64, x_scale=None, gain_bound: float = 2.0, feature_clip: float = 5.0,
+                 output_adapt: float = 0.0):
         super().__init__(out_dim, z_scale, y_scale, ship, dt, horizon, n_waves, w_min, w_max, x_scale)
         self.gain_bound, self.feature_clip = float(gain_bound), float(feature_clip)
+        self.output_adapt = float(output_adapt)
+        if self.output_adapt and not self.horizon:
+            raise ValueError("output_adapt corrects the prediction row: it needs a Predict id (horizon > 0)")
         self.hidden = int(hidden)
         n_feat = 2 + 2 * self.dim_x
         self.fc_in = nn.Sequential(nn.Linear(n_feat, 2 * hidden), nn.ReLU())
@@ -259,6 +269,10 @@ class KalmanNet(_ShipWaves):
         self.fc_out = nn.Sequential(nn.Linear(hidden, 2 * hidden), nn.ReLU(), nn.Linear(2 * hidden, self.dim_x))
         nn.init.zeros_(self.fc_out[-1].weight)
         nn.init.zeros_(self.fc_out[-1].bias)
+        if self.output_adapt:
+            self.fc_pred = nn.Linear(hidden, self.dim_x)
+            nn.init.zeros_(self.fc_pred.weight)
+            nn.init.zeros_(self.fc_pred.bias)
 
     @property
     def state_dim(self) -> int:
@@ -294,6 +308,10 @@ class KalmanNet(_ShipWaves):
             x_post, z_prev, first = x_new, zk, torch.zeros_like(first)
             if Fh is None:
                 outs.append(x_post[:, :self.out_dim])
+            elif self.output_adapt:
+                b = self.output_adapt
+                row = b * torch.tanh(self.fc_pred(h) / b)
+                outs.append(x_post @ Fh[:1].T + self.z_scale * (x_post / self.x_scale * row).sum(-1, keepdim=True))
             else:
                 outs.append(x_post @ Fh[:1].T)
         new_state = torch.cat([k0 + T, x_post - m0, upd_prev, evo_prev, z_prev, h], dim=-1)

@@ -143,6 +143,8 @@ def make_network(cfg: TrainConfig, task: TaskSpec, ep: Episodes):
                       x_scale=[float(xs[0]), float(xs[1])] + [1.0] * (2 * cfg.n_waves), gain_bound=cfg.gain_bound)
         if cfg.arch == "kalmannet":
             kwargs.update(hidden=cfg.hidden, feature_clip=cfg.feature_clip)
+            if cfg.output_adapt:  # only then: the checkpoints without it keep their kwargs
+                kwargs.update(output_adapt=cfg.output_adapt)
         else:
             kwargs.update(n_gains=task.episode_steps)
     return build_network(cfg.arch, out_dim(task), **kwargs), kwargs
@@ -362,6 +364,8 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
     rng = np.random.default_rng(cfg.seed)
     t_start = time.perf_counter()
     task = task_info(cfg.env_id, cfg.env_kwargs)
+    if cfg.output_adapt and not task.horizon_steps:
+        raise ValueError(f"output_adapt corrects the prediction row: {cfg.env_id} is an Estimate id")
     paper = cfg.arch.startswith("paper-")
     n_train = 1 if paper else cfg.train_episodes
     train_seed = TRAIN_SEED_BASE + cfg.seed * SEED_STRIDE

@@ -21,7 +21,9 @@ from ship_gym.arena.evaluation import evaluate
 from ship_gym.task import EVAL_SEED  # noqa: E402
 
 
-def _net(arch: str, env_id: str):
+def _net(arch: str, env_id: str, options: dict | None = None):
+    """A small network of ``arch`` for ``env_id`` with every weight nonzero (``options``: more
+    constructor arguments, e.g. KalmanNet's output_adapt)."""
     torch.manual_seed(0)
     predict = "Predict" in env_id
     kwargs = {"z_scale": 4.0, "y_scale": [4.0] if predict else [4.0, 3.0]}
@@ -31,6 +33,7 @@ def _net(arch: str, env_id: str):
         kwargs.update(hidden=8, n_waves=3, horizon=4 if predict else 0)
     if arch == "linear-filter":  # fewer gains than steps: the last one holds after
         kwargs.update(n_waves=3, horizon=4 if predict else 0, n_gains=12)
+    kwargs.update(options or {})
     net = build_network(arch, 1 if predict else 2, **kwargs)
     with torch.no_grad():  # make the untrained gain non-trivial
         for p in net.parameters():
@@ -38,9 +41,10 @@ def _net(arch: str, env_id: str):
     return net.eval(), kwargs
 
 
-CASES = [("gru", "ShipEstimate-v0"), ("paper-rmlp", "ShipEstimate-v0"), ("paper-tdl", "ShipPredict-v0"),
-         ("kalmannet", "ShipEstimate-v0"), ("kalmannet", "ShipPredict-v0"), ("gru", "ShipPredictRandomSea-v0"),
-         ("linear-filter", "ShipEstimateIrregular-v0"), ("linear-filter", "ShipPredictIrregular-v0")]
+CASES = [("gru", "ShipEstimate-v0", None), ("paper-rmlp", "ShipEstimate-v0", None), ("paper-tdl", "ShipPredict-v0", None),
+         ("kalmannet", "ShipEstimate-v0", None), ("kalmannet", "ShipPredict-v0", None),
+         ("kalmannet", "ShipPredictRandomSea-v0", {"output_adapt": 0.5}), ("gru", "ShipPredictRandomSea-v0", None),
+         ("linear-filter", "ShipEstimateIrregular-v0", None), ("linear-filter", "ShipPredictIrregular-v0", None)]
 
 
 def _observations(n_envs: int, steps: int, seed: int, env_id: str):
@@ -54,9 +58,9 @@ def _observations(n_envs: int, steps: int, seed: int, env_id: str):
     return np.stack(out)  # (steps, n_envs, 1)
 
 
-@pytest.mark.parametrize("arch, env_id", CASES)
-def test_batched_predict_matches_one_env_at_a_time(arch, env_id):
-    net, _ = _net(arch, env_id)
+@pytest.mark.parametrize("arch, env_id, options", CASES)
+def test_batched_predict_matches_one_env_at_a_time(arch, env_id, options):
+    net, _ = _net(arch, env_id, options)
     est = LearnedEstimator(net, env_id)
     n, T = 4, 30
     z = _observations(n, T, 1, env_id)
@@ -85,11 +89,11 @@ def test_batched_predict_matches_one_env_at_a_time(arch, env_id):
     np.testing.assert_allclose(np.stack(fresh), batched[7:19, 1], rtol=1e-5, atol=1e-5)
 
 
-@pytest.mark.parametrize("arch, env_id", CASES)
-def test_predict_steps_equal_the_network_on_the_whole_sequence(arch, env_id):
+@pytest.mark.parametrize("arch, env_id, options", CASES)
+def test_predict_steps_equal_the_network_on_the_whole_sequence(arch, env_id, options):
     """``predict`` step by step (the numpy step of the linear filter, torch for the others) gives
     what the network's ``forward`` gives on the whole episode at once (what training runs)."""
-    net, _ = _net(arch, env_id)
+    net, _ = _net(arch, env_id, options)
     est = LearnedEstimator(net, env_id)
     z = _observations(3, 30, 2, env_id)
     state, steps = None, []
@@ -113,6 +117,24 @@ def test_predict_never_changes_the_callers_state(arch):
     assert np.array_equal(state, kept)
 
 
+def test_the_prediction_row_correction_starts_at_the_plain_kalmannet():
+    """``output_adapt``'s correction starts at zero: the network is then the plain KalmanNet with
+    the same weights; it is refused on an Estimate id, where there is no prediction row."""
+    torch.manual_seed(3)
+    kwargs = {"z_scale": 2.0, "n_waves": 3, "horizon": 4, "hidden": 8}
+    plain = build_network("kalmannet", 1, **kwargs)
+    with_option = build_network("kalmannet", 1, **kwargs, output_adapt=0.5)
+    missing, unexpected = with_option.load_state_dict(plain.state_dict(), strict=False)
+    assert sorted(missing) == ["fc_pred.bias", "fc_pred.weight"] and not unexpected
+    z = torch.from_numpy(np.ascontiguousarray(_observations(2, 30, 4, "ShipPredict-v0").transpose(1, 0, 2)))
+    with torch.no_grad():
+        y0, _ = plain(z, plain.initial_state(2))
+        y1, _ = with_option(z, with_option.initial_state(2))
+    torch.testing.assert_close(y1, y0, rtol=0, atol=1e-6)
+    with pytest.raises(ValueError, match="needs a Predict id"):
+        build_network("kalmannet", 2, output_adapt=0.5)
+
+
 def test_predict_rejects_bad_input():
     est = LearnedEstimator(_net("gru", "ShipEstimate-v0")[0], "ShipEstimate-v0")
     with pytest.raises(ValueError, match="shape"):
@@ -123,9 +145,9 @@ def test_predict_rejects_bad_input():
         est.predict(np.zeros((2, 1)), state=np.zeros((3, est.state_dim)))
 
 
-@pytest.mark.parametrize("arch, env_id", CASES)
-def test_checkpoint_round_trip_is_bit_identical(tmp_path, arch, env_id):
-    net, kwargs = _net(arch, env_id)
+@pytest.mark.parametrize("arch, env_id, options", CASES)
+def test_checkpoint_round_trip_is_bit_identical(tmp_path, arch, env_id, options):
+    net, kwargs = _net(arch, env_id, options)
     cfg = {"arch": arch, "env_id": env_id, "out_dim": net.out_dim, "net_kwargs": kwargs, "seed": 0}
     save_checkpoint(tmp_path / "ck", net, cfg)
     loaded, meta = load_checkpoint(tmp_path / "ck.pt")

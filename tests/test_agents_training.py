@@ -103,6 +103,9 @@ def test_linear_filter_learns_and_a_teacher_sets_the_targets():
     ({"env_id": "NoSuchShip-v0"}, "unknown env id"),
     ({"arch": "paper-rmlp", "env_id": "ShipPredict-v0"}, "Estimate id"),
     ({"lr": -1.0}, "lr must be"),
+    ({"arch": "gru", "output_adapt": 0.5}, "kalmannet option"),
+    ({"arch": "kalmannet", "output_adapt": 0.5}, "ShipEstimate-v0 is an Estimate id"),
+    ({"arch": "kalmannet", "output_adapt": -1.0}, "output_adapt must be >= 0"),
 ])
 def test_bad_arguments_raise_value_error(overrides, message):
     with pytest.raises(ValueError, match=message):

@@ -10,7 +10,8 @@ dB. The buoy ids have no Bayes-optimal oracle: their gap column is empty. An ent
 and the rest goes on; an entrant that does not run on an id says why.
 
 Outputs: ``leaderboard.md``, ``leaderboard.csv``, ``leaderboard.json`` (each written atomically,
-and again after every row: an interrupted run keeps the rows it finished) and the figures of
+and again as the rows finish -- at the end of every id, at most every few seconds within one, and
+when the run is interrupted: an interrupted run keeps the rows it finished) and the figures of
 :mod:`ship_gym.arena.figures`.
 """
 
@@ -92,6 +93,11 @@ def plan(ids: list[str], entrants: list[Entrant], log: Callable[[str], None] = _
     return jobs
 
 
+WRITE_EVERY = 5.0
+"""Seconds between two writes of the tables within one id (a write is three atomic, fsynced files:
+one after each of the quick leaderboard's 74 rows took 0.8 s in all)."""
+
+
 def run_leaderboard(
     ids: Iterable[str] | None = None,
     entrants: list[Entrant] | None = None,
@@ -112,7 +118,7 @@ def run_leaderboard(
     """Evaluate every entrant on every id it runs on; returns one row per (id, entrant).
 
     ``extra`` adds user entrants by spec (sealed, ``entrant_timeout`` seconds per run). With
-    ``out_dir`` the tables are written after every row (``meta`` goes into them). ``results``, if
+    ``out_dir`` the tables are written as rows finish (:data:`WRITE_EVERY`; ``meta`` goes into them). ``results``, if
     given, receives every ``EvaluationResult`` (with the first runs' traces, for the figures)
     keyed by ``(env_id, entrant name)``. ``on_id_done(env_id, rows of the id)`` is called when the
     last run of an id has finished (the CLI draws that id's figures in a second process then).
@@ -133,6 +139,7 @@ def run_leaderboard(
         entrants.insert(0, resolve_entrant(ORACLE))
     rows, oracles, bayes, per_episode = [], {}, {}, {}
     runner = None
+    written, last_write = 0, time.perf_counter()  # rows in the files, and when they were written
     try:
         if not (isinstance(jobs, int) and jobs >= 1):
             raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
@@ -182,11 +189,15 @@ def run_leaderboard(
             row["seconds"] = time.perf_counter() - start
             rows.append(row)
             rank_with_ties(rows, env_id, per_episode)
-            if out_dir is not None:
+            id_done = i + 1 == len(runs) or runs[i + 1][0] != env_id
+            if out_dir is not None and (id_done or time.perf_counter() - last_write >= WRITE_EVERY):
                 write_outputs(rows, out_dir, meta or {})
-            if on_id_done is not None and (i + 1 == len(runs) or runs[i + 1][0] != env_id):
+                written, last_write = len(rows), time.perf_counter()
+            if on_id_done is not None and id_done:
                 on_id_done(env_id, [r for r in rows if r["env_id"] == env_id])
     finally:
+        if out_dir is not None and len(rows) > written:  # interrupted: keep what finished
+            write_outputs(rows, out_dir, meta or {})
         if runner is not None:
             runner.close()
         for entrant in entrants:
