@@ -9,7 +9,8 @@ id (plus the ``--entrant`` checkpoints) are scored by ``ship_gym.arena.evaluatio
 same held-out episodes (seed 10 000 000), all with the same batch (``--num-envs``, default the
 evaluation's 1 000 at a time), so that their throughputs are comparable. Per agent: parameters,
 training wall time (from its checkpoint), position MSE with its 95 % interval, the gap to the
-reference with its *paired* interval, and its throughput inside ``predict`` against the
+reference with its *paired* interval, its worst episode against the reference's on the same
+episode (a filter that diverges on one episode in a thousand shows there), and its throughput inside ``predict`` against the
 reference's on the same batch. The reference is ``bayes`` on the random and irregular ids and
 ``kalman-matched`` (the Bayes-optimal filter there) on the paper-sea ids.
 
@@ -26,6 +27,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import torch
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,6 +46,12 @@ SPEED_TARGET = 100.0
 
 def reference_of(env_id: str) -> str:
     return "bayes" if ("Random" in env_id or "Irregular" in env_id) else "kalman-matched"
+
+
+def worst_episode_db(res, ref) -> float:
+    """The largest per-episode gap, ``max_e 10 log10(mse_e / mse_ref,e)``: a filter that diverges on
+    a rare episode shows here long before it moves the mean."""
+    return float(10.0 * np.log10(np.max(np.asarray(res.episode_position_mse) / np.asarray(ref.episode_position_mse))))
 
 
 def main(argv=None) -> int:
@@ -80,6 +88,7 @@ def main(argv=None) -> int:
                 "position_mse_db": res.position_mse_db, "position_mse_db_ci": list(res.position_mse_db_ci),
                 "gap_db": res.gap_db, "gap_db_ci": list(res.gap_db_ci),
                 "steps_per_second": res.steps_per_second, "speed_ratio": res.steps_per_second / ref.steps_per_second,
+                "worst_episode_db": worst_episode_db(res, ref),
             })
         rows.sort(key=lambda r: r["position_mse_db"])
         bound = GAP_TARGET["bound" if ref_name == "bayes" else "paper"]
@@ -93,12 +102,13 @@ def main(argv=None) -> int:
         print(f"\n#### {env_id}: {ref_name} {ref.position_mse_db:.3f} dB [{lo:.3f}, {hi:.3f}], "
               f"{ref.steps_per_second:,.0f} steps/s in predict ({args.episodes} episodes, batch {ref.num_envs})\n")
         print(f"| agent | parameters | train (s) | position MSE (dB) | gap to {ref_name} (dB), paired | "
-              f"steps/s | x {ref_name} | gap <= {bound} | speed >= {SPEED_TARGET:.0f}x |")
-        print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |")
+              f"worst episode (dB) | steps/s | x {ref_name} | gap <= {bound} | speed >= {SPEED_TARGET:.0f}x |")
+        print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |")
         for r in rows:
             (mlo, mhi), (glo, ghi) = r["position_mse_db_ci"], r["gap_db_ci"]
             print(f"| {r['agent']} | {r['parameters'] or ''} | {r['train_seconds'] or ''} | {r['position_mse_db']:.3f} "
-                  f"[{mlo:.3f}, {mhi:.3f}] | {r['gap_db']:+.3f} [{glo:+.3f}, {ghi:+.3f}] | {r['steps_per_second']:,.0f} | "
+                  f"[{mlo:.3f}, {mhi:.3f}] | {r['gap_db']:+.3f} [{glo:+.3f}, {ghi:+.3f}] | {r['worst_episode_db']:+.1f} | "
+                  f"{r['steps_per_second']:,.0f} | "
                   f"{r['speed_ratio']:,.1f} | {'met' if r['gap_met'] else 'not met'} | "
                   f"{'-' if r['speed_met'] is None else 'met' if r['speed_met'] else 'not met'} |", flush=True)
     out = Path(args.out)
