@@ -35,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 
 import agents  # noqa: E402
 from agents.networks import count_parameters  # noqa: E402
-from ship_gym.arena.evaluation import evaluate, one_thread  # noqa: E402
+from ship_gym.arena.evaluation import EVAL_BATCH, evaluate, one_thread  # noqa: E402
 from ship_gym.task import EVAL_SEED  # noqa: E402
 
 BOUND_IDS = ("ShipEstimateRandomSea-v0", "ShipPredictRandomSea-v0", "ShipEstimateIrregular-v0",
@@ -52,6 +52,16 @@ def worst_episode_db(res, ref) -> float:
     """The largest per-episode gap, ``max_e 10 log10(mse_e / mse_ref,e)``: a filter that diverges on
     a rare episode shows here long before it moves the mean."""
     return float(10.0 * np.log10(np.max(np.asarray(res.episode_position_mse) / np.asarray(ref.episode_position_mse))))
+
+
+def warm_up(est, n: int, steps: int = 3) -> None:
+    """A few untimed steps on a batch of ``n``: the first torch calls of a process pay its lazy
+    start-up (a few hundred ms here), which would otherwise count against whichever agent runs
+    first (measured: 294 k steps/s first in the process, 490 k later, for the same network)."""
+    obs = np.zeros((n, 1), dtype=np.float32)
+    state = None
+    for k in range(steps):
+        _, state = est.predict(obs, state, np.full(n, k == 0))
 
 
 def main(argv=None) -> int:
@@ -79,6 +89,7 @@ def main(argv=None) -> int:
         rows = []
         for est in loaded:
             with one_thread():
+                warm_up(est, min(args.episodes, args.num_envs or EVAL_BATCH))
                 res = evaluate(est, env_id, reference=ref, **kw)
             metrics = est.config.get("metrics", {})
             rows.append({
