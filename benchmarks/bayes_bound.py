@@ -10,8 +10,8 @@ same held-out episodes (seed 10 000 000), all with the same batch (``--num-envs`
 evaluation's 1 000 at a time), so that their throughputs are comparable. Per agent: parameters,
 training wall time (from its checkpoint), position MSE with its 95 % interval, the gap to the
 reference with its *paired* interval, its worst episode against the reference's on the same
-episode (a filter that diverges on one episode in a thousand shows there), and its throughput inside ``predict`` against the
-reference's on the same batch. The reference is ``bayes`` on the random and irregular ids and
+episode (a filter that diverges on one episode in a thousand shows there), and its throughput
+inside ``predict`` against the reference's on the same batch (each agent warmed up first). The reference is ``bayes`` on the random and irregular ids and
 ``kalman-matched`` (the Bayes-optimal filter there) on the paper-sea ids.
 
 Targets: the best learned agent of an id within 0.1 dB of ``bayes`` (0.05 dB of kalman-matched on

@@ -120,6 +120,19 @@ def test_help_imports_no_heavy_module():
     assert proc.stdout.strip().splitlines()[-1] == "HEAVY []"
 
 
+def test_the_leaderboard_plan_imports_no_torch():
+    """The leaderboard's own process reads the shipped checkpoints' configs, not their networks:
+    with workers (``--jobs``), only the workers that run a network import torch."""
+    code = ("import sys\nfrom ship_gym.arena.entrants import default_entrants\n"
+            "from ship_gym.arena.leaderboard import default_ids, plan\n"
+            "runs = plan(list(default_ids(recorded=False)), default_entrants())\n"
+            "assert any(e.kind == 'agent' for _, e in runs)\n"
+            "print('TORCH', 'torch' in sys.modules)\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == "TORCH False"
+
+
 TINY = ["--max-seconds", "2", "--val-episodes", "4", "--paper-pairs", "20", "--paper-max-passes", "20", "--no-progress"]
 
 
