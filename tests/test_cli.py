@@ -108,29 +108,33 @@ def test_plot_without_a_leaderboard_says_so_and_creates_nothing(capsys, tmp_path
     assert list(tmp_path.iterdir()) == []
 
 
-def test_help_imports_no_heavy_module():
-    code = ("import sys\nfrom ship_gym.cli import main\n"
-            "for argv in (['--help'], ['leaderboard', '--help'], ['evaluate', '--help'], ['train', '--help'],"
-            " ['plot', '--help'], ['bench', '--help'], ['buoy', 'analyze', '--help']):\n"
-            "    try:\n        main(argv)\n    except SystemExit as exc:\n        assert exc.code == 0, argv\n"
-            "heavy = sorted(m for m in ('torch', 'matplotlib', 'scipy', 'capytaine', 'stable_baselines3', 'filterpy')"
-            " if m in sys.modules)\nprint('HEAVY', heavy)\n")
+HEAVY = ("torch", "matplotlib", "scipy", "capytaine", "stable_baselines3", "filterpy")
+
+
+def heavy_modules_after(code: str, heavy=HEAVY) -> list[str]:
+    """The modules of ``heavy`` that a fresh interpreter has imported after running ``code``."""
+    code += f"\nimport sys\nprint('HEAVY', ','.join(m for m in {tuple(heavy)!r} if m in sys.modules))\n"
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip().splitlines()[-1] == "HEAVY []"
+    return [m for m in proc.stdout.strip().splitlines()[-1].removeprefix("HEAVY").strip().split(",") if m]
+
+
+def test_help_imports_no_heavy_module():
+    code = ("from ship_gym.cli import main\n"
+            "for argv in (['--help'], ['leaderboard', '--help'], ['evaluate', '--help'], ['train', '--help'],"
+            " ['plot', '--help'], ['bench', '--help'], ['buoy', 'analyze', '--help']):\n"
+            "    try:\n        main(argv)\n    except SystemExit as exc:\n        assert exc.code == 0, argv\n")
+    assert heavy_modules_after(code) == []
 
 
 def test_the_leaderboard_plan_imports_no_torch():
     """The leaderboard's own process reads the shipped checkpoints' configs, not their networks:
     with workers (``--jobs``), only the workers that run a network import torch."""
-    code = ("import sys\nfrom ship_gym.arena.entrants import default_entrants\n"
+    code = ("from ship_gym.arena.entrants import default_entrants\n"
             "from ship_gym.arena.leaderboard import default_ids, plan\n"
             "runs = plan(list(default_ids(recorded=False)), default_entrants())\n"
-            "assert any(e.kind == 'agent' for _, e in runs)\n"
-            "print('TORCH', 'torch' in sys.modules)\n")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip().splitlines()[-1] == "TORCH False"
+            "assert any(e.kind == 'agent' for _, e in runs)\n")
+    assert heavy_modules_after(code, ("torch",)) == []
 
 
 TINY = ["--max-seconds", "2", "--val-episodes", "4", "--paper-pairs", "20", "--paper-max-passes", "20", "--no-progress"]
