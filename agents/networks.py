@@ -170,13 +170,16 @@ class _ShipWaves(_Scaled):
 
     ``F(w) = expm(A(w) dt)`` the exact discretisation of the ship of seed eq. (6) driven by
     ``sum_j s_j`` through ``1/a``, each ``(s_j, c_j)`` a harmonic oscillator ``s' = w_j c``,
-    ``c' = -w_j s``, differentiable in ``w``. ``x_scale (dim_x,)`` is the fixed scale of the state
-    (the gains are learned in normalised units, ``K = s_x / s_z * K~``).
+    ``c' = -w_j s``, differentiable in ``w``. ``x_scale (dim_x,)`` is the fixed scale of the state:
+    the gains are learned in normalised units and soft-bounded by ``g = gain_bound``,
+    ``K = s_x / s_z * g tanh(K~ / g)`` (:meth:`physical_gain`).
     """
 
     def __init__(self, out_dim: int, z_scale=1.0, y_scale=None, ship=(1.0, 0.06, 0.36), dt: float = 0.5,
-                 horizon: int = 0, n_waves: int = 8, w_min: float = 0.2, w_max: float = 2.0, x_scale=None):
+                 horizon: int = 0, n_waves: int = 8, w_min: float = 0.2, w_max: float = 2.0, x_scale=None,
+                 gain_bound: float = 2.0):
         super().__init__(out_dim, z_scale, y_scale)
+        self.gain_bound = float(gain_bound)
         self.ship = tuple(float(v) for v in ship)
         self.dt, self.horizon, self.n_waves = float(dt), int(horizon), int(n_waves)
         self.dim_x = 2 + 2 * self.n_waves
@@ -219,6 +222,10 @@ class _ShipWaves(_Scaled):
         """``x(-1|-1) = [0, 0, m_w]`` float32."""
         return torch.cat([torch.zeros(2, dtype=torch.float64), self.wave_m0]).float()
 
+    def physical_gain(self, normalised: torch.Tensor) -> torch.Tensor:
+        """``K = s_x / s_z * g tanh(K~ / g)``: a normalised gain ``K~ (..., dim_x)`` in physical units."""
+        return self.gain_bound * torch.tanh(normalised / self.gain_bound) * self.x_scale / self.z_scale
+
 
 class KalmanNet(_ShipWaves):
     """KalmanNet-style hybrid (Revach et al., IEEE TSP 2022): model-based predict, learned gain.
@@ -257,8 +264,8 @@ class KalmanNet(_ShipWaves):
                  horizon: int = 0, n_waves: int = 8, w_min: float = 0.2, w_max: float = 2.0,
                  hidden: int = 64, x_scale=None, gain_bound: float = 2.0, feature_clip: float = 5.0,
                  output_adapt: float = 0.0):
-        super().__init__(out_dim, z_scale, y_scale, ship, dt, horizon, n_waves, w_min, w_max, x_scale)
-        self.gain_bound, self.feature_clip = float(gain_bound), float(feature_clip)
+        super().__init__(out_dim, z_scale, y_scale, ship, dt, horizon, n_waves, w_min, w_max, x_scale, gain_bound)
+        self.feature_clip = float(feature_clip)
         self.output_adapt = float(output_adapt)
         if self.output_adapt and not self.horizon:
             raise ValueError("output_adapt corrects the prediction row: it needs a Predict id (horizon > 0)")
@@ -301,19 +308,16 @@ class KalmanNet(_ShipWaves):
             if self.feature_clip > 0:
                 feat = self.feature_clip * torch.tanh(feat / self.feature_clip)
             h = self.gru(self.fc_in(feat), h)
-            gain = self.gain_bound * torch.tanh(self.fc_out(h) / self.gain_bound) * self.x_scale / self.z_scale
+            gain = self.physical_gain(self.fc_out(h))
             x_new = x_prior + gain * innov
             upd_prev = x_new - x_prior
             evo_prev = (x_new - x_post) * (1 - first)
             x_post, z_prev, first = x_new, zk, torch.zeros_like(first)
-            if Fh is None:
-                outs.append(x_post[:, :self.out_dim])
-            elif self.output_adapt:
+            y = x_post[:, :self.out_dim] if Fh is None else x_post @ Fh[:1].T
+            if self.output_adapt:  # a Predict id (checked at construction)
                 b = self.output_adapt
-                row = b * torch.tanh(self.fc_pred(h) / b)
-                outs.append(x_post @ Fh[:1].T + self.z_scale * (x_post / self.x_scale * row).sum(-1, keepdim=True))
-            else:
-                outs.append(x_post @ Fh[:1].T)
+                y = y + self.z_scale * (x_post / self.x_scale * (b * torch.tanh(self.fc_pred(h) / b))).sum(-1, keepdim=True)
+            outs.append(y)
         new_state = torch.cat([k0 + T, x_post - m0, upd_prev, evo_prev, z_prev, h], dim=-1)
         return torch.stack(outs, dim=1), new_state
 
@@ -343,8 +347,8 @@ class LinearFilter(_ShipWaves):
     def __init__(self, out_dim: int, z_scale=1.0, y_scale=None, ship=(1.0, 0.06, 0.36), dt: float = 0.5,
                  horizon: int = 0, n_waves: int = 8, w_min: float = 0.2, w_max: float = 2.0, x_scale=None,
                  n_gains: int = 200, gain_bound: float = 2.0):
-        super().__init__(out_dim, z_scale, y_scale, ship, dt, horizon, n_waves, w_min, w_max, x_scale)
-        self.n_gains, self.gain_bound = int(n_gains), float(gain_bound)
+        super().__init__(out_dim, z_scale, y_scale, ship, dt, horizon, n_waves, w_min, w_max, x_scale, gain_bound)
+        self.n_gains = int(n_gains)
         init = torch.zeros(self.n_gains, self.dim_x)
         init[:, 0] = 0.5  # half the innovation into the position: a stable, plausible start
         self.gain = nn.Parameter(init)
@@ -355,7 +359,7 @@ class LinearFilter(_ShipWaves):
 
     def gains(self) -> torch.Tensor:
         """``K (n_gains, dim_x)`` in physical units."""
-        return self.gain_bound * torch.tanh(self.gain / self.gain_bound) * self.x_scale / self.z_scale
+        return self.physical_gain(self.gain)
 
     def forward(self, z, state):
         B, T, _ = z.shape

@@ -36,7 +36,9 @@ sys.path.insert(0, str(ROOT))
 import agents  # noqa: E402
 from agents.networks import count_parameters  # noqa: E402
 from ship_gym.arena.evaluation import EVAL_BATCH, evaluate, one_thread  # noqa: E402
-from ship_gym.task import EVAL_SEED  # noqa: E402
+from ship_gym.arena.leaderboard import BAYES, references  # noqa: E402
+from ship_gym.io import atomic_write  # noqa: E402
+from ship_gym.task import EVAL_SEED, task_of  # noqa: E402
 
 BOUND_IDS = ("ShipEstimateRandomSea-v0", "ShipPredictRandomSea-v0", "ShipEstimateIrregular-v0",
              "ShipPredictIrregular-v0", "ShipEstimate-v0", "ShipPredict-v0")
@@ -45,7 +47,12 @@ SPEED_TARGET = 100.0
 
 
 def reference_of(env_id: str) -> str:
-    return "bayes" if ("Random" in env_id or "Irregular" in env_id) else "kalman-matched"
+    """The bound of an id: the last of the leaderboard's references, ``bayes`` where the sea is
+    drawn per episode, the oracle kalman-matched (Bayes-optimal there) on the paper sea."""
+    refs = references(task_of(env_id))
+    if not refs:
+        raise SystemExit(f"bayes_bound: {env_id} has no Bayes-optimal reference")
+    return refs[-1]
 
 
 def worst_episode_db(res, ref) -> float:
@@ -102,10 +109,10 @@ def main(argv=None) -> int:
                 "worst_episode_db": worst_episode_db(res, ref),
             })
         rows.sort(key=lambda r: r["position_mse_db"])
-        bound = GAP_TARGET["bound" if ref_name == "bayes" else "paper"]
+        bound = GAP_TARGET["bound" if ref_name == BAYES else "paper"]
         for r in rows:
             r["gap_met"] = r["gap_db_ci"][0] <= bound
-            r["speed_met"] = r["speed_ratio"] >= SPEED_TARGET if ref_name == "bayes" else None  # paper sea: no target
+            r["speed_met"] = r["speed_ratio"] >= SPEED_TARGET if ref_name == BAYES else None  # paper sea: no target
         report["ids"][env_id] = {"reference": ref_name, "reference_mse_db": ref.position_mse_db,
                                  "reference_mse_db_ci": list(ref.position_mse_db_ci),
                                  "reference_steps_per_second": ref.steps_per_second, "num_envs": ref.num_envs, "rows": rows}
@@ -124,7 +131,7 @@ def main(argv=None) -> int:
                   f"{'-' if r['speed_met'] is None else 'met' if r['speed_met'] else 'not met'} |", flush=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "bayes_bound.json").write_text(json.dumps(report, indent=2))
+    atomic_write(out / "bayes_bound.json", json.dumps(report, indent=2) + "\n")
     return 0
 
 

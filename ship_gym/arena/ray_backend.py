@@ -286,6 +286,19 @@ def _shippable(entrant: Entrant) -> Entrant:
     return dataclasses.replace(entrant, spec=spec)
 
 
+def finish_run(answers: list, reference: EvaluationResult | None) -> EvaluationResult:
+    """A run's result from its tasks' answers (one result, or the batches of a split run), as
+    :func:`~ship_gym.arena.evaluation.evaluate` gives it: a failure raised, the batches joined, the
+    gap scored against ``reference``."""
+    for answer in answers:
+        if isinstance(answer, _Failed):
+            raise answer.exception
+    result = combine_batches(answers) if isinstance(answers[0], Batch) else answers[0]
+    if reference is not None:
+        score_gap(result, reference)
+    return result
+
+
 class RayRuns:
     """The runs of a leaderboard's plan as Ray tasks, all submitted when it is made;
     :meth:`evaluate` (called in the plan's order, as the local loop calls
@@ -319,15 +332,7 @@ class RayRuns:
                  keep_trace: bool = False, reference: EvaluationResult | None = None) -> EvaluationResult:
         """The result of the run of ``entrant`` on ``env_id`` (its gap against ``reference``); its
         error raised here, as :func:`~ship_gym.arena.evaluation.evaluate` raises it."""
-        refs = self.pending.pop((env_id, id(entrant)))
-        answers = self.ray.get(refs)
-        for answer in answers:
-            if isinstance(answer, _Failed):
-                raise answer.exception
-        result = combine_batches(answers) if isinstance(answers[0], Batch) else answers[0]
-        if reference is not None:
-            score_gap(result, reference)
-        return result
+        return finish_run(self.ray.get(self.pending.pop((env_id, id(entrant)))), reference)
 
     def close(self) -> None:
         for refs in self.pending.values():
@@ -339,5 +344,5 @@ class RayRuns:
             session.__exit__(None, None, None)
 
 
-__all__ = ["EXTRA", "UNSPLIT", "Batch", "RayRuns", "batch_sizes", "batch_starts", "combine_batches", "ray_session",
+__all__ = ["EXTRA", "UNSPLIT", "Batch", "RayRuns", "batch_sizes", "batch_starts", "combine_batches", "finish_run", "ray_session",
            "require_ray", "run_batch", "splits"]

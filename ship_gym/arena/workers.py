@@ -20,8 +20,8 @@ import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
 
-from ship_gym.arena.evaluation import EvaluationResult, score_gap
-from ship_gym.arena.ray_backend import _Failed, _run_task, _shippable
+from ship_gym.arena.evaluation import EvaluationResult
+from ship_gym.arena.ray_backend import _run_task, _shippable, finish_run
 
 
 def usable_cpus() -> int:
@@ -53,17 +53,10 @@ class ProcessRuns:
                  keep_trace: bool = False, reference: EvaluationResult | None = None) -> EvaluationResult:
         """The result of the run of ``entrant`` on ``env_id`` (its gap against ``reference``); its
         error raised here, as :func:`~ship_gym.arena.evaluation.evaluate` raises it."""
-        answer = self.pending.pop((env_id, id(entrant))).result()
-        if isinstance(answer, _Failed):
-            raise answer.exception
-        if reference is not None:
-            score_gap(answer, reference)
-        return answer
+        return finish_run([self.pending.pop((env_id, id(entrant))).result()], reference)
 
     def close(self) -> None:
-        for future in self.pending.values():
-            future.cancel()
-        self.pending.clear()
+        self.pending.clear()  # the pool cancels the runs that have not started
         self.pool.shutdown(wait=True, cancel_futures=True)
 
 
