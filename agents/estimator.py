@@ -31,7 +31,7 @@ class LearnedEstimator:
         self.config = dict(config or {})
         self.action_dim = int(net.out_dim)
         self.state_dim = int(net.state_dim)
-        self._arrays = None  # a linear filter's numpy arrays, read once from the trained network
+        self._arrays = None  # the constants of a network's inference step, read once from the trained network
 
     def __repr__(self) -> str:
         return f"LearnedEstimator({self.name!r}, arch={self.net.arch!r}, env_id={self.env_id!r})"
@@ -55,10 +55,10 @@ class LearnedEstimator:
             if start.any():
                 state = state.copy()
                 state[start] = 0.0
-        if hasattr(self.net, "step_numpy"):  # a linear filter: its step in numpy, no torch dispatch
+        if hasattr(self.net, "inference_step"):  # the step with the trained constants folded in
             if self._arrays is None:
-                self._arrays = self.net.numpy_arrays()
-            action, new_state = self.net.step_numpy(obs, state, self._arrays)
+                self._arrays = self.net.inference_arrays()
+            action, new_state = self.net.inference_step(obs, state, self._arrays)
         else:
             with torch.no_grad():
                 y, new_state = self.net.step(torch.from_numpy(obs), torch.from_numpy(state))

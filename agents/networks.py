@@ -255,7 +255,8 @@ class KalmanNet(_ShipWaves):
     oscillator grid cannot (``FC_p`` starts at zero: the plain output).
 
     State: ``[k, x(k|k), x(k-1|k-1) - x(k-1|k-2), x(k|k) - x(k-1|k-1), z(k), h]`` minus the prior
-    (so that all zeros is the episode start).
+    (so that all zeros is the episode start). ``predict`` runs :meth:`inference_step`, the same step
+    with the trained constants folded in.
     """
 
     arch = "kalmannet"
@@ -321,6 +322,91 @@ class KalmanNet(_ShipWaves):
         new_state = torch.cat([k0 + T, x_post - m0, upd_prev, evo_prev, z_prev, h], dim=-1)
         return torch.stack(outs, dim=1), new_state
 
+    def inference_arrays(self) -> dict:
+        """The trained network with its constants folded for :meth:`inference_step` (float32
+        tensors, computed in float64 and read once: ``predict`` never trains).
+
+        Every ``tanh`` outside the GRU is written ``b tanh(u / b) = 2b sigmoid(2u / b) - b`` (torch's
+        float32 sigmoid costs a third of its tanh here) and the affine parts are folded into the
+        layers next to them, with ``x~ = x - x(-1|-1)`` the state the recurrent state stores:
+
+        * prediction: ``x~(k|k-1) = x~ F^T + (m F^T - m)``, ``m = x(-1|-1)``;
+        * features: ``FC_in(c tanh(f / c)) = (2c W) sigmoid(2 f / c) + (b - c W 1)``, the feature
+          scales inside ``2 / c`` (``c = 0``: ``FC_in(f)``), ``W``'s columns in the
+          order the state stores the differences;
+        * gain: ``K e = (2 g s sigmoid(2 FC(h) / g) - g s) e``, ``s = s_x / s_z``, ``2 / g`` in FC;
+        * output: ``H F^h x = x~ . r + m . r`` with ``r = (H F^h)^T``; with ``output_adapt = b``
+          the correction ``s_z sum_i x_i / s_x,i b tanh(p_i / b)`` is
+          ``sum_i x_i w2_i sigmoid(2 p_i / b) - x . w``, ``w = s_z b / s_x``, ``w2 = 2w``,
+          the last term folded into ``r``.
+
+        Equal to :meth:`forward` up to float32 rounding (tested to 1e-5)."""
+        dd = torch.float64
+        with torch.no_grad():
+            F = self.transition()
+            m = self._prior_mean().to(dd)
+            sz = self.z_scale.to(dd)
+            sx = self.x_scale.to(dd)
+            inv = torch.cat([1 / sz, 1 / sz, 1 / sx, 1 / sx])  # order of the features
+            W1, b1 = self.fc_in[0].weight.to(dd), self.fc_in[0].bias.to(dd)
+            c = self.feature_clip
+            if c > 0:
+                feat_scale, W1f, b1f = 2 * inv / c, 2 * c * W1, b1 - c * W1.sum(1)
+            else:
+                feat_scale, W1f, b1f = inv, W1, b1
+            d = self.dim_x  # the state stores [upd, evo], the features are [evo, upd]: reorder W's columns
+            W1f = W1f[:, torch.cat([torch.arange(2), torch.arange(2 + d, 2 + 2 * d), torch.arange(2, 2 + d)])]
+            g = self.gain_bound
+            W3, b3 = self.fc_out[2].weight.to(dd), self.fc_out[2].bias.to(dd)
+            gs = g * sx / sz
+            a = {"FT": F.T, "prior_bias": m @ F.T - m, "feat_scale": feat_scale, "W1T": W1f.T, "b1": b1f,
+                 "W2T": self.fc_out[0].weight.to(dd).T, "b2": self.fc_out[0].bias.to(dd),
+                 "W3T": (2 / g) * W3.T, "b3": (2 / g) * b3, "gain2": 2 * gs, "gain1": gs}
+            if self.horizon:
+                r = torch.linalg.matrix_power(F, self.horizon)[0]
+                if self.output_adapt:
+                    bo = self.output_adapt
+                    w = sz * bo / sx
+                    a.update(WpT=(2 / bo) * self.fc_pred.weight.to(dd).T, bp=(2 / bo) * self.fc_pred.bias.to(dd),
+                             w2=2 * w, m_w2=2 * w * m)
+                    r = r - w
+                a.update(out_col=r[:, None], out_bias=(m @ r).reshape(1))
+            return {k: v.to(torch.float32).contiguous() for k, v in a.items()}
+
+    def inference_step(self, z: np.ndarray, state: np.ndarray, arrays: dict) -> tuple[np.ndarray, np.ndarray]:
+        """One step of :meth:`forward` on numpy float32 ``z (n, 1)``, ``state (n, state_dim)`` with
+        :meth:`inference_arrays`' ``arrays`` (what ``predict`` runs; with ``output_adapt``, 46 torch operations where a
+        :meth:`step` has 69, the tanh gone from all but the GRU): ``(y (n, out_dim), new state)``."""
+        A = arrays
+        d = self.dim_x
+        with torch.no_grad():
+            z = torch.from_numpy(z)
+            state = torch.from_numpy(state)
+            k = state[:, :1]
+            x = state[:, 1:1 + d]
+            first = k == 0
+            x_prior = torch.addmm(A["prior_bias"], x, A["FT"])
+            innov = z - x_prior[:, :1]
+            obs_diff = (z - state[:, 1 + 3 * d:2 + 3 * d]).masked_fill_(first, 0.0)
+            feat = torch.cat([obs_diff, innov, state[:, 1 + d:1 + 3 * d]], dim=1)
+            feat.mul_(A["feat_scale"])
+            if self.feature_clip > 0:
+                feat.sigmoid_()
+            h = self.gru(torch.addmm(A["b1"], feat, A["W1T"]).relu_(), state[:, 2 + 3 * d:])
+            o = torch.addmm(A["b2"], h, A["W2T"]).relu_()
+            upd = torch.addmm(A["b3"], o, A["W3T"]).sigmoid_().mul_(A["gain2"]).sub_(A["gain1"]).mul_(innov)
+            x_new = x_prior.add_(upd)
+            evo = (x_new - x).masked_fill_(first, 0.0)
+            if "out_col" not in A:
+                y = x_new[:, :self.out_dim]
+            else:
+                y = torch.addmm(A["out_bias"], x_new, A["out_col"])
+                if self.output_adapt:
+                    p = torch.addmm(A["bp"], h, A["WpT"]).sigmoid_()
+                    y += torch.addcmul(A["m_w2"], x_new, A["w2"]).mul_(p).sum(1, keepdim=True)
+            new_state = torch.cat([k + 1, x_new, upd, evo, z, h], dim=1)
+            return y.numpy(), new_state.numpy()
+
 
 class LinearFilter(_ShipWaves):
     """A learned time-varying linear filter: :class:`KalmanNet`'s predict step with one learned
@@ -336,7 +422,7 @@ class LinearFilter(_ShipWaves):
     by ``g = gain_bound``. The output is ``[q, q'](k|k)`` or ``H F(w)^h x(k|k)`` (Predict ids).
     The estimate is linear in the measurements, so the filter cannot adapt to an episode's sea as
     the GRU gain of :class:`KalmanNet` does; where a fixed linear filter is already near the bound
-    (irregular seas) it gets there at the cost of a Kalman step. :meth:`step_numpy` is the same
+    (irregular seas) it gets there at the cost of a Kalman step. :meth:`inference_step` is the same
     step in numpy (what ``predict`` runs: a few array operations, no torch dispatch).
 
     State: ``[k, x(k|k) - x(-1|-1)]`` (all zeros at the episode start).
@@ -376,7 +462,7 @@ class LinearFilter(_ShipWaves):
             outs.append(x[:, :self.out_dim] if Fh is None else x @ Fh[:1].T)
         return torch.stack(outs, dim=1), torch.cat([state[:, :1] + T, x - m0], dim=-1)
 
-    def numpy_arrays(self) -> dict:
+    def inference_arrays(self) -> dict:
         """The trained filter as float32 numpy arrays: ``FT = F^T``, ``K``, ``m0``, ``out`` (the
         column ``(H F^h)^T`` on Predict ids, else None)."""
         with torch.no_grad():
@@ -385,9 +471,9 @@ class LinearFilter(_ShipWaves):
                     "m0": self._prior_mean().numpy().copy(),
                     "out": None if Fh is None else np.ascontiguousarray(Fh[:1].T.numpy())}
 
-    def step_numpy(self, z: np.ndarray, state: np.ndarray, arrays: dict) -> tuple[np.ndarray, np.ndarray]:
+    def inference_step(self, z: np.ndarray, state: np.ndarray, arrays: dict) -> tuple[np.ndarray, np.ndarray]:
         """One step of :meth:`forward` on numpy float32 ``z (n, 1)``, ``state (n, state_dim)``
-        with :meth:`numpy_arrays`' ``arrays``: ``(y (n, out_dim), new state)``."""
+        with :meth:`inference_arrays`' ``arrays``: ``(y (n, out_dim), new state)``."""
         k = state[:, 0]
         x_prior = (state[:, 1:] + arrays["m0"]) @ arrays["FT"]
         innov = z - x_prior[:, :1]

@@ -44,6 +44,7 @@ def _net(arch: str, env_id: str, options: dict | None = None):
 CASES = [("gru", "ShipEstimate-v0", None), ("paper-rmlp", "ShipEstimate-v0", None), ("paper-tdl", "ShipPredict-v0", None),
          ("kalmannet", "ShipEstimate-v0", None), ("kalmannet", "ShipPredict-v0", None),
          ("kalmannet", "ShipPredictRandomSea-v0", {"output_adapt": 0.5}), ("gru", "ShipPredictRandomSea-v0", None),
+         ("kalmannet", "ShipEstimateRandomSea-v0", {"feature_clip": 0.0}),
          ("linear-filter", "ShipEstimateIrregular-v0", None), ("linear-filter", "ShipPredictIrregular-v0", None)]
 
 
@@ -91,8 +92,9 @@ def test_batched_predict_matches_one_env_at_a_time(arch, env_id, options):
 
 @pytest.mark.parametrize("arch, env_id, options", CASES)
 def test_predict_steps_equal_the_network_on_the_whole_sequence(arch, env_id, options):
-    """``predict`` step by step (the numpy step of the linear filter, torch for the others) gives
-    what the network's ``forward`` gives on the whole episode at once (what training runs)."""
+    """``predict`` step by step (the folded inference steps of the linear filter and KalmanNet,
+    ``step`` for the others) gives what the network's ``forward`` gives on the whole episode at
+    once (what training runs)."""
     net, _ = _net(arch, env_id, options)
     est = LearnedEstimator(net, env_id)
     z = _observations(3, 30, 2, env_id)
