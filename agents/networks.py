@@ -375,8 +375,9 @@ class KalmanNet(_ShipWaves):
 
     def inference_step(self, z: np.ndarray, state: np.ndarray, arrays: dict) -> tuple[np.ndarray, np.ndarray]:
         """One step of :meth:`forward` on numpy float32 ``z (n, 1)``, ``state (n, state_dim)`` with
-        :meth:`inference_arrays`' ``arrays`` (what ``predict`` runs; with ``output_adapt``, 46 torch operations where a
-        :meth:`step` has 69, the tanh gone from all but the GRU): ``(y (n, out_dim), new state)``."""
+        :meth:`inference_arrays`' ``arrays``: ``(y (n, out_dim), new state)``. What ``predict``
+        runs: with ``output_adapt``, 46 torch operations where a :meth:`step` has 69, and no tanh
+        outside the GRU."""
         A = arrays
         d = self.dim_x
         with torch.no_grad():
