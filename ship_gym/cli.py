@@ -147,11 +147,11 @@ class _FigureProcess:
         if not self.enabled or env_id not in SEED_FIGURE_IDS:
             return
         if self.pool is None:
-            import multiprocessing
             from concurrent.futures import ProcessPoolExecutor
 
-            # spawn: a fresh interpreter (forking a process that holds torch's threads is unsafe)
-            self.pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+            from ship_gym.arena.workers import worker_context
+
+            self.pool = ProcessPoolExecutor(1, mp_context=worker_context())
         self.futures.append(self.pool.submit(seed_figures, rows, out_dir, episodes, seed, False, [env_id], results))
 
     def chart(self, rows, path) -> None:

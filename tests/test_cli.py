@@ -58,7 +58,7 @@ def test_leaderboard_bad_input_is_one_line_and_overwrites_nothing(capsys, earlie
 
 
 def test_leaderboard_in_worker_processes_writes_the_one_process_tables(capsys, tmp_path):
-    """--jobs 2 (runs in two spawned workers, a sealed user entrant among them) gives the rows of
+    """--jobs 2 (runs in two forked workers, a sealed user entrant among them) gives the rows of
     --jobs 1 (every run in this process), bit for bit but for the timing columns."""
     import agents
 
@@ -129,7 +129,7 @@ def test_help_imports_no_heavy_module():
 
 def test_the_leaderboard_plan_imports_no_torch():
     """The leaderboard's own process reads the shipped checkpoints' configs, not their networks:
-    with workers (``--jobs``), only the workers that run a network import torch."""
+    with workers (``--jobs``), torch is imported where the networks run (the workers' fork server)."""
     code = ("from ship_gym.arena.entrants import default_entrants\n"
             "from ship_gym.arena.leaderboard import default_ids, plan\n"
             "runs = plan(list(default_ids(recorded=False)), default_entrants())\n"

@@ -1,7 +1,7 @@
 """The leaderboard's runs in worker processes of this machine: ``ship-gym leaderboard --jobs N``.
 
-Every (id, entrant) run of the plan is submitted at once to a pool of ``N`` spawned processes (a
-fresh interpreter each: forking a process that holds torch's threads is unsafe), each run one call
+Every (id, entrant) run of the plan is submitted at once to a pool of ``N`` processes forked from
+a fork server (:func:`worker_context`; spawned where the platform has none), each run one call
 of :func:`~ship_gym.arena.evaluation.evaluate` in a worker, exactly the task that
 :mod:`ship_gym.arena.ray_backend` ships to a Ray worker. The leaderboard makes its rows from the
 results in the plan's order, as it does from its own runs: the same rows, bit for bit, but for the
@@ -31,6 +31,28 @@ def usable_cpus() -> int:
     return max(1, os.cpu_count() or 1)
 
 
+WORKER_MODULES = ("ship_gym.arena.ray_backend",)
+"""What every worker imports, loaded once in the fork server."""
+
+AGENT_MODULES = ("agents.networks", "agents.rl", "stable_baselines3", "sb3_contrib")
+"""What a worker imports to load a shipped agent (torch, SB3), loaded in the fork server when the
+plan has one: two spawned workers importing torch took 4.3-5.1 s to run their first network,
+workers forked from a server that had imported it once 2.7 s (measured beside two trainings)."""
+
+
+def worker_context(preload=()):
+    """The multiprocessing context of the arena's worker processes: a fork server, where the
+    platform has one, that imports ``preload`` (with :data:`WORKER_MODULES`) once and forks every
+    worker from that state. The server starts as a fresh interpreter, so nothing forked holds a
+    thread (forking a process that runs torch's threads is unsafe); elsewhere a spawned interpreter
+    per worker. The server is started once per process: ``preload`` counts at its first use."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(list(WORKER_MODULES) + list(preload))  # a module not installed is skipped
+    return ctx
+
+
 class ProcessRuns:
     """The runs of a leaderboard's plan in ``workers`` processes, all submitted when it is made;
     :meth:`evaluate` (called in the plan's order, as the one-process loop calls
@@ -38,7 +60,8 @@ class ProcessRuns:
     what has not started and waits for the workers to end."""
 
     def __init__(self, jobs, episodes: int, seed: int, keep_trace: bool, workers: int):
-        self.pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+        agents = any(entrant.kind == "agent" for _, entrant in jobs)
+        self.pool = ProcessPoolExecutor(workers, mp_context=worker_context(AGENT_MODULES if agents else ()))
         self.pending: dict = {}
         try:
             where = (os.getcwd(), list(sys.path))
@@ -60,4 +83,4 @@ class ProcessRuns:
         self.pool.shutdown(wait=True, cancel_futures=True)
 
 
-__all__ = ["ProcessRuns", "usable_cpus"]
+__all__ = ["ProcessRuns", "usable_cpus", "worker_context"]
