@@ -133,39 +133,39 @@ def cmd_leaderboard(args) -> int:
 
 class _FigureProcess:
     """The seed's Figs. 1-8 drawn in a second process while the leaderboard's other ids run (their
-    ids come first): a second core draws instead of waiting. Disabled, it draws nothing."""
+    ids come first), then the chart: a second core draws instead of waiting. The process starts
+    with the command and loads matplotlib at once. Disabled, it draws nothing."""
 
     def __init__(self, enabled: bool):
-        self.enabled, self.pool, self.futures, self.paths = enabled, None, [], {}
+        self.enabled, self.pool, self.futures = enabled, None, []
 
     def __enter__(self):
+        if self.enabled:  # started now, it loads matplotlib while the runs' workers start
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            # spawned, not from the workers' fork server: that one is started by the runs, with
+            # what they need to import
+            self.pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+            self.futures.append(self.pool.submit(_import_figures))
         return self
 
     def submit(self, env_id, rows, out_dir, episodes, seed, results) -> None:
         from ship_gym.arena.figures import SEED_FIGURE_IDS, seed_figures
 
-        if not self.enabled or env_id not in SEED_FIGURE_IDS:
-            return
-        if self.pool is None:
-            from concurrent.futures import ProcessPoolExecutor
-
-            from ship_gym.arena.workers import worker_context
-
-            self.pool = ProcessPoolExecutor(1, mp_context=worker_context())
-        self.futures.append(self.pool.submit(seed_figures, rows, out_dir, episodes, seed, False, [env_id], results))
+        if self.enabled and env_id in SEED_FIGURE_IDS:
+            self.futures.append(self.pool.submit(seed_figures, rows, out_dir, episodes, seed, False, [env_id], results))
 
     def chart(self, rows, path) -> None:
-        """The leaderboard chart: in the figure process when there is one (matplotlib is loaded there)."""
+        """The leaderboard chart, drawn in the figure process (where matplotlib is loaded)."""
         from ship_gym.arena.figures import leaderboard_chart
 
-        if self.pool is None:
-            self.paths["chart"] = leaderboard_chart(rows, path)
-        else:
+        if self.enabled:
             self.futures.append(self.pool.submit(_named, "chart", leaderboard_chart, rows, path))
 
     def results(self) -> dict:
         """The figures' paths, once all are drawn (a figure that failed raises here)."""
-        paths = dict(self.paths)
+        paths = {}
         for future in self.futures:
             paths.update(future.result())
         return paths
@@ -174,6 +174,14 @@ class _FigureProcess:
         if self.pool is not None:
             self.pool.shutdown(wait=True, cancel_futures=exc[0] is not None)
         return False
+
+
+def _import_figures() -> dict:
+    """Load matplotlib and the figures' module; no figure (the figure process's first job)."""
+    from ship_gym.arena.figures import pyplot
+
+    pyplot()
+    return {}
 
 
 def _named(key, draw, *args) -> dict:

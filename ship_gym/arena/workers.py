@@ -31,8 +31,10 @@ def usable_cpus() -> int:
     return max(1, os.cpu_count() or 1)
 
 
-WORKER_MODULES = ("ship_gym.arena.ray_backend",)
-"""What every worker imports, loaded once in the fork server."""
+WORKER_MODULES = ("ship_gym.arena.ray_backend", "ship_gym.envs", "ship_gym.buoy.envs", "baselines", "baselines.buoy",
+                  "scipy.special")
+"""What the runs of the baselines import (the envs, the filters, scipy's ``logsumexp`` of ``bayes``),
+loaded once in the fork server."""
 
 AGENT_MODULES = ("agents.networks", "agents.rl", "stable_baselines3", "sb3_contrib")
 """What a worker imports to load a shipped agent (torch, SB3), loaded in the fork server when the
