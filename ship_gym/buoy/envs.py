@@ -55,6 +55,7 @@ Version history
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -106,6 +107,17 @@ class BuoyEnvConfig:
         return 4 + 4 * self.n_components
 
 
+@functools.lru_cache(maxsize=32)
+def inline_raos(body: Body, source: str = "closed-form") -> np.ndarray:
+    """The body's heading-0 RAOs on :data:`RAO_GRID` ``(n, 6)`` complex, computed once per body and
+    source and shared, read-only, by every env of that body (they were 70 ms of each env's
+    construction)."""
+    coeffs, bv, _ = motion_coefficients(body, RAO_GRID, source)
+    inline = solve_raos(body, coeffs, bv)
+    inline.flags.writeable = False
+    return inline
+
+
 def make_config(
     body="toroid-2m",
     dt: float = 0.5,
@@ -154,8 +166,7 @@ def make_config(
         raise ValueError(f"horizon {horizon!r} s is not a positive whole number of steps of dt = {dt} s")
     jonswap(np.array([1.0]), 1.0, 10.0, gamma)  # validates gamma
     imu = IMUModel(accel_noise, accel_bias, gyro_noise, gyro_bias)
-    coeffs, bv, _ = motion_coefficients(body, RAO_GRID, source)
-    inline = solve_raos(body, coeffs, bv)
+    inline = inline_raos(body, source)
     return BuoyEnvConfig(
         body=body,
         dt=float(dt),
