@@ -31,7 +31,10 @@ class LearnedEstimator:
         self.config = dict(config or {})
         self.action_dim = int(net.out_dim)
         self.state_dim = int(net.state_dim)
-        self._arrays = None  # the constants of a network's inference step, read once from the trained network
+        # the constants of a network's inference step, read from the trained network again only
+        # when one of its tensors changed in place (an optimizer step, load_state_dict)
+        self._arrays, self._arrays_key = None, None
+        self._tensors = [*net.parameters(), *net.buffers()]
 
     def __repr__(self) -> str:
         return f"LearnedEstimator({self.name!r}, arch={self.net.arch!r}, env_id={self.env_id!r})"
@@ -56,8 +59,9 @@ class LearnedEstimator:
                 state = state.copy()
                 state[start] = 0.0
         if hasattr(self.net, "inference_step"):  # the step with the trained constants folded in
-            if self._arrays is None:
-                self._arrays = self.net.inference_arrays()
+            key = tuple(t._version for t in self._tensors)
+            if key != self._arrays_key:
+                self._arrays, self._arrays_key = self.net.inference_arrays(), key
             action, new_state = self.net.inference_step(obs, state, self._arrays)
         else:
             with torch.no_grad():

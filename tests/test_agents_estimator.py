@@ -109,6 +109,23 @@ def test_predict_steps_equal_the_network_on_the_whole_sequence(arch, env_id, opt
 
 
 @pytest.mark.parametrize("arch", ["kalmannet", "linear-filter"])
+def test_predict_follows_a_network_trained_after_it(arch):
+    """The folded constants of ``predict`` are read again when the network's weights change."""
+    net, _ = _net(arch, "ShipPredictIrregular-v0")
+    est = LearnedEstimator(net, "ShipPredictIrregular-v0")
+    z = np.ones((2, 1), dtype=np.float32)
+    before, _ = est.predict(z)
+    with torch.no_grad():
+        for p in net.parameters():
+            p.mul_(0.5)
+    after, _ = est.predict(z)
+    with torch.no_grad():
+        y, _ = net.step(torch.from_numpy(z), net.initial_state(2))
+    assert not np.allclose(after, before)
+    np.testing.assert_allclose(after, y.numpy(), rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("arch", ["kalmannet", "linear-filter"])
 def test_predict_never_changes_the_callers_state(arch):
     net, _ = _net(arch, "ShipEstimateIrregular-v0")
     est = LearnedEstimator(net, "ShipEstimateIrregular-v0")
