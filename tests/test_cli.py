@@ -75,6 +75,49 @@ def test_leaderboard_in_worker_processes_writes_the_one_process_tables(capsys, t
     assert any(r["entrant"] == "mine" and r["kind"] == "user" for r in tables[0])
 
 
+def test_the_first_worker_takes_the_agents_runs_first(monkeypatch):
+    """The local workers' schedule: worker 0 runs the agents' runs first, the others the baselines'
+    (each in the plan's order), and a worker whose kind is done takes the other; every run once."""
+    from concurrent.futures import Future
+
+    import ship_gym.arena.workers as workers
+    from ship_gym.arena.entrants import default_entrants
+    from ship_gym.arena.leaderboard import plan
+
+    log, pools = [], []
+
+    class InstantPool:  # runs nothing: records which worker got which run, answers at once
+        def __init__(self, n, mp_context=None):
+            self.worker = len(pools)
+            pools.append(self)
+
+        def submit(self, fn, entrant, env_id, *rest):
+            log.append((self.worker, entrant.kind, env_id, entrant.name))
+            done = Future()
+            done.set_result((env_id, entrant.name))
+            return done
+
+        def shutdown(self, **kw):
+            pass
+
+    monkeypatch.setattr(workers, "ProcessPoolExecutor", InstantPool)
+    runs = plan(["ShipEstimate-v0", "ShipPredict-v0"], default_entrants())
+    runner = workers.ProcessRuns(runs, episodes=1, seed=0, keep_trace=False, workers=2)
+    answers = [runner.evaluate(e, env_id, 1, 0) for env_id, e in runs]
+    runner.close()
+    assert answers == [(env_id, e.name) for env_id, e in runs]
+    assert sorted((env_id, name) for _, _, env_id, name in log) == sorted((env_id, e.name) for env_id, e in runs)
+    for worker, first in ((0, "agent"), (1, "baseline")):
+        kinds = [kind for w, kind, _, _ in log if w == worker]
+        assert kinds[0] == first and kinds == sorted(kinds, key=lambda k: k != first), kinds
+    order = {(env_id, e.name): i for i, (env_id, e) in enumerate(runs)}
+    for worker in (0, 1):  # each worker's runs of either kind in the plan's order
+        for kind in ("agent", "baseline"):
+            mine = [order[(env_id, name)] for w, k, env_id, name in log if w == worker and k == kind]
+            assert mine == sorted(mine)
+    assert [kind for w, kind, _, _ in log if w == 0].count("agent") == sum(e.kind == "agent" for _, e in runs)
+
+
 def test_leaderboard_out_is_checked_before_the_run(capsys, tmp_path):
     a_file = tmp_path / "a_file"
     a_file.write_text("x")
