@@ -324,7 +324,7 @@ class KalmanNet(_ShipWaves):
 
     def inference_arrays(self) -> dict:
         """The trained network with its constants folded for :meth:`inference_step` (float32
-        tensors, computed in float64 and read once: ``predict`` never trains).
+        tensors, computed in float64; ``predict`` reads them again only when a weight changes).
 
         Every ``tanh`` outside the GRU is written ``b tanh(u / b) = 2b sigmoid(2u / b) - b`` (torch's
         float32 sigmoid costs a third of its tanh here) and the affine parts are folded into the
@@ -398,7 +398,7 @@ class KalmanNet(_ShipWaves):
             upd = torch.addmm(A["b3"], o, A["W3T"]).sigmoid_().mul_(A["gain2"]).sub_(A["gain1"]).mul_(innov)
             x_new = x_prior.add_(upd)
             evo = (x_new - x).masked_fill_(first, 0.0)
-            if "out_col" not in A:
+            if not self.horizon:
                 y = x_new[:, :self.out_dim]
             else:
                 y = torch.addmm(A["out_bias"], x_new, A["out_col"])
