@@ -56,7 +56,7 @@ class LearnedEstimator:
             if start.shape != (n,):
                 raise ValueError(f"episode_start must have {n} entries, got shape {np.shape(episode_start)}")
             if start.any():
-                state = state.copy()
+                state = state.copy(order="K")  # keeps a network's own layout (see inference_step)
                 state[start] = 0.0
         if hasattr(self.net, "inference_step"):  # the step with the trained constants folded in
             key = tuple(t._version for t in self._tensors)

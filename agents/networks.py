@@ -326,22 +326,33 @@ class KalmanNet(_ShipWaves):
         """The trained network with its constants folded for :meth:`inference_step` (float32
         tensors, computed in float64; ``predict`` reads them again only when a weight changes).
 
-        Every ``tanh`` outside the GRU is written ``b tanh(u / b) = 2b sigmoid(2u / b) - b`` (torch's
-        float32 sigmoid costs a third of its tanh here) and the affine parts are folded into the
-        layers next to them, with ``x~ = x - x(-1|-1)`` the state the recurrent state stores:
+        The step runs feature-major: every quantity is ``(features, n_envs)``, so that the state's
+        blocks are contiguous rows, a layer is ``W u + b`` with ``W (out, in)`` and ``b (out, 1)``.
+        Every ``tanh`` is written ``b tanh(u / b) = 2b sigmoid(2u / b) - b`` (torch's float32
+        sigmoid costs a third of its tanh here) and the affine parts are folded into the layers
+        next to them, with ``x~ = x - x(-1|-1)`` the state the recurrent state stores:
 
-        * prediction: ``x~(k|k-1) = x~ F^T + (m F^T - m)``, ``m = x(-1|-1)``;
+        * prediction: ``x~(k|k-1) = F x~ + (F m - m)``, ``m = x(-1|-1)``;
         * features: ``FC_in(c tanh(f / c)) = (2c W) sigmoid(2 f / c) + (b - c W 1)``, the feature
           scales inside ``2 / c`` (``c = 0``: ``FC_in(f)``), ``W``'s columns in the
           order the state stores the differences;
+        * GRU (torch's ``GRUCell``: ``r, z = sigmoid(W_r,z u + U_r,z h + b_r,z)``,
+          ``n = tanh(W_n u + b_in + r (U_n h + b_hn))``, ``h' = n + z (h - n)``): one
+          ``(4H, .)`` product of the input and one of ``h``, rows ``[r, z, 2 W_n u, 2 U_n h]``,
+          so that ``n = 2 sigmoid(2 W_n u + r 2 U_n h) - 1``;
         * gain: ``K e = (2 g s sigmoid(2 FC(h) / g) - g s) e``, ``s = s_x / s_z``, ``2 / g`` in FC;
-        * output: ``H F^h x = x~ . r + m . r`` with ``r = (H F^h)^T``; with ``output_adapt = b``
+        * output: ``H F^h x = r . x~ + r . m`` with ``r = H F^h``; with ``output_adapt = b``
           the correction ``s_z sum_i x_i / s_x,i b tanh(p_i / b)`` is
-          ``sum_i x_i w2_i sigmoid(2 p_i / b) - x . w``, ``w = s_z b / s_x``, ``w2 = 2w``,
+          ``sum_i x_i w2_i sigmoid(2 p_i / b) - w . x``, ``w = s_z b / s_x``, ``w2 = 2w``,
           the last term folded into ``r``.
 
         Equal to :meth:`forward` up to float32 rounding (tested to 1e-5)."""
         dd = torch.float64
+        H, d = self.hidden, self.dim_x
+
+        def col(v):  # a bias, broadcast over the envs
+            return v.reshape(-1, 1)
+
         with torch.no_grad():
             F = self.transition()
             m = self._prior_mean().to(dd)
@@ -354,59 +365,69 @@ class KalmanNet(_ShipWaves):
                 feat_scale, W1f, b1f = 2 * inv / c, 2 * c * W1, b1 - c * W1.sum(1)
             else:
                 feat_scale, W1f, b1f = inv, W1, b1
-            d = self.dim_x  # the state stores [upd, evo], the features are [evo, upd]: reorder W's columns
+            # the state stores [upd, evo], the features are [evo, upd]: reorder W's columns
             W1f = W1f[:, torch.cat([torch.arange(2), torch.arange(2 + d, 2 + 2 * d), torch.arange(2, 2 + d)])]
+            Wi, Wh = self.gru.weight_ih.to(dd), self.gru.weight_hh.to(dd)
+            bi, bh = self.gru.bias_ih.to(dd), self.gru.bias_hh.to(dd)
+            Wgu = torch.cat([Wi[:2 * H], 2 * Wi[2 * H:], torch.zeros(H, Wi.shape[1], dtype=dd)])
+            Wgh = torch.cat([Wh[:2 * H], torch.zeros(H, H, dtype=dd), 2 * Wh[2 * H:]])
+            bg = torch.cat([bi[:2 * H] + bh[:2 * H], 2 * bi[2 * H:], 2 * bh[2 * H:]])
             g = self.gain_bound
-            W3, b3 = self.fc_out[2].weight.to(dd), self.fc_out[2].bias.to(dd)
             gs = g * sx / sz
-            a = {"FT": F.T, "prior_bias": m @ F.T - m, "feat_scale": feat_scale, "W1T": W1f.T, "b1": b1f,
-                 "W2T": self.fc_out[0].weight.to(dd).T, "b2": self.fc_out[0].bias.to(dd),
-                 "W3T": (2 / g) * W3.T, "b3": (2 / g) * b3, "gain2": 2 * gs, "gain1": gs}
+            a = {"F": F, "prior_bias": col(F @ m - m), "feat_scale": col(feat_scale), "W1": W1f, "b1": col(b1f),
+                 "Wgu": Wgu, "Wgh": Wgh, "bg": col(bg), "minus_one": torch.tensor(-1.0, dtype=dd),
+                 "W2": self.fc_out[0].weight.to(dd), "b2": col(self.fc_out[0].bias.to(dd)),
+                 "W3": (2 / g) * self.fc_out[2].weight.to(dd), "b3": col((2 / g) * self.fc_out[2].bias.to(dd)),
+                 "gain2": col(2 * gs), "minus_gain1": col(-gs)}
             if self.horizon:
                 r = torch.linalg.matrix_power(F, self.horizon)[0]
                 if self.output_adapt:
                     bo = self.output_adapt
                     w = sz * bo / sx
-                    a.update(WpT=(2 / bo) * self.fc_pred.weight.to(dd).T, bp=(2 / bo) * self.fc_pred.bias.to(dd),
-                             w2=2 * w, m_w2=2 * w * m)
+                    a.update(Wp=(2 / bo) * self.fc_pred.weight.to(dd), bp=col((2 / bo) * self.fc_pred.bias.to(dd)),
+                             w2=col(2 * w), m_w2=col(2 * w * m))
                     r = r - w
-                a.update(out_col=r[:, None], out_bias=(m @ r).reshape(1))
+                a.update(out_row=r[None, :], out_bias=(m @ r).reshape(1, 1))
             return {k: v.to(torch.float32).contiguous() for k, v in a.items()}
 
     def inference_step(self, z: np.ndarray, state: np.ndarray, arrays: dict) -> tuple[np.ndarray, np.ndarray]:
         """One step of :meth:`forward` on numpy float32 ``z (n, 1)``, ``state (n, state_dim)`` with
-        :meth:`inference_arrays`' ``arrays``: ``(y (n, out_dim), new state)``. What ``predict``
-        runs: with ``output_adapt``, 46 torch operations where a :meth:`step` has 69, and no tanh
-        outside the GRU."""
+        :meth:`inference_arrays`' ``arrays``: ``(y (n, out_dim), new state)``, what ``predict``
+        runs. It computes feature-major and returns the state as the transpose of a contiguous
+        ``(state_dim, n)`` array (Fortran order), which it reads again without a copy; a state in
+        any other layout is copied once."""
         A = arrays
-        d = self.dim_x
+        d, H = self.dim_x, self.hidden
         with torch.no_grad():
-            z = torch.from_numpy(z)
-            state = torch.from_numpy(state)
-            k = state[:, :1]
-            x = state[:, 1:1 + d]
+            z = torch.from_numpy(np.ascontiguousarray(z.T))  # (1, n)
+            s = torch.from_numpy(np.ascontiguousarray(state.T))  # (state_dim, n)
+            k, x, h = s[:1], s[1:1 + d], s[2 + 3 * d:]
             first = k == 0
-            x_prior = torch.addmm(A["prior_bias"], x, A["FT"])
-            innov = z - x_prior[:, :1]
-            obs_diff = (z - state[:, 1 + 3 * d:2 + 3 * d]).masked_fill_(first, 0.0)
-            feat = torch.cat([obs_diff, innov, state[:, 1 + d:1 + 3 * d]], dim=1)
-            feat.mul_(A["feat_scale"])
+            x_new = torch.addmm(A["prior_bias"], A["F"], x)  # x~(k|k-1) until the update below
+            innov = z - x_new[:1]
+            obs_diff = (z - s[1 + 3 * d:2 + 3 * d]).masked_fill_(first, 0.0)
+            feat = torch.cat([obs_diff, innov, s[1 + d:1 + 3 * d]]).mul_(A["feat_scale"])
             if self.feature_clip > 0:
                 feat.sigmoid_()
-            h = self.gru(torch.addmm(A["b1"], feat, A["W1T"]).relu_(), state[:, 2 + 3 * d:])
-            o = torch.addmm(A["b2"], h, A["W2T"]).relu_()
-            upd = torch.addmm(A["b3"], o, A["W3T"]).sigmoid_().mul_(A["gain2"]).sub_(A["gain1"]).mul_(innov)
-            x_new = x_prior.add_(upd)
+            u = torch.addmm(A["b1"], A["W1"], feat).relu_()
+            gates = torch.addmm(A["bg"], A["Wgu"], u).addmm_(A["Wgh"], h)
+            rz = gates[:2 * H].sigmoid_()
+            cand = torch.add(A["minus_one"], torch.addcmul(gates[2 * H:3 * H], rz[:H], gates[3 * H:]).sigmoid_(),
+                             alpha=2)
+            h_new = torch.addcmul(cand, rz[H:], h - cand)
+            o = torch.addmm(A["b2"], A["W2"], h_new).relu_()
+            upd = torch.addcmul(A["minus_gain1"], torch.addmm(A["b3"], A["W3"], o).sigmoid_(), A["gain2"]).mul_(innov)
+            x_new.add_(upd)
             evo = (x_new - x).masked_fill_(first, 0.0)
             if not self.horizon:
-                y = x_new[:, :self.out_dim]
+                y = x_new[:self.out_dim]
             else:
-                y = torch.addmm(A["out_bias"], x_new, A["out_col"])
+                y = torch.addmm(A["out_bias"], A["out_row"], x_new)
                 if self.output_adapt:
-                    p = torch.addmm(A["bp"], h, A["WpT"]).sigmoid_()
-                    y += torch.addcmul(A["m_w2"], x_new, A["w2"]).mul_(p).sum(1, keepdim=True)
-            new_state = torch.cat([k + 1, x_new, upd, evo, z, h], dim=1)
-            return y.numpy(), new_state.numpy()
+                    p = torch.addmm(A["bp"], A["Wp"], h_new).sigmoid_()
+                    y += torch.addcmul(A["m_w2"], x_new, A["w2"]).mul_(p).sum(0, keepdim=True)
+            new_state = torch.cat([k + 1, x_new, upd, evo, z, h_new])
+            return np.ascontiguousarray(y.numpy().T), new_state.numpy().T
 
 
 class LinearFilter(_ShipWaves):
