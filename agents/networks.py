@@ -338,8 +338,8 @@ class KalmanNet(_ShipWaves):
           order the state stores the differences;
         * GRU (torch's ``GRUCell``: ``r, z = sigmoid(W_r,z u + U_r,z h + b_r,z)``,
           ``n = tanh(W_n u + b_in + r (U_n h + b_hn))``, ``h' = n + z (h - n)``): one
-          ``(4H, .)`` product of the input and one of ``h``, rows ``[r, z, 2 W_n u, 2 U_n h]``,
-          so that ``n = 2 sigmoid(2 W_n u + r 2 U_n h) - 1``;
+          ``(3H, .)`` product of the input, rows ``[r, z, 2 W_n u]``, and one of ``h``, rows
+          ``[r, z, 2 U_n h]``, so that ``n = 2 sigmoid(2 W_n u + r 2 U_n h) - 1``;
         * gain: ``K e = (2 g s sigmoid(2 FC(h) / g) - g s) e``, ``s = s_x / s_z``, ``2 / g`` in FC;
         * output: ``H F^h x = r . x~ + r . m`` with ``r = H F^h``; with ``output_adapt = b``
           the correction ``s_z sum_i x_i / s_x,i b tanh(p_i / b)`` is
@@ -369,13 +369,13 @@ class KalmanNet(_ShipWaves):
             W1f = W1f[:, torch.cat([torch.arange(2), torch.arange(2 + d, 2 + 2 * d), torch.arange(2, 2 + d)])]
             Wi, Wh = self.gru.weight_ih.to(dd), self.gru.weight_hh.to(dd)
             bi, bh = self.gru.bias_ih.to(dd), self.gru.bias_hh.to(dd)
-            Wgu = torch.cat([Wi[:2 * H], 2 * Wi[2 * H:], torch.zeros(H, Wi.shape[1], dtype=dd)])
-            Wgh = torch.cat([Wh[:2 * H], torch.zeros(H, H, dtype=dd), 2 * Wh[2 * H:]])
-            bg = torch.cat([bi[:2 * H] + bh[:2 * H], 2 * bi[2 * H:], 2 * bh[2 * H:]])
+            Wgu, Wgh = torch.cat([Wi[:2 * H], 2 * Wi[2 * H:]]), torch.cat([Wh[:2 * H], 2 * Wh[2 * H:]])
+            bgu = torch.cat([bi[:2 * H] + bh[:2 * H], 2 * bi[2 * H:]])
+            bgh = torch.cat([torch.zeros(2 * H, dtype=dd), 2 * bh[2 * H:]])
             g = self.gain_bound
             gs = g * sx / sz
             a = {"F": F, "prior_bias": col(F @ m - m), "feat_scale": col(feat_scale), "W1": W1f, "b1": col(b1f),
-                 "Wgu": Wgu, "Wgh": Wgh, "bg": col(bg), "minus_one": torch.tensor(-1.0, dtype=dd),
+                 "Wgu": Wgu, "bgu": col(bgu), "Wgh": Wgh, "bgh": col(bgh), "minus_one": torch.tensor(-1.0, dtype=dd),
                  "W2": self.fc_out[0].weight.to(dd), "b2": col(self.fc_out[0].bias.to(dd)),
                  "W3": (2 / g) * self.fc_out[2].weight.to(dd), "b3": col((2 / g) * self.fc_out[2].bias.to(dd)),
                  "gain2": col(2 * gs), "minus_gain1": col(-gs)}
@@ -410,10 +410,9 @@ class KalmanNet(_ShipWaves):
             if self.feature_clip > 0:
                 feat.sigmoid_()
             u = torch.addmm(A["b1"], A["W1"], feat).relu_()
-            gates = torch.addmm(A["bg"], A["Wgu"], u).addmm_(A["Wgh"], h)
-            rz = gates[:2 * H].sigmoid_()
-            cand = torch.add(A["minus_one"], torch.addcmul(gates[2 * H:3 * H], rz[:H], gates[3 * H:]).sigmoid_(),
-                             alpha=2)
+            gu, gh = torch.addmm(A["bgu"], A["Wgu"], u), torch.addmm(A["bgh"], A["Wgh"], h)
+            rz = gu[:2 * H].add_(gh[:2 * H]).sigmoid_()
+            cand = torch.add(A["minus_one"], torch.addcmul(gu[2 * H:], rz[:H], gh[2 * H:]).sigmoid_(), alpha=2)
             h_new = torch.addcmul(cand, rz[H:], h - cand)
             o = torch.addmm(A["b2"], A["W2"], h_new).relu_()
             upd = torch.addcmul(A["minus_gain1"], torch.addmm(A["b3"], A["W3"], o).sigmoid_(), A["gain2"]).mul_(innov)
