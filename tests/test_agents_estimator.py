@@ -125,6 +125,26 @@ def test_predict_follows_a_network_trained_after_it(arch):
     np.testing.assert_allclose(after, y.numpy(), rtol=1e-5, atol=1e-6)
 
 
+@pytest.mark.parametrize("arch, env_id", [("kalmannet", "ShipPredictIrregular-v0"), ("kalmannet", "ShipEstimateRandomSea-v0"),
+                                           ("linear-filter", "ShipEstimateIrregular-v0")])
+def test_predict_gives_the_same_answer_for_a_state_in_any_memory_layout(arch, env_id):
+    """KalmanNet's step returns its state column-major (Fortran order); a caller's C-ordered copy
+    of it, or a state assembled row by row, is read the same."""
+    net, _ = _net(arch, env_id)
+    est = LearnedEstimator(net, env_id)
+    z = _observations(3, 5, 3, env_id)
+    state = None
+    for k in range(4):
+        _, state = est.predict(z[k], state)
+    a, s_a = est.predict(z[4], state)
+    b, s_b = est.predict(z[4], np.ascontiguousarray(state))
+    c, s_c = est.predict(z[4], np.asfortranarray(state))
+    for y, s in ((b, s_b), (c, s_c)):
+        np.testing.assert_array_equal(y, a)
+        np.testing.assert_array_equal(s, s_a)
+    assert a.shape == (3, net.out_dim)
+
+
 @pytest.mark.parametrize("arch", ["kalmannet", "linear-filter"])
 def test_predict_never_changes_the_callers_state(arch):
     net, _ = _net(arch, "ShipEstimateIrregular-v0")
