@@ -1,13 +1,14 @@
 """Environment throughput against CartPole-v1 in the same run: the environments section of ``ship-gym bench``.
 
-    python benchmarks/env_throughput.py [--steps 100000] [--num-envs 4096] [--vec-steps 500] [--repeats 3]
+    python benchmarks/env_throughput.py [--steps 40000] [--num-envs 4096] [--vec-steps 500] [--repeats 3]
 
 Single env: steps/s through ``gym.make`` (all default wrappers), zero actions, reset on
 truncation. Vector env: env-steps/s of the native vector env (``gym.make_vec``, the id's
 ``vector_entry_point``) at ``--num-envs`` sub-environments. Each figure is the best of
-``--repeats`` timings, the anchor interleaved with the ship ids so that a load on the machine hits
-both alike. Each line of the table: the figure, its anchor (CartPole-v1's one env, or its native
-vector env at the same size), the anchor's value, the ratio and the target with whether it is met:
+``--repeats`` timings, and so is its anchor, CartPole-v1 timed just before each of the id's timings
+so that a load on the machine hits both alike. Each line of the table: the figure, its anchor
+(CartPole-v1's one env, or its native vector env at the same size), the anchor's value, the ratio
+and the target with whether it is met:
 one env >= 1.0x CartPole-v1's one env; vector env >= 1.5x CartPole-v1's native vector env.
 """
 
@@ -21,7 +22,7 @@ from ship_gym.arena.bench import env_figures, format_table, measure
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=100_000, help="single-env steps per timing")
+    parser.add_argument("--steps", type=int, default=40_000, help="single-env steps per timing")
     parser.add_argument("--num-envs", type=int, default=4096)
     parser.add_argument("--vec-steps", type=int, default=500, help="vector steps per timing")
     parser.add_argument("--repeats", type=int, default=3)

@@ -106,12 +106,37 @@ def test_targets_and_anchors(filter_figures):
     # the targets hold at 4096 envs
     big = bench.FilterComparison("ShipEstimate-v0", "paper", 8, bench.VECTOR_ENVS, 128, 200, 5e7, 4e4, 1e-14).figure()
     assert big.target == (">=", 1000.0) and big.met and big.anchor_value == 4e4 and "128 envs" in big.anchor
-    envs = bench.env_figures({bench.ANCHOR_ID: (1e5, 2e7), "ShipEstimate-v0": (2e5, 2e7)})
+    envs = bench.env_figures({"ShipEstimate-v0": (2e5, 2e7, 1e5, 2e7)})
     assert [f.target for f in envs] == [(">=", 1.0), (">=", 1.5)] and [f.met for f in envs] == [True, False]
     assert Figure("s", "m", "s", 5.0, "budget", 10.0, ("<=", 1.0)).met
     assert not Figure("s", "m", "s", 11.0, "budget", 10.0, ("<=", 1.0)).met
     assert Figure("s", "m", "x/s", 3.0, "a", 2.0, (">=", 1.5)).met
     assert Figure("s", "m", "x/s", 3.0, "a", 2.0).met is None
+
+
+def test_each_id_is_divided_by_the_anchor_timed_beside_it(monkeypatch):
+    """CartPole runs just before each of an id's timings, and the id's line divides by the best of
+    those: a machine that is slow while one id runs is slow for its anchor too. Here every id runs
+    2x CartPole, and the machine runs at half speed while the second id is timed."""
+    calls = []
+
+    def timing(kind):
+        def rate(env_id, *args):
+            calls.append((kind, env_id))
+            speed = 1.0 if len(calls) <= 4 else 0.5  # each id's four timings: its own two, its anchor's two
+            return {"one": 10.0, "vec": 100.0}[kind] * (1.0 if env_id == bench.ANCHOR_ID else 2.0) * speed
+        return rate
+
+    monkeypatch.setattr(bench, "single_env_rate", timing("one"))
+    monkeypatch.setattr(bench, "vector_env_rate", timing("vec"))
+    ids = ["ShipEstimate-v0", "ShipPredict-v0"]
+    best = bench.measure(ids, 1, 1, 1, 1)
+    assert calls == [("one", bench.ANCHOR_ID), ("one", ids[0]), ("vec", bench.ANCHOR_ID), ("vec", ids[0]),
+                     ("one", bench.ANCHOR_ID), ("one", ids[1]), ("vec", bench.ANCHOR_ID), ("vec", ids[1])]
+    figures = bench.env_figures(best)
+    assert [f.ratio for f in figures] == [2.0] * 4
+    assert [f.anchor_value for f in figures] == [10.0, 100.0, 5.0, 50.0]
+    assert all("timed beside it" in f.anchor for f in figures)
 
 
 def test_leaderboard_command_is_a_user_run(tmp_path):

@@ -180,30 +180,31 @@ ANCHOR_ID = "CartPole-v1"
 
 
 def measure(ids, steps: int, num_envs: int, vec_steps: int, repeats: int) -> dict:
-    """``{id: (one-env steps/s, vector env-steps/s)}`` for CartPole-v1 and ``ids``, best of
-    ``repeats``; the anchor is interleaved with the ids so that a load on the machine hits both."""
+    """``{id: (one-env steps/s, vector env-steps/s, CartPole-v1's one-env steps/s, its vector
+    env-steps/s)}``, each the best of ``repeats``. The anchor is paired with every measurement: CartPole
+    runs just before each of the id's own timings, and each id is divided by the anchor timed beside
+    it. A load on a shared machine comes and goes within seconds; an anchor timed once per round of
+    all the ids, seconds away from most of them, moved the ratios of one run by up to 1.8x."""
     best = {}
     for _ in range(repeats):
-        for env_id in [ANCHOR_ID, *ids]:
-            s = single_env_rate(env_id, steps)
-            v = vector_env_rate(env_id, num_envs, vec_steps)
-            old = best.get(env_id, (0.0, 0.0))
-            best[env_id] = (max(old[0], s), max(old[1], v))
+        for env_id in ids:
+            rates = (single_env_rate(ANCHOR_ID, steps), single_env_rate(env_id, steps))
+            rates += (vector_env_rate(ANCHOR_ID, num_envs, vec_steps), vector_env_rate(env_id, num_envs, vec_steps))
+            anchor_one, one, anchor_vec, vec = rates
+            old = best.get(env_id, (0.0,) * 4)
+            best[env_id] = tuple(max(a, b) for a, b in zip(old, (one, vec, anchor_one, anchor_vec)))
     return best
 
 
 def env_figures(best: dict, num_envs: int = VECTOR_ENVS) -> list[Figure]:
-    """Two lines per id of :func:`measure`'s result: its one env and its native vector env (the
-    vector target holds at :data:`VECTOR_ENVS` sub-environments only)."""
-    one, vec = best[ANCHOR_ID]
+    """Two lines per id of :func:`measure`'s result: its one env and its native vector env, each
+    against its paired anchor (the vector target holds at :data:`VECTOR_ENVS` sub-environments only)."""
     figures = []
-    for env_id, (s, v) in best.items():
-        if env_id == ANCHOR_ID:
-            continue
+    for env_id, (s, v, one, vec) in best.items():
         figures.append(Figure("environments", f"{env_id}, one env via gym.make", "steps/s", s,
-                              f"{ANCHOR_ID}, one env via gym.make", one, (">=", 1.0)))
+                              f"{ANCHOR_ID}, one env via gym.make, timed beside it", one, (">=", 1.0)))
         figures.append(Figure("environments", f"{env_id}, native vector env @{num_envs}", "env-steps/s", v,
-                              f"{ANCHOR_ID}, native vector env @{num_envs}", vec,
+                              f"{ANCHOR_ID}, native vector env @{num_envs}, timed beside it", vec,
                               vector_target(env_id) if num_envs == VECTOR_ENVS else None))
     return figures
 
@@ -318,12 +319,6 @@ def filterpy_loop(model, zs: np.ndarray) -> tuple[float, np.ndarray]:
     return time.perf_counter() - t0, out
 
 
-def filterpy_best(model, zs, repeats: int = 3) -> tuple[float, np.ndarray]:
-    """Best of ``repeats`` filterpy loops (fresh filters each time) and the means of the first."""
-    runs = [filterpy_loop(model, zs) for _ in range(max(1, repeats))]
-    return min(t for t, _ in runs), runs[0][1]
-
-
 @dataclass
 class FilterComparison:
     """kalman-matched over all episodes against filterpy on the first ``n_filterpy`` of them."""
@@ -360,8 +355,18 @@ def compare_with_filterpy(ep: Episodes, n_filterpy: int, repeats: int = 5, filte
 
     est = make_baseline("kalman-matched", ep.task) if estimator is None else estimator
     n_filterpy = min(n_filterpy, ep.n)
-    seconds, ours = time_estimator(est, ep, repeats)
-    fp_seconds, ref = filterpy_best(ep.subset(n_filterpy), ep.zs[:, :n_filterpy], filterpy_repeats)
+    model, zs = ep.subset(n_filterpy), ep.zs[:, :n_filterpy]
+    # interleaved, the filterpy loops spread among the batched filter's runs: a load that comes and
+    # goes hits both (the batched runs are short, and all of them back to back could miss it or sit in it)
+    repeats, filterpy_repeats = max(1, repeats), max(1, filterpy_repeats)
+    seconds, fp_seconds, ref = np.inf, np.inf, None
+    for r in range(repeats):
+        seconds = min(seconds, time_estimator(est, ep, 1, keep_means=False)[0])
+        for _ in range((r + 1) * filterpy_repeats // repeats - r * filterpy_repeats // repeats):
+            t, means = filterpy_loop(model, zs)
+            fp_seconds, ref = min(fp_seconds, t), means if ref is None else ref
+    last, ours = time_estimator(est, ep, 1)
+    seconds = min(seconds, last)
     diff = float(np.max(np.abs(ours[:, :n_filterpy] - ref)))
     cmp = FilterComparison(ep.env_id, ep.task.sea_kind, ep.model.dim_x, ep.n, n_filterpy, ep.steps,
                            ep.n * ep.steps / seconds, n_filterpy * ep.steps / fp_seconds, diff)
@@ -533,7 +538,7 @@ def title(quick: bool) -> str:
 
 def run_all(quick: bool = False) -> str:
     """Every figure of the suite in one run, as one table."""
-    steps, vec_steps, repeats = (20_000, 100, 1) if quick else (100_000, 500, 3)
+    steps, vec_steps, repeats = (20_000, 100, 1) if quick else (40_000, 500, 3)
     ids = ["ShipEstimate-v0", "ShipPredict-v0"] if quick else list(ship_gym.ENV_IDS)
     figures = env_figures(measure(ids, steps, VECTOR_ENVS, vec_steps, repeats), VECTOR_ENVS)
     figures += filter_figures(quick=quick)
