@@ -183,8 +183,8 @@ def measure(ids, steps: int, num_envs: int, vec_steps: int, repeats: int) -> dic
     """``{id: (one-env steps/s, vector env-steps/s, CartPole-v1's one-env steps/s, its vector
     env-steps/s)}``, each the best of ``repeats``. The anchor is paired with every measurement: CartPole
     runs just before each of the id's own timings, and each id is divided by the anchor timed beside
-    it. A load on a shared machine comes and goes within seconds; an anchor timed once per round of
-    all the ids, seconds away from most of them, moved the ratios of one run by up to 1.8x."""
+    it: a load on a shared machine comes and goes within seconds, and an anchor timed once per round
+    of all the ids is seconds away from most of them."""
     best = {}
     for _ in range(repeats):
         for env_id in ids:
