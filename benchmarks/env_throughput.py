@@ -1,6 +1,6 @@
 """Environment throughput against CartPole-v1 in the same run: the environments section of ``ship-gym bench``.
 
-    python benchmarks/env_throughput.py [--steps 40000] [--num-envs 4096] [--vec-steps 500] [--repeats 3]
+    python benchmarks/env_throughput.py [--steps 20000] [--num-envs 4096] [--vec-steps 200] [--repeats 7]
 
 Single env: steps/s through ``gym.make`` (all default wrappers), zero actions, reset on
 truncation. Vector env: env-steps/s of the native vector env (``gym.make_vec``, the id's
@@ -22,10 +22,10 @@ from ship_gym.arena.bench import env_figures, format_table, measure
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=40_000, help="single-env steps per timing")
+    parser.add_argument("--steps", type=int, default=20_000, help="single-env steps per timing")
     parser.add_argument("--num-envs", type=int, default=4096)
-    parser.add_argument("--vec-steps", type=int, default=500, help="vector steps per timing")
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--vec-steps", type=int, default=200, help="vector steps per timing")
+    parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--ids", nargs="*", default=list(ship_gym.ENV_IDS))
     args = parser.parse_args(argv)
     best = measure(args.ids, args.steps, args.num_envs, args.vec_steps, args.repeats)

@@ -184,7 +184,8 @@ def measure(ids, steps: int, num_envs: int, vec_steps: int, repeats: int) -> dic
     env-steps/s)}``, each the best of ``repeats``. The anchor is paired with every measurement: CartPole
     runs just before each of the id's own timings, and each id is divided by the anchor timed beside
     it: a load on a shared machine comes and goes within seconds, and an anchor timed once per round
-    of all the ids is seconds away from most of them."""
+    of all the ids is seconds away from most of them. Many short timings (``ship-gym bench``: 7 of
+    200 vector steps) catch both at the machine's full speed more often than a few long ones."""
     best = {}
     for _ in range(repeats):
         for env_id in ids:
@@ -538,7 +539,7 @@ def title(quick: bool) -> str:
 
 def run_all(quick: bool = False) -> str:
     """Every figure of the suite in one run, as one table."""
-    steps, vec_steps, repeats = (20_000, 100, 1) if quick else (40_000, 500, 3)
+    steps, vec_steps, repeats = (20_000, 100, 1) if quick else (20_000, 200, 7)
     ids = ["ShipEstimate-v0", "ShipPredict-v0"] if quick else list(ship_gym.ENV_IDS)
     figures = env_figures(measure(ids, steps, VECTOR_ENVS, vec_steps, repeats), VECTOR_ENVS)
     figures += filter_figures(quick=quick)
