@@ -17,15 +17,16 @@ from __future__ import annotations
 import argparse
 
 import ship_gym
-from ship_gym.arena.bench import env_figures, format_table, measure
+from ship_gym.arena.bench import ENV_TIMINGS, VECTOR_ENVS, env_figures, format_table, measure
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=20_000, help="single-env steps per timing")
-    parser.add_argument("--num-envs", type=int, default=4096)
-    parser.add_argument("--vec-steps", type=int, default=200, help="vector steps per timing")
-    parser.add_argument("--repeats", type=int, default=7)
+    steps, vec_steps, repeats = ENV_TIMINGS
+    parser.add_argument("--steps", type=int, default=steps, help="single-env steps per timing")
+    parser.add_argument("--num-envs", type=int, default=VECTOR_ENVS)
+    parser.add_argument("--vec-steps", type=int, default=vec_steps, help="vector steps per timing")
+    parser.add_argument("--repeats", type=int, default=repeats)
     parser.add_argument("--ids", nargs="*", default=list(ship_gym.ENV_IDS))
     args = parser.parse_args(argv)
     best = measure(args.ids, args.steps, args.num_envs, args.vec_steps, args.repeats)

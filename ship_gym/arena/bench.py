@@ -178,22 +178,23 @@ def vector_env_rate(env_id: str, num_envs: int, steps: int) -> float:
 
 ANCHOR_ID = "CartPole-v1"
 
+ENV_TIMINGS = (20_000, 200, 7)
+"""``(single-env steps, vector steps, repeats)`` of the environments' figures (:func:`measure`)."""
+
 
 def measure(ids, steps: int, num_envs: int, vec_steps: int, repeats: int) -> dict:
     """``{id: (one-env steps/s, vector env-steps/s, CartPole-v1's one-env steps/s, its vector
     env-steps/s)}``, each the best of ``repeats``. The anchor is paired with every measurement: CartPole
     runs just before each of the id's own timings, and each id is divided by the anchor timed beside
     it: a load on a shared machine comes and goes within seconds, and an anchor timed once per round
-    of all the ids is seconds away from most of them. Many short timings (``ship-gym bench``: 7 of
-    200 vector steps) catch both at the machine's full speed more often than a few long ones."""
+    of all the ids is seconds away from most of them. Many short timings (:data:`ENV_TIMINGS`)
+    catch both at the machine's full speed more often than a few long ones."""
     best = {}
     for _ in range(repeats):
         for env_id in ids:
-            rates = (single_env_rate(ANCHOR_ID, steps), single_env_rate(env_id, steps))
-            rates += (vector_env_rate(ANCHOR_ID, num_envs, vec_steps), vector_env_rate(env_id, num_envs, vec_steps))
-            anchor_one, one, anchor_vec, vec = rates
-            old = best.get(env_id, (0.0,) * 4)
-            best[env_id] = tuple(max(a, b) for a, b in zip(old, (one, vec, anchor_one, anchor_vec)))
+            anchor_one, one = single_env_rate(ANCHOR_ID, steps), single_env_rate(env_id, steps)
+            anchor_vec, vec = vector_env_rate(ANCHOR_ID, num_envs, vec_steps), vector_env_rate(env_id, num_envs, vec_steps)
+            best[env_id] = tuple(map(max, best.get(env_id, (0.0,) * 4), (one, vec, anchor_one, anchor_vec)))
     return best
 
 
@@ -539,7 +540,7 @@ def title(quick: bool) -> str:
 
 def run_all(quick: bool = False) -> str:
     """Every figure of the suite in one run, as one table."""
-    steps, vec_steps, repeats = (20_000, 100, 1) if quick else (20_000, 200, 7)
+    steps, vec_steps, repeats = (20_000, 100, 1) if quick else ENV_TIMINGS
     ids = ["ShipEstimate-v0", "ShipPredict-v0"] if quick else list(ship_gym.ENV_IDS)
     figures = env_figures(measure(ids, steps, VECTOR_ENVS, vec_steps, repeats), VECTOR_ENVS)
     figures += filter_figures(quick=quick)
