@@ -64,6 +64,7 @@ def lines_of(table: str) -> list[str]:
 
 def all_figures(filter_figures) -> list[Figure]:
     envs = bench.env_figures(bench.measure(["ShipEstimate-v0"], 30, N_ENVS, 3, 1), N_ENVS)
+    envs += bench.vector_env_breakdown("ShipEstimate-v0", N_ENVS, repeats=1)
     seconds, proc = bench.time_command([sys.executable, "-c", "pass"])
     assert proc.returncode == 0 and seconds > 0
     runs = [bench.command_figure("ship-gym leaderboard --quick", seconds, bench.QUICK_BUDGET, 0, "65 runs x 20 episodes"),
@@ -137,6 +138,57 @@ def test_each_id_is_divided_by_the_anchor_timed_beside_it(monkeypatch):
     assert [f.ratio for f in figures] == [2.0] * 4
     assert [f.anchor_value for f in figures] == [10.0, 100.0, 5.0, 50.0]
     assert all("timed beside it" in f.anchor for f in figures)
+
+
+@pytest.mark.parametrize("env_id", bench.ENV_BREAKDOWN_IDS)
+def test_vector_step_breakdown_adds_up_to_the_whole_step(env_id):
+    figures = bench.vector_env_breakdown(env_id, N_ENVS, repeats=1)
+    assert len(figures) == len(bench.VECTOR_STEP_PARTS)
+    for f, (_, label) in zip(figures, bench.VECTOR_STEP_PARTS):
+        assert f.measured.startswith(f"native vector env step, {env_id}, {N_ENVS} envs, {label}")
+    whole = figures[0].anchor_value
+    assert whole > 0 and all(f.anchor_value == whole and f.value >= 0 and f.unit == "ns/env-step" for f in figures)
+    assert sum(f.value for f in figures) == pytest.approx(whole, rel=1e-9)
+    normals = float(re.search(r"\(([\d.]+) normals per env-step", figures[0].measured).group(1))
+    assert 3 <= normals < 6  # 2 process-noise and 1 measurement normals per column, some columns drawn twice
+
+
+def test_parts_are_exclusive_times(monkeypatch):
+    """A part entered within another stops the outer one's clock: the parts add up to the whole."""
+    now = [0.0]
+    monkeypatch.setattr(bench.time, "perf_counter", lambda: now[0])
+    parts = bench._Parts()
+
+    def inner():
+        now[0] += 3.0
+
+    def outer():
+        now[0] += 1.0
+        timed_inner()
+        now[0] += 2.0
+        timed_inner()
+
+    timed_inner = parts.timed("inner", inner)
+    parts.timed("outer", outer)()
+    assert parts.seconds == {"outer": 3.0, "inner": 6.0}
+
+
+def test_timed_generator_leaves_the_trajectory_alone():
+    import gymnasium as gym
+
+    plain, timed = (gym.make_vec("ShipEstimateRandomSea-v0", num_envs=3, vectorization_mode="vector_entry_point")
+                    for _ in range(2))
+    plain.reset(seed=5)
+    timed.reset(seed=5)
+    parts = bench._Parts()
+    rng = bench._TimedGenerator(timed.unwrapped.np_random, parts)
+    timed.unwrapped.np_random = rng
+    act = np.zeros(plain.action_space.shape, np.float32)
+    for _ in range(250):  # chunk refills and an autoreset
+        a, b = plain.step(act), timed.step(act)
+        np.testing.assert_array_equal(a[0], b[0])
+        np.testing.assert_array_equal(a[4]["sea"], b[4]["sea"])
+    assert rng.normals > 3 * 3 * 3 * 64 and parts.seconds["draws"] > 0  # three chunk refills of 3 normals per column, and the reset
 
 
 def test_leaderboard_command_is_a_user_run(tmp_path):

@@ -211,6 +211,123 @@ def env_figures(best: dict, num_envs: int = VECTOR_ENVS) -> list[Figure]:
     return figures
 
 
+ENV_BREAKDOWN_IDS = ("ShipEstimate-v0", "ShipEstimateRandomSea-v0")
+"""The ids whose native vector env step is broken down by part (:func:`vector_env_breakdown`):
+the paper and the random sea, whose vector targets are the hardest."""
+
+
+class _Parts:
+    """Exclusive wall time by part: a part entered inside another pauses the outer one's clock, so
+    that the parts add up to the outermost one's time."""
+
+    def __init__(self):
+        self.seconds: dict[str, float] = {}
+        self._open: list[list] = []  # [part, since] of the parts entered and not left, innermost last
+
+    def _charge(self, entry, now: float) -> None:
+        self.seconds[entry[0]] = self.seconds.get(entry[0], 0.0) + now - entry[1]
+
+    def timed(self, part: str, f):
+        """``f`` with its time, less that of the parts entered within it, charged to ``part``."""
+        def run(*args, **kwargs):
+            now = time.perf_counter()
+            if self._open:
+                self._charge(self._open[-1], now)
+            self._open.append([part, now])
+            try:
+                return f(*args, **kwargs)
+            finally:
+                now = time.perf_counter()
+                self._charge(self._open.pop(), now)
+                if self._open:
+                    self._open[-1][1] = now
+        return run
+
+
+class _TimedGenerator:
+    """An env's ``np_random`` whose every call is timed as the part ``"draws"`` and whose normals
+    are counted; the numbers themselves are the generator's, so the trajectory is unchanged."""
+
+    NORMALS = ("standard_normal", "normal")
+
+    def __init__(self, rng: np.random.Generator, parts: _Parts):
+        self._rng, self._parts, self.normals = rng, parts, 0
+
+    def __getattr__(self, name):
+        attr = getattr(self._rng, name)
+        if not callable(attr):
+            return attr
+
+        def draw(*args, **kwargs):
+            out = attr(*args, **kwargs)
+            if name in self.NORMALS:
+                self.normals += np.size(out)
+            return out
+        return self._parts.timed("draws", draw)
+
+
+VECTOR_STEP_PARTS = (
+    ("draws", "random numbers: np_random's normals and uniforms"),
+    ("propagation", "propagation: the waves' phasors and the ship, a block of columns at a time"),
+    ("episode start", "episode start: the new seas, x(0) and phasors, less their draws and propagation"),
+    ("step", "the rest: actions check, reward, observation and info, chunk buffers"),
+)
+"""The parts of :func:`vector_env_breakdown`, in the table's order: key and label."""
+
+
+def vector_env_breakdown(env_id: str, num_envs: int = VECTOR_ENVS, repeats: int = 3) -> list[Figure]:
+    """The native vector env's step part by part over whole episodes, in ns per env-step, each
+    against the whole step of the same episode (the ratio is the part's share): the random numbers
+    (every call of the env's ``np_random``, with the normals drawn per env-step and the cost of
+    each), the propagation (the simulator's wave forcing and ship recursion, the process noise's
+    products), the episode start (the rest of the reset: seas to wave blocks and phasors) and the
+    rest of the env's step. Each part is timed in place, within the same steps (:class:`_Parts`:
+    exclusive times, which add up to the whole). One timing is a whole cycle of episodes from an
+    autoreset on: an episode of T steps starts at column ``T mod CHUNK`` of the simulator's chunk
+    after the one before, and the columns of the chunk it draws depend on that column, so the
+    cycle (``CHUNK / gcd(T, CHUNK)`` episodes, 8 of 200 steps) pays the draws on average. The best
+    of ``repeats`` cycles is kept."""
+    from ship_gym.envs.simulator import CHUNK
+
+    venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    env = venv.unwrapped
+    T = env.task.episode_steps
+    actions = np.zeros(venv.action_space.shape, dtype=venv.action_space.dtype)
+    venv.reset(seed=0)
+    for _ in range(T):  # to the end of the first episode: the next step autoresets every sub-env
+        venv.step(actions)
+    parts = _Parts()
+    rng = _TimedGenerator(env.np_random, parts)
+    env.np_random = rng
+    sim = env._sim
+    sim._run = parts.timed("propagation", sim._run)
+    sim._process_noise = parts.timed("propagation", sim._process_noise)
+    sim.reset = parts.timed("episode start", sim.reset)
+    step = parts.timed("step", venv.step)
+    steps = T * (CHUNK // math.gcd(T, CHUNK))
+    best = None
+    for _ in range(max(1, repeats)):
+        parts.seconds.clear()
+        rng.normals = 0
+        for _ in range(steps):
+            step(actions)
+        whole = sum(parts.seconds.values())
+        if best is None or whole < best[0]:
+            best = (whole, dict(parts.seconds), rng.normals)
+    venv.close()
+    whole, seconds, normals = best
+    scale = 1e9 / (num_envs * steps)
+    per_step = normals / (num_envs * steps)
+    figures = []
+    for key, label in VECTOR_STEP_PARTS:
+        if key == "draws" and normals:
+            label += f" ({per_step:.2f} normals per env-step, {seconds.get(key, 0.0) * scale / per_step:.1f} ns each)"
+        figures.append(Figure("environments", f"native vector env step, {env_id}, {num_envs} envs, {label}",
+                              "ns/env-step", seconds.get(key, 0.0) * scale,
+                              "the whole vector step, same episode (ratio: the part's share)", whole * scale))
+    return figures
+
+
 # ---------------------------------------------------------------------------------------------
 # filters
 @dataclass
@@ -543,6 +660,8 @@ def run_all(quick: bool = False) -> str:
     steps, vec_steps, repeats = (20_000, 100, 1) if quick else ENV_TIMINGS
     ids = ["ShipEstimate-v0", "ShipPredict-v0"] if quick else list(ship_gym.ENV_IDS)
     figures = env_figures(measure(ids, steps, VECTOR_ENVS, vec_steps, repeats), VECTOR_ENVS)
+    for env_id in ENV_BREAKDOWN_IDS[:1] if quick else ENV_BREAKDOWN_IDS:
+        figures += vector_env_breakdown(env_id, VECTOR_ENVS, 1 if quick else 3)
     figures += filter_figures(quick=quick)
     figures += leaderboard_figures(quick=quick)
     return format_table(figures, title(quick))

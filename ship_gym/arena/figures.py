@@ -174,6 +174,7 @@ def _draw_panel(ax, env_id: str, rows: list) -> None:
     values = [number(item.get(metric)) for kind, item, _ in positions if kind == "row"]
     values = [v for v in values if v is not None]
     his = []
+    bars = ([], [])  # (y, value, colour, hatch, xerr) of the bars without and with an interval
     for kind, item, pos in positions:
         if kind == "family":
             ax.text(0.995, pos - 0.05, FAMILY_LABELS[item],
@@ -195,9 +196,7 @@ def _draw_panel(ax, env_id: str, rows: list) -> None:
         xerr = None
         if ci is not None:
             xerr = [[max(value - ci[0], 0.0)], [max(ci[1] - value, 0.0)]]
-        ax.barh(pos, value, height=0.78, color=colors[id(row)], edgecolor="white", lw=0.5,
-                hatch="///" if family_of(row) == "privileged" else None,
-                xerr=xerr, error_kw={"elinewidth": 0.9, "capsize": 2, "ecolor": "#333333"})
+        bars[ci is not None].append((pos, value, colors[id(row)], "///" if family_of(row) == "privileged" else None, xerr))
         end = value if ci is None else (ci[1] if value >= 0 else ci[0])
         his += [end] if ci is None else list(ci)
         text = _value_text(value, metric, ci)
@@ -205,6 +204,12 @@ def _draw_panel(ax, env_id: str, rows: list) -> None:
             text = "0  oracle"
         ax.annotate(text, (end, pos), xytext=(3 if value >= 0 else -3, 0), textcoords="offset points",
                     ha="left" if value >= 0 else "right", va="center", fontsize=7)
+    for with_ci, group in enumerate(bars):  # one barh per group: a call per bar costs more than its drawing
+        if group:
+            y_bar, width, color, hatch, xerr = zip(*group)
+            ax.barh(y_bar, width, height=0.78, color=color, edgecolor="white", lw=0.5, hatch=hatch,
+                    xerr=np.hstack(xerr) if with_ci else None,
+                    error_kw={"elinewidth": 0.9, "capsize": 2, "ecolor": "#333333"})
     ax.set_yticks(ys)
     ax.set_yticklabels(labels, fontsize=8)
     for tick, color in zip(ax.get_yticklabels(), label_colors):
