@@ -69,10 +69,10 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.special import expit, logsumexp, ndtri
+from scipy.special import expit, ndtri
 
 from baselines.estimators import batch_observation, episode_starts, output_columns
-from baselines.kalman import GainSequence, innovation_loglik
+from baselines.kalman import GainSequence, innovation_loglik, log_sum_exp
 from ship_gym.model import SHIP_STATES, ShipModel, expm_batched, sea_independent_part
 from ship_gym.task import TaskSpec
 from ship_gym.waves import encounter_frequency, irregular_sea_components
@@ -512,7 +512,7 @@ class BayesEstimator:
         np.subtract(eps.astype(f)[:, None], nu, out=nu)
         log_w = b.log_w
         log_w += innovation_loglik(nu[..., None].astype(float), s[..., None, None].astype(float))
-        log_w -= logsumexp(log_w, axis=-1, keepdims=True)
+        log_w -= log_sum_exp(log_w, axis=-1)
         u /= s
         alpha = b.alpha
         alpha += u * nu

@@ -51,9 +51,8 @@ from typing import Callable, NamedTuple
 
 import gymnasium as gym
 import numpy as np
-from scipy.special import logsumexp
 
-from baselines.kalman import GainSequence, covariance_support, innovation_loglik, shares_covariance, validate_model
+from baselines.kalman import GainSequence, covariance_support, innovation_loglik, log_sum_exp, shares_covariance, validate_model
 from ship_gym.envs.simulator import _rotations, _tile_width, _wave_forcing, _wave_phasors
 from ship_gym.model import (
     SHIP_STATES, LinearGaussianModel, ShipModel, discretize_seas_blocks, seas_initial_mean, ship_transition,
@@ -244,7 +243,7 @@ class KalmanEstimator:
         log_prior = np.asarray(log_prior, dtype=float)
         if log_prior.shape != (M,) or not np.all(np.isfinite(log_prior)):
             raise ValueError(f"log_prior must be {M} finite log-weights, got {log_prior!r}")
-        self.log_prior = log_prior - logsumexp(log_prior)
+        self.log_prior = log_prior - log_sum_exp(log_prior)
         self.gains = GainSequence(bank.F, bank.H, bank.Q, bank.R, bank.P0, steady=steady)
         self.Fh = np.linalg.matrix_power(bank.F, self.horizon_steps)  # (M, d, d)
         self.sea_model = sea_model
@@ -409,7 +408,7 @@ class KalmanEstimator:
         if M > 1:
             S = self.gains.S[rows].transpose(1, 0, 2, 3)  # (M, n, 1, 1)
             log_w = log_w + innovation_loglik(nu[..., None], S)
-            log_w = log_w - logsumexp(log_w, axis=0)
+            log_w = log_w - log_sum_exp(log_w, axis=0)
             if self.weight_floor > 0:
                 w = np.maximum(np.exp(log_w), self.weight_floor)
                 log_w = np.log(w / w.sum(axis=0))

@@ -147,6 +147,30 @@ def kf_update(
     return x + apply(K, nu), joseph_update(P, K, H, R), nu, S
 
 
+def log_sum_exp(a: np.ndarray, axis: int = -1) -> np.ndarray:
+    """``log sum_i exp(a_i)`` along ``axis``, kept as an axis of length 1: the normaliser of the
+    log-weights of a filter bank or a particle cloud. The largest term is factored out,
+
+        a_max + log m + log1p( sum_{a_i < a_max} exp(a_i - a_max) / m ),   m = #{i : a_i = a_max},
+
+    and where that is not finite (an axis of -inf, an inf or a NaN) the direct ``log sum exp``.
+    This is the arithmetic of ``scipy.special.logsumexp`` for real input (SciPy 1.15 on; the same
+    bits), here without its array-API dispatch, which costs a few hundred microseconds a call, and
+    so independent of the installed SciPy's version."""
+    a = np.asarray(a, dtype=float)
+    a_max = np.max(a, axis=axis, keepdims=True)
+    top = a == a_max
+    m = np.sum(top, axis=axis, keepdims=True, dtype=a.dtype)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        s = np.sum(np.exp(np.where(top, -np.inf, a) - a_max), axis=axis, keepdims=True)
+        s = np.where(s == 0, s, s / m)
+        out = np.log1p(s) + np.log(m) + a_max
+        finite = np.isfinite(out)
+        if not finite.all():
+            out = np.where(finite, out, np.log(np.sum(np.exp(a), axis=axis, keepdims=True)))
+    return out
+
+
 def innovation_loglik(nu: np.ndarray, S: np.ndarray) -> np.ndarray:
     """``log N(nu; 0, S) = -(m log 2 pi + log det S + nu^T S^-1 nu) / 2`` over batch axes."""
     m = nu.shape[-1]

@@ -249,3 +249,28 @@ def test_innovation_loglik_is_the_gaussian_log_density():
         S = B @ B.T + np.eye(m)
         nu = rng.standard_normal(m)
         assert np.isclose(innovation_loglik(nu, S), multivariate_normal(np.zeros(m), S).logpdf(nu), rtol=1e-12)
+
+
+def test_log_sum_exp_is_scipys_arithmetic_without_its_dispatch():
+    """The normaliser of bayes and lainiotis: the same bits as scipy.special.logsumexp (the
+    largest term factored out), ties, -inf terms and non-finite axes included."""
+    from scipy.special import logsumexp
+
+    from baselines.kalman import log_sum_exp
+
+    rng = np.random.default_rng(3)
+    odd = rng.normal(size=(6, 7))
+    odd[0, :3] = odd[0].max() + 1.0  # a tie for the largest
+    odd[1, 2] = -np.inf
+    odd[2] = -np.inf  # an axis of -inf: log 0
+    odd[3, 1] = np.inf
+    odd[4, 0] = np.nan
+    odd[5] = 800.0  # exp overflows: factored out, it does not
+    for a in (rng.normal(size=(20, 1024)) * 50, np.round(rng.normal(size=(30, 64)), 1), odd):
+        for axis in (0, -1):
+            got = log_sum_exp(a, axis=axis)
+            assert got.shape == tuple(1 if i == axis % a.ndim else s for i, s in enumerate(a.shape))
+            np.testing.assert_array_equal(got, logsumexp(a, axis=axis, keepdims=True))
+    assert log_sum_exp(np.log([1.0, 2.0, 3.0]))[0] == pytest.approx(np.log(6.0), rel=1e-15)
+    assert log_sum_exp(odd, axis=-1)[5, 0] == pytest.approx(800.0 + np.log(7.0), rel=1e-15)
+    assert log_sum_exp(odd, axis=-1)[2, 0] == -np.inf and np.isnan(log_sum_exp(odd, axis=-1)[4, 0])

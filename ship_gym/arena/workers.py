@@ -40,7 +40,7 @@ def usable_cpus() -> int:
 
 WORKER_MODULES = ("ship_gym.arena.ray_backend", "ship_gym.envs", "ship_gym.buoy.envs", "baselines", "baselines.buoy",
                   "scipy.special")
-"""What the runs of the baselines import (the envs, the filters, scipy's ``logsumexp`` of ``bayes``),
+"""What the runs of the baselines import (the envs, the filters, scipy's special functions of ``bayes``),
 loaded once in the fork server: 0.4 s, where torch and SB3 would take 2.5 s more."""
 
 
