@@ -18,7 +18,7 @@ from ship_gym.arena import bench
 from ship_gym.arena.bench import Figure
 
 N_ENVS, STEPS = 4, 20
-BENCHMARK_SCRIPTS = ("env_throughput.py", "filter_throughput.py", "scaling.py")
+BENCHMARK_SCRIPTS = ("env_throughput.py", "filter_throughput.py", "scaling.py", "random_numbers.py")
 
 
 @pytest.fixture(scope="module")
@@ -65,6 +65,7 @@ def lines_of(table: str) -> list[str]:
 def all_figures(filter_figures) -> list[Figure]:
     envs = bench.env_figures(bench.measure(["ShipEstimate-v0"], 30, N_ENVS, 3, 1), N_ENVS)
     envs += bench.vector_env_breakdown("ShipEstimate-v0", N_ENVS, repeats=1)
+    envs += bench.random_number_figures(n=1024, repeats=1, rounds=1)
     seconds, proc = bench.time_command([sys.executable, "-c", "pass"])
     assert proc.returncode == 0 and seconds > 0
     runs = [bench.command_figure("ship-gym leaderboard --quick", seconds, bench.QUICK_BUDGET, 0, "65 runs x 20 episodes"),
@@ -78,7 +79,7 @@ def test_every_line_has_value_anchor_ratio(filter_figures):
     lines = lines_of(table)
     assert len(lines) == len(figures)
     sections = [ln[3:] for ln in table.splitlines() if ln.startswith("-- ")]
-    assert sections == ["environments", "filters", "evaluation"]
+    assert sections == ["environments", "random numbers", "filters", "evaluation"]
     for fig, line in zip(figures, lines):
         cells = re.split(r"\s{2,}", line.strip())
         assert cells == list(bench.figure_cells(fig))
@@ -189,6 +190,33 @@ def test_timed_generator_leaves_the_trajectory_alone():
         np.testing.assert_array_equal(a[0], b[0])
         np.testing.assert_array_equal(a[4]["sea"], b[4]["sea"])
     assert rng.normals > 3 * 3 * 3 * 64 and parts.seconds["draws"] > 0  # three chunk refills of 3 normals per column, and the reset
+
+
+def test_random_number_options_are_what_their_labels_say():
+    """Each option draws standard normals; those labelled the same stream draw the envs' very
+    numbers, the others other numbers."""
+    n = 1 << 16
+
+    def drawn(i):
+        label, dtype, draw = bench.random_number_options(np.random.default_rng(11))[i]
+        return label, draw(np.empty(n, dtype))
+
+    labels = [label for label, _, _ in bench.random_number_options(np.random.default_rng(0))]
+    _, own = drawn(0)
+    np.testing.assert_array_equal(own, np.random.default_rng(11).standard_normal(n))
+    for i, label in enumerate(labels[1:], start=1):
+        _, out = drawn(i)
+        if "for scale" in label:
+            assert 0 <= out.min() and out.max() < 1
+            continue
+        assert abs(out.mean()) < 0.02 and abs(out.std() - 1) < 0.02, label
+        if "the same stream" in label:
+            np.testing.assert_array_equal(out, own)
+        else:
+            assert "another stream" in label and not np.array_equal(out.astype(np.float64), own), label
+    figures = bench.random_number_figures(n=4096, repeats=1, rounds=1)
+    assert [f.measured for f in figures] == labels[1:]
+    assert all(f.unit == "ns/normal" and f.value > 0 and f.anchor.startswith(labels[0]) for f in figures)
 
 
 def test_leaderboard_command_is_a_user_run(tmp_path):

@@ -93,7 +93,7 @@ class Figure:
 def format_value(value: float, unit: str) -> str:
     if not math.isfinite(value):
         return str(value)
-    if unit == "s":
+    if unit == "s" or abs(value) < 100:
         return f"{value:,.1f}"
     return f"{value:,.0f}"
 
@@ -326,6 +326,86 @@ def vector_env_breakdown(env_id: str, num_envs: int = VECTOR_ENVS, repeats: int 
                               "ns/env-step", seconds.get(key, 0.0) * scale,
                               "the whole vector step, same episode (ratio: the part's share)", whole * scale))
     return figures
+
+
+RANDOM_NUMBERS = 786_432
+"""Normals per timing of :func:`random_number_figures`: one chunk refill of 4096 sub-environments
+(3 normals per column, 64 columns)."""
+
+
+def _box_muller(uniform, dtype):
+    """Normals from pairs of uniforms (the polar form's trigonometric twin), ``dtype`` throughout."""
+    def draw(out):
+        half = out.size // 2
+        u, v = uniform(half, dtype), uniform(half, dtype)
+        r = np.sqrt(dtype(-2.0) * np.log1p(-u))
+        t = dtype(2 * np.pi) * v
+        np.multiply(r, np.cos(t), out=out[:half])
+        np.multiply(r, np.sin(t), out=out[half:])
+        return out
+    return draw
+
+
+def random_number_options(rng: np.random.Generator) -> list[tuple[str, type, object]]:
+    """``(label, dtype, draw(out) -> normals)`` of the ways to draw a chunk's normals from ``rng``
+    (an env's ``np_random``), into ``out`` where the way has one: the envs' own (the first), the
+    same stream drawn otherwise, and the other generators, which would each change every trajectory."""
+    kinds = (np.random.SFC64, np.random.PCG64DXSM, np.random.MT19937, np.random.Philox)
+    # seeded from np_random's seed sequence: spawning draws nothing from its stream
+    sfc, dxsm, mt, philox = (np.random.Generator(kind(seq)) for kind, seq in
+                             zip(kinds, rng.bit_generator.seed_seq.spawn(len(kinds))))
+
+    def calls_of(size):
+        def draw(out):
+            for i in range(0, out.size, size):
+                rng.standard_normal(out=out[i:i + size])
+            return out
+        return draw
+
+    def uniform(size, dtype):
+        return rng.random(size, dtype=dtype)
+
+    return [
+        ("float64 ziggurat on np_random into a kept buffer (the envs' draws)", np.float64, lambda out: rng.standard_normal(out=out)),
+        ("float64 on np_random, into a new array (the same stream)", np.float64, lambda out: rng.standard_normal(out.size)),
+        ("float64 on np_random, in calls of 4 096 (the same stream)", np.float64, calls_of(4096)),
+        ("float64 on np_random, in calls of 262 144 (the same stream)", np.float64, calls_of(262_144)),
+        ("float32 ziggurat on np_random (another stream)", np.float32, lambda out: rng.standard_normal(out=out, dtype=np.float32)),
+        ("SFC64 child generator seeded from np_random (another stream)", np.float64, lambda out: sfc.standard_normal(out=out)),
+        ("SFC64 child, float32 (another stream)", np.float32, lambda out: sfc.standard_normal(out=out, dtype=np.float32)),
+        ("PCG64DXSM child (another stream)", np.float64, lambda out: dxsm.standard_normal(out=out)),
+        ("MT19937 child (another stream)", np.float64, lambda out: mt.standard_normal(out=out)),
+        ("Philox child (another stream)", np.float64, lambda out: philox.standard_normal(out=out)),
+        ("Box-Muller on np_random's uniform doubles (another stream)", np.float64, _box_muller(uniform, np.float64)),
+        ("Box-Muller in float32 (another stream, 24-bit normals)", np.float32, _box_muller(uniform, np.float32)),
+        ("a uniform double on np_random, for scale (not a normal)", np.float64, lambda out: rng.random(out=out)),
+    ]
+
+
+def random_number_figures(n: int = RANDOM_NUMBERS, repeats: int = 7, rounds: int = 3) -> list[Figure]:
+    """ns per normal of each of :func:`random_number_options`, against the envs' own draws timed
+    just before it in every round (the ratio: below 1 is faster); each the best of ``rounds`` x
+    ``repeats`` timings of ``n`` normals."""
+    options = random_number_options(np.random.default_rng(0))
+    buffers = {dtype: np.empty(n, dtype) for dtype in (np.float64, np.float32)}
+
+    def seconds(draw, dtype) -> float:
+        out, times = buffers[dtype], []
+        for _ in range(max(1, repeats)):
+            t0 = time.perf_counter()
+            draw(out)
+            times.append(time.perf_counter() - t0)
+        return min(times)
+
+    (_, own_dtype, own), rest = options[0], options[1:]
+    best = {}
+    for _ in range(max(1, rounds)):
+        for label, dtype, draw in rest:
+            pair = (seconds(draw, dtype), seconds(own, own_dtype))
+            best[label] = tuple(map(min, best.get(label, pair), pair))
+    scale = 1e9 / n
+    return [Figure("random numbers", label, "ns/normal", value * scale, options[0][0] + ", timed beside it",
+                   anchor * scale) for label, (value, anchor) in best.items()]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -662,6 +742,7 @@ def run_all(quick: bool = False) -> str:
     figures = env_figures(measure(ids, steps, VECTOR_ENVS, vec_steps, repeats), VECTOR_ENVS)
     for env_id in ENV_BREAKDOWN_IDS[:1] if quick else ENV_BREAKDOWN_IDS:
         figures += vector_env_breakdown(env_id, VECTOR_ENVS, 1 if quick else 3)
+    figures += random_number_figures(repeats=3 if quick else 7, rounds=1 if quick else 3)
     figures += filter_figures(quick=quick)
     figures += leaderboard_figures(quick=quick)
     return format_table(figures, title(quick))
