@@ -17,6 +17,7 @@ import time
 # What --help needs and nothing more: torch, matplotlib, scipy and the simulators are imported by
 # the command that runs (``ship-gym --help`` answers in a fraction of a second).
 from ship_gym.arena.leaderboard import FULL_EPISODES, QUICK_EPISODES
+from ship_gym.allocator import retain_freed_memory
 from ship_gym.arena.sealed import DEFAULT_TIMEOUT, EntrantFailure
 from ship_gym.io import check_output_dir
 from ship_gym.records import MissingRecordsError
@@ -342,7 +343,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_int_in(0, MAX_SEED), default=None, help="their seed (default: the leaderboard's)")
     p.set_defaults(func=cmd_plot)
 
-    p = sub.add_parser("bench", help="env, filter and evaluation throughput as ratios against their anchors")
+    p = sub.add_parser("bench", help="env, random-number, filter and evaluation throughput as ratios against their anchors")
     p.add_argument("--quick", action="store_true", help="shorter timings")
     p.add_argument("--scaling", action="store_true",
                    help="instead: env-steps/s of the native vector env against num_envs (1 ... 65,536) and against "
@@ -362,6 +363,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    retain_freed_memory()  # this process is the command's: its arrays reuse freed memory
     try:
         status = args.func(args)
     except (CliError, ValueError, FileNotFoundError, KeyError, EntrantFailure, MissingRecordsError) as exc:

@@ -8,6 +8,11 @@ and noisy, so the figures are printed, never asserted in tests.
 * environments: steps/s of one env through ``gym.make`` against CartPole-v1's one env (target
   >= 1.0x), and env-steps/s of the native vector env at 4096 sub-environments against CartPole-v1's
   native vector env at 4096 (targets by sea: >= 1.5x paper, >= 1.0x random, >= 0.5x irregular);
+  on the paper and the random sea the vector step part by part (ns per env-step against the whole
+  step: the random numbers, the propagation, the episode start, the rest);
+* random numbers: ns per normal of each way to draw the envs' normals against their own draws
+  (float64 ziggurat on ``np_random``) timed beside it: the ones that keep the stream and the faster
+  generators that would change it;
 * filters: filter-steps/s of kalman-matched over 4096 envs against a filterpy ``KalmanFilter`` loop
   on the same model and the same measurements (target >= 1000x), on the paper sea and, clairvoyant,
   on the per-episode models of the random and irregular seas (filterpy runs each episode's dense
@@ -277,16 +282,16 @@ VECTOR_STEP_PARTS = (
 
 def vector_env_breakdown(env_id: str, num_envs: int = VECTOR_ENVS, repeats: int = 3) -> list[Figure]:
     """The native vector env's step part by part over whole episodes, in ns per env-step, each
-    against the whole step of the same episode (the ratio is the part's share): the random numbers
+    against the whole step of the same episodes (the ratio is the part's share): the random numbers
     (every call of the env's ``np_random``, with the normals drawn per env-step and the cost of
     each), the propagation (the simulator's wave forcing and ship recursion, the process noise's
     products), the episode start (the rest of the reset: seas to wave blocks and phasors) and the
     rest of the env's step. Each part is timed in place, within the same steps (:class:`_Parts`:
     exclusive times, which add up to the whole). One timing is a whole cycle of episodes from an
-    autoreset on: an episode of T steps starts at column ``T mod CHUNK`` of the simulator's chunk
-    after the one before, and the columns of the chunk it draws depend on that column, so the
-    cycle (``CHUNK / gcd(T, CHUNK)`` episodes, 8 of 200 steps) pays the draws on average. The best
-    of ``repeats`` cycles is kept."""
+    autoreset on: each episode of T steps starts ``T mod CHUNK`` columns further into the
+    simulator's chunk than the one before, and the columns it draws depend on where it starts, so
+    the cycle (``CHUNK / gcd(T, CHUNK)`` episodes: 8 of 200 steps) pays the draws on average. The
+    best of ``repeats`` cycles is kept."""
     from ship_gym.envs.simulator import CHUNK
 
     venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
@@ -321,10 +326,11 @@ def vector_env_breakdown(env_id: str, num_envs: int = VECTOR_ENVS, repeats: int 
     figures = []
     for key, label in VECTOR_STEP_PARTS:
         if key == "draws" and normals:
-            label += f" ({per_step:.2f} normals per env-step, {seconds.get(key, 0.0) * scale / per_step:.1f} ns each)"
+            label += (f" ({per_step:.2f} normals per env-step, {seconds.get(key, 0.0) * scale / per_step:.1f} ns "
+                      "per normal, uniforms included)")
         figures.append(Figure("environments", f"native vector env step, {env_id}, {num_envs} envs, {label}",
                               "ns/env-step", seconds.get(key, 0.0) * scale,
-                              "the whole vector step, same episode (ratio: the part's share)", whole * scale))
+                              "the whole vector step, same episodes (ratio: the part's share)", whole * scale))
     return figures
 
 

@@ -261,8 +261,12 @@ def _from_driver(where: tuple[str, list[str]] | None):
 
 def _run_task(entrant: Entrant, env_id: str, episodes: int, seed: int, keep_trace: bool,
               start: bytes | None, batched: bool, where):
-    """A Ray task: one run (or one batch of one run, ``batched``) of ``entrant`` on ``env_id``."""
+    """A Ray task: one run (or one batch of one run, ``batched``) of ``entrant`` on ``env_id``, in
+    a worker process of the arena's, whose arrays reuse freed memory (:mod:`ship_gym.allocator`)."""
+    from ship_gym.allocator import retain_freed_memory
     from ship_gym.arena.evaluation import evaluate
+
+    retain_freed_memory()
 
     try:
         with _from_driver(where if entrant.sealed else None):
