@@ -154,9 +154,9 @@ def log_sum_exp(a: np.ndarray, axis: int = -1) -> np.ndarray:
         a_max + log m + log1p( sum_{a_i < a_max} exp(a_i - a_max) / m ),   m = #{i : a_i = a_max},
 
     and where that is not finite (an axis of -inf, an inf or a NaN) the direct ``log sum exp``.
-    This is the arithmetic of ``scipy.special.logsumexp`` for real input (SciPy 1.15 on; the same
-    bits), here without its array-API dispatch, which costs a few hundred microseconds a call, and
-    so independent of the installed SciPy's version."""
+    This is the arithmetic of ``scipy.special.logsumexp`` for real input (that of SciPy 1.17, bit
+    for bit: the tests compare it with the installed one) without its array-API dispatch, which
+    costs a few hundred microseconds a call, and it does not change with the installed SciPy."""
     a = np.asarray(a, dtype=float)
     a_max = np.max(a, axis=axis, keepdims=True)
     top = a == a_max

@@ -16,8 +16,8 @@ import time
 
 # What --help needs and nothing more: torch, matplotlib, scipy and the simulators are imported by
 # the command that runs (``ship-gym --help`` answers in a fraction of a second).
-from ship_gym.arena.leaderboard import FULL_EPISODES, QUICK_EPISODES
 from ship_gym.allocator import retain_freed_memory
+from ship_gym.arena.leaderboard import FULL_EPISODES, QUICK_EPISODES
 from ship_gym.arena.sealed import DEFAULT_TIMEOUT, EntrantFailure
 from ship_gym.io import check_output_dir
 from ship_gym.records import MissingRecordsError

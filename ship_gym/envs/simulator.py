@@ -76,14 +76,17 @@ class ShipSimulator:
 
     Random numbers: ``Generator.standard_normal`` in float64 on ``np_random`` (PCG64, ziggurat),
     a refill's in one call into the kept buffer, a reset's in two (the process noise's, the
-    measurement noise's: the same stream). Measured on this 2-core machine, ns per normal, best
-    of 3 runs of best-of-15 over 786 432 normals (one 4096-env refill): float64 into a kept buffer
-    10.2, into a new array 10.5, in calls of 4 096 / 12 288 / 262 144 10.4; float32 9.2; a child
-    generator seeded from ``np_random``: SFC64 8.1 (float32 8.2), PCG64DXSM 10.2, MT19937 12.6,
-    Philox 12.8; Box-Muller on uniform doubles 26.4 in float64, 3.6 in float32 (float32
-    logarithm and sines: 24-bit normals); a uniform double alone 1.9. Only the float64 ziggurat on
-    ``np_random`` keeps the streams, hence every published number: the others change every
-    trajectory (and the float32 ones their resolution).
+    measurement noise's: the same stream). ``benchmarks/random_numbers.py`` (a section of
+    ``ship-gym bench``) times every other way against it, beside it, over 786 432 normals (one
+    4096-env refill). On a 2-core machine whose own draws took 17-24 ns per normal, as ratios to
+    them (four runs): the same stream into new arrays or in calls of 4 096 or 262 144, 0.9-1.2x;
+    float32 0.85-1.02x; child generators seeded from ``np_random``: SFC64 0.75-0.87x (in float32
+    0.90-1.18x), PCG64DXSM 0.98-1.10x, MT19937 0.94-1.30x, Philox 0.95-1.7x; Box-Muller on uniform
+    doubles 2.3-3.2x, in float32 0.53-0.72x (float32 logarithm and sines: 24-bit normals); a
+    uniform double alone 0.3x. On an earlier, faster machine the draws took 10.2 ns (SFC64 8.1,
+    float32 Box-Muller 3.6). Only the float64 ziggurat on ``np_random`` keeps the streams, hence
+    every published number: the others change every trajectory (and the float32 ones their
+    resolution), and the fastest would take at most half of the draws' time off.
     """
 
     def __init__(self, base_model: ShipModel, sea_kind: str, n: int, *, n_components: int | None = None):
