@@ -4,8 +4,8 @@
 
 The envs draw every normal with ``Generator.standard_normal`` in float64 on their ``np_random``
 (PCG64, ziggurat), a chunk's in one call into a kept buffer: ``make_vec(id, 1) == make(id)`` bit for
-bit and every published number rest on that stream. Each other way is timed just after the envs'
-own in every round, over ``--normals`` normals (by default one chunk refill of 4096
+bit and every published number rest on that stream. Each other way is timed, then the envs' own
+right after it, in every round, over ``--normals`` normals (by default one chunk refill of 4096
 sub-environments): the same stream into new arrays or in smaller calls, and the faster generators,
 which would each change every trajectory (float32 normals, child generators seeded from
 ``np_random``, Box-Muller on uniforms). The ratio is the option's ns per normal over the envs' own:

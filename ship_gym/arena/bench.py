@@ -340,7 +340,7 @@ RANDOM_NUMBERS = 786_432
 
 
 def _box_muller(uniform, dtype):
-    """Normals from pairs of uniforms (the polar form's trigonometric twin), ``dtype`` throughout."""
+    """Normals from pairs of uniforms (Box-Muller's basic, trigonometric form), ``dtype`` throughout."""
     def draw(out):
         half = out.size // 2
         u, v = uniform(half, dtype), uniform(half, dtype)
@@ -390,7 +390,7 @@ def random_number_options(rng: np.random.Generator) -> list[tuple[str, type, obj
 
 def random_number_figures(n: int = RANDOM_NUMBERS, repeats: int = 7, rounds: int = 3) -> list[Figure]:
     """ns per normal of each of :func:`random_number_options`, against the envs' own draws timed
-    just before it in every round (the ratio: below 1 is faster); each the best of ``rounds`` x
+    right after it in every round (the ratio: below 1 is faster); each the best of ``rounds`` x
     ``repeats`` timings of ``n`` normals."""
     options = random_number_options(np.random.default_rng(0))
     buffers = {dtype: np.empty(n, dtype) for dtype in (np.float64, np.float32)}
