@@ -152,6 +152,16 @@ def format_table(figures: list[Figure], title: str | None = None) -> str:
     return "\n".join(out)
 
 
+def best_seconds(f, repeats: int) -> float:
+    """The least wall time of ``repeats`` calls of ``f()`` (at least one)."""
+    seconds = []
+    for _ in range(max(1, repeats)):
+        t0 = time.perf_counter()
+        f()
+        seconds.append(time.perf_counter() - t0)
+    return min(seconds)
+
+
 # ---------------------------------------------------------------------------------------------
 # environments
 def single_env_rate(env_id: str, steps: int) -> float:
@@ -339,11 +349,11 @@ RANDOM_NUMBERS = 786_432
 (3 normals per column, 64 columns)."""
 
 
-def _box_muller(uniform, dtype):
-    """Normals from pairs of uniforms (Box-Muller's basic, trigonometric form), ``dtype`` throughout."""
+def _box_muller(rng: np.random.Generator, dtype):
+    """Normals from pairs of ``rng``'s uniforms (Box-Muller's basic, trigonometric form), ``dtype`` throughout."""
     def draw(out):
         half = out.size // 2
-        u, v = uniform(half, dtype), uniform(half, dtype)
+        u, v = rng.random(half, dtype=dtype), rng.random(half, dtype=dtype)
         r = np.sqrt(dtype(-2.0) * np.log1p(-u))
         t = dtype(2 * np.pi) * v
         np.multiply(r, np.cos(t), out=out[:half])
@@ -368,9 +378,6 @@ def random_number_options(rng: np.random.Generator) -> list[tuple[str, type, obj
             return out
         return draw
 
-    def uniform(size, dtype):
-        return rng.random(size, dtype=dtype)
-
     return [
         ("float64 ziggurat on np_random into a kept buffer (the envs' draws)", np.float64, lambda out: rng.standard_normal(out=out)),
         ("float64 on np_random, into a new array (the same stream)", np.float64, lambda out: rng.standard_normal(out.size)),
@@ -382,8 +389,8 @@ def random_number_options(rng: np.random.Generator) -> list[tuple[str, type, obj
         ("PCG64DXSM child (another stream)", np.float64, lambda out: dxsm.standard_normal(out=out)),
         ("MT19937 child (another stream)", np.float64, lambda out: mt.standard_normal(out=out)),
         ("Philox child (another stream)", np.float64, lambda out: philox.standard_normal(out=out)),
-        ("Box-Muller on np_random's uniform doubles (another stream)", np.float64, _box_muller(uniform, np.float64)),
-        ("Box-Muller in float32 (another stream, 24-bit normals)", np.float32, _box_muller(uniform, np.float32)),
+        ("Box-Muller on np_random's uniform doubles (another stream)", np.float64, _box_muller(rng, np.float64)),
+        ("Box-Muller in float32 (another stream, 24-bit normals)", np.float32, _box_muller(rng, np.float32)),
         ("a uniform double on np_random, for scale (not a normal)", np.float64, lambda out: rng.random(out=out)),
     ]
 
@@ -396,12 +403,7 @@ def random_number_figures(n: int = RANDOM_NUMBERS, repeats: int = 7, rounds: int
     buffers = {dtype: np.empty(n, dtype) for dtype in (np.float64, np.float32)}
 
     def seconds(draw, dtype) -> float:
-        out, times = buffers[dtype], []
-        for _ in range(max(1, repeats)):
-            t0 = time.perf_counter()
-            draw(out)
-            times.append(time.perf_counter() - t0)
-        return min(times)
+        return best_seconds(lambda: draw(buffers[dtype]), repeats)
 
     (_, own_dtype, own), rest = options[0], options[1:]
     best = {}
@@ -615,14 +617,6 @@ def clairvoyant_breakdown(ep: Episodes, repeats: int = 3) -> list[Figure]:
     g, x = est._forcing_of(waves), state[0][:2]
     ahead = waves.ahead[0].real if est.horizon_steps else None
 
-    def best(f) -> float:
-        seconds = []
-        for _ in range(max(1, repeats)):
-            t0 = time.perf_counter()
-            f()
-            seconds.append(time.perf_counter() - t0)
-        return min(seconds)
-
     def forcing():
         for _ in range(blocks):
             est._run_waves(waves.phasors, waves.rotation, WAVE_BLOCK)
@@ -644,11 +638,12 @@ def clairvoyant_breakdown(ep: Episodes, repeats: int = 3) -> list[Figure]:
             est._ship_actions(x, ahead, False)
 
     phasors = 2 * N + (N if est.horizon_steps else 0)
-    parts = [("episode start: each sea to its wave blocks and phasors", best(lambda: est._episode_waves(ep.seas))),
-             (f"wave forcing: {blocks} blocks of {WAVE_BLOCK} steps, {phasors} phasors", best(forcing)),
-             ("ship step: one matmul per step in lockstep", best(ship)),
-             ("gain rows: one shared row in lockstep, no gather", best(gains)),
-             ("output: float32 actions", best(output))]
+    parts = [(what, best_seconds(f, repeats)) for what, f in (
+        ("episode start: each sea to its wave blocks and phasors", lambda: est._episode_waves(ep.seas)),
+        (f"wave forcing: {blocks} blocks of {WAVE_BLOCK} steps, {phasors} phasors", forcing),
+        ("ship step: one matmul per step in lockstep", ship),
+        ("gain rows: one shared row in lockstep, no gather", gains),
+        ("output: float32 actions", output))]
     parts.append(("the rest: input checks, state bookkeeping", max(total - sum(s for _, s in parts), 0.0)))
     scale = 1e9 / (n * T)
     return [Figure("filters", f"clairvoyant kalman-matched step, {ep.env_id}, {n} envs, {what}", "ns/filter-step",
