@@ -35,9 +35,10 @@ sys.path.insert(0, str(ROOT))
 
 import agents  # noqa: E402
 from agents.networks import count_parameters  # noqa: E402
-from ship_gym.arena.evaluation import EVAL_BATCH, evaluate, one_thread  # noqa: E402
+from ship_gym.arena.evaluation import EVAL_BATCH, evaluate  # noqa: E402
 from ship_gym.arena.leaderboard import BAYES, references  # noqa: E402
 from ship_gym.io import atomic_write  # noqa: E402
+from ship_gym.threads import one_thread  # noqa: E402
 from ship_gym.task import EVAL_SEED, task_of  # noqa: E402
 
 BOUND_IDS = ("ShipEstimateRandomSea-v0", "ShipPredictRandomSea-v0", "ShipEstimateIrregular-v0",

@@ -22,6 +22,7 @@ from ship_gym.arena.sealed import DEFAULT_TIMEOUT, EntrantFailure
 from ship_gym.io import check_output_dir
 from ship_gym.records import MissingRecordsError
 from ship_gym.task import EVAL_SEED
+from ship_gym.threads import one_thread_per_process
 
 DEFAULT_OUT = "results"
 DEFAULT_SWEEP_OUT = os.path.join(DEFAULT_OUT, "sweep")
@@ -363,7 +364,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    retain_freed_memory()  # this process is the command's: its arrays reuse freed memory
+    retain_freed_memory()  # this process is the command's: its arrays reuse freed memory,
+    one_thread_per_process()  # and its libraries and its workers' compute on one thread each
     try:
         status = args.func(args)
     except (CliError, ValueError, FileNotFoundError, KeyError, EntrantFailure, MissingRecordsError) as exc:

@@ -43,6 +43,7 @@ from ship_gym.arena.entrants import ORACLE, Entrant, resolve_entrant
 from ship_gym.arena.intervals import gap_db_interval, mse_db_interval
 from ship_gym.arena.sealed import build_estimator
 from ship_gym.task import EVAL_SEED, TaskSpec, check_env_id
+from ship_gym.threads import one_thread
 
 
 EVAL_BATCH = 1000
@@ -161,15 +162,6 @@ def evaluate(
     finally:
         venv.close()
     return result
-
-
-def one_thread():
-    """A context running BLAS, OpenMP and torch on one thread each: the estimators' batches are small
-    (an 8x8 product per env, a 64-unit GRU), where threads only add synchronisation, and under load
-    (a second process drawing figures, a sealed worker) spinning threads slow everything down."""
-    from threadpoolctl import threadpool_limits
-
-    return threadpool_limits(limits=1)
 
 
 def score_gap(result: EvaluationResult, reference: EvaluationResult) -> EvaluationResult:

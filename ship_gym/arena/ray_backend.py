@@ -45,9 +45,10 @@ from typing import NamedTuple
 import numpy as np
 
 from ship_gym.arena.entrants import Entrant
-from ship_gym.arena.evaluation import EVAL_BATCH, EvaluationResult, db, make_vector_env, one_thread, rollout, score_gap
+from ship_gym.arena.evaluation import EVAL_BATCH, EvaluationResult, db, make_vector_env, rollout, score_gap
 from ship_gym.arena.intervals import mse_db_interval
 from ship_gym.arena.sealed import checkpoint_stem
+from ship_gym.threads import one_thread
 
 EXTRA = "pip install 'ship-gym[ray]'"
 
@@ -262,11 +263,14 @@ def _from_driver(where: tuple[str, list[str]] | None):
 def _run_task(entrant: Entrant, env_id: str, episodes: int, seed: int, keep_trace: bool,
               start: bytes | None, batched: bool, where):
     """A Ray task: one run (or one batch of one run, ``batched``) of ``entrant`` on ``env_id``, in
-    a worker process of the arena's, whose arrays reuse freed memory (:mod:`ship_gym.allocator`)."""
+    a worker process of the arena's, whose arrays reuse freed memory (:mod:`ship_gym.allocator`) and
+    whose numerical libraries run one thread each (:mod:`ship_gym.threads`)."""
     from ship_gym.allocator import retain_freed_memory
     from ship_gym.arena.evaluation import evaluate
+    from ship_gym.threads import one_thread_per_process
 
     retain_freed_memory()
+    one_thread_per_process()
 
     try:
         with _from_driver(where if entrant.sealed else None):

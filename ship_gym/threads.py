@@ -1,0 +1,50 @@
+"""The threads of the numerical libraries in ship-gym's work: one each.
+
+ship-gym's batches are small for a thread pool (an 8x8 product per env, a 64-unit GRU), and its
+parallelism is processes: the arena's run workers and the figure process. The libraries' own
+pools -- numpy's and scipy's OpenBLAS, torch's OpenMP -- start a thread per core, and a thread
+waiting for its next job spins on a core for a while before it sleeps, so with a process per core
+the idle threads take cores from the work. :func:`one_thread` runs a block on one thread of each
+(every rollout of :func:`ship_gym.arena.evaluation.evaluate`); :func:`one_thread_per_process`
+makes it the rule of a whole process and of the processes it starts (the ``ship-gym`` command,
+the arena's run workers). ``ship-gym leaderboard --quick --jobs 1 --no-figures`` took 29.4 s
+and 35.4 s of CPU with the libraries' defaults (two threads each here), against 20.8-21.7 s and
+as much CPU with one; the quick leaderboard as a user runs it (two workers and the figure
+process), 28.0-29.8 s and 49-50 s of CPU against 18.7 s and 31 s (2 cores).
+
+A thread count set in the environment (:data:`THREAD_VARIABLES`) is the user's choice and is kept.
+Training sets torch's own count (``threads`` of an agent's config).
+"""
+
+from __future__ import annotations
+
+import os
+
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+"""The variables the libraries read their thread counts from when they load (OpenBLAS reads
+``OMP_NUM_THREADS`` when its own is not set)."""
+
+
+def one_thread():
+    """A context running BLAS, OpenMP and torch on one thread each (the libraries loaded when it
+    starts)."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1)
+
+
+def one_thread_per_process() -> bool:
+    """Run this process's numerical libraries on one thread each from now on, and those of the
+    processes it starts (through :data:`THREAD_VARIABLES`, which the libraries of a new process read
+    when they load; torch's, loaded later here, too). Does nothing where one of the variables is
+    set; True where it set them."""
+    if any(name in os.environ for name in THREAD_VARIABLES):
+        return False
+    os.environ.update({name: "1" for name in THREAD_VARIABLES})
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)  # the libraries already loaded read no variable again
+    return True
+
+
+__all__ = ["THREAD_VARIABLES", "one_thread", "one_thread_per_process"]
