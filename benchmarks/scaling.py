@@ -18,26 +18,18 @@ from __future__ import annotations
 
 import argparse
 
-from ship_gym.arena import bench
+from ship_gym.arena import scaling
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="up to 16,384 sub-environments, one repeat")
-    parser.add_argument("--out", default=bench.SCALING_PNG, help="the PNG (default %(default)s)")
+    parser.add_argument("--out", default=scaling.SCALING_PNG, help="the PNG (default %(default)s)")
     parser.add_argument("--repeats", type=int, default=None, help="timings per point, the best kept (default 2, quick 1)")
     parser.add_argument("--num-envs", type=int, nargs="+", default=None)
-    parser.add_argument("--components", type=int, nargs="+", default=list(bench.SCALING_COMPONENTS))
+    parser.add_argument("--components", type=int, nargs="+", default=list(scaling.SCALING_COMPONENTS))
     args = parser.parse_args(argv)
-    num_envs = args.num_envs or (bench.SCALING_NUM_ENVS[:-1] if args.quick else bench.SCALING_NUM_ENVS)
-    repeats = args.repeats if args.repeats is not None else 1 if args.quick else 2
-    result = bench.measure_scaling(num_envs=num_envs, components=args.components, repeats=repeats)
-    title = "native vector env scaling: steady-state env-steps/s against CartPole-v1's native vector env at the same num_envs"
-    print(bench.format_table(bench.scaling_figures(result), title))
-    print("\nfits (log-log slope 0: flat; 1: linear; 2: quadratic):")
-    for key, value in result.fits().items():
-        print(f"  {key}: {value:.3g}")
-    print(f"wrote {bench.scaling_plot(result, args.out)}")
+    print(scaling.run_scaling(args.quick, args.out, args.repeats, args.num_envs, tuple(args.components)))
     return 0
 
 

@@ -262,7 +262,7 @@ def cmd_sweep(args) -> int:
 
 def cmd_bench(args) -> int:
     if args.scaling:
-        from ship_gym.arena.bench import run_scaling
+        from ship_gym.arena.scaling import run_scaling
 
         print(run_scaling(quick=args.quick))
         return 0

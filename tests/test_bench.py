@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ship_gym.arena import bench
+from ship_gym.arena import bench, scaling
 from ship_gym.arena.bench import Figure
 
 N_ENVS, STEPS = 4, 20
@@ -243,9 +243,9 @@ def test_no_issue_numbers_or_internal_documents(filter_figures):
 
 # -- the scaling benchmark, on tiny sizes ------------------------------------------------------------
 def test_scaling_table_fits_and_figure(tmp_path):
-    result = bench.measure_scaling(num_envs=(1, 4), components=(3, 5), components_envs=8, repeats=1,
+    result = scaling.measure_scaling(num_envs=(1, 4), components=(3, 5), components_envs=8, repeats=1,
                                    steps=lambda n: 70)
-    ids = (bench.ANCHOR_ID, *bench.SCALING_IDS)
+    ids = (bench.ANCHOR_ID, *scaling.SCALING_IDS)
     assert [(p.label, p.num_envs) for p in result.num_envs] == [(i, n) for n in (1, 4) for i in ids]
     assert [(p.n_components, p.num_envs) for p in result.components] == [(3, 8), (5, 8)]
     for p in result.num_envs + result.components:
@@ -257,17 +257,17 @@ def test_scaling_table_fits_and_figure(tmp_path):
     fits = result.fits()
     assert all(np.isfinite(v) for v in fits.values())
     assert "components: ns/env-step = a + b N, b (ns per component)" in fits
-    figures = bench.scaling_figures(result)
+    figures = scaling.scaling_figures(result)
     assert len(figures) == 2 * 3 + 2 and all(f.target is None for f in figures)  # targets hold at 4096 only
     table = bench.format_table(figures, "ship-gym bench --scaling")
     assert "-- scaling: num_envs" in table and "-- scaling: components" in table and "B/env" in table
-    path = bench.scaling_plot(result, str(tmp_path / "scaling.png"))
+    path = scaling.scaling_plot(result, str(tmp_path / "scaling.png"))
     with open(path, "rb") as f:
         assert f.read(8) == b"\x89PNG\r\n\x1a\n"
 
 
 def test_components_env_draws_that_many_components():
-    venv = bench.components_vector_env(4, 7)
+    venv = scaling.components_vector_env(4, 7)
     _, info = venv.reset(seed=0)
     assert info["sea"].shape == (4, 2 + 4 * 7) and venv.unwrapped._sim.n_components == 7
     _, _, _, _, info = venv.step(np.zeros((4, 2), np.float32))
@@ -275,10 +275,10 @@ def test_components_env_draws_that_many_components():
 
 
 def test_scaling_targets_hold_at_4096():
-    pt = bench.ScalingPoint
-    result = bench.ScalingResult(
+    pt = scaling.ScalingPoint
+    result = scaling.ScalingResult(
         [pt(bench.ANCHOR_ID, 4096, None, 2e7, None), pt("ShipEstimate-v0", 4096, None, 3.1e7, 7000.0),
          pt("ShipEstimateRandomSea-v0", 4096, None, 1.9e7, 7000.0), pt("ShipEstimateIrregular-v0", 4096, None, 1.1e7, 8000.0)],
         [pt("random sea of 3 components", 4096, 3, 1.9e7, 7000.0)], pt(bench.ANCHOR_ID, 4096, None, 2e7, None), {})
-    figures = bench.scaling_figures(result)
+    figures = scaling.scaling_figures(result)
     assert [(f.target, f.met) for f in figures[:3]] == [((">=", 1.5), True), ((">=", 1.0), False), ((">=", 0.5), True)]
