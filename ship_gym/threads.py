@@ -7,10 +7,11 @@ waiting for its next job spins on a core for a while before it sleeps, so with a
 the idle threads take cores from the work. :func:`one_thread` runs a block on one thread of each
 (every rollout of :func:`ship_gym.arena.evaluation.evaluate`); :func:`one_thread_per_process`
 makes it the rule of a whole process and of the processes it starts (the ``ship-gym`` command,
-the arena's run workers). ``ship-gym leaderboard --quick --jobs 1 --no-figures`` took 29.4 s
-and 35.4 s of CPU with the libraries' defaults (two threads each here), against 20.8-21.7 s and
-as much CPU with one; the quick leaderboard as a user runs it (two workers and the figure
-process), 28.0-29.8 s and 49-50 s of CPU against 18.7 s and 31 s (2 cores).
+the arena's run workers, the figure process). Alternated runs on 2 cores, the libraries' defaults
+(two threads each here) against one: ``ship-gym leaderboard --quick`` 28.0-31.8 s wall and 48-54 s
+of CPU against 24.4-27.2 s and 40-44 s; the full leaderboard 52.5-54.0 s and 92-94 s against
+45.8-50.1 s and 78-86 s; in one process (``--jobs 1 --no-figures``) 28.2-28.4 s and 35 s against
+27.0-27.7 s and 27 s. The leaderboard's rows are the same, bit for bit.
 
 A thread count set in the environment (:data:`THREAD_VARIABLES`) is the user's choice and is kept.
 Training sets torch's own count (``threads`` of an agent's config).
