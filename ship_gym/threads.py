@@ -5,7 +5,8 @@ parallelism is processes: the arena's run workers and the figure process. The li
 pools -- numpy's and scipy's OpenBLAS, torch's OpenMP -- start a thread per core, and a thread
 waiting for its next job spins on a core for a while before it sleeps, so with a process per core
 the idle threads take cores from the work. :func:`one_thread` runs a block on one thread of each
-(every rollout of :func:`ship_gym.arena.evaluation.evaluate`); :func:`one_thread_per_process`
+(every rollout of :func:`ship_gym.arena.evaluation.evaluate`), :func:`one_blas_thread` the BLAS
+alone (the simulator's products over many sub-environments); :func:`one_thread_per_process`
 makes it the rule of a whole process and of the processes it starts (the ``ship-gym`` command,
 the arena's run workers, the figure process). Alternated runs on 2 cores, the libraries' defaults
 (two threads each here) against one: ``ship-gym leaderboard --quick`` 28.0-31.8 s wall and 48-54 s
@@ -34,6 +35,20 @@ def one_thread():
     return threadpool_limits(limits=1)
 
 
+_CONTROLLER = None
+
+
+def one_blas_thread():
+    """A context limiting BLAS to one thread, for a block run often (the controller, which scans
+    the loaded libraries, is built once)."""
+    global _CONTROLLER
+    if _CONTROLLER is None:
+        from threadpoolctl import ThreadpoolController
+
+        _CONTROLLER = ThreadpoolController()
+    return _CONTROLLER.limit(limits=1, user_api="blas")
+
+
 def one_thread_per_process() -> bool:
     """Run this process's numerical libraries on one thread each from now on, and those of the
     processes it starts (through :data:`THREAD_VARIABLES`, which the libraries of a new process read
@@ -48,4 +63,4 @@ def one_thread_per_process() -> bool:
     return True
 
 
-__all__ = ["THREAD_VARIABLES", "one_thread", "one_thread_per_process"]
+__all__ = ["THREAD_VARIABLES", "one_blas_thread", "one_thread", "one_thread_per_process"]

@@ -179,16 +179,22 @@ def single_env_rate(env_id: str, steps: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
+def timed_steps(venv, steps: int, warmup: int = 1) -> float:
+    """Seconds of ``steps`` zero-action steps of a reset vector env after ``warmup`` untimed ones."""
+    actions = np.zeros(venv.action_space.shape, dtype=venv.action_space.dtype)
+    for _ in range(warmup):
+        venv.step(actions)
+    start = time.perf_counter()
+    for _ in range(steps):
+        venv.step(actions)
+    return time.perf_counter() - start
+
+
 def vector_env_rate(env_id: str, num_envs: int, steps: int) -> float:
     """Env-steps/s of the id's native vector env (``vector_entry_point``), zero actions."""
     venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
     venv.reset(seed=0)
-    actions = np.zeros(venv.action_space.shape, dtype=venv.action_space.dtype)
-    venv.step(actions)
-    start = time.perf_counter()
-    for _ in range(steps):
-        venv.step(actions)
-    return num_envs * steps / (time.perf_counter() - start)
+    return num_envs * steps / timed_steps(venv, steps)
 
 
 ANCHOR_ID = "CartPole-v1"

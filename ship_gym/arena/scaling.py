@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from ship_gym.arena.bench import ANCHOR_ID, VECTOR_ENVS, Figure, format_table, vector_target
+from ship_gym.arena.bench import ANCHOR_ID, VECTOR_ENVS, Figure, format_table, timed_steps, vector_target
 
 SCALING_IDS = ("ShipEstimate-v0", "ShipEstimateRandomSea-v0", "ShipEstimateIrregular-v0")
 SCALING_NUM_ENVS = (1, 4, 16, 64, 256, 1024, 4096, 16384, 65536)
@@ -35,17 +35,6 @@ def scaling_steps(num_envs: int) -> int:
     """Timed steps at ``num_envs`` sub-environments: 400 (two episode ends) and more for small
     batches, whose steps take microseconds."""
     return int(min(4000, max(400, 2**21 // num_envs)))
-
-
-def _timed_steps(venv, steps: int, warmup: int = SCALING_WARMUP) -> float:
-    """Seconds of ``steps`` zero-action steps of a reset vector env after ``warmup`` untimed ones."""
-    actions = np.zeros(venv.action_space.shape, dtype=venv.action_space.dtype)
-    for _ in range(warmup):
-        venv.step(actions)
-    start = time.perf_counter()
-    for _ in range(steps):
-        venv.step(actions)
-    return time.perf_counter() - start
 
 
 def components_vector_env(num_envs: int, n_components: int, sea: str = "random"):
@@ -86,7 +75,7 @@ def scaling_point(env_id: str, num_envs: int, steps: int, n_components: int | No
             if n_components is None else components_vector_env(num_envs, n_components))
     try:
         venv.reset(seed=seed)
-        seconds = _timed_steps(venv, steps)
+        seconds = timed_steps(venv, steps, SCALING_WARMUP)
         sim = getattr(venv.unwrapped, "_sim", None)
         per_env = sim.nbytes() / num_envs if sim is not None else None
     finally:

@@ -15,12 +15,12 @@ import math
 import sys
 
 import numpy as np
-from threadpoolctl import ThreadpoolController
 
 from ship_gym.model import (
     SHIP_STATES, LinearGaussianModel, ShipModel, discretize_blocks, discretize_sea_vectors, discretize_seas_blocks,
     psd_sqrt, sea_independent_part, sea_vectors, seas_initial_mean, ship_transition,
 )
+from ship_gym.threads import one_blas_thread
 from ship_gym.waves import IRREGULAR_SEA_COMPONENTS, RANDOM_SEA_COMPONENTS, RANDOM_SEA_RANGES, sample_irregular_sea, sample_random_sea
 
 CHUNK = 64
@@ -341,7 +341,7 @@ class ShipSimulator:
         """Single-threaded BLAS for products of at least 256 columns (smaller ones do not thread:
         skip the limiter's own cost). The products here are small, and on a loaded machine a
         threaded BLAS waiting for its second core costs more than the product."""
-        return _single_thread_blas() if (self.n if m is None else m) >= 256 else _NO_LIMIT
+        return one_blas_thread() if (self.n if m is None else m) >= 256 else _NO_LIMIT
 
     def _extend(self) -> None:
         """Propagate the next :data:`BLOCK` columns of every sub-environment."""
@@ -590,17 +590,6 @@ def _sample_random_sea(rng: np.random.Generator, m: int, n_components: int) -> d
         "phases": rng.uniform(*r["phase"], size=shape), "speed": rng.uniform(*r["speed"], size=m),
         "heading": rng.uniform(*r["heading"], size=m),
     }
-
-
-_THREADPOOLS = None
-
-
-def _single_thread_blas():
-    """A context limiting BLAS to one thread (the controller is built once: it scans the loaded libraries)."""
-    global _THREADPOOLS
-    if _THREADPOOLS is None:
-        _THREADPOOLS = ThreadpoolController()
-    return _THREADPOOLS.limit(limits=1, user_api="blas")
 
 
 def _column_space(S: np.ndarray) -> np.ndarray:
