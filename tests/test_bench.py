@@ -141,17 +141,26 @@ def test_each_id_is_divided_by_the_anchor_timed_beside_it(monkeypatch):
     assert all("timed beside it" in f.anchor for f in figures)
 
 
+@pytest.mark.parametrize("ahead", [False, True])
 @pytest.mark.parametrize("env_id", bench.ENV_BREAKDOWN_IDS)
-def test_vector_step_breakdown_adds_up_to_the_whole_step(env_id):
+def test_vector_step_breakdown_adds_up_to_the_whole_step(env_id, ahead, monkeypatch):
+    """With the chunks drawn ahead or not, the parts add up to the whole step and the normals
+    handed over by the helper count as drawn; a last line gives the process's CPU time."""
+    from ship_gym.envs import draw_ahead
+
+    monkeypatch.setattr(draw_ahead, "AHEAD_MIN_ENVS", N_ENVS if ahead else 10 ** 9)
+    monkeypatch.setattr(draw_ahead, "cores_available", lambda: 2)
     figures = bench.vector_env_breakdown(env_id, N_ENVS, repeats=1)
-    assert len(figures) == len(bench.VECTOR_STEP_PARTS)
-    for f, (_, label) in zip(figures, bench.VECTOR_STEP_PARTS):
+    parts, cpu = figures[:-1], figures[-1]
+    assert len(parts) == len(bench.VECTOR_STEP_PARTS)
+    for f, (_, label) in zip(parts, bench.VECTOR_STEP_PARTS):
         assert f.measured.startswith(f"native vector env step, {env_id}, {N_ENVS} envs, {label}")
-    whole = figures[0].anchor_value
+    whole = parts[0].anchor_value
     assert whole > 0 and all(f.anchor_value == whole and f.value >= 0 and f.unit == "ns/env-step" for f in figures)
-    assert sum(f.value for f in figures) == pytest.approx(whole, rel=1e-9)
-    normals = float(re.search(r"\(([\d.]+) normals per env-step", figures[0].measured).group(1))
+    assert sum(f.value for f in parts) == pytest.approx(whole, rel=1e-9)
+    normals = float(re.search(r"\(([\d.]+) normals per env-step", parts[0].measured).group(1))
     assert 3 <= normals < 6  # 2 process-noise and 1 measurement normals per column, some columns drawn twice
+    assert "CPU time of the process" in cpu.measured and ("helper" in cpu.measured) == ahead and cpu.value > 0
 
 
 def test_parts_are_exclusive_times(monkeypatch):
