@@ -168,9 +168,9 @@ def test_the_helper_thread_ends_when_its_buffers_are_full_or_dropped():
     ahead = DrawAhead(1000)
     ahead.start(np.random.default_rng(0))
     deadline = time.monotonic() + 10
-    while any(t.name == "ship-gym draw-ahead" for t in threading.enumerate()) and time.monotonic() < deadline:
+    while any(t.name == draw_ahead.THREAD_NAME for t in threading.enumerate()) and time.monotonic() < deadline:
         time.sleep(0.01)
-    assert not any(t.name == "ship-gym draw-ahead" for t in threading.enumerate())
+    assert not any(t.name == draw_ahead.THREAD_NAME for t in threading.enumerate())
     ahead.drop()
 
 

@@ -37,8 +37,14 @@ sea holds 196 608 normals, about 4 ms of draws, far above the cost of starting a
 DEPTH = 2
 """Chunks drawn ahead: two, so that the helper never waits for the env to take one."""
 
-PIECE = 1 << 16
-"""Normals per call of the helper (about 1.5 ms): dropped work stops within one piece."""
+PIECE = 1 << 17
+"""Normals per call of the helper (about 3 ms): dropped work stops within one piece, and the
+helper takes the GIL once a piece (smaller pieces measured slower: each waits for the env's thread
+to let go of the GIL)."""
+
+
+THREAD_NAME = "ship-gym draw-ahead"
+"""The helper thread's name (``threading.enumerate`` shows it while it draws)."""
 
 
 def cores_available() -> int:
@@ -85,9 +91,7 @@ class DrawAhead:
         with self._cond:
             self._clear()
             self._source = (rng, state, drawer)
-            if self._free and not self._running:
-                self._running = True
-                threading.Thread(target=self._fill, name="ship-gym draw-ahead", daemon=True).start()
+            self._spawn()
 
     def drop(self) -> None:
         """Stop: the generator is about to draw something else, the chunks drawn are not its next."""
@@ -112,11 +116,15 @@ class DrawAhead:
             normals, end = self._ready.popleft()
             self._source = (rng, end, self._source[2])
             self._free.append(into)
-            if not self._running:
-                self._running = True
-                threading.Thread(target=self._fill, name="ship-gym draw-ahead", daemon=True).start()
+            self._spawn()
         rng.bit_generator.state = end
         return normals
+
+    def _spawn(self) -> None:
+        """Start the helper if it is not running and has a buffer to fill (under the lock)."""
+        if self._free and not self._running:
+            self._running = True
+            threading.Thread(target=self._fill, name=THREAD_NAME, daemon=True).start()
 
     def _clear(self) -> None:
         """Ready chunks back to the free list (under the lock)."""
@@ -151,4 +159,4 @@ class DrawAhead:
                 self._cond.notify_all()
 
 
-__all__ = ["AHEAD_MIN_ENVS", "DEPTH", "DrawAhead", "cores_available", "draws_ahead"]
+__all__ = ["AHEAD_MIN_ENVS", "DEPTH", "THREAD_NAME", "DrawAhead", "cores_available", "draws_ahead"]

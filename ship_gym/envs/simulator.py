@@ -150,7 +150,7 @@ class ShipSimulator:
         self._u_front = np.zeros(n, dtype=complex)  # the waves' forcing there, u_0 + j u_1
         k = self._noise_sqrt.shape[1]
         self._normals = np.empty((k + k * (CHUNK - 1) + CHUNK) * n)  # the chunk's random numbers
-        self._draws_ahead = draws_ahead(n)  # the next chunk's drawn on a second core
+        self._draws_ahead = draws_ahead(n)  # the next chunks' normals drawn on a second core
         self._ahead = None
         self._wb = np.zeros((len(rows), n))  # the process noise into column 0 ...
         self._we = np.zeros((len(rows), CHUNK - 1, n))  # ... and into columns 1..CHUNK-1
