@@ -17,8 +17,8 @@ of CPU against 24.4-27.2 s and 40-44 s; the full leaderboard 52.5-54.0 s and 92-
 A thread count set in the environment (:data:`THREAD_VARIABLES`) is the user's choice and is kept.
 Training sets torch's own count (``threads`` of an agent's config). The one thread ship-gym starts
 itself draws a large vector env's random numbers ahead (:mod:`ship_gym.envs.draw_ahead`), from
-thousands of sub-environments on: it runs only while it has a chunk to draw, and the arena's
-batches are too small to start it.
+1 024 sub-environments on: it runs only while it has a chunk to draw, and the arena's batches
+(at most 1 000 episodes) are too small to start it.
 """
 
 from __future__ import annotations

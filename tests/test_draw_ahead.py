@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import ship_gym  # noqa: F401
+from ship_gym.arena.evaluation import EVAL_BATCH
 from ship_gym.envs import draw_ahead
 from ship_gym.envs.draw_ahead import AHEAD_MIN_ENVS, DrawAhead, draws_ahead
 from ship_gym.envs.simulator import CHUNK, ShipSimulator
@@ -179,6 +180,7 @@ def test_who_draws_ahead(monkeypatch):
     assert not draws_ahead(1) and not draws_ahead(AHEAD_MIN_ENVS - 1)
     monkeypatch.setattr(draw_ahead, "cores_available", lambda: 2)
     assert draws_ahead(AHEAD_MIN_ENVS)
+    assert not draws_ahead(EVAL_BATCH)  # the arena's largest batch: its workers, a process per core, keep one thread
     monkeypatch.setattr(draw_ahead, "cores_available", lambda: 1)
     assert not draws_ahead(AHEAD_MIN_ENVS)
     assert not ShipSimulator(ShipModel(), "paper", 100)._draws_ahead

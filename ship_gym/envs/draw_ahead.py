@@ -17,8 +17,8 @@ trajectories with the helper and without it, pickled or not, in any process: the
 when the numbers are drawn, never which.
 
 Only where it helps: a simulator of at least :data:`AHEAD_MIN_ENVS` sub-environments in a process
-that may run on two cores (:func:`draws_ahead`). The arena's evaluations (a hundred episodes a
-batch, a process per core) never start it.
+that may run on two cores (:func:`draws_ahead`). The arena's evaluations (batches of at most
+``EVAL_BATCH`` = 1 000 episodes, a process per core) never start it.
 """
 
 from __future__ import annotations
