@@ -35,7 +35,9 @@ AHEAD_MIN_ENVS = 1024
 sea holds 196 608 normals, about 4 ms of draws, far above the cost of starting a thread (0.1 ms)."""
 
 DEPTH = 2
-"""Chunks drawn ahead: two, so that the helper never waits for the env to take one."""
+"""Chunks drawn ahead: two, so that the helper need not wait for the env to take one (alternated,
+best of 7 at 4096 sub-environments: the random sea's vector env at 7.65 M env-steps/s against
+7.15 M with one and 7.59 M with three; the paper sea's equal within the noise)."""
 
 PIECE = 1 << 17
 """Normals per call of the helper (about 3 ms): dropped work stops within one piece, and the
