@@ -186,6 +186,17 @@ def test_who_draws_ahead(monkeypatch):
     assert not ShipSimulator(ShipModel(), "paper", 100)._draws_ahead
 
 
+def test_the_environment_variable_turns_it_off_and_nothing_else(monkeypatch):
+    monkeypatch.setattr(draw_ahead, "cores_available", lambda: 2)
+    monkeypatch.setenv(draw_ahead.SWITCH, "0")
+    assert not draws_ahead(AHEAD_MIN_ENVS)
+    monkeypatch.setenv(draw_ahead.SWITCH, "1")
+    assert draws_ahead(AHEAD_MIN_ENVS)
+    monkeypatch.setenv(draw_ahead.SWITCH, "no")
+    with pytest.raises(ValueError, match="SHIP_GYM_DRAW_AHEAD must be 0 .off. or 1 .on., got 'no'"):
+        gym.make_vec("ShipEstimate-v0", num_envs=2, vectorization_mode="vector_entry_point")
+
+
 def test_memory_counts_the_helper_s_buffers(monkeypatch):
     monkeypatch.setattr(draw_ahead, "cores_available", lambda: 2)
     sim = ShipSimulator(ShipModel(), "paper", AHEAD_MIN_ENVS)

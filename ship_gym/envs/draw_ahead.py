@@ -17,7 +17,8 @@ trajectories with the helper and without it, pickled or not, in any process: the
 when the numbers are drawn, never which.
 
 Only where it helps: a simulator of at least :data:`AHEAD_MIN_ENVS` sub-environments in a process
-that may run on two cores (:func:`draws_ahead`). The arena's evaluations (batches of at most
+that may run on two cores (:func:`draws_ahead`), unless :data:`SWITCH` is ``0`` in the environment
+(a machine whose CPU quota is smaller than its affinity shows, say). The arena's evaluations (batches of at most
 ``EVAL_BATCH`` = 1 000 episodes, a process per core) never start it.
 """
 
@@ -57,9 +58,16 @@ def cores_available() -> int:
         return os.cpu_count() or 1
 
 
+SWITCH = "SHIP_GYM_DRAW_AHEAD"
+"""The environment variable that turns drawing ahead off (``0``) or leaves it on (``1``, the default)."""
+
+
 def draws_ahead(n: int) -> bool:
-    """Whether a simulator of ``n`` sub-environments draws its chunks ahead."""
-    return n >= AHEAD_MIN_ENVS and cores_available() >= 2
+    """Whether a simulator of ``n`` sub-environments draws its chunks ahead (read when it is made)."""
+    switch = os.environ.get(SWITCH, "1")
+    if switch not in ("0", "1"):
+        raise ValueError(f"{SWITCH} must be 0 (off) or 1 (on), got {switch!r}")
+    return switch == "1" and n >= AHEAD_MIN_ENVS and cores_available() >= 2
 
 
 class DrawAhead:
@@ -161,4 +169,4 @@ class DrawAhead:
                 self._cond.notify_all()
 
 
-__all__ = ["AHEAD_MIN_ENVS", "DEPTH", "THREAD_NAME", "DrawAhead", "cores_available", "draws_ahead"]
+__all__ = ["AHEAD_MIN_ENVS", "DEPTH", "SWITCH", "THREAD_NAME", "DrawAhead", "cores_available", "draws_ahead"]
