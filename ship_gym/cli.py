@@ -85,7 +85,7 @@ def _jobs(jobs: int | None) -> int:
     """``--jobs``, by default the CPUs this process may use."""
     if jobs is not None:
         return jobs
-    from ship_gym.arena.workers import usable_cpus
+    from ship_gym.threads import usable_cpus
 
     return usable_cpus()
 

@@ -30,6 +30,14 @@ THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"
 ``OMP_NUM_THREADS`` when its own is not set)."""
 
 
+def usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity where the platform tells it): the arena's
+    default ``--jobs``, and whether a large vector env draws its random numbers on a second core."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
+
+
 def one_thread():
     """A context running BLAS, OpenMP and torch on one thread each (the libraries loaded when it
     starts)."""
@@ -66,4 +74,4 @@ def one_thread_per_process() -> bool:
     return True
 
 
-__all__ = ["THREAD_VARIABLES", "one_blas_thread", "one_thread", "one_thread_per_process"]
+__all__ = ["THREAD_VARIABLES", "one_blas_thread", "one_thread", "one_thread_per_process", "usable_cpus"]

@@ -149,7 +149,7 @@ def test_vector_step_breakdown_adds_up_to_the_whole_step(env_id, ahead, monkeypa
     from ship_gym.envs import draw_ahead
 
     monkeypatch.setattr(draw_ahead, "AHEAD_MIN_ENVS", N_ENVS if ahead else 10 ** 9)
-    monkeypatch.setattr(draw_ahead, "cores_available", lambda: 2)
+    monkeypatch.setattr(draw_ahead, "usable_cpus", lambda: 2)
     figures = bench.vector_env_breakdown(env_id, N_ENVS, repeats=1)
     parts, cpu = figures[:-1], figures[-1]
     assert len(parts) == len(bench.VECTOR_STEP_PARTS)

@@ -178,16 +178,16 @@ def test_the_helper_thread_ends_when_its_buffers_are_full_or_dropped():
 def test_who_draws_ahead(monkeypatch):
     """Large vector envs, where the process may run on two cores; never one env or the arena's batches."""
     assert not draws_ahead(1) and not draws_ahead(AHEAD_MIN_ENVS - 1)
-    monkeypatch.setattr(draw_ahead, "cores_available", lambda: 2)
+    monkeypatch.setattr(draw_ahead, "usable_cpus", lambda: 2)
     assert draws_ahead(AHEAD_MIN_ENVS)
     assert not draws_ahead(EVAL_BATCH)  # the arena's largest batch: its workers, a process per core, keep one thread
-    monkeypatch.setattr(draw_ahead, "cores_available", lambda: 1)
+    monkeypatch.setattr(draw_ahead, "usable_cpus", lambda: 1)
     assert not draws_ahead(AHEAD_MIN_ENVS)
     assert not ShipSimulator(ShipModel(), "paper", 100)._draws_ahead
 
 
 def test_the_environment_variable_turns_it_off_and_nothing_else(monkeypatch):
-    monkeypatch.setattr(draw_ahead, "cores_available", lambda: 2)
+    monkeypatch.setattr(draw_ahead, "usable_cpus", lambda: 2)
     monkeypatch.setenv(draw_ahead.SWITCH, "0")
     assert not draws_ahead(AHEAD_MIN_ENVS)
     monkeypatch.setenv(draw_ahead.SWITCH, "1")
@@ -198,7 +198,7 @@ def test_the_environment_variable_turns_it_off_and_nothing_else(monkeypatch):
 
 
 def test_memory_counts_the_helper_s_buffers(monkeypatch):
-    monkeypatch.setattr(draw_ahead, "cores_available", lambda: 2)
+    monkeypatch.setattr(draw_ahead, "usable_cpus", lambda: 2)
     sim = ShipSimulator(ShipModel(), "paper", AHEAD_MIN_ENVS)
     rng = np.random.default_rng(0)
     sim.start(rng)

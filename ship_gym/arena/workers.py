@@ -31,13 +31,6 @@ from ship_gym.arena.evaluation import EvaluationResult
 from ship_gym.arena.ray_backend import _run_task, _shippable, finish_run
 
 
-def usable_cpus() -> int:
-    """The CPUs this process may run on (its affinity where the platform tells it)."""
-    if hasattr(os, "sched_getaffinity"):
-        return max(1, len(os.sched_getaffinity(0)))
-    return max(1, os.cpu_count() or 1)
-
-
 WORKER_MODULES = ("ship_gym.arena.ray_backend", "ship_gym.envs", "ship_gym.buoy.envs", "baselines", "baselines.buoy",
                   "scipy.special")
 """What the runs of the baselines import (the envs, the filters, scipy's special functions of ``bayes``),
@@ -113,4 +106,4 @@ class ProcessRuns:
             pool.shutdown(wait=True, cancel_futures=True)
 
 
-__all__ = ["ProcessRuns", "usable_cpus", "worker_context"]
+__all__ = ["ProcessRuns", "worker_context"]

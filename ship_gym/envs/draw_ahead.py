@@ -31,6 +31,8 @@ import threading
 
 import numpy as np
 
+from ship_gym.threads import usable_cpus
+
 AHEAD_MIN_ENVS = 1024
 """Sub-environments from which a simulator draws its chunks ahead: a 1024-env chunk of the paper
 sea holds 196 608 normals, about 4 ms of draws, far above the cost of starting a thread (0.1 ms)."""
@@ -50,14 +52,6 @@ THREAD_NAME = "ship-gym draw-ahead"
 """The helper thread's name (``threading.enumerate`` shows it while it draws)."""
 
 
-def cores_available() -> int:
-    """CPUs this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # no affinity on this platform
-        return os.cpu_count() or 1
-
-
 SWITCH = "SHIP_GYM_DRAW_AHEAD"
 """The environment variable that turns drawing ahead off (``0``) or leaves it on (``1``, the default)."""
 
@@ -67,7 +61,7 @@ def draws_ahead(n: int) -> bool:
     switch = os.environ.get(SWITCH, "1")
     if switch not in ("0", "1"):
         raise ValueError(f"{SWITCH} must be 0 (off) or 1 (on), got {switch!r}")
-    return switch == "1" and n >= AHEAD_MIN_ENVS and cores_available() >= 2
+    return switch == "1" and n >= AHEAD_MIN_ENVS and usable_cpus() >= 2
 
 
 class DrawAhead:
@@ -169,4 +163,4 @@ class DrawAhead:
                 self._cond.notify_all()
 
 
-__all__ = ["AHEAD_MIN_ENVS", "DEPTH", "SWITCH", "THREAD_NAME", "DrawAhead", "cores_available", "draws_ahead"]
+__all__ = ["AHEAD_MIN_ENVS", "DEPTH", "SWITCH", "THREAD_NAME", "DrawAhead", "draws_ahead"]
