@@ -38,8 +38,8 @@ from agents.networks import count_parameters  # noqa: E402
 from ship_gym.arena.evaluation import EVAL_BATCH, evaluate  # noqa: E402
 from ship_gym.arena.leaderboard import BAYES, references  # noqa: E402
 from ship_gym.io import atomic_write  # noqa: E402
-from ship_gym.threads import one_thread  # noqa: E402
 from ship_gym.task import EVAL_SEED, task_of  # noqa: E402
+from ship_gym.threads import one_thread  # noqa: E402
 
 BOUND_IDS = ("ShipEstimateRandomSea-v0", "ShipPredictRandomSea-v0", "ShipEstimateIrregular-v0",
              "ShipPredictIrregular-v0", "ShipEstimate-v0", "ShipPredict-v0")

@@ -130,6 +130,12 @@ class DrawAhead:
             self._running = True
             threading.Thread(target=self._fill, name=THREAD_NAME, daemon=True).start()
 
+    def _draws_for(self, drawer) -> bool:
+        """Whether ``drawer``'s chunks are still the ones wanted (a :meth:`take` keeps the drawer;
+        :meth:`start` and :meth:`drop` replace it)."""
+        source = self._source
+        return source is not None and source[2] is drawer
+
     def _clear(self) -> None:
         """Ready chunks back to the free list (under the lock)."""
         while self._ready:
@@ -142,16 +148,15 @@ class DrawAhead:
                 with self._cond:
                     if self._source is None or not self._free:
                         return
-                    source, buffer = self._source, self._free.pop()
-                drawer = source[2]
+                    drawer, buffer = self._source[2], self._free.pop()
                 for lo in range(0, self._size, PIECE):
-                    if self._source is not source and (self._source is None or self._source[2] is not drawer):
+                    if not self._draws_for(drawer):
                         break
                     drawer.standard_normal(out=buffer[lo:lo + PIECE])  # one stream, piece by piece
                 else:
                     end = drawer.bit_generator.state
                     with self._cond:
-                        if self._source is not None and self._source[2] is drawer:
+                        if self._draws_for(drawer):
                             self._ready.append((buffer, end))
                             self._cond.notify_all()
                             continue
