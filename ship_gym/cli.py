@@ -102,8 +102,8 @@ def cmd_leaderboard(args) -> int:
     from ship_gym.arena.leaderboard import default_ids, run_leaderboard, to_markdown, write_outputs
     from ship_gym.arena.report import versions, write_index
 
-    if ids is None and args.quick:  # a quick look: the simulated seas (the recorded ones by --ids)
-        ids = list(default_ids(recorded=False))
+    if ids is None:  # a quick look: the simulated seas (the recorded ones by --ids)
+        ids = list(default_ids(recorded=not args.quick))
     episodes = args.episodes if args.episodes is not None else QUICK_EPISODES if args.quick else FULL_EPISODES
     command = "ship-gym " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[0].endswith("ship-gym") else ""
     meta = {"episodes": episodes, "seed": args.seed,
@@ -111,7 +111,7 @@ def cmd_leaderboard(args) -> int:
             "eval_seed_default": EVAL_SEED, "versions": versions()}
     start = time.perf_counter()
     results = {}
-    with _FigureProcess(not args.no_figures) as seed_figures:
+    with _FigureProcess(not args.no_figures, ids) as seed_figures:
         def on_id_done(env_id, id_rows):  # the seed's figures of an id, drawn beside the next ids' runs
             seed_figures.submit(env_id, id_rows, args.out, episodes, args.seed,
                                 {k: v for k, v in results.items() if k[0] == env_id})
@@ -134,12 +134,18 @@ def cmd_leaderboard(args) -> int:
 
 
 class _FigureProcess:
-    """The seed's Figs. 1-8 drawn in a second process while the leaderboard's other ids run (their
-    ids come first), then the chart: a second core draws instead of waiting. The process starts
-    with the command and loads matplotlib at once. Disabled, it draws nothing."""
+    """The figures drawn in a second process while the leaderboard's other ids run: the seed's
+    Figs. 1-8 when their ids are done (they come first), and the chart's panels a grid line at a
+    time (:class:`~ship_gym.arena.figures.ChartDraft`), put together when the last id is done. The
+    process starts with the command and loads matplotlib at once. Disabled, it draws nothing."""
 
-    def __init__(self, enabled: bool):
-        self.enabled, self.pool, self.futures = enabled, None, []
+    def __init__(self, enabled: bool, ids):
+        self.enabled, self.pool, self.futures, self.panels = enabled, None, [], []
+        self.draft = None
+        if enabled:
+            from ship_gym.arena.figures import ChartDraft
+
+            self.draft = ChartDraft(ids)
 
     def __enter__(self):
         if self.enabled:  # started now, it loads matplotlib while the runs' workers start
@@ -153,17 +159,23 @@ class _FigureProcess:
         return self
 
     def submit(self, env_id, rows, out_dir, episodes, seed, results) -> None:
-        from ship_gym.arena.figures import SEED_FIGURE_IDS, seed_figures
+        """The figures that ``env_id``'s finished ``rows`` complete."""
+        from ship_gym.arena.figures import SEED_FIGURE_IDS, draw_chart_line, seed_figures
 
-        if self.enabled and env_id in SEED_FIGURE_IDS:
+        if not self.enabled:
+            return
+        if env_id in SEED_FIGURE_IDS:
             self.futures.append(self.pool.submit(seed_figures, rows, out_dir, episodes, seed, False, [env_id], results))
+        for line in self.draft.add(env_id, rows):
+            self.panels.append(self.pool.submit(draw_chart_line, line))
 
     def chart(self, rows, path) -> None:
-        """The leaderboard chart, drawn in the figure process (where matplotlib is loaded)."""
-        from ship_gym.arena.figures import leaderboard_chart
+        """The leaderboard chart from the panels drawn so far (and any not yet drawn)."""
+        from ship_gym.arena.figures import stitch_chart
 
         if self.enabled:
-            self.futures.append(self.pool.submit(_named, "chart", leaderboard_chart, rows, path))
+            panels = [panel for future in self.panels for panel in future.result()]
+            self.futures.append(self.pool.submit(_named, "chart", stitch_chart, rows, panels, path))
 
     def results(self) -> dict:
         """The figures' paths, once all are drawn (a figure that failed raises here)."""

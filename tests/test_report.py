@@ -16,8 +16,8 @@ import pytest
 
 from ship_gym.arena import report
 from ship_gym.arena.entrants import FAMILIES
-from ship_gym.arena.figures import leaderboard_chart, leaderboard_chart_figure
-from ship_gym.envs.render import pyplot
+from ship_gym.arena import figures
+from ship_gym.arena.figures import ChartDraft, chart_lines, draw_chart_line, leaderboard_chart, panel_figure, stitch_chart
 
 CHROMIUM = "/usr/bin/chromium"
 EVIL = "<script>window.__pwned=1</script>|pipe $x_1$"
@@ -65,54 +65,114 @@ IDS = ["ShipEstimate-v0", "ShipPredictIrregular-v0", "BuoyEstimate-v0"]
 
 # -- the chart --------------------------------------------------------------------------------------
 
+def _rows_of(rows, env_id):
+    return [r for r in rows if r["env_id"] == env_id]
+
+
 @pytest.fixture(scope="module")
 def chart():
-    fig = leaderboard_chart_figure(synthetic_rows())
-    fig.canvas.draw()
-    yield fig
-    pyplot().close(fig)
+    """Each id's panel, drawn, by id."""
+    rows = synthetic_rows()
+    panels = {env_id: panel_figure(env_id, _rows_of(rows, env_id)) for env_id in IDS}
+    for fig in panels.values():
+        fig.canvas.draw()
+    yield panels
 
 
-def test_chart_one_axis_per_id_in_order(chart):
-    assert [ax.get_gid() for ax in chart.axes] == IDS
-    for ax, env_id in zip(chart.axes, IDS):
-        assert ax.get_title(loc="left").startswith(env_id)
+def test_chart_one_panel_per_id_in_order(chart):
+    assert chart_lines(IDS, {i: figures._panel_metric(_rows_of(synthetic_rows(), i)) for i in IDS}) == [IDS[:2], IDS[2:]]
+    for env_id, fig in chart.items():
+        (ax,) = fig.axes
+        assert ax.get_gid() == env_id and ax.get_title(loc="left").startswith(env_id)
 
 
 def test_chart_colours_unique_within_each_panel(chart):
     rows = synthetic_rows()
-    for ax in chart.axes:
-        colours = [tuple(np.round(p.get_facecolor(), 4)) for p in ax.patches]
-        valid = [r for r in rows if r["env_id"] == ax.get_gid() and not r["error"]]
+    for env_id, fig in chart.items():
+        colours = [tuple(np.round(p.get_facecolor(), 4)) for p in fig.axes[0].patches]
+        valid = [r for r in rows if r["env_id"] == env_id and not r["error"]]
         assert len(colours) == len(valid)  # one bar per successful run (the oracle's is 0 wide)
-        assert len(set(colours)) == len(colours), f"repeated colour in {ax.get_gid()}"
+        assert len(set(colours)) == len(colours), f"repeated colour in {env_id}"
 
 
 def test_chart_many_entrants_of_one_family_keep_distinct_colours():
     rows = [_row("ShipEstimate-v0", f"user-{i}", "user", -12 + i * 0.1, 0.1 * i + 0.01, kind="user") for i in range(15)]
-    fig = leaderboard_chart_figure(rows)
-    try:
-        colours = [tuple(np.round(p.get_facecolor(), 4)) for p in fig.axes[0].patches]
-        assert len(colours) == 15 and len(set(colours)) == 15
-    finally:
-        pyplot().close(fig)
+    fig = panel_figure("ShipEstimate-v0", rows)
+    colours = [tuple(np.round(p.get_facecolor(), 4)) for p in fig.axes[0].patches]
+    assert len(colours) == 15 and len(set(colours)) == 15
 
 
 def test_chart_buoy_ids_in_their_own_panels_and_metric(chart):
-    ship_axes = [ax for ax in chart.axes if ax.get_gid().startswith("Ship")]
-    buoy_axes = [ax for ax in chart.axes if ax.get_gid().startswith("Buoy")]
-    assert len(buoy_axes) == 1 and len(ship_axes) == 2
-    ship_grid_rows = {r for ax in ship_axes for r in ax.get_subplotspec().rowspan}
-    for ax in buoy_axes:
-        assert not set(ax.get_subplotspec().rowspan) & ship_grid_rows  # a row of their own
-        assert ax.get_xscale() == "linear" and "position MSE" in ax.get_xlabel()
-        assert "no oracle" in ax.get_title(loc="left")
-    for ax in ship_axes:
-        assert ax.get_xscale() == "symlog" and "gap to the oracle" in ax.get_xlabel()
+    for env_id, fig in chart.items():
+        ax = fig.axes[0]
+        if env_id.startswith("Buoy"):
+            assert ax.get_xscale() == "linear" and "position MSE" in ax.get_xlabel()
+            assert "no oracle" in ax.get_title(loc="left")
+        else:
+            assert ax.get_xscale() == "symlog" and "gap to the oracle" in ax.get_xlabel()
+    # the buoy ids on lines of their own after the ship ids, whatever the order of the ids
+    ids = ["BuoyEstimate-v0", "ShipEstimate-v0", "BuoyPredict-v0", "ShipPredict-v0", "ShipEstimateIrregular-v0"]
+    metric = {i: "position_mse_db" if i.startswith("Buoy") else "gap_db" for i in ids}
+    assert chart_lines(ids, metric) == [["ShipEstimate-v0", "ShipPredict-v0"], ["ShipEstimateIrregular-v0"],
+                                        ["BuoyEstimate-v0", "BuoyPredict-v0"]]
+    assert chart_lines(ids[:1], metric) == [["BuoyEstimate-v0"]]  # one id: one panel a line
+
+
+def test_chart_lines_settle_only_when_no_unfinished_id_can_join_them():
+    ids = ["ShipEstimate-v0", "ShipPredict-v0", "ShipEstimateIrregular-v0", "BuoyEstimate-v0", "BuoyPredict-v0"]
+    metric = {i: "position_mse_db" if i.startswith("Buoy") else "gap_db" for i in ids}
+    known = lambda *done: {i: metric[i] for i in done}  # noqa: E731
+    assert chart_lines(ids, known("ShipEstimate-v0")) == []
+    assert chart_lines(ids, known("ShipEstimate-v0", "ShipPredict-v0")) == [ids[:2]]
+    assert chart_lines(ids, known(*ids[:3])) == [ids[:2]]  # the third may be paired with a later ship id
+    assert chart_lines(ids, known(*ids[:4])) == [ids[:2]]
+    assert chart_lines(ids, known(*ids[1:])) == []  # the first id still runs: nothing is settled
+    assert chart_lines(ids, metric) == [ids[:2], ids[2:3], ids[3:]]
+
+
+def test_chart_drawn_ahead_by_lines_is_the_chart_drawn_at_once(tmp_path, monkeypatch):
+    rows = synthetic_rows()
+    draft, panels = ChartDraft(IDS), []
+    for env_id in IDS:  # as the leaderboard finishes its ids
+        for line in draft.add(env_id, _rows_of(rows, env_id)):
+            panels += draw_chart_line(line)
+    assert [p.env_id for p in panels] == IDS
+    ahead, at_once = tmp_path / "ahead.png", tmp_path / "at_once.png"
+    leaderboard_chart(rows, str(at_once))
+    monkeypatch.setattr(figures, "draw_chart_line", lambda line: pytest.fail(f"{line} drawn again"))
+    stitch_chart(rows, panels, str(ahead))
+    assert ahead.read_bytes() == at_once.read_bytes()
+    changed = [dict(r, gap_db=9.0) if r["entrant"] == "kalman-augmented" else r for r in rows]  # a panel out of date
+    monkeypatch.undo()
+    stitch_chart(changed, panels, str(ahead))
+    leaderboard_chart(changed, str(at_once))
+    assert ahead.read_bytes() == at_once.read_bytes()
+
+
+def test_chart_aligns_each_column(tmp_path):
+    rows = synthetic_rows() + [_row("ShipEstimateRandomSea-v0", "an-entrant-name-longer-than-the-rest", "user", -3.0, 1.0, kind="user")]
+    ids = list(dict.fromkeys(r["env_id"] for r in rows))
+    lines = chart_lines(ids, {i: figures._panel_metric(_rows_of(rows, i)) for i in ids})
+    drawn = [draw_chart_line([(i, _rows_of(rows, i)) for i in line]) for line in lines]
+    path = stitch_chart(rows, [p for line in drawn for p in line], str(tmp_path / "chart.png"))
+    from PIL import Image
+
+    image = np.asarray(Image.open(path))
+    lefts = [max(line[c].left for line in drawn if len(line) > c) for c in range(2)]
+    header = figures._header(image.shape[1], []).shape[0]
+    assert image.shape[0] == header + sum(line[0].image.shape[0] for line in drawn)
+    first = drawn[-1][0]  # the buoy's panel, shifted right by what the longest label needs more
+    assert lefts[0] - first.left > 50
+    top = header + sum(line[0].image.shape[0] for line in drawn[:-1])
+    shifted = image[top: top + first.image.shape[0], : lefts[0] + 5]
+    assert np.array_equal(shifted[:, lefts[0] - first.left:], first.image[:, : first.left + 5])
+    assert (shifted[:, : lefts[0] - first.left] == 255).all()
+    for line in drawn:  # each panel of a line as high as the others
+        assert len({p.image.shape[0] for p in line}) == 1
 
 
 def test_chart_groups_by_family_labels_values_and_errors(chart):
-    ax = chart.axes[0]
+    ax = chart["ShipEstimate-v0"].axes[0]
     labels = [t.get_text() for t in ax.get_yticklabels()]
     short = {"gru": "gru-ShipEstimate-v0", "paper-rmlp": "paper-rmlp-ShipEstimate-v0", EVIL.replace("$", r"\$"): EVIL}
     family = {r["entrant"]: r["family"] for r in synthetic_rows() if r["env_id"] == "ShipEstimate-v0"}
@@ -126,7 +186,7 @@ def test_chart_groups_by_family_labels_values_and_errors(chart):
         assert any(t.startswith(value.replace("-", "\u2212")) for t in texts), (value, texts)
     assert any(t.startswith("error: ValueError") for t in texts) and "mine=broken.py" in labels
     assert any(getattr(c, "errorbar", None) is not None for c in ax.containers)  # the intervals
-    privileged = chart.axes[1].patches
+    privileged = chart["ShipPredictIrregular-v0"].axes[0].patches
     assert any(p.get_hatch() for p in privileged)
 
 
@@ -263,8 +323,7 @@ def test_page_tolerates_extra_and_missing_fields(tmp_path):
     page = _read(report.write_index(rows, str(tmp_path), {"versions": {"python": "3.x"}, "extra": {"a": 1}}))
     assert "old" in page and "\u22124.00" in page and "<th>python</th><td>3.x</td>" in page
     assert page.index(">ci<") < page.index(">old<") < page.index(">null<")
-    fig = leaderboard_chart_figure(rows)
-    pyplot().close(fig)
+    assert leaderboard_chart(rows, str(tmp_path / "chart.png"))
 
 
 # -- a real browser ---------------------------------------------------------------------------------

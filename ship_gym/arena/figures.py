@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import math
 import os
+import pickle
+from typing import Iterable, NamedTuple
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -145,7 +148,7 @@ def _panel_slots(rows: list, metric: str) -> list:
 
 
 def _draw_panel(ax, env_id: str, rows: list) -> None:
-    """One id's horizontal bars (see :func:`leaderboard_chart_figure`)."""
+    """One id's horizontal bars (see :func:`leaderboard_chart`)."""
     plt = pyplot()
     metric = _panel_metric(rows)
     slots = _panel_slots(rows, metric)
@@ -244,57 +247,188 @@ def _draw_panel(ax, env_id: str, rows: list) -> None:
         ax.spines[side].set_visible(False)
 
 
-def leaderboard_chart_figure(rows: list):
-    """The leaderboard chart as a matplotlib figure (the caller closes it): one panel per id, the
-    entrants grouped by family (FAMILIES order, separated, best first within a family) in shades
-    of their family's colour that never repeat within a panel, each bar labelled with its value.
-    Ship ids show the gap to the oracle on a symlog axis (0.02 dB and 20 dB both readable); the ids
-    without an oracle (buoy) get their own panels, on a row of their own, showing the position MSE.
-    Failed runs are listed as "error"; privileged runs are hatched. Intervals (``gap_db_ci``,
-    ``position_mse_db_ci``), when the rows have them, are drawn as error bars."""
-    plt = pyplot()
-    rows = [r for r in rows if r.get("env_id") is not None]
-    ids = ids_in_order(rows) if rows else []
-    by_id = {env_id: [r for r in rows if r["env_id"] == env_id] for env_id in ids}
-    if not ids:
-        fig, ax = plt.subplots(figsize=(6, 2))
-        ax.axis("off")
-        ax.text(0.5, 0.5, "no leaderboard rows", ha="center", va="center")
-        return fig
+CHART_DPI = 110
+"""The chart's pixels per inch."""
+
+_LINE = 0.155
+"""Inches per line of a panel: a bar is one line, a family's header 1.2."""
+
+_AXES_WIDTH, _TOP, _BOTTOM, _RIGHT, _LABEL_PAD, _HEADER = 5.3, 0.34, 0.46, 0.12, 0.1, 0.42
+"""A panel's axes width, its margins above (the title) and below (the x axis) the bars and right of
+its last value label, the room left of its longest entrant label, and the chart's header's height
+(inches)."""
+
+
+def panel_lines(rows: list) -> float:
+    """The height of an id's bars, in lines (:data:`_LINE`)."""
+    return sum(1.0 if kind == "row" else 1.2 for kind, _ in _panel_slots(rows, _panel_metric(rows)))
+
+
+def chart_lines(ids: list, metric_of: dict) -> list[list[str]]:
+    """The chart's grid lines, top to bottom: the ids whose panels show the gap to the oracle, two
+    a line in their order, then the others (the buoy ids, position MSE) on lines of their own; one
+    panel a line for a single id. ``metric_of`` maps an id to its :func:`_panel_metric`; while some
+    ids are missing (their runs not finished), only the lines they cannot change are returned."""
     ncols = 1 if len(ids) == 1 else 2
-    gap_ids = [i for i in ids if _panel_metric(by_id[i]) == "gap_db"]
-    other_ids = [i for i in ids if i not in gap_ids]
-    layout = [gap_ids[k: k + ncols] for k in range(0, len(gap_ids), ncols)]
-    layout += [other_ids[k: k + ncols] for k in range(0, len(other_ids), ncols)]
+    lines = []
+    for metric in ("gap_db", "position_mse_db"):
+        group, settled = [], True
+        for env_id in ids:
+            if env_id not in metric_of:
+                settled = False  # an unfinished id may join this group here
+                break
+            if metric_of[env_id] == metric:
+                group.append(env_id)
+        whole = len(group) if settled else len(group) - len(group) % ncols
+        lines += [group[k: k + ncols] for k in range(0, whole, ncols)]
+    return lines
 
-    def lines(env_id):
-        slots = _panel_slots(by_id[env_id], _panel_metric(by_id[env_id]))
-        return sum(1.0 if kind == "row" else 1.2 for kind, _ in slots)
 
-    heights = [max(lines(i) for i in line) + 2.5 for line in layout]
-    fig_height = 0.155 * sum(heights) + 0.9
-    fig = plt.figure(figsize=(14, fig_height), layout="constrained")
-    fig.get_layout_engine().set(h_pad=0.06, w_pad=0.08, hspace=0.02, wspace=0.03)
-    grid = fig.add_gridspec(len(layout), ncols, height_ratios=heights)
-    for r, line in enumerate(layout):
-        for c, env_id in enumerate(line):
-            ax = fig.add_subplot(grid[r, c])
-            ax.set_gid(env_id)
-            _draw_panel(ax, env_id, by_id[env_id])
-    present = [f for f in FAMILIES if any(family_of(r) == f for r in rows)]
-    from matplotlib.patches import Patch
+class ChartDraft:
+    """The chart's panels drawn as the leaderboard's ids finish: :meth:`add` takes an id's rows
+    when its last run is done and returns the grid lines it completes, each a list of ``(env_id,
+    rows)`` for :func:`draw_chart_line`; :func:`stitch_chart` puts them together at the end. A
+    panel needs only its own line (its height is its line's tallest), so the chart is drawn
+    beside the runs, not after them."""
 
-    handles = [Patch(facecolor=plt.get_cmap(_FAMILY_CMAPS[f])(0.65), edgecolor="white",
-                     hatch="///" if f == "privileged" else None,
-                     label=FAMILY_LABELS[f] + (" (reads the true sea)" if f == "privileged" else "")) for f in present]
-    fig.suptitle("ship-gym leaderboard (lower is better)", fontsize=12, x=0.01, ha="left")
-    fig.legend(handles=handles, loc="outside upper right", ncol=len(handles), fontsize=8, frameon=False)
+    def __init__(self, ids):
+        self.ids = list(dict.fromkeys(ids))
+        self.rows: dict[str, list] = {}
+        self.drawn: set[tuple] = set()
+
+    def add(self, env_id: str, rows: list) -> list[list[tuple[str, list]]]:
+        self.rows[env_id] = list(rows)
+        metric_of = {i: _panel_metric(r) for i, r in self.rows.items()}
+        new = [tuple(line) for line in chart_lines(self.ids, metric_of) if tuple(line) not in self.drawn]
+        self.drawn.update(new)
+        return [[(i, self.rows[i]) for i in line] for line in new]
+
+
+class Panel(NamedTuple):
+    """One id's panel as pixels: ``image`` (H, W, 4) RGBA, its axes starting ``left`` pixels from
+    the image's left edge; ``key`` is the rows and the line height it was drawn from."""
+    env_id: str
+    key: bytes
+    image: np.ndarray
+    left: int
+
+
+def _panel_key(rows: list, lines: float) -> bytes:
+    return pickle.dumps((rows, lines))
+
+
+def panel_figure(env_id: str, rows: list, lines: float | None = None):
+    """One id's panel (see :func:`leaderboard_chart`) as a matplotlib figure of its own, ``lines``
+    (default its own :func:`panel_lines`) high: the axes are :data:`_AXES_WIDTH` wide, right of
+    the id's longest entrant label. No layout engine: the margins are fixed but the label's, which
+    is measured (a constrained layout of the whole chart measured every text of it twice)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    lines = panel_lines(rows) if lines is None else lines
+    height = _TOP + _LINE * max(lines, 1.0) + _BOTTOM
+    fig = Figure(figsize=(_AXES_WIDTH + 2.0 + _RIGHT, height), dpi=CHART_DPI)
+    FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.2, _BOTTOM / height, 0.7, 1 - (_TOP + _BOTTOM) / height))
+    ax.set_gid(env_id)
+    _draw_panel(ax, env_id, rows)
+    renderer = fig.canvas.get_renderer()
+    label = max((t.get_window_extent(renderer).width for t in ax.get_yticklabels() if t.get_text()), default=0.0)
+    tick_pad = ax.yaxis.get_major_ticks()[0].get_pad() if ax.yaxis.get_major_ticks() else 0.0
+    left = math.ceil(label + (tick_pad / 72 + _LABEL_PAD) * CHART_DPI)  # pixels, so panels align exactly
+    axes_px = round(_AXES_WIDTH * CHART_DPI)
+    for right in (0, None):  # the value labels may end right of the axes: measured where they are
+        if right is None:
+            right = max([math.ceil(t.get_window_extent(renderer).x1) - left - axes_px for t in ax.texts] + [0])
+        width_px = left + axes_px + right + round(_RIGHT * CHART_DPI)
+        fig.set_size_inches(width_px / CHART_DPI, height)
+        ax.set_position((left / width_px, _BOTTOM / height, axes_px / width_px, 1 - (_TOP + _BOTTOM) / height))
     return fig
 
 
+def draw_chart_line(line: list[tuple[str, list]]) -> list[Panel]:
+    """The panels of one grid line (``[(env_id, rows), ...]``), all as high as its tallest."""
+    lines = max(panel_lines(rows) for _, rows in line)
+    panels = []
+    for env_id, rows in line:
+        fig = panel_figure(env_id, rows, lines)
+        fig.canvas.draw()
+        left = round(fig.axes[0].get_position().x0 * fig.canvas.get_width_height()[0])
+        panels.append(Panel(env_id, _panel_key(rows, lines), np.asarray(fig.canvas.buffer_rgba()).copy(), left))
+    return panels
+
+
+def _header(width_px: int, families: list):
+    """The chart's title and its families' legend, ``width_px`` wide."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Patch
+
+    plt = pyplot()
+    fig = Figure(figsize=(width_px / CHART_DPI, _HEADER), dpi=CHART_DPI)
+    FigureCanvasAgg(fig)
+    fig.text(0.01, 0.5, "ship-gym leaderboard (lower is better)", fontsize=12, ha="left", va="center")
+    handles = [Patch(facecolor=plt.get_cmap(_FAMILY_CMAPS[f])(0.65), edgecolor="white",
+                     hatch="///" if f == "privileged" else None,
+                     label=FAMILY_LABELS[f] + (" (reads the true sea)" if f == "privileged" else "")) for f in families]
+    fig.legend(handles=handles, loc="center right", ncol=max(len(handles), 1), fontsize=8, frameon=False)
+    fig.canvas.draw()
+    return np.asarray(fig.canvas.buffer_rgba()).copy()
+
+
+def _pad(image: np.ndarray, left: int = 0, right: int = 0, bottom: int = 0) -> np.ndarray:
+    return np.pad(image, ((0, bottom), (left, right), (0, 0)), constant_values=255)
+
+
+def stitch_chart(rows: list, panels: Iterable[Panel], path: str) -> str:
+    """The chart of ``rows`` as a PNG at ``path``, from the ``panels`` drawn beforehand
+    (:class:`ChartDraft`) wherever one was drawn from the same rows at the same height, the others
+    drawn here: the lines of :func:`chart_lines`, the left axes of a column aligned."""
+    rows = [r for r in rows if r.get("env_id") is not None]
+    if not rows:
+        plt = pyplot()
+        fig, ax = plt.subplots(figsize=(6, 2))
+        ax.axis("off")
+        ax.text(0.5, 0.5, "no leaderboard rows", ha="center", va="center")
+        return _save(fig, path, dpi=CHART_DPI)
+    ids = ids_in_order(rows)
+    by_id = {env_id: [r for r in rows if r["env_id"] == env_id] for env_id in ids}
+    layout = chart_lines(ids, {i: _panel_metric(by_id[i]) for i in ids})
+    ready = {p.env_id: p for p in panels}
+    drawn = []
+    for line in layout:
+        lines = max(panel_lines(by_id[i]) for i in line)
+        if all(i in ready and ready[i].key == _panel_key(by_id[i], lines) for i in line):
+            drawn.append([ready[i] for i in line])
+        else:
+            drawn.append(draw_chart_line([(i, by_id[i]) for i in line]))
+    ncols = max(len(line) for line in layout)
+    lefts = [max(line[c].left for line in drawn if len(line) > c) for c in range(ncols)]
+    widths = [max(line[c].image.shape[1] - line[c].left for line in drawn if len(line) > c) for c in range(ncols)]
+    strips = []
+    for line in drawn:
+        cells = [_pad(p.image, left=lefts[c] - p.left, right=widths[c] - (p.image.shape[1] - p.left))
+                 for c, p in enumerate(line)]
+        cells += [np.full((cells[0].shape[0], lefts[c] + widths[c], 4), 255, np.uint8) for c in range(len(line), ncols)]
+        strips.append(np.hstack(cells))
+    width = strips[0].shape[1]
+    strips.insert(0, _header(width, [f for f in FAMILIES if any(family_of(r) == f for r in rows)]))
+    image = np.vstack(strips)
+    from PIL import Image
+
+    atomic_write(path, lambda f: Image.fromarray(image).save(f, format="png", dpi=(CHART_DPI, CHART_DPI)))
+    return path
+
+
 def leaderboard_chart(rows: list, path: str) -> str:
-    """Save :func:`leaderboard_chart_figure` of ``rows`` as a PNG at ``path``; returns ``path``."""
-    return _save(leaderboard_chart_figure(rows), path)
+    """The leaderboard chart of ``rows`` as a PNG at ``path``; returns ``path``. One panel per
+    id, the entrants grouped by family (FAMILIES order, separated, best first within a family) in
+    shades of their family's colour that never repeat within a panel, each bar labelled with its
+    value. Ship ids show the gap to the oracle on a symlog axis (0.02 dB and 20 dB both readable);
+    the ids without an oracle (buoy) get their own panels, on a line of their own, showing the
+    position MSE. Failed runs are listed as "error"; privileged runs are hatched. Intervals
+    (``gap_db_ci``, ``position_mse_db_ci``), when the rows have them, are drawn as error bars."""
+    return stitch_chart(rows, (), path)
 
 
 def _best_agent(rows, env_id):
