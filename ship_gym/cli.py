@@ -111,10 +111,12 @@ def cmd_leaderboard(args) -> int:
             "eval_seed_default": EVAL_SEED, "versions": versions()}
     start = time.perf_counter()
     results = {}
-    with _FigureProcess(not args.no_figures, ids) as seed_figures:
-        def on_id_done(env_id, id_rows):  # the seed's figures of an id, drawn beside the next ids' runs
-            seed_figures.submit(env_id, id_rows, args.out, episodes, args.seed,
-                                {k: v for k, v in results.items() if k[0] == env_id})
+    # --quick is a quick look: the tables, the chart and the page; the seed's Figs. 1-8 (its
+    # protocol is 100 runs) are drawn by ship-gym plot
+    with _FigureProcess(not args.no_figures, ids, seed_figures=not args.quick) as figures:
+        def on_id_done(env_id, id_rows):  # an id's figures, drawn beside the next ids' runs
+            figures.submit(env_id, id_rows, args.out, episodes, args.seed,
+                           {k: v for k, v in results.items() if k[0] == env_id})
 
         rows = run_leaderboard(ids=ids, extra=args.entrant, episodes=episodes, seed=args.seed,
                                progress=not args.no_progress, results=results, out_dir=args.out, meta=meta,
@@ -123,11 +125,11 @@ def cmd_leaderboard(args) -> int:
         elapsed = time.perf_counter() - start
         meta["seconds"] = round(elapsed, 1)
         paths = write_outputs(rows, args.out, meta)
-        figures = {}
+        drawn = {}
         if not args.no_figures:
-            seed_figures.chart(rows, os.path.join(args.out, "leaderboard_mse.png"))
-            figures.update(seed_figures.results())
-    paths.update(figures, page=write_index(rows, args.out, meta, figures))
+            figures.chart(rows, os.path.join(args.out, "leaderboard_mse.png"))
+            drawn = figures.results()
+    paths.update(drawn, page=write_index(rows, args.out, meta, drawn))
     print(to_markdown(rows))
     print(f"{len(rows)} runs in {elapsed:.1f} s; wrote " + ", ".join(sorted(paths.values())))
     return 1 if all(r.get("error") for r in rows) else 0
@@ -135,12 +137,14 @@ def cmd_leaderboard(args) -> int:
 
 class _FigureProcess:
     """The figures drawn in a second process while the leaderboard's other ids run: the seed's
-    Figs. 1-8 when their ids are done (they come first), and the chart's panels a grid line at a
-    time (:class:`~ship_gym.arena.figures.ChartDraft`), put together when the last id is done. The
-    process starts with the command and loads matplotlib at once. Disabled, it draws nothing."""
+    Figs. 1-8 when their ids are done (they come first; none if ``seed_figures`` is False), and
+    the chart's panels a grid line at a time (:class:`~ship_gym.arena.figures.ChartDraft`), put
+    together when the last id is done. The process starts with the command and loads matplotlib
+    at once. Disabled, it draws nothing."""
 
-    def __init__(self, enabled: bool, ids):
+    def __init__(self, enabled: bool, ids, seed_figures: bool = True):
         self.enabled, self.pool, self.futures, self.panels = enabled, None, [], []
+        self.seed_figures = seed_figures
         self.draft = None
         if enabled:
             from ship_gym.arena.figures import ChartDraft
@@ -164,7 +168,7 @@ class _FigureProcess:
 
         if not self.enabled:
             return
-        if env_id in SEED_FIGURE_IDS:
+        if self.seed_figures and env_id in SEED_FIGURE_IDS:
             self.futures.append(self.pool.submit(seed_figures, rows, out_dir, episodes, seed, False, [env_id], results))
         for line in self.draft.add(env_id, rows):
             self.panels.append(self.pool.submit(draw_chart_line, line))
@@ -291,8 +295,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("leaderboard", help="rank every baseline and shipped agent on every id")
     p.add_argument("--quick", action="store_true",
-                   help=f"{QUICK_EPISODES} episodes per run instead of {FULL_EPISODES}, on the simulated seas' ids "
-                        "(with no --ids)")
+                   help=f"a quick look: {QUICK_EPISODES} episodes per run instead of {FULL_EPISODES}, on the simulated "
+                        "seas' ids (with no --ids); the tables, the chart and the page, without the seed's Figs. 1-8 "
+                        "(ship-gym plot draws them)")
     p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES), default=None, metavar="N",
                    help=f"Monte Carlo episodes per run (default {FULL_EPISODES}, the seed's protocol)")
     p.add_argument("--seed", type=_int_in(0, MAX_SEED), default=EVAL_SEED,

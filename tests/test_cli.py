@@ -75,6 +75,31 @@ def test_leaderboard_in_worker_processes_writes_the_one_process_tables(capsys, t
     assert any(r["entrant"] == "mine" and r["kind"] == "user" for r in tables[0])
 
 
+@pytest.mark.parametrize("quick", [False, True])
+def test_leaderboard_figures_drawn_beside_the_runs(capsys, tmp_path, quick):
+    """The figure process draws the chart's panels as the ids finish: the chart put together at
+    the end is the one drawn from the written table at once. The seed's Figs. 1-3 of
+    ShipEstimate-v0 come with the leaderboard, not with --quick (ship-gym plot draws them)."""
+    from PIL import Image
+
+    from ship_gym.arena.figures import leaderboard_chart
+
+    status, _ = run(capsys, ["leaderboard", "--ids", "ShipEstimate-v0", "BuoyEstimate-v0", "ShipEstimateIrregular-v0",
+                             "--episodes", "3", "--jobs", "2", "--no-progress", "--out", str(tmp_path)]
+                    + (["--quick"] if quick else []))
+    assert status == 0
+    written = sorted(os.listdir(tmp_path))
+    seed_figures = [f for f in written if f.startswith("fig")]
+    assert seed_figures == ([] if quick else ["fig1_ShipEstimate_neural.png", "fig2_ShipEstimate_kalman.png",
+                                              "fig3_normalized_error.png"])
+    assert {"leaderboard_mse.png", "index.html", "leaderboard.json"} <= set(written)
+    rows = json.loads((tmp_path / "leaderboard.json").read_text())["rows"]
+    at_once = leaderboard_chart(rows, str(tmp_path / "at_once.png"))
+    assert np.array_equal(np.asarray(Image.open(at_once)), np.asarray(Image.open(tmp_path / "leaderboard_mse.png")))
+    page = (tmp_path / "index.html").read_text()
+    assert "leaderboard_mse.png" in page and ("fig1_" in page) != quick
+
+
 def test_the_first_worker_takes_the_agents_runs_first(monkeypatch):
     """The local workers' schedule: worker 0 runs the agents' runs first, the others the baselines'
     (each in the plan's order), and a worker whose kind is done takes the other; every run once."""
