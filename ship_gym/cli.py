@@ -99,6 +99,11 @@ def cmd_leaderboard(args) -> int:
         raise CliError("--jobs is for the local backend (Ray places the runs on its cluster's CPUs)")
     if args.backend == "ray":
         _require_ray("--backend ray")
+    jobs = _jobs(args.jobs)
+    if args.backend == "local" and jobs > 1:  # the workers' server starts its imports while this process plans
+        from ship_gym.arena.workers import start_worker_server
+
+        start_worker_server()
     from ship_gym.arena.leaderboard import default_ids, run_leaderboard, to_markdown, write_outputs
     from ship_gym.arena.report import versions, write_index
 
@@ -121,7 +126,7 @@ def cmd_leaderboard(args) -> int:
         rows = run_leaderboard(ids=ids, extra=args.entrant, episodes=episodes, seed=args.seed,
                                progress=not args.no_progress, results=results, out_dir=args.out, meta=meta,
                                entrant_timeout=args.entrant_timeout, on_id_done=on_id_done,
-                               backend=args.backend, address=args.address, jobs=_jobs(args.jobs))
+                               backend=args.backend, address=args.address, jobs=jobs)
         elapsed = time.perf_counter() - start
         meta["seconds"] = round(elapsed, 1)
         paths = write_outputs(rows, args.out, meta)
@@ -144,12 +149,7 @@ class _FigureProcess:
 
     def __init__(self, enabled: bool, ids, seed_figures: bool = True):
         self.enabled, self.pool, self.futures, self.panels = enabled, None, [], []
-        self.seed_figures = seed_figures
-        self.draft = None
-        if enabled:
-            from ship_gym.arena.figures import ChartDraft
-
-            self.draft = ChartDraft(ids)
+        self.ids, self.seed_figures, self.draft = ids, seed_figures, None
 
     def __enter__(self):
         if self.enabled:  # started now, it loads matplotlib while the runs' workers start
@@ -164,10 +164,11 @@ class _FigureProcess:
 
     def submit(self, env_id, rows, out_dir, episodes, seed, results) -> None:
         """The figures that ``env_id``'s finished ``rows`` complete."""
-        from ship_gym.arena.figures import SEED_FIGURE_IDS, draw_chart_line, seed_figures
+        from ship_gym.arena.figures import SEED_FIGURE_IDS, ChartDraft, draw_chart_line, seed_figures
 
         if not self.enabled:
             return
+        self.draft = self.draft or ChartDraft(self.ids)
         if self.seed_figures and env_id in SEED_FIGURE_IDS:
             self.futures.append(self.pool.submit(seed_figures, rows, out_dir, episodes, seed, False, [env_id], results))
         for line in self.draft.add(env_id, rows):
@@ -178,7 +179,7 @@ class _FigureProcess:
         from ship_gym.arena.figures import stitch_chart
 
         if self.enabled:
-            panels = [panel for future in self.panels for panel in future.result()]
+            panels = [panel for future in self.panels for panel in future.result()]  # none if no id ran
             self.futures.append(self.pool.submit(_named, "chart", stitch_chart, rows, panels, path))
 
     def results(self) -> dict:

@@ -49,6 +49,16 @@ def worker_context():
     return ctx
 
 
+def start_worker_server() -> None:
+    """Start the fork server of :func:`worker_context` now, without waiting for it: it imports
+    :data:`WORKER_MODULES` while the caller plans its runs, where the first worker forked from it
+    would otherwise wait for those imports. Where there is no fork server, nothing."""
+    if worker_context().get_start_method() == "forkserver":
+        from multiprocessing import forkserver
+
+        forkserver.ensure_running()
+
+
 class ProcessRuns:
     """The runs of a leaderboard's plan in ``workers`` processes, started when it is made;
     :meth:`evaluate` (called in the plan's order, as the one-process loop calls
@@ -106,4 +116,4 @@ class ProcessRuns:
             pool.shutdown(wait=True, cancel_futures=True)
 
 
-__all__ = ["ProcessRuns", "worker_context"]
+__all__ = ["ProcessRuns", "start_worker_server", "worker_context"]
