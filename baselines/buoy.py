@@ -131,10 +131,22 @@ def _foh(A: np.ndarray, B: np.ndarray, dt: float):
 def level(f, phi, theta):
     """Earth-frame acceleration ``R(phi, theta) f - g e_z`` from body specific forces (yaw ignored)."""
     cf, sf, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
-    ax = ct * f[:, 0] + st * sf * f[:, 1] + st * cf * f[:, 2]
-    ay = cf * f[:, 1] - sf * f[:, 2]
-    az = -st * f[:, 0] + ct * sf * f[:, 1] + ct * cf * f[:, 2] - GRAVITY
-    return np.stack([ax, ay, az], axis=1)
+    a = np.empty(f.shape)  # filled column by column (np.stack costs more than the arithmetic)
+    a[:, 0] = ct * f[:, 0] + st * sf * f[:, 1] + st * cf * f[:, 2]
+    a[:, 1] = cf * f[:, 1] - sf * f[:, 2]
+    a[:, 2] = _vertical(f, cf, sf, ct, st)
+    return a
+
+
+def level_vertical(f, phi, theta):
+    """The vertical component of :func:`level` alone, ``a_z = -sin(theta) f_x + cos(theta) sin(phi) f_y
+    + cos(theta) cos(phi) f_z - g``."""
+    return _vertical(f, np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta))
+
+
+def _vertical(f, cf, sf, ct, st):
+    """``a_z`` from the angles' cosines and sines (shared by :func:`level` and :func:`level_vertical`)."""
+    return -st * f[:, 0] + ct * sf * f[:, 1] + ct * cf * f[:, 2] - GRAVITY
 
 
 class _Base:
@@ -155,7 +167,10 @@ class _Base:
     def _starts(episode_start, n):
         if episode_start is None:
             return np.zeros(n, dtype=bool)
-        return np.broadcast_to(np.asarray(episode_start, dtype=bool), (n,)).copy()
+        starts = np.asarray(episode_start, dtype=bool)
+        if starts.shape != (n,):  # a scalar or (1,) for every env (np.broadcast_to is slow for the usual (n,))
+            starts = np.broadcast_to(starts, (n,))
+        return starts.copy()
 
     @staticmethod
     def _answer(actions: np.ndarray, single: bool) -> np.ndarray:
@@ -222,18 +237,25 @@ class BuoyKalman(_Base):
         if state is None:
             x, k = np.zeros((n, N_STATES)), np.zeros(n, dtype=np.int64)
         else:
-            x, k = state[0].copy(), state[1].copy()
+            x, k = state[0], state[1]  # not written to: each array below is a new one
         starts = self._starts(episode_start, n)
-        x[starts] = 0.0
-        k[starts] = 0
+        if starts.any():
+            x, k = np.where(starts[:, None], 0.0, x), np.where(starts, 0, k)
         moving = k > 0
-        x[moving] = x[moving] @ self.F.T
+        if moving.all():  # the usual step
+            x = x @ self.F.T
+        else:
+            x = x.copy()
+            x[moving] = x[moving] @ self.F.T
         # vertical channel levelled with the predicted roll and pitch (removes g (1 - cos) terms)
         roll, pitch = x[:, state_index(ROLL, DISPLACEMENT)], x[:, state_index(PITCH, DISPLACEMENT)]
-        z[:, HEAVE] = level(z[:, ACCELEROMETERS], roll, pitch)[:, HEAVE]
-        K = self.gains.K[self.gains.index(k)]  # (n, 30, 6)
+        z[:, HEAVE] = level_vertical(z[:, ACCELEROMETERS], roll, pitch)
         innov = z - x @ self.H.T
-        x = x + np.einsum("nij,nj->ni", K, innov)
+        rows = self.gains.index(k)  # (extends the table first)
+        if (rows == rows[0]).all():  # every env at the same step: one gain (the same sums as gathering it n times)
+            x = x + np.einsum("ij,nj->ni", self.gains.K[rows[0]], innov)
+        else:
+            x = x + np.einsum("nij,nj->ni", self.gains.K[rows], innov)  # K (n, 30, 6)
         k = k + 1
         act = (x @ self.heave_ahead)[:, None] if self.predict_heave else x[:, DISPLACEMENTS]
         return self._answer(act, single), (x, k)
@@ -261,6 +283,7 @@ class BuoyHighPass(_Base):
         _, w0 = nominal_response(self.config)
         self.w0 = float(w0[HEAVE])
         self.tau = self.h * task.dt
+        self.cos_w0tau, self.sin_w0tau = math.cos(self.w0 * self.tau), math.sin(self.w0 * self.tau)
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         z, single = self._observations(observation)
@@ -268,28 +291,30 @@ class BuoyHighPass(_Base):
         if state is None:
             xa, xd, ua, ud, started = np.zeros((n, 3, 2)), np.zeros((n, 3, 4)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n, bool)
         else:
-            xa, xd, ua, ud, started = (s.copy() for s in state)
+            xa, xd, ua, ud, started = state  # not written to: each array below is a new one
         starts = self._starts(episode_start, n) | ~started
+        restart = starts.any()  # (else the masked writes below have nothing to do)
         # angles from the gyros (roll, pitch, yaw)
         rate = z[:, GYROS]
         P, G1, G2 = self.ang
-        xa[starts] = 0.0
-        ua[starts] = rate[starts]
+        if restart:
+            xa, ua = np.where(starts[:, None, None], 0.0, xa), np.where(starts[:, None], rate, ua)
         xa = xa @ P.T + ua[..., None] * G1[:, 0] + (rate - ua)[..., None] * G2[:, 0]
-        xa[starts] = 0.0
+        if restart:
+            xa[starts] = 0.0
         angles = xa[..., 1]
         acc = level(z[:, ACCELEROMETERS], angles[:, 0], angles[:, 1])  # roll, pitch
         P, G1, G2 = self.disp
-        xd[starts] = 0.0
-        ud[starts] = acc[starts]
+        if restart:
+            xd, ud = np.where(starts[:, None, None], 0.0, xd), np.where(starts[:, None], acc, ud)
         xd = xd @ P.T + ud[..., None] * G1[:, 0] + (acc - ud)[..., None] * G2[:, 0]
-        xd[starts] = 0.0
+        if restart:
+            xd[starts] = 0.0
         disp = xd[..., 3]
-        state = (xa, xd, rate.copy(), acc.copy(), np.ones(n, bool))
+        state = (xa, xd, rate.copy(), acc, np.ones(n, bool))  # rate: a view of the caller's observation
         if self.predict_heave:
             v = xd[:, HEAVE, 1]  # first section's output: the high-passed velocity
-            w0 = self.w0
-            pred = disp[:, HEAVE] * math.cos(w0 * self.tau) + v / w0 * math.sin(w0 * self.tau)
+            pred = disp[:, HEAVE] * self.cos_w0tau + v / self.w0 * self.sin_w0tau
             return self._answer(pred[:, None], single), state
         return self._answer(np.concatenate([disp, angles], axis=1), single), state
 

@@ -78,6 +78,15 @@ NOISE_BLOCK = 256
 DISPLACEMENT_BOUND = 30.0
 OBS_BOUND = np.array([100.0, 100.0, 100.0, 20.0, 20.0, 20.0], dtype=np.float32)
 RAO_GRID = np.linspace(0.02, 10.0, 600)
+HEAVE = 2
+"""Index of the heave in the six DOFs (surge, sway, heave, roll, pitch, yaw) and in ``info["state"]``."""
+ORDERS = (0, 1, 2)
+"""The time derivatives of the motion the IMU needs: displacement, velocity, acceleration."""
+LOOKAHEAD_STEPS = 32
+"""Steps simulated at once, ahead, while every sub-env is at the same step: a step's cost is mostly
+numpy's fixed cost per operation, which a block of steps pays once."""
+LOOKAHEAD_ROWS = 640
+"""At most this many (step, sub-env) pairs per block: 32 steps up to 20 sub-envs, one step from 640 on."""
 
 
 @dataclass(frozen=True)
@@ -185,20 +194,37 @@ def make_config(
 
 
 class _BuoyCore:
-    """Batched simulator of ``n`` buoys, every draw from one generator (the env's ``np_random``)."""
+    """Batched simulator of ``n`` buoys, every draw from one generator (the env's ``np_random``).
 
-    def __init__(self, config: BuoyEnvConfig, n: int):
+    The per-episode arrays are stored components first and sub-envs last (``iomega (K, n)``,
+    ``coeffs (6, K, n)``): ``einsum`` adds the terms of each sum in the order k = 0, 1, ... in either
+    layout (the results are the same to the bit as with sub-envs first), and with the sub-envs last
+    its inner loop runs over them rather than over the six DOFs: fewer, longer loops.
+
+    Steps are simulated ahead, :attr:`lookahead` at a time while every sub-env is at the same step
+    (:data:`LOOKAHEAD_STEPS`): the motion and the IMU do not depend on the actions, and a block of
+    steps never reaches a draw (a reset ends it; it stops before the next block of noise), so each
+    step's numbers are those it would have on its own. ``future`` (Predict; Estimate does not
+    report it): also compute the heave ``horizon`` seconds ahead."""
+
+    def __init__(self, config: BuoyEnvConfig, n: int, future: bool = True):
         self.cfg = config
         self.n = n
+        self.future = future
         K = config.n_components
         self.rng: np.random.Generator | None = None
         self.k = np.zeros(n, dtype=np.int64)
-        self.omega = np.ones((n, K))
-        self.coeffs = np.zeros((n, K, 6), dtype=complex)
+        self.rows = np.arange(n)
+        self.iomega = np.ones((K, n), dtype=complex)  # i w, per component and sub-env
+        self.powers = np.ones((len(ORDERS), K, n), dtype=complex)  # (i w)^order
+        self.coeffs = np.zeros((6, K, n), dtype=complex)
         self.bias = np.zeros((n, 6))
         self.noise = np.zeros((n, NOISE_BLOCK, 6))
+        self.noise_std = config.imu.noise_std
         self.sea = np.zeros((n, config.sea_size))
         self.pred = np.zeros((n, max(config.horizon_steps, 1)))
+        self.lookahead = max(1, min(LOOKAHEAD_STEPS, LOOKAHEAD_ROWS // n))
+        self._ahead = None  # (k at its first step, observations, states, future heaves) of the steps simulated
 
     def reset(self, idx: np.ndarray) -> None:
         """New episodes (sea, IMU biases, noise block) for the sub-environments ``idx``, batched.
@@ -219,41 +245,77 @@ class _BuoyCore:
         direction = sample_spread_directions(rng, (m, K), heading[:, None], cfg.spread)
         self.bias[idx] = rng.normal(0.0, 1.0, (m, 6)) * cfg.imu.bias_std
         self.noise[idx] = rng.normal(0.0, 1.0, (m, NOISE_BLOCK, 6))
-        self.omega[idx] = omega
-        self.coeffs[idx] = component_coefficients(omega, amp, phase, direction, cfg.rao_grid, cfg.rao_inline)
+        iw = 1j * omega.T
+        self.iomega[:, idx] = iw
+        # the derivatives' factors depend on the episode only; they are not folded into the
+        # coefficients, since (e (i w)^m) c and e ((i w)^m c) round differently
+        self.powers[:, :, idx] = np.stack([iw**order for order in ORDERS])
+        self.coeffs[:, :, idx] = component_coefficients(omega, amp, phase, direction, cfg.rao_grid, cfg.rao_inline).T
         spread = np.full((m, 1), cfg.spread or 0.0)
         self.sea[idx] = np.concatenate([hs[:, None], tp[:, None], heading[:, None], spread, omega, amp, phase, direction], axis=1)
         self.k[idx] = 0
         self.pred[idx] = 0.0
+        self._ahead = None
 
-    def kinematics(self, t: np.ndarray, orders=(0, 1, 2)):
-        e = np.exp(1j * self.omega * t[:, None])
-        iw = 1j * self.omega
-        out = []
-        for order in orders:
-            out.append(np.real(np.einsum("nk,nkj->nj", e * iw**order, self.coeffs)))
-        return out
+    def motion(self, e: np.ndarray) -> np.ndarray:
+        """Displacement, velocity and acceleration ``(steps, 3, 6, n)`` from ``e = e^{i w t}``
+        ``(steps, K, n)``: ``d^m x_j / dt^m = Re sum_k c_kj (i w_k)^m e^{i w_k t}``
+        (:mod:`ship_gym.buoy.timedomain`), the three orders in one sum."""
+        return np.einsum("smkn,jkn->smjn", e[:, None] * self.powers, self.coeffs).real
+
+    def heave(self, e: np.ndarray) -> np.ndarray:
+        """The heave ``(steps, n)`` alone, ``Re sum_k c_kz e^{i w_k t}`` (``(i w)^0 = 1`` leaves ``e`` as it is)."""
+        return np.einsum("skn,kn->sn", e, self.coeffs[HEAVE]).real
+
+    def simulate(self, steps: int):
+        """IMU samples ``(steps, n, 6)``, true states ``(steps, n, 12)`` and future heave
+        ``(steps, n)`` (None without ``future``) at the current step of every sub-env and the
+        ``steps - 1`` after it, with the noise drawn so far."""
+        cfg = self.cfg
+        k = self.k + np.arange(steps)[:, None]
+        t = k * cfg.dt
+        if self.future:
+            ahead, h = t + cfg.horizon, cfg.horizon_steps
+            if 0 < h < steps and (ahead[:-h] == t[h:]).all():
+                # t + horizon is exactly the time h steps later: one exponential serves both
+                e = np.exp(self.iomega * np.concatenate([t, ahead[-h:]])[:, None])
+                e, e_ahead = e[:steps], e[h:]
+            else:
+                e, e_ahead = np.exp(self.iomega * t[:, None]), np.exp(self.iomega * ahead[:, None])
+            future = self.heave(e_ahead)
+        else:
+            e, future = np.exp(self.iomega * t[:, None]), None
+        disp, vel, acc = self.motion(e).transpose(1, 0, 3, 2)  # each (steps, n, 6)
+        noise = self.noise[self.rows, k % NOISE_BLOCK] * self.noise_std
+        obs = imu_clean(disp, vel, acc) + self.bias + noise
+        state = np.concatenate([disp, vel], axis=-1)
+        return obs.astype(np.float32), state, future
 
     def observe(self, stepped: bool = True):
-        """IMU samples, true states and future heave at the current step of every sub-env.
+        """IMU samples, true states and future heave (None without ``future``) at the current step
+        of every sub-env, from the steps simulated ahead (simulating the next ones when they are used up).
 
         ``stepped``: called after a step (which may have reached a new block of noise); a reset
         observes again where the other sub-envs already are and must not draw their noise anew."""
-        t = self.k * self.cfg.dt
-        disp, vel, acc = self.kinematics(t)
-        block = self.k % NOISE_BLOCK
-        refill = np.nonzero((block == 0) & (self.k > 0))[0] if stepped else ()
+        k = self.k
+        block = k % NOISE_BLOCK
+        refill = np.nonzero((block == 0) & (k > 0))[0] if stepped else ()
         if len(refill):  # once every NOISE_BLOCK steps of each sub-env
             self.noise[refill] = self.rng.normal(0.0, 1.0, (len(refill), NOISE_BLOCK, 6))
-        noise = self.noise[np.arange(self.n), block] * self.cfg.imu.noise_std
-        obs = imu_clean(disp, vel, acc) + self.bias + noise
-        state = np.concatenate([disp, vel], axis=1)
-        (future,) = self.kinematics(t + self.cfg.horizon, orders=(0,))
-        return obs.astype(np.float32), state, future[:, 2]
-
-
-HEAVE = 2
-"""Index of the heave in the six DOFs (surge, sway, heave, roll, pitch, yaw) and in ``info["state"]``."""
+            self._ahead = None
+        j = -1
+        if self._ahead is not None:
+            k0, obs = self._ahead[:2]
+            j = k[0] - k0[0]
+            if not (0 <= j < len(obs) and (k - k0 == j).all()):  # every sub-env j steps on
+                j = -1
+        if j < 0:
+            lockstep = (k == k[0]).all()
+            steps = min(self.lookahead, NOISE_BLOCK - block[0]) if lockstep else 1
+            self._ahead = (k.copy(), *self.simulate(steps))
+            j = 0
+        _, obs, state, future = self._ahead
+        return obs[j], state[j], None if future is None else future[j]
 
 
 def buoy_task(env_id: str | None, config: BuoyEnvConfig, predict: bool, episode_steps: int | None,
@@ -285,7 +347,7 @@ class _BuoyEnvBase(_BuoyTask, gym.Env):
         if render_mode is not None:
             raise ValueError("buoy envs do not render")
         self.config = make_config(**kwargs)
-        self._core = _BuoyCore(self.config, 1)
+        self._core = _BuoyCore(self.config, 1, future=self.predict)
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, dtype=np.float32)
         if self.predict:
             self.action_space = spaces.Box(-DISPLACEMENT_BOUND, DISPLACEMENT_BOUND, (1,), dtype=np.float32)
@@ -353,7 +415,7 @@ class _BuoyVectorEnvBase(_BuoyTask, VectorEnv):
         self.num_envs = check_count("num_envs", num_envs)
         self.max_episode_steps = check_count("max_episode_steps", max_episode_steps, allow_none=True)
         self.config = make_config(**kwargs)
-        self._core = _BuoyCore(self.config, self.num_envs)
+        self._core = _BuoyCore(self.config, self.num_envs, future=self.predict)
         self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, dtype=np.float32)
         if self.predict:
             self.single_action_space = spaces.Box(-DISPLACEMENT_BOUND, DISPLACEMENT_BOUND, (1,), dtype=np.float32)
@@ -363,6 +425,7 @@ class _BuoyVectorEnvBase(_BuoyTask, VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._weights = np.asarray(self.config.weights)
+        self._horizon_steps = self.config.horizon_steps
         self._state = None
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
 
@@ -397,21 +460,18 @@ class _BuoyVectorEnvBase(_BuoyTask, VectorEnv):
             raise RuntimeError("call reset() before step()")
         core, n = self._core, self.num_envs
         a = check_actions(actions, (n,) + self.single_action_space.shape)
-        reset_now = self._autoreset.copy()
+        reset_now = self._autoreset  # (replaced, not written to, below)
         live = ~reset_now
-        rewards = np.zeros(n)
         if self.predict:
-            h = self.config.horizon_steps
-            rows = np.arange(n)
+            h, rows = self._horizon_steps, core.rows
             slot = core.k % h
             paid = live & (core.k >= h)
-            rewards[paid] = -((core.pred[rows, slot] - self._state[:, 2]) ** 2)[paid]
+            rewards = np.where(paid, -((core.pred[rows, slot] - self._state[:, 2]) ** 2), 0.0)
             core.pred[rows[live], slot[live]] = a[live, 0]
-            core.k[live] += 1
         else:
             err = np.sum(self._weights * (a - self._state[:, :6]) ** 2, axis=1)
-            rewards[live] = -err[live]
-            core.k[live] += 1
+            rewards = np.where(live, -err, 0.0)
+        core.k += live
         if reset_now.any():  # NEXT_STEP autoreset of finished sub-envs
             core.reset(np.flatnonzero(reset_now))
         obs, state, future = core.observe()
