@@ -317,33 +317,47 @@ def _panel_key(rows: list, lines: float) -> bytes:
     return pickle.dumps((rows, lines))
 
 
+_CANVAS_WIDTH = 12.0
+"""Inches of a panel's canvas: the panel is cropped from it, so that the texts measured for its
+margins are measured once (a canvas of another size is another renderer, which measures them anew)."""
+
+
 def panel_figure(env_id: str, rows: list, lines: float | None = None):
     """One id's panel (see :func:`leaderboard_chart`) as a matplotlib figure of its own, ``lines``
     (default its own :func:`panel_lines`) high: the axes are :data:`_AXES_WIDTH` wide, right of
-    the id's longest entrant label. No layout engine: the margins are fixed but the label's, which
-    is measured (a constrained layout of the whole chart measured every text of it twice)."""
+    the id's longest entrant label, on a canvas that the chart crops right of the last value label
+    (:func:`draw_chart_line`)."""
+    return _panel_figure(env_id, rows, lines)[0]
+
+
+def _panel_figure(env_id: str, rows: list, lines: float | None = None):
+    """:func:`panel_figure`, the axes' left edge and the panel's width (pixels). No layout engine:
+    the margins are fixed but those of the entrant labels and the value labels, which are measured
+    (a constrained layout of the whole chart measured every text of it twice)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     lines = panel_lines(rows) if lines is None else lines
     height = _TOP + _LINE * max(lines, 1.0) + _BOTTOM
-    fig = Figure(figsize=(_AXES_WIDTH + 2.0 + _RIGHT, height), dpi=CHART_DPI)
+    fig = Figure(figsize=(_CANVAS_WIDTH, height), dpi=CHART_DPI)
     FigureCanvasAgg(fig)
-    ax = fig.add_axes((0.2, _BOTTOM / height, 0.7, 1 - (_TOP + _BOTTOM) / height))
+    canvas_px = round(_CANVAS_WIDTH * CHART_DPI)
+    axes_px = round(_AXES_WIDTH * CHART_DPI)
+    ax = fig.add_axes((0.2, _BOTTOM / height, axes_px / canvas_px, 1 - (_TOP + _BOTTOM) / height))
     ax.set_gid(env_id)
     _draw_panel(ax, env_id, rows)
     renderer = fig.canvas.get_renderer()
     label = max((t.get_window_extent(renderer).width for t in ax.get_yticklabels() if t.get_text()), default=0.0)
     tick_pad = ax.yaxis.get_major_ticks()[0].get_pad() if ax.yaxis.get_major_ticks() else 0.0
     left = math.ceil(label + (tick_pad / 72 + _LABEL_PAD) * CHART_DPI)  # pixels, so panels align exactly
-    axes_px = round(_AXES_WIDTH * CHART_DPI)
-    for right in (0, None):  # the value labels may end right of the axes: measured where they are
-        if right is None:
-            right = max([math.ceil(t.get_window_extent(renderer).x1) - left - axes_px for t in ax.texts] + [0])
-        width_px = left + axes_px + right + round(_RIGHT * CHART_DPI)
+    ax.set_position((left / canvas_px, _BOTTOM / height, axes_px / canvas_px, 1 - (_TOP + _BOTTOM) / height))
+    # the value labels may end right of the axes: measured where they are
+    right = max([math.ceil(t.get_window_extent(renderer).x1) - left - axes_px for t in ax.texts] + [0])
+    width_px = left + axes_px + right + round(_RIGHT * CHART_DPI)
+    if width_px > canvas_px:  # labels longer than the canvas has room for: a wider one
         fig.set_size_inches(width_px / CHART_DPI, height)
         ax.set_position((left / width_px, _BOTTOM / height, axes_px / width_px, 1 - (_TOP + _BOTTOM) / height))
-    return fig
+    return fig, left, width_px
 
 
 def draw_chart_line(line: list[tuple[str, list]]) -> list[Panel]:
@@ -351,10 +365,10 @@ def draw_chart_line(line: list[tuple[str, list]]) -> list[Panel]:
     lines = max(panel_lines(rows) for _, rows in line)
     panels = []
     for env_id, rows in line:
-        fig = panel_figure(env_id, rows, lines)
+        fig, left, width = _panel_figure(env_id, rows, lines)
         fig.canvas.draw()
-        left = round(fig.axes[0].get_position().x0 * fig.canvas.get_width_height()[0])
-        panels.append(Panel(env_id, _panel_key(rows, lines), np.asarray(fig.canvas.buffer_rgba()).copy(), left))
+        image = np.asarray(fig.canvas.buffer_rgba())[:, :width].copy()
+        panels.append(Panel(env_id, _panel_key(rows, lines), image, left))
     return panels
 
 
