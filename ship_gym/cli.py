@@ -153,12 +153,12 @@ class _FigureProcess:
 
     def __enter__(self):
         if self.enabled:  # started now, it loads matplotlib while the runs' workers start
-            import multiprocessing
             from concurrent.futures import ProcessPoolExecutor
 
-            # spawned, not from the workers' fork server: that one is started by the runs, with
-            # what they need to import
-            self.pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+            from ship_gym.arena.workers import worker_context
+
+            # forked from the workers' server, it has their imports (the package, the envs)
+            self.pool = ProcessPoolExecutor(1, mp_context=worker_context())
             self.futures.append(self.pool.submit(_import_figures))
         return self
 
