@@ -30,7 +30,7 @@ from ship_gym.task import EVAL_SEED
 def _save(fig, path: str, dpi: int = 110) -> str:
     """Save a PNG atomically and close the figure. A figure's layout engine is run once, here, at
     the PNG's dpi, and then switched off: ``savefig`` would otherwise run it in a draw of its own
-    before the real one (the same pixels; the chart in 13 % less CPU)."""
+    before the real one (the same pixels, less CPU)."""
     try:
         if fig.get_layout_engine() is not None:
             fig.set_dpi(dpi)
