@@ -107,7 +107,7 @@ def cmd_leaderboard(args) -> int:
     from ship_gym.arena.leaderboard import default_ids, run_leaderboard, to_markdown, write_outputs
     from ship_gym.arena.report import versions, write_index
 
-    if ids is None:  # a quick look: the simulated seas (the recorded ones by --ids)
+    if ids is None:  # every id; a quick look: the simulated seas (the recorded ones by --ids)
         ids = list(default_ids(recorded=not args.quick))
     episodes = args.episodes if args.episodes is not None else QUICK_EPISODES if args.quick else FULL_EPISODES
     command = "ship-gym " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[0].endswith("ship-gym") else ""
