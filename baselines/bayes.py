@@ -61,11 +61,13 @@ Shapes: state-major, the last two axes ``(n_envs, P)``: a step is a few dozen nu
 over all episodes and particles at once (no Python loop over either). Randomness: one
 ``numpy.random.Generator`` per call, seeded from ``(seed, call number)``; every call draws the same
 block for every episode whether or not it resamples, so an episode's output never depends on the
-other rows' observations, and a run is bit-identical for the same inputs and seed.
+other rows' observations, and a run is bit-identical for the same inputs and seed (a call where no
+episode resamples draws nothing: its generator is its own).
 """
 
 from __future__ import annotations
 
+import threading
 from typing import NamedTuple
 
 import numpy as np
@@ -270,35 +272,47 @@ def harmonic_blocks(model: ShipModel, we: np.ndarray, steps: int = 1,
     F_ss^steps (x_s(0) - Y w(0)) + Y w(T)`` and ``F_sw = Y Rot(we T) - F_ss^steps Y``. Where the ship
     is undamped and resonant (G undefined) the batched matrix exponential of the 4 x 4 block is used.
     Computed in the dtype of ``we`` (float32 or float64)."""
-    return _harmonic(model, we, ((steps, rows),))[0]
+    return _harmonic(model, we, ((steps, rows, _ship_rows(model, steps)),))[0]
+
+
+def _ship_rows(model: ShipModel, steps: int) -> list:
+    """``F_ss^steps`` as nested Python floats (the scalars of :func:`_harmonic`)."""
+    return [[float(v) for v in row] for row in ship_block(model, steps)]
 
 
 def _harmonic(model: ShipModel, we: np.ndarray, plan) -> list:
-    """:func:`harmonic_blocks` for several ``(steps, rows)`` at once (one particular solution)."""
+    """:func:`harmonic_blocks` for several ``(steps, rows, Fss)`` at once (one particular solution;
+    ``Fss = _ship_rows(model, steps)``, which the estimator computes once rather than per move)."""
     we = np.asarray(we)
     if we.dtype not in (np.float32, np.float64):
         we = we.astype(float)
     a, b, c = model.a, model.b, model.c
-    w2 = we * we
-    re, im = c - a * w2, b * we
+    aw2, im = a * (we * we), b * we
+    re = c - aw2
     mod2 = re * re + im * im
     tol = 1e-3 if we.dtype == np.float32 else 1e-9
-    singular = mod2 <= (tol * (c + a * w2 + b * we + 1.0)) ** 2
+    singular = mod2 <= (tol * (c + aw2 + im + 1.0)) ** 2  # c + a w^2 + b w + 1
+    idx = np.nonzero(singular) if singular.any() else None
+    Y = np.empty((2, 2) + we.shape, dtype=we.dtype)  # Y[r, col]
     with np.errstate(divide="ignore", invalid="ignore"):
-        Gr, Gi = re / mod2, -im / mod2
-    Y = ((Gr, Gi), (-we * Gi, we * Gr))
+        Gr, Gi = np.divide(re, mod2, out=Y[0, 0]), np.divide(-im, mod2, out=Y[0, 1])
+    np.multiply(-we, Gi, out=Y[1, 0])
+    np.multiply(we, Gr, out=Y[1, 1])
     out = []
-    for steps, rows in plan:
+    for steps, rows, Fss in plan:
         T = steps * model.dt
-        Fss = [[float(v) for v in row] for row in ship_block(model, steps)]
         arg = we * T
         cs, sn = np.cos(arg), np.sin(arg)
+        # F[r] = [Y[r, 0] cs - Y[r, 1] sn, Y[r, 0] sn + Y[r, 1] cs] - Fss[r, 0] Y[0] - Fss[r, 1] Y[1],
+        # evaluated left to right as written, every row and column at once
+        Yc, Ys = Y[:rows] * cs, Y[:rows] * sn
         F = np.empty((rows, 2) + we.shape, dtype=we.dtype)
-        for r in range(rows):
-            F[r, 0] = Y[r][0] * cs - Y[r][1] * sn - Fss[r][0] * Y[0][0] - Fss[r][1] * Y[1][0]
-            F[r, 1] = Y[r][0] * sn + Y[r][1] * cs - Fss[r][0] * Y[0][1] - Fss[r][1] * Y[1][1]
-        if np.any(singular):
-            idx = np.nonzero(singular)
+        np.subtract(Yc[:, 0], Ys[:, 1], out=F[:, 0])
+        np.add(Ys[:, 0], Yc[:, 1], out=F[:, 1])
+        FY = np.asarray(Fss, dtype=we.dtype)[:rows].reshape((rows, 2, 1) + (1,) * we.ndim) * Y  # Fss[r, s] Y[s, col]
+        F -= FY[:, 0]
+        F -= FY[:, 1]
+        if idx is not None:
             w = we[idx].astype(float)
             M = np.zeros((w.size, 4, 4))
             M[:, 0, 1] = 1.0
@@ -398,6 +412,10 @@ class BayesEstimator:
         m = self.m
         self._offsets = [i * m - i * (i - 1) // 2 for i in range(m)]
         self._packed = m * (m + 1) // 2
+        h = self.horizon_steps
+        self._plan = ((1, 2, _ship_rows(model, 1)),) + (((h, 1, _ship_rows(model, h)),) if h else ())
+        self._h0_list = [float(v) for v in self.h0] if h else None
+        self._scratch = (None, None)  # (n, thread) and its arrays: _work
 
     # -- belief ---------------------------------------------------------------------------------
     def initial_state(self, n: int) -> BayesBelief:
@@ -414,21 +432,33 @@ class BayesEstimator:
     def _generator(self, calls: int, purpose: int) -> np.random.Generator:
         return np.random.default_rng([self.seed, calls, purpose])
 
+    def _work(self, n: int) -> dict:
+        """The scratch arrays of one ``predict`` for ``n`` environments, allocated once per n and
+        thread: the steps write their intermediates into them (``out=``) instead of allocating a few
+        MB of temporaries a step, which the allocator hands back to the OS and the next step faults
+        in again. Few and reused (every product of m planes goes through ``tmp``), so that they stay
+        in cache as freed temporaries would. Nothing returned to the caller points into them. A
+        ``predict`` takes them once, as one (owner, arrays) pair: a call from another thread makes
+        its own, so two threads never share them."""
+        owner = (n, threading.get_ident())
+        key, work = self._scratch
+        if key != owner:
+            N, m, P, f = self.n_components, self.m, self.n_particles, self.dtype
+            work = {"W": np.empty((2, N, 2, n, P), f), "tmp": np.empty((m, n, P), f), "buf": np.empty((m, n, P), f),
+                    "s": np.empty((n, P), f), "nu": np.empty((n, P), f), "est": np.empty((2, n, P), f)}
+            self._scratch = (owner, work)
+        return work
+
     def _set_blocks(self, b: BayesBelief, rows: np.ndarray, phi: np.ndarray):
         """rot, Fsw (and fh) of the particles of ``rows`` for their unknowns ``phi (d, r, P)``."""
         we, var, mean = self.sea.components(phi)
-        plan = ((1, 2),) + (((self.horizon_steps, 1),) if self.horizon_steps else ())
-        blocks = _harmonic(self.model, np.asarray(we, dtype=self.dtype), plan)
+        blocks = _harmonic(self.model, np.asarray(we, dtype=self.dtype), self._plan)
         cs, sn, F = blocks[0]
         b.rot[0][:, rows] = cs
         b.rot[1][:, rows] = sn
-        for r in range(2):
-            for col in range(2):
-                b.Fsw[r, :, col][:, rows] = F[r, col]
+        b.Fsw[..., rows, :] = F.swapaxes(1, 2)  # F (row, col, N, r, P) into Fsw (row, N, col, n, P)
         if self.horizon_steps:
-            Fh = blocks[1][2]
-            for col in range(2):
-                b.fh[:, col][:, rows] = Fh[0, col]
+            b.fh[..., rows, :] = blocks[1][2][0].swapaxes(0, 1)  # (col, N, r, P) into fh (N, col, n, P)
         return var, mean
 
     def _restart(self, b: BayesBelief, rows: np.ndarray, rng) -> None:
@@ -473,107 +503,116 @@ class BayesEstimator:
         y = F @ b.yhat
         y[:, idx] = self.m0_ship[:, None]
         eps = z - y[0]
-        # the regressors: D^-(k) = F_ss D(k-1) + F_sw C(k-1), zero at k = 0
+        # the regressors: D^-(k) = F_ss D(k-1) + F_sw C(k-1), zero at k = 0 (products through tmp)
         N, m, P = self.n_components, self.m, self.n_particles
+        ws = self._work(n)
+        tmp = ws["tmp"]
+        half = tmp.reshape(2, N, n, P)
         Fs, Fc = b.Fsw[:, :, 0], b.Fsw[:, :, 1]  # (2, N, n, P)
         cc, ss = b.C[0], b.C[1]
-        W = np.empty((2, N, 2, n, P), dtype=f)
+        W = ws["W"]
         np.multiply(Fs, cc, out=W[:, :, 0])
-        W[:, :, 0] -= Fc * ss
+        W[:, :, 0] -= np.multiply(Fc, ss, out=half)
         np.multiply(Fs, ss, out=W[:, :, 1])
-        W[:, :, 1] += Fc * cc
+        W[:, :, 1] += np.multiply(Fc, cc, out=half)
         W = W.reshape(2, m, n, P)
         D0, D1 = b.D[0], b.D[1]
         (f00, f01), (f10, f11) = self._Fss_list
         g = W[0]  # H D^-(k), (m, n, P)
-        g += f00 * D0
-        g += f01 * D1
+        g += np.multiply(D0, f00, out=tmp)
+        g += np.multiply(D1, f01, out=tmp)
         D1 *= f11  # D1 becomes row 1 of D^-(k)
-        D1 += f10 * D0
+        D1 += np.multiply(D0, f10, out=tmp)
         D1 += W[1]
         if idx.size:
             g[:, idx] = 0.0
             D1[:, idx] = 0.0
         # the frame turns: C(k) = Rot C(k-1), C(0) = I
         rc, rs = b.rot[0], b.rot[1]
-        t = cc * rs
+        t, t2 = half[0], half[1]
+        np.multiply(cc, rs, out=t)
         cc *= rc
-        cc -= ss * rs
+        cc -= np.multiply(ss, rs, out=t2)
         ss *= rc
         ss += t
         if idx.size:
             cc[:, idx] = 1.0
             ss[:, idx] = 0.0
         # the regression update of each particle's wave states
-        u = self._pa_times(b.Pa, g)
-        s = np.einsum("mnp,mnp->np", g, u)
+        u = self._pa_times(b.Pa, g, W[1], ws["buf"])  # W[1] is spent
+        s = np.einsum("mnp,mnp->np", g, u, out=ws["s"])
         s += S.astype(f)[:, None]
-        nu = np.einsum("mnp,mnp->np", g, b.alpha)
+        nu = np.einsum("mnp,mnp->np", g, b.alpha, out=ws["nu"])
         np.subtract(eps.astype(f)[:, None], nu, out=nu)
         log_w = b.log_w
         log_w += innovation_loglik(nu[..., None].astype(float), s[..., None, None].astype(float))
         log_w -= log_sum_exp(log_w, axis=-1)
         u /= s
         alpha = b.alpha
-        alpha += u * nu
-        self._pa_downdate(b.Pa, u, s)
+        alpha += np.multiply(u, nu, out=tmp)
+        self._pa_downdate(b.Pa, u, s, tmp, ws["buf"])
         np.multiply(g, (1.0 - K[0]).astype(f)[:, None], out=D0)
-        D1 -= K[1].astype(f)[:, None] * g
+        D1 -= np.multiply(K[1].astype(f)[:, None], g, out=tmp)
         yhat = y + K * eps
         # the mixture estimate
         w = np.exp(log_w)
         if self.horizon_steps == 0:
-            est = yhat + np.stack([np.sum(w * np.einsum("mnp,mnp->np", Dr, alpha), axis=-1) for Dr in (D0, D1)])
+            est = yhat + (w * np.einsum("rmnp,mnp->rnp", b.D, alpha, out=ws["est"])).sum(axis=-1)
         else:
-            h00, h01 = (float(v) for v in self.h0)
-            G = h00 * D0
-            G += h01 * D1
+            h00, h01 = self._h0_list
+            G = np.multiply(D0, h00, out=u)  # u is spent
+            G += np.multiply(D1, h01, out=tmp)
             G2 = G.reshape(N, 2, n, P)
-            fs, fc = b.fh[:, 0], b.fh[:, 1]
-            G2[:, 0] += fs * cc
-            G2[:, 0] -= fc * ss
-            G2[:, 1] += fs * ss
-            G2[:, 1] += fc * cc
-            est = (self.h0 @ yhat + np.sum(w * np.einsum("mnp,mnp->np", G, alpha), axis=-1))[None]
+            frame = b.C.swapaxes(0, 1)  # (N, 2, n, P): [cc, ss] of each component
+            pair = tmp.reshape(N, 2, n, P)
+            G2 += np.multiply(b.fh[:, 0, None], frame, out=pair)  # + [fs cc, fs ss]
+            np.multiply(b.fh[:, 1, None], frame, out=pair)  # [fc cc, fc ss]
+            G2[:, 0] -= pair[:, 1]  # - fc ss
+            G2[:, 1] += pair[:, 0]  # + fc cc
+            est = (self.h0 @ yhat + (w * np.einsum("mnp,mnp->np", G, alpha, out=ws["est"][0])).sum(axis=-1))[None]
         if dim and P > 1:
-            self._resample(b, w, self._generator(b.calls, 1))
+            self._resample(b, w, b.calls)
         new = b._replace(k=k, calls=b.calls + 1, yhat=yhat, log_w=log_w)
         return output_columns(est, single), new
 
-    def _pa_times(self, Pa: np.ndarray, g: np.ndarray) -> np.ndarray:
-        """``P g`` of the packed symmetric wave covariances: ``(m, n, P)``."""
+    def _pa_times(self, Pa: np.ndarray, g: np.ndarray, u=None, buf=None) -> np.ndarray:
+        """``P g`` of the packed symmetric wave covariances: ``(m, n, P)`` (into ``u``; ``buf`` scratch)."""
         m = self.m
-        u = np.empty_like(g)
-        buf = np.empty_like(g)
+        u = np.empty_like(g) if u is None else u
+        buf = np.empty_like(g) if buf is None else buf
         for i, off in enumerate(self._offsets):
             row = Pa[off:off + m - i]  # P[i, i:]
             np.einsum("jnp,jnp->np", row, g[i:], out=u[i])
         for i, off in enumerate(self._offsets[:-1]):
-            np.multiply(Pa[off + 1:off + m - i], g[i], out=buf[i + 1:])  # P[i, j] g_i into u_j, j > i
-            u[i + 1:] += buf[i + 1:]
+            below, into = buf[i + 1:], u[i + 1:]
+            np.multiply(Pa[off + 1:off + m - i], g[i], out=below)  # P[i, j] g_i into u_j, j > i
+            np.add(into, below, out=into)  # (u[i + 1:] += below, without the slice's write-back)
         return u
 
-    def _pa_downdate(self, Pa: np.ndarray, k: np.ndarray, s: np.ndarray) -> None:
-        """``P -= (P g)(P g)^T / S`` in place, with ``k = P g / S``: ``P_ij -= k_i k_j S``."""
+    def _pa_downdate(self, Pa: np.ndarray, k: np.ndarray, s: np.ndarray, ks=None, buf=None) -> None:
+        """``P -= (P g)(P g)^T / S`` in place, with ``k = P g / S``: ``P_ij -= k_i k_j S`` (``ks``, ``buf``:
+        scratch)."""
         m = self.m
-        ks = k * s
-        buf = np.empty_like(k)
+        ks = np.multiply(k, s, out=ks)
+        buf = np.empty_like(k) if buf is None else buf
         for i, off in enumerate(self._offsets):
-            np.multiply(k[i:], ks[i], out=buf[i:])
-            Pa[off:off + m - i] -= buf[i:]
+            row = Pa[off:off + m - i]
+            np.subtract(row, np.multiply(k[i:], ks[i], out=buf[i:]), out=row)
 
-    def _resample(self, b: BayesBelief, w: np.ndarray, rng: np.random.Generator) -> None:
+    def _resample(self, b: BayesBelief, w: np.ndarray, calls: int) -> None:
         """Systematic resampling and the Liu-West move for the episodes whose ESS is low. The draws
         are the same block for every call (uniforms for the systematic offsets and the kernel), so
-        that one episode's randomness never depends on another's weights."""
+        that one episode's randomness never depends on another's weights: the call's generator
+        (``_generator(calls, 1)``) is its own, so a call where no episode resamples draws nothing."""
         n, P = w.shape
         d = self.sea.dim
-        uniforms = rng.random((d, n, P), dtype=np.float32)
-        offsets = rng.random(n)
-        ess = 1.0 / np.sum(w * w, axis=-1)
+        ess = 1.0 / (w * w).sum(axis=-1)
         rows = np.flatnonzero(ess < self.ess_threshold * P)
         if rows.size == 0:
             return
+        rng = self._generator(calls, 1)
+        uniforms = rng.random((d, n, P), dtype=np.float32)[:, rows]
+        offsets = rng.random(n)
         r = rows.size
         wr = w[rows]
         phi = b.phi[:, rows]  # (d, r, P)
@@ -589,10 +628,12 @@ class BayesEstimator:
         shift = np.arange(r)[:, None]
         anc = np.searchsorted((cum + shift).ravel(), (pos + shift).ravel(), side="right").reshape(r, P)
         anc = np.minimum(anc - shift * P, P - 1)
-        sel = rows[:, None]
-        for arr in (b.D, b.alpha, b.Pa, b.C):
-            arr[..., rows, :] = arr[..., sel, anc]
-        eps = ndtri(np.clip(uniforms[:, rows].astype(float), 1e-9, 1 - 1e-9))
+        flat = (rows[:, None] * P + anc).ravel()  # the ancestors in the flattened (n P) axis
+        for arr in (b.D, b.alpha, b.Pa, b.C):  # the filters follow their ancestors (clip: flat is in range)
+            lead = arr.shape[:-2]
+            heirs = np.take(arr.reshape(lead + (n * P,)), flat, axis=-1, mode="clip")
+            arr[..., rows, :] = heirs.reshape(lead + (r, P))
+        eps = ndtri(np.clip(uniforms.astype(float), 1e-9, 1 - 1e-9))
         a = self.shrinkage
         moved = (a * phi[:, shift, anc] + (1 - a) * mean[..., None]
                  + np.sqrt(1 - a * a) * np.einsum("rab,brp->arp", L, eps))

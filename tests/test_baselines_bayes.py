@@ -1,5 +1,7 @@
 """bayes, the Rao-Blackwellized particle filter not told the sea: exactness, rows, resets, seeds, priors."""
 
+from concurrent.futures import ThreadPoolExecutor
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -137,6 +139,26 @@ def test_rows_never_mix():
     assert np.array_equal(a[:, [0, 2]], b[:, [0, 2]])
     assert not np.array_equal(a[:, 1], b[:, 1])
     assert np.array_equal(sa.log_w[[0, 2]], sb.log_w[[0, 2]])
+
+
+def test_one_estimator_serves_beliefs_in_turn_and_threads_at_once():
+    """predict's scratch arrays carry nothing from one call to the next: one estimator stepping two
+    beliefs in turn, or running them from two threads at once, gives each what an estimator of its
+    own gives, bit for bit."""
+    env_id = "ShipPredictRandomSea-v0"
+    task = task_of(env_id)
+    zs = [_observations(env_id, 4, 60, seed=s) for s in (1, 2)]
+    want = [_run(make_baseline("bayes", task, particles=256), z)[0] for z in zs]
+    est = make_baseline("bayes", task, particles=256)
+    states, got = [None, None], [[], []]
+    for t in range(60):
+        for i, z in enumerate(zs):
+            a, states[i] = est.predict(z[t], states[i])
+            got[i].append(a)
+    assert all(np.array_equal(np.stack(g), w) for g, w in zip(got, want))
+    with ThreadPoolExecutor(2) as pool:
+        runs = [pool.submit(_run, est, z) for z in zs]
+        assert all(np.array_equal(run.result()[0], w) for run, w in zip(runs, want))
 
 
 def test_episode_start_resets_a_row():
