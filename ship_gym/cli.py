@@ -144,23 +144,25 @@ class _FigureProcess:
     """The figures drawn in a second process while the leaderboard's other ids run: the seed's
     Figs. 1-8 when their ids are done (they come first; none if ``seed_figures`` is False), and
     the chart's panels a grid line at a time (:class:`~ship_gym.arena.figures.ChartDraft`), put
-    together when the last id is done. The process starts with the command and loads matplotlib
-    at once. Disabled, it draws nothing."""
+    together when the last id is done. The process starts with the first id done and loads
+    matplotlib at once: started before, it would wait for the workers' server to finish its imports
+    and hold this process, which plans the runs meanwhile. Disabled, it draws nothing."""
 
     def __init__(self, enabled: bool, ids, seed_figures: bool = True):
         self.enabled, self.pool, self.futures, self.panels = enabled, None, [], []
         self.ids, self.seed_figures, self.draft = ids, seed_figures, None
 
     def __enter__(self):
-        if self.enabled:  # started now, it loads matplotlib while the runs' workers start
-            from concurrent.futures import ProcessPoolExecutor
-
-            from ship_gym.arena.workers import worker_context
-
-            # forked from the workers' server, it has their imports (the package, the envs)
-            self.pool = ProcessPoolExecutor(1, mp_context=worker_context())
-            self.futures.append(self.pool.submit(_import_figures))
         return self
+
+    def _start(self) -> None:
+        """The process, forked from the workers' server: it has their imports (the package, the envs)."""
+        from concurrent.futures import ProcessPoolExecutor
+
+        from ship_gym.arena.workers import worker_context
+
+        self.pool = ProcessPoolExecutor(1, mp_context=worker_context())
+        self.futures.append(self.pool.submit(_import_figures))
 
     def submit(self, env_id, rows, out_dir, episodes, seed, results) -> None:
         """The figures that ``env_id``'s finished ``rows`` complete."""
@@ -168,7 +170,9 @@ class _FigureProcess:
 
         if not self.enabled:
             return
-        self.draft = self.draft or ChartDraft(self.ids)
+        if self.pool is None:
+            self._start()
+            self.draft = ChartDraft(self.ids)
         if self.seed_figures and env_id in SEED_FIGURE_IDS:
             self.futures.append(self.pool.submit(seed_figures, rows, out_dir, episodes, seed, False, [env_id], results))
         for line in self.draft.add(env_id, rows):
@@ -179,7 +183,9 @@ class _FigureProcess:
         from ship_gym.arena.figures import stitch_chart
 
         if self.enabled:
-            panels = [panel for future in self.panels for panel in future.result()]  # none if no id ran
+            if self.pool is None:  # no id ran
+                self._start()
+            panels = [panel for future in self.panels for panel in future.result()]
             self.futures.append(self.pool.submit(_named, "chart", stitch_chart, rows, panels, path))
 
     def results(self) -> dict:
