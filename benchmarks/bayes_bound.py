@@ -35,6 +35,7 @@ sys.path.insert(0, str(ROOT))
 
 import agents  # noqa: E402
 from agents.networks import count_parameters  # noqa: E402
+from ship_gym.arena.bench import as_ship_gym_process  # noqa: E402
 from ship_gym.arena.evaluation import EVAL_BATCH, evaluate  # noqa: E402
 from ship_gym.arena.leaderboard import BAYES, references  # noqa: E402
 from ship_gym.io import atomic_write  # noqa: E402
@@ -73,6 +74,7 @@ def warm_up(est, n: int, steps: int = 3) -> None:
 
 
 def main(argv=None) -> int:
+    as_ship_gym_process()
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--ids", nargs="+", default=list(BOUND_IDS))
     p.add_argument("--episodes", type=int, default=1000)

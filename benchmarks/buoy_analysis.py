@@ -11,6 +11,7 @@ import os
 import tempfile
 import time
 
+from ship_gym.arena.bench import as_ship_gym_process
 from ship_gym.buoy import analyze, preset
 from ship_gym.buoy.analysis import motion_coefficients
 
@@ -25,6 +26,7 @@ def best_of(fn, repeat=20):
 
 
 def main() -> None:
+    as_ship_gym_process()
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--preset", default="spar-10m")
     p.add_argument("--no-bem", action="store_true")

@@ -22,11 +22,13 @@ import argparse
 
 import ship_gym
 from ship_gym.arena.bench import (
-    ENV_BREAKDOWN_IDS, ENV_TIMINGS, VECTOR_ENVS, env_figures, format_table, measure, vector_env_breakdown,
+    ENV_BREAKDOWN_IDS, ENV_TIMINGS, VECTOR_ENVS, as_ship_gym_process, env_figures, format_table, measure,
+    vector_env_breakdown,
 )
 
 
 def main(argv=None) -> int:
+    as_ship_gym_process()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     steps, vec_steps, repeats = ENV_TIMINGS
     parser.add_argument("--steps", type=int, default=steps, help="single-env steps per timing")

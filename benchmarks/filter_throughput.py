@@ -37,7 +37,9 @@ import numpy as np
 import ship_gym
 from baselines import BASELINE_NAMES, make_baseline
 from baselines.filters import matched_design
-from ship_gym.arena.bench import Figure, filter_figures, format_table, record_episodes, time_estimator
+from ship_gym.arena.bench import (
+    Figure, as_ship_gym_process, filter_figures, format_table, record_episodes, time_estimator,
+)
 from ship_gym.arena.evaluation import evaluate
 from ship_gym.model import LinearGaussianModel
 
@@ -110,6 +112,7 @@ def mse_table(episodes: int) -> None:
 
 
 def main() -> None:
+    as_ship_gym_process()
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="100 evaluation episodes per id, 32 filterpy envs")
     parser.add_argument("--envs", type=int, default=4096)

@@ -16,10 +16,11 @@ from __future__ import annotations
 
 import argparse
 
-from ship_gym.arena.bench import RANDOM_NUMBERS, format_table, random_number_figures
+from ship_gym.arena.bench import RANDOM_NUMBERS, as_ship_gym_process, format_table, random_number_figures
 
 
 def main(argv=None) -> int:
+    as_ship_gym_process()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--normals", type=int, default=RANDOM_NUMBERS, help="normals per timing")
     parser.add_argument("--repeats", type=int, default=7, help="timings per round (the best is kept)")

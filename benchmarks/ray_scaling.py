@@ -100,6 +100,7 @@ def sweep_in_one_process(grid: dict, iters: int) -> float:
 
 
 def main(argv=None) -> int:
+    bench.as_ship_gym_process()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=10_000)
     parser.add_argument("--id", default="ShipEstimateRandomSea-v0")

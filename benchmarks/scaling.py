@@ -19,9 +19,11 @@ from __future__ import annotations
 import argparse
 
 from ship_gym.arena import scaling
+from ship_gym.arena.bench import as_ship_gym_process
 
 
 def main(argv=None) -> int:
+    as_ship_gym_process()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="up to 16,384 sub-environments, one repeat")
     parser.add_argument("--out", default=scaling.SCALING_PNG, help="the PNG (default %(default)s)")

@@ -18,6 +18,7 @@ import argparse
 
 import numpy as np
 
+from ship_gym.arena.bench import as_ship_gym_process
 from ship_gym.arena.evaluation import EVAL_BATCH, evaluate
 from ship_gym.arena.intervals import mse_db_interval
 from ship_gym.data import rollout
@@ -50,6 +51,7 @@ def table(env_id: str, episodes: int) -> str:
 
 
 def main(argv=None) -> None:
+    as_ship_gym_process()
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=1000, help="evaluation episodes per id (default 1000)")
     args = parser.parse_args(argv)

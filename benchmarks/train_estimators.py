@@ -35,6 +35,7 @@ import agents  # noqa: E402
 from agents.checkpoints import read_config  # noqa: E402
 from agents.training import SHIP_IDS, TrainConfig  # noqa: E402
 from baselines import BASELINE_NAMES  # noqa: E402
+from ship_gym.arena.bench import as_ship_gym_process  # noqa: E402
 from ship_gym.arena.evaluation import evaluate  # noqa: E402
 from ship_gym.task import EVAL_SEED  # noqa: E402
 
@@ -58,6 +59,7 @@ def retrain(env_id: str, out: Path, log) -> list[str]:
 
 
 def main(argv=None) -> int:
+    as_ship_gym_process()
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--ids", nargs="+", default=list(SHIP_IDS))
     p.add_argument("--episodes", type=int, default=100)

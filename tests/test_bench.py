@@ -250,6 +250,20 @@ def test_no_issue_numbers_or_internal_documents(filter_figures):
         assert not re.search(r"#\d|\bissue\b|\.md\b|DESIGN|§", text, re.IGNORECASE), text
 
 
+def test_every_benchmark_script_runs_as_a_ship_gym_process():
+    """Each script's ``main`` applies the command's process rules first (freed memory kept, one thread
+    per numerical library), so that it measures what ``ship-gym bench`` measures."""
+    root = Path(__file__).resolve().parents[1]
+    scripts = sorted(p.name for p in (root / "benchmarks").glob("*.py"))
+    assert set(BENCHMARK_SCRIPTS) < set(scripts)
+    for name in scripts:
+        tree = ast.parse((root / "benchmarks" / name).read_text())
+        main = next(node for node in tree.body if isinstance(node, ast.FunctionDef) and node.name == "main")
+        first = main.body[0]
+        assert isinstance(first, ast.Expr) and isinstance(first.value, ast.Call), name
+        assert ast.unparse(first.value.func).split(".")[-1] == "as_ship_gym_process", name
+
+
 # -- the scaling benchmark, on tiny sizes ------------------------------------------------------------
 def test_scaling_table_fits_and_figure(tmp_path):
     result = scaling.measure_scaling(num_envs=(1, 4), components=(3, 5), components_envs=8, repeats=1,
