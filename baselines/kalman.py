@@ -162,7 +162,9 @@ def log_sum_exp(a: np.ndarray, axis: int = -1) -> np.ndarray:
     top = a == a_max
     m = np.sum(top, axis=axis, keepdims=True, dtype=a.dtype)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        s = np.sum(np.exp(np.where(top, -np.inf, a) - a_max), axis=axis, keepdims=True)
+        x = a - a_max  # where(top, -inf, a) - a_max, without where's copy: equal wherever out is finite
+        x[top] = -np.inf
+        s = np.sum(np.exp(x, out=x), axis=axis, keepdims=True)
         s = np.where(s == 0, s, s / m)
         out = np.log1p(s) + np.log(m) + a_max
         finite = np.isfinite(out)
