@@ -272,17 +272,12 @@ def harmonic_blocks(model: ShipModel, we: np.ndarray, steps: int = 1,
     F_ss^steps (x_s(0) - Y w(0)) + Y w(T)`` and ``F_sw = Y Rot(we T) - F_ss^steps Y``. Where the ship
     is undamped and resonant (G undefined) the batched matrix exponential of the 4 x 4 block is used.
     Computed in the dtype of ``we`` (float32 or float64)."""
-    return _harmonic(model, we, ((steps, rows, _ship_rows(model, steps)),))[0]
-
-
-def _ship_rows(model: ShipModel, steps: int) -> list:
-    """``F_ss^steps`` as nested Python floats (the scalars of :func:`_harmonic`)."""
-    return [[float(v) for v in row] for row in ship_block(model, steps)]
+    return _harmonic(model, we, ((steps, rows, ship_block(model, steps)),))[0]
 
 
 def _harmonic(model: ShipModel, we: np.ndarray, plan) -> list:
     """:func:`harmonic_blocks` for several ``(steps, rows, Fss)`` at once (one particular solution;
-    ``Fss = _ship_rows(model, steps)``, which the estimator computes once rather than per move)."""
+    ``Fss = ship_block(model, steps)``, which the estimator computes once rather than per move)."""
     we = np.asarray(we)
     if we.dtype not in (np.float32, np.float64):
         we = we.astype(float)
@@ -413,7 +408,7 @@ class BayesEstimator:
         self._offsets = [i * m - i * (i - 1) // 2 for i in range(m)]
         self._packed = m * (m + 1) // 2
         h = self.horizon_steps
-        self._plan = ((1, 2, _ship_rows(model, 1)),) + (((h, 1, _ship_rows(model, h)),) if h else ())
+        self._plan = ((1, 2, ship_block(model, 1)),) + (((h, 1, ship_block(model, h)),) if h else ())
         self._h0_list = [float(v) for v in self.h0] if h else None
         self._scratch = (None, None)  # (n, thread) and its arrays: _work
 
@@ -575,11 +570,9 @@ class BayesEstimator:
         new = b._replace(k=k, calls=b.calls + 1, yhat=yhat, log_w=log_w)
         return output_columns(est, single), new
 
-    def _pa_times(self, Pa: np.ndarray, g: np.ndarray, u=None, buf=None) -> np.ndarray:
+    def _pa_times(self, Pa: np.ndarray, g: np.ndarray, u: np.ndarray, buf: np.ndarray) -> np.ndarray:
         """``P g`` of the packed symmetric wave covariances: ``(m, n, P)`` (into ``u``; ``buf`` scratch)."""
         m = self.m
-        u = np.empty_like(g) if u is None else u
-        buf = np.empty_like(g) if buf is None else buf
         for i, off in enumerate(self._offsets):
             row = Pa[off:off + m - i]  # P[i, i:]
             np.einsum("jnp,jnp->np", row, g[i:], out=u[i])
@@ -589,12 +582,11 @@ class BayesEstimator:
             np.add(into, below, out=into)  # (u[i + 1:] += below, without the slice's write-back)
         return u
 
-    def _pa_downdate(self, Pa: np.ndarray, k: np.ndarray, s: np.ndarray, ks=None, buf=None) -> None:
+    def _pa_downdate(self, Pa: np.ndarray, k: np.ndarray, s: np.ndarray, ks: np.ndarray, buf: np.ndarray) -> None:
         """``P -= (P g)(P g)^T / S`` in place, with ``k = P g / S``: ``P_ij -= k_i k_j S`` (``ks``, ``buf``:
         scratch)."""
         m = self.m
         ks = np.multiply(k, s, out=ks)
-        buf = np.empty_like(k) if buf is None else buf
         for i, off in enumerate(self._offsets):
             row = Pa[off:off + m - i]
             np.subtract(row, np.multiply(k[i:], ks[i], out=buf[i:]), out=row)

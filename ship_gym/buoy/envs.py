@@ -220,7 +220,6 @@ class _BuoyCore:
         self.coeffs = np.zeros((6, K, n), dtype=complex)
         self.bias = np.zeros((n, 6))
         self.noise = np.zeros((n, NOISE_BLOCK, 6))
-        self.noise_std = config.imu.noise_std
         self.sea = np.zeros((n, config.sea_size))
         self.pred = np.zeros((n, max(config.horizon_steps, 1)))
         self.lookahead = max(1, min(LOOKAHEAD_STEPS, LOOKAHEAD_ROWS // n))
@@ -286,7 +285,7 @@ class _BuoyCore:
         else:
             e, future = np.exp(self.iomega * t[:, None]), None
         disp, vel, acc = self.motion(e).transpose(1, 0, 3, 2)  # each (steps, n, 6)
-        noise = self.noise[self.rows, k % NOISE_BLOCK] * self.noise_std
+        noise = self.noise[self.rows, k % NOISE_BLOCK] * cfg.imu.noise_std
         obs = imu_clean(disp, vel, acc) + self.bias + noise
         state = np.concatenate([disp, vel], axis=-1)
         return obs.astype(np.float32), state, future
