@@ -77,10 +77,9 @@ def check_actions(actions, shape: tuple[int, ...], *, as_list: bool = False):
         if not all(map(math.isfinite, values)):
             _raise_not_finite(a)
         return values
-    a = a.astype(np.float64, copy=False)
-    if not np.isfinite(a).all():
+    if not np.isfinite(a).all():  # checked before the cast: float32 actions are half the memory
         _raise_not_finite(a)
-    return a
+    return a.astype(np.float64, copy=False)
 
 
 def _raise_not_finite(a: np.ndarray):

@@ -271,6 +271,7 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
         self._ring = np.zeros((max(self.horizon_steps, 1), self.num_envs))
         self._k = np.zeros(self.num_envs, dtype=np.int64)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._every = np.ones(self.num_envs, dtype=bool)  # the info masks' template: a copy is cheaper than np.ones
         self._step_count = 0
         self._started = False
 
@@ -313,8 +314,7 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
 
     def _observation(self):
         sim, col = self._sim, self._sim.col
-        ones = np.ones(self.num_envs, dtype=bool)
-        info = {"state": sim.state[col], "_state": ones, "sea": sim.sea, "_sea": ones.copy()}
+        info = {"state": sim.state[col], "_state": self._every.copy(), "sea": sim.sea, "_sea": self._every.copy()}
         return sim.z[col], info
 
     def step(self, actions):
@@ -330,7 +330,10 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
             np.negative(reward, out=reward)
         else:
             slot = int(self._step_count % h)
-            reward = np.where(self._k >= h, -np.square(self._ring[slot] - q), 0.0)
+            reward = np.subtract(self._ring[slot], q)  # -(a(k-h) - q)^2 in place, 0 for the unpaid first h steps
+            np.multiply(reward, reward, out=reward)
+            np.negative(reward, out=reward)
+            reward[self._k < h] = 0.0
             self._ring[slot] = a[:, 0]
         self._step_count += 1
         self._k += 1
