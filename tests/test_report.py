@@ -173,7 +173,7 @@ def test_chart_aligns_each_column(tmp_path):
 
 def test_chart_groups_by_family_labels_values_and_errors(chart):
     ax = chart["ShipEstimate-v0"].axes[0]
-    labels = [t.get_text() for t in ax.get_yticklabels()]
+    labels = [t.get_text() for t in ax.texts if t.get_gid() == figures._ENTRANT_GID]  # the names beside the bars
     short = {"gru": "gru-ShipEstimate-v0", "paper-rmlp": "paper-rmlp-ShipEstimate-v0", EVIL.replace("$", r"\$"): EVIL}
     family = {r["entrant"]: r["family"] for r in synthetic_rows() if r["env_id"] == "ShipEstimate-v0"}
     order = [FAMILIES.index(family[short.get(label, label)]) for label in labels]

@@ -149,6 +149,8 @@ def _panel_slots(rows: list, metric: str) -> list:
 
 def _draw_panel(ax, env_id: str, rows: list) -> None:
     """One id's horizontal bars (see :func:`leaderboard_chart`)."""
+    from matplotlib.transforms import ScaledTranslation
+
     plt = pyplot()
     metric = _panel_metric(rows)
     slots = _panel_slots(rows, metric)
@@ -213,12 +215,13 @@ def _draw_panel(ax, env_id: str, rows: list) -> None:
             ax.barh(y_bar, width, height=0.78, color=color, edgecolor="white", lw=0.5, hatch=hatch,
                     xerr=np.hstack(xerr) if with_ci else None,
                     error_kw={"elinewidth": 0.9, "capsize": 2, "ecolor": "#333333"})
-    ax.set_yticks(ys)
-    ax.set_yticklabels(labels, fontsize=8)
-    for tick, color in zip(ax.get_yticklabels(), label_colors):
-        tick.set_color(color)
+    # the entrants' names as texts where tick labels would be: a tick costs more than its label
+    ax.set_yticks([])
+    beside = ax.get_yaxis_transform() + ScaledTranslation(-_NAME_PAD / 72, 0, ax.figure.dpi_scale_trans)
+    for pos, label, color in zip(ys, labels, label_colors):
+        ax.text(0, pos, label, transform=beside, ha="right", va="center_baseline", fontsize=8, color=color,
+                gid=_ENTRANT_GID)
     ax.set_ylim(y - 0.4, -0.6)
-    ax.tick_params(axis="y", length=0)
     ax.tick_params(axis="x", labelsize=7.5)
     lo = min([0.0] + values + his)
     hi = max([0.0] + values + his)
@@ -249,6 +252,12 @@ def _draw_panel(ax, env_id: str, rows: list) -> None:
 
 CHART_DPI = 110
 """The chart's pixels per inch."""
+
+_NAME_PAD = 3.5
+"""Points between an entrant's name and its panel's axes (matplotlib's tick label pad)."""
+
+_ENTRANT_GID = "entrant"
+"""The gid of the entrants' names in a panel's texts."""
 
 _LINE = 0.155
 """Inches per line of a panel: a bar is one line, a family's header 1.2."""
@@ -347,12 +356,13 @@ def _panel_figure(env_id: str, rows: list, lines: float | None = None):
     ax.set_gid(env_id)
     _draw_panel(ax, env_id, rows)
     renderer = fig.canvas.get_renderer()
-    label = max((t.get_window_extent(renderer).width for t in ax.get_yticklabels() if t.get_text()), default=0.0)
-    tick_pad = ax.yaxis.get_major_ticks()[0].get_pad() if ax.yaxis.get_major_ticks() else 0.0
-    left = math.ceil(label + (tick_pad / 72 + _LABEL_PAD) * CHART_DPI)  # pixels, so panels align exactly
+    names = [t for t in ax.texts if t.get_gid() == _ENTRANT_GID]
+    label = max((t.get_window_extent(renderer).width for t in names if t.get_text()), default=0.0)
+    left = math.ceil(label + (_NAME_PAD / 72 + _LABEL_PAD) * CHART_DPI)  # pixels, so panels align exactly
     ax.set_position((left / canvas_px, _BOTTOM / height, axes_px / canvas_px, 1 - (_TOP + _BOTTOM) / height))
     # the value labels may end right of the axes: measured where they are
-    right = max([math.ceil(t.get_window_extent(renderer).x1) - left - axes_px for t in ax.texts] + [0])
+    right = max([math.ceil(t.get_window_extent(renderer).x1) - left - axes_px for t in ax.texts
+                 if t.get_gid() != _ENTRANT_GID] + [0])
     width_px = left + axes_px + right + round(_RIGHT * CHART_DPI)
     if width_px > canvas_px:  # labels longer than the canvas has room for: a wider one
         fig.set_size_inches(width_px / CHART_DPI, height)
@@ -360,20 +370,29 @@ def _panel_figure(env_id: str, rows: list, lines: float | None = None):
     return fig, left, width_px
 
 
+_CHART_TEXT = {"text.hinting": "no_hinting"}
+"""The chart's text: laid out and drawn without FreeType's hinting, which took a sixth of the chart's
+time (a few hundred labels) and changes no more than their anti-aliasing at this size."""
+
+
 def draw_chart_line(line: list[tuple[str, list]]) -> list[Panel]:
     """The panels of one grid line (``[(env_id, rows), ...]``), all as high as its tallest."""
+    import matplotlib
+
     lines = max(panel_lines(rows) for _, rows in line)
     panels = []
-    for env_id, rows in line:
-        fig, left, width = _panel_figure(env_id, rows, lines)
-        fig.canvas.draw()
-        image = np.asarray(fig.canvas.buffer_rgba())[:, :width].copy()
-        panels.append(Panel(env_id, _panel_key(rows, lines), image, left))
+    with matplotlib.rc_context(_CHART_TEXT):  # measured and drawn alike
+        for env_id, rows in line:
+            fig, left, width = _panel_figure(env_id, rows, lines)
+            fig.canvas.draw()
+            image = np.asarray(fig.canvas.buffer_rgba())[:, :width].copy()
+            panels.append(Panel(env_id, _panel_key(rows, lines), image, left))
     return panels
 
 
 def _header(width_px: int, families: list):
     """The chart's title and its families' legend, ``width_px`` wide."""
+    import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.patches import Patch
@@ -386,7 +405,8 @@ def _header(width_px: int, families: list):
                      hatch="///" if f == "privileged" else None,
                      label=FAMILY_LABELS[f] + (" (reads the true sea)" if f == "privileged" else "")) for f in families]
     fig.legend(handles=handles, loc="center right", ncol=max(len(handles), 1), fontsize=8, frameon=False)
-    fig.canvas.draw()
+    with matplotlib.rc_context(_CHART_TEXT):
+        fig.canvas.draw()
     return np.asarray(fig.canvas.buffer_rgba()).copy()
 
 
