@@ -10,8 +10,8 @@ dB. The buoy ids have no Bayes-optimal oracle: their gap column is empty. An ent
 and the rest goes on; an entrant that does not run on an id says why.
 
 Outputs: ``leaderboard.md``, ``leaderboard.csv``, ``leaderboard.json`` (each written atomically,
-and again as the rows finish -- at the end of every id, at most every few seconds within one, and
-when the run is interrupted: an interrupted run keeps the rows it finished) and the figures of
+and again as the rows finish -- every few seconds, at the end and when the run is interrupted: an
+interrupted run keeps the rows it finished) and the figures of
 :mod:`ship_gym.arena.figures`.
 """
 
@@ -94,8 +94,9 @@ def plan(ids: list[str], entrants: list[Entrant], log: Callable[[str], None] = _
 
 
 WRITE_EVERY = 5.0
-"""Seconds between two writes of the tables within one id (a write is three atomic, fsynced files:
-one after each of the quick leaderboard's 74 rows took 0.8 s in all)."""
+"""Seconds between two writes of the tables while the runs go on, and the last when they end (a
+write is three atomic, fsynced files of every row so far: one after each of the quick
+leaderboard's 74 rows took 0.8 s in all, one after each of its 8 ids 0.6 s)."""
 
 
 def run_leaderboard(
@@ -190,13 +191,13 @@ def run_leaderboard(
             rows.append(row)
             rank_with_ties(rows, env_id, per_episode)
             id_done = i + 1 == len(runs) or runs[i + 1][0] != env_id
-            if out_dir is not None and (id_done or time.perf_counter() - last_write >= WRITE_EVERY):
+            if out_dir is not None and time.perf_counter() - last_write >= WRITE_EVERY:
                 write_outputs(rows, out_dir, meta or {})
                 written, last_write = len(rows), time.perf_counter()
             if on_id_done is not None and id_done:
                 on_id_done(env_id, [r for r in rows if r["env_id"] == env_id])
     finally:
-        if out_dir is not None and len(rows) > written:  # interrupted: keep what finished
+        if out_dir is not None and len(rows) > written:  # at the end, or interrupted: every row that finished
             write_outputs(rows, out_dir, meta or {})
         if runner is not None:
             runner.close()
