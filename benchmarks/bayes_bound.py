@@ -35,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 
 import agents  # noqa: E402
 from agents.networks import count_parameters  # noqa: E402
-from ship_gym.arena.bench import as_ship_gym_process  # noqa: E402
+from ship_gym.threads import as_ship_gym_process  # noqa: E402
 from ship_gym.arena.evaluation import EVAL_BATCH, evaluate  # noqa: E402
 from ship_gym.arena.leaderboard import BAYES, references  # noqa: E402
 from ship_gym.io import atomic_write  # noqa: E402

@@ -42,7 +42,7 @@ import ship_gym  # noqa: F401  (registers the ids)
 from baselines import make_baseline
 from baselines.bayes import DEFAULT_PARTICLES, ESS_THRESHOLD, SHRINKAGE, BayesEstimator
 from ship_gym.arena import evaluate
-from ship_gym.arena.bench import as_ship_gym_process
+from ship_gym.threads import as_ship_gym_process
 from ship_gym.task import EVAL_SEED
 
 RANDOM_IDS = ("ShipEstimateRandomSea-v0", "ShipPredictRandomSea-v0")

@@ -11,7 +11,7 @@ import os
 import tempfile
 import time
 
-from ship_gym.arena.bench import as_ship_gym_process
+from ship_gym.threads import as_ship_gym_process
 from ship_gym.buoy import analyze, preset
 from ship_gym.buoy.analysis import motion_coefficients
 

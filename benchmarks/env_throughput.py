@@ -22,9 +22,9 @@ import argparse
 
 import ship_gym
 from ship_gym.arena.bench import (
-    ENV_BREAKDOWN_IDS, ENV_TIMINGS, VECTOR_ENVS, as_ship_gym_process, env_figures, format_table, measure,
-    vector_env_breakdown,
+    ENV_BREAKDOWN_IDS, ENV_TIMINGS, VECTOR_ENVS, env_figures, format_table, measure, vector_env_breakdown,
 )
+from ship_gym.threads import as_ship_gym_process
 
 
 def main(argv=None) -> int:

@@ -37,11 +37,10 @@ import numpy as np
 import ship_gym
 from baselines import BASELINE_NAMES, make_baseline
 from baselines.filters import matched_design
-from ship_gym.arena.bench import (
-    Figure, as_ship_gym_process, filter_figures, format_table, record_episodes, time_estimator,
-)
+from ship_gym.arena.bench import Figure, filter_figures, format_table, record_episodes, time_estimator
 from ship_gym.arena.evaluation import evaluate
 from ship_gym.model import LinearGaussianModel
+from ship_gym.threads import as_ship_gym_process
 
 AGAINST_IDS = ("ShipEstimateRandomSea-v0", "ShipEstimateIrregular-v0")
 

@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import argparse
 
-from ship_gym.arena.bench import RANDOM_NUMBERS, as_ship_gym_process, format_table, random_number_figures
+from ship_gym.arena.bench import RANDOM_NUMBERS, format_table, random_number_figures
+from ship_gym.threads import as_ship_gym_process
 
 
 def main(argv=None) -> int:

@@ -40,6 +40,7 @@ from ship_gym.arena.leaderboard import run_leaderboard  # noqa: E402
 from ship_gym.arena.ray_backend import require_ray  # noqa: E402
 from ship_gym.io import json_value  # noqa: E402
 from ship_gym.task import EVAL_SEED  # noqa: E402
+from ship_gym.threads import as_ship_gym_process  # noqa: E402
 
 TIMING = ("seconds", "steps_per_second")
 SWEEP_TRAIN = {"env_id": "ShipEstimate-v0", "train_episodes": 1024, "val_episodes": 128, "batch_size": 64,
@@ -100,7 +101,7 @@ def sweep_in_one_process(grid: dict, iters: int) -> float:
 
 
 def main(argv=None) -> int:
-    bench.as_ship_gym_process()
+    as_ship_gym_process()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=10_000)
     parser.add_argument("--id", default="ShipEstimateRandomSea-v0")

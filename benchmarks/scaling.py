@@ -19,7 +19,7 @@ from __future__ import annotations
 import argparse
 
 from ship_gym.arena import scaling
-from ship_gym.arena.bench import as_ship_gym_process
+from ship_gym.threads import as_ship_gym_process
 
 
 def main(argv=None) -> int:

@@ -18,7 +18,7 @@ import argparse
 
 import numpy as np
 
-from ship_gym.arena.bench import as_ship_gym_process
+from ship_gym.threads import as_ship_gym_process
 from ship_gym.arena.evaluation import EVAL_BATCH, evaluate
 from ship_gym.arena.intervals import mse_db_interval
 from ship_gym.data import rollout

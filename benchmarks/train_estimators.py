@@ -35,7 +35,7 @@ import agents  # noqa: E402
 from agents.checkpoints import read_config  # noqa: E402
 from agents.training import SHIP_IDS, TrainConfig  # noqa: E402
 from baselines import BASELINE_NAMES  # noqa: E402
-from ship_gym.arena.bench import as_ship_gym_process  # noqa: E402
+from ship_gym.threads import as_ship_gym_process  # noqa: E402
 from ship_gym.arena.evaluation import evaluate  # noqa: E402
 from ship_gym.task import EVAL_SEED  # noqa: E402
 

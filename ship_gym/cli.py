@@ -16,13 +16,12 @@ import time
 
 # What --help needs and nothing more: torch, matplotlib, scipy and the simulators are imported by
 # the command that runs (``ship-gym --help`` answers in a fraction of a second).
-from ship_gym.allocator import retain_freed_memory
 from ship_gym.arena.leaderboard import FULL_EPISODES, QUICK_EPISODES
 from ship_gym.arena.sealed import DEFAULT_TIMEOUT, EntrantFailure
 from ship_gym.io import check_output_dir
 from ship_gym.records import MissingRecordsError
 from ship_gym.task import EVAL_SEED
-from ship_gym.threads import one_thread_per_process
+from ship_gym.threads import as_ship_gym_process
 
 DEFAULT_OUT = "results"
 DEFAULT_SWEEP_OUT = os.path.join(DEFAULT_OUT, "sweep")
@@ -388,8 +387,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    retain_freed_memory()  # this process is the command's: its arrays reuse freed memory,
-    one_thread_per_process()  # and its libraries and its workers' compute on one thread each
+    as_ship_gym_process()  # its arrays reuse freed memory; its libraries and its workers' run one thread each
     try:
         status = args.func(args)
     except (CliError, ValueError, FileNotFoundError, KeyError, EntrantFailure, MissingRecordsError) as exc:

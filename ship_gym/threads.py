@@ -74,4 +74,15 @@ def one_thread_per_process() -> bool:
     return True
 
 
-__all__ = ["THREAD_VARIABLES", "one_blas_thread", "one_thread", "one_thread_per_process", "usable_cpus"]
+def as_ship_gym_process() -> None:
+    """The rules of ship-gym's own processes (the ``ship-gym`` command, the arena's run workers,
+    the benchmark scripts): freed memory kept for the next array (:mod:`ship_gym.allocator`) and
+    one thread per numerical library (:func:`one_thread_per_process`)."""
+    from ship_gym.allocator import retain_freed_memory
+
+    retain_freed_memory()
+    one_thread_per_process()
+
+
+__all__ = ["THREAD_VARIABLES", "as_ship_gym_process", "one_blas_thread", "one_thread", "one_thread_per_process",
+           "usable_cpus"]

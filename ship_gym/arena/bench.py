@@ -166,18 +166,6 @@ def best_seconds(f, repeats: int) -> float:
     return min(seconds)
 
 
-def as_ship_gym_process() -> None:
-    """The rules of ship-gym's own processes, for a benchmark script run as one: freed memory kept
-    for the next array (:mod:`ship_gym.allocator`) and one thread per numerical library
-    (:mod:`ship_gym.threads`), as in the ``ship-gym`` command, so that a script measures what
-    ``ship-gym bench`` does."""
-    from ship_gym.allocator import retain_freed_memory
-    from ship_gym.threads import one_thread_per_process
-
-    retain_freed_memory()
-    one_thread_per_process()
-
-
 # ---------------------------------------------------------------------------------------------
 # environments
 def single_env_rate(env_id: str, steps: int) -> float:

@@ -265,12 +265,10 @@ def _run_task(entrant: Entrant, env_id: str, episodes: int, seed: int, keep_trac
     """A Ray task: one run (or one batch of one run, ``batched``) of ``entrant`` on ``env_id``, in
     a worker process of the arena's, whose arrays reuse freed memory (:mod:`ship_gym.allocator`) and
     whose numerical libraries run one thread each (:mod:`ship_gym.threads`)."""
-    from ship_gym.allocator import retain_freed_memory
     from ship_gym.arena.evaluation import evaluate
-    from ship_gym.threads import one_thread_per_process
+    from ship_gym.threads import as_ship_gym_process
 
-    retain_freed_memory()
-    one_thread_per_process()
+    as_ship_gym_process()
 
     try:
         with _from_driver(where if entrant.sealed else None):
