@@ -11,13 +11,16 @@ import json
 import math
 import os
 import shlex
+import signal
 import sys
+import threading
 import time
 
 # What --help needs and nothing more: torch, matplotlib, scipy and the simulators are imported by
 # the command that runs (``ship-gym --help`` answers in a fraction of a second).
 from ship_gym.arena.leaderboard import FULL_EPISODES, QUICK_EPISODES
 from ship_gym.arena.sealed import DEFAULT_TIMEOUT, EntrantFailure
+from ship_gym.arena.seeding import MAX_SEED
 from ship_gym.io import check_output_dir
 from ship_gym.records import MissingRecordsError
 from ship_gym.task import EVAL_SEED
@@ -26,7 +29,6 @@ from ship_gym.threads import as_ship_gym_process
 DEFAULT_OUT = "results"
 DEFAULT_SWEEP_OUT = os.path.join(DEFAULT_OUT, "sweep")
 MAX_EPISODES = 1_000_000
-MAX_SEED = 2**63 - 1
 
 
 class CliError(Exception):
@@ -110,8 +112,10 @@ def cmd_leaderboard(args) -> int:
         ids = list(default_ids(recorded=not args.quick))
     episodes = args.episodes if args.episodes is not None else QUICK_EPISODES if args.quick else FULL_EPISODES
     command = "ship-gym " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[0].endswith("ship-gym") else ""
-    meta = {"episodes": episodes, "seed": args.seed,
-            "command": command or f"ship-gym leaderboard --episodes {episodes} --seed {args.seed}",
+    public = args.seed if args.seed is not None else None if args.entrant else EVAL_SEED  # None: a secret seed
+    seed_flag = f" --seed {public}" if public is not None else ""
+    meta = {"episodes": episodes,
+            "command": command or f"ship-gym leaderboard --episodes {episodes}{seed_flag}",
             "eval_seed_default": EVAL_SEED, "versions": versions()}
     start = time.perf_counter()
     results = {}
@@ -119,13 +123,14 @@ def cmd_leaderboard(args) -> int:
     # protocol is 100 runs) are drawn by ship-gym plot
     with _FigureProcess(not args.no_figures, ids, seed_figures=not args.quick) as figures:
         def on_id_done(env_id, id_rows):  # an id's figures, drawn beside the next ids' runs
-            figures.submit(env_id, id_rows, args.out, episodes, args.seed,
+            figures.submit(env_id, id_rows, args.out, episodes, meta["seed"],
                            {k: v for k, v in results.items() if k[0] == env_id})
 
         rows = run_leaderboard(ids=ids, extra=args.entrant, episodes=episodes, seed=args.seed,
                                progress=not args.no_progress, results=results, out_dir=args.out, meta=meta,
                                entrant_timeout=args.entrant_timeout, on_id_done=on_id_done,
-                               backend=args.backend, address=args.address, jobs=jobs)
+                               backend=args.backend, address=args.address, jobs=jobs,
+                               sandboxed=not args.unsandboxed)
         elapsed = time.perf_counter() - start
         meta["seconds"] = round(elapsed, 1)
         paths = write_outputs(rows, args.out, meta)
@@ -220,14 +225,31 @@ def cmd_evaluate(args) -> int:
     from ship_gym.io import json_value
     from ship_gym.task import task_of
 
-    entrant = resolve_entrant(args.entrant, timeout=args.entrant_timeout)
+    from ship_gym.arena.seeding import EvaluationSeed
+
+    entrant = resolve_entrant(args.entrant, timeout=args.entrant_timeout, sandboxed=not args.unsandboxed)
+    if entrant.sealed and entrant.sandboxed:
+        from ship_gym.arena.sandbox import check_available
+
+        check_available()
+    user_code = entrant.kind == "user"
+    chosen = EvaluationSeed.choose(args.seed, user_code)
+    seal = chosen.meta(user_code, entrant.sandboxed, revealed=False).get("seal")
+    if chosen.secret:
+        print(f"ship-gym: user code is scored on the episodes of a secret seed drawn for this run; its SHA-256 "
+              f"is {chosen.commitment}, and the seed is revealed when the run has finished", file=sys.stderr)
+    elif seal:
+        print(f"ship-gym: {seal}", file=sys.stderr)
     try:
         reason = entrant.skip_reason(task_of(args.env))
         if reason is not None:
             raise CliError(f"{entrant.name} does not run on {args.env}: {reason}")
-        result = evaluate(entrant, args.env, episodes=args.episodes, seed=args.seed, oracle=not args.no_oracle)
+        result = evaluate(entrant, args.env, episodes=args.episodes, seed=chosen.value, oracle=not args.no_oracle)
     finally:
         entrant.close()
+    if chosen.secret:
+        print(f"ship-gym: the secret seed was {chosen.value} (SHA-256 {chosen.commitment}); "
+              f"--seed {chosen.value} reruns the same episodes", file=sys.stderr)
     if args.json:
         print(json.dumps(json_value(result.to_dict() if args.per_step else result.summary()), indent=2, allow_nan=False))
     else:
@@ -306,14 +328,18 @@ def build_parser() -> argparse.ArgumentParser:
                         "(ship-gym plot draws them)")
     p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES), default=None, metavar="N",
                    help=f"Monte Carlo episodes per run (default {FULL_EPISODES}, the seed's protocol)")
-    p.add_argument("--seed", type=_int_in(0, MAX_SEED), default=EVAL_SEED,
-                   help="evaluation seed (training seeds stay below %(default)s)")
+    p.add_argument("--seed", type=_int_in(0, MAX_SEED), default=None,
+                   help=f"evaluation seed (default {EVAL_SEED}, the public one; with --entrant a secret seed drawn "
+                        f"for the run, committed to at its start and revealed at its end; a given seed makes a run "
+                        f"with user entrants 'not tamper-proof'; training seeds stay below {EVAL_SEED})")
     p.add_argument("--ids", nargs="+", metavar="ID", help="ids to run (default: all)")
     p.add_argument("--entrant", action="append", default=[], metavar="SPEC",
                    help="add your estimator: [LABEL=]module:attribute or [LABEL=]path/to/checkpoint.pt (repeatable); "
                         "it runs sealed in a worker process that sees only observations")
     p.add_argument("--entrant-timeout", type=_positive_seconds, default=DEFAULT_TIMEOUT, metavar="SECONDS",
                    help="time limit of one run of a user entrant (its build and rollout on one id; default %(default)g)")
+    p.add_argument("--unsandboxed", action="store_true",
+                   help="run user entrants without the bubblewrap sandbox (where it is missing); the tables say so")
     p.add_argument("--out", default=DEFAULT_OUT, help="output directory (default %(default)s)")
     p.add_argument("--no-figures", action="store_true", help="tables only")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -335,7 +361,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--env", required=True, metavar="ID", help="env id, e.g. ShipEstimate-v0")
     p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES), default=FULL_EPISODES, metavar="N",
                    help="Monte Carlo episodes (default %(default)s)")
-    p.add_argument("--seed", type=_int_in(0, MAX_SEED), default=EVAL_SEED, help="evaluation seed (default %(default)s)")
+    p.add_argument("--seed", type=_int_in(0, MAX_SEED), default=None,
+                   help=f"evaluation seed (default {EVAL_SEED}; for module:attribute or a checkpoint path a secret "
+                        "seed drawn for the run, committed to at its start and revealed at its end)")
+    p.add_argument("--unsandboxed", action="store_true",
+                   help="run a user entrant without the bubblewrap sandbox (where it is missing)")
     p.add_argument("--no-oracle", action="store_true", help="skip the kalman-matched run behind gap_db")
     p.add_argument("--json", action="store_true", help="print strict JSON (null for an undefined number, \"inf\"/\"-inf\" for infinities)")
     p.add_argument("--per-step", action="store_true", help="with --json: include the per-step curves")
@@ -384,12 +414,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _terminated(signum, frame):
+    raise KeyboardInterrupt(f"signal {signal.Signals(signum).name}")
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     as_ship_gym_process()  # its arrays reuse freed memory; its libraries and its workers' run one thread each
+    # SIGTERM (a scheduler's stop, `kill`) ends a run as Ctrl-C does: the finished rows are kept
+    in_main_thread = threading.current_thread() is threading.main_thread()  # where signal handlers may be set
+    previous = signal.signal(signal.SIGTERM, _terminated) if in_main_thread else None
     try:
         status = args.func(args)
+    except KeyboardInterrupt:
+        print("ship-gym: interrupted", file=sys.stderr)
+        return 130
     except (CliError, ValueError, FileNotFoundError, KeyError, EntrantFailure, MissingRecordsError) as exc:
         message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         print(f"ship-gym: error: {message}", file=sys.stderr)
@@ -400,6 +440,9 @@ def main(argv=None) -> int:
             print(message, file=sys.stderr)
             return 2
         raise
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, previous)
     return int(status or 0)
 
 

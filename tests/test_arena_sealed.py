@@ -85,6 +85,12 @@ USER_MODULE = textwrap.dedent('''
         import baselines
 
         return baselines.make_baseline("kalman-matched", task)
+
+
+    def bayes(task):
+        import baselines
+
+        return baselines.make_baseline("bayes", task)
 ''')
 
 
@@ -94,6 +100,11 @@ def user_module(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.chdir(tmp_path)
     return "sealed_entrants"
+
+
+def _own(said):
+    """What the run said about its entrants (without its secret seed's commitment and reveal)."""
+    return [line for line in said if "secret seed" not in line]
 
 
 def oracle_only():
@@ -128,17 +139,26 @@ def test_every_failure_is_an_error_row_and_the_rest_completes(user_module):
                                      "ShipEstimate-v0 needs (2, 2)")
 
 
-def test_sealed_equals_in_process_bit_for_bit_through_the_privileged_channel(user_module):
+def test_sealed_equals_in_process_bit_for_bit(user_module):
     env_id = "ShipPredictRandomSea-v0"
-    inside = evaluate("kalman-matched", env_id, episodes=6, oracle=False)
-    entrant = resolve_entrant(f"{user_module}:matched")
+    inside = evaluate("bayes", env_id, episodes=4, oracle=False)
+    entrant = resolve_entrant(f"{user_module}:bayes")
     try:
-        sealed = evaluate(entrant, env_id, episodes=6, oracle=False)
+        sealed = evaluate(entrant, env_id, episodes=4, oracle=False)
     finally:
         entrant.close()
-    assert sealed.privileged and inside.privileged
+    assert not sealed.privileged and not inside.privileged
     assert sealed.position_mse_db == inside.position_mse_db
     assert np.array_equal(sealed.per_step_mse, inside.per_step_mse)
+
+
+def test_a_user_entrant_that_declares_itself_privileged_gets_no_sea(user_module):
+    # the clairvoyant filter in a user's module: it declares privileged = True and waits for the seas
+    rows = run_leaderboard(ids=["ShipEstimateRandomSea-v0"], entrants=oracle_only(),
+                           extra=[f"claims={user_module}:matched"], episodes=2, progress=False)
+    row = {r["entrant"]: r for r in rows}["claims"]
+    assert row["privileged"] is False
+    assert "is privileged: it needs each episode's sea at its start" in row["error"]
 
 
 def test_an_entrant_is_probed_and_skipped_with_a_reason(user_module):
@@ -147,7 +167,7 @@ def test_an_entrant_is_probed_and_skipped_with_a_reason(user_module):
                            extra=[f"{user_module}:two_outputs"], episodes=2, progress=False, log=said.append)
     assert [(r["env_id"], r["entrant"]) for r in rows] == [
         ("ShipEstimate-v0", ORACLE), ("ShipEstimate-v0", f"{user_module}:two_outputs"), ("ShipPredict-v0", ORACLE)]
-    assert said == [f"ship-gym: {user_module}:two_outputs does not run on ShipPredict-v0: "
+    assert _own(said) == [f"ship-gym: {user_module}:two_outputs does not run on ShipPredict-v0: "
                     "it answers actions of shape (2,), the id needs (1,)"]
 
 
@@ -169,7 +189,7 @@ def test_a_checkpoint_on_another_id_says_so(tmp_path):
     rows = run_leaderboard(ids=["ShipPredict-v0"], entrants=oracle_only(), extra=[f"me={_copy_checkpoint(tmp_path)}"],
                            episodes=2, progress=False, log=said.append)
     assert [r["entrant"] for r in rows] == [ORACLE]
-    assert said == ["ship-gym: me does not run on ShipPredict-v0: it runs on ShipEstimate-v0",
+    assert _own(said) == ["ship-gym: me does not run on ShipPredict-v0: it runs on ShipEstimate-v0",
                     "ship-gym: me runs on none of the ids ShipPredict-v0"]
 
 

@@ -59,12 +59,12 @@ def test_leaderboard_bad_input_is_one_line_and_overwrites_nothing(capsys, earlie
 
 def test_leaderboard_in_worker_processes_writes_the_one_process_tables(capsys, tmp_path):
     """--jobs 2 (runs in two forked workers, a sealed user entrant among them) gives the rows of
-    --jobs 1 (every run in this process), bit for bit but for the timing columns."""
+    --jobs 1 (every run in this process), bit for bit but for the timing columns, on one public seed."""
     import agents
 
     mine = f"mine={agents.CHECKPOINT_DIR / 'gru-ShipEstimate-v0'}"
     common = ["leaderboard", "--ids", "ShipEstimate-v0", "ShipPredictRandomSea-v0", "--episodes", "6",
-              "--entrant", mine, "--no-figures", "--no-progress"]
+              "--entrant", mine, "--no-figures", "--no-progress", "--seed", "10000000"]
     tables = []
     for jobs in ("1", "2"):
         status, _ = run(capsys, common + ["--jobs", jobs, "--out", str(tmp_path / jobs)])

@@ -16,6 +16,7 @@ from ship_gym.arena.entrants import Entrant
 from ship_gym.arena.evaluation import evaluate, make_vector_env, rollout
 from ship_gym.arena.leaderboard import run_leaderboard, to_markdown, write_outputs
 from ship_gym.io import atomic_write
+from ship_gym.task import EVAL_SEED
 
 
 class ScaledTruth:
@@ -75,7 +76,7 @@ def _entrants(*names):
 
 
 def test_leaderboard_is_bit_identical_twice_and_survives_a_broken_entrant():
-    kwargs = dict(ids=["ShipEstimate-v0", "ShipPredictRandomSea-v0"], episodes=6, progress=False)
+    kwargs = dict(ids=["ShipEstimate-v0", "ShipPredictRandomSea-v0"], episodes=6, progress=False, seed=EVAL_SEED)
     entrants = _entrants("kalman-matched", "measurement") + [Entrant("broken", "user", lambda task: Broken())]
     a = run_leaderboard(entrants=entrants, **kwargs)
     b = run_leaderboard(entrants=entrants, **kwargs)

@@ -119,7 +119,7 @@ def _rows(out: Path) -> list[dict]:
 def test_leaderboard_ray_backend_writes_the_local_tables(local_ray, tmp_path):
     mine = f"mine={agents.CHECKPOINT_DIR / 'gru-ShipEstimate-v0'}"  # a user entrant: sealed, in its worker
     common = ["leaderboard", "--ids", "ShipEstimate-v0", "--episodes", "20", "--entrant", mine, "--no-figures",
-              "--no-progress"]
+              "--no-progress", "--seed", "10000000"]  # one public seed for both runs
     assert main(common + ["--out", str(tmp_path / "local")]) == 0
     assert main(common + ["--out", str(tmp_path / "ray"), "--backend", "ray"]) == 0
     local, remote = _rows(tmp_path / "local"), _rows(tmp_path / "ray")

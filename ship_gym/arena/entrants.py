@@ -10,7 +10,10 @@ here (:func:`resolve_entrant`):
   irregular-sea id also on the recorded id of its task, ``SIM_TO_REAL``);
 * a user entrant, ``[LABEL=]module:attribute`` (an estimator object, or a factory ``make(task)``)
   or ``[LABEL=]path/to/checkpoint.pt``: sealed, it runs in a worker process that holds no env and
-  no truth (:mod:`ship_gym.arena.sealed`); its row is labelled LABEL, or the spec itself.
+  no truth (:mod:`ship_gym.arena.sealed`), under the operating-system sandbox of
+  :mod:`ship_gym.arena.sandbox` unless ``sandboxed=False``; its row is labelled LABEL, or the spec
+  itself. A label may not be the name of a built-in entrant (every gap is measured against the
+  built-in oracle's row, found by its name).
 
 The ids of a user entrant: a checkpoint's own (read from its validated JSON, no code runs); an
 object or factory's ``env_ids`` (or ``env_id``) attribute; otherwise every id whose action shape
@@ -19,13 +22,17 @@ its estimator answers (probed on one zero observation).
 
 from __future__ import annotations
 
+import importlib.machinery
+import importlib.util
 import os
+import sys
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
 
 import ship_gym
+from ship_gym.arena.sandbox import Sandbox
 from ship_gym.arena.sealed import (
     DEFAULT_MEMORY, DEFAULT_TIMEOUT, EntrantFailure, SealedWorker, build_estimator, checkpoint_stem,
 )
@@ -52,12 +59,48 @@ def default_family(kind: str, name: str) -> str:
     return {"agent": "learned", "user": "user"}.get(kind) or BASELINE_FAMILIES.get(name, "kalman")
 
 
+def module_origin(module: str, search: list[str]) -> str | None:
+    """The file or package directory that ``import module`` would load from ``search`` (then the
+    interpreter's own finders), found without running any of its code (only its top-level name
+    is looked up); None when it is not found."""
+    top = module.split(".")[0]
+    try:
+        spec = importlib.machinery.PathFinder.find_spec(top, search) or importlib.util.find_spec(top)
+    except (ImportError, ValueError):
+        return None
+    if spec is None:
+        return None
+    if spec.submodule_search_locations:
+        locations = list(spec.submodule_search_locations)
+        return os.path.realpath(locations[0]) if locations else None
+    if spec.origin and os.path.isfile(spec.origin):
+        return os.path.realpath(spec.origin)
+    return None
+
+
+def entrant_paths(target: str, cwd: str, search: list[str]) -> tuple[str, ...]:
+    """What a user entrant's worker must see of its own: a checkpoint's ``.pt`` and ``.json``; a
+    module's directory (a module file's directory, or a package's own directory). Empty when the
+    target names nothing that exists (the worker's import then fails and says why)."""
+    stem = checkpoint_stem(target)
+    if stem is not None:
+        stem = os.path.realpath(os.path.join(cwd, stem))
+        return tuple(p for p in (stem + ".pt", stem + ".json") if os.path.exists(p))
+    module = target.partition(":")[0]
+    origin = module_origin(module, [cwd] + [p for p in search if p not in ("", cwd)])
+    if origin is None:
+        return ()
+    return (origin,) if os.path.isdir(origin) else (os.path.dirname(origin),)
+
+
 @dataclass
 class Entrant:
     """A named estimator factory and the ids it runs on (``env_ids`` None: every id, or probed).
 
     In-process entrants have ``make``; a user entrant has ``spec`` and runs sealed in a worker
-    (``timeout`` seconds per run, ``memory`` bytes of address space)."""
+    (``timeout`` seconds per run, ``memory`` bytes of address space), sandboxed unless
+    ``sandboxed`` is False; ``hidden`` are paths its sandbox must not show (the output directory,
+    the other user entrants' files)."""
 
     name: str
     kind: str
@@ -68,7 +111,10 @@ class Entrant:
     memory: int | None = DEFAULT_MEMORY
     family: str = ""
     """one of FAMILIES (default: from the kind, and for a baseline from BASELINE_FAMILIES)"""
+    sandboxed: bool = True
+    hidden: tuple[str, ...] = ()
     _worker: SealedWorker | None = field(default=None, init=False, repr=False, compare=False)
+    _declared: dict | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -84,11 +130,22 @@ class Entrant:
     def sealed(self) -> bool:
         return self.spec is not None
 
+    def own_paths(self) -> tuple[str, ...]:
+        """The files and directories a sealed entrant's sandbox shows of its own (:func:`entrant_paths`)."""
+        return entrant_paths(self.spec, os.getcwd(), sys.path) if self.sealed else ()
+
     @property
     def worker(self) -> SealedWorker:
         if self._worker is None:
-            self._worker = SealedWorker(self.spec, timeout=self.timeout, memory=self.memory)
+            sandbox = Sandbox(own=self.own_paths(), hidden=self.hidden) if self.sandboxed else None
+            self._worker = SealedWorker(self.spec, timeout=self.timeout, memory=self.memory, sandbox=sandbox)
         return self._worker
+
+    def declared(self) -> dict:
+        """What a sealed entrant declares when it loads (name, env_ids), from its first worker."""
+        if self._declared is None:
+            self._declared = self.worker.start()
+        return self._declared
 
     def build(self, task: TaskSpec):
         """The estimator for ``task``: built here from the task, or a sealed worker's proxy."""
@@ -101,7 +158,7 @@ class Entrant:
         ids = self.env_ids
         if ids is None and self.sealed:
             try:
-                declared = self.worker.start().get("env_ids")
+                declared = self.declared().get("env_ids")
             except EntrantFailure:
                 return None  # it runs, and its row records the failure
             ids = None if declared is None else tuple(declared)
@@ -125,7 +182,7 @@ class Entrant:
         return None
 
     def close(self) -> None:
-        """Stop a sealed entrant's worker."""
+        """Stop a sealed entrant's worker and everything it started (the next run starts a fresh one)."""
         if self._worker is not None:
             self._worker.close()
 
@@ -197,6 +254,24 @@ def default_entrants() -> list[Entrant]:
             + [_agent(n) for n in agents.AGENT_NAMES])
 
 
+def builtin_names() -> tuple[str, ...]:
+    """The names of every built-in entrant: the baselines (ship and buoy) and the shipped agents."""
+    import agents
+    import baselines
+    from baselines.buoy import BUOY_BASELINE_NAMES
+
+    return tuple(baselines.BASELINE_NAMES) + tuple(BUOY_BASELINE_NAMES) + tuple(agents.AGENT_NAMES)
+
+
+def check_unique_names(entrants: list[Entrant]) -> None:
+    """ValueError when two entrants share a name (a row, and a gap's reference, is found by its name)."""
+    seen = set()
+    for entrant in entrants:
+        if entrant.name in seen:
+            raise ValueError(f"two entrants are named {entrant.name!r}: give each --entrant its own LABEL=")
+        seen.add(entrant.name)
+
+
 def split_label(spec: str) -> tuple[str, str]:
     """``(label, target)`` of ``LABEL=target`` (the label defaults to the target itself)."""
     label, sep, target = spec.partition("=")
@@ -205,11 +280,12 @@ def split_label(spec: str) -> tuple[str, str]:
     return spec, spec
 
 
-def resolve_entrant(spec: str, timeout: float = DEFAULT_TIMEOUT, memory: int | None = DEFAULT_MEMORY) -> Entrant:
+def resolve_entrant(spec: str, timeout: float = DEFAULT_TIMEOUT, memory: int | None = DEFAULT_MEMORY,
+                    sandboxed: bool = True) -> Entrant:
     """The entrant named by ``spec`` (module docstring); ValueError naming the problem otherwise.
 
     A user checkpoint's JSON is validated here (no code runs); a user module is imported only in
-    its worker, when it first runs."""
+    its worker, when it first runs (``sandboxed``: under the sandbox)."""
     import agents
     import baselines
     from baselines.buoy import BUOY_BASELINE_NAMES
@@ -221,6 +297,8 @@ def resolve_entrant(spec: str, timeout: float = DEFAULT_TIMEOUT, memory: int | N
     if spec in agents.AGENT_NAMES:
         return _agent(spec)
     label, target = split_label(spec)
+    if label != spec and label in builtin_names():
+        raise ValueError(f"the label {label!r} of {spec!r} is a built-in entrant's name: choose another LABEL")
     stem = checkpoint_stem(target)
     if stem is not None:
         from agents.checkpoints import read_config
@@ -228,13 +306,16 @@ def resolve_entrant(spec: str, timeout: float = DEFAULT_TIMEOUT, memory: int | N
         if not os.path.isfile(stem + ".json"):
             raise ValueError(f"no checkpoint at {target} (needs {stem}.json beside {stem}.pt)")
         meta = read_config(stem)  # validated data: the id is known before any code of the checkpoint's runs
-        return Entrant(label, "user", env_ids=(meta["env_id"],), spec=stem + ".pt", timeout=timeout, memory=memory)
+        # an absolute path: the worker starts where the sandbox shows its files, not in this directory
+        return Entrant(label, "user", env_ids=(meta["env_id"],), spec=os.path.abspath(stem) + ".pt", timeout=timeout,
+                       memory=memory, sandboxed=sandboxed)
     if ":" not in target:
         raise ValueError(
             f"unknown entrant {spec!r}: not a baseline ({', '.join(baselines.BASELINE_NAMES + BUOY_BASELINE_NAMES)}), "
             f"not a shipped agent ({', '.join(agents.AGENT_NAMES)}), not module:attribute, not a checkpoint path"
         )
-    return Entrant(label, "user", spec=target, timeout=timeout, memory=memory)
+    return Entrant(label, "user", spec=target, timeout=timeout, memory=memory, sandboxed=sandboxed)
 
 
-__all__ = ["FAMILIES", "ORACLE", "Entrant", "default_family", "default_entrants", "resolve_entrant", "split_label"]
+__all__ = ["FAMILIES", "ORACLE", "Entrant", "builtin_names", "check_unique_names", "default_family", "default_entrants",
+           "resolve_entrant", "split_label"]

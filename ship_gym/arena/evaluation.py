@@ -17,10 +17,11 @@
 * the estimator's throughput: env-steps per second spent inside ``predict``.
 
 Sealing. The entrant is built from the task (``make(task)``), never from the env, and sees only
-the observations and ``episode_start``. A privileged entrant (``privileged = True``) also gets
-each new episode's sea through the one privileged channel: ``observe_seas(indices, seas)`` right
-before the ``predict`` in which those episodes start, ``seas`` being their rows of
-``info["sea"]``. The truth (``info["state"]``) stays here.
+the observations and ``episode_start``. A privileged built-in entrant (``privileged = True``: the
+clairvoyant oracles) also gets each new episode's sea through the one privileged channel:
+``observe_seas(indices, seas)`` right before the ``predict`` in which those episodes start,
+``seas`` being their rows of ``info["sea"]``. A user entrant never does, whatever it declares.
+The truth (``info["state"]``) stays here.
 
 Episodes are fixed by ``(seed, num_envs)``: the vector env is reset once with ``seed`` and, when
 there are more episodes than sub-environments, continues through its NEXT_STEP autoreset, so that
@@ -149,8 +150,9 @@ def evaluate(
             name, estimator = entrant.name, entrant.build(task)
         else:
             name, estimator = None, build_estimator(entrant, task)
+        privileged = None if name is None or entrant.kind != "user" else False  # the channel is the built-ins' only
         with one_thread():
-            result = rollout(estimator, venv, task, episodes, seed, keep_trace)
+            result = rollout(estimator, venv, task, episodes, seed, keep_trace, privileged=privileged)
         if name is not None:
             result.entrant = name
         if reference is None and oracle and task.has_oracle:
@@ -161,6 +163,8 @@ def evaluate(
             score_gap(result, reference)
     finally:
         venv.close()
+        if isinstance(entrant, Entrant):
+            entrant.close()  # a sealed entrant's worker ends with its run, and all it started
     return result
 
 
@@ -175,10 +179,12 @@ def score_gap(result: EvaluationResult, reference: EvaluationResult) -> Evaluati
     return result
 
 
-def rollout(estimator, venv, task: TaskSpec, episodes: int, seed: int, keep_trace: bool = False) -> EvaluationResult:
+def rollout(estimator, venv, task: TaskSpec, episodes: int, seed: int, keep_trace: bool = False,
+            privileged: bool | None = None) -> EvaluationResult:
     """Roll ``estimator`` over ``episodes`` episodes of ``venv`` (reset with ``seed``) and score
     them as ``task`` declares: the scoring behind :func:`evaluate`, which builds the sealed
     estimator first. Called directly, the estimator is whatever the caller trusts it to be.
+    ``privileged``: whether it gets the privileged channel (None: as the estimator declares).
 
     The episodes run ``venv.num_envs`` at a time; each batch is scored as it ends and only running
     sums and one number per episode are kept (so 10 000 episodes cost no more memory than one batch)."""
@@ -187,7 +193,8 @@ def rollout(estimator, venv, task: TaskSpec, episodes: int, seed: int, keep_trac
     if T is None:
         raise ValueError(f"{task.env_id} has no max_episode_steps: evaluation needs finite episodes")
     h, qi, ai, weights = task.horizon_steps, task.scored_state, task.scored_action, task.weights
-    privileged = bool(getattr(estimator, "privileged", False))
+    if privileged is None:
+        privileged = bool(getattr(estimator, "privileged", False))
     rounds = math.ceil(episodes / n)
     act_shape = (n,) + task.action_shape
     scored = T - h  # steps scored per episode: all on Estimate ids, the paid predictions on Predict ids

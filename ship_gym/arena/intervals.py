@@ -31,6 +31,9 @@ import numpy as np
 Z95 = 1.959963984540054
 """The two-sided 95 % quantile of the standard normal."""
 
+Z999 = 3.2905267314919255
+"""The two-sided 99.9 % quantile of the standard normal."""
+
 DB = 10.0 / math.log(10.0)
 """d(10 log10 m) / d(ln m)."""
 
@@ -57,9 +60,10 @@ def mse_db_interval(x) -> tuple[float, float]:
     return (centre - half, centre + half)
 
 
-def gap_db_interval(x, y) -> tuple[float, float]:
+def gap_db_interval(x, y, z: float = Z95) -> tuple[float, float]:
     """95 % interval of the paired gap ``10 log10(mean x / mean y)``, ``x`` and ``y`` the
-    per-episode MSEs of two entrants on the same episodes (delta method)."""
+    per-episode MSEs of two entrants on the same episodes (delta method); ``z`` the normal
+    quantile of another level (:data:`Z999`: 99.9 %)."""
     x, y = _per_episode(x, "gap_db_interval"), _per_episode(y, "gap_db_interval")
     if x.shape != y.shape:
         raise ValueError(f"gap_db_interval: the two runs are not on the same episodes ({x.size} vs {y.size})")
@@ -67,7 +71,7 @@ def gap_db_interval(x, y) -> tuple[float, float]:
     if not (mx > 0 and my > 0 and math.isfinite(mx) and math.isfinite(my)):
         return (math.nan, math.nan)
     u = x / mx - y / my
-    half = Z95 * DB * float(np.std(u, ddof=1)) / math.sqrt(x.size)
+    half = z * DB * float(np.std(u, ddof=1)) / math.sqrt(x.size)
     centre = 10.0 * math.log10(mx / my)
     return (centre - half, centre + half)
 
@@ -93,5 +97,5 @@ def tied(interval) -> bool:
     return bool(lo <= 0.0 <= hi)
 
 
-__all__ = ["BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "Z95", "bootstrap_gap_interval", "gap_db_interval",
+__all__ = ["BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "Z95", "Z999", "bootstrap_gap_interval", "gap_db_interval",
            "mse_db_interval", "tied"]

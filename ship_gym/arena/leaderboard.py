@@ -1,13 +1,18 @@
 """The leaderboard: every id x every baseline x every shipped agent (+ the user's own), ranked.
 
 Each entrant of the registry (:mod:`ship_gym.arena.entrants`) is scored by
-:func:`ship_gym.arena.evaluation.evaluate` on the same fixed evaluation episodes (seed
-:data:`~ship_gym.task.EVAL_SEED`, disjoint from every training seed). The oracle of a ship id,
+:func:`ship_gym.arena.evaluation.evaluate` on the same evaluation episodes: those of the public
+seed :data:`~ship_gym.task.EVAL_SEED` (disjoint from every training seed), or, whenever user code
+is scored, of a secret seed drawn for the run, committed to at its start and revealed at its end
+(:mod:`ship_gym.arena.seeding`); user entrants run sandboxed (:mod:`ship_gym.arena.sandbox`).
+The oracle of a ship id,
 kalman-matched (on random and irregular seas the clairvoyant filter, marked privileged), runs
 first on every id that has one; the gap of an entrant is its position MSE minus the oracle's, in
 dB. The buoy ids have no Bayes-optimal oracle: their gap column is empty. An entrant that fails
 (raises, crashes, hangs past its time limit, answers wrongly shaped actions) becomes an error row
-and the rest goes on; an entrant that does not run on an id says why.
+and the rest goes on; an entrant that does not run on an id says why. A non-privileged row whose
+position MSE is below the oracle's beyond the paired 99.9 % interval cannot be honest: it is
+left unranked, its error reads :data:`IMPOSSIBLE`.
 
 Outputs: ``leaderboard.md``, ``leaderboard.csv``, ``leaderboard.json`` (each written atomically,
 and again as the rows finish -- every few seconds, at the end and when the run is interrupted: an
@@ -27,10 +32,11 @@ import time
 from typing import Callable, Iterable
 
 import ship_gym
-from ship_gym.arena.entrants import ORACLE, Entrant, default_entrants, resolve_entrant
+from ship_gym.arena.entrants import ORACLE, Entrant, check_unique_names, default_entrants, resolve_entrant
 from ship_gym.arena.evaluation import evaluate, score_gap
-from ship_gym.arena.intervals import gap_db_interval, tied
+from ship_gym.arena.intervals import Z999, gap_db_interval, tied
 from ship_gym.arena.sealed import DEFAULT_TIMEOUT, EntrantFailure
+from ship_gym.arena.seeding import EvaluationSeed, seal_line
 from ship_gym.io import atomic_write, json_value
 from ship_gym.task import EVAL_SEED, task_of
 
@@ -93,6 +99,29 @@ def plan(ids: list[str], entrants: list[Entrant], log: Callable[[str], None] = _
     return jobs
 
 
+IMPOSSIBLE = "impossible: better than the oracle"
+"""The error of a non-privileged row below the oracle beyond its paired 99.9 % interval (a
+stricter level than the tables' 95 %, so that an honest entrant at the bound is flagged by chance
+in one id of 2 000 at most)."""
+
+
+def impossible(x, oracle) -> bool:
+    """Whether per-episode MSEs ``x`` beat the oracle's ``oracle`` (same episodes) beyond the paired 99.9 % interval."""
+    if len(x) < 2:
+        return False
+    lo, hi = gap_db_interval(x, oracle, z=Z999)
+    return hi < 0 or (hi != hi and float(sum(x)) < float(sum(oracle)))  # nan: a zero error beats any oracle
+
+
+def seal_entrants(entrants: list[Entrant], out_dir: str | None) -> None:
+    """Hide from each sandboxed entrant the output directory and the other user entrants' files."""
+    sealed = [e for e in entrants if e.sealed]
+    own = {id(e): e.own_paths() for e in sealed}
+    out = (os.path.abspath(out_dir),) if out_dir is not None else ()
+    for e in sealed:
+        e.hidden = tuple(dict.fromkeys(e.hidden + out + tuple(p for o in sealed if o is not e for p in own[id(o)])))
+
+
 WRITE_EVERY = 5.0
 """Seconds between two writes of the tables while the runs go on, and the last when they end (a
 write is three atomic, fsynced files of every row so far: one after each of the quick
@@ -104,7 +133,7 @@ def run_leaderboard(
     entrants: list[Entrant] | None = None,
     extra: Iterable[str] = (),
     episodes: int = FULL_EPISODES,
-    seed: int = EVAL_SEED,
+    seed: int | None = None,
     progress: bool = True,
     results: dict | None = None,
     out_dir: str | None = None,
@@ -115,10 +144,15 @@ def run_leaderboard(
     backend: str = "local",
     address: str | None = None,
     jobs: int = 1,
+    sandboxed: bool = True,
 ) -> list[dict]:
     """Evaluate every entrant on every id it runs on; returns one row per (id, entrant).
 
-    ``extra`` adds user entrants by spec (sealed, ``entrant_timeout`` seconds per run). With
+    ``extra`` adds user entrants by spec (sealed, ``entrant_timeout`` seconds per run, under the
+    sandbox unless ``sandboxed`` is False). ``seed``: the evaluation seed; None: the public
+    :data:`~ship_gym.task.EVAL_SEED` without user entrants, a secret one with them (its SHA-256
+    logged at the start and recorded in ``meta``; the seed itself logged and recorded when every
+    run has finished). With
     ``out_dir`` the tables are written as rows finish (:data:`WRITE_EVERY`; ``meta`` goes into them). ``results``, if
     given, receives every ``EvaluationResult`` (with the first runs' traces, for the figures)
     keyed by ``(env_id, entrant name)``. ``on_id_done(env_id, rows of the id)`` is called when the
@@ -135,9 +169,27 @@ def run_leaderboard(
     for env_id in ids:
         task_of(env_id)  # an unknown id fails here, before anything runs
     entrants = list(entrants if entrants is not None else default_entrants())
-    entrants += [resolve_entrant(spec, timeout=entrant_timeout) for spec in extra]
+    entrants += [resolve_entrant(spec, timeout=entrant_timeout, sandboxed=sandboxed) for spec in extra]
     if not any(e.name == ORACLE for e in entrants):  # every gap needs the oracle's run on the same episodes
         entrants.insert(0, resolve_entrant(ORACLE))
+    check_unique_names(entrants)
+    if any(e.sealed and e.sandboxed for e in entrants):
+        from ship_gym.arena.sandbox import check_available
+
+        check_available()
+    user_code = any(e.kind == "user" for e in entrants)
+    chosen = EvaluationSeed.choose(seed, user_code)
+    seed = chosen.value
+    sandboxed = all(e.sandboxed for e in entrants if e.sealed) and not any(
+        e.kind == "user" and not e.sealed for e in entrants)
+    meta = meta if meta is not None else {}
+    meta.update(chosen.meta(user_code, sandboxed, revealed=False))
+    if chosen.secret:
+        log(f"ship-gym: user code is scored on the episodes of a secret seed drawn for this run; its SHA-256 "
+            f"is {chosen.commitment}, and the seed is revealed when every run has finished")
+    if out_dir is not None:
+        os.makedirs(out_dir, exist_ok=True)  # before any sandbox starts: each hides it
+    seal_entrants(entrants, out_dir)
     rows, oracles, bayes, per_episode = [], {}, {}, {}
     runner = None
     written, last_write = 0, time.perf_counter()  # rows in the files, and when they were written
@@ -145,6 +197,8 @@ def run_leaderboard(
         if not (isinstance(jobs, int) and jobs >= 1):
             raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
         runs = plan(ids, entrants, log)
+        for entrant in entrants:
+            entrant.close()  # the probes' workers: every run starts its own
         run = evaluate
         if backend == "ray":
             from ship_gym.arena.ray_backend import RayRuns
@@ -175,8 +229,13 @@ def run_leaderboard(
                     bayes[env_id] = result
                 row.update(result.summary())
                 row["error"] = ""
+                if chosen.secret:
+                    row["seed"] = None  # until every run has finished
                 if row.get("privileged"):
                     row["family"] = "privileged"
+                elif (env_id, ORACLE) in per_episode and impossible(result.episode_position_mse,
+                                                                     per_episode[(env_id, ORACLE)]):
+                    row["error"] = IMPOSSIBLE
                 per_episode[(env_id, entrant.name)] = result.episode_position_mse
                 if env_id in bayes:  # this row, and the oracle's that ran before bayes
                     for done in (r for r in rows + [row] if r["env_id"] == env_id and "gap_bayes_db" not in r
@@ -192,17 +251,24 @@ def run_leaderboard(
             rank_with_ties(rows, env_id, per_episode)
             id_done = i + 1 == len(runs) or runs[i + 1][0] != env_id
             if out_dir is not None and time.perf_counter() - last_write >= WRITE_EVERY:
-                write_outputs(rows, out_dir, meta or {})
+                write_outputs(rows, out_dir, meta)
                 written, last_write = len(rows), time.perf_counter()
             if on_id_done is not None and id_done:
                 on_id_done(env_id, [r for r in rows if r["env_id"] == env_id])
     finally:
-        if out_dir is not None and len(rows) > written:  # at the end, or interrupted: every row that finished
-            write_outputs(rows, out_dir, meta or {})
         if runner is not None:
             runner.close()
         for entrant in entrants:
             entrant.close()
+        # no user code runs any more: a secret seed can be revealed
+        meta.update(chosen.meta(user_code, sandboxed, revealed=True))
+        if chosen.secret:
+            for row in rows:
+                row["seed"] = seed
+            log(f"ship-gym: the secret seed was {seed} (SHA-256 {chosen.commitment}); "
+                f"--seed {seed} reruns the same episodes")
+        if out_dir is not None and (len(rows) > written or chosen.secret):  # at the end, or interrupted
+            write_outputs(rows, out_dir, meta)
     return rows
 
 
@@ -314,8 +380,10 @@ def write_outputs(rows: list[dict], out_dir: str, meta: dict) -> dict[str, str]:
     rows = ranked(rows)
     paths = {ext: os.path.join(out_dir, f"leaderboard.{ext}") for ext in ("md", "csv", "json")}
     body = {"meta": json_value(meta), "rows": [json_value(r) for r in rows]}
+    seal = seal_line(meta)
     contents = {
-        "md": f"# ship-gym leaderboard\n\n{meta.get('command', '')}\n\n" + to_markdown(rows),
+        "md": f"# ship-gym leaderboard\n\n{meta.get('command', '')}\n\n" + (f"{seal}\n\n" if seal else "")
+              + to_markdown(rows),
         "csv": to_csv(rows),
         "json": json.dumps(body, indent=2, allow_nan=False) + "\n",
     }

@@ -21,6 +21,7 @@ from urllib.parse import quote
 
 from ship_gym.arena.entrants import FAMILIES, ORACLE, default_family
 from ship_gym.arena.leaderboard import COLUMNS, ranked
+from ship_gym.arena.seeding import seal_line
 from ship_gym.io import atomic_write
 
 VERSION_PACKAGES = ("ship-gym", "numpy", "gymnasium", "torch", "stable-baselines3")
@@ -358,13 +359,15 @@ def render_index(rows: list[dict], out_dir: str, meta: dict | None = None, figur
 </head>
 <body>
 <h1>ship-gym leaderboard</h1>
-<p class="lead">{_e(summary)}. Lower is better. The gap is an entrant's position MSE minus the oracle's
+<p class="lead">{_e(summary)}. {_e(seal_line(meta))} Lower is better. The gap is an entrant's position MSE minus the oracle's
 (the Bayes-optimal Kalman filter, <code>{_e(ORACLE)}</code>) on the same episodes, in dB.
 On the random and irregular seas the gap to <code>bayes</code> is the gap to the best that an estimator
 without privileged information can reach; on the measured (recorded) seas <code>bayes</code> assumes the
 irregular sea's prior, so there it is a strong baseline, not a bound, and the oracle is the filter given
 the measured excitation. Every &plusmn; is a 95 % interval over episodes (paired
 for the gaps); a rank marked = ties the entrant above it (their paired interval contains 0).
+A row better than the oracle beyond its 99.9 % paired interval is impossible for an estimator that
+reads only observations: it is left unranked and marked so.
 Privileged runs (shaded) read the true sea: they are references, not estimators that could run at sea.
 Click a column header to sort.</p>
 <nav>{nav}</nav>

@@ -1,12 +1,19 @@
 """Sealed entrants: a user's estimator in a worker process that holds no env and no truth.
 
 The arena starts the worker as a fresh interpreter (``python -c`` of :func:`worker_entry`, on a
-socket pair: nothing of the arena's process, no env, no state, not even its main module), sends
-it the entrant spec and then, per run, the :class:`~ship_gym.task.TaskSpec` to build from, the
-observations and ``episode_start`` of every step (and, for an entrant that declares itself
-privileged, each new episode's sea); the worker answers actions. Its answers are read as data
-(a JSON header and raw array bytes), never unpickled, so nothing the worker sends can run code in
-the arena.
+socket pair: nothing of the arena's process, no env, no state, not even its main module) inside
+the operating-system sandbox of :mod:`ship_gym.arena.sandbox`, sends it the entrant spec and
+then the :class:`~ship_gym.task.TaskSpec` to build from, the observations and ``episode_start``
+of every step; the worker answers actions. Its answers are read as data (a JSON header and raw
+array bytes), never unpickled, so nothing the worker sends can run code in the arena. A user
+entrant never receives the privileged channel (the episodes' true seas), whatever it declares:
+that channel is for the built-in oracles, which run in the arena's own processes.
+
+Limits: a run's wall time (:data:`DEFAULT_TIMEOUT`, the entrant's build and its whole rollout on
+one id), the address space a worker may add (:data:`DEFAULT_MEMORY`), its CPU time (twice the
+run's time limit: it runs at most one run, and numerical libraries may use two threads) and the
+size of any file it writes (:data:`FILE_BYTES`). Each run gets a fresh worker, and the worker's
+whole PID namespace (unsandboxed: its process group) ends with it, children included.
 
 Every way a worker can fail becomes an :class:`EntrantFailure` with the reason, and the arena
 records it as that entrant's error row: an exception in the entrant's code (``SystemExit``
@@ -19,6 +26,7 @@ one for the entrant's next run.
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import socket
@@ -36,6 +44,9 @@ DEFAULT_TIMEOUT = 300.0
 
 DEFAULT_MEMORY = 4 * 2**30
 """Bytes of address space a worker may add to what it holds after start (RLIMIT_AS)."""
+
+FILE_BYTES = 64 * 2**20
+"""Largest file a worker may write (RLIMIT_FSIZE; beyond it a write fails with EFBIG)."""
 
 MAX_MESSAGE = 64 * 2**20
 """Largest answer the arena reads from a worker."""
@@ -127,17 +138,31 @@ def worker_entry() -> None:
     worker_main(Connection(fd), **args)
 
 
-def worker_main(conn, spec: str, sys_path: list[str], cwd: str, memory: int | None) -> None:
-    """The worker process: load ``spec``, then answer build / predict / seas requests until told to stop."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the arena's to handle
-    sys.path[:] = [cwd] + [p for p in sys_path if p not in ("", cwd)]  # as `python -m` from the caller's directory
-    os.chdir(cwd)
-    if memory:
-        import resource
+def _limit(memory: int | None, cpu_seconds: float | None, file_bytes: int | None) -> None:
+    """The worker's resource limits, set before any of the entrant's code runs (it cannot raise
+    them: it holds no capability)."""
+    import resource
 
+    if memory:
         with open("/proc/self/statm") as f:
             held = int(f.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
         resource.setrlimit(resource.RLIMIT_AS, (held + memory, held + memory))
+    if cpu_seconds:
+        used = resource.getrusage(resource.RUSAGE_SELF)
+        soft = int(math.ceil(used.ru_utime + used.ru_stime + cpu_seconds))
+        resource.setrlimit(resource.RLIMIT_CPU, (soft, soft + 5))  # SIGXCPU at soft, SIGKILL at hard
+    if file_bytes:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write beyond the limit fails (EFBIG) instead of killing
+        resource.setrlimit(resource.RLIMIT_FSIZE, (file_bytes, file_bytes))
+
+
+def worker_main(conn, spec: str, sys_path: list[str], cwd: str, memory: int | None,
+                cpu_seconds: float | None = None, file_bytes: int | None = None) -> None:
+    """The worker process: load ``spec``, then answer build / predict requests until told to stop."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the arena's to handle
+    sys.path[:] = [cwd] + [p for p in sys_path if p not in ("", cwd)]  # as `python -m` from the caller's directory
+    os.chdir(cwd)
+    _limit(memory, cpu_seconds, file_bytes)
     try:
         obj = load_user_object(spec)
     except BaseException as exc:  # noqa: BLE001  (SystemExit included: it is the entrant's error)
@@ -156,7 +181,7 @@ def worker_main(conn, spec: str, sys_path: list[str], cwd: str, memory: int | No
         try:
             if kind == "build":
                 est, state = build_estimator(obj, request[1]), None
-                _answer(conn, "ok", {**_describe(est), "privileged": bool(getattr(est, "privileged", False))})
+                _answer(conn, "ok", _describe(est))
             elif kind == "predict":
                 obs, episode_start = request[1], request[2]
                 action, state = est.predict(obs, state=state, episode_start=episode_start, deterministic=True)
@@ -164,9 +189,6 @@ def worker_main(conn, spec: str, sys_path: list[str], cwd: str, memory: int | No
                 if action.dtype.name not in ANSWER_DTYPES:
                     action = action.astype(np.float64)  # raises for a non-numeric answer
                 _answer(conn, "ok", array=action)
-            elif kind == "seas":
-                est.observe_seas(request[1], request[2])
-                _answer(conn, "ok")
             else:
                 raise ValueError(f"unknown request {kind!r}")
         except BaseException as exc:  # noqa: BLE001
@@ -178,10 +200,12 @@ def worker_main(conn, spec: str, sys_path: list[str], cwd: str, memory: int | No
 WORKER_COMMAND = "from ship_gym.arena.sealed import worker_entry; worker_entry()"
 
 
-def _died(process) -> str:
+def _died(process, sandboxed: bool = False) -> str:
     code = process.returncode
     if code is None:
         return "the worker stopped answering"
+    if sandboxed and code > 128:
+        code = 128 - code  # bubblewrap's init exits with 128 + N for a worker killed by signal N
     if code < 0:
         try:
             return f"the worker was killed by signal {signal.Signals(-code).name}"
@@ -191,14 +215,19 @@ def _died(process) -> str:
 
 
 class SealedWorker:
-    """One user entrant's worker process, started on demand and replaced after a failure."""
+    """One user entrant's worker process, started on demand and replaced after a failure.
 
-    def __init__(self, spec: str, timeout: float = DEFAULT_TIMEOUT, memory: int | None = DEFAULT_MEMORY):
+    ``sandbox`` (a :class:`~ship_gym.arena.sandbox.Sandbox`) starts it under bubblewrap; None
+    starts it unsandboxed, as a plain child process in a session of its own."""
+
+    def __init__(self, spec: str, timeout: float = DEFAULT_TIMEOUT, memory: int | None = DEFAULT_MEMORY,
+                 sandbox=None):
         if not (timeout > 0):
             raise ValueError(f"the entrant time limit must be positive, got {timeout!r}")
         self.spec = spec
         self.timeout = float(timeout)
         self.memory = memory
+        self.sandbox = sandbox
         self.process = None
         self.conn = None
         self.info: dict = {}
@@ -206,6 +235,23 @@ class SealedWorker:
         self.load_error: str | None = None
 
     # -- process --------------------------------------------------------------------------------
+    def _command(self, fd: int) -> list[str]:
+        """The worker's command line: the interpreter on socket ``fd``, inside the sandbox if there is one."""
+        cwd, path = os.getcwd(), list(sys.path)
+        if self.sandbox is not None:
+            from ship_gym.arena.sandbox import SandboxUnavailable, check_available
+
+            try:
+                check_available()
+            except SandboxUnavailable as exc:
+                raise EntrantFailure(str(exc)) from None
+            path = self.sandbox.worker_path(path)
+            cwd = self.sandbox.working_directory(cwd)
+        args = json.dumps({"spec": self.spec, "sys_path": path, "cwd": cwd, "memory": self.memory,
+                           "cpu_seconds": 2 * self.timeout, "file_bytes": FILE_BYTES})
+        argv = [sys.executable, "-c", WORKER_COMMAND, str(fd), args]
+        return argv if self.sandbox is None else self.sandbox.command(argv, cwd)
+
     def start(self) -> dict:
         """Start the worker (if needed) and load the entrant; returns what it declares (name, env_ids)."""
         if self.process is not None and self.process.poll() is None:
@@ -213,11 +259,17 @@ class SealedWorker:
         if self.load_error is not None:  # the entrant's own code failed to load: it will again
             raise EntrantFailure(self.load_error)
         parent, child = socket.socketpair()
-        args = json.dumps({"spec": self.spec, "sys_path": list(sys.path), "cwd": os.getcwd(), "memory": self.memory})
-        # The worker's prints go to stderr: stdout is the arena's (its tables).
-        self.process = subprocess.Popen([sys.executable, "-c", WORKER_COMMAND, str(child.fileno()), args],
-                                        pass_fds=(child.fileno(),), stdin=subprocess.DEVNULL, stdout=2)
-        child.close()
+        try:
+            argv = self._command(child.fileno())
+            # The worker's prints go to stderr: stdout is the arena's (its tables).
+            env = None if self.sandbox is None else self.sandbox.environment()
+            self.process = subprocess.Popen(argv, pass_fds=(child.fileno(),), stdin=subprocess.DEVNULL, stdout=2,
+                                            start_new_session=True, env=env)
+        except BaseException:
+            parent.close()
+            raise
+        finally:
+            child.close()
         self.conn = Connection(parent.detach())
         deadline = self.deadline or time.monotonic() + self.timeout
         status, info, _ = self._receive(deadline)
@@ -235,9 +287,13 @@ class SealedWorker:
             pass
 
     def kill(self) -> None:
+        """End the worker and everything it started: its process group (the sandbox's PID
+        namespace ends with the sandbox's first process)."""
         if self.process is not None:
-            if self.process.poll() is None:
-                self.process.kill()
+            try:
+                os.killpg(self.process.pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
             self._wait(5)
         if self.conn is not None:
             self.conn.close()
@@ -263,7 +319,7 @@ class SealedWorker:
             raw = self.conn.recv_bytes(MAX_MESSAGE)
         except (EOFError, OSError) as exc:
             self._wait(5)
-            reason = _died(self.process) if isinstance(exc, EOFError) else f"unreadable answer ({exc})"
+            reason = _died(self.process, self.sandbox is not None) if isinstance(exc, EOFError) else f"unreadable answer ({exc})"
             self.kill()
             raise EntrantFailure(reason) from None
         return _parse(raw)
@@ -276,7 +332,7 @@ class SealedWorker:
             self.conn.send(message)
         except OSError:
             self._wait(5)
-            reason = _died(self.process)
+            reason = _died(self.process, self.sandbox is not None)
             self.kill()
             raise EntrantFailure(reason) from None
         status, info, array = self._receive(self.deadline)
@@ -290,8 +346,8 @@ class SealedWorker:
         named ``label`` (default: the spec)."""
         self.deadline = time.monotonic() + self.timeout
         self.start()
-        info, _ = self.request("build", task)
-        return SealedEstimator(self, label or self.spec, bool(info.get("privileged")))
+        self.request("build", task)
+        return SealedEstimator(self, label or self.spec)
 
 
 def _parse(raw: bytes):
@@ -317,12 +373,14 @@ def _parse(raw: bytes):
 class SealedEstimator:
     """The arena's side of a sealed entrant on one task: an SB3 ``predict`` that asks the worker.
 
-    The recurrent state lives in the worker; ``state`` here is only a token."""
+    The recurrent state lives in the worker; ``state`` here is only a token. It is never
+    privileged: a user entrant gets observations and ``episode_start``, nothing else."""
 
-    def __init__(self, worker: SealedWorker, name: str, privileged: bool):
+    privileged = False
+
+    def __init__(self, worker: SealedWorker, name: str):
         self.worker = worker
         self.name = name
-        self.privileged = privileged
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         obs = np.asarray(observation)
@@ -332,9 +390,6 @@ class SealedEstimator:
             raise EntrantFailure("the worker answered predict without an action")
         return action, None
 
-    def observe_seas(self, indices, seas) -> None:
-        self.worker.request("seas", np.asarray(indices), np.asarray(seas))
 
-
-__all__ = ["DEFAULT_MEMORY", "DEFAULT_TIMEOUT", "EntrantFailure", "SealedEstimator", "SealedWorker", "build_estimator",
+__all__ = ["DEFAULT_MEMORY", "DEFAULT_TIMEOUT", "FILE_BYTES", "EntrantFailure", "SealedEstimator", "SealedWorker", "build_estimator",
            "checkpoint_stem", "load_user_object"]
