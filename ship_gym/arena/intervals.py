@@ -97,5 +97,33 @@ def tied(interval) -> bool:
     return bool(lo <= 0.0 <= hi)
 
 
+def number_text(key: str, value: float, ci=None) -> str:
+    """A number of the tables, as the Markdown and the page both print it: env-steps/s as an
+    integer with thousands separators, the reward to one decimal, dB to two -- a gap below 0.1 dB
+    to three and one below 0.001 dB as ``+2e-04``, so that a small gap never reads as zero --
+    and beside it ``± half-width`` of the interval ``ci`` to the same decimals. A magnitude of
+    1e7 or more (an entrant's absurd answers) is printed in exponent form."""
+    if abs(value) >= 1e7 and key != "steps_per_second":  # an absurd number stays one short cell
+        return f"{value:+.3e}" if key.startswith("gap") else f"{value:.3e}"
+    if key == "steps_per_second":
+        return f"{value:,.0f}"
+    decimals = 1 if key == "mean_reward" else 2
+    gap = key.startswith("gap")
+    if gap and 0 < abs(value) < 0.1:
+        decimals = 3
+    if gap:
+        text = f"{value:+.0e}" if 0 < abs(value) < 0.001 else f"{value:+.{decimals}f}"
+    else:
+        text = f"{value:.{decimals}f}"
+    if ci is not None:
+        try:
+            half = (float(ci[1]) - float(ci[0])) / 2
+        except (TypeError, ValueError, IndexError):
+            return text
+        if math.isfinite(half):
+            text += f" ± {half:.{decimals}f}"
+    return text
+
+
 __all__ = ["BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "Z95", "Z999", "bootstrap_gap_interval", "gap_db_interval",
-           "mse_db_interval", "tied"]
+           "mse_db_interval", "number_text", "tied"]

@@ -34,9 +34,10 @@ from typing import Callable, Iterable
 import ship_gym
 from ship_gym.arena.entrants import ORACLE, Entrant, check_unique_names, default_entrants, resolve_entrant
 from ship_gym.arena.evaluation import evaluate, score_gap
-from ship_gym.arena.intervals import Z999, gap_db_interval, tied
+from ship_gym.arena.intervals import Z999, gap_db_interval, number_text, tied
 from ship_gym.arena.sealed import DEFAULT_TIMEOUT, EntrantFailure
 from ship_gym.arena.seeding import EvaluationSeed, seal_line
+from ship_gym.arena.verdict import verdict, verdict_markdown
 from ship_gym.io import atomic_write, json_value
 from ship_gym.task import EVAL_SEED, task_of
 
@@ -192,7 +193,7 @@ def run_leaderboard(
     seal_entrants(entrants, out_dir)
     rows, oracles, bayes, per_episode = [], {}, {}, {}
     runner = None
-    written, last_write = 0, time.perf_counter()  # rows in the files, and when they were written
+    last_write = time.perf_counter()  # when the tables were last written
     try:
         if not (isinstance(jobs, int) and jobs >= 1):
             raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
@@ -252,7 +253,7 @@ def run_leaderboard(
             id_done = i + 1 == len(runs) or runs[i + 1][0] != env_id
             if out_dir is not None and time.perf_counter() - last_write >= WRITE_EVERY:
                 write_outputs(rows, out_dir, meta)
-                written, last_write = len(rows), time.perf_counter()
+                last_write = time.perf_counter()
             if on_id_done is not None and id_done:
                 on_id_done(env_id, [r for r in rows if r["env_id"] == env_id])
     finally:
@@ -262,12 +263,13 @@ def run_leaderboard(
             entrant.close()
         # no user code runs any more: a secret seed can be revealed
         meta.update(chosen.meta(user_code, sandboxed, revealed=True))
+        meta["verdict"] = verdict(rows, per_episode)
         if chosen.secret:
             for row in rows:
                 row["seed"] = seed
             log(f"ship-gym: the secret seed was {seed} (SHA-256 {chosen.commitment}); "
                 f"--seed {seed} reruns the same episodes")
-        if out_dir is not None and (len(rows) > written or chosen.secret):  # at the end, or interrupted
+        if out_dir is not None:  # at the end (with the verdict and any revealed seed), or interrupted
             write_outputs(rows, out_dir, meta)
     return rows
 
@@ -305,29 +307,18 @@ def _fmt(key, value) -> str:
     if isinstance(value, bool):
         return "yes" if value else ""
     if isinstance(value, float):
-        if math.isnan(value):
-            return "n/a"
-        if key == "steps_per_second":
-            return f"{value:,.0f}"
-        if key == "mean_reward":
-            return f"{value:.1f}"
-        return f"{value:+.2f}" if key.startswith("gap") else f"{value:.2f}"
+        return "n/a" if math.isnan(value) else number_text(key, value)
     return str(value)
 
 
 def cell(row: dict, key: str) -> str:
     """One table cell of ``row``: the value, its interval as ``± half-width``, the tie mark of a rank."""
-    text = _fmt(key, row.get(key))
+    value = row.get(key)
+    if isinstance(value, float) and not isinstance(value, bool) and math.isfinite(value):
+        return number_text(key, value, row.get(f"{key}_ci"))
+    text = _fmt(key, value)
     if key == "rank" and text and row.get("tie"):
         return "=" + text
-    ci = row.get(f"{key}_ci")
-    if key in INTERVALS and text not in ("", "n/a") and ci is not None:
-        try:
-            half = (float(ci[1]) - float(ci[0])) / 2
-        except (TypeError, ValueError, IndexError):
-            return text
-        if math.isfinite(half):
-            return f"{text} ± {half:.2f}"
     return text
 
 
@@ -382,8 +373,9 @@ def write_outputs(rows: list[dict], out_dir: str, meta: dict) -> dict[str, str]:
     body = {"meta": json_value(meta), "rows": [json_value(r) for r in rows]}
     seal = seal_line(meta)
     contents = {
-        "md": f"# ship-gym leaderboard\n\n{meta.get('command', '')}\n\n" + (f"{seal}\n\n" if seal else "")
-              + to_markdown(rows),
+        "md": "# ship-gym leaderboard\n\n" + verdict_markdown(meta.get("verdict") or [])
+              + ("## Tables\n\n" if meta.get("verdict") else "") + f"{meta.get('command', '')}\n\n"
+              + (f"{seal}\n\n" if seal else "") + to_markdown(rows),
         "csv": to_csv(rows),
         "json": json.dumps(body, indent=2, allow_nan=False) + "\n",
     }

@@ -20,8 +20,10 @@ from importlib import metadata as importlib_metadata
 from urllib.parse import quote
 
 from ship_gym.arena.entrants import FAMILIES, ORACLE, default_family
+from ship_gym.arena.intervals import number_text
 from ship_gym.arena.leaderboard import COLUMNS, ranked
 from ship_gym.arena.seeding import seal_line
+from ship_gym.arena.verdict import verdict_sentence
 from ship_gym.io import atomic_write
 
 VERSION_PACKAGES = ("ship-gym", "numpy", "gymnasium", "torch", "stable-baselines3")
@@ -92,7 +94,6 @@ def ids_in_order(rows: list[dict]) -> list[str]:
 
 # -- the page ---------------------------------------------------------------------------------------
 
-_DECIMALS = {"gap_db": 2, "position_mse_db": 2, "velocity_mse_db": 2, "mean_reward": 1}
 
 _CSS = """
 body { font-family: system-ui, -apple-system, "Segoe UI", Roboto, Helvetica, Arial, sans-serif;
@@ -180,21 +181,7 @@ def _fmt_number(key: str, row: dict) -> tuple[str, str]:
     if value is None:
         shown = "" if row.get("error") or (row.get(key) is None and key != "velocity_mse_db") else "n/a"
         return shown, ""
-    if key == "steps_per_second":
-        return f"{value:,.0f}", repr(value)
-    decimals = _DECIMALS.get(key, 2)
-    gap = key.startswith("gap")
-    if gap and 0 < abs(value) < 0.1:  # small gaps keep a digit (0.002 dB is not 0)
-        decimals = 3
-    if gap:
-        text = f"{value:+.0e}" if 0 < abs(value) < 0.001 else f"{value:+.{decimals}f}"
-    else:
-        text = f"{value:.{decimals}f}"
-    text = text.replace("-", "\u2212")
-    ci = interval(row, key)
-    if ci is not None:
-        half = (ci[1] - ci[0]) / 2
-        text += f" \u00b1 {half:.{decimals}f}"
+    text = number_text(key, value, interval(row, key)).replace("-", "\u2212")
     return text, repr(value)
 
 
@@ -330,6 +317,23 @@ def _figures(figures: dict, out_dir: str) -> str:
     return '<section id="figures"><h2>Figures</h2>' + "".join(parts) + "</section>"
 
 
+def _verdict(lines) -> str:
+    """The verdict block (:mod:`ship_gym.arena.verdict`) as HTML ('' without one)."""
+    if not isinstance(lines, list) or not lines:
+        return ""
+    items = ""
+    for line in lines:
+        try:
+            items += f"<li><b>{_e(line['env_id'])}</b>: {_e(verdict_sentence(line))}</li>"
+        except (TypeError, ValueError, KeyError):  # a hand-edited or damaged leaderboard.json: that line left out
+            continue
+    if not items:
+        return ""
+    return (f'<section id="verdict"><h2>Verdict</h2><ul>{items}</ul><p>Gaps in dB of position MSE, &plusmn; the '
+            f"95 % paired interval; a negative learned-against-classical gap means the learned estimator is "
+            f"better.</p></section>")
+
+
 def render_index(rows: list[dict], out_dir: str, meta: dict | None = None, figures: dict | None = None) -> str:
     """The page's HTML (see :func:`write_index`)."""
     rows = ranked(list(rows or []))
@@ -340,7 +344,7 @@ def render_index(rows: list[dict], out_dir: str, meta: dict | None = None, figur
     meta = dict(meta or {})
     if number(meta.get("episodes")) is not None:
         summary += f", {meta['episodes']} episodes each"
-    if meta.get("seed") not in (None, ""):
+    if meta.get("seed") not in (None, "") and not seal_line(meta):  # the seal's sentence names the seed
         summary += f", evaluation seed {meta['seed']}"
     nav = " ".join(f'<a href="#{_anchor(i)}">{_e(i)}</a>' for i in ids)
     if figures:
@@ -359,6 +363,7 @@ def render_index(rows: list[dict], out_dir: str, meta: dict | None = None, figur
 </head>
 <body>
 <h1>ship-gym leaderboard</h1>
+{_verdict(meta.get("verdict"))}
 <p class="lead">{_e(summary)}. {_e(seal_line(meta))} Lower is better. The gap is an entrant's position MSE minus the oracle's
 (the Bayes-optimal Kalman filter, <code>{_e(ORACLE)}</code>) on the same episodes, in dB.
 On the random and irregular seas the gap to <code>bayes</code> is the gap to the best that an estimator
