@@ -52,7 +52,12 @@ input and the range, before any coefficient is computed):
   grid resolves the spreading's width ``~ 2 / sqrt(s)`` up to there); ``|heading| <= 2 pi``;
 * ``T_z <= duration <= 1000 h``: the most probable maximum ``sqrt(2 m ln N)`` needs ``N >= 1``
   zero crossings, so the duration may not be shorter than the longest zero-crossing period ``T_z``
-  of the analysed quantities (a stationary sea state lasts hours, hence the upper bound).
+  of the analysed quantities (a stationary sea state lasts hours, hence the upper bound);
+* the hull inside the closed form's domain (:func:`ship_gym.buoy.hydrodynamics.closed_form_domain`:
+  vertical cylinders, walls within 1 deg of vertical, and single toroids) when no ``source`` is
+  given. Outside it the default is refused, naming the Capytaine source; an explicit
+  ``source="closed-form"`` runs and carries the reason in ``warnings`` (the table's first line,
+  the JSON's ``"warnings"``).
 """
 
 from __future__ import annotations
@@ -70,6 +75,7 @@ from .hydrodynamics import (
     FIT_KR_MAX,
     HydroCoefficients,
     closed_form,
+    closed_form_domain,
     closed_form_max_frequency,
     coefficients,
     natural_frequencies,
@@ -282,6 +288,7 @@ class BuoyAnalysis:
     duration: float
     source: str
     sea: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
 
     @property
     def hs(self) -> float:
@@ -291,7 +298,7 @@ class BuoyAnalysis:
     def table(self) -> str:
         """The seed's table of probable amplitudes."""
         head = f"{'motion':<8}{'quantity':<14}{'unit':<9}{'RMS':>10}{'signif.':>10}{'1/10 mean':>11}{'MPM':>10}"
-        lines = [
+        lines = [f"warning: {w}" for w in self.warnings] + [
             f"buoy {self.body.name}: {self.sea.get('description', '')}, heading {math.degrees(self.heading):.0f} deg, "
             + ("long-crested" if self.spread is None else f"cos-2s spread s={self.spread:g}")
             + f", source {self.source}",
@@ -318,6 +325,7 @@ class BuoyAnalysis:
             "spread_s": self.spread,
             "duration_s": self.duration,
             "source": self.source,
+            "warnings": list(self.warnings),
             "cutoff_rad_s": self.cutoff,
             "hs_analysed_m": self.hs,
             "hydrostatics": self.hydrostatics,
@@ -410,14 +418,15 @@ def analyze(
     duration: float = DEFAULT_DURATION,
     n_frequencies: int = N_FREQUENCIES,
     cutoff: float | None = None,
-    source: str = "closed-form",
+    source: str | None = None,
     g: float = GRAVITY,
     **bem,
 ) -> BuoyAnalysis:
     """Six-DOF analysis of ``body`` in a sea given either by ``hs, tp`` (Pierson-Moskowitz, or
     JONSWAP with ``gamma``) or by a tabulated ``spectrum = (omega, S)``; ``heading`` in rad (waves
     travelling toward it), ``spread`` the cos-2s exponent (None: long-crested), ``duration`` (s)
-    for the most probable maxima."""
+    for the most probable maxima. ``source`` ``"closed-form"`` or ``"capytaine"``; ``None`` is the
+    closed form inside its domain and refused outside it (module docstring)."""
     if not 0 < duration <= DURATION_MAX:  # also refuses NaN
         raise ValueError(f"duration must lie in (0, {DURATION_MAX:g}] s, got {duration!r}")
     if not abs(heading) <= HEADING_MAX:
@@ -447,6 +456,17 @@ def analyze(
 
     check_frequency_range(body, omega, g)
     hs_dict = hydrostatics(body, g).to_dict()
+    warnings = []
+    outside = closed_form_domain(body) if source in (None, "closed-form") else None
+    if outside and source is None:
+        raise ValueError(
+            f"body {body.name!r} lies outside the closed form's domain ({outside}); use the BEM solver, "
+            "--source capytaine, or accept the closed form's error with --source closed-form"
+        )
+    if outside:
+        warnings.append(f"body {body.name!r} lies outside the closed form's domain ({outside}); "
+                        "its coefficients may be far off: --source capytaine solves them")
+    source = source or "closed-form"
     coeffs, bv, wn = motion_coefficients(body, omega, source, g, **bem)
     inline = solve_raos(body, coeffs, bv, g)
     rao = directional_raos(inline, heading)
@@ -493,4 +513,5 @@ def analyze(
         duration=float(duration),
         source=source,
         sea=sea,
+        warnings=warnings,
     )

@@ -35,6 +35,8 @@ RANGE_HELP = {
     "cutoff": "the analysis frequencies 0.2 w_p .. cutoff must lie in [0.01, sqrt(2.5 g / R_eq)] rad/s "
               "(k R_eq <= 2.5, R_eq the radius of the largest immersed section)",
     "frequencies": "10 to 10000",
+    "source": "whose domain is vertical cylinders (walls within 1 deg of vertical) and single toroids; "
+              "another hull needs --source capytaine, or --source closed-form to accept the closed form with a warning",
 }
 HEADING_MAX_DEG = 360.0
 
@@ -65,7 +67,8 @@ def add_buoy_parser(subparsers) -> argparse.ArgumentParser:
                    help=f"duration for the most probable maxima, hours: {RANGE_HELP['duration']}")
     p.add_argument("--cutoff", type=float, default=None, help=f"high-frequency cutoff, rad/s (default 4 w_p); {RANGE_HELP['cutoff']}")
     p.add_argument("--frequencies", type=int, default=200, help=f"number of analysis frequencies, {RANGE_HELP['frequencies']}")
-    p.add_argument("--source", choices=("closed-form", "capytaine"), default="closed-form", help="hydrodynamic coefficients")
+    p.add_argument("--source", choices=("closed-form", "capytaine"), default=None,
+                   help=f"hydrodynamic coefficients (default: the closed form, {RANGE_HELP['source']})")
     p.add_argument("--out", default=".", help="output directory")
     p.add_argument("--no-plots", action="store_true", help="write the JSON only")
     p.set_defaults(func=run_analyze)

@@ -364,13 +364,27 @@ class Body:
         out = [p.nodes(lo, min(hi, p.top)) for p in self.parts]
         return tuple(np.concatenate([o[i] for o in out]) for i in range(4))
 
+    def part_sections(self, z) -> list:
+        """Each part's annulus ``(r_i, r_o)`` at heights ``z``; at a joint (a part's top on another
+        part's bottom) only the upper part's, so that a section there, such as a waterline on the
+        joint, is counted once and not twice."""
+        z = np.asarray(z, dtype=float)
+        bottoms = {p.bottom for p in self.parts}
+        out = []
+        for p in self.parts:
+            ri, ro = p.section(z)
+            if p.top in bottoms:
+                ro = np.where(z == p.top, ri, ro)
+            out.append((ri, ro))
+        return out
+
     def section(self, z):
-        """Total area ``A(z)`` and polar moment ``J(z)`` of the horizontal sections at heights z."""
+        """Total area ``A(z)`` and polar moment ``J(z)`` of the horizontal sections at heights z
+        (:meth:`part_sections`: at a joint, the upper part's)."""
         z = np.asarray(z, dtype=float)
         area = np.zeros_like(z)
         polar = np.zeros_like(z)
-        for p in self.parts:
-            ri, ro = p.section(z)
+        for ri, ro in self.part_sections(z):
             area += np.pi * (ro**2 - ri**2)
             polar += 0.5 * np.pi * (ro**4 - ri**4)
         return area, polar

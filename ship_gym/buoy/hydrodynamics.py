@@ -43,6 +43,19 @@ Measured against Capytaine (see docs/buoy.md): surge excitation within 10 % for 
 excitation within about 20 %, pitch added mass within -10/+60 % (worst at T/R ~ 2; a slender spar
 or a flat disc within 5 %).
 
+**Domain** (:func:`closed_form_domain`), for ``0.01 rad/s <= w`` and ``k R_eq <= 2.5``:
+
+* a vertical circular cylinder below the waterline: the immersed radius varies by at most
+  ``T tan(1 deg)`` from keel to waterline (walls within 1 deg of vertical; a stack of cylinders
+  or near-vertical frusta qualifies if it keeps to that), ``A33`` within 15 % of Capytaine and the
+  heave natural period within 1 %; or
+* a single immersed toroid, the seed's other family, a coarser approximation (its hole is
+  ignored): ``A33`` 20-26 % high for ``k R_eq <= 1``, the heave natural period within 3.5 %.
+
+Beyond it the fit's one length ``R_eq`` no longer describes the hull: a cone-ended hull of
+stacked frusta, widest at the waterline, has ``A33`` up to twice Capytaine's and its heave natural
+period 13 % long; a cylinder walled 10 deg off vertical ``A33`` 2.3 times and 8 % (docs/buoy.md).
+
 Viscous damping (:func:`viscous_damping_matrix`): linear, per DOF, from ``Body.viscous_damping``
 — fraction of critical for heave, roll, pitch, a decay rate (1/s) times the inertia for surge, sway, yaw.
 Surge and sway damping act on the velocity *relative to the water*, ``F = -B_v (x' - U)`` with ``U``
@@ -73,6 +86,7 @@ SOURCES = ("closed-form", "capytaine")
 
 _A33_FIT = (2.03495165, 0.81203964, 1.6197927, 1.82509318, 0.93178352, 0.41849633)
 FIT_KR_MAX = 2.5  # top of the kR range the heave added mass was fitted over (module docstring)
+WALL_ANGLE_MAX_DEG = 1.0  # the closed form's domain: immersed walls within this angle of vertical
 _END_LENGTH = 0.5  # keel end-effect length, in units of R_eq
 _DISC_PITCH = 0.25  # keel-disc rotational added inertia, in rho R_eq^5
 
@@ -156,6 +170,29 @@ def closed_form_max_frequency(body: Body, g: float = GRAVITY) -> float:
     return math.sqrt(FIT_KR_MAX * g / _keel_projection(body)[0])
 
 
+def closed_form_domain(body: Body) -> str | None:
+    """Why ``body`` lies outside the closed form's domain (module docstring), or ``None`` inside it.
+
+    Inside: a single immersed :class:`Toroid`, or an immersed hull whose radius
+    ``r(z) = sqrt(A(z) / pi)`` varies by at most ``T tan(WALL_ANGLE_MAX_DEG)`` over
+    ``0 <= z <= T`` (a vertical cylinder, up to walls within that angle of vertical).
+    """
+    draft = body.equilibrium_draft
+    immersed = [p for p in body.parts if p.bottom < draft]
+    if any(isinstance(p, Toroid) for p in immersed):
+        return None if len(immersed) == 1 else "a toroid immersed together with other parts"
+    z = np.linspace(0.0, draft, 801)
+    radius = np.sqrt(body.section(z)[0] / np.pi)
+    allowed = draft * math.tan(math.radians(WALL_ANGLE_MAX_DEG))
+    if radius.max() - radius.min() > allowed:
+        return (
+            f"its immersed radius runs from {radius.min():.3g} m to {radius.max():.3g} m, more than "
+            f"draft x tan({WALL_ANGLE_MAX_DEG:g} deg) = {allowed:.3g} m: the closed form holds for vertical "
+            "cylinders (walls within 1 deg of vertical) and single toroids"
+        )
+    return None
+
+
 def heave_added_mass_coefficient(kr, tau):
     """``A33 / (rho R^3)`` of the closed form (see the module docstring)."""
     c = _A33_FIT
@@ -186,8 +223,7 @@ def closed_form(body: Body, omega, g: float = GRAVITY) -> HydroCoefficients:
     Q = bessel_q(k, ri, ro)
     wl = np.array([draft])
     q0 = np.zeros(len(w), dtype=complex)
-    for p in body.parts:
-        pri, pro = p.section(wl)
+    for pri, pro in body.part_sections(wl):
         if pro[0] > 0:
             q0 += bessel_q(k[:, 0], pri[0], pro[0])
     a_wp = body.section(wl)[0][0]
