@@ -1,0 +1,89 @@
+"""TorchRL as a client: ``GymEnv(id)`` and ``GymWrapper`` of a vector env on every registered id.
+
+TorchRL's ``GymEnv`` builds an env by calling its constructor with ``frameskip=`` and drops the
+argument only on Python's own ``TypeError: ... got an unexpected keyword argument``; its
+``GymWrapper`` of a vector env reads the env's ``autoreset_mode`` and (TorchRL 0.15, Gymnasium
+>= 1.1) accepts only ``SAME_STEP`` or ``DISABLED``. ``check_env_specs`` rolls the env out and
+checks every tensor against the declared specs; the 250-step rollout then runs past the ship ids'
+200-step episodes (``break_when_any_done=False``), so an autoreset is exercised.
+"""
+
+import importlib.metadata
+
+import gymnasium as gym
+import pytest
+from gymnasium.vector import AutoresetMode
+
+torchrl_envs = pytest.importorskip("torchrl.envs")
+from torchrl.envs.utils import check_env_specs  # noqa: E402
+
+from ship_gym import records  # noqa: E402
+from ship_gym.registration import BUOY_ENV_IDS, RECORDED_ENV_IDS, SHIP_ENV_IDS  # noqa: E402
+
+ENV_IDS = sorted([*SHIP_ENV_IDS, *RECORDED_ENV_IDS, *BUOY_ENV_IDS])
+ROLLOUT_STEPS = 250
+NUM_ENVS = 8
+
+
+def _recorded_extra(env_id):
+    """Skip a recorded id without py3wafo's data files (looked up, not imported: ``import wafo`` takes
+    tens of seconds)."""
+    if env_id in RECORDED_ENV_IDS:
+        try:
+            importlib.metadata.distribution(records.DISTRIBUTION)
+        except importlib.metadata.PackageNotFoundError:
+            pytest.skip("the recorded ids need the extra 'records'")
+
+
+def _check(env, batch):
+    check_env_specs(env, seed=0)
+    rollout = env.rollout(ROLLOUT_STEPS, break_when_any_done=False)
+    assert rollout.batch_size == (*batch, ROLLOUT_STEPS)
+    obs = rollout["next", "observation"]
+    assert obs.isfinite().all()
+    assert rollout["next", "reward"].isfinite().all()
+    assert obs.shape[:-1] == (*batch, ROLLOUT_STEPS)
+    return rollout
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_gym_env(env_id):
+    """``GymEnv(id)``: TorchRL makes the env itself (``frameskip`` probed and dropped)."""
+    _recorded_extra(env_id)
+    env = torchrl_envs.GymEnv(env_id)
+    try:
+        _check(env, ())
+    finally:
+        env.close()
+
+
+def _check_vector(vec, env_id):
+    env = torchrl_envs.GymWrapper(vec)
+    try:
+        rollout = _check(env, (NUM_ENVS,))
+        if env_id not in BUOY_ENV_IDS:  # the ship ids' episodes end at step 200: every env restarts once
+            assert rollout["next", "done"].squeeze(-1).any(dim=-1).all()
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("env_id", ["ShipEstimate-v0", "BuoyPredict-v0"])
+def test_gym_wrapper_of_sync_vector_env(env_id):
+    """``GymWrapper`` of Gymnasium's own vector env of the id, in the autoreset mode TorchRL takes
+    (one ship and one buoy id: the single envs of every id already pass :func:`test_gym_env`)."""
+    _recorded_extra(env_id)
+    vec = gym.make_vec(env_id, NUM_ENVS, vectorization_mode="sync",
+                       vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP})
+    _check_vector(vec, env_id)
+
+
+@pytest.mark.xfail(raises=RuntimeError, strict=True,
+                   reason="TorchRL 0.15 takes a vector env only in autoreset mode SAME_STEP or DISABLED; "
+                          "the native vector envs autoreset NEXT_STEP")
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_gym_wrapper_of_native_vector_env(env_id):
+    """``GymWrapper(gym.make_vec(id, 8))``: the native batched env, its autoreset mode read from the env."""
+    _recorded_extra(env_id)
+    vec = gym.make_vec(env_id, NUM_ENVS)
+    assert vec.autoreset_mode == vec.metadata["autoreset_mode"]
+    _check_vector(vec, env_id)
