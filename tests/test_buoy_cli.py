@@ -110,4 +110,64 @@ def test_help_states_the_analysis_ranges():
     assert RANGE_HELP["duration"].endswith(f"{an.DURATION_MAX / 3600:g} h")
     assert f"[{an.OMEGA_MIN:g}, sqrt({an.FIT_KR_MAX:g} g / R_eq)]" in RANGE_HELP["cutoff"]
     assert RANGE_HELP["frequencies"] == f"{an.N_FREQUENCIES_RANGE[0]} to {an.N_FREQUENCIES_RANGE[1]}"
+    from ship_gym.buoy.hydrodynamics import WALL_ANGLE_MAX_DEG
+    assert f"walls within {WALL_ANGLE_MAX_DEG:g} deg of vertical" in RANGE_HELP["source"]
     assert f"{an.HEADING_MAX:.6f}" == f"{math.radians(360):.6f}" and RANGE_HELP["heading"] == "|heading| <= 360"
+
+
+BULB_TOML = """name = "bulb"
+[[parts]]
+shape = "frustum"
+radius_bottom = 0.0
+radius_top = 2.5
+height = 1.5
+[[parts]]
+shape = "frustum"
+radius_bottom = 2.5
+radius_top = 3.5
+height = 1.5
+[[parts]]
+shape = "frustum"
+radius_bottom = 3.5
+radius_top = 4.0
+height = 1.5
+[[parts]]
+shape = "cylinder"
+radius = 4.0
+height = 1.5
+[mass]
+draft = 4.5
+kg = 2.5
+"""
+
+
+def test_hull_outside_the_closed_forms_domain(tmp_path, capsys):
+    """A cone-ended stack of frusta: by default one line naming ``--source capytaine``, status 2,
+    an earlier ``--out`` untouched; asked for explicitly, the closed form runs and says so in the
+    table's first line and in the JSON's ``warnings``."""
+    body = tmp_path / "bulb.toml"
+    body.write_text(BULB_TOML)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "bulb_analysis.json").write_text("earlier")
+    argv = ["analyze", "--body", str(body), "--hs", "2", "--tp", "11", "--no-plots", "--out", str(out)]
+    assert _status(main, argv) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.count("\n") == 1, captured
+    assert "lies outside the closed form's domain" in captured.err and "--source capytaine" in captured.err
+    assert (out / "bulb_analysis.json").read_text() == "earlier"
+
+    assert main(argv + ["--source", "closed-form"]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.startswith("warning: body 'bulb' lies outside the closed form's domain") and "--source capytaine" in first
+    data = _strict_json(out / "bulb_analysis.json")
+    assert data["source"] == "closed-form" and len(data["warnings"]) == 1 and data["warnings"][0] in first
+
+
+def test_the_presets_lie_inside_the_closed_forms_domain(tmp_path):
+    from ship_gym.buoy.geometry import PRESETS, preset
+    from ship_gym.buoy.hydrodynamics import closed_form_domain
+
+    assert all(closed_form_domain(preset(name)) is None for name in PRESETS)
+    assert main(["analyze", "--preset", "spar-10m", "--hs", "2", "--tp", "8", "--no-plots", "--out", str(tmp_path)]) == 0
+    assert _strict_json(tmp_path / "spar-10m_analysis.json")["warnings"] == []

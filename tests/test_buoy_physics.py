@@ -60,6 +60,20 @@ def test_frustum_stack_volume():
     assert hydrostatics(b).volume == pytest.approx(cone + math.pi * 0.5, rel=1e-12)
 
 
+def test_waterline_on_a_joint_is_counted_once():
+    """A waterline on the joint of two stacked parts has one section, not the two parts' sum:
+    the stack floats, and its closed form sees, exactly as the single cylinder of the same shape."""
+    stack = Body(parts=(Cylinder(1.0, 2.0), Cylinder(1.0, 1.0, bottom=2.0)), draft=2.0, kg=0.8, name="stack")
+    single = Body(parts=(Cylinder(1.0, 3.0),), draft=2.0, kg=0.8, name="single")
+    assert hydrostatics(stack).waterplane_area == pytest.approx(math.pi, rel=1e-12)
+    assert hydrostatics(stack).c33 == pytest.approx(hydrostatics(single).c33, rel=1e-12)
+    w = np.linspace(0.3, 2.5, 12)
+    a, b = closed_form(stack, w), closed_form(single, w)
+    np.testing.assert_allclose(a.added_mass, b.added_mass, rtol=1e-9, atol=1e-9 * np.abs(b.added_mass).max())
+    np.testing.assert_allclose(a.excitation, b.excitation, rtol=1e-9, atol=1e-9 * np.abs(b.excitation).max())
+    assert stack.section(np.array([3.0]))[0][0] == pytest.approx(math.pi)  # the hull's top keeps its section
+
+
 @pytest.mark.parametrize(
     "make, match",
     [
