@@ -146,8 +146,8 @@ def heave_against_capytaine(body):
 @pytest.mark.parametrize("name", sorted(INSIDE))
 def test_closed_form_holds_inside_its_domain(name):
     """Vertical cylinders (walls within 1 deg of vertical): A33 within 15 %, the heave natural
-    period within 1.5 %. The toroid, the seed's other family, only to its period (3.5 %): its A33
-    changes sign near k R_eq = 1.5, where the closed form's does not."""
+    period within 1.5 %. The toroid, the seed's other family, only to its period (3.5 %): Capytaine's
+    A33 changes sign near k R_eq = 2, the closed form's does not."""
     body = INSIDE[name]
     assert closed_form_domain(body) is None
     period, a33 = heave_against_capytaine(body)

@@ -47,14 +47,16 @@ or a flat disc within 5 %).
 
 * a vertical circular cylinder below the waterline: the immersed radius varies by at most
   ``T tan(1 deg)`` from keel to waterline (walls within 1 deg of vertical; a stack of cylinders
-  or near-vertical frusta qualifies if it keeps to that), ``A33`` within 15 % of Capytaine and the
-  heave natural period within 1 %; or
+  or near-vertical frusta qualifies if it keeps to that): ``A33`` within 15 % of Capytaine and
+  the heave natural period within 1 % (0.5 <= T/R <= 8 measured); or
 * a single immersed toroid, the seed's other family, a coarser approximation (its hole is
-  ignored): ``A33`` 20-26 % high for ``k R_eq <= 1``, the heave natural period within 3.5 %.
+  ignored): ``A33`` 15-25 % high for ``k R_eq <= 1.25`` (Capytaine's changes sign near
+  ``k R_eq = 2``, the closed form's does not), the heave natural period 2.8 % long.
 
 Beyond it the fit's one length ``R_eq`` no longer describes the hull: a cone-ended hull of
-stacked frusta, widest at the waterline, has ``A33`` up to twice Capytaine's and its heave natural
-period 13 % long; a cylinder walled 10 deg off vertical ``A33`` 2.3 times and 8 % (docs/buoy.md).
+stacked frusta, widest at the waterline, has ``A33`` up to 2.1 times Capytaine's and its heave
+natural period 13 % long; a cylinder walled 10 deg off vertical ``A33`` 2.3 times and 8 %
+(docs/buoy.md).
 
 Viscous damping (:func:`viscous_damping_matrix`): linear, per DOF, from ``Body.viscous_damping``
 — fraction of critical for heave, roll, pitch, a decay rate (1/s) times the inertia for surge, sway, yaw.
