@@ -190,7 +190,7 @@ def closed_form_domain(body: Body) -> str | None:
         return (
             f"its immersed radius runs from {radius.min():.3g} m to {radius.max():.3g} m, more than "
             f"draft x tan({WALL_ANGLE_MAX_DEG:g} deg) = {allowed:.3g} m: the closed form holds for vertical "
-            "cylinders (walls within 1 deg of vertical) and single toroids"
+            f"cylinders (walls within {WALL_ANGLE_MAX_DEG:g} deg of vertical) and single toroids"
         )
     return None
 
