@@ -35,15 +35,15 @@ def _recorded_extra(env_id):
             pytest.skip("the recorded ids need the extra 'records'")
 
 
-def _check(env, batch):
+def _check(env, batch, env_id):
     check_env_specs(env, seed=0)
     rollout = env.rollout(ROLLOUT_STEPS, break_when_any_done=False)
     assert rollout.batch_size == (*batch, ROLLOUT_STEPS)
-    obs = rollout["next", "observation"]
-    assert obs.isfinite().all()
+    assert rollout["next", "observation"].isfinite().all()
     assert rollout["next", "reward"].isfinite().all()
-    assert obs.shape[:-1] == (*batch, ROLLOUT_STEPS)
-    return rollout
+    # a ship episode ends at step 200 and restarts (each env once in 250 steps); a buoy episode is 600 steps
+    ends = rollout["next", "done"].squeeze(-1).sum(-1)
+    assert (ends == (0 if env_id in BUOY_ENV_IDS else 1)).all(), ends
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -52,7 +52,7 @@ def test_gym_env(env_id):
     _recorded_extra(env_id)
     env = torchrl_envs.GymEnv(env_id)
     try:
-        _check(env, ())
+        _check(env, (), env_id)
     finally:
         env.close()
 
@@ -60,9 +60,7 @@ def test_gym_env(env_id):
 def _check_vector(vec, env_id):
     env = torchrl_envs.GymWrapper(vec)
     try:
-        rollout = _check(env, (NUM_ENVS,))
-        if env_id not in BUOY_ENV_IDS:  # the ship ids' episodes end at step 200: every env restarts once
-            assert rollout["next", "done"].squeeze(-1).any(dim=-1).all()
+        _check(env, (NUM_ENVS,), env_id)
     finally:
         env.close()
 
