@@ -13,6 +13,11 @@ size that is not the id's action size, weights that do not fit the architecture,
 for another env id -- raises one ``ValueError`` naming the file and the problem. The JSON is
 validated before anything is built or imported: its ``env_id`` never reaches ``gym.make``
 unchecked (Gymnasium would import the module of a ``module:Id`` string).
+
+Reading a config builds no env that needs an extra: a checkpoint's id comes from its JSON, and
+the output size of a recorded id is checked against the task of its simulated twin (the same
+ship and env class, :data:`~ship_gym.registration.SIM_TO_REAL`), so that the registry of
+entrants reads every shipped checkpoint on a base install without py3wafo's records.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from pathlib import Path
 import ship_gym
 from agents.config import ARCHITECTURES, CHECKPOINT_DIR, RL_ARCHS, SIZE_LIMITS, checkpoint_files, checkpoint_stem
 from ship_gym.io import atomic_write
+from ship_gym.registration import SIM_TO_REAL
 from ship_gym.task import task_of
 
 FORMAT = "ship-gym-agent"
@@ -86,6 +92,15 @@ def _size_problem(key: str, value) -> str | None:
     return None
 
 
+_SIMULATED_TWIN = {recorded: simulated for simulated, recorded in SIM_TO_REAL.items()}
+
+
+def action_size(env_id: str) -> int:
+    """The action size of ship id ``env_id``, without making an env that needs an extra: a recorded
+    id answers what its simulated twin answers (the same env class on the same ship)."""
+    return task_of(_SIMULATED_TWIN.get(env_id, env_id)).action_shape[0]
+
+
 def config_problem(meta: dict) -> str | None:
     """What is wrong with a checkpoint config, in a few words (None: nothing)."""
     env_id, arch = meta["env_id"], meta["arch"]
@@ -94,7 +109,7 @@ def config_problem(meta: dict) -> str | None:
         return f"env_id {env_id!r} is not a ship-gym ship id ({', '.join(ship_ids)})"
     if arch not in ARCHITECTURES + RL_ARCHS:
         return f"arch {arch!r} is not one of {', '.join(ARCHITECTURES + RL_ARCHS)}"
-    out_dim = task_of(env_id).action_shape[0]
+    out_dim = action_size(env_id)
     if meta["out_dim"] != out_dim or isinstance(meta["out_dim"], bool):
         return f"out_dim {meta['out_dim']!r} is not the action size of {env_id} ({out_dim})"
     if not isinstance(meta["net_kwargs"], dict):
@@ -164,4 +179,4 @@ def load_checkpoint(path, env_id: str | None = None, builder=None) -> tuple[torc
     return net, meta
 
 
-__all__ = ["CHECKPOINT_DIR", "RL_ARCHS", "config_problem", "load_checkpoint", "read_config", "save_checkpoint"]
+__all__ = ["CHECKPOINT_DIR", "RL_ARCHS", "action_size", "config_problem", "load_checkpoint", "read_config", "save_checkpoint"]

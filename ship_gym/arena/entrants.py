@@ -20,6 +20,7 @@ its estimator answers (probed on one zero observation).
 from __future__ import annotations
 
 import os
+import sys
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -175,13 +176,50 @@ class _LoadAgent:
         return self._agent
 
 
+_ANNOUNCED: set[str] = set()
+"""The shipped agents whose leaving out (a missing extra) this process has said already."""
+
+
+def _missing_records() -> str | None:
+    """Why the recorded ids cannot run here (py3wafo's records are not installed), else None."""
+    from ship_gym.records import MissingRecordsError, check_available
+
+    try:
+        check_available()
+    except MissingRecordsError as exc:
+        return str(exc)
+    return None
+
+
+def _announce_left_out(name: str, env_id: str) -> None:
+    """Say once, in one line on stderr, that the shipped agents of the recorded ids are left out
+    when the extra ``records`` is missing (they are still listed: they run on no id here)."""
+    if env_id not in ship_gym.RECORDED_IDS or name in _ANNOUNCED:
+        return
+    reason = _missing_records()
+    if reason is None:
+        return
+    import agents
+    from agents.checkpoints import read_config
+
+    group = [n for n in agents.AGENT_NAMES if read_config(agents.CHECKPOINT_DIR / n)["env_id"] in ship_gym.RECORDED_IDS]
+    group = group if name in group else [name]
+    _ANNOUNCED.update(group)
+    print(f"ship-gym: the agents of the recorded ids are left out ({', '.join(group)}): {reason}", file=sys.stderr)
+
+
 def _agent(name: str) -> Entrant:
     """A shipped checkpoint on the id it was trained for (and an irregular-sea agent on the
-    recorded id of its task)."""
+    recorded id of its task).
+
+    The id is read from the checkpoint's validated JSON; no env is made, so a base install
+    without the extra ``records`` lists every agent, and says in one line that those of the
+    recorded ids are left out."""
     import agents
     from agents.checkpoints import read_config
 
     env_id = read_config(agents.CHECKPOINT_DIR / name)["env_id"]
+    _announce_left_out(name, env_id)
     # an agent of a simulated sea also meets the measured sea of its task: the sim-to-real rows
     ids = (env_id,) + ((SIM_TO_REAL[env_id],) if env_id in SIM_TO_REAL else ())
     return Entrant(name, "agent", _LoadAgent(name, env_id, ids), ids)
