@@ -8,6 +8,7 @@ imported when an id is made, the model classes when first used.
 from ship_gym.registration import BUOY_ENV_IDS, RECORDED_ENV_IDS, SHIP_ENV_IDS, register
 
 __version__ = "0.1.0"
+"""The version of ship-gym, its one source (pyproject.toml reads it; ``ship-gym --version`` prints it)."""
 
 register()
 
