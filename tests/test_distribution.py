@@ -1,7 +1,9 @@
 """The version in one place, and the distribution: what ``pip install ship-gym`` gives a user.
 
 The slow test builds the sdist and the wheel (``python -m build``), installs the wheel without
-extras into a fresh venv and runs ``ship-gym leaderboard --quick`` from an empty directory.
+extras into a fresh venv and runs ``ship-gym leaderboard --quick`` from an empty directory. It is
+slow (minutes: two isolated builds, torch's install, a quick leaderboard) because that is the only
+way to see what a user's ``pip install`` gets: the suite itself always runs with the extras.
 """
 
 import os
@@ -74,7 +76,9 @@ def test_wheel_without_extras_runs_the_quick_leaderboard(tmp_path):
     venv = tmp_path / "venv"
     _run([sys.executable, "-m", "venv", str(venv)], env=env)
     python = venv / "bin" / "python"
-    pip = [str(python), "-m", "pip", "install", "-q", "--disable-pip-version-check"]
+    # --no-compile: byte-compiling all of torch's sources took half of the install; the few modules
+    # the command imports compile when first imported
+    pip = [str(python), "-m", "pip", "install", "-q", "--no-compile", "--disable-pip-version-check"]
     links = [p for p in os.environ.get("SHIP_GYM_WHEELHOUSE", "").split(os.pathsep) if p]
     # the torch of this interpreter, exactly (2.13.0+cpu here): an unpinned build is a multi-GB download
     from importlib.metadata import version as installed_version
