@@ -1,5 +1,6 @@
-"""The README's "Your own estimator" section, run as a reader would: its file saved as written, its
-command run from that file's directory, the row read back from the tables."""
+"""The README as a reader meets it: short, its Quickstart's test command the one CI runs, and its
+"Your own estimator" section run as written (its file saved, its command run from that file's
+directory, the row read back from the tables)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+MAX_README_BYTES = 25_000
 
 
 def section(title: str) -> str:
@@ -56,3 +59,19 @@ def test_the_training_data_table_matches_the_code():
     last_train = TRAIN_SEED_BASE + (MAX_TRAIN_SEED - 1) * SEED_STRIDE
     for value in (TRAIN_SEED_BASE, last_train, VALIDATION_SEED, EVAL_SEED, TRAIN_SEED_BASE - 1):
         assert f"{value:,}".replace(",", " ") in own, value
+
+
+def test_readme_is_a_short_guide():
+    size = len(README.read_bytes())
+    assert size <= MAX_README_BYTES, f"README.md is {size} bytes, over {MAX_README_BYTES}: move the detail to docs/"
+
+
+def test_quickstart_is_two_commands_and_the_second_is_what_ci_runs():
+    (code,) = blocks(section("Quickstart"), "bash")[:1]
+    commands = [line for line in code.splitlines() if line.strip() and not line.lstrip().startswith("#")]
+    assert len(commands) == 2, commands
+    install, tests = commands
+    assert "pip install" in install and install.endswith("ship-gym leaderboard")
+    ci = [line for line in (ROOT / ".ci" / "run").read_text().splitlines() if line and not line.startswith(("#", "set ", "cd "))]
+    assert ci == [tests], "the Quickstart's second command and .ci/run differ"
+    assert tests.endswith("pytest -n 2 -q") and "bwrap" in tests and "chromium" in tests
