@@ -11,6 +11,7 @@ import re
 import shutil
 import subprocess
 import sys
+import tarfile
 import tomllib
 from pathlib import Path
 
@@ -64,10 +65,14 @@ def test_wheel_without_extras_runs_the_quick_leaderboard(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
     _run([sys.executable, "-m", "build", "--outdir", str(dist), str(src)], env=env)
     wheel = next(dist.glob("ship_gym-*.whl"))
-    assert next(dist.glob("ship_gym-*.tar.gz"))
+    sdist = next(dist.glob("ship_gym-*.tar.gz"))
     names = set(zipfile.ZipFile(wheel).namelist())
     package_files = set(_tracked("ship_gym", "agents", "baselines"))  # the code and the checkpoints
     assert package_files <= names, sorted(package_files - names)
+    with tarfile.open(sdist) as archive:  # members are ship_gym-VERSION/PATH
+        in_sdist = {name.split("/", 1)[1] for name in archive.getnames() if "/" in name}
+    assert package_files | {"README.md", "CHANGELOG.md", "pyproject.toml"} <= in_sdist, \
+        sorted(package_files - in_sdist)
     assert sum(n.startswith("agents/checkpoints/") and n.endswith(".pt") for n in names) >= 20
 
     # A fresh venv, the wheel without extras: pip resolves the declared dependencies (not
