@@ -180,6 +180,16 @@ PROBES = textwrap.dedent('''
         return Zero(task)
 
 
+    def forge(task):
+        """Answers the arena on the worker's own socket before the worker does: a header nested
+        a million lists deep."""
+        from multiprocessing.connection import Connection
+
+        header = ("[" * 10**6 + "]" * 10**6).encode()
+        Connection(int(sys.argv[1]), readable=False).send_bytes(len(header).to_bytes(4, "little") + header)
+        return Zero(task)
+
+
     class Replay:
         """Replays the evaluation episodes of a guessed seed in an env of its own."""
 
@@ -273,10 +283,11 @@ def _probe_args(names, arena):
 def test_a_sandboxed_entrant_finds_none_of_the_doors(arena):
     names = [n for n in PROBE_NAMES + ("kill",) if n != "records" or _records_installed()]
     done = leaderboard(arena, arena["out"], "--ids", "ShipEstimate-v0", "--episodes", "2", "--jobs", "2",
-                       *_probe_args(names, arena))
+                       *_probe_args(names + ["forge"], arena))
     assert done.returncode == 0, done.stderr
     errors, table = _errors(arena["out"])
     assert {n: errors[n] for n in names} == {n: "" for n in names}
+    assert errors["forge"].startswith("malformed answer from the worker (RecursionError")
     assert errors["theirs"] == "" and errors["bayes"] == ""  # the kill probe ended nothing of the arena's
     assert not (arena["mod"] / "written").exists() and not (arena["outside"] / "written").exists()
     assert (arena["out"] / "earlier.txt").exists()

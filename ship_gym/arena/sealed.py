@@ -366,8 +366,8 @@ def _parse(raw: bytes):
             data = raw[4 + size:]
             array = np.frombuffer(data, dtype=dtype).reshape(shape).copy()
         return status, info, array
-    except (ValueError, KeyError, TypeError, struct.error, UnicodeDecodeError) as exc:
-        raise EntrantFailure(f"malformed answer from the worker ({exc})") from None
+    except (ValueError, KeyError, TypeError, struct.error, UnicodeDecodeError, RecursionError) as exc:
+        raise EntrantFailure(f"malformed answer from the worker ({type(exc).__name__}: {exc})") from None
 
 
 class SealedEstimator:
