@@ -14,7 +14,7 @@ Training steps the id's native vector env through :class:`ship_gym.wrappers.SB3V
 vectorised step for all sub-environments, SB3's done / ``terminal_observation`` convention);
 ``--vec dummy`` uses SB3's ``DummyVecEnv`` of single envs instead, for comparison.
 ``--max-seconds`` bounds the wall clock, ``--eval-every`` records the learning curve (validation
-position MSE against env steps and seconds) in the checkpoint's ``history``.
+position MSE against env steps and seconds) in the checkpoint's ``history``::
 
     python -m agents.rl ppo ShipEstimate-v0 --timesteps 200000
     python -m agents.rl recurrent-ppo ShipEstimate-v0 --n-envs 64 --n-steps 64 --batch-size 1024 \\

@@ -168,7 +168,7 @@ def train_paper(cfg: TrainConfig, task: TaskSpec, net, record: Episodes, log=pri
 
     The training set is the first ``paper_pairs`` (150) steps of one simulated episode, a
     separate record from the test data. Plain back-propagation with momentum (full batch) on the
-    training error, the mean squared error per output in normalised units,
+    training error, the mean squared error per output in normalised units::
 
         E = 1 / (P n_out) sum_p |y~_p - t~_p|^2,   dW(n) = -eta dE/dW + alpha dW(n-1),
 

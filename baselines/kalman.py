@@ -7,7 +7,7 @@ excitation of eq. 3-5/9 as a harmonic exosystem, discretized exactly):
     x(0) ~ N(m0, P0).
 
 The Kalman filter (Kalman 1960) computes the conditional mean x(k|k) = E[x(k) | z(0..k)] and its
-covariance P(k|k), the minimum mean-square-error estimate the seed calls x_hat(k/k) (Section II):
+covariance P(k|k), the minimum mean-square-error estimate the seed calls x_hat(k/k) (Section II)::
 
     predict   x(k|k-1) = F x(k-1|k-1),            P(k|k-1) = F P(k-1|k-1) F^T + Q
     update    nu(k) = z(k) - H x(k|k-1),          S(k) = H P(k|k-1) H^T + R

@@ -20,7 +20,8 @@ extensions = [
     "sphinx.ext.napoleon",
     "sphinx.ext.doctest",
     "sphinx.ext.mathjax",
-    "env_pages",
+    "generated_pages",
+    "python_blocks",
 ]
 
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
@@ -33,6 +34,7 @@ myst_heading_anchors = 4  # the pages link to their own sections as #section-nam
 autodoc_default_options = {"members": True, "show-inheritance": False}
 autodoc_member_order = "bysource"
 autodoc_typehints = "description"
+autodoc_inherit_docstrings = False  # the envs' step/reset docstrings are Gymnasium's, in another markup
 napoleon_google_docstring = True
 napoleon_numpy_docstring = True
 

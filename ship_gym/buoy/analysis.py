@@ -19,7 +19,7 @@ toward heading ``beta`` (from +x toward +y), axial symmetry turns the in-line re
 
 (a body of revolution feels no first-order yaw moment). A short-crested sea
 ``S(w, theta) = S(w) D(theta - beta)`` with the cos-2s spreading
-``D(theta) = Gamma(s+1) / (2 sqrt(pi) Gamma(s+1/2)) cos^{2s}(theta/2)`` gives the response spectra
+``D(theta) = Gamma(s+1) / (2 sqrt(pi) Gamma(s+1/2)) cos^{2s}(theta/2)`` gives the response spectra::
 
     S_j(w) = |xi_j^inline(w)|^2 S(w) E_j,  E = (<cos^2>, <sin^2>, 1, <sin^2>, <cos^2>, 0)
 

@@ -1,4 +1,5 @@
-"""A Sphinx extension that writes one page per registered ship-gym id, at build time.
+"""A Sphinx extension that writes the pages made from the code, at build time: one per
+registered ship-gym id, and the API reference of every public module.
 
 Each page is made from what the code declares, so that it cannot drift from it: the id's
 registry entry (entry points, ``max_episode_steps``), its :class:`~ship_gym.task.TaskSpec` (spaces,
@@ -9,13 +10,18 @@ may give the two spaces in one ``Spaces`` section (a paragraph starting ``Observ
 starting ``Action``). A section missing, or one of a name not known here, stops the build with
 the id and the name: a new id gets its page only once its docstring says everything a page holds.
 
-The pages go to ``envs/`` in the source directory (``envs/index.md`` and ``envs/ID.md``), rewritten
-only when their text changes, so that an unchanged build reads nothing again.
+The API reference (``api/PACKAGE.md``) is an ``automodule`` of every module of the packages
+:data:`API_PACKAGES` whose name has no leading underscore, found by walking them: a new module
+is in it without anyone adding it.
+
+The pages go to ``envs/`` and ``api/`` in the source directory, rewritten only when their text
+changes, so that an unchanged build reads nothing again.
 """
 
 from __future__ import annotations
 
 import importlib
+import pkgutil
 import re
 import textwrap
 from pathlib import Path
@@ -32,6 +38,16 @@ SUBSECTIONS = {"info": "Observation Space"}
 _NAMES = {name.lower(): name for name in SECTIONS}
 _KNOWN = set(_NAMES) | {"spaces"} | set(SUBSECTIONS)
 OUT_DIR = "envs"
+API_DIR = "api"
+API_PACKAGES = {
+    "ship_gym": "The library: model, seas, task, envs, records, buoys, and the ship-gym command.",
+    "ship_gym.arena": "Entrants, sealed workers, rollout and scoring, intervals, the leaderboard, its figures and page, "
+                      "benchmarks, Ray.",
+    "baselines": "The Kalman filters of the seed as fixed policies, the adaptive bank, the Bayes estimator, the buoy "
+                 "baselines.",
+    "agents": "The learned estimators: networks, training, the SB3 route, shipped checkpoints.",
+}
+"""The packages of the API reference, one page each (``ship_gym`` without its ``arena``)."""
 
 
 def docstring_sections(doc: str, where: str) -> dict[str, str]:
@@ -165,6 +181,39 @@ def index_page(env_ids: list[str]) -> str:
     return "\n".join(lines)
 
 
+def package_modules(package: str) -> list[str]:
+    """The public modules of ``package``, itself first; ``ship_gym``'s without those of the other
+    pages' packages."""
+    root = importlib.import_module(package)
+    names = [package] + sorted(m.name for m in pkgutil.walk_packages(root.__path__, package + ".")
+                               if not any(part.startswith("_") for part in m.name.split(".")))
+    others = [p for p in API_PACKAGES if p != package and p.startswith(package + ".")]
+    return [n for n in names if not any(n == o or n.startswith(o + ".") for o in others)]
+
+
+def api_page(package: str) -> str:
+    lines = [f"# {package}\n", f"{API_PACKAGES[package]}\n"]
+    for module in package_modules(package):
+        lines += [f"## {module}\n", "```{eval-rst}", f".. automodule:: {module}", "   :ignore-module-all:", "```", ""]
+    return "\n".join(lines)
+
+
+def api_index() -> str:
+    lines = ["# API reference\n", "Every public module, from its docstrings.\n"]
+    lines += [f"* [{package}]({package}.md): {text}" for package, text in API_PACKAGES.items()]
+    lines += ["", "```{toctree}", ":hidden:", "", *API_PACKAGES, "```", ""]
+    return "\n".join(lines)
+
+
+def write_pages_to(out: Path, pages: dict[str, str]) -> None:
+    """``pages`` (file name: text) in ``out``, and no other page there."""
+    out.mkdir(exist_ok=True)
+    for stale in set(p.name for p in out.glob("*.md")) - set(pages):
+        (out / stale).unlink()
+    for name, text in pages.items():
+        write_if_changed(out / name, text)
+
+
 def write_if_changed(path: Path, text: str) -> None:
     if not path.exists() or path.read_text(encoding="utf-8") != text:
         path.write_text(text, encoding="utf-8")
@@ -174,15 +223,13 @@ def write_pages(app) -> None:
     import ship_gym  # noqa: F401  (registers the ids)
     from ship_gym.task import suite_ids
 
-    out = Path(app.srcdir) / OUT_DIR
-    out.mkdir(exist_ok=True)
     env_ids = list(suite_ids())
     pages = {f"{env_id}.md": env_page(env_id) for env_id in env_ids}
     pages["index.md"] = index_page(env_ids)
-    for stale in set(p.name for p in out.glob("*.md")) - set(pages):
-        (out / stale).unlink()
-    for name, text in pages.items():
-        write_if_changed(out / name, text)
+    write_pages_to(Path(app.srcdir) / OUT_DIR, pages)
+    api = {f"{package}.md": api_page(package) for package in API_PACKAGES}
+    api["index.md"] = api_index()
+    write_pages_to(Path(app.srcdir) / API_DIR, api)
 
 
 def setup(app):
