@@ -88,9 +88,12 @@ def split_spaces(text: str, where: str) -> tuple[str, str]:
     return "\n".join(lines[obs:act]).strip(), "\n".join(lines[act:]).strip()
 
 
-def markdown(text: str) -> str:
-    """Docstring text as MyST Markdown: reST roles ``:mod:`x``` become ``{mod}`x```."""
-    return re.sub(r":(py:)?(mod|class|func|data|attr|meth|obj):`", r"{\2}`", text)
+def markdown(text: str, env_ids: list[str], own: str) -> str:
+    """Docstring text as MyST Markdown: reST roles ``:mod:`x``` become ``{mod}`x```, and every
+    other registered id in double backquotes a link to its page."""
+    text = re.sub(r":(py:)?(mod|class|func|data|attr|meth|obj):`", r"{\2}`", text)
+    ids = "|".join(re.escape(i) for i in env_ids if i != own)
+    return re.sub(rf"``({ids})``", r"[`\1`](\1.md)", text) if ids else text
 
 
 def _value(value) -> str:
@@ -101,7 +104,7 @@ def _value(value) -> str:
     return str(value)
 
 
-def env_sections(env_id: str) -> dict[str, str]:
+def env_sections(env_id: str, env_ids: list[str]) -> dict[str, str]:
     """The page's sections of ``env_id`` (:data:`SECTIONS` plus the summary), from its entry point's docstring."""
     import gymnasium as gym
 
@@ -121,10 +124,10 @@ def env_sections(env_id: str) -> dict[str, str]:
     for extra, parent in SUBSECTIONS.items():
         if extra in found:
             found[parent.lower()] += f"\n\n### {extra.title()}\n\n{found.pop(extra)}"
-    return {name: markdown(text) for name, text in found.items()}
+    return {name: markdown(text, env_ids, env_id) for name, text in found.items()}
 
 
-def env_page(env_id: str) -> str:
+def env_page(env_id: str, env_ids: list[str]) -> str:
     """The Markdown page of one id."""
     import gymnasium as gym
 
@@ -132,7 +135,7 @@ def env_page(env_id: str) -> str:
 
     spec = gym.registry[env_id]
     task = task_of(env_id)
-    sections = env_sections(env_id)
+    sections = env_sections(env_id, env_ids)
     scored = f"`info[\"state\"][{task.scored_state}]` by action `[{task.scored_action}]`"
     if task.velocity_state is not None:
         scored += f"; velocity `info[\"state\"][{task.velocity_state}]` by action `[{task.velocity_action}]`"
@@ -224,7 +227,7 @@ def write_pages(app) -> None:
     from ship_gym.task import suite_ids
 
     env_ids = list(suite_ids())
-    pages = {f"{env_id}.md": env_page(env_id) for env_id in env_ids}
+    pages = {f"{env_id}.md": env_page(env_id, env_ids) for env_id in env_ids}
     pages["index.md"] = index_page(env_ids)
     write_pages_to(Path(app.srcdir) / OUT_DIR, pages)
     api = {f"{package}.md": api_page(package) for package in API_PACKAGES}
