@@ -12,6 +12,7 @@ import ship_gym  # noqa: E402  (registers the ids the env pages list)
 
 project = "ship-gym"
 author = "the ship-gym authors"
+copyright = author  # the MIT licence's holders
 release = version = ship_gym.__version__
 
 extensions = [

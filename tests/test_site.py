@@ -2,7 +2,8 @@
 every page opened in headless Chromium: internal links resolve (to a page and an anchor on it),
 images load, and the environment pages list every registered id in Gymnasium's sections.
 
-Slow: the build reads every module of the package for the API reference (about a minute)."""
+One test, so that pytest-xdist never builds the site twice (on two workers) at once. Slow: the
+build imports and reads every module of the package for the API reference (about a minute)."""
 
 from __future__ import annotations
 
@@ -38,15 +39,12 @@ def sphinx_build(builder: str, out: Path, doctrees: Path) -> subprocess.Complete
                            str(doctrees), str(DOCS), str(out)], capture_output=True, text=True, env=env, timeout=900)
 
 
-@pytest.fixture(scope="module")
-def site(tmp_path_factory) -> Path:
-    work = tmp_path_factory.mktemp("site")
+def build_site(work: Path) -> None:
     built = sphinx_build("html", work / "html", work / "doctrees")
     assert built.returncode == 0, f"sphinx-build -W -b html failed:\n{built.stdout[-3000:]}\n{built.stderr[-5000:]}"
-    return work
 
 
-def test_python_blocks_pass_as_doctests(site):
+def check_doctests(site: Path) -> None:
     done = sphinx_build("doctest", site / "doctest", site / "doctrees")  # the html build's doctrees: no reading
     report = (site / "doctest" / "output.txt").read_text() if (site / "doctest" / "output.txt").exists() else ""
     assert done.returncode == 0, f"sphinx-build -b doctest failed:\n{report[-5000:]}\n{done.stderr[-3000:]}"
@@ -110,8 +108,7 @@ frame.src = pages[0];
 """
 
 
-@pytest.fixture(scope="module")
-def browsed(site) -> dict:
+def browse(site: Path) -> dict:
     """Every page of the built site, loaded one after the other in an iframe of headless Chromium."""
     if not os.path.exists(CHROMIUM):
         pytest.fail(f"{CHROMIUM} is missing: the site's browser test needs Debian's Chromium; "
@@ -132,20 +129,20 @@ def browsed(site) -> dict:
     return seen
 
 
-def test_internal_links_resolve(browsed):
+def check_links(browsed: dict) -> None:
     assert browsed["missing"] == []
     assert browsed["links"] > 1000 and browsed["anchors"] > 500, browsed  # the toctrees, the API's anchors
     titled = [p for p, page in browsed["pages"].items() if page["h1"]]
     assert len(titled) >= 20  # the pages have content (a title each), not blank frames
 
 
-def test_images_load(browsed):
+def check_images(browsed: dict) -> None:
     images = [src for page in browsed["pages"].values() for src in page["images"]]
     assert any("recurrent_ppo_curve" in src for src in images), "the agents page's figure is not on the site"
     assert {p: page["broken"] for p, page in browsed["pages"].items() if page["broken"]} == {}
 
 
-def test_env_pages_list_every_registered_id(browsed):
+def check_env_pages(browsed: dict) -> None:
     pages = browsed["pages"]
     ids = suite_ids()
     assert len(ids) >= 10
@@ -155,3 +152,12 @@ def test_env_pages_list_every_registered_id(browsed):
         page = pages[f"envs/{env_id}.html"]
         assert [h.rstrip("#¶ ") for h in page["h1"]] == [env_id]
         assert [h.rstrip("#¶ ") for h in page["h2"]] == list(SECTIONS), env_id
+
+
+def test_site_builds_runs_its_code_and_every_link_and_image_resolves_in_chromium(tmp_path):
+    build_site(tmp_path)
+    check_doctests(tmp_path)
+    browsed = browse(tmp_path)
+    check_links(browsed)
+    check_images(browsed)
+    check_env_pages(browsed)

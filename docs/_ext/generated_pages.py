@@ -21,6 +21,7 @@ changes, so that an unchanged build reads nothing again.
 from __future__ import annotations
 
 import importlib
+import os
 import pkgutil
 import re
 import textwrap
@@ -218,8 +219,13 @@ def write_pages_to(out: Path, pages: dict[str, str]) -> None:
 
 
 def write_if_changed(path: Path, text: str) -> None:
-    if not path.exists() or path.read_text(encoding="utf-8") != text:
-        path.write_text(text, encoding="utf-8")
+    """``text`` to ``path`` unless it holds it already; atomically, so that a build running at
+    the same time never reads half a page."""
+    if path.exists() and path.read_text(encoding="utf-8") == text:
+        return
+    partial = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    partial.write_text(text, encoding="utf-8")
+    os.replace(partial, path)
 
 
 def write_pages(app) -> None:
