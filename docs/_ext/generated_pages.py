@@ -135,7 +135,11 @@ def env_page(env_id: str, env_ids: list[str]) -> str:
     from ship_gym.task import task_of
 
     spec = gym.registry[env_id]
-    task = task_of(env_id)
+    try:
+        task = task_of(env_id)
+    except Exception as error:  # an id whose env needs an extra: the site documents every id
+        raise ExtensionError(f"{env_id}: its TaskSpec cannot be read ({error}); the site documents every id, "
+                             f"so it is built with every extra an id needs: pip install -e '.[docs,records]'") from error
     sections = env_sections(env_id, env_ids)
     scored = f"`info[\"state\"][{task.scored_state}]` by action `[{task.scored_action}]`"
     if task.velocity_state is not None:
