@@ -18,7 +18,7 @@ release = version = ship_gym.__version__
 extensions = [
     "myst_parser",
     "sphinx.ext.autodoc",
-    "sphinx.ext.napoleon",
+    "prose_attributes",  # sphinx.ext.napoleon, but not on attribute docstrings
     "sphinx.ext.doctest",
     "sphinx.ext.mathjax",
     "generated_pages",
