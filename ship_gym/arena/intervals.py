@@ -31,6 +31,9 @@ import numpy as np
 Z95 = 1.959963984540054
 """The two-sided 95 % quantile of the standard normal."""
 
+Z999 = 3.2905267314919255
+"""The two-sided 99.9 % quantile of the standard normal."""
+
 DB = 10.0 / math.log(10.0)
 """d(10 log10 m) / d(ln m)."""
 
@@ -57,9 +60,10 @@ def mse_db_interval(x) -> tuple[float, float]:
     return (centre - half, centre + half)
 
 
-def gap_db_interval(x, y) -> tuple[float, float]:
+def gap_db_interval(x, y, z: float = Z95) -> tuple[float, float]:
     """95 % interval of the paired gap ``10 log10(mean x / mean y)``, ``x`` and ``y`` the
-    per-episode MSEs of two entrants on the same episodes (delta method)."""
+    per-episode MSEs of two entrants on the same episodes (delta method); ``z`` the normal
+    quantile of another level (:data:`Z999`: 99.9 %)."""
     x, y = _per_episode(x, "gap_db_interval"), _per_episode(y, "gap_db_interval")
     if x.shape != y.shape:
         raise ValueError(f"gap_db_interval: the two runs are not on the same episodes ({x.size} vs {y.size})")
@@ -67,7 +71,7 @@ def gap_db_interval(x, y) -> tuple[float, float]:
     if not (mx > 0 and my > 0 and math.isfinite(mx) and math.isfinite(my)):
         return (math.nan, math.nan)
     u = x / mx - y / my
-    half = Z95 * DB * float(np.std(u, ddof=1)) / math.sqrt(x.size)
+    half = z * DB * float(np.std(u, ddof=1)) / math.sqrt(x.size)
     centre = 10.0 * math.log10(mx / my)
     return (centre - half, centre + half)
 
@@ -93,5 +97,33 @@ def tied(interval) -> bool:
     return bool(lo <= 0.0 <= hi)
 
 
-__all__ = ["BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "Z95", "bootstrap_gap_interval", "gap_db_interval",
-           "mse_db_interval", "tied"]
+def number_text(key: str, value: float, ci=None) -> str:
+    """A number of the tables, as the Markdown and the page both print it: env-steps/s as an
+    integer with thousands separators, the reward to one decimal, dB to two -- a gap below 0.1 dB
+    to three and one below 0.001 dB as ``+2e-04``, so that a small gap never reads as zero --
+    and beside it ``± half-width`` of the interval ``ci`` to the same decimals. A magnitude of
+    1e7 or more (an entrant's absurd answers) is printed in exponent form."""
+    if abs(value) >= 1e7 and key != "steps_per_second":  # an absurd number stays one short cell
+        return f"{value:+.3e}" if key.startswith("gap") else f"{value:.3e}"
+    if key == "steps_per_second":
+        return f"{value:,.0f}"
+    decimals = 1 if key == "mean_reward" else 2
+    gap = key.startswith("gap")
+    if gap and 0 < abs(value) < 0.1:
+        decimals = 3
+    if gap:
+        text = f"{value:+.0e}" if 0 < abs(value) < 0.001 else f"{value:+.{decimals}f}"
+    else:
+        text = f"{value:.{decimals}f}"
+    if ci is not None:
+        try:
+            half = (float(ci[1]) - float(ci[0])) / 2
+        except (TypeError, ValueError, IndexError):
+            return text
+        if math.isfinite(half):
+            text += f" ± {half:.{decimals}f}"
+    return text
+
+
+__all__ = ["BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "Z95", "Z999", "bootstrap_gap_interval", "gap_db_interval",
+           "mse_db_interval", "number_text", "tied"]
