@@ -2,8 +2,9 @@
 every page opened in headless Chromium: internal links resolve (to a page and an anchor on it),
 images load, and the environment pages list every registered id in Gymnasium's sections.
 
-One test, so that pytest-xdist never builds the site twice (on two workers) at once. Slow: the
-build imports and reads every module of the package for the API reference (about a minute)."""
+The build is one test, so that pytest-xdist never builds the site twice (on two workers) at once.
+Slow: it imports and reads every module of the package for the API reference (about a minute).
+The env pages' text, made without a build, is checked by a quick test beside it."""
 
 from __future__ import annotations
 
@@ -25,7 +26,48 @@ CHROMIUM = "/usr/bin/chromium"
 SECTIONS = ("Description", "Action Space", "Observation Space", "Rewards", "Starting State", "Episode End",
             "Arguments", "Version History")
 
-pytestmark = pytest.mark.slow
+
+
+def generated_pages():
+    """The site's extension that writes the env pages (docs/_ext/generated_pages.py)."""
+    try:
+        import sphinx  # noqa: F401
+    except ImportError:
+        pytest.fail("Sphinx is missing: the site's tests need the extra docs, pip install -e '.[docs]'", pytrace=False)
+    sys.path.insert(0, str(DOCS / "_ext"))
+    try:
+        import generated_pages as module
+    finally:
+        sys.path.remove(str(DOCS / "_ext"))
+    return module
+
+
+def test_every_registered_id_has_its_page_in_gymnasiums_sections():
+    from ship_gym.task import task_of
+
+    pages = generated_pages()
+    ids = list(suite_ids())
+    for env_id in ids:
+        text = pages.env_page(env_id, ids)
+        assert re.findall(r"^# (.+)$", text, re.M) == [env_id]
+        assert re.findall(r"^## (.+)$", text, re.M) == list(SECTIONS), env_id
+        task = task_of(env_id)
+        assert f"| Action space | `{task.action_space}` |" in text and f"| dt | {task.dt:g} s |" in text
+    index = pages.index_page(ids)
+    assert re.findall(r"^\| \[([^\]]+)\]\(\1\.md\)", index, re.M) == ids
+
+
+def test_an_env_docstring_without_a_section_or_with_an_unknown_one_stops_the_build():
+    from sphinx.errors import ExtensionError
+
+    pages = generated_pages()
+    good = "Summary.\n\n" + "\n\n".join(f"## {name}\ntext of {name}" for name in ("Description", "Spaces", "Rewards"))
+    assert pages.docstring_sections(good, "x")["rewards"] == "text of Rewards"
+    with pytest.raises(ExtensionError, match="'rules' is not one of"):
+        pages.docstring_sections(good + "\n\n## Rules\nmore", "x")
+    assert pages.split_spaces("Observation: a Box.\nAction: another.", "x") == ("Observation: a Box.", "Action: another.")
+    with pytest.raises(ExtensionError, match="must have a line starting 'Observation'"):
+        pages.split_spaces("Action: another.", "x")
 
 
 def sphinx_build(builder: str, out: Path, doctrees: Path) -> subprocess.CompletedProcess:
@@ -154,6 +196,7 @@ def check_env_pages(browsed: dict) -> None:
         assert [h.rstrip("#¶ ") for h in page["h2"]] == list(SECTIONS), env_id
 
 
+@pytest.mark.slow
 def test_site_builds_runs_its_code_and_every_link_and_image_resolves_in_chromium(tmp_path):
     build_site(tmp_path)
     check_doctests(tmp_path)
