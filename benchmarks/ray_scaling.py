@@ -34,7 +34,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from ship_gym.arena import bench  # noqa: E402
+from harness import BenchRow, format_table  # noqa: E402
 from ship_gym.arena.entrants import resolve_entrant  # noqa: E402
 from ship_gym.arena.leaderboard import run_leaderboard  # noqa: E402
 from ship_gym.arena.ray_backend import require_ray  # noqa: E402
@@ -135,16 +135,15 @@ def main(argv=None) -> int:
     serial_s = sweep_in_one_process(grid, args.iters)
     same = local_rows == cold_rows == warm_rows and not any(r["error"] for r in local_rows)
     anchor = "local backend, same call"
-    figures = [
-        bench.Figure("leaderboard row", f"{row}, ray backend, its local Ray started in the call", "s", cold_s, anchor,
-                     local_s),
-        bench.Figure("leaderboard row", f"{row}, ray backend on a running Ray", "s", warm_s, anchor, local_s),
-        bench.Figure("sweep", f"{trials} trials x {args.iters} batches on Ray Tune, held-out scoring included"
-                     + (f", {sweep_errors} errors" if sweep_errors else ""), "s", sweep_s,
-                     "the same trainings and scorings one after another in one process", serial_s),
+    timings = [
+        BenchRow("leaderboard row", f"{row}, ray backend, its local Ray started in the call", "s", cold_s, anchor, local_s),
+        BenchRow("leaderboard row", f"{row}, ray backend on a running Ray", "s", warm_s, anchor, local_s),
+        BenchRow("sweep", f"{trials} trials x {args.iters} batches on Ray Tune, held-out scoring included"
+                 + (f", {sweep_errors} errors" if sweep_errors else ""), "s", sweep_s,
+                 "the same trainings and scorings one after another in one process", serial_s),
     ]
-    print(bench.format_table(figures, f"Ray against one process on this machine ({cores} cores): wall times, "
-                                      "ratio = value / anchor (below 1: Ray is faster)"))
+    print(format_table(timings, f"Ray against one process on this machine ({cores} cores): wall times, "
+                                "ratio = value / anchor (below 1: Ray is faster)"))
     print(f"leaderboard rows of the ray backend identical to the local ones (timing aside), no errors: "
           f"{'yes' if same else 'NO'}")
     return 0 if same and not sweep_errors else 1

@@ -1,4 +1,4 @@
-"""The ``ship-gym`` command: leaderboard, evaluate, train, sweep, plot, bench and buoy analyze.
+"""The ``ship-gym`` command: leaderboard, evaluate, train, sweep, plot and buoy analyze.
 
 Every subcommand has ``--help``. Bad input (an unknown id, entrant or path) prints one line,
 ``ship-gym: error: ...``, and exits with status 2; long runs show a progress bar.
@@ -304,18 +304,6 @@ def cmd_sweep(args) -> int:
     return 1 if all(r.get("error") for r in outcome.rows) else 0
 
 
-def cmd_bench(args) -> int:
-    if args.scaling:
-        from ship_gym.arena.scaling import run_scaling
-
-        print(run_scaling(quick=args.quick))
-        return 0
-    from ship_gym.arena.bench import run_all
-
-    print(run_all(quick=args.quick))
-    return 0
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="ship-gym", description="Learned estimators vs Kalman filters on wave-driven ship and buoy motion.")
     from ship_gym import __version__
@@ -399,14 +387,6 @@ def build_parser() -> argparse.ArgumentParser:
                    help="episodes of the figures' runs (default: the leaderboard's)")
     p.add_argument("--seed", type=_int_in(0, MAX_SEED), default=None, help="their seed (default: the leaderboard's)")
     p.set_defaults(func=cmd_plot)
-
-    p = sub.add_parser("bench", help="env, random-number, filter and evaluation throughput as ratios against their anchors")
-    p.add_argument("--quick", action="store_true", help="shorter timings")
-    p.add_argument("--scaling", action="store_true",
-                   help="instead: env-steps/s of the native vector env against num_envs (1 ... 65,536) and against "
-                        "the sea's components (3 ... 48), CartPole-v1 alongside, memory per sub-environment; "
-                        "writes results/scaling.png")
-    p.set_defaults(func=cmd_bench)
 
     try:
         from ship_gym.buoy.cli import add_buoy_parser

@@ -190,7 +190,7 @@ def heavy_modules_after(code: str, heavy=HEAVY) -> list[str]:
 def test_help_imports_no_heavy_module():
     code = ("from ship_gym.cli import main\n"
             "for argv in (['--help'], ['leaderboard', '--help'], ['evaluate', '--help'], ['train', '--help'],"
-            " ['plot', '--help'], ['bench', '--help'], ['buoy', 'analyze', '--help']):\n"
+            " ['plot', '--help'], ['buoy', 'analyze', '--help']):\n"
             "    try:\n        main(argv)\n    except SystemExit as exc:\n        assert exc.code == 0, argv\n")
     assert heavy_modules_after(code) == []
 

@@ -150,7 +150,7 @@ def test_cli_errors_are_one_line(capsys):
     assert "unknown env id" in capsys.readouterr().err
     assert main(["leaderboard", "--entrant", "/no/such/file.pt", "--ids", "ShipEstimate-v0", "--no-figures"]) == 2
     assert "no checkpoint" in capsys.readouterr().err
-    for command in ["leaderboard", "evaluate", "train", "plot", "bench"]:
+    for command in ["leaderboard", "evaluate", "train", "plot"]:
         with pytest.raises(SystemExit) as exc:
             main([command, "--help"])
         assert exc.value.code == 0

@@ -1,4 +1,4 @@
-"""The arena: entrants, rollout and scoring, the leaderboard, its figures, the throughput benchmarks.
+"""The arena: entrants, rollout and scoring, the leaderboard and its figures.
 
 It sits above the library (``ship_gym``: model, seas, envs), the baselines and the agents, and
 nothing below imports it. Entrants are sealed: built from the id's
@@ -11,7 +11,6 @@ in a worker process that holds no env and no truth.
 * :mod:`ship_gym.arena.evaluation` -- :func:`evaluate`, the one evaluation function;
 * :mod:`ship_gym.arena.leaderboard` -- every entrant on every id, ranked, written row by row;
 * :mod:`ship_gym.arena.figures` -- the seed's Figs. 1-8 and the leaderboard chart;
-* :mod:`ship_gym.arena.bench` -- throughput against anchors measured in the same run;
 * :mod:`ship_gym.arena.ray_backend` -- the leaderboard's runs as Ray tasks (the optional Ray extra);
 * :mod:`ship_gym.arena.sweep` -- hyperparameter sweeps of the learned estimators on Ray Tune.
 """
