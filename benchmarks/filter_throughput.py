@@ -18,7 +18,7 @@ broken down by part (ns per filter-step).
 
 ``--against REV`` also times the clairvoyant kalman-matched of ``baselines/estimators.py`` at the
 git revision REV (read with ``git show``, run as a module of its own: e.g. a revision with the dense
-per-episode F) on the same episodes, against today's (target on the irregular sea: >= 5x), and
+per-episode F) on the same episodes, against this checkout's (target on the irregular sea: >= 5x), and
 compares their estimates.
 
 Part 2 is the MSE table (position, and velocity on Estimate ids, in dB) from
@@ -318,7 +318,7 @@ def estimators_at(rev: str) -> types.ModuleType:
 
 
 def against_rows(rev: str, n_envs: int, repeats: int) -> list[BenchRow]:
-    """Today's clairvoyant kalman-matched against the one of revision ``rev`` on the same episodes
+    """This checkout's clairvoyant kalman-matched against the one of revision ``rev`` on the same episodes
     (timed in turns, best of ``repeats`` each), with the largest difference of their x(k|k)."""
     theirs_module = estimators_at(rev)
     rows = []

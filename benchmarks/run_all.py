@@ -1,4 +1,4 @@
-"""Every throughput row in one run, as one table: what ``ship-gym bench`` printed.
+"""Every throughput row in one run, as one table: environments, random numbers, filters and the leaderboard.
 
     python benchmarks/run_all.py [--quick]
 
