@@ -64,8 +64,46 @@ def test_ties_share_a_rank_and_are_marked():
             for k, v in per_episode.items()]
     rank_with_ties(rows, "id", per_episode)
     by = {r["entrant"]: r for r in rows}
-    assert [(by[n]["rank"], by[n]["tie"]) for n in "abcd"] == [(1, False), (1, True), (3, False), (3, True)]
-    assert cell(by["b"], "rank") == "=1" and cell(by["c"], "rank") == "3"
+    assert [(by[n]["rank"], by[n]["tie"]) for n in "abcd"] == [(1, True), (1, True), (3, True), (3, True)]
+    assert cell(by["a"], "rank") == cell(by["b"], "rank") == "=1" and cell(by["c"], "rank") == "=3"
+
+
+def test_a_high_variance_row_between_two_clearly_different_entrants_does_not_chain_their_ranks():
+    # the case of ShipEstimateRecorded-v0: measurement -10.03 +- 0.09, a GRU +- 2.87 between,
+    # kalman-mismatched -9.14 +- 0.13; each pair of neighbours tied, the outer two clearly apart
+    rng = np.random.default_rng(4)
+    shared = rng.chisquare(4, size=100)
+    measurement = 0.1 * shared * (1 + 0.02 * rng.standard_normal(100))
+    gru = 0.1 * shared * 1.1 * np.exp(1.2 * rng.standard_normal(100)) / np.exp(0.72)
+    mismatched = measurement * 1.23 * (1 + 0.03 * rng.standard_normal(100))
+    per_episode = {("id", "measurement"): measurement, ("id", "gru"): gru, ("id", "kalman-mismatched"): mismatched}
+    rows = [{"env_id": "id", "entrant": k[1], "error": "", "position_mse_db": 10 * math.log10(v.mean())}
+            for k, v in per_episode.items()]
+    assert rows[0]["position_mse_db"] < rows[1]["position_mse_db"] < rows[2]["position_mse_db"]
+    assert tied(gap_db_interval(gru, measurement)) and tied(gap_db_interval(mismatched, gru))
+    assert not tied(gap_db_interval(mismatched, measurement))  # the old rule's chain: all three "=1"
+    rank_with_ties(rows, "id", per_episode)
+    by = {r["entrant"]: r for r in rows}
+    assert [cell(by[n], "rank") for n in ("measurement", "gru", "kalman-mismatched")] == ["=1", "=1", "2"]
+
+
+def test_ranks_shared_only_by_rows_whose_own_interval_contains_zero():
+    rng = np.random.default_rng(5)
+    for draw in range(20):
+        shared = rng.chisquare(4, size=50)
+        per_episode = {("id", str(k)): shared * rng.uniform(1, 1.5) * np.exp(rng.uniform(0, 0.5) * rng.standard_normal(50))
+                       for k in range(8)}
+        rows = [{"env_id": "id", "entrant": k[1], "error": "", "position_mse_db": 10 * math.log10(v.mean())}
+                for k, v in per_episode.items()]
+        rank_with_ties(rows, "id", per_episode)
+        for r in rows:
+            better = [s for s in rows if gap_db_interval(per_episode[("id", r["entrant"])],
+                                                         per_episode[("id", s["entrant"])])[0] > 0]
+            assert r["rank"] == 1 + len(better)
+            for s in rows:
+                if s is not r and s["rank"] == r["rank"]:
+                    assert tied(gap_db_interval(per_episode[("id", r["entrant"])], per_episode[("id", s["entrant"])]))
+                    assert r["tie"] and s["tie"]
 
 
 def test_batched_evaluation_scores_each_episode_as_the_env_played_it():

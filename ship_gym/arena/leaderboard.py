@@ -207,18 +207,34 @@ def run_leaderboard(
 
 
 def rank_with_ties(rows: list[dict], env_id: str, per_episode: dict) -> None:
-    """Rank the finished rows of ``env_id`` by position MSE, ties alike: an entrant whose paired
-    interval with the one above it contains 0 (``tie``: the data cannot order them) shares its rank
-    (``rank``, competition ranking: 1, 2, 2, 4)."""
+    """Rank the finished rows of ``env_id`` by what the data can tell (:data:`RANK_RULE`).
+
+    A row's ``rank`` is 1 + the number of entrants better than it beyond their paired interval
+    (:func:`~ship_gym.arena.intervals.gap_db_interval` of the two excludes 0). Two rows share a rank
+    only if their own paired interval contains 0, since "better beyond the interval" is transitive:
+    the gaps in dB add (``d_ca = d_cb + d_ba``) and so do the paired terms ``u`` of their standard
+    errors, so the half-widths are subadditive, and A better than B better than C makes A better
+    than C (whoever is better than B is better than C: C's count exceeds B's). ``tie`` marks a rank
+    that another row shares. With fewer than 2 episodes there is no interval: the rank is the place."""
     done = [r for r in ranked([r for r in rows if r["env_id"] == env_id]) if not r.get("error")]
-    for i, r in enumerate(done):
-        x = per_episode[(env_id, r["entrant"])]
-        if i == 0 or len(x) < 2:
+    x = [per_episode[(env_id, r["entrant"])] for r in done]
+    if any(len(e) < 2 for e in x):
+        for i, r in enumerate(done):
             r["tie"], r["rank"] = False, i + 1
-            continue
-        above = done[i - 1]
-        r["tie"] = tied(gap_db_interval(x, per_episode[(env_id, above["entrant"])]))
-        r["rank"] = above["rank"] if r["tie"] else i + 1
+        return
+    n = len(done)
+    # beats[j][i]: entrant j is better than entrant i beyond their paired interval
+    beats = [[False] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(n):
+            if i != j:
+                lo, _ = gap_db_interval(x[i], x[j])  # i's MSE over j's, in dB
+                # no interval (an MSE of 0, inf or NaN): the MSEs alone order them
+                beats[j][i] = bool(lo > 0.0) if math.isfinite(lo) else _mse(done[j]) < _mse(done[i])
+    rank = [1 + sum(beats[j][i] for j in range(n)) for i in range(n)]
+    for i, r in enumerate(done):
+        r["rank"] = rank[i]
+        r["tie"] = rank.count(rank[i]) > 1
 
 
 COLUMNS = [
@@ -228,7 +244,11 @@ COLUMNS = [
     ("steps_per_second", "estimator env-steps/s"), ("error", "error"),
 ]
 """The table's columns (key, header). An interval ``KEY_ci`` (95 %, over episodes) is shown beside
-its value as ``value ± half-width``; ``rank`` is marked ``=`` where the entrant ties the one above."""
+its value as ``value ± half-width``; ``rank`` is marked ``=`` where another row shares it (:data:`RANK_RULE`)."""
+
+RANK_RULE = ("Rank: 1 + the number of entrants better beyond their paired 95 % interval; "
+             "=k: a rank shared with an entrant the data cannot tell apart (their paired interval contains 0).")
+"""The rule of the rank column, stated under every table."""
 
 INTERVALS = ("position_mse_db", "velocity_mse_db", "gap_db", "gap_bayes_db")
 
@@ -315,7 +335,7 @@ def write_outputs(rows: list[dict], out_dir: str, meta: dict) -> dict[str, str]:
     paths = {ext: os.path.join(out_dir, f"leaderboard.{ext}") for ext in ("md", "csv", "json")}
     body = {"meta": json_value(meta), "rows": [json_value(r) for r in rows]}
     contents = {
-        "md": f"# ship-gym leaderboard\n\n{meta.get('command', '')}\n\n" + to_markdown(rows),
+        "md": f"# ship-gym leaderboard\n\n{meta.get('command', '')}\n\n" + to_markdown(rows) + f"\n{RANK_RULE}\n",
         "csv": to_csv(rows),
         "json": json.dumps(body, indent=2, allow_nan=False) + "\n",
     }

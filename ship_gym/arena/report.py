@@ -364,7 +364,8 @@ On the random and irregular seas the gap to <code>bayes</code> is the gap to the
 without privileged information can reach; on the measured (recorded) seas <code>bayes</code> assumes the
 irregular sea's prior, so there it is a strong baseline, not a bound, and the oracle is the filter given
 the measured excitation. Every &plusmn; is a 95 % interval over episodes (paired
-for the gaps); a rank marked = ties the entrant above it (their paired interval contains 0).
+for the gaps); an entrant's rank is 1 + the number of entrants better than it beyond their paired
+interval, and a rank marked = is shared with an entrant the data cannot tell apart (their paired interval contains 0).
 Privileged runs (shaded) read the true sea: they are references, not estimators that could run at sea.
 Click a column header to sort.</p>
 <nav>{nav}</nav>
