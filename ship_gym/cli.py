@@ -64,10 +64,15 @@ def _positive_seconds(text: str) -> float:
     return value
 
 
-def _check_ids(ids):
+def _check_ids(ids, label: str = "--ids"):
+    """``ids`` if each is a ship-gym id and none is named twice (a run per row, not two)."""
     from ship_gym.task import check_env_id
 
-    return [check_env_id(env_id) for env_id in ids]
+    ids = [check_env_id(env_id) for env_id in ids]
+    twice = [env_id for i, env_id in enumerate(ids) if env_id in ids[:i]]
+    if twice:
+        raise CliError(f"{label} names {', '.join(dict.fromkeys(twice))} more than once")
+    return ids
 
 
 def _require_ray(what: str) -> None:

@@ -107,13 +107,19 @@ def _pid_alive(pid: int) -> bool:
 
 def check_output_dir(path: str | os.PathLike, label: str) -> str:
     """``path`` if files can be written there: an existing writable directory, or one that can be
-    created. ValueError naming ``label`` (the option, e.g. ``--out``) and the problem otherwise, so
-    that a command refuses before it runs rather than after."""
+    created. ValueError naming ``label`` (the option, e.g. ``--out``) and the problem otherwise (an
+    empty path, a file, a dangling symbolic link, a directory that cannot be written), so that a
+    command refuses before it runs rather than after."""
     path = os.fspath(path)
+    if not path.strip():
+        raise ValueError(f"{label} {path!r} is empty: name a directory (e.g. {label} results)")
     if os.path.exists(path) and not os.path.isdir(path):
         raise ValueError(f"{label} {path} is a file, not a directory")
     ancestor = os.path.abspath(path)
     while not os.path.exists(ancestor):
+        if os.path.islink(ancestor):  # a dangling link: os.makedirs would fail on it after the run
+            raise ValueError(f"{label} {path}: {ancestor} is a symbolic link to {os.readlink(ancestor)}, "
+                             "which does not exist")
         ancestor = os.path.dirname(ancestor)
     if not os.path.isdir(ancestor):
         raise ValueError(f"{label} {path}: {ancestor} is a file, not a directory")
