@@ -88,6 +88,29 @@ def _raise_not_finite(a: np.ndarray):
                      f"first at index {tuple(int(i) for i in bad[0])}: {a[tuple(bad[0])]})")
 
 
+def argument_names(cls, *more: str) -> tuple[str, ...]:
+    """The keyword arguments of ``cls.__init__`` (of a function: its own; the named ones, not
+    ``**kwargs``), then ``more``."""
+    import inspect
+
+    params = inspect.signature(cls.__init__ if isinstance(cls, type) else cls).parameters.values()
+    own = [p.name for p in params if p.name != "self" and p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)]
+    return tuple(dict.fromkeys(own + list(more)))
+
+
+def check_argument_names(cls, kwargs: dict, valid: tuple[str, ...]) -> dict:
+    """``kwargs`` if every name is in ``valid``; else a ``TypeError`` in Python's own wording
+    (``X.__init__() got an unexpected keyword argument 'frameskip'``: wrappers such as TorchRL's
+    GymEnv read it to drop an argument the env does not take), then the valid names. An unknown
+    NAME is a TypeError; a bad VALUE of a known one stays a ValueError."""
+    unknown = [k for k in kwargs if k not in valid]
+    if unknown:
+        more = f" (and {', '.join(repr(k) for k in unknown[1:])})" if len(unknown) > 1 else ""
+        raise TypeError(f"{cls.__name__}.__init__() got an unexpected keyword argument {unknown[0]!r}{more}; "
+                        f"the valid arguments are: {', '.join(valid)}")
+    return kwargs
+
+
 def check_options(options, allowed: tuple[str, ...]) -> dict:
     """``reset(options=...)``: None or a dict whose keys are among ``allowed``; returns a dict."""
     if options is None:

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -157,12 +158,25 @@ class ShipModel:
             raise ValueError(f"measurement noise variance R must be > 0, got {self.measurement_noise}")
         if self.dt <= 0:
             raise ValueError(f"sample period dt must be > 0, got {self.dt}")
+        if self.dt >= self.max_dt:
+            raise ValueError(f"sample period dt = {self.dt:g} s is too large: the ship's motion is lost between "
+                             f"samples and its discretization unstable from dt = pi / max(sqrt(c/a), b/a) = "
+                             f"{self.max_dt:.3g} s on (a, b, c = {self.a:g}, {self.b:g}, {self.c:g})")
         if len(self.initial_mean) != SHIP_STATES or len(self.initial_var) != SHIP_STATES:
             raise ValueError("initial_mean and initial_var need two entries, for q and q'")
         if any(v < 0 for v in self.initial_var):
             raise ValueError(f"initial_var must be >= 0, got {self.initial_var}")
         if self.wave_prior_var < 0:
             raise ValueError(f"wave_prior_var must be >= 0, got {self.wave_prior_var}")
+
+    @property
+    def max_dt(self) -> float:
+        """The bound of the sample period: ``pi / max(sqrt(c/a), b/a)``, the Nyquist limit of the
+        ship's natural frequency (or of its damping rate, when that is faster). Beyond it the ship's
+        motion aliases, and the exact discretization (:func:`van_loan`) loses its covariance to
+        round-off long before it overflows."""
+        rate = max(math.sqrt(self.c / self.a), self.b / self.a)
+        return math.pi / rate
 
     def ship_parameters(self) -> dict:
         """Every field but the sea's (a, b, c, noises, dt, prior): what stays when the sea changes."""

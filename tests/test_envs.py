@@ -175,11 +175,13 @@ def test_kwargs_override_model_parameters():
 
 @pytest.mark.parametrize("kwargs,match", [
     ({"a": 0.0}, "virtual mass"), ({"measurement_noise": -0.1}, "measurement noise"),
-    ({"dt": 0.0}, "dt"), ({"process_noise": -1.0}, "process noise"), ({"mass": 2.0}, "mass"),
+    ({"dt": 0.0}, "dt"), ({"process_noise": -1.0}, "process noise"),
 ])
 def test_bad_parameters_raise(kwargs, match):
     with pytest.raises(ValueError, match=match):
         gym.make("ShipEstimate-v0", **kwargs)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'mass'"):  # an unknown name: Python's own error
+        gym.make("ShipEstimate-v0", mass=2.0)
 
 
 def test_horizon_must_be_whole_steps():

@@ -66,7 +66,10 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..checks import check_actions, check_count, check_options, check_real, check_reals, check_reset_mask
+from ..checks import (
+    argument_names, check_actions, check_argument_names, check_count, check_options, check_real, check_reals,
+    check_reset_mask,
+)
 from ..task import DeclaresTask, TaskSpec
 from ..waves import jonswap
 from .analysis import motion_coefficients, solve_raos
@@ -173,6 +176,9 @@ def make_config(
     h = horizon / dt
     if not (math.isfinite(horizon) and horizon > 0 and abs(h - round(h)) < 1e-9):
         raise ValueError(f"horizon {horizon!r} s is not a positive whole number of steps of dt = {dt} s")
+    if horizon >= MAX_EPISODE_STEPS * dt:
+        raise ValueError(f"prediction horizon {horizon} s is at or beyond the episode ({MAX_EPISODE_STEPS} steps of "
+                         f"dt = {dt} s = {MAX_EPISODE_STEPS * dt:g} s): no prediction would ever be paid")
     jonswap(np.array([1.0]), 1.0, 10.0, gamma)  # validates gamma
     imu = IMUModel(accel_noise, accel_bias, gyro_noise, gyro_bias)
     inline = inline_raos(body, source)
@@ -331,6 +337,11 @@ def buoy_task(env_id: str | None, config: BuoyEnvConfig, predict: bool, episode_
     )
 
 
+def _config_kwargs(env_cls, kwargs: dict) -> dict:
+    """The :func:`make_config` kwargs of an env: an unknown name is a TypeError listing the valid ones."""
+    return check_argument_names(env_cls, kwargs, argument_names(env_cls, *argument_names(make_config)))
+
+
 class _BuoyTask(DeclaresTask):
     """The declared task shared by the single and the vector buoy env."""
 
@@ -345,7 +356,7 @@ class _BuoyEnvBase(_BuoyTask, gym.Env):
     def __init__(self, render_mode=None, **kwargs):
         if render_mode is not None:
             raise ValueError("buoy envs do not render")
-        self.config = make_config(**kwargs)
+        self.config = make_config(**_config_kwargs(type(self), kwargs))
         self._core = _BuoyCore(self.config, 1, future=self.predict)
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, dtype=np.float32)
         if self.predict:
@@ -406,6 +417,7 @@ class BuoyPredictEnv(_BuoyEnvBase):
 
 class _BuoyVectorEnvBase(_BuoyTask, VectorEnv):
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+    autoreset_mode = metadata["autoreset_mode"]  # as Gymnasium's own vector envs (TorchRL reads it)
     predict = False
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = MAX_EPISODE_STEPS, render_mode=None, **kwargs):
@@ -413,7 +425,7 @@ class _BuoyVectorEnvBase(_BuoyTask, VectorEnv):
             raise ValueError("buoy envs do not render")
         self.num_envs = check_count("num_envs", num_envs)
         self.max_episode_steps = check_count("max_episode_steps", max_episode_steps, allow_none=True)
-        self.config = make_config(**kwargs)
+        self.config = make_config(**_config_kwargs(type(self), kwargs))
         self._core = _BuoyCore(self.config, self.num_envs, future=self.predict)
         self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, dtype=np.float32)
         if self.predict:

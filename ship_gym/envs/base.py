@@ -24,7 +24,10 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ship_gym.checks import check_actions, check_count, check_options, check_real, check_reals, check_reset_mask
+from ship_gym.checks import (
+    argument_names, check_actions, check_argument_names, check_count, check_options, check_real, check_reals,
+    check_reset_mask,
+)
 from ship_gym.envs.recorded import RecordedSeaSimulator
 from ship_gym.envs.simulator import CHUNK, SEA_KINDS, ShipSimulator, sea_components
 from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel
@@ -42,12 +45,11 @@ velocities in m/s. A ship of the suite never moves more than a few tens of metre
 _SEQUENCE_FIELDS = frozenset(f.name for f in ShipModel.__dataclass_fields__.values() if isinstance(f.default, tuple))
 
 
-def _model_params(kwargs: dict) -> dict:
-    """Split ShipModel kwargs off the env kwargs, naming any unknown or non-numeric one."""
-    fields = set(ShipModel.__dataclass_fields__) - {"_cache"}
-    unknown = set(kwargs) - fields
-    if unknown:
-        raise ValueError(f"unknown ship-gym env argument(s): {', '.join(sorted(unknown))}")
+def _model_params(kwargs: dict, env_cls) -> dict:
+    """The ShipModel kwargs among the env kwargs: an unknown name is a TypeError listing the valid
+    ones (:func:`~ship_gym.checks.check_argument_names`), a non-numeric value a ValueError."""
+    fields = [f for f in ShipModel.__dataclass_fields__ if f != "_cache"]
+    check_argument_names(env_cls, kwargs, argument_names(env_cls, *fields))
     for name, value in kwargs.items():
         (check_reals if name in _SEQUENCE_FIELDS else check_real)(name, value)
     return kwargs
@@ -66,11 +68,15 @@ def predict_horizon(horizon) -> float:
     return check_real("horizon", horizon)
 
 
-def horizon_steps(horizon: float, dt: float) -> int:
-    """The prediction horizon in whole steps; ValueError if ``horizon`` is not a multiple of dt."""
+def horizon_steps(horizon: float, dt: float, episode_steps: int = EPISODE_STEPS) -> int:
+    """The prediction horizon in whole steps; ValueError if ``horizon`` is not a multiple of dt, or
+    reaches the end of an episode of ``episode_steps`` (no prediction would ever be paid)."""
     check_real("horizon", horizon)
     if not (np.isfinite(horizon) and horizon > 0):
         raise ValueError(f"prediction horizon must be positive and finite, got {horizon!r}")
+    if horizon >= episode_steps * dt:
+        raise ValueError(f"prediction horizon {horizon} s is at or beyond the episode ({episode_steps} steps of "
+                         f"dt = {dt} s = {episode_steps * dt:g} s): no prediction would ever be paid")
     steps = round(horizon / dt)
     if steps < 1 or abs(steps * dt - horizon) > 1e-9 * max(1.0, horizon):
         raise ValueError(f"prediction horizon {horizon} s is not a whole number of steps of dt = {dt} s")
@@ -123,16 +129,17 @@ class ShipTaskMixin(DeclaresTask):
         return ship_task(env_id, self.base_model, self.sea_kind, self.horizon_steps, episode_steps,
                          observation_space, action_space)
 
-    def _setup(self, sea: str, horizon: float | None, model_kwargs: dict):
+    def _setup(self, sea: str, horizon: float | None, model_kwargs: dict, episode_steps: int | None = None):
         if not isinstance(sea, str) or sea not in SEA_KINDS:
             raise ValueError(f"sea must be one of {SEA_KINDS}, got {sea!r}")
         if sea != "paper":
             fixed = set(PAPER_SEA) & set(model_kwargs)
             if fixed:
                 raise ValueError(f"the {sea} sea draws {', '.join(sorted(fixed))} per episode: they cannot be set")
-        self.base_model = ShipModel(**_model_params(model_kwargs))
+        self.base_model = ShipModel(**_model_params(model_kwargs, type(self)))
         self.sea_kind = sea
-        self.horizon_steps = 0 if horizon is None else horizon_steps(horizon, self.base_model.dt)
+        self.horizon_steps = 0 if horizon is None else horizon_steps(horizon, self.base_model.dt,
+                                                                     episode_steps or EPISODE_STEPS)
         self.action_dim = SHIP_STATES if self.horizon_steps == 0 else 1
 
 
@@ -249,6 +256,7 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+    autoreset_mode = metadata["autoreset_mode"]  # as Gymnasium's own vector envs (TorchRL reads it)
 
     def __init__(self, num_envs: int = 1, sea: str = "paper", horizon: float | None = None,
                  max_episode_steps: int | None = None, render_mode: str | None = None, **model_kwargs):
@@ -256,7 +264,7 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
         max_episode_steps = check_count("max_episode_steps", max_episode_steps, allow_none=True)
         if render_mode is not None:
             raise ValueError("the native vector env does not render; render a single env instead")
-        self._setup(sea, horizon, model_kwargs)
+        self._setup(sea, horizon, model_kwargs, max_episode_steps)
         if sea == "recorded" and max_episode_steps is None:  # a recorded episode is a window: it ends
             max_episode_steps = EPISODE_STEPS
         self.num_envs = num_envs

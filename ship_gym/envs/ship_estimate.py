@@ -37,8 +37,9 @@ recorded episode is its window: the env truncates it there itself).
 Any ``ShipModel`` field (``a, b, c, amplitudes, frequencies, phases, speed, heading, process_noise,
 measurement_noise, dt, initial_mean, initial_var, wave_prior_var``; the sea fields only on the paper
 sea), ``sea`` and ``render_mode`` ("rgb_array" or "human"). Numbers are int or float (numpy ones
-too), never bool or str; a bad or unknown argument, ``horizon`` among them (an Estimate id has
-none), is a ValueError naming it:
+too), never bool or str; a bad argument, ``horizon`` among them (an Estimate id has none), is a
+ValueError naming it; an unknown one a TypeError in Python's wording, listing the valid names. A
+sample period at or beyond ``pi / max(sqrt(c/a), b/a)`` (5.24 s by default) is refused:
 ``gym.make("ShipEstimate-v0", dt=0.25, measurement_noise=0.2)``.
 ``info["state"]`` is the true ``[q, q']`` at the returned observation; ``info["sea"]`` the
 episode's sea (``ShipModel.sea_vector``; on a recorded sea ``[record, t0, u(0..200)]``, the window's

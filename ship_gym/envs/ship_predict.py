@@ -22,7 +22,7 @@ Truncation after 200 steps (100 s) through ``max_episode_steps``.
 
 ## Arguments
 As ``ShipEstimate-v0``, plus ``horizon`` (s, default 2.0): a real number (not None, a bool or a
-string) and a whole number of steps of dt, else ValueError.
+string), a whole number of steps of dt and shorter than the episode, else ValueError.
 
 ## Version History
 * v0: initial version.

@@ -1,0 +1,131 @@
+"""The bad inputs a new user still hit: each one a one-line message (exit status 2 for the
+command) naming the problem, before anything is written; the inputs handled well stay as they were."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import ship_gym  # noqa: F401  (registers the ids)
+from ship_gym.cli import main
+
+SENTINEL = "an earlier run's table\n"
+
+
+def run(capsys, argv) -> tuple[int, list[str], str]:
+    """Exit status, stderr lines and stdout of ``ship-gym argv``."""
+    try:
+        status = main(argv)
+    except SystemExit as exc:
+        status = exc.code
+    captured = capsys.readouterr()
+    return status, captured.err.strip().splitlines(), captured.out
+
+
+@pytest.fixture
+def earlier(tmp_path):
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / "leaderboard.md").write_text(SENTINEL)
+    return out
+
+
+def _untouched(out) -> bool:
+    return sorted(os.listdir(out)) == ["leaderboard.md"] and (out / "leaderboard.md").read_text() == SENTINEL
+
+
+# ------------------------------------------------------------------------------- output paths
+
+def test_out_a_dangling_symlink_is_refused_before_the_run(capsys, tmp_path):
+    link = tmp_path / "link"
+    link.symlink_to(tmp_path / "missing")
+    status, err, _ = run(capsys, ["leaderboard", "--ids", "ShipEstimate-v0", "--episodes", "2", "--out", str(link),
+                                  "--no-figures", "--no-progress"])
+    assert status == 2 and len(err) == 1, err
+    assert err[0] == f"ship-gym: error: --out {link}: {link} is a symbolic link to {tmp_path / 'missing'}, which does not exist"
+    assert not (tmp_path / "missing").exists() and link.is_symlink()
+    status, err, _ = run(capsys, ["leaderboard", "--ids", "ShipEstimate-v0", "--out", str(link / "sub"), "--no-figures"])
+    assert status == 2 and len(err) == 1 and "is a symbolic link to" in err[0], err
+
+
+def test_out_empty_is_refused(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    status, err, _ = run(capsys, ["leaderboard", "--ids", "ShipEstimate-v0", "--out", "", "--no-figures"])
+    assert status == 2 and err == ["ship-gym: error: --out '' is empty: name a directory (e.g. --out results)"]
+    assert os.listdir(tmp_path) == []
+
+
+# ------------------------------------------------------------------------------------ duplicates
+
+def test_duplicate_ids_are_refused(capsys, earlier):
+    status, err, _ = run(capsys, ["leaderboard", "--ids", "ShipEstimate-v0", "ShipPredict-v0", "ShipEstimate-v0",
+                                  "--out", str(earlier), "--no-figures", "--no-progress"])
+    assert status == 2 and err == ["ship-gym: error: --ids names ShipEstimate-v0 more than once"]
+    assert _untouched(earlier)
+
+
+# ------------------------------------------------------------------------------------ horizons
+
+@pytest.mark.parametrize("env_id, horizon", [("ShipPredict-v0", 100.0), ("ShipPredict-v0", 1e9),
+                                             ("ShipPredictRandomSea-v0", 150.0), ("BuoyPredict-v0", 300.0),
+                                             ("BuoyPredict-v0", 1e9)])
+def test_a_horizon_at_or_beyond_the_episode_is_refused(env_id, horizon):
+    # 200 steps of 0.5 s for a ship (the reward would always be 0; 1e9 s was a MemoryError), 600 for a buoy
+    for make in (lambda: gym.make(env_id, horizon=horizon), lambda: gym.make_vec(env_id, num_envs=2, horizon=horizon)):
+        with pytest.raises(ValueError, match=r"prediction horizon .* s is at or beyond the episode .*no prediction "
+                                             r"would ever be paid"):
+            make()
+
+
+def test_a_horizon_below_the_episode_still_runs():
+    env = gym.make("ShipPredict-v0", horizon=99.5)
+    assert env.unwrapped.horizon_steps == 199
+    with pytest.raises(ValueError, match=r"horizon 5.0 s is at or beyond the episode \(10 steps"):
+        gym.make_vec("ShipPredict-v0", num_envs=2, max_episode_steps=10, horizon=5.0)
+    assert gym.make_vec("ShipPredict-v0", num_envs=2, max_episode_steps=10, horizon=4.5).horizon_steps == 9
+
+
+# ------------------------------------------------------------------------- argument names, dt
+
+@pytest.mark.parametrize("env_id", ["ShipEstimate-v0", "ShipPredictRandomSea-v0", "ShipEstimateIrregular-v0",
+                                    "BuoyEstimate-v0", "BuoyPredict-v0"])
+def test_an_unknown_argument_name_is_a_type_error_in_pythons_wording_with_the_valid_names(env_id):
+    for make in (lambda **kw: gym.make(env_id, **kw), lambda **kw: gym.make_vec(env_id, num_envs=2, **kw)):
+        with pytest.raises(TypeError, match=r"__init__\(\) got an unexpected keyword argument 'frameskip'; "
+                                            r"the valid arguments are: .*render_mode.*dt") as info:
+            make(frameskip=4)
+        assert "\n" not in str(info.value)
+        with pytest.raises(TypeError, match="unexpected keyword argument 'R'"):
+            make(R=0.1)
+        with pytest.raises(ValueError, match="dt must be a real number"):  # a bad value stays a ValueError
+            make(dt="0.5")
+
+
+def test_the_ship_valid_names_are_the_ids_own():
+    with pytest.raises(TypeError) as info:
+        gym.make_vec("ShipPredict-v0", num_envs=2, R=0.1)
+    names = str(info.value).split("valid arguments are: ")[1].split(", ")
+    assert names[:5] == ["num_envs", "sea", "horizon", "max_episode_steps", "render_mode"]
+    assert "measurement_noise" in names and "R" not in names
+    with pytest.raises(ValueError, match="an Estimate id .* no prediction horizon"):  # as before
+        gym.make("ShipEstimate-v0", horizon=2.0)
+
+
+def test_every_native_vector_env_declares_its_autoreset_mode():
+    from gymnasium.vector import AutoresetMode
+
+    for env_id in ("ShipEstimate-v0", "ShipPredictRandomSea-v0", "BuoyEstimate-v0", "BuoyPredict-v0"):
+        venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
+        assert venv.autoreset_mode == venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+
+
+def test_a_sample_period_too_large_says_so_with_the_bound():
+    for make in (lambda: gym.make("ShipEstimate-v0", dt=1e6), lambda: gym.make_vec("ShipPredict-v0", num_envs=2, dt=1e6)):
+        with pytest.raises(ValueError, match=r"sample period dt = 1e\+06 s is too large.*unstable from "
+                                             r"dt = pi / max\(sqrt\(c/a\), b/a\) = 5.24 s"):
+            make()
+    assert gym.make("ShipEstimate-v0", dt=5.0).unwrapped.base_model.dt == 5.0
