@@ -7,9 +7,10 @@ env id, the training seed and configuration, the measured metrics, and the SHA-2
 ``torch.load(path, weights_only=True)`` (no pickled code is executed). Both files are written
 atomically (temporary file in the same directory, then ``os.replace``).
 
-Every problem with a checkpoint -- missing, truncated or corrupt file, bad JSON, a missing key,
-an id that is not a ship-gym ship id, an unknown architecture, sizes out of bounds, an output
-size that is not the id's action size, weights that do not fit the architecture, a checkpoint
+Every problem with a checkpoint -- missing, truncated or corrupt file, bad JSON (also nested too
+deeply to parse), a missing key, an id that is not a ship-gym ship id, an unknown architecture, a
+constructor argument the architecture does not take or of the wrong type or range (a sample period
+or horizon other than the id's), an output size that is not the id's action size, weights that do not fit the architecture, a checkpoint
 for another env id -- raises one ``ValueError`` naming the file and the problem. The JSON is
 validated before anything is built or imported: its ``env_id`` never reaches ``gym.make``
 unchecked (Gymnasium would import the module of a ``module:Id`` string).
@@ -20,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import math
 from pathlib import Path
 
 import ship_gym
@@ -61,12 +63,14 @@ def read_config(path) -> dict:
         meta = json.loads(js.read_text())
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ValueError(f"checkpoint config {js} is not valid JSON ({exc})") from None
+    except RecursionError:
+        raise ValueError(f"checkpoint config {js} is not a checkpoint config: its JSON is nested too deeply") from None
     if not isinstance(meta, dict):
         raise ValueError(f"checkpoint config {js} is not a JSON object")
     missing = [k for k in REQUIRED_KEYS if k not in meta]
     if missing:
         raise ValueError(f"checkpoint config {js} lacks key(s) {', '.join(missing)}")
-    if meta["format"] != FORMAT or meta["version"] != FORMAT_VERSION:
+    if meta["format"] != FORMAT or meta["version"] != FORMAT_VERSION or type(meta["version"]) is not int:
         raise ValueError(f"checkpoint config {js} has format {meta['format']!r} v{meta['version']}, "
                          f"expected {FORMAT!r} v{FORMAT_VERSION}")
     problem = config_problem(meta)
@@ -76,36 +80,125 @@ def read_config(path) -> dict:
 
 
 def _size_problem(key: str, value) -> str | None:
-    limit = SIZE_LIMITS[key]
+    low, limit = (0 if key == "n_time" else 1), SIZE_LIMITS[key]  # n_time 0: a GRU without time features
     values = value if isinstance(value, list) else [value]
     if isinstance(value, list) and len(value) > 16:
         return f"{key} lists {len(value)} sizes (at most 16)"
     for v in values:
-        if not isinstance(v, int) or isinstance(v, bool) or not 0 <= v <= limit:
-            return f"{key} must be {'a list of ' if isinstance(value, list) else ''}integers in [0, {limit}], got {value!r}"
+        if not isinstance(v, int) or isinstance(v, bool) or not low <= v <= limit:
+            what = "a list of integers" if isinstance(value, list) else "an integer"
+            return f"{key} must be {what} in [{low}, {limit}], got {value!r}"
     return None
 
 
+def _is_real(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _size(kind: str):
+    """A size argument: ``"int"`` one integer, ``"list"`` a list of them (:data:`SIZE_LIMITS`)."""
+    def check(key, value, task, kwargs):
+        if kind == "int" and isinstance(value, list) or kind == "list" and not isinstance(value, list):
+            return f"{key} must be {'an integer' if kind == 'int' else 'a list of integers'}, got {value!r}"
+        return _size_problem(key, value)
+    return check
+
+
+def _real(low: float, low_open: bool = True):
+    """A finite real number above ``low`` (or at least it, ``low_open`` False)."""
+    def check(key, value, task, kwargs):
+        if not _is_real(value) or (value <= low if low_open else value < low):
+            return f"{key} must be a finite number {'>' if low_open else '>='} {low:g}, got {value!r}"
+        return None
+    return check
+
+
+def _reals(size, low: float = 0.0, optional: bool = True):
+    """A list of ``size(task, kwargs)`` finite numbers > ``low`` (or None, ``optional``)."""
+    def check(key, value, task, kwargs):
+        if value is None and optional:
+            return None
+        n = size(task, kwargs)
+        if not (isinstance(value, list) and len(value) == n and all(_is_real(v) and v > low for v in value)):
+            return f"{key} must be a list of {n} finite numbers > {low:g}, got {value!r}"
+        return None
+    return check
+
+
+def _dt(key, value, task, kwargs):
+    if not _is_real(value) or value != task.dt:
+        return f"{key} must be the sample period of {task.env_id} ({task.dt:g} s), got {value!r}"
+    return None
+
+
+def _horizon(key, value, task, kwargs):
+    if not isinstance(value, int) or isinstance(value, bool) or value != task.horizon_steps:
+        return f"{key} must be the prediction horizon of {task.env_id} in steps ({task.horizon_steps}), got {value!r}"
+    return None
+
+
+def _ship(key, value, task, kwargs):
+    if not (isinstance(value, list) and len(value) == 3 and all(_is_real(v) for v in value)
+            and value[0] > 0 and value[1] >= 0 and value[2] >= 0):
+        return f"{key} must be the ship's [a, b, c] (a > 0, b >= 0, c >= 0), got {value!r}"
+    return None
+
+
+_OUT = _reals(lambda task, kw: task.action_shape[0])
+_STATES = _reals(lambda task, kw: 2 + 2 * (kw.get("n_waves", 8) if isinstance(kw.get("n_waves", 8), int) else 0))
+_SCALED = {"z_scale": _real(0.0), "y_scale": _OUT}
+_SHIP_WAVES = {**_SCALED, "ship": _ship, "dt": _dt, "horizon": _horizon, "n_waves": _size("int"), "w_min": _real(0.0),
+               "w_max": _real(0.0), "x_scale": _STATES, "gain_bound": _real(0.0)}
+NET_KWARGS = {
+    "paper-rmlp": {**_SCALED, "hidden": _size("list")},
+    "paper-tdl": {**_SCALED, "taps": _size("int"), "hidden": _size("list")},
+    "gru": {**_SCALED, "hidden": _size("int"), "layers": _size("int"), "n_time": _size("int"), "w_max": _real(0.0),
+            "dt": _dt},
+    "kalmannet": {**_SHIP_WAVES, "hidden": _size("int"), "feature_clip": _real(0.0, False),
+                  "output_adapt": _real(0.0, False)},
+    "linear-filter": {**_SHIP_WAVES, "n_gains": _size("int")},
+    "ppo": {"net_arch": _size("list"), "log_std_init": _real(-math.inf)},
+    "recurrent-ppo": {"net_arch": _size("list"), "lstm_hidden_size": _size("int"), "log_std_init": _real(-math.inf)},
+}
+"""The constructor arguments a checkpoint's ``net_kwargs`` may hold, per architecture, each with its
+check ``(key, value, task, net_kwargs) -> problem or None``: its type and range, and where the id
+fixes it (``dt``, ``horizon``, the output size of ``y_scale``) the id's value."""
+
+_OPTIONAL_KEYS = {"name": str, "torch": str, "command": str, "metrics": dict, "train_config": dict, "seeds": dict,
+                  "history": list}
+"""The informational keys of a checkpoint config and their JSON types (not read to build the network)."""
+
+
 def config_problem(meta: dict) -> str | None:
-    """What is wrong with a checkpoint config, in a few words (None: nothing)."""
+    """What is wrong with a checkpoint config, in a few words (None: nothing): every field is
+    checked by type and range (:data:`NET_KWARGS`, :data:`_OPTIONAL_KEYS`)."""
     env_id, arch = meta["env_id"], meta["arch"]
     ship_ids = ship_gym.ENV_IDS + ship_gym.RECORDED_IDS
     if not isinstance(env_id, str) or env_id not in ship_ids:
         return f"env_id {env_id!r} is not a ship-gym ship id ({', '.join(ship_ids)})"
-    if arch not in ARCHITECTURES + RL_ARCHS:
+    if not isinstance(arch, str) or arch not in ARCHITECTURES + RL_ARCHS:
         return f"arch {arch!r} is not one of {', '.join(ARCHITECTURES + RL_ARCHS)}"
-    out_dim = task_of(env_id).action_shape[0]
-    if meta["out_dim"] != out_dim or isinstance(meta["out_dim"], bool):
+    task = task_of(env_id)
+    out_dim = task.action_shape[0]
+    if meta["out_dim"] != out_dim or not isinstance(meta["out_dim"], int) or isinstance(meta["out_dim"], bool):
         return f"out_dim {meta['out_dim']!r} is not the action size of {env_id} ({out_dim})"
     if not isinstance(meta["net_kwargs"], dict):
         return "net_kwargs must be a JSON object"
+    allowed = NET_KWARGS[arch]
     for key, value in meta["net_kwargs"].items():
-        if key in SIZE_LIMITS:
-            problem = _size_problem(key, value)
-            if problem:
-                return problem
+        if key not in allowed:
+            return f"net_kwargs.{key} is not an argument of {arch} (it takes {', '.join(allowed)})"
+        problem = allowed[key](key, value, task, meta["net_kwargs"])
+        if problem:
+            return f"net_kwargs.{problem}"
     if not isinstance(meta["seed"], int) or isinstance(meta["seed"], bool):
         return f"seed must be an integer, got {meta['seed']!r}"
+    sha = meta["weights_sha256"]
+    if not (isinstance(sha, str) and len(sha) == 64 and all(c in "0123456789abcdef" for c in sha)):
+        return f"weights_sha256 must be 64 lowercase hexadecimal digits, got {sha!r}"
+    for key, kind in _OPTIONAL_KEYS.items():
+        if key in meta and not isinstance(meta[key], kind):
+            return f"{key} must be a JSON {'string' if kind is str else 'object' if kind is dict else 'array'}, got {meta[key]!r}"
     return None
 
 

@@ -199,7 +199,7 @@ def test_a_malicious_checkpoint_json_imports_nothing(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("changes, message", [
-    ({"hidden": 10**6}, r"hidden must be integers in \[0, 4096\], got 1000000"),
+    ({"hidden": 10**6}, r"net_kwargs\.hidden must be an integer in \[1, 4096\], got 1000000"),
     ({"out_dim": 5}, r"out_dim 5 is not the action size of ShipEstimate-v0 \(2\)"),
     ({"arch": "transformer"}, r"arch 'transformer' is not one of"),
 ])

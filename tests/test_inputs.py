@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 
 import gymnasium as gym
 import numpy as np
@@ -129,3 +130,68 @@ def test_a_sample_period_too_large_says_so_with_the_bound():
                                              r"dt = pi / max\(sqrt\(c/a\), b/a\) = 5.24 s"):
             make()
     assert gym.make("ShipEstimate-v0", dt=5.0).unwrapped.base_model.dt == 5.0
+
+
+# ------------------------------------------------------------------------- checkpoint metadata
+
+def _checkpoint(tmp_path, **net_kwargs):
+    """A copy of the shipped GRU of ShipEstimate-v0 with ``net_kwargs`` changed; its ``.pt`` path."""
+    import shutil
+
+    import agents
+
+    src = agents.CHECKPOINT_DIR / "gru-ShipEstimate-v0"
+    shutil.copy(src.with_suffix(".pt"), tmp_path / "mine.pt")
+    meta = json.loads(src.with_suffix(".json").read_text())
+    meta["net_kwargs"].update(net_kwargs)
+    (tmp_path / "mine.json").write_text(json.dumps(meta))
+    return tmp_path / "mine.pt"
+
+
+@pytest.mark.parametrize("change, problem", [
+    ({"dt": "64"}, "net_kwargs.dt must be the sample period of ShipEstimate-v0 (0.5 s), got '64'"),
+    ({"dt": 0.25}, "net_kwargs.dt must be the sample period of ShipEstimate-v0 (0.5 s), got 0.25"),
+    ({"hidden": 64.0}, "net_kwargs.hidden must be an integer in [1, 4096], got 64.0"),
+    ({"hidden": [64]}, "net_kwargs.hidden must be an integer, got [64]"),
+    ({"layers": True}, "net_kwargs.layers must be an integer in [1, 16], got True"),
+    ({"z_scale": "1"}, "net_kwargs.z_scale must be a finite number > 0, got '1'"),
+    ({"y_scale": [1.0]}, "net_kwargs.y_scale must be a list of 2 finite numbers > 0, got [1.0]"),
+    ({"w_max": float("nan")}, "net_kwargs.w_max must be a finite number > 0, got nan"),
+    ({"taps": 5}, "net_kwargs.taps is not an argument of gru (it takes z_scale, y_scale, hidden, layers, n_time, "
+                  "w_max, dt)"),
+])
+def test_checkpoint_metadata_is_checked_by_type_and_range(capsys, tmp_path, earlier, change, problem):
+    from agents.checkpoints import load_checkpoint
+
+    pt = _checkpoint(tmp_path, **change)
+    message = f"checkpoint config {pt.with_suffix('.json')}: {problem}"
+    with pytest.raises(ValueError) as info:
+        load_checkpoint(pt)
+    assert str(info.value) == message
+    status, err, _ = run(capsys, ["leaderboard", "--ids", "ShipEstimate-v0", "--entrant", f"me={pt}", "--episodes", "2",
+                                  "--out", str(earlier), "--no-figures", "--no-progress"])
+    assert status == 2 and err == [f"ship-gym: error: {message}"]
+    assert _untouched(earlier)
+
+
+def test_checkpoint_metadata_of_other_fields_is_checked(tmp_path):
+    from agents.checkpoints import read_config
+
+    pt = _checkpoint(tmp_path)
+    js = pt.with_suffix(".json")
+    meta = json.loads(js.read_text())
+    for key, value, problem in [("out_dim", 2.0, "out_dim 2.0 is not the action size of ShipEstimate-v0 (2)"),
+                                ("version", 1.0, "has format 'ship-gym-agent' v1.0, expected 'ship-gym-agent' v1"),
+                                ("weights_sha256", 5, "weights_sha256 must be 64 lowercase hexadecimal digits, got 5"),
+                                ("history", {}, "history must be a JSON array, got {}")]:
+        js.write_text(json.dumps({**meta, key: value}))
+        with pytest.raises(ValueError, match=re.escape(problem)):
+            read_config(pt)
+
+
+def test_a_checkpoint_json_nested_too_deeply_is_one_line(capsys, tmp_path):
+    pt = _checkpoint(tmp_path)
+    pt.with_suffix(".json").write_text("[" * 200_000 + "]" * 200_000)
+    status, err, _ = run(capsys, ["evaluate", str(pt), "--env", "ShipEstimate-v0", "--episodes", "2"])
+    assert status == 2 and err == [f"ship-gym: error: checkpoint config {pt.with_suffix('.json')} is not a "
+                                   "checkpoint config: its JSON is nested too deeply"]
