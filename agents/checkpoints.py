@@ -202,6 +202,21 @@ def config_problem(meta: dict) -> str | None:
     return None
 
 
+def read_weights(path, meta: dict | None = None) -> bytes:
+    """The bytes of checkpoint ``path``'s ``.pt`` if they are the ones its config names (SHA-256);
+    ValueError naming the file otherwise. No torch: a command checks a checkpoint with it before
+    anything runs."""
+    meta = read_config(path) if meta is None else meta
+    pt, js = checkpoint_files(path)
+    if not pt.is_file():
+        raise ValueError(f"checkpoint weights {pt} do not exist")
+    data = pt.read_bytes()
+    if hashlib.sha256(data).hexdigest() != meta["weights_sha256"]:
+        raise ValueError(f"checkpoint weights {pt} do not match their config "
+                         f"{js.name} (SHA-256 differs: truncated, corrupt or from another run)")
+    return data
+
+
 def load_checkpoint(path, env_id: str | None = None, builder=None) -> tuple[torch.nn.Module, dict]:
     """Rebuild the network of checkpoint ``path``; returns ``(net in eval mode, config)``.
 
@@ -219,12 +234,7 @@ def load_checkpoint(path, env_id: str | None = None, builder=None) -> tuple[torc
     pt, js = checkpoint_files(path)
     if env_id is not None and meta["env_id"] != env_id:
         raise ValueError(f"checkpoint {pt} was trained for {meta['env_id']}, not {env_id}")
-    if not pt.is_file():
-        raise ValueError(f"checkpoint weights {pt} do not exist")
-    data = pt.read_bytes()
-    if hashlib.sha256(data).hexdigest() != meta["weights_sha256"]:
-        raise ValueError(f"checkpoint weights {pt} do not match their config "
-                         f"{js.name} (SHA-256 differs: truncated, corrupt or from another run)")
+    data = read_weights(path, meta)
     try:
         state = torch.load(io.BytesIO(data), weights_only=True, map_location="cpu")
     except Exception as exc:  # torch raises many types for a bad file
@@ -257,4 +267,5 @@ def load_checkpoint(path, env_id: str | None = None, builder=None) -> tuple[torc
     return net, meta
 
 
-__all__ = ["CHECKPOINT_DIR", "RL_ARCHS", "config_problem", "load_checkpoint", "read_config", "save_checkpoint"]
+__all__ = ["CHECKPOINT_DIR", "RL_ARCHS", "config_problem", "load_checkpoint", "read_config", "read_weights",
+           "save_checkpoint"]

@@ -192,6 +192,8 @@ def checkpoint_stem(path) -> Path:
 def checkpoint_files(path) -> tuple[Path, Path]:
     """``(STEM.pt, STEM.json)`` of a checkpoint path."""
     stem = checkpoint_stem(path)
+    if not stem.name or stem.name == "..":  # '', '.pt', 'dir/..': no file name to put a suffix on
+        raise ValueError(f"{str(path)!r} names no checkpoint: it has no file name")
     return stem.with_name(stem.name + ".pt"), stem.with_name(stem.name + ".json")
 
 

@@ -54,6 +54,13 @@ def check_count(name: str, value, *, allow_none: bool = False) -> int | None:
     return int(value)
 
 
+def check_action_dtype(a: np.ndarray) -> None:
+    """The dtype part of the action rule (:func:`check_actions`; also a sealed entrant's answer):
+    ValueError unless ``a`` holds real numbers, a float or integer dtype."""
+    if a.dtype.kind not in _REAL_KINDS:
+        raise ValueError(f"action must be real numbers (a float or integer array), got dtype {a.dtype}")
+
+
 def check_actions(actions, shape: tuple[int, ...], *, as_list: bool = False):
     """The action rule of every env: real numbers (float or integer dtype; bool, complex, string and
     object arrays are refused), exactly ``shape``, all finite. Returns a float64 array, or with
@@ -65,9 +72,8 @@ def check_actions(actions, shape: tuple[int, ...], *, as_list: bool = False):
             a = np.asarray(a)
         except (ValueError, TypeError) as exc:
             raise ValueError(f"action must be an array of real numbers, got {type(actions).__name__} ({exc})") from None
+    check_action_dtype(a)
     kind = a.dtype.kind
-    if kind not in _REAL_KINDS:
-        raise ValueError(f"action must be real numbers (a float or integer array), got dtype {a.dtype}")
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape}, got {a.shape}")
     if kind != "f":

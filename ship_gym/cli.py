@@ -94,6 +94,47 @@ def _jobs(jobs: int | None) -> int:
     return usable_cpus()
 
 
+def _entrant_spec(spec: str, what: str) -> str:
+    """``spec`` unless it is empty or its LABEL= is (CliError naming ``what``, the argument)."""
+    if not spec.strip():
+        raise CliError(f"{what} {spec!r} is empty: name a baseline, a shipped agent, [LABEL=]module:attribute "
+                       "or [LABEL=]path/to/checkpoint.pt")
+    if spec.startswith("="):
+        raise CliError(f"{what} {spec} has an empty LABEL before '=': name it LABEL={spec[1:]}, or drop the '='")
+    return spec
+
+
+def _load_entrants(specs, timeout: float) -> None:
+    """Each ``--entrant`` resolved and loaded before anything runs (a module in a sealed worker; of
+    a checkpoint its config and the hash of its weights, without torch): one that cannot load, two
+    of the same label, one that declares no id are CliErrors."""
+    from ship_gym.arena.entrants import resolve_entrant
+    from ship_gym.arena.sealed import checkpoint_stem
+
+    labels = {}
+    for spec in specs:
+        entrant = resolve_entrant(_entrant_spec(spec, "--entrant"), timeout=timeout)
+        if entrant.name in labels:
+            raise CliError(f"--entrant {labels[entrant.name]} and --entrant {spec} are both named {entrant.name!r}: "
+                           "give each its own LABEL=")
+        labels[entrant.name] = spec
+        if not entrant.sealed:
+            continue
+        if checkpoint_stem(entrant.spec) is not None:  # its config is read: its weights must be the ones it names
+            from agents.checkpoints import read_weights
+
+            read_weights(entrant.spec)
+            continue
+        try:
+            declared = entrant.worker.start()
+        except EntrantFailure as exc:
+            raise CliError(f"--entrant {spec} cannot load: {exc}") from None
+        finally:
+            entrant.close()
+        if declared.get("env_ids") == []:
+            raise CliError(f"--entrant {spec} declares env_ids empty: it runs on no id")
+
+
 def cmd_leaderboard(args) -> int:
     ids = _check_ids(args.ids) if args.ids else None
     check_output_dir(args.out, "--out")
@@ -103,6 +144,7 @@ def cmd_leaderboard(args) -> int:
         raise CliError("--jobs is for the local backend (Ray places the runs on its cluster's CPUs)")
     if args.backend == "ray":
         _require_ray("--backend ray")
+    _load_entrants(args.entrant, args.entrant_timeout)
     jobs = _jobs(args.jobs)
     if args.backend == "local" and jobs > 1:  # the workers' server starts its imports while this process plans
         from ship_gym.arena.workers import start_worker_server
@@ -225,7 +267,7 @@ def cmd_evaluate(args) -> int:
     from ship_gym.io import json_value
     from ship_gym.task import task_of
 
-    entrant = resolve_entrant(args.entrant, timeout=args.entrant_timeout)
+    entrant = resolve_entrant(_entrant_spec(args.entrant, "the entrant"), timeout=args.entrant_timeout)
     try:
         reason = entrant.skip_reason(task_of(args.env))
         if reason is not None:
@@ -236,8 +278,9 @@ def cmd_evaluate(args) -> int:
     if args.json:
         print(json.dumps(json_value(result.to_dict() if args.per_step else result.summary()), indent=2, allow_nan=False))
     else:
-        for key, value in result.summary().items():
-            print(f"{key:18s} {value}")
+        from ship_gym.arena.leaderboard import summary_lines
+
+        print("\n".join(summary_lines(result.summary())))
     return 0
 
 
@@ -245,12 +288,9 @@ def cmd_plot(args) -> int:
     path = os.path.join(args.out, "leaderboard.json")
     if not os.path.isfile(path):
         raise CliError(f"no leaderboard at {path}: run ship-gym leaderboard --out {args.out} first")
-    try:
-        with open(path) as f:
-            body = json.load(f)
-        rows, meta = body["rows"], body.get("meta", {})
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError) as exc:
-        raise CliError(f"{path} is not a ship-gym leaderboard ({type(exc).__name__}: {exc})") from None
+    from ship_gym.arena.report import read_leaderboard
+
+    rows, meta = read_leaderboard(path)
     check_output_dir(args.out, "--out")
     from ship_gym.arena.figures import leaderboard_figures
 

@@ -195,3 +195,129 @@ def test_a_checkpoint_json_nested_too_deeply_is_one_line(capsys, tmp_path):
     status, err, _ = run(capsys, ["evaluate", str(pt), "--env", "ShipEstimate-v0", "--episodes", "2"])
     assert status == 2 and err == [f"ship-gym: error: checkpoint config {pt.with_suffix('.json')} is not a "
                                    "checkpoint config: its JSON is nested too deeply"]
+
+
+# ------------------------------------------------------------------------------- user entrants
+
+USER_MODULE = '''
+import numpy as np
+
+
+class Answers:
+    """Answers ``value`` (of ``dtype``) in the task's action shape."""
+
+    def __init__(self, value, dtype):
+        self.value, self.dtype = value, dtype
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.full((len(observation), 2), self.value, self.dtype), state
+
+
+complex_answer = Answers(1 + 1j, complex)
+bool_answer = Answers(True, bool)
+huge = Answers(1e39, float)
+one_id = Answers(0.0, float)
+one_id.env_ids = "ShipEstimate-v0"
+no_id = Answers(0.0, float)
+no_id.env_ids = []
+'''
+
+
+@pytest.fixture
+def user_module(tmp_path, monkeypatch):
+    (tmp_path / "my_entrants.py").write_text(USER_MODULE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.chdir(tmp_path)
+    return "my_entrants"
+
+
+def _leaderboard(capsys, out, *entrants):
+    return run(capsys, ["leaderboard", "--ids", "ShipEstimate-v0", "--episodes", "2", "--out", str(out),
+                        "--no-figures", "--no-progress"] + [a for e in entrants for a in ("--entrant", e)])
+
+
+def test_an_entrant_that_cannot_load_is_refused_before_anything_runs(capsys, tmp_path, earlier, user_module):
+    (tmp_path / "nopt.json").write_text(
+        (__import__("agents").CHECKPOINT_DIR / "gru-ShipEstimate-v0.json").read_text())
+    for spec, message in [
+        ("m=nonexistent_mod:make", "--entrant m=nonexistent_mod:make cannot load: ValueError: cannot import "
+                                   "'nonexistent_mod' for entrant 'nonexistent_mod:make': No module named 'nonexistent_mod'"),
+        (f"{user_module}:nothing", f"--entrant {user_module}:nothing cannot load: ValueError: {user_module} has no "
+                                   "attribute 'nothing'"),
+        (f"={user_module}:huge", f"--entrant ={user_module}:huge has an empty LABEL before '=': name it "
+                                 f"LABEL={user_module}:huge, or drop the '='"),
+        ("m=nopt.pt", "checkpoint weights nopt.pt do not exist"),
+        ("", "--entrant '' is empty: name a baseline, a shipped agent, [LABEL=]module:attribute or "
+             "[LABEL=]path/to/checkpoint.pt"),
+        (f"{user_module}:no_id", f"--entrant {user_module}:no_id declares env_ids empty: it runs on no id"),
+    ]:
+        status, err, out = _leaderboard(capsys, earlier, f"{user_module}:one_id", spec)
+        assert (status, err, out) == (2, [f"ship-gym: error: {message}"], ""), spec
+        assert _untouched(earlier)
+    status, err, _ = run(capsys, ["evaluate", "", "--env", "ShipEstimate-v0", "--episodes", "2"])
+    assert status == 2 and err == ["ship-gym: error: the entrant '' is empty: name a baseline, a shipped agent, "
+                                   "[LABEL=]module:attribute or [LABEL=]path/to/checkpoint.pt"]
+
+
+def test_two_entrants_of_one_label_are_refused(capsys, earlier, user_module):
+    status, err, _ = _leaderboard(capsys, earlier, f"a={user_module}:huge", f"a={user_module}:one_id")
+    assert status == 2 and err == [f"ship-gym: error: --entrant a={user_module}:huge and --entrant "
+                                   f"a={user_module}:one_id are both named 'a': give each its own LABEL="]
+    assert _untouched(earlier)
+
+
+def test_env_ids_of_one_string_is_one_id(user_module):
+    from ship_gym.arena.entrants import ORACLE, resolve_entrant
+    from ship_gym.arena.leaderboard import run_leaderboard
+
+    said = []
+    rows = run_leaderboard(ids=["ShipEstimate-v0", "ShipPredict-v0"], entrants=[resolve_entrant(ORACLE)],
+                           extra=[f"{user_module}:one_id"], episodes=2, progress=False, log=said.append)
+    assert [(r["env_id"], r["entrant"], r["error"]) for r in rows if r["entrant"] != ORACLE] == [
+        ("ShipEstimate-v0", f"{user_module}:one_id", "")]
+    assert said == [f"ship-gym: {user_module}:one_id does not run on ShipPredict-v0: it runs on ShipEstimate-v0"]
+
+
+@pytest.mark.parametrize("name, dtype", [("complex_answer", "complex128"), ("bool_answer", "bool")])
+def test_the_sealed_channel_refuses_the_actions_the_env_refuses(capsys, user_module, name, dtype):
+    env = gym.make("ShipEstimate-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=f"action must be real numbers .*got dtype {dtype}"):  # the env's rule
+        env.step(np.ones(2, dtype))
+    status, err, out = run(capsys, ["evaluate", f"{user_module}:{name}", "--env", "ShipEstimate-v0", "--episodes", "1"])
+    assert (status, out) == (2, "") and err == [
+        f"ship-gym: error: ValueError: action must be real numbers (a float or integer array), got dtype {dtype}"]
+
+
+def test_evaluate_prints_what_the_tables_print(capsys, user_module):
+    status, err, out = run(capsys, ["evaluate", f"{user_module}:huge", "--env", "ShipEstimate-v0", "--episodes", "2"])
+    assert status == 0
+    lines = dict(line.split("  ", 1) for line in out.strip().splitlines())
+    lines = {k.strip(): v.strip() for k, v in lines.items()}
+    assert lines == {"id": "ShipEstimate-v0", "episodes": "2", "seed": "10000000", "entrant": f"{user_module}:huge",
+                     "privileged": "no", "position MSE (dB)": "780.00 ± 0.00", "velocity MSE (dB)": "780.00 ± 0.00",
+                     "gap to oracle (dB)": lines["gap to oracle (dB)"], "mean episode reward": "-2.00e+80",
+                     "estimator env-steps/s": lines["estimator env-steps/s"]}
+    assert re.fullmatch(r"\+792\.\d\d ± 0\.\d\d", lines["gap to oracle (dB)"])
+    assert re.fullmatch(r"[\d,]+", lines["estimator env-steps/s"])
+    status, err, out = run(capsys, ["evaluate", f"{user_module}:huge", "--env", "ShipEstimate-v0", "--episodes", "1",
+                                    "--json", "--no-oracle"])
+    body = json.loads(out)
+    assert status == 0 and body["mean_reward"] == pytest.approx(-2e80) and body["gap_db"] is None
+
+
+# ------------------------------------------------------------------------------------------- plot
+
+@pytest.mark.parametrize("body, problem", [
+    ({"rows": 5}, "rows is int, not a list"),
+    ({"rows": [5]}, "row 0 is int, not an object"),
+    ({"rows": [{"env_id": "Nope-v0", "entrant": "x"}]}, "row 0 has env_id 'Nope-v0', not a ship-gym id"),
+    ({"rows": [], "meta": {"episodes": "100"}}, "meta.episodes is '100', not an integer >= 1"),
+    ([1], "it is not a JSON object with rows"),
+])
+def test_plot_of_a_malformed_leaderboard_is_one_line(capsys, tmp_path, body, problem):
+    path = tmp_path / "leaderboard.json"
+    path.write_text(json.dumps(body))
+    status, err, _ = run(capsys, ["plot", "--out", str(tmp_path)])
+    assert status == 2 and err == [f"ship-gym: error: {path} is not a ship-gym leaderboard: {problem}"]
+    assert os.listdir(tmp_path) == ["leaderboard.json"]

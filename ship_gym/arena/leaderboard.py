@@ -263,8 +263,8 @@ def _fmt(key, value) -> str:
             return "n/a"
         if key == "steps_per_second":
             return f"{value:,.0f}"
-        if key == "mean_reward":
-            return f"{value:.1f}"
+        if key == "mean_reward":  # a reward of a wild estimator has 80 digits before the point
+            return f"{value:.1f}" if abs(value) < 1e6 else f"{value:.2e}"
         return f"{value:+.2f}" if key.startswith("gap") else f"{value:.2f}"
     return str(value)
 
@@ -283,6 +283,17 @@ def cell(row: dict, key: str) -> str:
         if math.isfinite(half):
             return f"{text} ± {half:.2f}"
     return text
+
+
+def summary_lines(summary: dict) -> list[str]:
+    """One evaluation's summary as ``ship-gym evaluate`` prints it: each column of the tables that
+    the run has, with the tables' header and formatting (:func:`cell`), and its episodes and seed."""
+    headers = dict(COLUMNS)
+    keys = [k for k, _ in COLUMNS if k in summary and k not in ("rank", "kind", "error")]
+    keys[1:1] = [k for k in ("episodes", "seed") if k in summary]
+    shown = [(headers.get(k, k), "no" if k == "privileged" and not summary[k] else cell(summary, k)) for k in keys]
+    width = max(len(header) for header, _ in shown)
+    return [f"{header:{width}s}  {text}" for header, text in shown]
 
 
 def _mse(row: dict) -> float:

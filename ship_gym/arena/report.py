@@ -187,6 +187,8 @@ def _fmt_number(key: str, row: dict) -> tuple[str, str]:
         decimals = 3
     if gap:
         text = f"{value:+.0e}" if 0 < abs(value) < 0.001 else f"{value:+.{decimals}f}"
+    elif key == "mean_reward" and abs(value) >= 1e6:  # as the Markdown: not 80 digits before the point
+        text = f"{value:.2e}"
     else:
         text = f"{value:.{decimals}f}"
     text = text.replace("-", "\u2212")
@@ -388,3 +390,43 @@ def write_index(rows: list[dict], out_dir: str, meta: dict | None = None, figure
     path = os.path.join(out_dir, "index.html")
     atomic_write(path, render_index(rows, out_dir, meta, figures))
     return path
+
+
+def read_leaderboard(path: str) -> tuple[list[dict], dict]:
+    """``(rows, meta)`` of a ``leaderboard.json`` that :func:`~ship_gym.arena.leaderboard.write_outputs`
+    wrote; ValueError naming the file and the first thing that is not its shape (an object with
+    ``rows``, a list of objects each with a ship-gym ``env_id`` and an ``entrant`` name, and an
+    optional ``meta`` object whose ``episodes`` and ``seed`` are integers)."""
+    import json
+
+    from ship_gym.task import suite_ids
+
+    def refuse(problem: str):
+        raise ValueError(f"{path} is not a ship-gym leaderboard: {problem}")
+
+    try:
+        with open(path, encoding="utf-8") as f:
+            body = json.load(f)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        refuse(f"{type(exc).__name__}: {exc}")
+    except RecursionError:
+        refuse("its JSON is nested too deeply")
+    if not isinstance(body, dict) or "rows" not in body:
+        refuse("it is not a JSON object with rows")
+    rows, meta = body["rows"], body.get("meta", {})
+    if not isinstance(rows, list):
+        refuse(f"rows is {type(rows).__name__}, not a list")
+    for i, row in enumerate(rows):
+        if not isinstance(row, dict):
+            refuse(f"row {i} is {type(row).__name__}, not an object")
+        if not isinstance(row.get("env_id"), str) or row["env_id"] not in suite_ids():
+            refuse(f"row {i} has env_id {row.get('env_id')!r}, not a ship-gym id")
+        if not isinstance(row.get("entrant"), str):
+            refuse(f"row {i} has entrant {row.get('entrant')!r}, not a name")
+    if not isinstance(meta, dict):
+        refuse(f"meta is {type(meta).__name__}, not an object")
+    for key in ("episodes", "seed"):
+        value = meta.get(key)
+        if value is not None and (not isinstance(value, int) or isinstance(value, bool) or value < (key == "episodes")):
+            refuse(f"meta.{key} is {value!r}, not an integer >= {int(key == 'episodes')}")
+    return rows, meta

@@ -31,6 +31,8 @@ from multiprocessing.connection import Connection
 
 import numpy as np
 
+from ship_gym.checks import check_action_dtype
+
 DEFAULT_TIMEOUT = 300.0
 """Seconds one run of a sealed entrant (its build and its whole rollout on one id) may take."""
 
@@ -66,6 +68,8 @@ def _failure(exc: BaseException) -> dict:
 
 def _describe(obj) -> dict:
     ids = getattr(obj, "env_ids", None)
+    if isinstance(ids, str):  # one id, not its letters
+        ids = (ids,)
     if ids is None and getattr(obj, "env_id", None):
         ids = (obj.env_id,)
     return {"name": getattr(obj, "name", None), "env_ids": None if ids is None else [str(i) for i in ids]}
@@ -161,6 +165,7 @@ def worker_main(conn, spec: str, sys_path: list[str], cwd: str, memory: int | No
                 obs, episode_start = request[1], request[2]
                 action, state = est.predict(obs, state=state, episode_start=episode_start, deterministic=True)
                 action = np.asarray(action)
+                check_action_dtype(action)  # the env's rule: a complex or bool answer is refused, not cast
                 if action.dtype.name not in ANSWER_DTYPES:
                     action = action.astype(np.float64)  # raises for a non-numeric answer
                 _answer(conn, "ok", array=action)
