@@ -146,6 +146,8 @@ def test_runs_split_into_batches_give_the_local_numbers(local_ray):
     ("[grid]\narch = [\"paper-tdl\"]\n[train]\nenv_id = \"ShipEstimate-v0\"", "grid.arch x train.env_id"),
     ("[evaluation]\nseed = 3", "evaluation.seed"),
     ("[bogus]\nx = 1", "bogus"),
+    ("", "train"),  # an empty file: it named no arch and trained the default for 600 s
+    ("[train]\nenv_id = \"ShipEstimate-v0\"", "train"),
 ])
 def test_sweep_config_errors_name_the_field(tmp_path, body, field):
     path = tmp_path / "bad.toml"
@@ -154,6 +156,25 @@ def test_sweep_config_errors_name_the_field(tmp_path, body, field):
         load_config(str(path))
     message = str(err.value)
     assert message.startswith(f"{path}: {field}: ") and "\n" not in message
+
+
+def test_an_empty_sweep_names_what_it_lacks(tmp_path):
+    path = tmp_path / "empty.toml"
+    path.write_text("")
+    with pytest.raises(ValueError, match=r"empty\.toml: train: names no arch: set arch in \[train\], \[grid\] or \[random\]"):
+        load_config(str(path))
+
+
+def test_a_sweep_asking_more_cpus_than_the_cluster_has_is_refused(local_ray, tmp_path, capsys):
+    config = tmp_path / "big.toml"
+    config.write_text(TINY + "[sweep]\ncpus_per_trial = 1000\n")
+    out = tmp_path / "sw"
+    out.mkdir()
+    (out / "sweep.md").write_text("an earlier sweep\n")
+    assert main(["sweep", str(config), "--out", str(out), "--no-progress"]) == 2
+    assert capsys.readouterr().err == (f"ship-gym: error: {config}: sweep.cpus_per_trial: 1000 CPUs per trial is more "
+                                       "than the Ray cluster has (2): no trial could start\n")
+    assert os.listdir(out) == ["sweep.md"] and (out / "sweep.md").read_text() == "an earlier sweep\n"
 
 
 def test_without_ray_the_ray_options_name_the_extra(monkeypatch, tmp_path, capsys):

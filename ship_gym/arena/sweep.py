@@ -296,6 +296,10 @@ def load_config(path: str) -> SweepConfig:
                                  for i, v in enumerate(value)]
             else:
                 cfg.random[key] = _check_distribution(path, key, value, kinds[key])
+    for key in ("arch", "env_id"):  # an empty file would train the defaults for 600 s, unasked
+        if not any(key in body.get(section, {}) for section in ("train", "grid", "random")):
+            _fail(path, "train", f"names no {key}: set {key} in [train], [grid] or [random] (what is trained on "
+                                 "what is the search's to say, not a default's)")
     _arch_env_pairs(path, cfg)
     if cfg.n_trials > MAX_TRIALS:
         _fail(path, "grid", f"makes {cfg.n_trials:,} trials (at most {MAX_TRIALS:,})")
@@ -452,9 +456,13 @@ def run_sweep(config_path: str, out: str, resume: bool = False, address: str | N
     if resume and _saved_config(copy) != tomllib.loads(cfg.text):
         raise ValueError(f"{config_path} is not the config the sweep at {out} started with ({copy}); "
                          "resume with that one")
-    if not resume:
-        atomic_write(copy, cfg.text)
-    with ray_session(address, "ship-gym sweep"):
+    with ray_session(address, "ship-gym sweep") as ray:
+        cpus = ray.cluster_resources().get("CPU", 0)
+        if cfg.cpus_per_trial > cpus:  # Tune would wait for them for ever
+            raise ValueError(f"{config_path}: sweep.cpus_per_trial: {cfg.cpus_per_trial:g} CPUs per trial is more than "
+                             f"the Ray cluster has ({cpus:g}): no trial could start")
+        if not resume:
+            atomic_write(copy, cfg.text)
         bar = tqdm(total=cfg.n_trials, desc="sweep", unit="trial", disable=not progress, dynamic_ncols=True)
         _BARS[path] = {"bar": bar, "best": math.inf}
         try:
