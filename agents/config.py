@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -218,14 +219,18 @@ def check_save_stem(stem, force: bool = False) -> Path:
     base = checkpoint_stem(stem)
     if not base.name or base.name in (".", ".."):
         raise ValueError(f"--save {stem!r} names no file")
+    if str(stem).endswith(("/", os.sep)) or base.is_dir():  # adir/ would write adir.pt beside the directory
+        raise ValueError(f"--save {stem} names a directory: name a checkpoint stem in it, e.g. {base / 'ARCH-ENV_ID'}")
+    for path in (base, *checkpoint_files(base)):
+        if path.exists() and not path.is_file():  # /dev/null: the files would go beside it, into /dev
+            what = "a directory" if path.is_dir() else "not a regular file (a device, pipe or socket)"
+            raise ValueError(f"--save {stem}: {path} is {what}")
     target = base.resolve()
     for package in _package_dirs():
         if target == package or package in target.parents:
             raise ValueError(f"--save {stem}: refusing to write into the installed package ({package}); "
                              f"use a path outside it, e.g. the default ./{default_save_stem('ARCH', 'ENV_ID')}")
     for path in checkpoint_files(base):
-        if path.is_dir():
-            raise ValueError(f"--save {stem}: {path} is a directory")
         if path.exists() and not force:
             raise ValueError(f"{path} exists; pass --force to overwrite it or --save another stem")
     check_output_dir(base.parent, "--save")
@@ -247,9 +252,11 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
         if f.name in ("arch", "env_id", "env_kwargs", "progress", "save", "force"):
             continue
         default, kind = getattr(defaults, f.name), field_type(f)
+        text = _HELP.get(f.name, "")
+        if "(default" not in text:  # a help that states its default says it once
+            text += " (default %(default)s)" if default is not None else " (default: none)"
         p.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=kind, default=default,
-                       metavar=_METAVARS.get(f.name, kind.__name__.upper()),
-                       help=f"{_HELP.get(f.name, '')} (default %(default)s)")
+                       metavar=_METAVARS.get(f.name, kind.__name__.upper()), help=text)
     p.add_argument("--save", default=None, metavar="STEM",
                    help=f"checkpoint stem: writes STEM.pt and STEM.json (default ./{DEFAULT_SAVE_DIR}/ARCH-ENV_ID; "
                         "'none' to skip); --entrant STEM ranks it")

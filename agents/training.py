@@ -163,6 +163,13 @@ def _outputs_q(net, z: np.ndarray, horizon: int, chunk: int = 1024) -> np.ndarra
 
 # -------------------------------------------------------- the seed's back-propagation procedure
 
+PAPER_TASKS = {
+    "paper-rmlp": (False, "paper-rmlp is the seed's state estimator (Simulation I): train it on an Estimate id"),
+    "paper-tdl": (True, "paper-tdl is the seed's predictor (Simulation II): train it on a Predict id"),
+}
+"""Whether each of the seed's networks predicts (trains on a Predict id), and the error otherwise."""
+
+
 def train_paper(cfg: TrainConfig, task: TaskSpec, net, record: Episodes, log=print) -> dict:
     """The seed's procedure (Section III, Simulations I and II), full batch over the record.
 
@@ -186,8 +193,6 @@ def train_paper(cfg: TrainConfig, task: TaskSpec, net, record: Episodes, log=pri
     P = cfg.paper_pairs
     T, h = task.episode_steps, task.horizon_steps
     if net.arch == "paper-rmlp":
-        if h:
-            raise ValueError("paper-rmlp is the seed's state estimator (Simulation I): train it on an Estimate id")
         if P > T:
             raise ValueError(f"paper_pairs={P} exceeds the episode length {T}")
         lr = 0.005 if cfg.paper_lr is None else cfg.paper_lr
@@ -195,8 +200,6 @@ def train_paper(cfg: TrainConfig, task: TaskSpec, net, record: Episodes, log=pri
         z = torch.from_numpy(record.z[:1, :P].copy())
         t = torch.from_numpy(record.states[:1, :P].astype(np.float32)) / net.y_scale
     else:
-        if h == 0:
-            raise ValueError("paper-tdl is the seed's predictor (Simulation II): train it on a Predict id")
         taps = net.taps
         if P + taps - 1 + h > T + 1:
             raise ValueError(f"paper_pairs={P} with {taps} taps and horizon {h} exceeds the episode length {T}")
@@ -366,6 +369,8 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
     task = task_info(cfg.env_id, cfg.env_kwargs)
     if cfg.output_adapt and not task.horizon_steps:
         raise ValueError(f"output_adapt corrects the prediction row: {cfg.env_id} is an Estimate id")
+    if cfg.arch in PAPER_TASKS and bool(task.horizon_steps) != PAPER_TASKS[cfg.arch][0]:  # before any data or line
+        raise ValueError(PAPER_TASKS[cfg.arch][1])
     paper = cfg.arch.startswith("paper-")
     n_train = 1 if paper else cfg.train_episodes
     train_seed = TRAIN_SEED_BASE + cfg.seed * SEED_STRIDE

@@ -321,3 +321,59 @@ def test_plot_of_a_malformed_leaderboard_is_one_line(capsys, tmp_path, body, pro
     status, err, _ = run(capsys, ["plot", "--out", str(tmp_path)])
     assert status == 2 and err == [f"ship-gym: error: {path} is not a ship-gym leaderboard: {problem}"]
     assert os.listdir(tmp_path) == ["leaderboard.json"]
+
+
+# ------------------------------------------------------------------------------------------ train
+
+def _train(capsys, *argv):
+    return run(capsys, ["train", "gru", "ShipEstimate-v0", "--max-seconds", "0.1", "--no-progress", *argv])
+
+
+def test_train_save_refuses_a_directory_and_what_is_not_a_regular_path(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "adir").mkdir()
+    (tmp_path / "link.pt").symlink_to(os.devnull)
+    for save, message in [("adir/", "--save adir/ names a directory: name a checkpoint stem in it, e.g. adir/ARCH-ENV_ID"),
+                          ("adir", "--save adir names a directory: name a checkpoint stem in it, e.g. adir/ARCH-ENV_ID"),
+                          ("new/", "--save new/ names a directory: name a checkpoint stem in it, e.g. new/ARCH-ENV_ID"),
+                          (os.devnull, f"--save {os.devnull}: {os.devnull} is not a regular file (a device, pipe or socket)"),
+                          ("link", "--save link: link.pt is not a regular file (a device, pipe or socket)")]:
+        status, err, out = _train(capsys, "--save", save)
+        assert (status, err, out) == (2, [f"ship-gym train: error: {message}"], ""), save
+    assert sorted(os.listdir(tmp_path)) == ["adir", "link.pt"] and os.listdir(tmp_path / "adir") == []
+    assert not os.path.exists(os.devnull + ".pt") and not os.path.exists(os.devnull + ".json")
+
+
+def test_train_of_a_seed_network_on_the_wrong_kind_of_id_prints_no_start_line(capsys):
+    for arch, env_id, message in [("paper-tdl", "ShipEstimate-v0", "paper-tdl is the seed's predictor (Simulation II): "
+                                                                   "train it on a Predict id"),
+                                  ("paper-rmlp", "ShipPredict-v0", "paper-rmlp is the seed's state estimator "
+                                                                   "(Simulation I): train it on an Estimate id")]:
+        status, err, out = run(capsys, ["train", arch, env_id, "--save", "none"])
+        assert (status, err, out) == (2, [f"ship-gym train: error: {message}"], "")
+
+
+def test_train_help_states_each_default_once(capsys):
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "(default 0.005 rmlp / 0.001 tdl) --paper-momentum" in text and "(default None)" not in text
+    assert "e.g. bayes (default: none)" in text and "(default 150)" in text
+
+
+# ------------------------------------------------------------------------------------------- buoy
+
+def test_buoy_analyze_checks_out_before_computing(capsys, tmp_path, monkeypatch):
+    import ship_gym.buoy.analysis
+
+    def no_analysis(*args, **kwargs):
+        raise AssertionError("analyzed before --out was checked")
+
+    monkeypatch.setattr(ship_gym.buoy.analysis, "analyze", no_analysis)
+    afile = tmp_path / "afile"
+    afile.write_text(SENTINEL)
+    status, err, out = run(capsys, ["buoy", "analyze", "--preset", "spar-10m", "--hs", "2", "--tp", "8",
+                                    "--out", str(afile / "sub")])
+    assert (status, out) == (2, "") and err == [f"ship-gym buoy analyze: error: --out {afile / 'sub'}: {afile} is a "
+                                                "file, not a directory"]
+    assert afile.read_text() == SENTINEL

@@ -20,7 +20,7 @@ import sys
 
 import numpy as np
 
-from ship_gym.io import atomic_write, json_value
+from ship_gym.io import atomic_write, check_output_dir, json_value
 
 # The validity range of ship_gym.buoy.analysis, written out for --help: importing the analysis (scipy)
 # to build the parser would make every ``ship-gym --help`` slow. tests/test_buoy_cli.py checks these
@@ -136,6 +136,7 @@ def run_analyze(args) -> int:
 
     try:
         check_arguments(args)
+        check_output_dir(args.out, "--out")  # before the analysis, not after it
         body = preset(args.preset) if args.preset else load_body(args.body)
         spectrum = None
         if args.spectrum_file:
