@@ -377,3 +377,14 @@ def test_buoy_analyze_checks_out_before_computing(capsys, tmp_path, monkeypatch)
     assert (status, out) == (2, "") and err == [f"ship-gym buoy analyze: error: --out {afile / 'sub'}: {afile} is a "
                                                 "file, not a directory"]
     assert afile.read_text() == SENTINEL
+
+
+def test_env_ids_empty_says_so_through_the_api(user_module):
+    from ship_gym.arena.entrants import ORACLE, resolve_entrant
+    from ship_gym.arena.leaderboard import run_leaderboard
+
+    said = []
+    rows = run_leaderboard(ids=["ShipEstimate-v0"], entrants=[resolve_entrant(ORACLE)], extra=[f"{user_module}:no_id"],
+                           episodes=2, progress=False, log=said.append)
+    assert [r["entrant"] for r in rows] == [ORACLE]
+    assert said[0] == f"ship-gym: {user_module}:no_id does not run on ShipEstimate-v0: it declares env_ids empty, no id"

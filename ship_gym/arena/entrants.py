@@ -108,7 +108,7 @@ class Entrant:
             if ids is None:
                 return self._probe(task)
         if ids is not None and task.env_id not in ids:
-            return f"it runs on {', '.join(ids)}"
+            return f"it runs on {', '.join(ids)}" if ids else "it declares env_ids empty, no id"
         return None
 
     def _probe(self, task: TaskSpec) -> str | None:
