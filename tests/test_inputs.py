@@ -388,3 +388,16 @@ def test_env_ids_empty_says_so_through_the_api(user_module):
                            episodes=2, progress=False, log=said.append)
     assert [r["entrant"] for r in rows] == [ORACLE]
     assert said[0] == f"ship-gym: {user_module}:no_id does not run on ShipEstimate-v0: it declares env_ids empty, no id"
+
+
+def test_a_huge_mean_reward_is_written_short_in_the_tables_and_on_the_page():
+    from ship_gym.arena.leaderboard import to_markdown
+    from ship_gym.arena.report import render_index
+
+    rows = [{"env_id": "ShipEstimate-v0", "entrant": "wild", "kind": "user", "position_mse_db": 780.0,
+             "mean_reward": -2e80, "error": ""},
+            {"env_id": "ShipEstimate-v0", "entrant": "tame", "kind": "user", "position_mse_db": -12.0,
+             "mean_reward": -12.25, "error": ""}]
+    table, page = to_markdown(rows), render_index(rows, ".", {}, {})
+    assert "| -2.00e+80 |" in table and "| -12.2 |" in table
+    assert "\u22122.00e+80" in page and "\u221212.2" in page and "0" * 20 not in table + page

@@ -158,11 +158,16 @@ def test_sweep_config_errors_name_the_field(tmp_path, body, field):
     assert message.startswith(f"{path}: {field}: ") and "\n" not in message
 
 
-def test_an_empty_sweep_names_what_it_lacks(tmp_path):
+def test_an_empty_sweep_names_what_it_lacks(tmp_path, capsys):
     path = tmp_path / "empty.toml"
     path.write_text("")
-    with pytest.raises(ValueError, match=r"empty\.toml: train: names no arch: set arch in \[train\], \[grid\] or \[random\]"):
-        load_config(str(path))
+    out = tmp_path / "sw"
+    out.mkdir()
+    (out / "sweep.md").write_text("an earlier sweep\n")
+    assert main(["sweep", str(path), "--out", str(out), "--no-progress"]) == 2
+    assert capsys.readouterr().err == (f"ship-gym: error: {path}: train: names no arch: set arch in [train], [grid] or "
+                                       "[random] (what is trained on what is the search's to say, not a default's)\n")
+    assert os.listdir(out) == ["sweep.md"] and (out / "sweep.md").read_text() == "an earlier sweep\n"
 
 
 def test_a_sweep_asking_more_cpus_than_the_cluster_has_is_refused(local_ray, tmp_path, capsys):
