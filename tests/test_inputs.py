@@ -232,8 +232,9 @@ def user_module(tmp_path, monkeypatch):
 
 
 def _leaderboard(capsys, out, *entrants):
+    # unsandboxed: these are checks of the input, the same with and without the sandbox
     return run(capsys, ["leaderboard", "--ids", "ShipEstimate-v0", "--episodes", "2", "--out", str(out),
-                        "--no-figures", "--no-progress"] + [a for e in entrants for a in ("--entrant", e)])
+                        "--no-figures", "--no-progress", "--unsandboxed"] + [a for e in entrants for a in ("--entrant", e)])
 
 
 def test_an_entrant_that_cannot_load_is_refused_before_anything_runs(capsys, tmp_path, earlier, user_module):
@@ -246,7 +247,7 @@ def test_an_entrant_that_cannot_load_is_refused_before_anything_runs(capsys, tmp
                                    "attribute 'nothing'"),
         (f"={user_module}:huge", f"--entrant ={user_module}:huge has an empty LABEL before '=': name it "
                                  f"LABEL={user_module}:huge, or drop the '='"),
-        ("m=nopt.pt", "checkpoint weights nopt.pt do not exist"),
+        ("m=nopt.pt", f"checkpoint weights {tmp_path / 'nopt.pt'} do not exist"),
         ("", "--entrant '' is empty: name a baseline, a shipped agent, [LABEL=]module:attribute or "
              "[LABEL=]path/to/checkpoint.pt"),
         (f"{user_module}:no_id", f"--entrant {user_module}:no_id declares env_ids empty: it runs on no id"),
@@ -261,8 +262,7 @@ def test_an_entrant_that_cannot_load_is_refused_before_anything_runs(capsys, tmp
 
 def test_two_entrants_of_one_label_are_refused(capsys, earlier, user_module):
     status, err, _ = _leaderboard(capsys, earlier, f"a={user_module}:huge", f"a={user_module}:one_id")
-    assert status == 2 and err == [f"ship-gym: error: --entrant a={user_module}:huge and --entrant "
-                                   f"a={user_module}:one_id are both named 'a': give each its own LABEL="]
+    assert status == 2 and err == ["ship-gym: error: two entrants are named 'a': give each --entrant its own LABEL="]
     assert _untouched(earlier)
 
 
@@ -272,10 +272,11 @@ def test_env_ids_of_one_string_is_one_id(user_module):
 
     said = []
     rows = run_leaderboard(ids=["ShipEstimate-v0", "ShipPredict-v0"], entrants=[resolve_entrant(ORACLE)],
-                           extra=[f"{user_module}:one_id"], episodes=2, progress=False, log=said.append)
+                           extra=[f"{user_module}:one_id"], episodes=2, progress=False, log=said.append, sandboxed=False)
     assert [(r["env_id"], r["entrant"], r["error"]) for r in rows if r["entrant"] != ORACLE] == [
         ("ShipEstimate-v0", f"{user_module}:one_id", "")]
-    assert said == [f"ship-gym: {user_module}:one_id does not run on ShipPredict-v0: it runs on ShipEstimate-v0"]
+    assert [line for line in said if "does not run" in line] == [
+        f"ship-gym: {user_module}:one_id does not run on ShipPredict-v0: it runs on ShipEstimate-v0"]
 
 
 @pytest.mark.parametrize("name, dtype", [("complex_answer", "complex128"), ("bool_answer", "bool")])
@@ -284,13 +285,16 @@ def test_the_sealed_channel_refuses_the_actions_the_env_refuses(capsys, user_mod
     env.reset(seed=0)
     with pytest.raises(ValueError, match=f"action must be real numbers .*got dtype {dtype}"):  # the env's rule
         env.step(np.ones(2, dtype))
-    status, err, out = run(capsys, ["evaluate", f"{user_module}:{name}", "--env", "ShipEstimate-v0", "--episodes", "1"])
-    assert (status, out) == (2, "") and err == [
-        f"ship-gym: error: ValueError: action must be real numbers (a float or integer array), got dtype {dtype}"]
+    status, err, out = run(capsys, ["evaluate", f"{user_module}:{name}", "--env", "ShipEstimate-v0", "--episodes", "1",
+                                    "--unsandboxed"])
+    assert (status, out) == (2, "") and err[-1] == (
+        f"ship-gym: error: ValueError: action must be real numbers (a float or integer array), got dtype {dtype}")
+    assert not any("error" in line for line in err[:-1])  # the secret seed's notice before it
 
 
 def test_evaluate_prints_what_the_tables_print(capsys, user_module):
-    status, err, out = run(capsys, ["evaluate", f"{user_module}:huge", "--env", "ShipEstimate-v0", "--episodes", "2"])
+    status, err, out = run(capsys, ["evaluate", f"{user_module}:huge", "--env", "ShipEstimate-v0", "--episodes", "2",
+                                    "--seed", "10000000", "--unsandboxed"])
     assert status == 0
     lines = dict(line.split("  ", 1) for line in out.strip().splitlines())
     lines = {k.strip(): v.strip() for k, v in lines.items()}
@@ -301,7 +305,7 @@ def test_evaluate_prints_what_the_tables_print(capsys, user_module):
     assert re.fullmatch(r"\+792\.\d\d ± 0\.\d\d", lines["gap to oracle (dB)"])
     assert re.fullmatch(r"[\d,]+", lines["estimator env-steps/s"])
     status, err, out = run(capsys, ["evaluate", f"{user_module}:huge", "--env", "ShipEstimate-v0", "--episodes", "1",
-                                    "--json", "--no-oracle"])
+                                    "--json", "--no-oracle", "--unsandboxed"])
     body = json.loads(out)
     assert status == 0 and body["mean_reward"] == pytest.approx(-2e80) and body["gap_db"] is None
 
@@ -385,9 +389,9 @@ def test_env_ids_empty_says_so_through_the_api(user_module):
 
     said = []
     rows = run_leaderboard(ids=["ShipEstimate-v0"], entrants=[resolve_entrant(ORACLE)], extra=[f"{user_module}:no_id"],
-                           episodes=2, progress=False, log=said.append)
+                           episodes=2, progress=False, log=said.append, sandboxed=False)
     assert [r["entrant"] for r in rows] == [ORACLE]
-    assert said[0] == f"ship-gym: {user_module}:no_id does not run on ShipEstimate-v0: it declares env_ids empty, no id"
+    assert f"ship-gym: {user_module}:no_id does not run on ShipEstimate-v0: it declares env_ids empty, no id" in said
 
 
 def test_a_huge_mean_reward_is_written_short_in_the_tables_and_on_the_page():
