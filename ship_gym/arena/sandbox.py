@@ -213,6 +213,9 @@ class Sandbox:
         with this environment too, never the arena's."""
         env = {"PATH": "/usr/local/bin:/usr/bin:/bin", "HOME": "/tmp"}
         env.update((k, v) for k, v in os.environ.items() if k in KEPT_ENVIRONMENT or k.startswith(KEPT_PREFIXES))
+        # ship-gym's packages where the arena imported them from (a source tree on PYTHONPATH, which an
+        # editable install's finder, pointing at another checkout, would not find in the sandbox)
+        env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(os.path.dirname(d) for d in _package_dirs()))
         return env
 
 
