@@ -317,6 +317,7 @@ def test_evaluate_prints_what_the_tables_print(capsys, user_module):
     ({"rows": [5]}, "row 0 is int, not an object"),
     ({"rows": [{"env_id": "Nope-v0", "entrant": "x"}]}, "row 0 has env_id 'Nope-v0', not a ship-gym id"),
     ({"rows": [], "meta": {"episodes": "100"}}, "meta.episodes is '100', not an integer >= 1"),
+    ({"rows": [], "meta": {"seed": None}}, "meta.seed is None, not an integer >= 0"),
     ([1], "it is not a JSON object with rows"),
 ])
 def test_plot_of_a_malformed_leaderboard_is_one_line(capsys, tmp_path, body, problem):
@@ -405,3 +406,11 @@ def test_a_huge_mean_reward_is_written_short_in_the_tables_and_on_the_page():
     table, page = to_markdown(rows), render_index(rows, ".", {}, {})
     assert "| -2.00e+80 |" in table and "| -12.2 |" in table
     assert "\u22122.00e+80" in page and "\u221212.2" in page and "0" * 20 not in table + page
+
+
+def test_plot_of_a_leaderboard_nested_too_deeply_is_one_line(capsys, tmp_path):
+    path = tmp_path / "leaderboard.json"
+    path.write_text('{"rows": ' + "[" * 200_000 + "]" * 200_000 + "}")
+    status, err, _ = run(capsys, ["plot", "--out", str(tmp_path)])
+    assert status == 2 and err == [f"ship-gym: error: {path} is not a ship-gym leaderboard: its JSON is nested too deeply"]
+    assert os.listdir(tmp_path) == ["leaderboard.json"]

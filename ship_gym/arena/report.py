@@ -399,7 +399,7 @@ def read_leaderboard(path: str) -> tuple[list[dict], dict]:
     """``(rows, meta)`` of a ``leaderboard.json`` that :func:`~ship_gym.arena.leaderboard.write_outputs`
     wrote; ValueError naming the file and the first thing that is not its shape (an object with
     ``rows``, a list of objects each with a ship-gym ``env_id`` and an ``entrant`` name, and an
-    optional ``meta`` object whose ``episodes`` and ``seed`` are integers)."""
+    optional ``meta`` object whose ``episodes`` and ``seed``, where present, are integers)."""
     import json
 
     from ship_gym.task import suite_ids
@@ -410,6 +410,8 @@ def read_leaderboard(path: str) -> tuple[list[dict], dict]:
     try:
         with open(path, encoding="utf-8") as f:
             body = json.load(f)
+    except OSError as exc:
+        refuse(f"it cannot be read ({exc.strerror or exc})")
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         refuse(f"{type(exc).__name__}: {exc}")
     except RecursionError:
@@ -430,6 +432,6 @@ def read_leaderboard(path: str) -> tuple[list[dict], dict]:
         refuse(f"meta is {type(meta).__name__}, not an object")
     for key in ("episodes", "seed"):
         value = meta.get(key)
-        if value is not None and (not isinstance(value, int) or isinstance(value, bool) or value < (key == "episodes")):
+        if key in meta and (not isinstance(value, int) or isinstance(value, bool) or value < (key == "episodes")):
             refuse(f"meta.{key} is {value!r}, not an integer >= {int(key == 'episodes')}")
     return rows, meta
