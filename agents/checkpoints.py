@@ -25,7 +25,9 @@ import math
 from pathlib import Path
 
 import ship_gym
-from agents.config import ARCHITECTURES, CHECKPOINT_DIR, RL_ARCHS, SIZE_LIMITS, checkpoint_files, checkpoint_stem
+from agents.config import (
+    ARCHITECTURES, CHECKPOINT_DIR, MAX_TRAIN_SEED, RL_ARCHS, SIZE_LIMITS, checkpoint_files, checkpoint_stem,
+)
 from ship_gym.io import atomic_write
 from ship_gym.task import task_of
 
@@ -191,8 +193,8 @@ def config_problem(meta: dict) -> str | None:
         problem = allowed[key](key, value, task, meta["net_kwargs"])
         if problem:
             return f"net_kwargs.{problem}"
-    if not isinstance(meta["seed"], int) or isinstance(meta["seed"], bool):
-        return f"seed must be an integer, got {meta['seed']!r}"
+    if not isinstance(meta["seed"], int) or isinstance(meta["seed"], bool) or not 0 <= meta["seed"] < MAX_TRAIN_SEED:
+        return f"seed must be a training seed, an integer in [0, {MAX_TRAIN_SEED}), got {meta['seed']!r}"
     sha = meta["weights_sha256"]
     if not (isinstance(sha, str) and len(sha) == 64 and all(c in "0123456789abcdef" for c in sha)):
         return f"weights_sha256 must be 64 lowercase hexadecimal digits, got {sha!r}"

@@ -183,7 +183,8 @@ def test_checkpoint_metadata_of_other_fields_is_checked(tmp_path):
     for key, value, problem in [("out_dim", 2.0, "out_dim 2.0 is not the action size of ShipEstimate-v0 (2)"),
                                 ("version", 1.0, "has format 'ship-gym-agent' v1.0, expected 'ship-gym-agent' v1"),
                                 ("weights_sha256", 5, "weights_sha256 must be 64 lowercase hexadecimal digits, got 5"),
-                                ("history", {}, "history must be a JSON array, got {}")]:
+                                ("history", {}, "history must be a JSON array, got {}"),
+                                ("seed", 10_000_000, "seed must be a training seed, an integer in [0, 800), got 10000000")]:
         js.write_text(json.dumps({**meta, key: value}))
         with pytest.raises(ValueError, match=re.escape(problem)):
             read_config(pt)
