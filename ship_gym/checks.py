@@ -54,6 +54,13 @@ def check_count(name: str, value, *, allow_none: bool = False) -> int | None:
     return int(value)
 
 
+def check_action_dtype(a: np.ndarray) -> None:
+    """The dtype part of the action rule (:func:`check_actions`; also a sealed entrant's answer):
+    ValueError unless ``a`` holds real numbers, a float or integer dtype."""
+    if a.dtype.kind not in _REAL_KINDS:
+        raise ValueError(f"action must be real numbers (a float or integer array), got dtype {a.dtype}")
+
+
 def check_actions(actions, shape: tuple[int, ...], *, as_list: bool = False):
     """The action rule of every env: real numbers (float or integer dtype; bool, complex, string and
     object arrays are refused), exactly ``shape``, all finite. Returns a float64 array, or with
@@ -65,9 +72,8 @@ def check_actions(actions, shape: tuple[int, ...], *, as_list: bool = False):
             a = np.asarray(a)
         except (ValueError, TypeError) as exc:
             raise ValueError(f"action must be an array of real numbers, got {type(actions).__name__} ({exc})") from None
+    check_action_dtype(a)
     kind = a.dtype.kind
-    if kind not in _REAL_KINDS:
-        raise ValueError(f"action must be real numbers (a float or integer array), got dtype {a.dtype}")
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape}, got {a.shape}")
     if kind != "f":
@@ -86,6 +92,29 @@ def _raise_not_finite(a: np.ndarray):
     bad = np.argwhere(~np.isfinite(a))
     raise ValueError(f"action must be finite: it contains NaN or infinite values ({len(bad)} of {a.size}, "
                      f"first at index {tuple(int(i) for i in bad[0])}: {a[tuple(bad[0])]})")
+
+
+def argument_names(cls, *more: str) -> tuple[str, ...]:
+    """The keyword arguments of ``cls.__init__`` (of a function: its own; the named ones, not
+    ``**kwargs``), then ``more``."""
+    import inspect
+
+    params = inspect.signature(cls.__init__ if isinstance(cls, type) else cls).parameters.values()
+    own = [p.name for p in params if p.name != "self" and p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)]
+    return tuple(dict.fromkeys(own + list(more)))
+
+
+def check_argument_names(cls, kwargs: dict, valid: tuple[str, ...]) -> dict:
+    """``kwargs`` if every name is in ``valid``; else a ``TypeError`` in Python's own wording
+    (``X.__init__() got an unexpected keyword argument 'frameskip'``: wrappers such as TorchRL's
+    GymEnv read it to drop an argument the env does not take), then the valid names. An unknown
+    NAME is a TypeError; a bad VALUE of a known one stays a ValueError."""
+    unknown = [k for k in kwargs if k not in valid]
+    if unknown:
+        more = f" (and {', '.join(repr(k) for k in unknown[1:])})" if len(unknown) > 1 else ""
+        raise TypeError(f"{cls.__name__}.__init__() got an unexpected keyword argument {unknown[0]!r}{more}; "
+                        f"the valid arguments are: {', '.join(valid)}")
+    return kwargs
 
 
 def check_options(options, allowed: tuple[str, ...]) -> dict:

@@ -66,10 +66,15 @@ def _positive_seconds(text: str) -> float:
     return value
 
 
-def _check_ids(ids):
+def _check_ids(ids, label: str = "--ids"):
+    """``ids`` if each is a ship-gym id and none is named twice (a run per row, not two)."""
     from ship_gym.task import check_env_id
 
-    return [check_env_id(env_id) for env_id in ids]
+    ids = [check_env_id(env_id) for env_id in ids]
+    twice = [env_id for i, env_id in enumerate(ids) if env_id in ids[:i]]
+    if twice:
+        raise CliError(f"{label} names {', '.join(dict.fromkeys(twice))} more than once")
+    return ids
 
 
 def _require_ray(what: str) -> None:
@@ -91,6 +96,52 @@ def _jobs(jobs: int | None) -> int:
     return usable_cpus()
 
 
+def _entrant_spec(spec: str, what: str) -> str:
+    """``spec`` unless it is empty or its LABEL= is (CliError naming ``what``, the argument)."""
+    if not spec.strip():
+        raise CliError(f"{what} {spec!r} is empty: name a baseline, a shipped agent, [LABEL=]module:attribute "
+                       "or [LABEL=]path/to/checkpoint.pt")
+    if spec.startswith("="):
+        raise CliError(f"{what} {spec} has an empty LABEL before '=': name it LABEL={spec[1:]}, or drop the '='")
+    return spec
+
+
+def _load_entrants(specs, timeout: float, sandboxed: bool, out: str) -> None:
+    """Each ``--entrant`` resolved and loaded before anything runs (a module in its sealed worker,
+    sandboxed as its runs will be and with ``out`` hidden; of a checkpoint its config and the hash
+    of its weights, without torch): one that cannot load, two of one name, one that declares no id
+    are one line, and nothing is written."""
+    from ship_gym.arena.entrants import check_unique_names, resolve_entrant
+    from ship_gym.arena.leaderboard import seal_entrants
+    from ship_gym.arena.sealed import checkpoint_stem
+
+    entrants = [resolve_entrant(_entrant_spec(spec, "--entrant"), timeout=timeout, sandboxed=sandboxed)
+                for spec in specs]
+    check_unique_names(entrants)
+    modules = []
+    for spec, entrant in zip(specs, entrants):
+        if entrant.sealed and checkpoint_stem(entrant.spec) is not None:  # its weights must be the ones it names
+            from agents.checkpoints import read_weights
+
+            read_weights(entrant.spec)
+        elif entrant.sealed:
+            modules.append((spec, entrant))
+    if any(entrant.sandboxed for _, entrant in modules):
+        from ship_gym.arena.sandbox import check_available
+
+        check_available()
+    seal_entrants([entrant for _, entrant in modules], out if os.path.isdir(out) else None)
+    for spec, entrant in modules:
+        try:
+            declared = entrant.worker.start()
+        except EntrantFailure as exc:
+            raise CliError(f"--entrant {spec} cannot load: {exc}") from None
+        finally:
+            entrant.close()
+        if declared.get("env_ids") == []:
+            raise CliError(f"--entrant {spec} declares env_ids empty: it runs on no id")
+
+
 def cmd_leaderboard(args) -> int:
     ids = _check_ids(args.ids) if args.ids else None
     check_output_dir(args.out, "--out")
@@ -100,6 +151,7 @@ def cmd_leaderboard(args) -> int:
         raise CliError("--jobs is for the local backend (Ray places the runs on its cluster's CPUs)")
     if args.backend == "ray":
         _require_ray("--backend ray")
+    _load_entrants(args.entrant, args.entrant_timeout, not args.unsandboxed, args.out)
     jobs = _jobs(args.jobs)
     if args.backend == "local" and jobs > 1:  # the workers' server starts its imports while this process plans
         from ship_gym.arena.workers import start_worker_server
@@ -227,7 +279,8 @@ def cmd_evaluate(args) -> int:
 
     from ship_gym.arena.seeding import EvaluationSeed
 
-    entrant = resolve_entrant(args.entrant, timeout=args.entrant_timeout, sandboxed=not args.unsandboxed)
+    entrant = resolve_entrant(_entrant_spec(args.entrant, "the entrant"), timeout=args.entrant_timeout,
+                              sandboxed=not args.unsandboxed)
     if entrant.sealed and entrant.sandboxed:
         from ship_gym.arena.sandbox import check_available
 
@@ -253,8 +306,9 @@ def cmd_evaluate(args) -> int:
     if args.json:
         print(json.dumps(json_value(result.to_dict() if args.per_step else result.summary()), indent=2, allow_nan=False))
     else:
-        for key, value in result.summary().items():
-            print(f"{key:18s} {value}")
+        from ship_gym.arena.leaderboard import summary_lines
+
+        print("\n".join(summary_lines(result.summary())))
     return 0
 
 
@@ -262,12 +316,9 @@ def cmd_plot(args) -> int:
     path = os.path.join(args.out, "leaderboard.json")
     if not os.path.isfile(path):
         raise CliError(f"no leaderboard at {path}: run ship-gym leaderboard --out {args.out} first")
-    try:
-        with open(path) as f:
-            body = json.load(f)
-        rows, meta = body["rows"], body.get("meta", {})
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError) as exc:
-        raise CliError(f"{path} is not a ship-gym leaderboard ({type(exc).__name__}: {exc})") from None
+    from ship_gym.arena.report import read_leaderboard
+
+    rows, meta = read_leaderboard(path)
     check_output_dir(args.out, "--out")
     from ship_gym.arena.figures import leaderboard_figures
 

@@ -102,9 +102,9 @@ def number_text(key: str, value: float, ci=None) -> str:
     integer with thousands separators, the reward to one decimal, dB to two -- a gap below 0.1 dB
     to three and one below 0.001 dB as ``+2e-04``, so that a small gap never reads as zero --
     and beside it ``± half-width`` of the interval ``ci`` to the same decimals. A magnitude of
-    1e7 or more (an entrant's absurd answers) is printed in exponent form."""
-    if abs(value) >= 1e7 and key != "steps_per_second":  # an absurd number stays one short cell
-        return f"{value:+.3e}" if key.startswith("gap") else f"{value:.3e}"
+    1e6 or more (an entrant's absurd answers) is printed in exponent form."""
+    if abs(value) >= 1e6 and key != "steps_per_second":  # an absurd number stays one short cell
+        return f"{value:+.2e}" if key.startswith("gap") else f"{value:.2e}"
     if key == "steps_per_second":
         return f"{value:,.0f}"
     decimals = 1 if key == "mean_reward" else 2

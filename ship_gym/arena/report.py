@@ -370,7 +370,8 @@ On the random and irregular seas the gap to <code>bayes</code> is the gap to the
 without privileged information can reach; on the measured (recorded) seas <code>bayes</code> assumes the
 irregular sea's prior, so there it is a strong baseline, not a bound, and the oracle is the filter given
 the measured excitation. Every &plusmn; is a 95 % interval over episodes (paired
-for the gaps); a rank marked = ties the entrant above it (their paired interval contains 0).
+for the gaps); an entrant's rank is 1 + the number of entrants better than it beyond their paired
+interval, and a rank marked = is shared with an entrant the data cannot tell apart (their paired interval contains 0).
 A row better than the oracle beyond its 99.9 % paired interval is impossible for an estimator that
 reads only observations: it is left unranked and marked so.
 Privileged runs (shaded) read the true sea: they are references, not estimators that could run at sea.
@@ -395,3 +396,45 @@ def write_index(rows: list[dict], out_dir: str, meta: dict | None = None, figure
     path = os.path.join(out_dir, "index.html")
     atomic_write(path, render_index(rows, out_dir, meta, figures))
     return path
+
+
+def read_leaderboard(path: str) -> tuple[list[dict], dict]:
+    """``(rows, meta)`` of a ``leaderboard.json`` that :func:`~ship_gym.arena.leaderboard.write_outputs`
+    wrote; ValueError naming the file and the first thing that is not its shape (an object with
+    ``rows``, a list of objects each with a ship-gym ``env_id`` and an ``entrant`` name, and an
+    optional ``meta`` object whose ``episodes`` and ``seed``, where present, are integers)."""
+    import json
+
+    from ship_gym.task import suite_ids
+
+    def refuse(problem: str):
+        raise ValueError(f"{path} is not a ship-gym leaderboard: {problem}")
+
+    try:
+        with open(path, encoding="utf-8") as f:
+            body = json.load(f)
+    except OSError as exc:
+        refuse(f"it cannot be read ({exc.strerror or exc})")
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        refuse(f"{type(exc).__name__}: {exc}")
+    except RecursionError:
+        refuse("its JSON is nested too deeply")
+    if not isinstance(body, dict) or "rows" not in body:
+        refuse("it is not a JSON object with rows")
+    rows, meta = body["rows"], body.get("meta", {})
+    if not isinstance(rows, list):
+        refuse(f"rows is {type(rows).__name__}, not a list")
+    for i, row in enumerate(rows):
+        if not isinstance(row, dict):
+            refuse(f"row {i} is {type(row).__name__}, not an object")
+        if not isinstance(row.get("env_id"), str) or row["env_id"] not in suite_ids():
+            refuse(f"row {i} has env_id {row.get('env_id')!r}, not a ship-gym id")
+        if not isinstance(row.get("entrant"), str):
+            refuse(f"row {i} has entrant {row.get('entrant')!r}, not a name")
+    if not isinstance(meta, dict):
+        refuse(f"meta is {type(meta).__name__}, not an object")
+    for key in ("episodes", "seed"):
+        value = meta.get(key)
+        if key in meta and (not isinstance(value, int) or isinstance(value, bool) or value < (key == "episodes")):
+            refuse(f"meta.{key} is {value!r}, not an integer >= {int(key == 'episodes')}")
+    return rows, meta
