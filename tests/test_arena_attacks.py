@@ -252,9 +252,14 @@ def arena(tmp_path_factory):
     server.close()
 
 
+def _pythonpath(arena):
+    """The probes' directory, then where this test imports ship-gym from."""
+    return os.pathsep.join([str(arena["mod"])] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])
+
+
 def leaderboard(arena, out, *args, timeout=600):
     """``ship-gym leaderboard`` in a process of its own (its environment carries the marker)."""
-    env = dict(os.environ, SHIP_GYM_ATTACK_MARKER=MARKER, PYTHONPATH=str(arena["mod"]))
+    env = dict(os.environ, SHIP_GYM_ATTACK_MARKER=MARKER, PYTHONPATH=_pythonpath(arena))
     return subprocess.run([sys.executable, "-m", "ship_gym.cli", "leaderboard", "--no-figures", "--no-progress",
                            "--out", str(out), *args], cwd=arena["mod"], env=env, capture_output=True, text=True,
                           timeout=timeout)
@@ -392,7 +397,7 @@ def test_sigterm_ends_the_run_and_its_workers_and_keeps_the_finished_rows(arena)
             return Slow(task)
     '''))
     out = arena["root"] / "terminated"
-    env = dict(os.environ, PYTHONPATH=str(arena["mod"]))
+    env = dict(os.environ, PYTHONPATH=_pythonpath(arena))
     proc = subprocess.Popen([sys.executable, "-m", "ship_gym.cli", "leaderboard", "--no-figures", "--no-progress",
                              "--ids", "ShipEstimate-v0", "ShipPredict-v0", "--episodes", "2", "--entrant",
                              "slow=slow:make", "--entrant", "outlive=probes:outlive", "--out", str(out)],
