@@ -141,15 +141,9 @@ def test_each_id_is_divided_by_the_anchor_timed_beside_it(monkeypatch):
     assert all("timed beside it" in f.anchor for f in figures)
 
 
-@pytest.mark.parametrize("ahead", [False, True])
 @pytest.mark.parametrize("env_id", bench.ENV_BREAKDOWN_IDS)
-def test_vector_step_breakdown_adds_up_to_the_whole_step(env_id, ahead, monkeypatch):
-    """With the chunks drawn ahead or not, the parts add up to the whole step and the normals
-    handed over by the helper count as drawn; a last line gives the process's CPU time."""
-    from ship_gym.envs import draw_ahead
-
-    monkeypatch.setattr(draw_ahead, "AHEAD_MIN_ENVS", N_ENVS if ahead else 10 ** 9)
-    monkeypatch.setattr(draw_ahead, "usable_cpus", lambda: 2)
+def test_vector_step_breakdown_adds_up_to_the_whole_step(env_id):
+    """The parts add up to the whole step; a last line gives the process's CPU time."""
     figures = bench.vector_env_breakdown(env_id, N_ENVS, repeats=1)
     parts, cpu = figures[:-1], figures[-1]
     assert len(parts) == len(bench.VECTOR_STEP_PARTS)
@@ -160,7 +154,7 @@ def test_vector_step_breakdown_adds_up_to_the_whole_step(env_id, ahead, monkeypa
     assert sum(f.value for f in parts) == pytest.approx(whole, rel=1e-9)
     normals = float(re.search(r"\(([\d.]+) normals per env-step", parts[0].measured).group(1))
     assert 3 <= normals < 6  # 2 process-noise and 1 measurement normals per column, some columns drawn twice
-    assert "CPU time of the process" in cpu.measured and ("helper" in cpu.measured) == ahead and cpu.value > 0
+    assert "CPU time of the process" in cpu.measured and cpu.value > 0
 
 
 def test_parts_are_exclusive_times(monkeypatch):

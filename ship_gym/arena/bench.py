@@ -10,9 +10,7 @@ and noisy, so the figures are printed, never asserted in tests.
   native vector env at 4096 (targets by sea: >= 1.5x paper, >= 1.0x random, >= 0.5x irregular);
   on the paper and the random sea the vector step part by part (ns per env-step against the whole
   step: the random numbers, the propagation, the episode start, the rest), and the CPU time of the
-  process per env-step: at 4096 the simulator draws its chunks' random numbers ahead on a second
-  core (:mod:`ship_gym.envs.draw_ahead`), so the wall time is the env's thread's and the CPU time
-  both threads';
+  process per env-step;
 * random numbers: ns per normal of each way to draw the envs' normals against their own draws
   (float64 ziggurat on ``np_random``) timed beside it: the ones that keep the stream and the faster
   generators that would change it;
@@ -44,7 +42,6 @@ import numpy as np
 
 import ship_gym
 from ship_gym.arena.leaderboard import FULL_EPISODES, QUICK_EPISODES
-from ship_gym.envs.draw_ahead import draws_ahead
 
 VECTOR_ENVS = 4096
 
@@ -230,8 +227,7 @@ def env_figures(best: dict, num_envs: int = VECTOR_ENVS) -> list[Figure]:
     for env_id, (s, v, one, vec) in best.items():
         figures.append(Figure("environments", f"{env_id}, one env via gym.make", "steps/s", s,
                               f"{ANCHOR_ID}, one env via gym.make, timed beside it", one, (">=", 1.0)))
-        ahead = " (its random numbers drawn ahead on a second core)" if draws_ahead(num_envs) else ""
-        figures.append(Figure("environments", f"{env_id}, native vector env @{num_envs}{ahead}", "env-steps/s", v,
+        figures.append(Figure("environments", f"{env_id}, native vector env @{num_envs}", "env-steps/s", v,
                               f"{ANCHOR_ID}, native vector env @{num_envs}, timed beside it", vec,
                               vector_target(env_id) if num_envs == VECTOR_ENVS else None))
     return figures
@@ -293,7 +289,7 @@ class _TimedGenerator:
 
 
 VECTOR_STEP_PARTS = (
-    ("draws", "random numbers: np_random's normals and uniforms, and the wait for the chunks drawn ahead"),
+    ("draws", "random numbers: np_random's normals and uniforms"),
     ("propagation", "propagation: the waves' phasors and the ship, a block of columns at a time"),
     ("episode start", "episode start: the new seas, x(0) and phasors, less their draws and propagation"),
     ("step", "the rest: actions check, reward, observation and info, chunk buffers"),
@@ -312,13 +308,8 @@ def vector_env_breakdown(env_id: str, num_envs: int = VECTOR_ENVS, repeats: int 
     autoreset on: each episode of T steps starts ``T mod CHUNK`` columns further into the
     simulator's chunk than the one before, and the columns it draws depend on where it starts, so
     the cycle (``CHUNK / gcd(T, CHUNK)`` episodes: 8 of 200 steps) pays the draws on average. The
-    best of ``repeats`` cycles is kept.
-
-    Where the simulator draws its chunks ahead on a second core (:mod:`ship_gym.envs.draw_ahead`),
-    the random numbers' part is what the env's own thread spends on them: the draws it still makes
-    (the resets'), and the wait for a chunk not yet drawn; the normals handed over count as drawn.
-    A last line gives the CPU time of the whole process per env-step, both threads, against the
-    same whole step: the ratio is the cores kept busy."""
+    best of ``repeats`` cycles is kept. A last line gives the CPU time of the process per env-step
+    against the same whole step: the ratio is the cores kept busy."""
     from ship_gym.envs.simulator import CHUNK
 
     venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
@@ -332,16 +323,6 @@ def vector_env_breakdown(env_id: str, num_envs: int = VECTOR_ENVS, repeats: int 
     rng = _TimedGenerator(env.np_random, parts)
     env.np_random = rng
     sim = env._sim
-    ahead = sim._drawing_ahead()
-    if ahead is not None:
-        take = ahead.take
-
-        def counted_take(rng_, into):
-            drawn = take(rng_, into)
-            if drawn is not None:
-                rng.normals += drawn.size
-            return drawn
-        ahead.take = parts.timed("draws", counted_take)
     sim._run = parts.timed("propagation", sim._run)
     sim._process_noise = parts.timed("propagation", sim._process_noise)
     sim.reset = parts.timed("episode start", sim.reset)
@@ -370,8 +351,7 @@ def vector_env_breakdown(env_id: str, num_envs: int = VECTOR_ENVS, repeats: int 
         figures.append(Figure("environments", f"native vector env step, {env_id}, {num_envs} envs, {label}",
                               "ns/env-step", seconds.get(key, 0.0) * scale,
                               "the whole vector step, same episodes (ratio: the part's share)", whole * scale))
-    helper = " (the env's thread and the helper drawing ahead)" if ahead is not None else ""
-    figures.append(Figure("environments", f"native vector env step, {env_id}, {num_envs} envs, CPU time of the process{helper}",
+    figures.append(Figure("environments", f"native vector env step, {env_id}, {num_envs} envs, CPU time of the process",
                           "ns/env-step", cpu * scale, "the whole vector step, same episodes (ratio: cores busy)", whole * scale))
     return figures
 

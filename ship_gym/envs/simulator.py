@@ -12,12 +12,10 @@ from __future__ import annotations
 import contextlib
 import itertools
 import math
-import os
 import sys
 
 import numpy as np
 
-from ship_gym.envs.draw_ahead import DrawAhead, draws_ahead
 from ship_gym.model import (
     SHIP_STATES, LinearGaussianModel, ShipModel, discretize_blocks, discretize_sea_vectors, discretize_seas_blocks,
     psd_sqrt, sea_independent_part, sea_vectors, seas_initial_mean, ship_transition,
@@ -88,10 +86,7 @@ class ShipSimulator:
     uniform double alone 0.3x. On an earlier, faster machine the draws took 10.2 ns (SFC64 8.1,
     float32 Box-Muller 3.6). Only the float64 ziggurat on ``np_random`` keeps the streams, hence
     every published number: the others change every trajectory (and the float32 ones their
-    resolution), and the fastest would take at most half of the draws' time off. From
-    :data:`~ship_gym.envs.draw_ahead.AHEAD_MIN_ENVS` sub-environments on, with two cores, the
-    refills' numbers are drawn ahead on a helper thread (:mod:`ship_gym.envs.draw_ahead`): the
-    same numbers of the same generator, drawn while the env steps through the chunk before.
+    resolution), and the fastest would take at most half of the draws' time off.
     """
 
     def __init__(self, base_model: ShipModel, sea_kind: str, n: int, *, n_components: int | None = None):
@@ -150,8 +145,6 @@ class ShipSimulator:
         self._u_front = np.zeros(n, dtype=complex)  # the waves' forcing there, u_0 + j u_1
         k = self._noise_sqrt.shape[1]
         self._normals = np.empty((k + k * (CHUNK - 1) + CHUNK) * n)  # the chunk's random numbers
-        self._draws_ahead = draws_ahead(n)  # the next chunks' normals drawn on a second core
-        self._ahead = None
         self._wb = np.zeros((len(rows), n))  # the process noise into column 0 ...
         self._we = np.zeros((len(rows), CHUNK - 1, n))  # ... and into columns 1..CHUNK-1
         self._work = {}  # kept work arrays, never handed out
@@ -162,7 +155,6 @@ class ShipSimulator:
     def __getstate__(self):
         state = self.__dict__.copy()
         state["_work"], state["_spare"], state["state"] = {}, [], None  # rebuilt on demand
-        state["_ahead"] = None  # a draw in flight is dropped (drawn again at the refill: the same numbers)
         return state
 
     def __setstate__(self, state):
@@ -190,7 +182,7 @@ class ShipSimulator:
         arrays += [a for pair in self._spare for a in pair]
         owners = {id(a if a.base is None else a.base): (a if a.base is None else a.base)
                   for a in arrays if isinstance(a, np.ndarray)}
-        return sum(a.nbytes for a in owners.values()) + (0 if self._ahead is None else self._ahead.nbytes)
+        return sum(a.nbytes for a in owners.values())
 
     # -- seas -----------------------------------------------------------------------------------
     def _draw_seas(self, rng: np.random.Generator, idx):
@@ -404,8 +396,6 @@ class ShipSimulator:
         """New episodes for the sub-environments ``idx`` (indices or ``slice(None)``) at the current column."""
         if not isinstance(idx, slice) and len(idx) == self.n and np.array_equal(idx, np.arange(self.n)):
             idx = slice(None)  # everyone (a synchronous autoreset): no gathers, the same numbers
-        if self._drawing_ahead() is not None:
-            self._ahead.drop()  # the reset draws from rng: the chunks drawn ahead are not its next
         m0, gamma = self._draw_seas(rng, idx)
         full = isinstance(idx, slice)
         m = self.n if full else len(idx)
@@ -447,20 +437,6 @@ class ShipSimulator:
                     self._phi[:, idx] = phi
         if full:
             self._done = end
-        self._draw_next_ahead(rng)
-
-    def _drawing_ahead(self) -> DrawAhead | None:
-        """The helper drawing the next chunks' normals, if this process has one."""
-        if self._ahead is not None and self._ahead.pid != os.getpid():
-            self._ahead = None  # a forked child's copy: its thread is the parent's
-        return self._ahead
-
-    def _draw_next_ahead(self, rng: np.random.Generator) -> None:
-        """Draw the next refills' normals on a second core from here (where the simulator does)."""
-        if self._draws_ahead:
-            if self._drawing_ahead() is None:
-                self._ahead = DrawAhead(self._normals.size)
-            self._ahead.start(rng)
 
     def restart(self, rng: np.random.Generator, idx: np.ndarray) -> None:
         """:meth:`reset` at a column already handed out: copy on write first, so that no
@@ -484,13 +460,7 @@ class ShipSimulator:
         when the current one is used up."""
         self.col += 1
         if self.col == CHUNK:
-            ahead = self._drawing_ahead()
-            drawn = None if ahead is None else ahead.take(rng, self._normals)
-            if drawn is None:
-                rng.standard_normal(out=self._normals)  # the chunk's: into column 0, the others, the measurements
-                self._draw_next_ahead(rng)
-            else:  # the same numbers, drawn ahead on a second core (which goes on with the next)
-                self._normals = drawn
+            rng.standard_normal(out=self._normals)  # the chunk's: into column 0, the others, the measurements
             with self._blas():
                 b, e, _ = self._chunk_noise()
                 self._process_noise(b, e)
