@@ -53,7 +53,7 @@ import gymnasium as gym
 import numpy as np
 
 from baselines.kalman import GainSequence, covariance_support, innovation_loglik, log_sum_exp, shares_covariance, validate_model
-from ship_gym.envs.simulator import _rotations, _tile_width, _wave_forcing, _wave_phasors
+from ship_gym.envs.simulator import _rotations, _wave_forcing, _wave_phasors
 from ship_gym.model import (
     SHIP_STATES, LinearGaussianModel, ShipModel, discretize_seas_blocks, seas_initial_mean, ship_transition,
 )
@@ -64,10 +64,9 @@ SeaSource = Callable[[np.ndarray, int], np.ndarray]
 ``info["sea"]``) of the current episodes of the given sub-environments."""
 
 WAVE_BLOCK = 40
-"""Steps of wave forcing a clairvoyant filter computes at a time: per block the phasors run through
-the cache tile by tile, as in the simulator, instead of streaming from memory once per step. A
-block costs about three steps' worth of copies beside its steps; 40 divides the suite's 200-step
-episodes, so no block runs past an episode's end."""
+"""Steps of wave forcing a clairvoyant filter computes at a time (one call of the simulator's wave
+recursion per block, not per step); 40 divides the suite's 200-step episodes, so no block runs
+past an episode's end."""
 
 
 class HarmonicWaves(NamedTuple):
@@ -286,7 +285,6 @@ class KalmanEstimator:
                        if h else np.zeros((0, SHIP_STATES)))
         self._ship_gain_table = np.zeros((SHIP_STATES, 0))
         self._ship_fused_cache: dict = {}
-        self._tile_buffer = np.zeros(0, dtype=complex)
 
     # -- privileged ---------------------------------------------------------------------------
     @property
@@ -553,17 +551,11 @@ class KalmanEstimator:
 
     def _run_waves(self, phasors: np.ndarray, rotation: np.ndarray, cols: int, copy: bool = True):
         """``(phasors cols steps on, sums (cols, m))``: the sums of the phasors at ``cols`` steps,
-        turning them by ``rotation`` once per step (the simulator's ``_wave_forcing``, tile by tile
-        through the cache); ``copy=False`` turns ``phasors`` itself."""
+        turning them by ``rotation`` once per step (the simulator's ``_wave_forcing``);
+        ``copy=False`` turns ``phasors`` itself."""
         if copy:
             phasors = np.array(phasors, order="C")  # the state's stay as they were
-        n_rows, m = phasors.shape
-        size = 2 * n_rows * min(m, _tile_width(n_rows))
-        if self._tile_buffer.size < size:
-            self._tile_buffer = np.empty(size, dtype=complex)
-        sums = np.empty((cols, m), dtype=complex)
-        _wave_forcing(phasors, rotation, cols, sums, self._tile_buffer)
-        return phasors, sums
+        return phasors, _wave_forcing(phasors, rotation, cols)
 
     def _episode_waves(self, seas: np.ndarray):
         """``(rotation (2N, m), p0 (N, m), phasors (2N, m), ahead_phasors (N, m) or None)`` of new

@@ -561,21 +561,13 @@ def test_simulator_equals_the_dense_product(sea_kind, base, n):
 
 
 @pytest.mark.parametrize("sea_kind", ["paper", "random", "irregular"])
-@pytest.mark.parametrize("n", [9, 40])
-def test_simulator_arithmetic_does_not_depend_on_tiles_blocks_or_groups(sea_kind, n, monkeypatch):
-    """Every sum runs in a fixed order: one column at a time (no blocks), tiles of two phasor
-    columns, and on the paper sea one phasor column per sub-environment instead of per group,
-    all give the same bits (for a given number of sub-environments: up to SMALL they take the
-    whole-block products)."""
-    steps = 3 * CHUNK + 5
+def test_simulator_arithmetic_does_not_depend_on_the_blocks(sea_kind, monkeypatch):
+    """Every sum runs in a fixed order: propagating one column at a time instead of a block
+    gives the same bits (above SMALL sub-environments; up to it a block is the whole chunk)."""
+    n, steps = 40, 3 * CHUNK + 5
     ref = [x for x in _drive([ShipSimulator(ShipModel(), sea_kind, n)], steps, seed=8, n=n)]
     monkeypatch.setattr(sim_base, "BLOCK", 1)
-    monkeypatch.setattr(sim_base, "WAVE_TILE", 2 * 2 * 12)
-    ungrouped = ShipSimulator(ShipModel(), sea_kind, n)
-    if sea_kind == "paper":
-        ungrouped._grouped, ungrouped._group = False, None
-        ungrouped._R = np.ascontiguousarray(np.broadcast_to(ungrouped._rotation, (ungrouped._rotation.shape[0], n)))
-    for (a,), (b,) in zip(ref, _drive([ungrouped], steps, seed=8, n=n)):
+    for (a,), (b,) in zip(ref, _drive([ShipSimulator(ShipModel(), sea_kind, n)], steps, seed=8, n=n)):
         np.testing.assert_array_equal(a[0], b[0])
         np.testing.assert_array_equal(a[1], b[1])
 
@@ -594,29 +586,19 @@ def test_vector_env_pickle_mid_chunk_continues_identically(env_id):
         assert data_equivalence(venv.step(a), clone.step(a), exact=True)
 
 
-def test_observations_held_by_the_caller_never_change_while_chunk_buffers_are_reused():
-    """A retired chunk's memory is reused only when nothing outside the simulator holds it."""
-    import weakref
-
+def test_observations_held_by_the_caller_never_change():
+    """Observations and states once returned stay as they were through chunk refills."""
     venv = gym.make_vec("ShipEstimateRandomSea-v0", num_envs=3)
     a = np.zeros((3, 2), np.float32)
-    for hold_every in (None, 1, 97):
-        obs, info = venv.reset(seed=0)
-        held, chunks = [(obs, info["state"], obs.copy(), info["state"].copy())], []
-        for t in range(8 * CHUNK):
-            obs, _, _, _, info = venv.step(a)
-            if hold_every and t % hold_every == 0:
-                held.append((obs, info["state"], obs.copy(), info["state"].copy()))
-            buf = venv.unwrapped._sim._planar
-            if not any(c() is buf for c in chunks):
-                chunks.append(weakref.ref(buf))
-        for o, s, oc, sc in held:
-            np.testing.assert_array_equal(o, oc)
-            np.testing.assert_array_equal(s, sc)
-        if hold_every is None:
-            assert len(chunks) <= 3  # the chunk, a retired one still held by the last observation, one spare
-        elif hold_every == 1:
-            assert len(chunks) >= 8  # every chunk's observations are held: never reused
+    obs, info = venv.reset(seed=0)
+    held = [(obs, info["state"], obs.copy(), info["state"].copy())]
+    for t in range(4 * CHUNK):
+        obs, _, _, _, info = venv.step(a)
+        if t % 5 == 0:
+            held.append((obs, info["state"], obs.copy(), info["state"].copy()))
+    for o, s, oc, sc in held:
+        np.testing.assert_array_equal(o, oc)
+        np.testing.assert_array_equal(s, sc)
 
 
 def test_vector_env_lgm_is_the_dense_model_of_its_seas():

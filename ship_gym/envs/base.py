@@ -26,7 +26,7 @@ from gymnasium.vector.utils import batch_space
 
 from ship_gym.checks import check_actions, check_count, check_options, check_real, check_reals, check_reset_mask
 from ship_gym.envs.recorded import RecordedSeaSimulator
-from ship_gym.envs.simulator import CHUNK, SEA_KINDS, ShipSimulator, sea_components
+from ship_gym.envs.simulator import SEA_KINDS, ShipSimulator, sea_components
 from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel
 from ship_gym.registration import EPISODE_STEPS
 from ship_gym.task import DeclaresTask, TaskSpec, _registered_episode_steps
@@ -162,10 +162,6 @@ class ShipEnv(ShipTaskMixin, gym.Env):
     def sea(self) -> np.ndarray:
         return self._sim.sea[0].copy()
 
-    def _sync(self):
-        sim = self._sim
-        self._q = sim.state[:, 0, 0].tolist()
-
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         check_options(options, ())
         super().reset(seed=seed)
@@ -182,7 +178,6 @@ class ShipEnv(ShipTaskMixin, gym.Env):
             self._sim.advance(self.np_random)
             self._sim.reset(self.np_random, np.array([0]))
         self._started = True
-        self._sync()
         self._k = 0
         self._history = {"q": [], "z": [], "action": []} if self.render_mode else None
         return self._observation()
@@ -190,7 +185,7 @@ class ShipEnv(ShipTaskMixin, gym.Env):
     def _observation(self):
         sim, col = self._sim, self._sim.col
         if self._history is not None:
-            self._history["q"].append(self._q[col])
+            self._history["q"].append(float(sim.state[col, 0, 0]))
             self._history["z"].append(float(sim.z[col, 0, 0]))
         return sim.z[col, 0], {"state": sim.state[col, 0], "sea": sim.sea[0].copy()}
 
@@ -198,7 +193,7 @@ class ShipEnv(ShipTaskMixin, gym.Env):
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
         values = check_actions(action, self._act_shape, as_list=True)
-        q = self._q[self._sim.col]
+        q = float(self._sim.state[self._sim.col, 0, 0])
         h = self.horizon_steps
         if h == 0:
             err = values[0] - q
@@ -211,12 +206,7 @@ class ShipEnv(ShipTaskMixin, gym.Env):
         if self._history is not None:
             self._history["action"].append(values)
         self._k += 1
-        col = self._sim.col + 1
-        if col == CHUNK or col >= self._sim._done:  # a new chunk, or a new block of it
-            self._sim.advance(self.np_random)
-            self._sync()
-        else:
-            self._sim.col = col
+        self._sim.advance(self.np_random)
         obs, info = self._observation()
         if self.render_mode == "human":
             self.render()

@@ -99,7 +99,7 @@ class RecordedSeaSimulator(ShipSimulator):
         rows = np.arange(self.n)[idx]
         return np.stack([rows, np.zeros_like(rows)])
 
-    def _waves(self, phi: np.ndarray, R, cols: int, group=None, small: bool = False) -> np.ndarray:
+    def _waves(self, phi: np.ndarray, R, cols: int, small: bool = False) -> np.ndarray:
         rows, steps = phi
         u = self._table[rows[None, :], steps[None, :] + np.arange(cols)[:, None]]
         phi[1] += cols

@@ -9,10 +9,7 @@ The measured seas subclass it in :mod:`ship_gym.envs.recorded`.
 
 from __future__ import annotations
 
-import contextlib
-import itertools
 import math
-import sys
 
 import numpy as np
 
@@ -20,7 +17,6 @@ from ship_gym.model import (
     SHIP_STATES, LinearGaussianModel, ShipModel, discretize_blocks, discretize_sea_vectors, discretize_seas_blocks,
     psd_sqrt, sea_independent_part, sea_vectors, seas_initial_mean, ship_transition,
 )
-from ship_gym.threads import one_blas_thread
 from ship_gym.waves import IRREGULAR_SEA_COMPONENTS, RANDOM_SEA_COMPONENTS, RANDOM_SEA_RANGES, sample_irregular_sea, sample_random_sea
 
 CHUNK = 64
@@ -48,9 +44,7 @@ class ShipSimulator:
       ride on 2N phasors, ``a_i = (gamma_0i + j gamma_1i) p_i / 2`` turning by
       ``rho_i = exp(j w_ei dt)`` and ``b_i = conj((gamma_0i - j gamma_1i) p_i) / 2`` by
       ``conj(rho_i)``, so that ``u_0 + j u_1 = sum_i (a_i + b_i)``: per step one complex
-      multiplication per phasor and one sum, in tiles of sub-environments that stay in a core's
-      cache. On the paper sea every episode has the same waves, so they are computed once per
-      group of sub-environments that started together (one group unless ``reset_mask`` split them).
+      multiplication per phasor and one sum (:func:`_wave_forcing`).
     * Ship: the 2x2 ``F_ss``, the same for every sea: ``x_s <- F_ss x_s + (S e + u)``, with the
       process noise ``S e`` (``S S^T = Q``) on the ship states alone: Q is nonzero in the ship
       block only.
@@ -61,32 +55,20 @@ class ShipSimulator:
     rest of its chunk but not their propagation.
 
     Equal to the dense product with the model's F to 1e-12 (tests: 1e-13 in practice). The noise
-    is the BLAS product ``S e`` of every version of this simulator; the waves are elementwise
-    multiplications and row-by-row ``np.add.reduce`` sums, so that for a given ``n`` a
-    sub-environment's arithmetic does not depend on the tiles, the blocks or the groups (up to
-    :data:`SMALL` sub-environments a block is instead a few whole-block products), and a seed
-    replays bit for bit (``make_vec(id, 1) == make(id)``, a pickled env continues the same).
+    is the BLAS product ``S e``; the waves are elementwise multiplications and row-by-row
+    ``np.add.reduce`` sums, so that for a given ``n`` a sub-environment's arithmetic does not depend
+    on where a block starts (up to :data:`SMALL` sub-environments a block is instead a few
+    whole-block products), and a seed replays bit for bit (``make_vec(id, 1) == make(id)``, a
+    pickled env continues the same).
 
     Memory: the chunk's arrays are time-major and planar, ``(columns, 2, n)`` (``state`` is the
-    ``(columns, n, 2)`` view of the chunk's buffer); the work arrays are kept from one refill to the
-    next, and a retired chunk's buffers are reused once nothing outside the simulator refers to
-    them (fresh memory costs a page fault per 4 KiB, about 1.4 us on this machine: 5.7 ns per
-    env-step for each fresh 4 MiB array of a chunk of 4096 sub-environments). An observation once
-    returned is never changed: only a buffer that nobody else holds is reused.
+    ``(columns, n, 2)`` view of the chunk's buffer). Every chunk gets new arrays, so that an
+    observation or state once returned is never changed.
 
-    Random numbers: ``Generator.standard_normal`` in float64 on ``np_random`` (PCG64, ziggurat),
-    a refill's in one call into the kept buffer, a reset's in two (the process noise's, the
-    measurement noise's: the same stream). ``benchmarks/random_numbers.py`` (a section of
-    ``ship-gym bench``) times every other way against it, beside it, over 786 432 normals (one
-    4096-env refill). On a 2-core machine whose own draws took 17-24 ns per normal, as ratios to
-    them (four runs): the same stream into new arrays or in calls of 4 096 or 262 144, 0.9-1.2x;
-    float32 0.85-1.02x; child generators seeded from ``np_random``: SFC64 0.75-0.87x (in float32
-    0.90-1.18x), PCG64DXSM 0.98-1.10x, MT19937 0.94-1.30x, Philox 0.95-1.7x; Box-Muller on uniform
-    doubles 2.3-3.2x, in float32 0.53-0.72x (float32 logarithm and sines: 24-bit normals); a
-    uniform double alone 0.3x. On an earlier, faster machine the draws took 10.2 ns (SFC64 8.1,
-    float32 Box-Muller 3.6). Only the float64 ziggurat on ``np_random`` keeps the streams, hence
-    every published number: the others change every trajectory (and the float32 ones their
-    resolution), and the fastest would take at most half of the draws' time off.
+    Random numbers: ``Generator.standard_normal`` in float64 on ``np_random`` (PCG64, ziggurat), a
+    refill's in one call, a reset's in two (the process noise's, the measurement noise's: the same
+    stream). Another generator or another way of drawing normals (``benchmarks/random_numbers.py``
+    compares them) would change every trajectory, hence every published number.
     """
 
     def __init__(self, base_model: ShipModel, sea_kind: str, n: int, *, n_components: int | None = None):
@@ -106,7 +88,7 @@ class ShipSimulator:
             blocks = discretize_blocks(base_model)
             self._gamma = blocks.coupling_phasors()  # (2, N): one sea for every sub-environment
             self._ship_F = blocks.ship
-            self._rotation = _rotations(blocks.rotation[:, None])  # (2N, 1)
+            self._R = np.ascontiguousarray(np.broadcast_to(_rotations(blocks.rotation[:, None]), (2 * n_comp, n)))
             self.sea = np.tile(base_model.sea_vector(), (n, 1))
             self.sea.setflags(write=False)
         else:
@@ -115,19 +97,9 @@ class ShipSimulator:
             self._shared = sea_independent_part(base_model, n_comp)
             self._gamma = None
             self._ship_F = ship_transition(base_model.a, base_model.b, base_model.c, base_model.dt)
-            self._rotation = None
-            self.sea = np.zeros((n, 2 + 4 * n_comp))
-        # The same waves in every episode (a known sea, the paper's): one column of phasors per
-        # group of sub-environments that started together; otherwise one per sub-environment.
-        self._grouped = sea_kind == "paper" and base_model.wave_prior_var == 0
-        width = 1 if self._grouped else n
-        self._phi = np.zeros((2 * n_comp, width), dtype=complex)  # the phasors at column _done
-        if self._rotation is None:  # set at every reset
             self._R = np.ones((2 * n_comp, n), dtype=complex)
-        else:
-            self._R = np.ascontiguousarray(np.broadcast_to(self._rotation, (2 * n_comp, width)))
-        self._group = np.zeros(n, dtype=np.int64) if self._grouped else None  # the column of each sub-environment
-        self._born = np.zeros(1, dtype=np.int64)  # the step at which each group started
+            self.sea = np.zeros((n, 2 + 4 * n_comp))
+        self._phi = np.zeros((2 * n_comp, n), dtype=complex)  # the phasors at column _done
         self._lgm = None
         self.dim_x = self._shared.dim_x
         noise_sqrt = _column_space(psd_sqrt(self._shared.Q))
@@ -140,21 +112,18 @@ class ShipSimulator:
         self._meas_std = math.sqrt(base_model.measurement_noise)
         self.col = 0
         self._done = 0  # columns of the chunk propagated for every sub-environment
-        self._steps = 0  # columns of the chunks before this one (the groups' birth times)
         self._x_front = np.zeros((SHIP_STATES, n))  # the ship state at column _done - 1
         self._u_front = np.zeros(n, dtype=complex)  # the waves' forcing there, u_0 + j u_1
         k = self._noise_sqrt.shape[1]
         self._normals = np.empty((k + k * (CHUNK - 1) + CHUNK) * n)  # the chunk's random numbers
         self._wb = np.zeros((len(rows), n))  # the process noise into column 0 ...
         self._we = np.zeros((len(rows), CHUNK - 1, n))  # ... and into columns 1..CHUNK-1
-        self._work = {}  # kept work arrays, never handed out
-        self._spare = []  # retired chunk buffers, reused once nobody else holds them
         self.z = self._planar = self.state = None
         self._powers = None
 
     def __getstate__(self):
         state = self.__dict__.copy()
-        state["_work"], state["_spare"], state["state"] = {}, [], None  # rebuilt on demand
+        state["state"] = None  # a view of _planar: rebuilt
         return state
 
     def __setstate__(self, state):
@@ -175,14 +144,11 @@ class ShipSimulator:
         return self._lgm[1]
 
     def nbytes(self) -> int:
-        """Bytes held by the simulator's arrays: the chunk and its spares, the random numbers, the
-        work arrays, the phasors and rotations, the seas (not the dense :attr:`lgm`, built on demand)."""
+        """Bytes held by the simulator's arrays: the chunk, the random numbers, the process noise,
+        the phasors and rotations, the seas (not the dense :attr:`lgm`, built on demand)."""
         arrays = [self.z, self._planar, self._normals, self._wb, self._we, self._x_front, self._u_front, self._phi, self._R,
-                  self.sea, self._group, self._born, *self._work.values()]
-        arrays += [a for pair in self._spare for a in pair]
-        owners = {id(a if a.base is None else a.base): (a if a.base is None else a.base)
-                  for a in arrays if isinstance(a, np.ndarray)}
-        return sum(a.nbytes for a in owners.values())
+                  self.sea]
+        return sum(a.nbytes for a in arrays if isinstance(a, np.ndarray))
 
     # -- seas -----------------------------------------------------------------------------------
     def _draw_seas(self, rng: np.random.Generator, idx):
@@ -219,14 +185,6 @@ class ShipSimulator:
         return ShipModel.from_sea_vector(self.sea[i], **self.base_model.ship_parameters())
 
     # -- simulation -----------------------------------------------------------------------------
-    def _buffer(self, name: str, shape: tuple, dtype=np.float64) -> np.ndarray:
-        """A kept work array of ``shape`` (a view of one buffer per name, grown when too small)."""
-        size = math.prod(shape)
-        buf = self._work.get(name)
-        if buf is None or buf.size < size or buf.dtype != dtype:
-            buf = self._work[name] = np.empty(size, dtype=dtype)
-        return buf[:size].reshape(shape)
-
     def _chunk_noise(self):
         """Views of the chunk's standard normals in the order they are drawn: ``b (k, n)`` of the
         process noise into column 0, ``e (k, (CHUNK - 1) n)`` into columns 1.., ``v (CHUNK, n)`` of
@@ -238,19 +196,22 @@ class ShipSimulator:
 
     def _process_noise(self, b=None, e=None) -> None:
         """The chunk's process noise ``S b`` into column 0 and ``S e`` into the others, one BLAS
-        product each (the products of every version of this simulator), into ``_wb``, ``_we``."""
+        product each, into ``_wb``, ``_we``."""
         rows, n = len(self._noise_rows), self.n
         if b is not None:
             np.matmul(self._noise_sqrt, b, out=self._wb)
         if e is not None:
             np.matmul(self._noise_sqrt, e, out=self._we.reshape(rows, (CHUNK - 1) * n))
 
-    def _run(self, idx, c0: int, c1: int, x, u_prev, phi, R, group=None) -> None:
+    def _block(self) -> int:
+        """Columns propagated at a time."""
+        return CHUNK if self.n <= SMALL else BLOCK
+
+    def _run(self, idx, c0: int, c1: int, x, u_prev, phi, R) -> None:
         """Columns ``c0..c1-1`` of the sub-environments ``idx`` (a slice: all of them) from the ship
         state ``x (2, m)``: the state at column ``c0`` itself when ``u_prev`` is None, else at
-        ``c0 - 1`` with ``u_prev (m,)`` its forcing. ``phi (2N, .)``: the phasors at ``c0``
-        (advanced in place to ``c1``), ``R`` their turns, ``group`` the phasor column of each
-        sub-environment (None: one each, or one for all)."""
+        ``c0 - 1`` with ``u_prev (m,)`` its forcing. ``phi (2N, m)``: the phasors at ``c0``
+        (advanced in place to ``c1``), ``R`` their turns."""
         full = isinstance(idx, slice)
         m = x.shape[1]
         L = c1 - c0
@@ -259,18 +220,18 @@ class ShipSimulator:
         if not full:
             v, we = v[:, idx], we[:, :, idx]
         small = self.n <= SMALL  # a few sub-environments: a block in a few whole-block products
-        u = self._waves(phi, R, L, group, small)  # the forcing at columns c0..c1-1
-        X = self._planar[c0:c1] if full and self._planar is not None else self._buffer("ship", (L, SHIP_STATES, m))
+        u = self._waves(phi, R, L, small)  # the forcing at columns c0..c1-1
+        X = self._planar[c0:c1] if full else np.empty((L, SHIP_STATES, m))
         F = self._ship_F
         if u_prev is None:
             X[0] = x
         else:  # the transition into c0 (into column 0: the noise drawn first with the chunk)
             into = self._wb if c0 == 0 else self._we[:, c0 - 1]
-            g = self._force(self._buffer("force0", (SHIP_STATES, m)), into if full else into[:, idx], u_prev)
+            g = self._force(into if full else into[:, idx], u_prev)
             np.matmul(F, x, out=X[0])
             X[0] += g
         if L > 1:
-            G = self._force(self._buffer("force", (SHIP_STATES, L - 1, m)), we, u[: L - 1])
+            G = self._force(we, u[: L - 1])
             if small:  # x(k) = F^k x(0) + sum_j F^(k-1-j) g(j): two products for the block
                 powers, toeplitz = self._ship_powers()
                 n2 = SHIP_STATES * (L - 1)
@@ -282,12 +243,10 @@ class ShipSimulator:
                 for k in range(1, L):
                     np.matmul(F, X[k - 1], out=X[k])
                     X[k] += G[:, k - 1]
-        z = np.multiply(v, self._meas_std, out=self._buffer("z", (L, m)))
+        z = v * self._meas_std
         z += X[:, 0]
         if full:
             self.z[c0:c1, :, 0] = z
-            if self._planar is None:
-                self.state[c0:c1] = X.transpose(0, 2, 1)
             self._x_front[:] = X[-1]
             self._u_front[:] = u[-1]
         else:
@@ -296,9 +255,10 @@ class ShipSimulator:
             self._x_front[:, idx] = X[-1]
             self._u_front[idx] = u[-1]
 
-    def _force(self, out: np.ndarray, w: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``out (2, ..., m)``: the process noise ``w (noisy rows, ..., m)`` plus the waves' forcing
-        ``u (..., m)`` complex (``u_0 + j u_1``; broadcast when one group's)."""
+    def _force(self, w: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``(2, ..., m)``: the process noise ``w (noisy rows, ..., m)`` plus the waves' forcing
+        ``u (..., m)`` complex (``u_0 + j u_1``)."""
+        out = np.empty((SHIP_STATES, *u.shape))
         parts = (u.real, u.imag)
         for r in range(SHIP_STATES):
             if r in self._noise_rows:
@@ -323,47 +283,24 @@ class ShipSimulator:
             self._powers = (np.ascontiguousarray(np.concatenate(Fp[1:])), T)
         return self._powers
 
-    def _waves(self, phi: np.ndarray, R: np.ndarray, cols: int, group=None, small: bool = False) -> np.ndarray:
-        """The forcing ``u (cols, m)`` of the phasor columns ``phi`` (advanced in place by
-        ``cols``), gathered by ``group`` when they are groups' (one group: ``(cols, 1)``);
-        ``small``: all columns at once (a cumulative product), for a few sub-environments."""
-        n_rows, width = phi.shape
+    def _waves(self, phi: np.ndarray, R: np.ndarray, cols: int, small: bool = False) -> np.ndarray:
+        """The forcing ``u (cols, m)`` of the phasors ``phi (2N, m)``, advanced in place by ``cols``
+        columns; ``small``: all columns at once (a cumulative product), for a few sub-environments."""
         if small:
-            u = _wave_forcing_at_once(phi, R, cols)
-        else:
-            u = _wave_forcing(phi, R, cols, self._buffer("forcing", (cols, width), complex),
-                              self._buffer("tile", (2 * n_rows * min(width, _tile_width(n_rows)),), complex))
-        if group is not None and width > 1:
-            return u[:, group]
-        return u
-
-    def _blas(self, m: int | None = None):
-        """Single-threaded BLAS for products of at least 256 columns (smaller ones do not thread:
-        skip the limiter's own cost). The products here are small, and on a loaded machine a
-        threaded BLAS waiting for its second core costs more than the product."""
-        return one_blas_thread() if (self.n if m is None else m) >= 256 else _NO_LIMIT
+            return _wave_forcing_at_once(phi, R, cols)
+        return _wave_forcing(phi, R, cols)
 
     def _extend(self) -> None:
-        """Propagate the next :data:`BLOCK` columns of every sub-environment."""
+        """Propagate the next block of columns of every sub-environment."""
         c0 = self._done
-        c1 = min(CHUNK, c0 + (CHUNK if self.n <= SMALL else BLOCK))
-        R = np.broadcast_to(self._rotation, self._phi.shape) if self._grouped else self._R
-        self._run(slice(None), c0, c1, self._x_front, self._u_front, self._phi, R, self._group)
+        c1 = min(CHUNK, c0 + self._block())
+        self._run(slice(None), c0, c1, self._x_front, self._u_front, self._phi, self._R)
         self._done = c1
 
     def _new_chunk(self) -> None:
-        """Fresh chunk arrays: a retired pair that nobody else holds, or new memory."""
-        if self.z is not None and self._planar is not None:
-            self._spare.append((self.z, self._planar))
-        self.z = self._planar = self.state = None
-        reuse = None
-        for i in range(len(self._spare)):
-            if _held_by_pool_only(self._spare, i):
-                reuse = self._spare.pop(i)
-                break
-        del self._spare[:-_SPARES]
-        self.z, self._planar = reuse if reuse is not None else (
-            np.empty((CHUNK, self.n, 1), dtype=np.float32), np.empty((CHUNK, SHIP_STATES, self.n)))
+        """New chunk arrays (the observations and states handed out keep the old ones)."""
+        self.z = np.empty((CHUNK, self.n, 1), dtype=np.float32)
+        self._planar = np.empty((CHUNK, SHIP_STATES, self.n))
         self.state = self._planar.transpose(0, 2, 1)
 
     def start(self, rng: np.random.Generator) -> None:
@@ -371,26 +308,7 @@ class ShipSimulator:
         self.col = 0
         self._done = 0
         self._new_chunk()
-        self._preallocate()
         self.reset(rng, slice(None))
-
-    def _preallocate(self) -> None:
-        """Every array a run needs, touched now: the first steps then pay no page faults."""
-        n, block = self.n, (CHUNK if self.n <= SMALL else BLOCK)
-        for a in (self._normals, self._we, self._wb):
-            a.fill(0.0)
-        width = self._phi.shape[1] if self._grouped else n
-        if n > SMALL:
-            self._buffer("forcing", (block, width), complex).fill(0.0)
-            self._buffer("tile", (2 * self._phi.shape[0] * min(width, _tile_width(self._phi.shape[0])),), complex).fill(0.0)
-        self._buffer("force", (SHIP_STATES, block - 1, n)).fill(0.0)
-        self._buffer("force0", (SHIP_STATES, n)).fill(0.0)
-        self._buffer("z", (block, n)).fill(0.0)
-        while len(self._spare) < _SPARES:
-            pair = (np.empty((CHUNK, n, 1), dtype=np.float32), np.empty((CHUNK, SHIP_STATES, n)))
-            for a in pair:
-                a.fill(0.0)
-            self._spare.append(pair)
 
     def reset(self, rng: np.random.Generator, idx: np.ndarray) -> None:
         """New episodes for the sub-environments ``idx`` (indices or ``slice(None)``) at the current column."""
@@ -410,50 +328,29 @@ class ShipSimulator:
         if full:
             rng.standard_normal(out=v[c:])
         else:
-            v[c:, idx] = rng.standard_normal(out=self._buffer("drawn", (CHUNK - c, m)))
-        end = min(CHUNK, c + (CHUNK if self.n <= SMALL else BLOCK)) if self._done <= c else self._done  # propagated so far
+            v[c:, idx] = rng.standard_normal((CHUNK - c, m))
+        end = self._done if self._done > c else min(CHUNK, c + self._block())  # propagated so far, or a first block
         x = np.ascontiguousarray(x0[:, :SHIP_STATES].T)
-        with self._blas(m):
-            if full and c == 0:
-                self._process_noise(e=raw)
-            else:
-                w = self._noise_sqrt @ raw
-                self._we[:, c:, idx] = w.reshape(len(self._noise_rows), CHUNK - 1 - c, m)
-            if self._grouped:  # every episode's waves are these: one phasor column for the new group
-                phi = _wave_phasors(gamma, x0[:1])
-                self._run(idx, c, end, x, None, phi, self._rotation)
-                if full:
-                    self._phi, self._group[:], self._born = phi, 0, np.array([self._steps + c])
-                else:
-                    self._group[idx] = self._phi.shape[1]
-                    self._phi = np.concatenate([self._phi, phi], axis=1)
-                    self._born = np.append(self._born, self._steps + c)
-            else:
-                phi = self._phasors(gamma, x0, idx)
-                self._run(idx, c, end, x, None, phi, self._R if full else self._R[:, idx])
-                if full:
-                    self._phi = phi
-                else:
-                    self._phi[:, idx] = phi
+        if full and c == 0:
+            self._process_noise(e=raw)
+        else:
+            w = self._noise_sqrt @ raw
+            self._we[:, c:, idx] = w.reshape(len(self._noise_rows), CHUNK - 1 - c, m)
+        phi = self._phasors(gamma, x0, idx)
+        self._run(idx, c, end, x, None, phi, self._R if full else self._R[:, idx])
         if full:
+            self._phi = phi
             self._done = end
+        else:
+            self._phi[:, idx] = phi
 
     def restart(self, rng: np.random.Generator, idx: np.ndarray) -> None:
         """:meth:`reset` at a column already handed out: copy on write first, so that no
         observation or state returned before changes."""
         self.z = self.z.copy()
-        if self._planar is not None:
-            self._planar = self._planar.copy()
-            self.state = self._planar.transpose(0, 2, 1)
-        else:
-            self.state = self.state.copy()
+        self._planar = self._planar.copy()
+        self.state = self._planar.transpose(0, 2, 1)
         self.reset(rng, idx)
-
-    def _regroup(self) -> None:
-        """Drop the groups without a sub-environment, merge those born at the same step."""
-        born, first, inverse = np.unique(self._born[self._group], return_index=True, return_inverse=True)
-        self._phi = np.ascontiguousarray(self._phi[:, self._group[first]])
-        self._group, self._born = inverse.ravel().astype(np.int64), born
 
     def advance(self, rng: np.random.Generator) -> None:
         """One step for every sub-environment: a new block of columns when needed, a new chunk
@@ -461,18 +358,13 @@ class ShipSimulator:
         self.col += 1
         if self.col == CHUNK:
             rng.standard_normal(out=self._normals)  # the chunk's: into column 0, the others, the measurements
-            with self._blas():
-                b, e, _ = self._chunk_noise()
-                self._process_noise(b, e)
-                self._steps += CHUNK
-                self.col = self._done = 0
-                self._new_chunk()
-                if self._grouped and self._phi.shape[1] > 1:
-                    self._regroup()
-                self._extend()
+            b, e, _ = self._chunk_noise()
+            self._process_noise(b, e)
+            self.col = self._done = 0
+            self._new_chunk()
+            self._extend()
         elif self.col >= self._done:
-            with self._blas():
-                self._extend()
+            self._extend()
 
 
 BLOCK = 16
@@ -482,42 +374,7 @@ propagated a block at a time, when first needed)."""
 SMALL = 16
 """Up to this many sub-environments (a single env: one) a block is a few whole-block products
 (a cumulative product of the phasors, the ship recursion by its block Toeplitz matrix) and a
-block is the whole chunk: numpy's per-call cost, not the arithmetic, is what a step costs there."""
-
-WAVE_TILE = 1 << 15
-"""Complex phasors per tile of the wave recursion: 512 KiB, with their rotations 1 MiB, well
-inside a core's L2 cache over the steps of a block."""
-
-_SPARES = 2
-"""Retired chunk buffers kept for reuse (the last one is usually still held: the observation
-returned before the refill)."""
-
-_NO_LIMIT = contextlib.nullcontext()
-
-
-def _held_by_pool_only(pool: list, i: int) -> bool:
-    """Whether nothing but ``pool`` refers to the arrays of ``pool[i]`` (no view of them is alive)."""
-    return _POOL_REFS > 0 and max(_refcounts(pool[i])) <= _POOL_REFS
-
-
-def _refcounts(arrays) -> list:
-    return [sys.getrefcount(a) for a in arrays]
-
-
-def _pool_refs() -> int:
-    """The reference count that :func:`_held_by_pool_only` sees for an array held by its pool
-    alone, measured the same way (-1 where there are no reference counts: nothing is reused)."""
-    if not hasattr(sys, "getrefcount"):
-        return -1
-    return max(_refcounts((np.empty(1),)))
-
-
-_POOL_REFS = _pool_refs()
-
-
-def _tile_width(n_rows: int) -> int:
-    """Phasor columns per tile of :func:`_wave_forcing` for ``n_rows`` rows."""
-    return max(1, WAVE_TILE // max(1, n_rows))
+block is the whole chunk."""
 
 
 def _rotations(rho: np.ndarray) -> np.ndarray:
@@ -537,31 +394,21 @@ def _wave_phasors(gamma: np.ndarray, x0: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.concatenate([0.5 * (h0 + 1j * h1), 0.5 * np.conj(h0 - 1j * h1)]))
 
 
-def _wave_forcing(phi: np.ndarray, R: np.ndarray, cols: int, u: np.ndarray, tile: np.ndarray) -> np.ndarray:
+def _wave_forcing(phi: np.ndarray, R: np.ndarray, cols: int) -> np.ndarray:
     """``u (cols, m)`` complex, ``u_0 + j u_1``: the sum of the phasors ``phi (2N, m)`` at ``cols``
-    columns, turning them in place by ``R`` once per column (``tile``: work memory)."""
+    columns, turning them in place by ``R`` once per column. The sums run row by row (a
+    reduction over the first axis), so a column's sum does not depend on the other columns."""
     n_rows, m = phi.shape
+    u = np.zeros((cols, m), dtype=complex)
     if n_rows == 0:
-        u[...] = 0.0
         return u
-    uv = u.view(np.float64)  # (cols, 2m): [u_0, u_1] of each column
-    width = _tile_width(n_rows)
-    n_tiles = -(-m // width)
-    bounds = [(t * m) // n_tiles for t in range(n_tiles + 1)]  # tiles of equal width
-    for lo, hi in itertools.pairwise(bounds):
-        if n_tiles == 1 and phi.flags.c_contiguous and R.flags.c_contiguous:
-            P, Rt = phi, R
-        else:  # contiguous copies: the steps below then stream through the cache
-            P = tile[: n_rows * (hi - lo)].reshape(n_rows, hi - lo)
-            Rt = tile[n_rows * (hi - lo): 2 * n_rows * (hi - lo)].reshape(n_rows, hi - lo)
-            P[...] = phi[:, lo:hi]
-            Rt[...] = R[:, lo:hi]
-        Pv, out = P.view(np.float64), uv[:, 2 * lo:2 * hi]
-        for k in range(cols):
-            np.add.reduce(Pv, axis=0, out=out[k])  # row by row, whatever the width
-            np.multiply(P, Rt, out=P)
-        if P is not phi:
-            phi[:, lo:hi] = P
+    P = phi if phi.flags.c_contiguous else np.ascontiguousarray(phi)
+    Pv, uv = P.view(np.float64), u.view(np.float64)  # [real, imag] of each column
+    for k in range(cols):
+        np.add.reduce(Pv, axis=0, out=uv[k])
+        np.multiply(P, R, out=P)
+    if P is not phi:
+        phi[...] = P
     return u
 
 
