@@ -424,7 +424,7 @@ def _terminated(signum, frame):
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    as_ship_gym_process()  # its arrays reuse freed memory; its libraries and its workers' run one thread each
+    as_ship_gym_process()  # its libraries and its workers' run one thread each
     # SIGTERM (a scheduler's stop, `kill`) ends a run as Ctrl-C does: the finished rows are kept
     in_main_thread = threading.current_thread() is threading.main_thread()  # where signal handlers may be set
     previous = signal.signal(signal.SIGTERM, _terminated) if in_main_thread else None

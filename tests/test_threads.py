@@ -14,10 +14,10 @@ PROBE = textwrap.dedent("""
     import json, os
     import numpy, scipy.linalg
     from threadpoolctl import threadpool_info
-    from ship_gym.threads import THREAD_VARIABLES, one_thread_per_process
+    from ship_gym.threads import THREAD_VARIABLES, as_ship_gym_process
 
     before = {d["filepath"]: d["num_threads"] for d in threadpool_info()}
-    took = one_thread_per_process()
+    took = as_ship_gym_process()
     after = {d["filepath"]: d["num_threads"] for d in threadpool_info()}
     child = {d["filepath"]: d["num_threads"] for d in json.loads(os.popen(
         "python -c 'import json, numpy, scipy.linalg; from threadpoolctl import threadpool_info; "
@@ -35,7 +35,7 @@ def probe(**env_vars) -> dict:
     return json.loads(out.stdout)
 
 
-def test_one_thread_per_process_limits_this_process_and_the_ones_it_starts():
+def test_as_ship_gym_process_limits_this_process_and_the_ones_it_starts():
     seen = probe()
     assert seen["took"] is True
     assert seen["env"] == {k: "1" for k in THREAD_VARIABLES}

@@ -263,8 +263,8 @@ def _from_driver(where: tuple[str, list[str]] | None):
 def _run_task(entrant: Entrant, env_id: str, episodes: int, seed: int, keep_trace: bool,
               start: bytes | None, batched: bool, where):
     """A Ray task: one run (or one batch of one run, ``batched``) of ``entrant`` on ``env_id``, in
-    a worker process of the arena's, whose arrays reuse freed memory (:mod:`ship_gym.allocator`) and
-    whose numerical libraries run one thread each (:mod:`ship_gym.threads`)."""
+    a worker process of the arena's, whose numerical libraries run one thread each
+    (:mod:`ship_gym.threads`)."""
     from ship_gym.arena.evaluation import evaluate
     from ship_gym.threads import as_ship_gym_process
 
