@@ -119,103 +119,26 @@ def cmd_leaderboard(args) -> int:
             "eval_seed_default": EVAL_SEED, "versions": versions()}
     start = time.perf_counter()
     results = {}
-    # --quick is a quick look: the tables, the chart and the page; the seed's Figs. 1-8 (its
-    # protocol is 100 runs) are drawn by ship-gym plot
-    with _FigureProcess(not args.no_figures, ids, seed_figures=not args.quick) as figures:
-        def on_id_done(env_id, id_rows):  # an id's figures, drawn beside the next ids' runs
-            figures.submit(env_id, id_rows, args.out, episodes, meta["seed"],
-                           {k: v for k, v in results.items() if k[0] == env_id})
+    rows = run_leaderboard(ids=ids, extra=args.entrant, episodes=episodes, seed=args.seed,
+                           progress=not args.no_progress, results=results, out_dir=args.out, meta=meta,
+                           entrant_timeout=args.entrant_timeout, backend=args.backend, address=args.address, jobs=jobs,
+                           sandboxed=not args.unsandboxed)
+    elapsed = time.perf_counter() - start
+    meta["seconds"] = round(elapsed, 1)
+    paths = write_outputs(rows, args.out, meta)
+    drawn = {}
+    if not args.no_figures:  # after the runs, from the seed they ran on (meta's: a secret one is known by now)
+        from ship_gym.arena.figures import leaderboard_chart, leaderboard_figures
 
-        rows = run_leaderboard(ids=ids, extra=args.entrant, episodes=episodes, seed=args.seed,
-                               progress=not args.no_progress, results=results, out_dir=args.out, meta=meta,
-                               entrant_timeout=args.entrant_timeout, on_id_done=on_id_done,
-                               backend=args.backend, address=args.address, jobs=jobs,
-                               sandboxed=not args.unsandboxed)
-        elapsed = time.perf_counter() - start
-        meta["seconds"] = round(elapsed, 1)
-        paths = write_outputs(rows, args.out, meta)
-        drawn = {}
-        if not args.no_figures:
-            figures.chart(rows, os.path.join(args.out, "leaderboard_mse.png"))
-            drawn = figures.results()
+        if args.quick:  # a quick look: the chart; the seed's Figs. 1-8 (its protocol is 100 runs) by ship-gym plot
+            drawn = {"chart": leaderboard_chart(rows, os.path.join(args.out, "leaderboard_mse.png"))}
+        else:
+            drawn = leaderboard_figures(rows, args.out, episodes, meta["seed"], progress=not args.no_progress, ids=ids,
+                                        results=results)
     paths.update(drawn, page=write_index(rows, args.out, meta, drawn))
     print(to_markdown(rows))
     print(f"{len(rows)} runs in {elapsed:.1f} s; wrote " + ", ".join(sorted(paths.values())))
     return 1 if all(r.get("error") for r in rows) else 0
-
-
-class _FigureProcess:
-    """The figures drawn in a second process while the leaderboard's other ids run: the seed's
-    Figs. 1-8 when their ids are done (they come first; none if ``seed_figures`` is False), and
-    the chart's panels a grid line at a time (:class:`~ship_gym.arena.figures.ChartDraft`), put
-    together when the last id is done. The process starts with the first id done and loads
-    matplotlib at once: started before, it would wait for the workers' server to finish its imports
-    and hold this process, which plans the runs meanwhile. Disabled, it draws nothing."""
-
-    def __init__(self, enabled: bool, ids, seed_figures: bool = True):
-        self.enabled, self.pool, self.futures, self.panels = enabled, None, [], []
-        self.ids, self.seed_figures, self.draft = ids, seed_figures, None
-
-    def __enter__(self):
-        return self
-
-    def _start(self) -> None:
-        """The process, forked from the workers' server: it has their imports (the package, the envs)."""
-        from concurrent.futures import ProcessPoolExecutor
-
-        from ship_gym.arena.workers import worker_context
-
-        self.pool = ProcessPoolExecutor(1, mp_context=worker_context())
-        self.futures.append(self.pool.submit(_import_figures))
-
-    def submit(self, env_id, rows, out_dir, episodes, seed, results) -> None:
-        """The figures that ``env_id``'s finished ``rows`` complete."""
-        from ship_gym.arena.figures import SEED_FIGURE_IDS, ChartDraft, draw_chart_line, seed_figures
-
-        if not self.enabled:
-            return
-        if self.pool is None:
-            self._start()
-            self.draft = ChartDraft(self.ids)
-        if self.seed_figures and env_id in SEED_FIGURE_IDS:
-            self.futures.append(self.pool.submit(seed_figures, rows, out_dir, episodes, seed, False, [env_id], results))
-        for line in self.draft.add(env_id, rows):
-            self.panels.append(self.pool.submit(draw_chart_line, line))
-
-    def chart(self, rows, path) -> None:
-        """The leaderboard chart from the panels drawn so far (and any not yet drawn)."""
-        from ship_gym.arena.figures import stitch_chart
-
-        if self.enabled:
-            if self.pool is None:  # no id ran
-                self._start()
-            panels = [panel for future in self.panels for panel in future.result()]
-            self.futures.append(self.pool.submit(_named, "chart", stitch_chart, rows, panels, path))
-
-    def results(self) -> dict:
-        """The figures' paths, once all are drawn (a figure that failed raises here)."""
-        paths = {}
-        for future in self.futures:
-            paths.update(future.result())
-        return paths
-
-    def __exit__(self, *exc):
-        if self.pool is not None:
-            self.pool.shutdown(wait=True, cancel_futures=exc[0] is not None)
-        return False
-
-
-def _import_figures() -> dict:
-    """Load matplotlib and the figures' module; no figure (the figure process's first job)."""
-    from ship_gym.arena.figures import pyplot
-
-    pyplot()
-    return {}
-
-
-def _named(key, draw, *args) -> dict:
-    """``{key: draw(*args)}`` (a picklable job for the figure process)."""
-    return {key: draw(*args)}
 
 
 def cmd_evaluate(args) -> int:

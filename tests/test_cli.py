@@ -76,9 +76,8 @@ def test_leaderboard_in_worker_processes_writes_the_one_process_tables(capsys, t
 
 
 @pytest.mark.parametrize("quick", [False, True])
-def test_leaderboard_figures_drawn_beside_the_runs(capsys, tmp_path, quick):
-    """The figure process draws the chart's panels as the ids finish: the chart put together at
-    the end is the one drawn from the written table at once. The seed's Figs. 1-3 of
+def test_leaderboard_figures_drawn_after_the_runs(capsys, tmp_path, quick):
+    """The chart is the one drawn from the written table. The seed's Figs. 1-3 of
     ShipEstimate-v0 come with the leaderboard, not with --quick (ship-gym plot draws them)."""
     from PIL import Image
 

@@ -17,7 +17,7 @@ import pytest
 from ship_gym.arena import report
 from ship_gym.arena.entrants import FAMILIES
 from ship_gym.arena import figures
-from ship_gym.arena.figures import ChartDraft, chart_lines, draw_chart_line, leaderboard_chart, panel_figure, stitch_chart
+from ship_gym.arena.figures import chart_figure, chart_lines, leaderboard_chart
 
 CHROMIUM = "/usr/bin/chromium"
 EVIL = "<script>window.__pwned=1</script>|pipe $x_1$"
@@ -71,25 +71,24 @@ def _rows_of(rows, env_id):
 
 @pytest.fixture(scope="module")
 def chart():
-    """Each id's panel, drawn, by id."""
-    rows = synthetic_rows()
-    panels = {env_id: panel_figure(env_id, _rows_of(rows, env_id)) for env_id in IDS}
-    for fig in panels.values():
-        fig.canvas.draw()
-    yield panels
+    """The chart of the synthetic rows, drawn: its panels by id."""
+    fig = chart_figure(synthetic_rows())
+    fig.canvas.draw()
+    yield {ax.get_gid(): ax for ax in fig.axes}
+    figures.pyplot().close(fig)
 
 
 def test_chart_one_panel_per_id_in_order(chart):
     assert chart_lines(IDS, {i: figures._panel_metric(_rows_of(synthetic_rows(), i)) for i in IDS}) == [IDS[:2], IDS[2:]]
-    for env_id, fig in chart.items():
-        (ax,) = fig.axes
-        assert ax.get_gid() == env_id and ax.get_title(loc="left").startswith(env_id)
+    assert list(chart) == IDS
+    for env_id, ax in chart.items():
+        assert ax.get_title(loc="left").startswith(env_id)
 
 
 def test_chart_colours_unique_within_each_panel(chart):
     rows = synthetic_rows()
-    for env_id, fig in chart.items():
-        colours = [tuple(np.round(p.get_facecolor(), 4)) for p in fig.axes[0].patches]
+    for env_id, ax in chart.items():
+        colours = [tuple(np.round(p.get_facecolor(), 4)) for p in ax.patches]
         valid = [r for r in rows if r["env_id"] == env_id and not r["error"]]
         assert len(colours) == len(valid)  # one bar per successful run (the oracle's is 0 wide)
         assert len(set(colours)) == len(colours), f"repeated colour in {env_id}"
@@ -97,14 +96,14 @@ def test_chart_colours_unique_within_each_panel(chart):
 
 def test_chart_many_entrants_of_one_family_keep_distinct_colours():
     rows = [_row("ShipEstimate-v0", f"user-{i}", "user", -12 + i * 0.1, 0.1 * i + 0.01, kind="user") for i in range(15)]
-    fig = panel_figure("ShipEstimate-v0", rows)
+    fig = chart_figure(rows)
     colours = [tuple(np.round(p.get_facecolor(), 4)) for p in fig.axes[0].patches]
+    figures.pyplot().close(fig)
     assert len(colours) == 15 and len(set(colours)) == 15
 
 
 def test_chart_buoy_ids_in_their_own_panels_and_metric(chart):
-    for env_id, fig in chart.items():
-        ax = fig.axes[0]
+    for env_id, ax in chart.items():
         if env_id.startswith("Buoy"):
             assert ax.get_xscale() == "linear" and "position MSE" in ax.get_xlabel()
             assert "no oracle" in ax.get_title(loc="left")
@@ -118,62 +117,29 @@ def test_chart_buoy_ids_in_their_own_panels_and_metric(chart):
     assert chart_lines(ids[:1], metric) == [["BuoyEstimate-v0"]]  # one id: one panel a line
 
 
-def test_chart_lines_settle_only_when_no_unfinished_id_can_join_them():
-    ids = ["ShipEstimate-v0", "ShipPredict-v0", "ShipEstimateIrregular-v0", "BuoyEstimate-v0", "BuoyPredict-v0"]
-    metric = {i: "position_mse_db" if i.startswith("Buoy") else "gap_db" for i in ids}
-    known = lambda *done: {i: metric[i] for i in done}  # noqa: E731
-    assert chart_lines(ids, known("ShipEstimate-v0")) == []
-    assert chart_lines(ids, known("ShipEstimate-v0", "ShipPredict-v0")) == [ids[:2]]
-    assert chart_lines(ids, known(*ids[:3])) == [ids[:2]]  # the third may be paired with a later ship id
-    assert chart_lines(ids, known(*ids[:4])) == [ids[:2]]
-    assert chart_lines(ids, known(*ids[1:])) == []  # the first id still runs: nothing is settled
-    assert chart_lines(ids, metric) == [ids[:2], ids[2:3], ids[3:]]
-
-
-def test_chart_drawn_ahead_by_lines_is_the_chart_drawn_at_once(tmp_path, monkeypatch):
-    rows = synthetic_rows()
-    draft, panels = ChartDraft(IDS), []
-    for env_id in IDS:  # as the leaderboard finishes its ids
-        for line in draft.add(env_id, _rows_of(rows, env_id)):
-            panels += draw_chart_line(line)
-    assert [p.env_id for p in panels] == IDS
-    ahead, at_once = tmp_path / "ahead.png", tmp_path / "at_once.png"
-    leaderboard_chart(rows, str(at_once))
-    monkeypatch.setattr(figures, "draw_chart_line", lambda line: pytest.fail(f"{line} drawn again"))
-    stitch_chart(rows, panels, str(ahead))
-    assert ahead.read_bytes() == at_once.read_bytes()
-    changed = [dict(r, gap_db=9.0) if r["entrant"] == "kalman-augmented" else r for r in rows]  # a panel out of date
-    monkeypatch.undo()
-    stitch_chart(changed, panels, str(ahead))
-    leaderboard_chart(changed, str(at_once))
-    assert ahead.read_bytes() == at_once.read_bytes()
-
-
-def test_chart_aligns_each_column(tmp_path):
+def test_chart_aligns_each_column_and_each_line():
     rows = synthetic_rows() + [_row("ShipEstimateRandomSea-v0", "an-entrant-name-longer-than-the-rest", "user", -3.0, 1.0, kind="user")]
+    fig = chart_figure(rows)
+    fig.canvas.draw()
+    boxes = {ax.get_gid(): ax.get_position() for ax in fig.axes}
     ids = list(dict.fromkeys(r["env_id"] for r in rows))
     lines = chart_lines(ids, {i: figures._panel_metric(_rows_of(rows, i)) for i in ids})
-    drawn = [draw_chart_line([(i, _rows_of(rows, i)) for i in line]) for line in lines]
-    path = stitch_chart(rows, [p for line in drawn for p in line], str(tmp_path / "chart.png"))
-    from PIL import Image
-
-    image = np.asarray(Image.open(path))
-    lefts = [max(line[c].left for line in drawn if len(line) > c) for c in range(2)]
-    header = figures._header(image.shape[1], []).shape[0]
-    assert image.shape[0] == header + sum(line[0].image.shape[0] for line in drawn)
-    first = drawn[-1][0]  # the buoy's panel, shifted right by what the longest label needs more
-    assert lefts[0] - first.left > 50
-    top = header + sum(line[0].image.shape[0] for line in drawn[:-1])
-    shifted = image[top: top + first.image.shape[0], : lefts[0] + 5]
-    assert np.array_equal(shifted[:, lefts[0] - first.left:], first.image[:, : first.left + 5])
-    assert (shifted[:, : lefts[0] - first.left] == 255).all()
-    for line in drawn:  # each panel of a line as high as the others
-        assert len({p.image.shape[0] for p in line}) == 1
+    assert lines == [["ShipEstimate-v0", "ShipPredictIrregular-v0"], ["ShipEstimateRandomSea-v0"], ["BuoyEstimate-v0"]]
+    column = [boxes[line[0]] for line in lines]
+    assert max(b.x0 for b in column) - min(b.x0 for b in column) < 1e-9  # the longest name moves the whole column
+    renderer = fig.canvas.get_renderer()
+    for ax in fig.axes:  # every name inside the chart, left of its panel
+        left = ax.get_window_extent(renderer).x0
+        assert all(0 <= t.get_window_extent(renderer).x0 and t.get_window_extent(renderer).x1 < left
+                   for t in ax.get_yticklabels())
+    first = [boxes[i] for i in lines[0]]
+    assert abs(first[0].height - first[1].height) < 1e-9 and abs(first[0].y0 - first[1].y0) < 1e-9
+    figures.pyplot().close(fig)
 
 
 def test_chart_groups_by_family_labels_values_and_errors(chart):
-    ax = chart["ShipEstimate-v0"].axes[0]
-    labels = [t.get_text() for t in ax.texts if t.get_gid() == figures._ENTRANT_GID]  # the names beside the bars
+    ax = chart["ShipEstimate-v0"]
+    labels = [t.get_text() for t in ax.get_yticklabels()]  # the names beside the bars
     short = {"gru": "gru-ShipEstimate-v0", "paper-rmlp": "paper-rmlp-ShipEstimate-v0", EVIL.replace("$", r"\$"): EVIL}
     family = {r["entrant"]: r["family"] for r in synthetic_rows() if r["env_id"] == "ShipEstimate-v0"}
     order = [FAMILIES.index(family[short.get(label, label)]) for label in labels]
@@ -186,7 +152,7 @@ def test_chart_groups_by_family_labels_values_and_errors(chart):
         assert any(t.startswith(value.replace("-", "\u2212")) for t in texts), (value, texts)
     assert any(t.startswith("error: ValueError") for t in texts) and "mine=broken.py" in labels
     assert any(getattr(c, "errorbar", None) is not None for c in ax.containers)  # the intervals
-    privileged = chart["ShipPredictIrregular-v0"].axes[0].patches
+    privileged = chart["ShipPredictIrregular-v0"].patches
     assert any(p.get_hatch() for p in privileged)
 
 

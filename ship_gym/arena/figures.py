@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import math
 import os
-import pickle
-from typing import Iterable, NamedTuple
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -28,14 +25,8 @@ from ship_gym.task import EVAL_SEED
 # -- the seed's figures and the leaderboard chart ---------------------------------------------------
 
 def _save(fig, path: str, dpi: int = 110) -> str:
-    """Save a PNG atomically and close the figure. A figure's layout engine is run once, here, at
-    the PNG's dpi, and then switched off: ``savefig`` would otherwise run it in a draw of its own
-    before the real one (the same pixels, less CPU)."""
+    """Save a PNG atomically and close the figure."""
     try:
-        if fig.get_layout_engine() is not None:
-            fig.set_dpi(dpi)
-            fig.get_layout_engine().execute(fig)
-            fig.set_layout_engine(None)
         atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=dpi))
     finally:
         pyplot().close(fig)
@@ -149,8 +140,6 @@ def _panel_slots(rows: list, metric: str) -> list:
 
 def _draw_panel(ax, env_id: str, rows: list) -> None:
     """One id's horizontal bars (see :func:`leaderboard_chart`)."""
-    from matplotlib.transforms import ScaledTranslation
-
     plt = pyplot()
     metric = _panel_metric(rows)
     slots = _panel_slots(rows, metric)
@@ -209,18 +198,16 @@ def _draw_panel(ax, env_id: str, rows: list) -> None:
             text = "0  oracle"
         ax.annotate(text, (end, pos), xytext=(3 if value >= 0 else -3, 0), textcoords="offset points",
                     ha="left" if value >= 0 else "right", va="center", fontsize=7)
-    for with_ci, group in enumerate(bars):  # one barh per group: a call per bar costs more than its drawing
+    for with_ci, group in enumerate(bars):  # the bars without intervals, then those with
         if group:
             y_bar, width, color, hatch, xerr = zip(*group)
             ax.barh(y_bar, width, height=0.78, color=color, edgecolor="white", lw=0.5, hatch=hatch,
                     xerr=np.hstack(xerr) if with_ci else None,
                     error_kw={"elinewidth": 0.9, "capsize": 2, "ecolor": "#333333"})
-    # the entrants' names as texts where tick labels would be: a tick costs more than its label
-    ax.set_yticks([])
-    beside = ax.get_yaxis_transform() + ScaledTranslation(-_NAME_PAD / 72, 0, ax.figure.dpi_scale_trans)
-    for pos, label, color in zip(ys, labels, label_colors):
-        ax.text(0, pos, label, transform=beside, ha="right", va="center_baseline", fontsize=8, color=color,
-                gid=_ENTRANT_GID)
+    ax.set_yticks(ys, labels, fontsize=8)
+    for tick, color in zip(ax.get_yticklabels(), label_colors):
+        tick.set_color(color)
+    ax.tick_params(axis="y", length=0)
     ax.set_ylim(y - 0.4, -0.6)
     ax.tick_params(axis="x", labelsize=7.5)
     lo = min([0.0] + values + his)
@@ -253,19 +240,12 @@ def _draw_panel(ax, env_id: str, rows: list) -> None:
 CHART_DPI = 110
 """The chart's pixels per inch."""
 
-_NAME_PAD = 3.5
-"""Points between an entrant's name and its panel's axes (matplotlib's tick label pad)."""
-
-_ENTRANT_GID = "entrant"
-"""The gid of the entrants' names in a panel's texts."""
-
 _LINE = 0.155
 """Inches per line of a panel: a bar is one line, a family's header 1.2."""
 
-_AXES_WIDTH, _TOP, _BOTTOM, _RIGHT, _LABEL_PAD, _HEADER = 5.3, 0.34, 0.46, 0.12, 0.1, 0.42
-"""A panel's axes width, its margins above (the title) and below (the x axis) the bars and right of
-its last value label, the room left of its longest entrant label, and the chart's header's height
-(inches)."""
+_PANEL_WIDTH, _PANEL_MARGINS, _HEADER = 7.6, 0.8, 0.42
+"""A panel's width with its entrant names and value labels, the height of its title and x axis,
+and the chart's header's height (inches)."""
 
 
 def panel_lines(rows: list) -> float:
@@ -276,182 +256,47 @@ def panel_lines(rows: list) -> float:
 def chart_lines(ids: list, metric_of: dict) -> list[list[str]]:
     """The chart's grid lines, top to bottom: the ids whose panels show the gap to the oracle, two
     a line in their order, then the others (the buoy ids, position MSE) on lines of their own; one
-    panel a line for a single id. ``metric_of`` maps an id to its :func:`_panel_metric`; while some
-    ids are missing (their runs not finished), only the lines they cannot change are returned."""
+    panel a line for a single id. ``metric_of`` maps an id to its :func:`_panel_metric`."""
     ncols = 1 if len(ids) == 1 else 2
     lines = []
     for metric in ("gap_db", "position_mse_db"):
-        group, settled = [], True
-        for env_id in ids:
-            if env_id not in metric_of:
-                settled = False  # an unfinished id may join this group here
-                break
-            if metric_of[env_id] == metric:
-                group.append(env_id)
-        whole = len(group) if settled else len(group) - len(group) % ncols
-        lines += [group[k: k + ncols] for k in range(0, whole, ncols)]
+        group = [env_id for env_id in ids if metric_of[env_id] == metric]
+        lines += [group[k: k + ncols] for k in range(0, len(group), ncols)]
     return lines
 
 
-class ChartDraft:
-    """The chart's panels drawn as the leaderboard's ids finish: :meth:`add` takes an id's rows
-    when its last run is done and returns the grid lines it completes, each a list of ``(env_id,
-    rows)`` for :func:`draw_chart_line`; :func:`stitch_chart` puts them together at the end. A
-    panel needs only its own line (its height is its line's tallest), so the chart is drawn
-    beside the runs, not after them."""
-
-    def __init__(self, ids):
-        self.ids = list(dict.fromkeys(ids))
-        self.rows: dict[str, list] = {}
-        self.drawn: set[tuple] = set()
-
-    def add(self, env_id: str, rows: list) -> list[list[tuple[str, list]]]:
-        self.rows[env_id] = list(rows)
-        metric_of = {i: _panel_metric(r) for i, r in self.rows.items()}
-        new = [tuple(line) for line in chart_lines(self.ids, metric_of) if tuple(line) not in self.drawn]
-        self.drawn.update(new)
-        return [[(i, self.rows[i]) for i in line] for line in new]
-
-
-class Panel(NamedTuple):
-    """One id's panel as pixels: ``image`` (H, W, 4) RGBA, its axes starting ``left`` pixels from
-    the image's left edge; ``key`` is the rows and the line height it was drawn from."""
-    env_id: str
-    key: bytes
-    image: np.ndarray
-    left: int
-
-
-def _panel_key(rows: list, lines: float) -> bytes:
-    return pickle.dumps((rows, lines))
-
-
-_CANVAS_WIDTH = 12.0
-"""Inches of a panel's canvas: the panel is cropped from it, so that the texts measured for its
-margins are measured once (a canvas of another size is another renderer, which measures them anew)."""
-
-
-def panel_figure(env_id: str, rows: list, lines: float | None = None):
-    """One id's panel (see :func:`leaderboard_chart`) as a matplotlib figure of its own, ``lines``
-    (default its own :func:`panel_lines`) high: the axes are :data:`_AXES_WIDTH` wide, right of
-    the id's longest entrant label, on a canvas that the chart crops right of the last value label
-    (:func:`draw_chart_line`)."""
-    return _panel_figure(env_id, rows, lines)[0]
-
-
-def _panel_figure(env_id: str, rows: list, lines: float | None = None):
-    """:func:`panel_figure`, the axes' left edge and the panel's width (pixels). No layout engine:
-    the margins are fixed but those of the entrant labels and the value labels, which are measured
-    (a constrained layout of the whole chart measured every text of it twice)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    lines = panel_lines(rows) if lines is None else lines
-    height = _TOP + _LINE * max(lines, 1.0) + _BOTTOM
-    fig = Figure(figsize=(_CANVAS_WIDTH, height), dpi=CHART_DPI)
-    FigureCanvasAgg(fig)
-    canvas_px = round(_CANVAS_WIDTH * CHART_DPI)
-    axes_px = round(_AXES_WIDTH * CHART_DPI)
-    ax = fig.add_axes((0.2, _BOTTOM / height, axes_px / canvas_px, 1 - (_TOP + _BOTTOM) / height))
-    ax.set_gid(env_id)
-    _draw_panel(ax, env_id, rows)
-    renderer = fig.canvas.get_renderer()
-    names = [t for t in ax.texts if t.get_gid() == _ENTRANT_GID]
-    label = max((t.get_window_extent(renderer).width for t in names if t.get_text()), default=0.0)
-    left = math.ceil(label + (_NAME_PAD / 72 + _LABEL_PAD) * CHART_DPI)  # pixels, so panels align exactly
-    ax.set_position((left / canvas_px, _BOTTOM / height, axes_px / canvas_px, 1 - (_TOP + _BOTTOM) / height))
-    # the value labels may end right of the axes: measured where they are
-    right = max([math.ceil(t.get_window_extent(renderer).x1) - left - axes_px for t in ax.texts
-                 if t.get_gid() != _ENTRANT_GID] + [0])
-    width_px = left + axes_px + right + round(_RIGHT * CHART_DPI)
-    if width_px > canvas_px:  # labels longer than the canvas has room for: a wider one
-        fig.set_size_inches(width_px / CHART_DPI, height)
-        ax.set_position((left / width_px, _BOTTOM / height, axes_px / width_px, 1 - (_TOP + _BOTTOM) / height))
-    return fig, left, width_px
-
-
-_CHART_TEXT = {"text.hinting": "no_hinting"}
-"""The chart's text: laid out and drawn without FreeType's hinting, which took a sixth of the chart's
-time (a few hundred labels) and changes no more than their anti-aliasing at this size."""
-
-
-def draw_chart_line(line: list[tuple[str, list]]) -> list[Panel]:
-    """The panels of one grid line (``[(env_id, rows), ...]``), all as high as its tallest."""
-    import matplotlib
-
-    lines = max(panel_lines(rows) for _, rows in line)
-    panels = []
-    with matplotlib.rc_context(_CHART_TEXT):  # measured and drawn alike
-        for env_id, rows in line:
-            fig, left, width = _panel_figure(env_id, rows, lines)
-            fig.canvas.draw()
-            image = np.asarray(fig.canvas.buffer_rgba())[:, :width].copy()
-            panels.append(Panel(env_id, _panel_key(rows, lines), image, left))
-    return panels
-
-
-def _header(width_px: int, families: list):
-    """The chart's title and its families' legend, ``width_px`` wide."""
-    import matplotlib
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+def chart_figure(rows: list):
+    """The figure of :func:`leaderboard_chart`: one axes per id (its gid the id) on the grid of
+    :func:`chart_lines`, each line as high as its tallest panel, under a title and the families'
+    legend; a constrained layout aligns the axes of a column."""
     from matplotlib.patches import Patch
 
     plt = pyplot()
-    fig = Figure(figsize=(width_px / CHART_DPI, _HEADER), dpi=CHART_DPI)
-    FigureCanvasAgg(fig)
-    fig.text(0.01, 0.5, "ship-gym leaderboard (lower is better)", fontsize=12, ha="left", va="center")
-    handles = [Patch(facecolor=plt.get_cmap(_FAMILY_CMAPS[f])(0.65), edgecolor="white",
-                     hatch="///" if f == "privileged" else None,
-                     label=FAMILY_LABELS[f] + (" (reads the true sea)" if f == "privileged" else "")) for f in families]
-    fig.legend(handles=handles, loc="center right", ncol=max(len(handles), 1), fontsize=8, frameon=False)
-    with matplotlib.rc_context(_CHART_TEXT):
-        fig.canvas.draw()
-    return np.asarray(fig.canvas.buffer_rgba()).copy()
-
-
-def _pad(image: np.ndarray, left: int = 0, right: int = 0, bottom: int = 0) -> np.ndarray:
-    return np.pad(image, ((0, bottom), (left, right), (0, 0)), constant_values=255)
-
-
-def stitch_chart(rows: list, panels: Iterable[Panel], path: str) -> str:
-    """The chart of ``rows`` as a PNG at ``path``, from the ``panels`` drawn beforehand
-    (:class:`ChartDraft`) wherever one was drawn from the same rows at the same height, the others
-    drawn here: the lines of :func:`chart_lines`, the left axes of a column aligned."""
     rows = [r for r in rows if r.get("env_id") is not None]
     if not rows:
-        plt = pyplot()
         fig, ax = plt.subplots(figsize=(6, 2))
         ax.axis("off")
         ax.text(0.5, 0.5, "no leaderboard rows", ha="center", va="center")
-        return _save(fig, path, dpi=CHART_DPI)
+        return fig
     ids = ids_in_order(rows)
     by_id = {env_id: [r for r in rows if r["env_id"] == env_id] for env_id in ids}
     layout = chart_lines(ids, {i: _panel_metric(by_id[i]) for i in ids})
-    ready = {p.env_id: p for p in panels}
-    drawn = []
-    for line in layout:
-        lines = max(panel_lines(by_id[i]) for i in line)
-        if all(i in ready and ready[i].key == _panel_key(by_id[i], lines) for i in line):
-            drawn.append([ready[i] for i in line])
-        else:
-            drawn.append(draw_chart_line([(i, by_id[i]) for i in line]))
     ncols = max(len(line) for line in layout)
-    lefts = [max(line[c].left for line in drawn if len(line) > c) for c in range(ncols)]
-    widths = [max(line[c].image.shape[1] - line[c].left for line in drawn if len(line) > c) for c in range(ncols)]
-    strips = []
-    for line in drawn:
-        cells = [_pad(p.image, left=lefts[c] - p.left, right=widths[c] - (p.image.shape[1] - p.left))
-                 for c, p in enumerate(line)]
-        cells += [np.full((cells[0].shape[0], lefts[c] + widths[c], 4), 255, np.uint8) for c in range(len(line), ncols)]
-        strips.append(np.hstack(cells))
-    width = strips[0].shape[1]
-    strips.insert(0, _header(width, [f for f in FAMILIES if any(family_of(r) == f for r in rows)]))
-    image = np.vstack(strips)
-    from PIL import Image
-
-    atomic_write(path, lambda f: Image.fromarray(image).save(f, format="png", dpi=(CHART_DPI, CHART_DPI)))
-    return path
+    lines = [max(max(panel_lines(by_id[i]) for i in line), 1.0) for line in layout]
+    height = _HEADER + sum(_PANEL_MARGINS + _LINE * n for n in lines)
+    fig = plt.figure(figsize=(_PANEL_WIDTH * ncols, height), layout="constrained")
+    grid = fig.add_gridspec(len(layout), ncols, height_ratios=lines)
+    for r, line in enumerate(layout):
+        for c, env_id in enumerate(line):
+            ax = fig.add_subplot(grid[r, c], gid=env_id)
+            _draw_panel(ax, env_id, by_id[env_id])
+    families = [f for f in FAMILIES if any(family_of(r) == f for r in rows)]
+    handles = [Patch(facecolor=plt.get_cmap(_FAMILY_CMAPS[f])(0.65), edgecolor="white",
+                     hatch="///" if f == "privileged" else None,
+                     label=FAMILY_LABELS[f] + (" (reads the true sea)" if f == "privileged" else "")) for f in families]
+    fig.suptitle("ship-gym leaderboard (lower is better)", x=0.01, ha="left", fontsize=12)
+    fig.legend(handles=handles, loc="outside upper right", ncol=max(len(handles), 1), fontsize=8, frameon=False)
+    return fig
 
 
 def leaderboard_chart(rows: list, path: str) -> str:
@@ -462,7 +307,7 @@ def leaderboard_chart(rows: list, path: str) -> str:
     the ids without an oracle (buoy) get their own panels, on a line of their own, showing the
     position MSE. Failed runs are listed as "error"; privileged runs are hatched. Intervals
     (``gap_db_ci``, ``position_mse_db_ci``), when the rows have them, are drawn as error bars."""
-    return stitch_chart(rows, (), path)
+    return _save(chart_figure(rows), path, dpi=CHART_DPI)
 
 
 def _best_agent(rows, env_id):
