@@ -187,7 +187,7 @@ class ShipEnv(ShipTaskMixin, gym.Env):
         if self._history is not None:
             self._history["q"].append(float(sim.state[col, 0, 0]))
             self._history["z"].append(float(sim.z[col, 0, 0]))
-        return sim.z[col, 0], {"state": sim.state[col, 0], "sea": sim.sea[0].copy()}
+        return sim.z[col, 0].copy(), {"state": sim.state[col, 0].copy(), "sea": sim.sea[0].copy()}
 
     def step(self, action):
         if not self._started:
@@ -293,10 +293,8 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
             self._sim.start(self.np_random)
             self._k[:] = 0
             self._autoreset[:] = False
-        else:
-            # The current column was returned already: new buffers, so that the observations and
-            # states handed out stay as they were.
-            self._sim.restart(self.np_random, np.flatnonzero(mask))
+        else:  # the current column again (the observations handed out are copies: they stay as they were)
+            self._sim.reset(self.np_random, np.flatnonzero(mask))
             self._k[mask] = 0
             self._autoreset[mask] = False  # the others keep a pending NEXT_STEP autoreset
         self._started = True
@@ -304,8 +302,8 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
 
     def _observation(self):
         sim, col = self._sim, self._sim.col
-        info = {"state": sim.state[col], "_state": self._every.copy(), "sea": sim.sea, "_sea": self._every.copy()}
-        return sim.z[col], info
+        info = {"state": sim.state[col].copy(), "_state": self._every.copy(), "sea": sim.sea, "_sea": self._every.copy()}
+        return sim.z[col].copy(), info
 
     def step(self, actions):
         if not self._started:

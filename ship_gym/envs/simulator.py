@@ -1,9 +1,8 @@
 """The batched simulator of the ship ids (:class:`ShipSimulator`), for the envs of :mod:`ship_gym.envs.base`.
 
 The trajectory of the ship does not depend on the estimator's actions, so the simulator draws it
-ahead in chunks of :data:`CHUNK` steps (time-major buffers, one fresh buffer per chunk, so that an
-observation once returned is never overwritten; a ``reset_mask`` reset, which redraws a column
-already returned, copies the chunk first). A step of an env is then a lookup and the reward.
+ahead in chunks of :data:`CHUNK` steps into one time-major buffer, rewritten chunk after chunk (the
+envs hand out copies of its columns). A step of an env is then a lookup and the reward.
 The measured seas subclass it in :mod:`ship_gym.envs.recorded`.
 """
 
@@ -62,8 +61,8 @@ class ShipSimulator:
     pickled env continues the same).
 
     Memory: the chunk's arrays are time-major and planar, ``(columns, 2, n)`` (``state`` is the
-    ``(columns, n, 2)`` view of the chunk's buffer). Every chunk gets new arrays, so that an
-    observation or state once returned is never changed.
+    ``(columns, n, 2)`` view of the chunk's buffer), allocated once and rewritten by every chunk
+    and reset: whoever hands a column out copies it.
 
     Random numbers: ``Generator.standard_normal`` in float64 on ``np_random`` (PCG64, ziggurat), a
     refill's in one call, a reset's in two (the process noise's, the measurement noise's: the same
@@ -297,17 +296,14 @@ class ShipSimulator:
         self._run(slice(None), c0, c1, self._x_front, self._u_front, self._phi, self._R)
         self._done = c1
 
-    def _new_chunk(self) -> None:
-        """New chunk arrays (the observations and states handed out keep the old ones)."""
-        self.z = np.empty((CHUNK, self.n, 1), dtype=np.float32)
-        self._planar = np.empty((CHUNK, SHIP_STATES, self.n))
-        self.state = self._planar.transpose(0, 2, 1)
-
     def start(self, rng: np.random.Generator) -> None:
-        """Fresh buffers and new episodes everywhere, at column 0."""
+        """New episodes everywhere, at column 0."""
+        if self.z is None:
+            self.z = np.empty((CHUNK, self.n, 1), dtype=np.float32)
+            self._planar = np.empty((CHUNK, SHIP_STATES, self.n))
+            self.state = self._planar.transpose(0, 2, 1)
         self.col = 0
         self._done = 0
-        self._new_chunk()
         self.reset(rng, slice(None))
 
     def reset(self, rng: np.random.Generator, idx: np.ndarray) -> None:
@@ -344,14 +340,6 @@ class ShipSimulator:
         else:
             self._phi[:, idx] = phi
 
-    def restart(self, rng: np.random.Generator, idx: np.ndarray) -> None:
-        """:meth:`reset` at a column already handed out: copy on write first, so that no
-        observation or state returned before changes."""
-        self.z = self.z.copy()
-        self._planar = self._planar.copy()
-        self.state = self._planar.transpose(0, 2, 1)
-        self.reset(rng, idx)
-
     def advance(self, rng: np.random.Generator) -> None:
         """One step for every sub-environment: a new block of columns when needed, a new chunk
         when the current one is used up."""
@@ -361,7 +349,6 @@ class ShipSimulator:
             b, e, _ = self._chunk_noise()
             self._process_noise(b, e)
             self.col = self._done = 0
-            self._new_chunk()
             self._extend()
         elif self.col >= self._done:
             self._extend()
