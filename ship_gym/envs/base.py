@@ -302,7 +302,7 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
 
     def _observation(self):
         sim, col = self._sim, self._sim.col
-        info = {"state": sim.state[col].copy(), "_state": self._every.copy(), "sea": sim.sea, "_sea": self._every.copy()}
+        info = {"state": sim.state[col].copy(order="K"), "_state": self._every.copy(), "sea": sim.sea, "_sea": self._every.copy()}
         return sim.z[col].copy(), info
 
     def step(self, actions):
