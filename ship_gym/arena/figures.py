@@ -267,7 +267,7 @@ def chart_lines(ids: list, metric_of: dict) -> list[list[str]]:
 
 def chart_figure(rows: list):
     """The figure of :func:`leaderboard_chart`: one axes per id (its gid the id) on the grid of
-    :func:`chart_lines`, each line as high as its tallest panel, under a title and the families'
+    :func:`chart_lines`, each line as high as its tallest panel, under a title and above the families'
     legend; a constrained layout aligns the axes of a column."""
     from matplotlib.patches import Patch
 
@@ -295,7 +295,7 @@ def chart_figure(rows: list):
                      hatch="///" if f == "privileged" else None,
                      label=FAMILY_LABELS[f] + (" (reads the true sea)" if f == "privileged" else "")) for f in families]
     fig.suptitle("ship-gym leaderboard (lower is better)", x=0.01, ha="left", fontsize=12)
-    fig.legend(handles=handles, loc="outside upper right", ncol=max(len(handles), 1), fontsize=8, frameon=False)
+    fig.legend(handles=handles, loc="outside lower center", ncol=max(len(handles), 1), fontsize=8, frameon=False)
     return fig
 
 
