@@ -29,7 +29,7 @@ from ship_gym.checks import (
     check_reset_mask,
 )
 from ship_gym.envs.recorded import RecordedSeaSimulator
-from ship_gym.envs.simulator import CHUNK, SEA_KINDS, ShipSimulator, sea_components
+from ship_gym.envs.simulator import SEA_KINDS, ShipSimulator, sea_components
 from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel
 from ship_gym.registration import EPISODE_STEPS
 from ship_gym.task import DeclaresTask, TaskSpec, _registered_episode_steps
@@ -169,10 +169,6 @@ class ShipEnv(ShipTaskMixin, gym.Env):
     def sea(self) -> np.ndarray:
         return self._sim.sea[0].copy()
 
-    def _sync(self):
-        sim = self._sim
-        self._q = sim.state[:, 0, 0].tolist()
-
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         check_options(options, ())
         super().reset(seed=seed)
@@ -189,7 +185,6 @@ class ShipEnv(ShipTaskMixin, gym.Env):
             self._sim.advance(self.np_random)
             self._sim.reset(self.np_random, np.array([0]))
         self._started = True
-        self._sync()
         self._k = 0
         self._history = {"q": [], "z": [], "action": []} if self.render_mode else None
         return self._observation()
@@ -197,15 +192,15 @@ class ShipEnv(ShipTaskMixin, gym.Env):
     def _observation(self):
         sim, col = self._sim, self._sim.col
         if self._history is not None:
-            self._history["q"].append(self._q[col])
+            self._history["q"].append(float(sim.state[col, 0, 0]))
             self._history["z"].append(float(sim.z[col, 0, 0]))
-        return sim.z[col, 0], {"state": sim.state[col, 0], "sea": sim.sea[0].copy()}
+        return sim.z[col, 0].copy(), {"state": sim.state[col, 0].copy(), "sea": sim.sea[0].copy()}
 
     def step(self, action):
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
         values = check_actions(action, self._act_shape, as_list=True)
-        q = self._q[self._sim.col]
+        q = float(self._sim.state[self._sim.col, 0, 0])
         h = self.horizon_steps
         if h == 0:
             err = values[0] - q
@@ -218,12 +213,7 @@ class ShipEnv(ShipTaskMixin, gym.Env):
         if self._history is not None:
             self._history["action"].append(values)
         self._k += 1
-        col = self._sim.col + 1
-        if col == CHUNK or col >= self._sim._done:  # a new chunk, or a new block of it
-            self._sim.advance(self.np_random)
-            self._sync()
-        else:
-            self._sim.col = col
+        self._sim.advance(self.np_random)
         obs, info = self._observation()
         if self.render_mode == "human":
             self.render()
@@ -311,10 +301,8 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
             self._sim.start(self.np_random)
             self._k[:] = 0
             self._autoreset[:] = False
-        else:
-            # The current column was returned already: new buffers, so that the observations and
-            # states handed out stay as they were.
-            self._sim.restart(self.np_random, np.flatnonzero(mask))
+        else:  # the current column again (the observations handed out are copies: they stay as they were)
+            self._sim.reset(self.np_random, np.flatnonzero(mask))
             self._k[mask] = 0
             self._autoreset[mask] = False  # the others keep a pending NEXT_STEP autoreset
         self._started = True
@@ -322,8 +310,8 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
 
     def _observation(self):
         sim, col = self._sim, self._sim.col
-        info = {"state": sim.state[col], "_state": self._every.copy(), "sea": sim.sea, "_sea": self._every.copy()}
-        return sim.z[col], info
+        info = {"state": sim.state[col].copy(order="K"), "_state": self._every.copy(), "sea": sim.sea, "_sea": self._every.copy()}
+        return sim.z[col].copy(), info
 
     def step(self, actions):
         if not self._started:
