@@ -264,6 +264,7 @@ def test_unknown_agent_name():
         agents.load_agent("no-such-agent")
 
 
+@pytest.mark.slow
 def test_every_shipped_agent_scores_under_evaluate_policy_as_in_the_arena():
     assert agents.AGENT_NAMES, "no shipped checkpoints"
     for name in agents.AGENT_NAMES:
@@ -278,6 +279,7 @@ def test_every_shipped_agent_scores_under_evaluate_policy_as_in_the_arena():
 
 
 @pytest.mark.parametrize("arch", ["ppo", "recurrent-ppo"])
+@pytest.mark.slow
 def test_rl_route_round_trip(tmp_path, arch):
     from agents.rl import load_rl_agent, train_rl
 

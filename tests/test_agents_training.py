@@ -35,6 +35,7 @@ def small_gru():
                  batch_size=64, max_iters=60, eval_every=20, hidden=32, max_seconds=1e9, progress=False, log=lambda *a: None)
 
 
+@pytest.mark.slow
 def test_gru_learns_to_beat_the_measurement(small_gru):
     """A GRU trained for a few seconds beats the `measurement` baseline: position MSE < R = 0.1."""
     q_hat, q = rollout(small_gru, "ShipEstimate-v0", 64, EVAL_SEED)
@@ -43,6 +44,7 @@ def test_gru_learns_to_beat_the_measurement(small_gru):
     assert small_gru.config["metrics"]["iterations"] <= 60
 
 
+@pytest.mark.slow
 def test_training_is_deterministic_for_a_seed(small_gru):
     again = train(arch="gru", env_id="ShipEstimate-v0", seed=1, train_episodes=256, val_episodes=64,
                   batch_size=64, max_iters=60, eval_every=20, hidden=32, max_seconds=1e9, progress=False, log=lambda *a: None)

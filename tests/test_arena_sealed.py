@@ -111,6 +111,7 @@ def oracle_only():
     return [resolve_entrant(ORACLE)]
 
 
+@pytest.mark.slow
 def test_a_sealed_entrant_finds_no_env_in_its_process(user_module):
     import importlib
 
@@ -125,6 +126,7 @@ def test_a_sealed_entrant_finds_no_env_in_its_process(user_module):
     assert by_name["sealed"]["kind"] == "user" and by_name["sealed"]["privileged"] is False
 
 
+@pytest.mark.slow
 def test_every_failure_is_an_error_row_and_the_rest_completes(user_module):
     specs = [f"{name}={user_module}:{name}" for name in ("hang", "exits", "segfault", "hog", "wrong_shape")]
     entrants = oracle_only() + [resolve_entrant(s, timeout=4.0, memory=2**30) for s in specs]
@@ -193,6 +195,7 @@ def test_a_checkpoint_on_another_id_says_so(tmp_path):
                     "ship-gym: me runs on none of the ids ShipPredict-v0"]
 
 
+@pytest.mark.slow
 def test_a_user_checkpoint_runs_sealed_and_scores_as_the_shipped_one(tmp_path):
     shipped = evaluate("gru-ShipEstimate-v0", "ShipEstimate-v0", episodes=4, oracle=False)
     entrant = resolve_entrant(f"mine={_copy_checkpoint(tmp_path)}")

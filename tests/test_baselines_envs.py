@@ -15,6 +15,7 @@ IDS = ship_gym.ENV_IDS
 
 
 @pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.slow
 def test_evaluate_policy_scores_every_baseline_as_the_arena_does(env_id):
     """SB3's evaluate_policy on a seeded DummyVecEnv (the baseline built from that env, reading its
     seas when privileged) gives the episode returns of the arena's sealed run on the same episodes."""

@@ -176,6 +176,7 @@ def test_floor_lets_a_hypothesis_recover():
         assert (w[1] > 0.9) if recovered else (w[1] < 0.01)
 
 
+@pytest.mark.slow
 def test_covariance_symmetric_psd_for_a_million_steps():
     """Joseph form, as the shared gains run it: 10^6 Riccati steps of an augmented filter, the hard
     case (a noise-free unknown wave amplitude/phase: P -> 0 there like 1/k, never stationary). The

@@ -54,6 +54,7 @@ def results():
 
 @pytest.mark.parametrize("env_id", ["ShipEstimate-v0", "ShipPredict-v0", "ShipEstimateRandomSea-v0",
                                     "ShipPredictIrregular-v0"])
+@pytest.mark.slow
 def test_matched_mse_equals_the_riccati_covariance(env_id, results):
     res, est = results[("kalman-matched", env_id)] if ("kalman-matched", env_id) in results else run("kalman-matched", env_id)
     T = 200

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 cpt = pytest.importorskip("capytaine")
+pytestmark = pytest.mark.slow  # the BEM solver
 
 from ship_gym.buoy.analysis import solve_raos  # noqa: E402
 from ship_gym.buoy.geometry import Body, Cylinder, Frustum, preset  # noqa: E402

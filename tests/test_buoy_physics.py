@@ -250,6 +250,7 @@ def test_time_domain_reproduces_spectral_moments(spread):
     assert 4 * np.std(sim["elevation"]) == pytest.approx(4 * math.sqrt(np.sum(S) * dw), rel=0.01)
 
 
+@pytest.mark.slow
 def test_time_domain_jittered_matches_analysis():
     b = preset("spar-10m")
     hs, tp = 2.0, 9.0

@@ -57,6 +57,7 @@ def test_leaderboard_bad_input_is_one_line_and_overwrites_nothing(capsys, earlie
     assert (earlier_results / "leaderboard.md").read_text() == SENTINEL
 
 
+@pytest.mark.slow
 def test_leaderboard_in_worker_processes_writes_the_one_process_tables(capsys, tmp_path):
     """--jobs 2 (runs in two forked workers, a sealed user entrant among them) gives the rows of
     --jobs 1 (every run in this process), bit for bit but for the timing columns, on one public seed."""
@@ -76,6 +77,7 @@ def test_leaderboard_in_worker_processes_writes_the_one_process_tables(capsys, t
 
 
 @pytest.mark.parametrize("quick", [False, True])
+@pytest.mark.slow
 def test_leaderboard_figures_drawn_after_the_runs(capsys, tmp_path, quick):
     """The chart is the one drawn from the written table. The seed's Figs. 1-3 of
     ShipEstimate-v0 come with the leaderboard, not with --quick (ship-gym plot draws them)."""
@@ -207,6 +209,7 @@ def test_the_leaderboard_plan_imports_no_torch():
 TINY = ["--max-seconds", "2", "--val-episodes", "4", "--paper-pairs", "20", "--paper-max-passes", "20", "--no-progress"]
 
 
+@pytest.mark.slow
 def test_train_writes_to_the_working_directory_and_never_overwrites(capsys, tmp_path, monkeypatch):
     import agents
 

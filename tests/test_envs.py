@@ -205,6 +205,7 @@ def test_bad_actions_raise(bad):
         venv.step(np.zeros((3, 2)))
 
 
+@pytest.mark.slow
 def test_million_steps_without_drift_or_overflow():
     """The unwrapped env runs 10^6 steps (no time limit): q stays at its stationary spread."""
     env = gym.make("ShipEstimate-v0").unwrapped

@@ -11,6 +11,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 MAX_README_BYTES = 25_000
@@ -27,6 +29,7 @@ def blocks(text: str, language: str) -> list[str]:
     return re.findall(rf"```{language}\n(.*?)```", text, flags=re.S)
 
 
+@pytest.mark.slow
 def test_your_own_estimator_section_runs_as_written(tmp_path):
     own = section("Your own estimator")
     (code,) = blocks(own, "python")[:1]

@@ -15,6 +15,7 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 torchrl_envs = pytest.importorskip("torchrl.envs")
+pytestmark = pytest.mark.slow  # TorchRL imports for seconds
 from torchrl.envs.utils import check_env_specs  # noqa: E402
 
 from ship_gym import records  # noqa: E402
