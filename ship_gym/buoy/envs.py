@@ -41,13 +41,17 @@ Info
 Episode end
     No termination; truncation after ``max_episode_steps`` (600 steps = 300 s at dt = 0.5 s),
     by ``TimeLimit`` for ``gym.make`` and by the vector env itself. The vector env autoresets in
-    NEXT_STEP mode (the step after a done resets that sub-env, ignores its action, pays 0).
+    NEXT_STEP mode by default (the step after a done resets that sub-env, ignores its action, pays
+    0), or, with ``autoreset_mode=AutoresetMode.SAME_STEP``, on the step that ends the episode: it
+    returns the next episode's first observation and the ended one's last in ``info["final_obs"]``
+    (:mod:`ship_gym.autoreset`); the episodes are NEXT_STEP's, without its reset steps.
 
 Arguments
     ``body`` (preset name, :class:`~ship_gym.buoy.geometry.Body` or mapping), ``dt``,
     ``hs_range``, ``tp_range``, ``gamma``, ``spread``, ``n_components``, ``accel_noise``,
     ``accel_bias``, ``gyro_noise``, ``gyro_bias``, ``source`` (hydrodynamics), ``weights``
-    (Estimate), ``horizon`` (Predict); the vector env adds ``num_envs`` and ``max_episode_steps``.
+    (Estimate), ``horizon`` (Predict); the vector env adds ``num_envs``, ``max_episode_steps`` and
+    ``autoreset_mode``.
 
 Version history
     v0: initial version.
@@ -66,6 +70,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ..autoreset import check_autoreset_mode, same_step_info
 from ..checks import (
     argument_names, check_actions, check_argument_names, check_count, check_options, check_real, check_reals,
     check_reset_mask,
@@ -417,13 +422,16 @@ class BuoyPredictEnv(_BuoyEnvBase):
 
 class _BuoyVectorEnvBase(_BuoyTask, VectorEnv):
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
-    autoreset_mode = metadata["autoreset_mode"]  # as Gymnasium's own vector envs (TorchRL reads it)
+    autoreset_mode = metadata["autoreset_mode"]  # the default; an instance declares its own (TorchRL reads it)
     predict = False
 
-    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = MAX_EPISODE_STEPS, render_mode=None, **kwargs):
+    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = MAX_EPISODE_STEPS, render_mode=None,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **kwargs):
         if render_mode is not None:
             raise ValueError("buoy envs do not render")
         self.num_envs = check_count("num_envs", num_envs)
+        self.autoreset_mode = check_autoreset_mode(autoreset_mode)
+        self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         self.max_episode_steps = check_count("max_episode_steps", max_episode_steps, allow_none=True)
         self.config = make_config(**_config_kwargs(type(self), kwargs))
         self._core = _BuoyCore(self.config, self.num_envs, future=self.predict)
@@ -492,8 +500,17 @@ class _BuoyVectorEnvBase(_BuoyTask, VectorEnv):
             truncated = np.zeros(n, dtype=bool)
         else:
             truncated = live & (core.k >= self.max_episode_steps)
-        self._autoreset = terminated | truncated
-        return obs, rewards, terminated, truncated, self._infos(state, future)
+        ended = terminated | truncated
+        infos = self._infos(state, future)
+        if self.autoreset_mode is AutoresetMode.NEXT_STEP:
+            self._autoreset = ended
+        elif ended.any():  # SAME_STEP: the draws of NEXT_STEP's reset step, on this step
+            core.reset(np.flatnonzero(ended))
+            last_obs, last_infos = obs, infos
+            obs, state, future = core.observe(stepped=False)
+            self._state = state
+            infos = same_step_info(self._infos(state, future), last_obs, last_infos, ended)
+        return obs, rewards, terminated, truncated, infos
 
 
 class BuoyEstimateVectorEnv(_BuoyVectorEnvBase):

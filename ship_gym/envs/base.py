@@ -24,6 +24,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ship_gym.autoreset import check_autoreset_mode, same_step_info
 from ship_gym.checks import (
     argument_names, check_actions, check_argument_names, check_count, check_options, check_real, check_reals,
     check_reset_mask,
@@ -238,19 +239,32 @@ class ShipEnv(ShipTaskMixin, gym.Env):
 class ShipVectorEnv(ShipTaskMixin, VectorEnv):
     """Native batched numpy vector env of an id: ``num_envs`` sub-environments stepped at once.
 
-    Autoreset NEXT_STEP: the step after a sub-environment's episode ends ignores its action, pays
-    reward 0 and returns the first observation of its next episode. Episodes end by truncation at
-    ``max_episode_steps`` (the ship never terminates). ``reset(options={"reset_mask": m})`` (the
-    only option; ``m`` booleans, one per sub-environment) starts new episodes for the True ones and
-    returns the others' last observation again; their pending autoreset stays due.
+    Episodes end by truncation at ``max_episode_steps`` (the ship never terminates).
+    ``autoreset_mode`` (:mod:`ship_gym.autoreset`):
+
+    * NEXT_STEP (default): the step after a sub-environment's episode ends ignores its action, pays
+      reward 0 and returns the first observation of its next episode.
+    * SAME_STEP: the step that ends an episode returns the next one's first observation, the
+      ended one's last in ``info["final_obs"]``. When every sub-environment ends at once (always,
+      unless masked resets have staggered them) the next episodes start where NEXT_STEP's reset
+      step starts them, one column later, as the single env's ``reset()`` does: the episodes are
+      NEXT_STEP's, without its reset steps. A sub-environment that ends alone starts its next
+      episode at the current column, as a masked reset does (the others cannot skip a column).
+
+    ``reset(options={"reset_mask": m})`` (the only option; ``m`` booleans, one per
+    sub-environment) starts new episodes for the True ones and returns the others' last
+    observation again; their pending NEXT_STEP autoreset stays due.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
-    autoreset_mode = metadata["autoreset_mode"]  # as Gymnasium's own vector envs (TorchRL reads it)
+    autoreset_mode = metadata["autoreset_mode"]  # the default; an instance declares its own (TorchRL reads it)
 
     def __init__(self, num_envs: int = 1, sea: str = "paper", horizon: float | None = None,
-                 max_episode_steps: int | None = None, render_mode: str | None = None, **model_kwargs):
+                 max_episode_steps: int | None = None, render_mode: str | None = None,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **model_kwargs):
         num_envs = check_count("num_envs", num_envs)
+        self.autoreset_mode = check_autoreset_mode(autoreset_mode)
+        self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         max_episode_steps = check_count("max_episode_steps", max_episode_steps, allow_none=True)
         if render_mode is not None:
             raise ValueError("the native vector env does not render; render a single env instead")
@@ -341,6 +355,20 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
             self._k[idx] = 0
             reward[idx] = 0.0
         truncated = (self._k >= self.max_episode_steps) if self.max_episode_steps else np.zeros(self.num_envs, dtype=bool)
-        self._autoreset = truncated.copy()
         obs, info = self._observation()
+        if self.autoreset_mode is AutoresetMode.NEXT_STEP:
+            self._autoreset = truncated.copy()
+        elif truncated.any():
+            obs, info = self._same_step_reset(truncated, obs, info)
         return obs, reward, np.zeros(self.num_envs, dtype=bool), truncated, info
+
+    def _same_step_reset(self, ended: np.ndarray, last_obs: np.ndarray, last_info: dict):
+        """SAME_STEP: new episodes for the sub-environments that ``ended`` (see the class doc)."""
+        sim = self._sim
+        if ended.all():
+            sim.advance(self.np_random)  # NEXT_STEP's reset step: its draws, its column
+        idx = np.flatnonzero(ended)
+        sim.reset(self.np_random, idx)
+        self._k[idx] = 0
+        obs, info = self._observation()
+        return obs, same_step_info(info, last_obs, last_info, ended)

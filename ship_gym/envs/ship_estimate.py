@@ -36,8 +36,9 @@ recorded episode is its window: the env truncates it there itself).
 ## Arguments
 Any ``ShipModel`` field (``a, b, c, amplitudes, frequencies, phases, speed, heading, process_noise,
 measurement_noise, dt, initial_mean, initial_var, wave_prior_var``; the sea fields only on the paper
-sea), ``sea`` and ``render_mode`` ("rgb_array" or "human"). Numbers are int or float (numpy ones
-too), never bool or str; a bad argument, ``horizon`` among them (an Estimate id has none), is a
+sea), ``sea`` and ``render_mode`` ("rgb_array" or "human"); the native vector env adds
+``num_envs``, ``max_episode_steps`` and ``autoreset_mode`` (NEXT_STEP, the default, or SAME_STEP:
+``ship_gym.autoreset``). Numbers are int or float (numpy ones too), never bool or str; a bad argument, ``horizon`` among them (an Estimate id has none), is a
 ValueError naming it; an unknown one a TypeError in Python's wording, listing the valid names. A
 sample period at or beyond ``pi / max(sqrt(c/a), b/a)`` (5.24 s by default) is refused:
 ``gym.make("ShipEstimate-v0", dt=0.25, measurement_noise=0.2)``.
@@ -50,6 +51,8 @@ excitation), for privileged estimators only.
 """
 
 from __future__ import annotations
+
+from gymnasium.vector import AutoresetMode
 
 from ship_gym.envs.base import ShipEnv, ShipVectorEnv, estimate_kwargs
 
@@ -65,6 +68,7 @@ class ShipEstimateVectorEnv(ShipVectorEnv):
     __doc__ = __doc__
 
     def __init__(self, num_envs: int = 1, sea: str = "paper", max_episode_steps: int | None = None,
-                 render_mode: str | None = None, **model_kwargs):
+                 render_mode: str | None = None, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+                 **model_kwargs):
         super().__init__(num_envs=num_envs, sea=sea, horizon=None, max_episode_steps=max_episode_steps,
-                         render_mode=render_mode, **estimate_kwargs(model_kwargs))
+                         render_mode=render_mode, autoreset_mode=autoreset_mode, **estimate_kwargs(model_kwargs))

@@ -30,6 +30,8 @@ string), a whole number of steps of dt and shorter than the episode, else ValueE
 
 from __future__ import annotations
 
+from gymnasium.vector import AutoresetMode
+
 from ship_gym.envs.base import ShipEnv, ShipVectorEnv, predict_horizon
 
 PREDICTION_HORIZON = 2.0
@@ -48,6 +50,8 @@ class ShipPredictVectorEnv(ShipVectorEnv):
     __doc__ = __doc__
 
     def __init__(self, num_envs: int = 1, sea: str = "paper", horizon: float = PREDICTION_HORIZON,
-                 max_episode_steps: int | None = None, render_mode: str | None = None, **model_kwargs):
+                 max_episode_steps: int | None = None, render_mode: str | None = None,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **model_kwargs):
         super().__init__(num_envs=num_envs, sea=sea, horizon=predict_horizon(horizon),
-                         max_episode_steps=max_episode_steps, render_mode=render_mode, **model_kwargs)
+                         max_episode_steps=max_episode_steps, render_mode=render_mode, autoreset_mode=autoreset_mode,
+                         **model_kwargs)
