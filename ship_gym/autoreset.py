@@ -13,8 +13,8 @@ autoreset_mode=...)``, and declares it as ``env.autoreset_mode`` and ``env.metad
   lays it out: an object array with one entry per sub-environment, None where no episode ended.
   Its last info is in ``info["final_info"]``, masks ``_final_obs`` and ``_final_info``.
 
-DISABLED (the caller resets) is not offered: a sub-environment stepped past its episode's end
-would have no defined state.
+DISABLED, where the caller resets the ended sub-environments itself, is refused: a
+``ValueError``, as is any other value.
 """
 
 from __future__ import annotations
@@ -44,9 +44,9 @@ def same_step_info(info: dict[str, Any], final_obs: np.ndarray, final_info: dict
                    ended: np.ndarray) -> dict[str, Any]:
     """``info`` (of the next episodes' first observations) with the SAME_STEP entries of the
     sub-environments that ``ended``: ``final_obs`` as an object array of their last observations
-    (None elsewhere) and ``final_info`` their last info, its ``_key`` masks restricted to them.
-    The episodes end at most once per episode length, so building the object array (one
-    entry per ended sub-environment) is not on the per-step path."""
+    (None elsewhere) and ``final_info`` their last info, its ``_key`` masks restricted to them
+    (the other rows hold those sub-environments' current values, masked out). The object array
+    takes one Python object per ended sub-environment, built only on a step where episodes end."""
     ended = ended.copy()
     rows = np.flatnonzero(ended)
     last = np.full(ended.size, None, dtype=object)

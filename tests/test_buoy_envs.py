@@ -81,6 +81,38 @@ def test_vector_env_truncates_and_autoresets(env_id):
     assert venv.observation_space.shape == (3, 6)
 
 
+@pytest.mark.parametrize("env_id", BUOY_ENV_IDS)
+def test_same_step_episodes_are_next_step_ones_without_the_reset_step(env_id):
+    """Same seed, same actions, over six 7-step episodes: SAME_STEP returns NEXT_STEP's
+    observations, rewards and infos bit for bit, NEXT_STEP's reset step skipped; the ended
+    episode's last observation and info are in ``final_obs`` / ``final_info``."""
+    n, T = 3, 7
+    nxt = gym.make_vec(env_id, n, max_episode_steps=T)
+    same = gym.make_vec(env_id, n, vectorization_mode="vector_entry_point", max_episode_steps=T,
+                        autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    assert same.autoreset_mode == same.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
+    o1, i1 = nxt.reset(seed=5)
+    o2, i2 = same.reset(seed=5)
+    np.testing.assert_array_equal(o1, o2)
+    rng = np.random.default_rng(1)
+    ends = 0
+    for _ in range(6 * T):
+        a = rng.uniform(-1, 1, nxt.action_space.shape).astype(np.float32)
+        o1, r1, _, tr1, i1 = nxt.step(a)
+        o2, r2, _, tr2, i2 = same.step(a)
+        assert np.array_equal(r1, r2) and np.array_equal(tr1, tr2)
+        if tr1.any():
+            ends += 1
+            assert tr1.all() and i2["_final_obs"].all()
+            assert np.array_equal(np.stack(i2["final_obs"]), o1)
+            assert all(np.array_equal(i2["final_info"][key], i1[key]) for key in i1 if not key.startswith("_"))
+            o1, r1, _, tr1, i1 = nxt.step(np.zeros_like(a))  # NEXT_STEP's reset step
+            assert (r1 == 0).all() and not tr1.any()
+        np.testing.assert_array_equal(o1, o2)
+        assert all(np.array_equal(i1[key], i2[key]) for key in i1)
+    assert ends == 6
+
+
 def test_bad_actions_and_kwargs():
     env = gym.make("BuoyEstimate-v0").unwrapped
     env.reset(seed=0)

@@ -117,6 +117,117 @@ def test_next_step_autoreset_step_by_step():
     assert (r < 0).all() and not trunc.any()
 
 
+def _same_step(env_id, num_envs, **kwargs):
+    return gym.make_vec(env_id, num_envs, vectorization_mode="vector_entry_point",
+                        autoreset_mode=gym.vector.AutoresetMode.SAME_STEP, **kwargs)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_same_step_episodes_are_next_step_ones_without_the_reset_step(env_id):
+    """Same seed, same actions, across two episode ends: SAME_STEP returns NEXT_STEP's observations,
+    rewards and infos bit for bit, with NEXT_STEP's reset step (reward 0, action ignored) skipped:
+    the step that ends an episode returns the next one's first observation (NEXT_STEP's reset step's),
+    the ended one's last in ``final_obs`` / ``final_info``."""
+    n = 3
+    nxt, same = gym.make_vec(env_id, n), _same_step(env_id, n)
+    o1, i1 = nxt.reset(seed=5)
+    o2, i2 = same.reset(seed=5)
+    assert np.array_equal(o1, o2)
+    rng = np.random.default_rng(1)
+    ends = 0
+    for _ in range(450):
+        a = rng.uniform(-3, 3, nxt.action_space.shape).astype(np.float32)
+        o1, r1, te1, tr1, i1 = nxt.step(a)
+        o2, r2, te2, tr2, i2 = same.step(a)
+        assert np.array_equal(r1, r2) and np.array_equal(tr1, tr2) and not te1.any() and not te2.any()
+        if tr1.any():
+            ends += 1
+            assert tr1.all() and i2["_final_obs"].all() and i2["_final_info"].all()
+            assert i2["final_obs"].dtype == object and np.array_equal(np.stack(i2["final_obs"]), o1)
+            for key in ("state", "sea"):
+                assert np.array_equal(i2["final_info"][key], i1[key]) and i2["final_info"][f"_{key}"].all()
+            o1, r1, _, tr1, i1 = nxt.step(np.full_like(a, 1e3))  # NEXT_STEP's reset step
+            assert (r1 == 0).all() and not tr1.any()
+        else:
+            assert "final_obs" not in i2 and "final_info" not in i2
+        assert np.array_equal(o1, o2)
+        assert np.array_equal(i1["state"], i2["state"]) and np.array_equal(i1["sea"], i2["sea"])
+    assert ends == 2
+
+
+@pytest.mark.parametrize("env_id", ["ShipEstimate-v0", "ShipPredictRandomSea-v0"])
+def test_native_same_step_is_gymnasiums_sync_vector_env_of_the_single_env(env_id):
+    """``make_vec(id, 1, autoreset_mode=SAME_STEP)`` against Gymnasium's own SAME_STEP vector env of
+    ``gym.make(id)`` (whose autoreset is the single env's ``reset()``), across two episode ends."""
+    sync = gym.vector.SyncVectorEnv([lambda: gym.make(env_id)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    native = _same_step(env_id, 1)
+    assert sync.metadata["autoreset_mode"] == native.metadata["autoreset_mode"] == native.autoreset_mode
+    o1, i1 = sync.reset(seed=8)
+    o2, i2 = native.reset(seed=8)
+    assert np.array_equal(o1, o2)
+    rng = np.random.default_rng(2)
+    ends = 0
+    for _ in range(450):
+        a = rng.uniform(-3, 3, sync.action_space.shape).astype(np.float32)
+        o1, r1, te1, tr1, i1 = sync.step(a)
+        o2, r2, te2, tr2, i2 = native.step(a)
+        assert np.array_equal(o1, o2) and np.array_equal(r1, r2) and np.array_equal(tr1, tr2)
+        assert np.array_equal(te1, te2) and sorted(i1) == sorted(i2)
+        assert np.array_equal(i1["state"], i2["state"]) and np.array_equal(i1["sea"], i2["sea"])
+        if tr1.any():
+            ends += 1
+            assert np.array_equal(i1["_final_obs"], i2["_final_obs"]) and np.array_equal(i1["final_obs"][0], i2["final_obs"][0])
+            for key in ("state", "sea"):
+                assert np.array_equal(i1["final_info"][key], i2["final_info"][key])
+                assert np.array_equal(i1["final_info"][f"_{key}"], i2["final_info"][f"_{key}"])
+    assert ends == 2
+
+
+def test_same_step_resets_only_the_sub_envs_that_end():
+    """Staggered by a masked reset, the sub-environments end on different steps: the step that ends
+    some returns the next episode's first observation for them only; ``final_obs`` is None for the others."""
+    T = 5
+    venv = _same_step("ShipEstimateRandomSea-v0", 3, max_episode_steps=T)
+    venv.reset(seed=4)
+    a = np.zeros((3, 2), np.float32)
+    venv.step(a)
+    venv.step(a)
+    venv.reset(options={"reset_mask": np.array([True, False, False])})  # env 0 ends 2 steps after the others
+    for t in range(3, T + 1):
+        _, r, _, trunc, info = venv.step(a)
+    ends = np.array([False, True, True])
+    np.testing.assert_array_equal(trunc, ends)
+    assert (r < 0).all()  # the ending step's own rewards
+    last_sea = info["final_info"]["sea"]
+    np.testing.assert_array_equal(info["_final_obs"], ends)
+    np.testing.assert_array_equal(info["final_info"]["_state"], ends)
+    assert info["final_obs"][0] is None and info["final_obs"][1].shape == (1,)
+    assert np.array_equal(info["sea"][0], last_sea[0]) and not np.array_equal(info["sea"][1:], last_sea[1:])
+    _, r, _, trunc, info = venv.step(a)  # no reset step: every sub-env pays
+    assert (r < 0).all() and not trunc.any() and "final_obs" not in info
+    _, r, _, trunc, info = venv.step(a)
+    np.testing.assert_array_equal(trunc, ~ends)
+    np.testing.assert_array_equal(info["_final_obs"], ~ends)
+
+
+@pytest.mark.parametrize("mode", [gym.vector.AutoresetMode.NEXT_STEP, gym.vector.AutoresetMode.SAME_STEP, "SameStep"])
+def test_every_native_vector_env_declares_the_autoreset_mode_it_takes(mode):
+    from ship_gym.registration import BUOY_ENV_IDS
+
+    for env_id in [*IDS, *BUOY_ENV_IDS]:
+        venv = gym.make_vec(env_id, 2, vectorization_mode="vector_entry_point", autoreset_mode=mode)
+        assert venv.autoreset_mode == venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode(mode)
+        assert gym.make_vec(env_id, 2).autoreset_mode == gym.vector.AutoresetMode.NEXT_STEP  # the class keeps its default
+
+
+@pytest.mark.parametrize("env_id", ["ShipEstimate-v0", "ShipPredict-v0", "BuoyEstimate-v0"])
+@pytest.mark.parametrize("mode", [gym.vector.AutoresetMode.DISABLED, "Disabled", "same_step", 1, None])
+def test_an_unsupported_autoreset_mode_is_refused(env_id, mode):
+    with pytest.raises(ValueError, match=r"^autoreset_mode must be AutoresetMode.NEXT_STEP \('NextStep'\) or "
+                                         r"AutoresetMode.SAME_STEP \('SameStep'\), got "):
+        gym.make_vec(env_id, 2, vectorization_mode="vector_entry_point", autoreset_mode=mode)
+
+
 def test_reset_mask_restarts_only_masked_envs():
     venv = gym.make_vec("ShipEstimateRandomSea-v0", num_envs=4)
     _, info0 = venv.reset(seed=1)

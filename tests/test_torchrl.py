@@ -3,7 +3,8 @@
 TorchRL's ``GymEnv`` builds an env by calling its constructor with ``frameskip=`` and drops the
 argument only on Python's own ``TypeError: ... got an unexpected keyword argument``; its
 ``GymWrapper`` of a vector env reads the env's ``autoreset_mode`` and (TorchRL 0.15, Gymnasium
->= 1.1) accepts only ``SAME_STEP`` or ``DISABLED``. ``check_env_specs`` rolls the env out and
+>= 1.1) accepts only ``SAME_STEP`` or ``DISABLED``: the native vector envs are made with
+``autoreset_mode=SAME_STEP`` (their default is NEXT_STEP). ``check_env_specs`` rolls the env out and
 checks every tensor against the declared specs; the 250-step rollout then runs past the ship ids'
 200-step episodes (``break_when_any_done=False``), so an autoreset is exercised.
 """
@@ -75,13 +76,20 @@ def test_gym_wrapper_of_sync_vector_env(env_id):
     _check_vector(vec, env_id)
 
 
-@pytest.mark.xfail(raises=RuntimeError, strict=True,
-                   reason="TorchRL 0.15 takes a vector env only in autoreset mode SAME_STEP or DISABLED; "
-                          "the native vector envs autoreset NEXT_STEP")
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_gym_wrapper_of_native_vector_env(env_id):
-    """``GymWrapper(gym.make_vec(id, 8))``: the native batched env, its autoreset mode read from the env."""
+    """``GymWrapper(gym.make_vec(id, 8, autoreset_mode=SAME_STEP))``: the native batched env, its
+    autoreset mode read from the env; the default NEXT_STEP one is refused by TorchRL."""
     _recorded_extra(env_id)
-    vec = gym.make_vec(env_id, NUM_ENVS)
-    assert vec.autoreset_mode == vec.metadata["autoreset_mode"]
+    vec = gym.make_vec(env_id, NUM_ENVS, vectorization_mode="vector_entry_point",
+                       autoreset_mode=AutoresetMode.SAME_STEP)
+    assert vec.autoreset_mode == vec.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
     _check_vector(vec, env_id)
+
+
+def test_gym_wrapper_refuses_the_default_next_step_mode():
+    """TorchRL's own check reads the attribute: the NEXT_STEP default is refused, not misread."""
+    vec = gym.make_vec("ShipEstimate-v0", NUM_ENVS)
+    assert vec.autoreset_mode == AutoresetMode.NEXT_STEP
+    with pytest.raises(RuntimeError, match="auto-reset mode must be one of SAME_STEP or DISABLED"):
+        torchrl_envs.GymWrapper(vec)
