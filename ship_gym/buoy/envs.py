@@ -44,7 +44,8 @@ Episode end
     NEXT_STEP mode by default (the step after a done resets that sub-env, ignores its action, pays
     0), or, with ``autoreset_mode=AutoresetMode.SAME_STEP``, on the step that ends the episode: it
     returns the next episode's first observation and the ended one's last in ``info["final_obs"]``
-    (:mod:`ship_gym.autoreset`); the episodes are NEXT_STEP's, without its reset steps.
+    (:mod:`ship_gym.autoreset`). When every sub-env ends at once (always, unless masked resets
+    have staggered them) the episodes are NEXT_STEP's, without its reset steps.
 
 Arguments
     ``body`` (preset name, :class:`~ship_gym.buoy.geometry.Body` or mapping), ``dt``,
