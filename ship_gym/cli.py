@@ -1,4 +1,4 @@
-"""The ``ship-gym`` command: leaderboard, evaluate, train, sweep, plot and buoy analyze.
+"""The ``ship-gym`` command: leaderboard, evaluate, train, sweep, plot, report and buoy analyze.
 
 Every subcommand has ``--help``. Bad input (an unknown id, entrant or path) prints one line,
 ``ship-gym: error: ...``, and exits with status 2; long runs show a progress bar.
@@ -256,6 +256,14 @@ def cmd_plot(args) -> int:
     return 0
 
 
+def cmd_report(args) -> int:
+    check_output_dir(args.docs, "--docs")
+    from ship_gym.arena.pages import write_pages
+
+    print("wrote " + ", ".join(write_pages(args.results, args.docs, readme=args.readme)))
+    return 0
+
+
 def cmd_train(args) -> int:
     from agents.training import run_train
 
@@ -361,6 +369,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="episodes of the figures' runs (default: the leaderboard's)")
     p.add_argument("--seed", type=_int_in(0, MAX_SEED), default=None, help="their seed (default: the leaderboard's)")
     p.set_defaults(func=cmd_plot)
+
+    p = sub.add_parser("report", help="write the documentation's results pages from a leaderboard run",
+                       description="Write the Markdown pages of RESULTS_DIR/leaderboard.json into --docs: the "
+                                   "verdict, the chart, the tables per id, the Bayes-bound and sim-to-real tables, the "
+                                   "command and versions (and a copy of the source JSON and the chart).")
+    p.add_argument("results", metavar="RESULTS_DIR", help="the --out of a ship-gym leaderboard run")
+    p.add_argument("--docs", required=True, metavar="DIR", help="where the pages go, e.g. docs/results")
+    p.add_argument("--readme", default=None, metavar="FILE",
+                   help="also rewrite FILE's verdict block (between its begin and end markers), e.g. README.md")
+    p.set_defaults(func=cmd_report)
 
     try:
         from ship_gym.buoy.cli import add_buoy_parser

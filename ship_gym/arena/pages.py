@@ -1,0 +1,276 @@
+"""The measured-results pages of the documentation, written from one leaderboard run.
+
+``ship-gym report RESULTS_DIR --docs DIR`` reads ``RESULTS_DIR/leaderboard.json`` (what
+``ship-gym leaderboard --out RESULTS_DIR`` wrote) and writes into ``DIR``:
+
+* ``index.md``: the verdict (the run's own, from its ``meta``), the chart, the command, seed,
+  episodes and the versions of the libraries the run used;
+* ``tables.md``: one table per id, the leaderboard's columns, every number as the tables print it
+  (:func:`~ship_gym.arena.intervals.number_text`);
+* ``bayes-bound.md``: on the ids whose sea is drawn per episode, every learned agent against
+  ``bayes``, the best estimator that sees only the measurements: the paired gap in dB;
+* ``sim-to-real.md``: the recorded ids' rows, each agent with the sea it was trained on;
+* ``leaderboard.json`` (the source, copied unchanged) and ``leaderboard_mse.png`` (the chart, if
+  the run drew one).
+
+The pages are a function of ``leaderboard.json`` alone, so regenerating them from the copied
+source gives the same bytes (the test of the checked-in pages). With ``--readme FILE`` the block
+of ``FILE`` between :data:`BEGIN` and :data:`END` is rewritten with the verdict table.
+"""
+
+from __future__ import annotations
+
+import os
+
+from ship_gym.arena.entrants import ORACLE
+from ship_gym.arena.intervals import number_text
+from ship_gym.arena.leaderboard import RANK_RULE, cell, markdown_cell, ranked
+from ship_gym.arena.report import family_of, ids_in_order, number, read_leaderboard
+from ship_gym.arena.seeding import seal_line
+from ship_gym.arena.verdict import BAYES, CLOSE_DB, verdict_sentence
+from ship_gym.io import atomic_write
+from ship_gym.task import suite_ids, task_of
+
+SOURCE = "leaderboard.json"
+CHART = "leaderboard_mse.png"
+PAGES = ("index.md", "tables.md", "bayes-bound.md", "sim-to-real.md")
+BEGIN = "<!-- begin: the verdict, written by ship-gym report; do not edit -->"
+END = "<!-- end: the verdict -->"
+WRITTEN = ("*Written by `ship-gym report` from the run's `leaderboard.json`, which lies beside this page in the "
+           "repository; do not edit: run the command again.*")
+
+_TABLE = [("rank", "rank"), ("entrant", "entrant"), ("family", "family"), ("position_mse_db", "position MSE (dB)"),
+          ("velocity_mse_db", "velocity MSE (dB)"), ("gap_db", "gap to oracle (dB)"),
+          ("gap_bayes_db", "gap to bayes (dB)"), ("mean_reward", "mean episode reward"),
+          ("steps_per_second", "estimator env-steps/s"), ("error", "error")]
+_OPTIONAL = ("velocity_mse_db", "gap_db", "gap_bayes_db", "error")  # shown on an id where a row has one
+
+
+def _table(header: list[str], lines: list[list[str]], right: set[int]) -> str:
+    """A Markdown table, the columns in ``right`` right-aligned, every cell one escaped line."""
+    rule = "|" + "|".join("---:" if i in right else "---" for i in range(len(header))) + "|"
+    body = ["| " + " | ".join(markdown_cell(c) for c in line) + " |" for line in lines]
+    return "\n".join(["| " + " | ".join(header) + " |", rule, *body]) + "\n"
+
+
+def _gap(row: dict, key: str) -> str:
+    value = number(row.get(key))
+    return "" if value is None else number_text(key, value, row.get(f"{key}_ci"))
+
+
+def _summary(rows: list[dict], meta: dict) -> str:
+    ids = ids_in_order(rows)
+    failed = sum(bool(r.get("error")) for r in rows)
+    text = f"{len(rows)} runs on {len(ids)} ids" + (f", {failed} failed" if failed else "")
+    if "episodes" in meta:
+        text += f", {meta['episodes']} episodes each"
+    if meta.get("seed") is not None:
+        text += f", evaluation seed {meta['seed']}"
+    return text + "."
+
+
+def _verdict_lines(meta: dict) -> list[dict]:
+    lines = meta.get("verdict")
+    if not isinstance(lines, list) or not lines:
+        raise ValueError("its meta has no verdict (a run of an older ship-gym): run ship-gym leaderboard again")
+    for i, line in enumerate(lines):
+        try:
+            line["env_id"], verdict_sentence(line)
+        except (TypeError, ValueError, KeyError) as exc:
+            raise ValueError(f"meta.verdict[{i}] is not a verdict line ({type(exc).__name__}: {exc})") from None
+    return lines
+
+
+def index_page(rows: list[dict], meta: dict, chart: bool) -> str:
+    """The verdict, the chart, the run and its versions."""
+    verdict = "\n".join(f"- **{line['env_id']}**: {verdict_sentence(line)}" for line in _verdict_lines(meta))
+    run = [(label, str(meta[key])) for key, label in (("command", "command"), ("seed", "evaluation seed"),
+                                                      ("episodes", "episodes per run")) if key in meta]
+    run = [(label, f"`{value}`" if label == "command" else value) for label, value in run]
+    if number(meta.get("seconds")) is not None:
+        run.append(("wall time", f"{number(meta['seconds']):.1f} s"))
+    versions = meta.get("versions") if isinstance(meta.get("versions"), dict) else {}
+    seal = seal_line(meta)
+    parts = [
+        "# Measured results", WRITTEN,
+        f"One run of `ship-gym leaderboard`: {_summary(rows, meta)}" + (f" {seal}" if seal else ""),
+        "## Verdict", verdict,
+        "Gaps in dB of position MSE, ± the 95 % paired interval over episodes; a negative "
+        "learned-against-classical gap means the learned estimator is better. The bound is `bayes` on the "
+        "random and irregular seas (the best an estimator that sees only the measurements can reach), the "
+        f"oracle `{ORACLE}` on the paper sea (the true model) and on the measured seas (the filter given the "
+        "measured excitation, a reference rather than a reachable bound). The cheapest is the estimator "
+        f"with the most env-steps per second within {CLOSE_DB:g} dB of the best position MSE; that column "
+        "varies from machine to machine and from run to run.",
+    ]
+    if chart:
+        parts += [f"![every entrant on every id: the gap to the oracle, or the position MSE on the buoy ids]({CHART})"]
+    parts += ["## The run", _table(["", ""], run, set()).rstrip("\n"),
+              "### Versions", _table(["package", "version"], [[k, str(v)] for k, v in versions.items()], set()).rstrip("\n"),
+              "```{toctree}\n:maxdepth: 1\n\n" + "\n".join(p[:-3] for p in PAGES[1:]) + "\n```"]
+    return "\n\n".join(parts) + "\n"
+
+
+def tables_page(rows: list[dict], meta: dict) -> str:
+    """One table per id, in the leaderboard's order."""
+    rows = ranked(rows)
+    parts = ["# Tables", WRITTEN, f"{_summary(rows, meta)} Lower is better; every ± is a 95 % interval over "
+             "episodes (paired for the gaps). Privileged rows read the true sea: they are references, not "
+             f"estimators that could run at sea. {RANK_RULE}"]
+    for env_id in ids_in_order(rows):
+        mine = [r for r in rows if r["env_id"] == env_id]
+        columns = [(k, h) for k, h in _TABLE
+                   if k not in _OPTIONAL or any(r.get(k) not in (None, "") for r in mine)]
+        lines = [[family_of(r) if k == "family" else cell(r, k) for k, _ in columns] for r in mine]
+        right = {i for i, (k, _) in enumerate(columns) if k not in ("entrant", "family", "error")}
+        parts += [f"## {env_id}", _table([h for _, h in columns], lines, right).rstrip("\n")]
+    return "\n\n".join(parts) + "\n"
+
+
+def _bound_ids(rows: list[dict]) -> list[str]:
+    """The ids where ``bayes`` is the bound: a sea drawn per episode from the id's prior, and gaps to bayes measured."""
+    return [env_id for env_id in ids_in_order(rows) if task_of(env_id).sea_kind in ("random", "irregular")
+            and any(number(r.get("gap_bayes_db")) is not None for r in rows if r["env_id"] == env_id)]
+
+
+def bayes_page(rows: list[dict], meta: dict) -> str:
+    """Every learned agent against ``bayes`` on the ids where it is the bound."""
+    rows = ranked(rows)
+    parts = ["# The Bayes bound", WRITTEN,
+             "On the random and irregular seas `bayes` (a Rao-Blackwellized particle filter over the unknown sea) "
+             "is the best an estimator that sees only the measurements can reach. Each learned agent's gap to "
+             "it is paired: both ran on the same episodes, and ± is the 95 % interval of the difference. "
+             "A gap within its interval of 0 is a tie with the bound."]
+    ids = _bound_ids(rows)
+    if not ids:
+        parts.append("This run has no id where `bayes` is the bound.")
+    for env_id in ids:
+        mine = [r for r in rows if r["env_id"] == env_id]
+        bayes = next((r for r in mine if r["entrant"] == BAYES), {})
+        agents = sorted((r for r in mine if r.get("kind") == "agent" and not r.get("error")
+                         and number(r.get("gap_bayes_db")) is not None), key=lambda r: float(r["gap_bayes_db"]))
+        lines = [[r["entrant"], cell(r, "position_mse_db"), _gap(r, "gap_bayes_db"), _gap(r, "gap_db")] for r in agents]
+        parts += [f"## {env_id}",
+                  f"`bayes`: {cell(bayes, 'position_mse_db')} dB, {_gap(bayes, 'gap_db')} dB from the oracle "
+                  f"`{ORACLE}` (privileged: it reads the episode's sea).",
+                  _table(["learned agent", "position MSE (dB)", "gap to bayes (dB)", "gap to oracle (dB)"],
+                         lines, {1, 2, 3}).rstrip("\n") if lines else "No learned agent ran on this id."]
+    return "\n\n".join(parts) + "\n"
+
+
+def trained_on(entrant: str) -> str:
+    """The id a shipped agent was trained for (its name ends with it), '' for another entrant."""
+    return next((env_id for env_id in suite_ids() if entrant.endswith("-" + env_id)), "")
+
+
+def short_name(entrant: str, env_id: str) -> str:
+    """``entrant`` without the suffix ``-ENV_ID`` of an agent trained for ``env_id`` (its architecture)."""
+    return entrant[: -len(env_id) - 1] if entrant.endswith("-" + env_id) else entrant
+
+
+def sim_to_real_page(rows: list[dict], meta: dict) -> str:
+    """The recorded ids' rows: each agent with the sea it was trained on."""
+    rows = ranked(rows)
+    parts = ["# Sim to real", WRITTEN,
+             "The recorded ids put the ship in seas measured at sea. Agents trained on a simulated sea run here "
+             "unchanged; those trained on the records' training windows are named by the recorded id. The "
+             f"oracle `{ORACLE}` is the filter given the measured excitation; `bayes` assumes the irregular "
+             "sea's prior, so here it is a strong baseline, not a bound, and a negative gap to it is possible. "
+             "Gaps are paired, ± the 95 % interval over episodes. The per-record breakdown is "
+             "`python benchmarks/sim_to_real.py`'s ([the measured seas](../records.md))."]
+    ids = [env_id for env_id in ids_in_order(rows) if task_of(env_id).sea_kind == "recorded"]
+    if not ids:
+        parts.append("This run has no recorded id (they need `pip install 'ship-gym[records]'`).")
+    for env_id in ids:
+        lines = []
+        for r in (r for r in rows if r["env_id"] == env_id and not r.get("error")):
+            origin = trained_on(r["entrant"]) if r.get("kind") == "agent" else ""
+            sea = "" if not origin else "records" if task_of(origin).sea_kind == "recorded" else f"simulation ({origin})"
+            lines.append([r["entrant"], family_of(r), sea, cell(r, "position_mse_db"), _gap(r, "gap_db"),
+                          _gap(r, "gap_bayes_db")])
+        parts += [f"## {env_id}", _table(["entrant", "family", "trained on", "position MSE (dB)", "gap to oracle (dB)",
+                                          "gap to bayes (dB)"], lines, {3, 4, 5}).rstrip("\n")]
+    return "\n\n".join(parts) + "\n"
+
+
+def render_pages(rows: list[dict], meta: dict, chart: bool) -> dict[str, str]:
+    """Every page's Markdown by file name (:data:`PAGES`); ValueError for a run without a verdict."""
+    return {"index.md": index_page(rows, meta, chart), "tables.md": tables_page(rows, meta),
+            "bayes-bound.md": bayes_page(rows, meta), "sim-to-real.md": sim_to_real_page(rows, meta)}
+
+
+def readme_block(rows: list[dict], meta: dict, docs_link: str, chart: bool) -> str:
+    """The README's verdict between :data:`BEGIN` and :data:`END` (both included): the chart and
+    a table of one line per id; ``docs_link`` is the pages' directory relative to the README."""
+    lines = []
+    for line in _verdict_lines(meta):
+        env_id = line["env_id"]
+        gap = (f"{number_text('gap_db', float(line['best_gap_db']), line.get('best_gap_db_ci'))} from {line['bound']}"
+               if "best_gap_db" in line else "")
+        learned = (f"{short_name(line['learned'], env_id)} − {line['classical']}: "
+                   f"{number_text('gap_db', float(line['learned_minus_classical_db']), line.get('learned_minus_classical_db_ci'))}"
+                   if "learned" in line else "")
+        lines.append([env_id, short_name(line.get("best", ""), env_id), gap, learned])
+    link = docs_link.rstrip("/")
+    parts = [BEGIN]
+    if chart:
+        parts.append(f"![every entrant on every id: the gap to the oracle, or the position MSE on the buoy ids]"
+                     f"({link}/{CHART})")
+    parts += [f"From one run of `ship-gym leaderboard`: {_summary(rows, meta)} Gaps in dB of position MSE, lower is "
+              "better; ± the 95 % paired interval over episodes. The bound is `bayes` on the random and irregular seas, "
+              f"the oracle `{ORACLE}` elsewhere; a negative learned − classical gap means learning wins. An agent "
+              "trained for the row's id is named by its architecture. Every "
+              f"table, the Bayes bound and sim to real: [the measured results]({link}/index.md).",
+              _table(["id", "best estimator", "its gap to the bound (dB)", "best learned − best classical (dB)"],
+                     lines, set()).rstrip("\n"), END]
+    return "\n\n".join(parts)
+
+
+def replace_block(text: str, block: str, path: str) -> str:
+    """``text`` with its block between :data:`BEGIN` and :data:`END` replaced by ``block``;
+    ValueError naming ``path`` if the markers are not there once each, in order."""
+    start, end = text.find(BEGIN), text.find(END)
+    if text.count(BEGIN) != 1 or text.count(END) != 1 or end < start:
+        raise ValueError(f"{path} has no block to rewrite: it needs the lines {BEGIN} and {END}, once each, in order")
+    return text[:start] + block + text[end + len(END):]
+
+
+def write_pages(results_dir: str, docs_dir: str, readme: str | None = None) -> list[str]:
+    """Write the pages of ``results_dir``'s run into ``docs_dir`` (each file atomically, all of them
+    rendered before the first is written, so bad input writes nothing) and, with ``readme``, its
+    verdict block. Returns the paths written."""
+    source = os.path.join(results_dir, SOURCE)
+    if not os.path.isfile(source):
+        raise ValueError(f"no leaderboard at {source}: run ship-gym leaderboard --out {results_dir} first")
+    rows, meta = read_leaderboard(source)
+    try:
+        pages = render_pages(rows, meta, chart=os.path.isfile(os.path.join(results_dir, CHART)))
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from None
+    chart = os.path.join(results_dir, CHART)
+    files = {name: text.encode() for name, text in pages.items()}
+    with open(source, "rb") as f:
+        files[SOURCE] = f.read()
+    if os.path.isfile(chart):
+        with open(chart, "rb") as f:
+            files[CHART] = f.read()
+    if readme is not None:
+        try:
+            with open(readme, encoding="utf-8") as f:
+                text = f.read()
+        except OSError as exc:
+            raise ValueError(f"--readme {readme} cannot be read ({exc.strerror or exc})") from None
+        link = os.path.relpath(os.path.abspath(docs_dir), os.path.dirname(os.path.abspath(readme))).replace(os.sep, "/")
+        new_readme = replace_block(text, readme_block(rows, meta, link, os.path.isfile(chart)), readme)
+    written = []
+    for name, data in files.items():
+        path = os.path.join(docs_dir, name)
+        atomic_write(path, data)
+        written.append(path)
+    if readme is not None:
+        atomic_write(readme, new_readme)
+        written.append(readme)
+    return written
+
+
+__all__ = ["BEGIN", "END", "PAGES", "readme_block", "render_pages", "replace_block", "write_pages"]
