@@ -1,6 +1,7 @@
 """The README as a reader meets it: short, its Quickstart's test command the one CI runs, and its
 "Your own estimator" section run as written (its file saved, its command run from that file's
-directory, the row read back from the tables)."""
+directory, the row read back from the tables). Its verdict block is checked against its run by
+tests/test_pages.py."""
 
 from __future__ import annotations
 
@@ -75,45 +76,3 @@ def test_quickstart_is_two_commands_and_the_second_is_what_ci_runs():
     ci = [line for line in (ROOT / ".ci" / "run").read_text().splitlines() if line and not line.startswith(("#", "set ", "cd "))]
     assert ci == [tests], "the Quickstart's second command and .ci/run differ"
     assert tests.endswith("pytest -n 2 -q") and "bwrap" in tests and "chromium" in tests
-
-
-def _verdict_rows() -> dict[str, list[str]]:
-    """The verdict table: env id -> its cells after the id."""
-    verdict = section("The verdict at a glance")
-    rows = [line.strip("|").split("|") for line in verdict.splitlines() if line.startswith("| Ship")]
-    return {cells[0].strip(): [c.strip() for c in cells[1:]] for cells in rows}
-
-
-def test_the_verdict_on_the_paper_sea_is_what_the_code_gives():
-    """The paper sea's rows and gaps of the verdict, evaluated again (100 episodes, the public
-    seed: what ship-gym leaderboard runs); the other ids' rows need bayes on random seas, minutes."""
-    import ship_gym
-    from ship_gym.arena import evaluate
-
-    verdict = section("The verdict at a glance")
-    assert "`ship-gym leaderboard`" in verdict and "100 episodes per run" in verdict
-    rows = _verdict_rows()
-    assert set(rows) == set(ship_gym.ENV_IDS + ship_gym.RECORDED_IDS), sorted(rows)
-
-    def cell(result):
-        lo, hi = result.position_mse_db_ci
-        return f"{result.position_mse_db:.2f} ± {(hi - lo) / 2:.2f}"
-
-    def gap(result):
-        lo, hi = result.gap_db_ci
-        return f"{result.gap_db:+.3f} ± {(hi - lo) / 2:.3f} dB"
-
-    for env_id in ("ShipEstimate-v0", "ShipPredict-v0"):
-        oracle, bayes, classical, learned, measurement = rows[env_id]
-        reference = evaluate("kalman-matched", env_id, oracle=False)
-        assert oracle == cell(reference)
-        for text, entrant in ((bayes, "bayes"), (measurement, "measurement"),
-                              (classical, classical.split()[0]), (learned, f"{learned.split()[0]}-{env_id}")):
-            assert text.endswith(cell(evaluate(entrant, env_id, oracle=False))), (env_id, entrant, text)
-        for arch in ("kalmannet", "gru"):
-            assert gap(evaluate(f"{arch}-{env_id}", env_id, reference=reference)) in verdict, (env_id, arch)
-    reference = evaluate("kalman-matched", "ShipEstimate-v0", oracle=False)
-    for entrant in ("paper-rmlp-ShipEstimate-v0", "measurement"):  # the seed's network against the raw measurement
-        result = evaluate(entrant, "ShipEstimate-v0", reference=reference)
-        lo, hi = result.gap_db_ci
-        assert f"{result.gap_db:+.2f} ± {(hi - lo) / 2:.2f} dB" in verdict, entrant
