@@ -117,6 +117,20 @@ def format_table(rows: list[BenchRow], title: str | None = None) -> str:
     return "\n".join(out)
 
 
+def markdown_table(rows: list[BenchRow]) -> str:
+    """The rows as Markdown: a ``## section`` heading and a table of :data:`COLUMNS` per section,
+    the cells of :func:`format_table`."""
+    right = {1, 3, 4}  # numbers
+    rule = "|" + "|".join("---:" if i in right else "---" for i in range(len(COLUMNS))) + "|"
+    out, section = [], None
+    for row in rows:
+        if row.section != section:
+            section = row.section
+            out += ["", f"## {section}", "", "| " + " | ".join(COLUMNS) + " |", rule]
+        out.append("| " + " | ".join(c.replace("|", "\\|") for c in row_cells(row)) + " |")
+    return "\n".join(out[1:]) + "\n"
+
+
 def best_seconds(f, repeats: int) -> float:
     """The least wall time of ``repeats`` calls of ``f()`` (at least one)."""
     seconds = []

@@ -1,6 +1,6 @@
 """Every throughput row in one run, as one table: environments, random numbers, filters and the leaderboard.
 
-    python benchmarks/run_all.py [--quick]
+    python benchmarks/run_all.py [--quick] [--page FILE]
 
 Each row is a value against an anchor measured in the same run on this machine (ratio = value /
 anchor value) and, where one exists, the target on that ratio:
@@ -23,8 +23,9 @@ anchor value) and, where one exists, the target on that ratio:
 * evaluation (here): the wall time of ``ship-gym leaderboard`` run as a user runs it (a fresh
   process, start-up and figures included) against its budget (10 s ``--quick``, 60 s full).
 
-``--quick``: two ids, one repeat, shorter timings, the quick leaderboard only. The scaling
-benchmark is ``scaling.py``.
+``--quick``: two ids, one repeat, shorter timings, the quick leaderboard only. ``--page FILE``
+also writes the table as a Markdown page (atomically): the command, the machine, the versions of
+the libraries and a table per section. The scaling benchmark is ``scaling.py``.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ import time
 import ship_gym
 from env_throughput import ENV_BREAKDOWN_IDS, ENV_TIMINGS, env_rows, paired_env_rates, vector_env_breakdown
 from filter_throughput import filter_rows
-from harness import VECTOR_ENVS, BenchRow, format_table
+from harness import VECTOR_ENVS, BenchRow, format_table, markdown_table
 from random_numbers import random_number_rows
 from ship_gym.arena.leaderboard import FULL_EPISODES, QUICK_EPISODES
 from ship_gym.threads import as_ship_gym_process
@@ -104,8 +105,8 @@ def table_title(quick: bool) -> str:
             "on this machine; ratio = value / anchor value")
 
 
-def run_all(quick: bool = False) -> str:
-    """Every row of the suite in one run, as one table."""
+def rows_of_suite(quick: bool = False) -> list[BenchRow]:
+    """Every row of the suite, measured in one run."""
     steps, vec_steps, repeats = (20_000, 100, 1) if quick else ENV_TIMINGS
     ids = ["ShipEstimate-v0", "ShipPredict-v0"] if quick else list(ship_gym.ENV_IDS)
     rows = env_rows(paired_env_rates(ids, steps, VECTOR_ENVS, vec_steps, repeats), VECTOR_ENVS)
@@ -114,15 +115,52 @@ def run_all(quick: bool = False) -> str:
     rows += random_number_rows(repeats=3 if quick else 7, rounds=1 if quick else 3)
     rows += filter_rows(quick=quick)
     rows += leaderboard_time_rows(quick=quick)
-    return format_table(rows, table_title(quick))
+    return rows
+
+
+def run_all(quick: bool = False) -> str:
+    """Every row of the suite in one run, as one table."""
+    return format_table(rows_of_suite(quick), table_title(quick))
+
+
+def page(rows: list[BenchRow], quick: bool) -> str:
+    """The rows as a Markdown page: what wrote it, the machine, the versions, a table per section."""
+    import platform
+
+    from ship_gym.arena.report import versions
+    from ship_gym.threads import usable_cpus
+
+    command = f"python benchmarks/run_all.py{' --quick' if quick else ''} --page FILE"
+    machine = f"{platform.machine()}, {platform.system()}, {usable_cpus()} usable CPUs"
+    libs = ", ".join(f"{name} {version}" for name, version in versions().items())
+    return (f"# Benchmarks\n\n*Written by `{command}`; do not edit: run it again.* Each row against an anchor "
+            f"measured in the same run on this machine; ratio = value / anchor value. The machines are shared "
+            f"and noisy: the rows vary from run to run.\n\nMachine: {machine}. Versions: {libs}.\n\n"
+            + markdown_table(rows))
 
 
 def main(argv=None) -> int:
     as_ship_gym_process()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter timings")
+    parser.add_argument("--page", metavar="FILE", default=None, help="also write the table as a Markdown page")
     args = parser.parse_args(argv)
-    print(run_all(quick=args.quick))
+    if args.page is not None:
+        from ship_gym.io import check_output_dir
+
+        try:
+            check_output_dir(os.path.dirname(os.path.abspath(args.page)), "--page")
+        except ValueError as exc:
+            parser.error(str(exc))
+        if os.path.isdir(args.page):
+            parser.error(f"--page {args.page} is a directory, not a file")
+    rows = rows_of_suite(quick=args.quick)
+    print(format_table(rows, table_title(args.quick)))
+    if args.page is not None:
+        from ship_gym.io import atomic_write
+
+        atomic_write(args.page, page(rows, args.quick))
+        print(f"wrote {args.page}")
     return 0
 
 

@@ -311,3 +311,23 @@ def test_scaling_targets_hold_at_4096():
         [pt("random sea of 3 components", 4096, 3, 1.9e7, 7000.0)], pt(ANCHOR_ID, 4096, None, 2e7, None), {})
     rows = scaling.scaling_rows(result)
     assert [(f.target, f.met) for f in rows[:3]] == [((">=", 1.5), True), ((">=", 1.0), False), ((">=", 0.5), True)]
+
+
+def test_the_page_is_the_table_in_markdown():
+    rows = [harness.BenchRow("environments", "ShipEstimate-v0 | one env", "steps/s", 12345.0, "CartPole-v1", 10000.0,
+                             (">=", 1.0)),
+            harness.BenchRow("evaluation", "ship-gym leaderboard --quick, whole process", "s", 12.0, "budget", 10.0,
+                             ("<=", 1.0))]
+    text = run_all.page(rows, quick=True)
+    assert text.startswith("# Benchmarks\n") and "`python benchmarks/run_all.py --quick --page FILE`" in text
+    assert re.findall(r"^## (.+)$", text, re.M) == ["environments", "evaluation"]
+    assert ("| ShipEstimate-v0 \\| one env [steps/s] | 12,345 | CartPole-v1 | 10,000 | 1.23x | >= 1.0x | met |"
+            in text.splitlines())
+    assert ("| ship-gym leaderboard --quick, whole process [s] | 12.0 | budget | 10.0 | 1.20x | <= 1.0x | not met |"
+            in text.splitlines())
+
+
+def test_a_page_that_cannot_be_written_is_refused_before_the_run(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        run_all.main(["--quick", "--page", str(tmp_path)])
+    assert exc.value.code == 2 and "is a directory, not a file" in capsys.readouterr().err
