@@ -82,28 +82,24 @@ class RecordedEpisodes:
 
 def record_episodes(env_id: str, n_envs: int, steps: int | None = None, seed: int | None = None) -> RecordedEpisodes:
     """The first ``steps`` measurements (default: the whole episode) of ``n_envs`` episodes of the
-    id's native vector env reset with ``seed`` (default: the evaluation seed), with copies of the
-    env's model of each episode (``venv.lgm``) and their seas."""
+    id's native vector env reset with ``seed`` (default: the evaluation seed), played as the arena
+    plays them (:func:`ship_gym.play.play`, zero actions), with copies of the env's model of each
+    episode (``venv.lgm``: still theirs after the last step, the autoreset comes with the next) and
+    their seas."""
     from ship_gym.arena.evaluation import make_vector_env
+    from ship_gym.play import play
     from ship_gym.task import EVAL_SEED
 
     venv = make_vector_env(env_id, n_envs)
     try:
         task = venv.task
-        T = task.episode_steps if steps is None else min(int(steps), task.episode_steps)
-        obs, info = venv.reset(seed=EVAL_SEED if seed is None else seed)
+        played = next(play(None, venv, task, n_envs, EVAL_SEED if seed is None else seed))
         lgm = venv.unwrapped.lgm
         model = LinearGaussianModel(*(np.array(a, copy=True) for a in (lgm.F, lgm.H, lgm.Q, lgm.R, lgm.m0, lgm.P0)))
-        seas = np.array(info["sea"], copy=True)
-        zs = np.empty((T,) + obs.shape, dtype=obs.dtype)
-        zs[0] = obs
-        actions = np.zeros(venv.action_space.shape, dtype=venv.action_space.dtype)
-        for t in range(1, T):
-            obs, *_ = venv.step(actions)
-            zs[t] = obs
     finally:
         venv.close()
-    return RecordedEpisodes(env_id, task, zs, model, seas)
+    T = task.episode_steps if steps is None else min(int(steps), task.episode_steps)
+    return RecordedEpisodes(env_id, task, played.obs[:T].copy(), model, played.seas)
 
 
 def time_estimator(est, ep: RecordedEpisodes, repeats: int = 5, keep_means: bool = True) -> tuple[float, np.ndarray | None]:

@@ -37,6 +37,7 @@ from typing import NamedTuple
 import gymnasium as gym
 import numpy as np
 
+from ship_gym.play import play
 from ship_gym.task import EVAL_SEED, check_env_id
 
 
@@ -56,52 +57,36 @@ class Episodes(NamedTuple):
 
 def rollout(env_id: str, n_episodes: int, seed: int, env_kwargs: dict | None = None, num_envs: int = 256,
             make_estimator: Callable[[gym.vector.VectorEnv], object] | None = None):
-    """Play ``n_episodes`` whole episodes of ``env_id``'s native vector env reset once with ``seed``.
+    """Play ``n_episodes`` whole episodes of ``env_id``'s native vector env reset once with ``seed``
+    (:func:`ship_gym.play.play`, the arena's loop).
 
     ``min(num_envs, n_episodes)`` sub-envs play consecutive episodes (autoreset NEXT_STEP: after
     the step that ends an episode, one step returns the next episode's ``z(0)``). The actions
     never influence the simulated truth, so zeros are played -- unless ``make_estimator(venv)``
     gives an estimator (e.g. a filter bound to this env): then its actions are played and
-    ``(episodes, actions (N, T, action_dim))`` is returned."""
+    ``(episodes, actions (N, T, action_dim))`` float32 is returned."""
     check_env_id(env_id)
     if isinstance(n_episodes, bool) or not isinstance(n_episodes, (int, np.integer)) or n_episodes < 1:
         raise ValueError(f"n must be a positive integer, got {n_episodes!r}")
     num_envs = max(1, min(int(num_envs), int(n_episodes)))
-    rounds = -(-int(n_episodes) // num_envs)
     venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
     try:
-        T = venv.task.episode_steps
-        if T is None:
-            raise ValueError(f"{env_id} has no max_episode_steps: whole episodes need a fixed length")
-        act = np.zeros((num_envs,) + venv.single_action_space.shape, dtype=np.float32)
-        est, est_state = (make_estimator(venv), None) if make_estimator is not None else (None, None)
-        obs, info = venv.reset(seed=seed)
-        z = np.empty((rounds, T + 1) + obs.shape, dtype=np.float32)
-        x = np.empty((rounds, T + 1) + np.shape(info["state"]))
-        actions = np.empty((rounds, T) + act.shape, dtype=np.float32) if est is not None else None
-        seas = []
-        for r in range(rounds):
-            if r > 0:  # the autoreset step: z(0) of the next episode
-                obs, _, _, _, info = venv.step(act)
-            seas.append(np.array(info["sea"], dtype=float))
-            z[r, 0], x[r, 0] = obs, info["state"]
-            for k in range(1, T + 1):
-                if est is not None:
-                    act, est_state = est.predict(obs, est_state, np.full(num_envs, k == 1), deterministic=True)
-                    actions[r, k - 1] = act
-                obs, _, term, trunc, info = venv.step(act)
-                z[r, k], x[r, k] = obs, info["state"]
-                done = np.logical_or(term, trunc)
-                if done.any() != (k == T) or (k == T and not done.all()):
-                    raise RuntimeError(f"{env_id}: episodes must all end after {T} steps (step {k})")
+        est = make_estimator(venv) if make_estimator is not None else None
+        batches = list(play(est, venv, venv.task, int(n_episodes), seed))
     finally:
         venv.close()
 
-    def by_episode(a: np.ndarray) -> np.ndarray:  # (rounds, T, envs, ...) -> (rounds * envs, T, ...)
-        return np.swapaxes(a, 1, 2).reshape((rounds * num_envs,) + a.shape[1:2] + a.shape[3:])[:n_episodes]
+    def by_episode(arrays, dtype) -> np.ndarray:
+        """Batches ``(T, m, ...)`` as ``(N, T, ...)``: one batch seen episode-first where numpy can
+        (as a view of it), more batches copied."""
+        if len(arrays) > 1:
+            return np.ascontiguousarray(np.swapaxes(np.concatenate(arrays, axis=1), 0, 1), dtype=dtype)
+        a = arrays[0].astype(dtype, copy=False)
+        return np.swapaxes(a[None], 1, 2).reshape((a.shape[1], a.shape[0]) + a.shape[2:])
 
-    ep = Episodes(by_episode(z), by_episode(x), np.concatenate(seas)[:n_episodes])
-    return ep if est is None else (ep, by_episode(actions))
+    ep = Episodes(by_episode([b.obs for b in batches], np.float32), by_episode([b.states for b in batches], float),
+                  np.concatenate([b.seas for b in batches]).astype(float))
+    return ep if est is None else (ep, by_episode([b.actions for b in batches], np.float32))
 
 
 def episodes(env_id: str, n: int, seed: int, **env_kwargs) -> Episodes:

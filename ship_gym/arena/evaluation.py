@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -43,6 +42,7 @@ import numpy as np
 from ship_gym.arena.entrants import ORACLE, Entrant, resolve_entrant
 from ship_gym.arena.intervals import gap_db_interval, mse_db_interval
 from ship_gym.arena.sealed import build_estimator
+from ship_gym.play import Played, db, entrant_name, play
 from ship_gym.task import EVAL_SEED, TaskSpec, check_env_id
 from ship_gym.threads import one_thread
 
@@ -80,11 +80,13 @@ class EvaluationResult:
     """the position MSE of each episode (its scored steps): the unit of the intervals"""
     episode_velocity_mse: np.ndarray | None = field(default=None, repr=False)
     trace: dict = field(default_factory=dict, repr=False)
+    score: "Score | None" = field(default=None, repr=False, compare=False)
+    """the sums the numbers were read from (:class:`Score`): results of batches of one run merge through them"""
 
     def summary(self) -> dict[str, Any]:
         """The scalar fields (for tables and JSON)."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                if f.name not in _SERIES}
+                if f.name not in _SERIES | {"score"}}
 
     def to_dict(self) -> dict[str, Any]:
         """The scalar fields and the per-step and per-episode series."""
@@ -96,15 +98,6 @@ class EvaluationResult:
 
 
 _SERIES = {"per_step_mse", "normalized_error", "normalized_rmse", "episode_position_mse", "episode_velocity_mse", "trace"}
-
-
-def db(mse: float) -> float:
-    """``10 log10(mse)`` (-inf for a zero error)."""
-    return 10.0 * math.log10(mse) if mse > 0 else -math.inf
-
-
-def entrant_name(estimator) -> str:
-    return str(getattr(estimator, "name", None) or type(estimator).__name__)
 
 
 def make_vector_env(env_id: str, num_envs: int, env_kwargs: dict | None = None):
@@ -181,118 +174,122 @@ def score_gap(result: EvaluationResult, reference: EvaluationResult) -> Evaluati
 
 def rollout(estimator, venv, task: TaskSpec, episodes: int, seed: int, keep_trace: bool = False,
             privileged: bool | None = None) -> EvaluationResult:
-    """Roll ``estimator`` over ``episodes`` episodes of ``venv`` (reset with ``seed``) and score
-    them as ``task`` declares: the scoring behind :func:`evaluate`, which builds the sealed
-    estimator first. Called directly, the estimator is whatever the caller trusts it to be.
-    ``privileged``: whether it gets the privileged channel (None: as the estimator declares).
-
-    The episodes run ``venv.num_envs`` at a time; each batch is scored as it ends and only running
-    sums and one number per episode are kept (so 10 000 episodes cost no more memory than one batch)."""
-    n = venv.num_envs
-    T = task.episode_steps
-    if T is None:
-        raise ValueError(f"{task.env_id} has no max_episode_steps: evaluation needs finite episodes")
-    h, qi, ai, weights = task.horizon_steps, task.scored_state, task.scored_action, task.weights
+    """Play ``estimator`` over ``episodes`` episodes of ``venv`` reset with ``seed``
+    (:func:`ship_gym.play.play`) and score them as ``task`` declares (:class:`Score`): the run
+    behind :func:`evaluate`, which builds the sealed estimator first. Called directly, the
+    estimator is whatever the caller trusts it to be. ``privileged``: whether it gets the
+    privileged channel (None: as the estimator declares). Each batch is scored as it ends, so
+    10 000 episodes cost no more memory than one batch."""
     if privileged is None:
         privileged = bool(getattr(estimator, "privileged", False))
-    rounds = math.ceil(episodes / n)
-    act_shape = (n,) + task.action_shape
-    scored = T - h  # steps scored per episode: all on Estimate ids, the paid predictions on Predict ids
-    episode_pos = np.empty(rounds * n)
-    episode_vel = np.empty(rounds * n) if (h == 0 and weights is None and task.velocity_action is not None) else None
-    sum_sq, sum_ratio, sum_truth_sq = np.zeros(scored), np.zeros(scored), np.zeros(scored)
-    rewards = np.zeros(rounds * n)
-    actions = np.empty((T, n) + task.action_shape)  # one batch: (step, sub-env, action)
-    states = obs_trace = None
-    trace = {}
-    predict_time = 0.0
-    state = None
-    zeros = np.zeros(act_shape, dtype=np.float32)
-    everyone = np.arange(n)
-    for r in range(rounds):
-        cols = slice(r * n, (r + 1) * n)
-        if r == 0:
-            obs, info = venv.reset(seed=seed)
-            states = np.empty((T + 1, n, info["state"].shape[1]))
-            obs_trace = np.empty((T + 1, n)) if keep_trace else None
-        else:  # the NEXT_STEP autoreset step starts every sub-environment's next episode
-            obs, _, _, _, info = venv.step(zeros)
-        episode_start = np.ones(n, dtype=bool)
-        for t in range(T):
-            states[t] = info["state"]
-            if keep_trace and r == 0:
-                obs_trace[t] = obs[:, 0]
-            start = time.perf_counter()
-            if privileged and t == 0:  # the privileged channel: the new episodes' seas, nothing else
-                estimator.observe_seas(everyone, np.array(info["sea"]))
-            action, state = estimator.predict(obs, state=state, episode_start=episode_start, deterministic=True)
-            predict_time += time.perf_counter() - start
-            action = np.asarray(action)
-            if action.shape != act_shape:
-                raise ValueError(f"{entrant_name(estimator)} returned actions of shape {action.shape}, {task.env_id} needs {act_shape}")
-            actions[t] = action
-            obs, reward, terminated, truncated, info = venv.step(action)
-            rewards[cols] += reward
-            episode_start = np.zeros(n, dtype=bool)
-        if not truncated.all():
-            raise RuntimeError(f"{task.env_id}: episodes did not end after {T} steps")
-        states[T] = info["state"]
-        if keep_trace and r == 0:
-            obs_trace[T] = obs[:, 0]
-            k = min(episodes, n, 4)
-            trace = {"dt": task.dt, "horizon_steps": h, "measurement": obs_trace[:, :k].T.copy(),
-                     "position": states[:, :k, qi].T.copy(), "action": actions[:, :k, ai].T.copy()}
-        # this batch's scores; the last batch may hold sub-episodes beyond the ones asked for
-        m = min(n, episodes - r * n)
-        if h == 0:
-            truth = states[:T, :m, qi]
-            pos_err = actions[:, :m, ai] - truth
-            if weights is not None:  # six-DOF estimate: the weighted squared error of all displacements
-                sq_err = np.sum(np.asarray(weights) * (actions[:, :m] - states[:T, :m, :len(weights)]) ** 2, axis=-1)
-            else:
-                sq_err = pos_err**2
-                if episode_vel is not None:
-                    vel_err = actions[:, :m, task.velocity_action] - states[:T, :m, task.velocity_state]
-                    episode_vel[r * n:r * n + m] = np.mean(vel_err**2, axis=0)
-        else:  # prediction made at k scored against the truth at k + h: the ones the env pays (k + h <= T - 1)
-            truth = states[h:T, :m, qi]
-            pos_err = actions[: T - h, :m, ai] - truth
-            sq_err = pos_err**2
-        episode_pos[r * n:r * n + m] = np.mean(sq_err, axis=0)
-        sum_sq += np.sum(sq_err, axis=1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            sum_ratio += np.sum(-pos_err / truth, axis=1)  # (x - x_hat) / x, seed eq. (10)
-        sum_truth_sq += np.sum(truth**2, axis=1)
-    E = episodes
-    episode_pos, rewards = episode_pos[:E], rewards[:E]
-    if episode_vel is not None:
-        episode_vel = episode_vel[:E]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        per_step, eq10 = sum_sq / E, sum_ratio / E
-        nrmse = np.sqrt(sum_sq / sum_truth_sq)
-    pos_mse = float(np.mean(episode_pos))
-    vel_mse = float(np.mean(episode_vel)) if episode_vel is not None else math.nan
-    result = EvaluationResult(
-        entrant=entrant_name(estimator),
-        env_id=task.env_id,
-        episodes=E,
-        seed=seed,
-        num_envs=n,
-        privileged=privileged,
-        position_mse_db=db(pos_mse),
-        velocity_mse_db=db(vel_mse) if not math.isnan(vel_mse) else math.nan,
-        mean_reward=float(np.mean(rewards)),
-        std_reward=float(np.std(rewards)),
-        steps_per_second=rounds * n * T / predict_time if predict_time > 0 else math.inf,
-        per_step_mse=per_step,
-        normalized_error=eq10,
-        normalized_rmse=nrmse,
-        episode_position_mse=episode_pos,
-        episode_velocity_mse=episode_vel,
-    )
-    if E >= 2:
-        result.position_mse_db_ci = mse_db_interval(episode_pos)
-        if episode_vel is not None:
-            result.velocity_mse_db_ci = mse_db_interval(episode_vel)
+    score, trace = Score(task), {}
+    for played in play(estimator, venv, task, episodes, seed, privileged=privileged):
+        if keep_trace and not trace:
+            trace = _trace(task, played)
+        score.add(played)
+    result = score.result(entrant_name(estimator), seed, venv.num_envs, privileged)
     result.trace = trace
     return result
+
+
+def _trace(task: TaskSpec, played: Played) -> dict:
+    """The first (up to 4) episodes' measurements, true positions and actions, for the figures."""
+    k = min(played.obs.shape[1], 4)
+    return {"dt": task.dt, "horizon_steps": task.horizon_steps,
+            "measurement": np.ascontiguousarray(played.obs[:, :k, 0].T, dtype=float),
+            "position": played.states[:, :k, task.scored_state].T.copy(),
+            "action": played.actions[:, :k, task.scored_action].T.copy()}
+
+
+class Score:
+    """The scores of a run as its batches end (:meth:`add`), mergeable across batches played
+    apart (:meth:`merge`), read out by :meth:`result`. Kept: per scored step ``k`` (``T - h`` of
+    them) the sums over episodes of ``e(k)^2``, of ``-e(k) / x(k)`` and of ``x(k)^2``; per episode
+    its position MSE (and velocity MSE on Estimate ids with a velocity) and its total reward.
+    ``e = x_hat - x`` is the error of the scored action: at ``k`` on Estimate ids, of the
+    prediction made at ``k`` against ``x(k + h)`` on Predict ids; on a six-DOF task ``e(k)^2`` is
+    the weighted squared error of all displacements, and eq. (10)'s ratio that of the scored one.
+    """
+
+    def __init__(self, task: TaskSpec):
+        self.task = task
+        scored = task.episode_steps - task.horizon_steps
+        self.sum_sq, self.sum_ratio, self.sum_truth_sq = np.zeros(scored), np.zeros(scored), np.zeros(scored)
+        self.has_velocity = task.horizon_steps == 0 and task.weights is None and task.velocity_action is not None
+        self.episode_position, self.episode_velocity, self.rewards = [], [], []
+        self.env_steps, self.seconds = 0, 0.0
+
+    def add(self, played: Played) -> None:
+        """Score one batch of whole episodes (its actions and true states)."""
+        task, T, h = self.task, self.task.episode_steps, self.task.horizon_steps
+        qi, ai, weights, actions, states = task.scored_state, task.scored_action, task.weights, played.actions, played.states
+        if h == 0:
+            truth = states[:T, :, qi]
+            pos_err = actions[:, :, ai] - truth
+            if weights is not None:  # six-DOF estimate: the weighted squared error of all displacements
+                sq_err = np.sum(np.asarray(weights) * (actions - states[:T, :, :len(weights)]) ** 2, axis=-1)
+            else:
+                sq_err = pos_err**2
+                if self.has_velocity:
+                    vel_err = actions[:, :, task.velocity_action] - states[:T, :, task.velocity_state]
+                    self.episode_velocity.append(np.mean(vel_err**2, axis=0))
+        else:  # prediction made at k scored against the truth at k + h: the ones the env pays (k + h <= T - 1)
+            truth = states[h:T, :, qi]
+            pos_err = actions[: T - h, :, ai] - truth
+            sq_err = pos_err**2
+        self.episode_position.append(np.mean(sq_err, axis=0))
+        self.sum_sq += np.sum(sq_err, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            self.sum_ratio += np.sum(-pos_err / truth, axis=1)  # (x - x_hat) / x, seed eq. (10)
+        self.sum_truth_sq += np.sum(truth**2, axis=1)
+        self.rewards.append(played.rewards)
+        self.env_steps += played.env_steps
+        self.seconds += played.seconds
+
+    def merge(self, other: "Score") -> "Score":
+        """This run's score followed by ``other``'s (the next batches of the same run, played
+        apart): the sums added in batch order, as one process adds them, the episodes joined."""
+        self.sum_sq += other.sum_sq
+        self.sum_ratio += other.sum_ratio
+        self.sum_truth_sq += other.sum_truth_sq
+        self.episode_position += other.episode_position
+        self.episode_velocity += other.episode_velocity
+        self.rewards += other.rewards
+        self.env_steps += other.env_steps
+        self.seconds += other.seconds
+        return self
+
+    def result(self, entrant: str, seed: int, num_envs: int, privileged: bool) -> EvaluationResult:
+        """The run's :class:`EvaluationResult` (module docstring) over the ``E`` episodes added:
+        MSE ``10 log10 mean_i mse_i``, the per-step MSE ``sum_sq / E``, eq. (10) ``sum_ratio / E``,
+        the normalized RMSE ``sqrt(sum_sq / sum_truth_sq)``, 95 % intervals over episodes."""
+        episode_pos, rewards = np.concatenate(self.episode_position), np.concatenate(self.rewards)
+        episode_vel = np.concatenate(self.episode_velocity) if self.has_velocity else None
+        E = len(episode_pos)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            per_step, eq10 = self.sum_sq / E, self.sum_ratio / E
+            nrmse = np.sqrt(self.sum_sq / self.sum_truth_sq)
+        result = EvaluationResult(
+            entrant=entrant,
+            env_id=self.task.env_id,
+            episodes=E,
+            seed=seed,
+            num_envs=num_envs,
+            privileged=privileged,
+            position_mse_db=db(float(np.mean(episode_pos))),
+            velocity_mse_db=db(float(np.mean(episode_vel))) if episode_vel is not None else math.nan,
+            mean_reward=float(np.mean(rewards)),
+            std_reward=float(np.std(rewards)),
+            steps_per_second=self.env_steps / self.seconds if self.seconds > 0 else math.inf,
+            per_step_mse=per_step,
+            normalized_error=eq10,
+            normalized_rmse=nrmse,
+            episode_position_mse=episode_pos,
+            episode_velocity_mse=episode_vel,
+            score=self,
+        )
+        if E >= 2:
+            result.position_mse_db_ci = mse_db_interval(episode_pos)
+            if episode_vel is not None:
+                result.velocity_mse_db_ci = mse_db_interval(episode_vel)
+        return result

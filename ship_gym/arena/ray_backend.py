@@ -16,11 +16,10 @@ episodes is split into its batches, one task each:
   a few per cent of a rollout) and ships it, pickled, at the start of every batch
   (:func:`batch_starts`); the task unpickles it, takes the autoreset step and rolls the batch with
   the arena's own :func:`~ship_gym.arena.evaluation.rollout`.
-* :func:`combine_batches` joins the batches: the per-episode errors and rewards are concatenated
-  (the values the local run holds, in its order), and every number of the tables -- MSE
-  ``10 log10 mean_i x_i``, its interval, the gaps, the mean and spread of the episode rewards -- is
-  computed from them by the same expressions as in one process. The per-step curves of the figures
-  are the episode-weighted means of the batches' curves (equal to the local ones to rounding).
+* :func:`combine_batches` joins the batches' scores: the per-episode errors and rewards are
+  concatenated (the values the local run holds, in its order) and the per-step sums added in
+  batch order, as one process adds them, so every number -- the tables' and the figures' curves
+  -- is the local run's, bit for bit.
 * Only entrants whose output on an episode does not depend on the episodes run before it are
   split: the baselines and shipped agents (their state restarts at ``episode_start``) but
   ``bayes``, whose particles come from a random stream that counts every predict call of the run.
@@ -36,7 +35,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import logging
-import math
 import os
 import pickle
 import sys
@@ -45,8 +43,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ship_gym.arena.entrants import Entrant
-from ship_gym.arena.evaluation import EVAL_BATCH, EvaluationResult, db, make_vector_env, rollout, score_gap
-from ship_gym.arena.intervals import mse_db_interval
+from ship_gym.arena.evaluation import EVAL_BATCH, EvaluationResult, Score, make_vector_env, rollout, score_gap
 from ship_gym.arena.sealed import checkpoint_stem
 from ship_gym.threads import one_thread
 
@@ -191,36 +188,14 @@ def run_batch(entrant: Entrant, env_id: str, episodes: int, seed: int, keep_trac
 
 
 def combine_batches(batches: list[Batch]) -> EvaluationResult:
-    """One run's result from its batches in order (module docstring): the numbers of the tables as
-    :func:`rollout` computes them over the whole run."""
+    """One run's result from its batches in order (module docstring): their scores merged
+    (:meth:`~ship_gym.arena.evaluation.Score.merge`), read out as one process reads them."""
     first = batches[0].result
-    counts = [b.result.episodes for b in batches]
-    E = sum(counts)
-    pos = np.concatenate([b.result.episode_position_mse for b in batches])
-    vel = None
-    if first.episode_velocity_mse is not None:
-        vel = np.concatenate([b.result.episode_velocity_mse for b in batches])
-    rewards = np.concatenate([b.rewards for b in batches])
-    sum_sq = sum(b.result.per_step_mse * m for b, m in zip(batches, counts))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        truth_sq = sum(b.result.per_step_mse * m / b.result.normalized_rmse**2 for b, m in zip(batches, counts))
-        nrmse = np.sqrt(sum_sq / truth_sq)
-    eq10 = sum(b.result.normalized_error * m for b, m in zip(batches, counts)) / E
-    seconds = sum(1.0 / b.result.steps_per_second for b in batches)  # per batch of n * T env-steps
-    vel_mse = float(np.mean(vel)) if vel is not None else math.nan
-    result = dataclasses.replace(
-        first, episodes=E,
-        position_mse_db=db(float(np.mean(pos))),
-        velocity_mse_db=db(vel_mse) if not math.isnan(vel_mse) else math.nan,
-        mean_reward=float(np.mean(rewards)), std_reward=float(np.std(rewards)),
-        steps_per_second=len(batches) / seconds if seconds > 0 else math.inf,
-        per_step_mse=sum_sq / E, normalized_error=eq10, normalized_rmse=nrmse,
-        episode_position_mse=pos, episode_velocity_mse=vel,
-    )
-    if E >= 2:
-        result.position_mse_db_ci = mse_db_interval(pos)
-        if vel is not None:
-            result.velocity_mse_db_ci = mse_db_interval(vel)
+    score = Score(first.score.task)
+    for batch in batches:
+        score.merge(batch.result.score)
+    result = score.result(first.entrant, first.seed, first.num_envs, first.privileged)
+    result.trace = first.trace
     return result
 
 
