@@ -154,3 +154,25 @@ def test_cli_errors_are_one_line(capsys):
         with pytest.raises(SystemExit) as exc:
             main([command, "--help"])
         assert exc.value.code == 0
+
+
+def test_batches_played_apart_and_merged_are_the_one_run(monkeypatch):
+    """A run split into batches (each played from the env's state at its start, as on Ray) and
+    merged gives every number of the one-process run, the per-step curves included, bit for bit."""
+    from ship_gym.arena import evaluation, ray_backend
+
+    monkeypatch.setattr(evaluation, "EVAL_BATCH", 4)
+    monkeypatch.setattr(ray_backend, "EVAL_BATCH", 4)
+    env_id, episodes = "ShipPredictRandomSea-v0", 10
+    entrant = _entrants("kalman-matched")[0]
+    one = evaluate(entrant, env_id, episodes=episodes, seed=EVAL_SEED, oracle=False)
+    sizes = ray_backend.batch_sizes(episodes)
+    starts = [None] + list(ray_backend.batch_starts(env_id, episodes, EVAL_SEED))
+    batches = [ray_backend.run_batch(entrant, env_id, m, EVAL_SEED, False, start) for m, start in zip(sizes, starts)]
+    merged = ray_backend.combine_batches(batches)
+    assert sizes == [4, 4, 2] and one.num_envs == merged.num_envs == 4
+    ours, theirs = one.to_dict(), merged.to_dict()
+    ours.pop("steps_per_second"), theirs.pop("steps_per_second")
+    assert json.dumps(ours) == json.dumps(theirs)  # NaN included
+    # and a batch on its own is not the whole run: the merge is not vacuous
+    assert batches[0].result.episodes == 4 and batches[0].result.per_step_mse.tolist() != one.per_step_mse.tolist()
