@@ -126,8 +126,9 @@ def train_rl(arch: str, env_id: str, seed: int = 0, timesteps: int = 200_000, n_
     from stable_baselines3.common.callbacks import BaseCallback
 
     import ship_gym  # noqa: F401
-    from agents.training import db, position_mse
+    from agents.training import position_mse
     from ship_gym.data import rollout
+    from ship_gym.play import db
     from ship_gym.wrappers import SB3VecEnv
 
     if arch not in RL_ARCHS:

@@ -49,6 +49,7 @@ from agents.networks import build_network, count_parameters
 from baselines import make_baseline
 from ship_gym import ENV_IDS, RECORDED_IDS
 from ship_gym.data import Episodes, rollout
+from ship_gym.play import db
 from ship_gym.task import TaskSpec
 
 SHIP_IDS = ENV_IDS + RECORDED_IDS
@@ -121,10 +122,6 @@ def position_mse(task: TaskSpec, ep: Episodes, q_hat: np.ndarray) -> float:
     T, h = task.episode_steps, task.horizon_steps
     err = q_hat[:, : T - h] - ep.states[:, h:T, 0]
     return float(np.mean(err**2))
-
-
-def db(mse: float) -> float:
-    return float(10.0 * np.log10(mse))
 
 
 # ------------------------------------------------------------------- networks and their scales
