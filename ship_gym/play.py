@@ -27,20 +27,15 @@ from ship_gym.task import TaskSpec
 
 
 class Played(NamedTuple):
-    """One batch of ``m`` whole episodes, ``T = task.episode_steps``: the observations ``obs (T+1,
-    m, obs_dim)`` (the env's dtype), their true states ``states (T+1, m, S)`` (``info["state"]``),
-    the actions ``(T, m, action...)`` float64 (None when zeros were played), each episode's total
-    reward ``(m,)``, its sea ``seas (m, sea_size)`` (``info["sea"]``), the env-steps the batch
-    took (all ``n`` sub-environments, also those beyond the episodes asked for) and the seconds
-    spent in the estimator."""
+    """One batch of ``m`` whole episodes of ``T = task.episode_steps`` steps."""
 
-    obs: np.ndarray
-    states: np.ndarray
-    actions: np.ndarray | None
-    rewards: np.ndarray
-    seas: np.ndarray
-    env_steps: int
-    seconds: float
+    obs: np.ndarray  # (T+1, m, obs_dim), the env's dtype
+    states: np.ndarray  # (T+1, m, S): info["state"] of each observation
+    actions: np.ndarray | None  # (T, m, *action_shape) float64; None when zeros were played
+    rewards: np.ndarray  # (m,): each episode's total reward
+    seas: np.ndarray  # (m, sea_size): info["sea"] at the episodes' start
+    env_steps: int  # n * T: all sub-environments, also those beyond the episodes asked for
+    seconds: float  # spent in the estimator
 
 
 def entrant_name(estimator) -> str:

@@ -18,14 +18,12 @@
 
 Sealing. The entrant is built from the task (``make(task)``), never from the env, and sees only
 the observations and ``episode_start``. A privileged built-in entrant (``privileged = True``: the
-clairvoyant oracles) also gets each new episode's sea through the one privileged channel:
-``observe_seas(indices, seas)`` right before the ``predict`` in which those episodes start,
-``seas`` being their rows of ``info["sea"]``. A user entrant never does, whatever it declares.
-The truth (``info["state"]``) stays here.
+clairvoyant oracles) also gets each new episode's sea through the one privileged channel of
+:func:`ship_gym.play.play`; a user entrant never does, whatever it declares. The truth
+(``info["state"]``) stays here.
 
-Episodes are fixed by ``(seed, num_envs)``: the vector env is reset once with ``seed`` and, when
-there are more episodes than sub-environments, continues through its NEXT_STEP autoreset, so that
-``num_envs=1`` reproduces ``evaluate_policy`` on ``gym.make(env_id)`` seeded alike.
+Episodes are fixed by ``(seed, num_envs)`` (:func:`ship_gym.play.play`), so that ``num_envs=1``
+reproduces ``evaluate_policy`` on ``gym.make(env_id)`` seeded alike.
 Training must use seeds below :data:`~ship_gym.task.EVAL_SEED` (the agents use 0 .. 9 999 999).
 """
 
