@@ -5,10 +5,12 @@ from __future__ import annotations
 import os
 
 import numpy as np
+from gymnasium.envs.registration import registry as gym_registry
 from tqdm.auto import tqdm
 
 from ship_gym.arena.entrants import FAMILIES, ORACLE, default_entrants, resolve_entrant
 from ship_gym.arena.evaluation import evaluate
+from ship_gym.arena.leaderboard import BAYES
 from ship_gym.arena.report import (
     FAMILY_LABELS,
     family_of,
@@ -20,7 +22,7 @@ from ship_gym.arena.report import (
 from ship_gym.envs.render import pyplot
 from ship_gym.io import atomic_write
 from ship_gym.registration import SIM_TO_REAL
-from ship_gym.task import EVAL_SEED
+from ship_gym.task import EVAL_SEED, task_of
 
 # -- the seed's figures and the leaderboard chart ---------------------------------------------------
 
@@ -39,7 +41,7 @@ def trace_figure(result, title: str, path: str, episode: int = 0) -> str:
     tr = result.trace
     dt, h = tr["dt"], tr["horizon_steps"]
     t = np.arange(tr["position"].shape[1]) * dt
-    fig, ax = plt.subplots(figsize=(8, 3.8))
+    fig, ax = plt.subplots(figsize=(8, 4.1), layout="constrained")
     ax.plot(t, tr["measurement"][episode], ".", color="tab:gray", ms=3, label="measurement z(k)")
     ax.plot(t, tr["position"][episode], color="black", lw=1.6, label="true position q(k)")
     a = tr["action"][episode]
@@ -53,8 +55,7 @@ def trace_figure(result, title: str, path: str, episode: int = 0) -> str:
     ax.set_title(f"{title}\n{result.entrant} on {result.env_id}: position MSE {result.position_mse_db:.2f} dB over {result.episodes} runs",
                  fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper right")
-    fig.tight_layout()
+    fig.legend(loc="outside lower center", ncol=3, fontsize=8, frameon=False)  # below the axes: the data stay visible
     return _save(fig, path)
 
 
@@ -62,7 +63,7 @@ def normalized_error_figure(results: dict, title: str, path: str) -> str:
     """The seed's eq. (10) index per step over the Monte Carlo runs (top) and the robust
     normalized RMSE beside it (bottom), one line per estimator (seed Figs. 3, 7, 8)."""
     plt = pyplot()
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6.3), sharex=True, layout="constrained")
     for label, res in results.items():
         dt = res.trace.get("dt", 0.5) if res.trace else 0.5
         h = res.trace.get("horizon_steps", 0) if res.trace else 0
@@ -80,8 +81,8 @@ def normalized_error_figure(results: dict, title: str, path: str) -> str:
     top.set_title(f"{title}\n{first.env_id}, {first.episodes} Monte Carlo runs", fontsize=10)
     for ax in (top, bottom):
         ax.grid(alpha=0.3)
-    top.legend(fontsize=8)
-    fig.tight_layout()
+    handles, labels = top.get_legend_handles_labels()  # below both axes: the data stay visible
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 3), fontsize=8, frameon=False)
     return _save(fig, path)
 
 
@@ -106,15 +107,47 @@ def _short_label(name: str, env_id: str) -> str:
     return name.replace("$", r"\$")
 
 
+BAYES_SEAS = ("random", "irregular")
+"""The sea kinds whose panels measure against ``bayes``: there the oracle reads each episode's sea,
+so no estimator of the measurements alone can reach it, and ``bayes`` is the achievable bound
+(on a recorded sea ``bayes`` assumes a sea model and bounds nothing: the oracle stays the zero)."""
+
+GAPS = ("gap_db", "gap_bayes_db")
+"""The row keys of the gaps a panel may show: to the oracle, to ``bayes``."""
+
+_ZERO = {"gap_db": (ORACLE, "oracle"), "gap_bayes_db": (BAYES, "bayes")}
+"""The entrant at the zero of each gap, and what the chart calls it."""
+
+ORACLE_COLOR = "#8b0000"
+"""The colour of the oracle's line on a ``gap_bayes_db`` panel."""
+
+
+def _has(rows: list, key: str) -> bool:
+    return any(number(r.get(key)) is not None for r in rows if not r.get("error"))
+
+
 def _panel_metric(rows: list) -> str:
-    """``gap_db`` if any successful row of the id has a gap (the ship ids), else ``position_mse_db``."""
-    return "gap_db" if any(number(r.get("gap_db")) is not None for r in rows if not r.get("error")) else "position_mse_db"
+    """What an id's panel shows: ``gap_bayes_db`` on a random or irregular sea (:data:`BAYES_SEAS`)
+    when its rows have it, else ``gap_db`` if they have a gap to the oracle (the ship ids), else
+    ``position_mse_db`` (the buoy ids)."""
+    env_id = rows[0].get("env_id") if rows else None
+    if _has(rows, "gap_bayes_db") and env_id in gym_registry and task_of(env_id).sea_kind in BAYES_SEAS:
+        return "gap_bayes_db"
+    return "gap_db" if _has(rows, "gap_db") else "position_mse_db"
+
+
+def _oracle_gap(rows: list, metric: str) -> float | None:
+    """The oracle's gap on a ``gap_bayes_db`` panel (its position against ``bayes``: negative), else None."""
+    if metric != "gap_bayes_db":
+        return None
+    gaps = [number(r.get(metric)) for r in rows if r.get("entrant") == ORACLE and not r.get("error")]
+    return gaps[0] if gaps and gaps[0] is not None else None
 
 
 def _value_text(value: float, metric: str, ci) -> str:
     """``+0.024``, ``+2.29``, ``-5.78 ± 0.30``: two decimals, three for gaps under 0.1 dB (the table's)."""
-    decimals = 3 if metric == "gap_db" and 0 < abs(value) < 0.1 else 2
-    if metric == "gap_db":
+    decimals = 3 if metric in GAPS and 0 < abs(value) < 0.1 else 2
+    if metric in GAPS:
         text = f"{value:+.0e}" if 0 < abs(value) < 0.001 else f"{value:+.{decimals}f}"
     else:
         text = f"{value:.2f}"
@@ -138,10 +171,9 @@ def _panel_slots(rows: list, metric: str) -> list:
     return slots
 
 
-def _draw_panel(ax, env_id: str, rows: list) -> None:
-    """One id's horizontal bars (see :func:`leaderboard_chart`)."""
+def _draw_panel(ax, env_id: str, rows: list, metric: str) -> None:
+    """One id's horizontal bars of ``metric`` (see :func:`leaderboard_chart`)."""
     plt = pyplot()
-    metric = _panel_metric(rows)
     slots = _panel_slots(rows, metric)
     y, ys, labels, label_colors = 0.0, [], [], []
     positions = []
@@ -191,13 +223,14 @@ def _draw_panel(ax, env_id: str, rows: list) -> None:
         if ci is not None:
             xerr = [[max(value - ci[0], 0.0)], [max(ci[1] - value, 0.0)]]
         bars[ci is not None].append((pos, value, colors[id(row)], "///" if family_of(row) == "privileged" else None, xerr))
-        end = value if ci is None else (ci[1] if value >= 0 else ci[0])
-        his += [end] if ci is None else list(ci)
+        his += [value] if ci is None else list(ci)
         text = _value_text(value, metric, ci)
-        if metric == "gap_db" and row.get("entrant") == ORACLE and value == 0:
-            text = "0  oracle"
-        ax.annotate(text, (end, pos), xytext=(3 if value >= 0 else -3, 0), textcoords="offset points",
-                    ha="left" if value >= 0 else "right", va="center", fontsize=7)
+        if metric in GAPS and row.get("entrant") == _ZERO[metric][0] and value == 0:
+            text = f"0  {_ZERO[metric][1]}"
+        # right of the bar's (or its interval's) right end, also for a negative bar: on its left the
+        # label would run into the entrants' names
+        end = max(value if ci is None else ci[1], 0.0)
+        ax.annotate(text, (end, pos), xytext=(3, 0), textcoords="offset points", ha="left", va="center", fontsize=7)
     for with_ci, group in enumerate(bars):  # the bars without intervals, then those with
         if group:
             y_bar, width, color, hatch, xerr = zip(*group)
@@ -212,7 +245,7 @@ def _draw_panel(ax, env_id: str, rows: list) -> None:
     ax.tick_params(axis="x", labelsize=7.5)
     lo = min([0.0] + values + his)
     hi = max([0.0] + values + his)
-    if metric == "gap_db":
+    if metric in GAPS:
         ax.set_xscale("symlog", linthresh=_GAP_LINTHRESH, linscale=0.6)
         top = max(hi, 1.0) * 5.0
         bottom = 0.0 if lo >= 0 else lo * 5.0
@@ -221,10 +254,21 @@ def _draw_panel(ax, env_id: str, rows: list) -> None:
         ax.xaxis.set_major_locator(plt.FixedLocator(ticks))
         ax.xaxis.set_minor_locator(plt.NullLocator())
         ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda v, _: f"{v:g}".replace("-", "\u2212")))
-        ax.set_xlabel("gap to the oracle (dB, symlog axis)", fontsize=8)
-        oracle = [r for r in rows if r.get("entrant") == ORACLE and not r.get("error") and number(r.get("position_mse_db")) is not None]
-        where = f"; oracle {number(oracle[0]['position_mse_db']):.2f} dB".replace("-", "\u2212") if oracle else ""
-        ax.set_title(f"{env_id}: gap to the oracle{where}", fontsize=9.5, loc="left")
+        zero, zero_label = _ZERO[metric]
+        if metric == "gap_db":
+            ax.set_xlabel("gap to the oracle (dB, symlog axis); 0: the oracle", fontsize=8)
+        else:
+            ax.set_xlabel("gap to bayes (dB, symlog axis); 0: bayes, the best from the measurements alone", fontsize=8)
+        at_zero = [r for r in rows if r.get("entrant") == zero and not r.get("error") and number(r.get("position_mse_db")) is not None]
+        where = f"; {zero_label} {number(at_zero[0]['position_mse_db']):.2f} dB".replace("-", "\u2212") if at_zero else ""
+        ax.set_title(f"{env_id}: gap to {'the oracle' if metric == 'gap_db' else 'bayes'}{where}", fontsize=9.5, loc="left")
+        oracle = _oracle_gap(rows, metric)
+        if oracle is not None:
+            ax.axvline(oracle, color=ORACLE_COLOR, lw=1.1, ls=(0, (5, 2)), gid="oracle")
+            # along the line, on its left, at the top: the top rows' bars start at 0 or beyond
+            ax.annotate(f"oracle {oracle:+.2f}".replace("-", "\u2212"), (oracle, 1.0), xycoords=ax.get_xaxis_transform(),
+                        xytext=(-2, -3), textcoords="offset points", ha="right", va="top", rotation=90,
+                        fontsize=7, color=ORACLE_COLOR)
     else:
         span = max(hi - lo, 1.0)
         ax.set_xlim(lo - (0.3 * span if lo < 0 else 0.02 * span), hi + (0.3 * span if hi > 0 else 0.15 * span))
@@ -248,19 +292,20 @@ _PANEL_WIDTH, _PANEL_MARGINS, _HEADER = 7.6, 0.8, 0.42
 and the chart's header's height (inches)."""
 
 
-def panel_lines(rows: list) -> float:
-    """The height of an id's bars, in lines (:data:`_LINE`)."""
-    return sum(1.0 if kind == "row" else 1.2 for kind, _ in _panel_slots(rows, _panel_metric(rows)))
+def panel_lines(rows: list, metric: str | None = None) -> float:
+    """The height of an id's bars, in lines (:data:`_LINE`); ``metric``: its :func:`_panel_metric`."""
+    metric = metric or _panel_metric(rows)
+    return sum(1.0 if kind == "row" else 1.2 for kind, _ in _panel_slots(rows, metric))
 
 
 def chart_lines(ids: list, metric_of: dict) -> list[list[str]]:
-    """The chart's grid lines, top to bottom: the ids whose panels show the gap to the oracle, two
-    a line in their order, then the others (the buoy ids, position MSE) on lines of their own; one
-    panel a line for a single id. ``metric_of`` maps an id to its :func:`_panel_metric`."""
+    """The chart's grid lines, top to bottom: the ids whose panels show a gap (to the oracle or to
+    bayes), two a line in their order, then the others (the buoy ids, position MSE) on lines of their
+    own; one panel a line for a single id. ``metric_of`` maps an id to its :func:`_panel_metric`."""
     ncols = 1 if len(ids) == 1 else 2
     lines = []
-    for metric in ("gap_db", "position_mse_db"):
-        group = [env_id for env_id in ids if metric_of[env_id] == metric]
+    for gap in (True, False):
+        group = [env_id for env_id in ids if (metric_of[env_id] in GAPS) == gap]
         lines += [group[k: k + ncols] for k in range(0, len(group), ncols)]
     return lines
 
@@ -269,6 +314,7 @@ def chart_figure(rows: list):
     """The figure of :func:`leaderboard_chart`: one axes per id (its gid the id) on the grid of
     :func:`chart_lines`, each line as high as its tallest panel, under a title and above the families'
     legend; a constrained layout aligns the axes of a column."""
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     plt = pyplot()
@@ -280,20 +326,24 @@ def chart_figure(rows: list):
         return fig
     ids = ids_in_order(rows)
     by_id = {env_id: [r for r in rows if r["env_id"] == env_id] for env_id in ids}
-    layout = chart_lines(ids, {i: _panel_metric(by_id[i]) for i in ids})
+    metric_of = {i: _panel_metric(by_id[i]) for i in ids}
+    layout = chart_lines(ids, metric_of)
     ncols = max(len(line) for line in layout)
-    lines = [max(max(panel_lines(by_id[i]) for i in line), 1.0) for line in layout]
+    lines = [max(max(panel_lines(by_id[i], metric_of[i]) for i in line), 1.0) for line in layout]
     height = _HEADER + sum(_PANEL_MARGINS + _LINE * n for n in lines)
     fig = plt.figure(figsize=(_PANEL_WIDTH * ncols, height), layout="constrained")
     grid = fig.add_gridspec(len(layout), ncols, height_ratios=lines)
     for r, line in enumerate(layout):
         for c, env_id in enumerate(line):
             ax = fig.add_subplot(grid[r, c], gid=env_id)
-            _draw_panel(ax, env_id, by_id[env_id])
+            _draw_panel(ax, env_id, by_id[env_id], metric_of[env_id])
     families = [f for f in FAMILIES if any(family_of(r) == f for r in rows)]
     handles = [Patch(facecolor=plt.get_cmap(_FAMILY_CMAPS[f])(0.65), edgecolor="white",
                      hatch="///" if f == "privileged" else None,
                      label=FAMILY_LABELS[f] + (" (reads the true sea)" if f == "privileged" else "")) for f in families]
+    if any(_oracle_gap(by_id[i], metric_of[i]) is not None for i in ids):
+        handles.append(Line2D([], [], color=ORACLE_COLOR, lw=1.1, ls=(0, (5, 2)),
+                              label="the oracle's gap to bayes (the random and irregular seas)"))
     fig.suptitle("ship-gym leaderboard (lower is better)", x=0.01, ha="left", fontsize=12)
     fig.legend(handles=handles, loc="outside lower center", ncol=max(len(handles), 1), fontsize=8, frameon=False)
     return fig
