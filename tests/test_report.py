@@ -156,6 +156,91 @@ def test_chart_groups_by_family_labels_values_and_errors(chart):
     assert any(p.get_hatch() for p in privileged)
 
 
+def _bayes_rows(env_id, with_bayes_gap=True):
+    """An id's rows as a run with ``bayes`` writes them: each with its gap to the oracle and to bayes."""
+    rows = [  # (entrant, family, position MSE, gap to the oracle, gap to bayes)
+        ("kalman-matched", "privileged", -12.14, 0.0, -0.48),
+        ("kalman-paper", "privileged", -12.12, 0.02, -0.46),
+        ("bayes", "adaptive", -11.66, 0.48, 0.0),
+        ("kalmannet", "learned", -11.60, 0.54, 0.06),
+        ("kalman-augmented", "kalman", -10.2, 1.94, 1.46),
+        ("measurement", "naive", -10.01, 2.13, 1.65),
+    ]
+    out = []
+    for name, family, mse, gap, gap_bayes in rows:
+        extra = {"gap_bayes_db": gap_bayes, "gap_bayes_db_ci": [gap_bayes - 0.1, gap_bayes + 0.1]} if with_bayes_gap else {}
+        out.append(_row(env_id, name, family, mse, gap, privileged=family == "privileged",
+                        kind="agent" if family == "learned" else "baseline", gap_db_ci=[gap - 0.1, gap + 0.1], **extra))
+    return out
+
+
+def test_chart_random_and_irregular_seas_measure_against_bayes_with_the_oracle_as_a_line():
+    """On a random or irregular sea the bars are the gap to bayes and the oracle is a line at its
+    (negative) gap to bayes; on the paper and the recorded seas the oracle stays the zero, and rows
+    written before there was a gap to bayes keep the gap to the oracle."""
+    from ship_gym.task import task_of
+
+    bound = {"ShipEstimateRandomSea-v0": "gap_bayes_db", "ShipPredictIrregular-v0": "gap_bayes_db",
+             "ShipEstimate-v0": "gap_db", "ShipEstimateRecorded-v0": "gap_db"}
+    rows = [r for env_id in bound for r in _bayes_rows(env_id)] + _bayes_rows("ShipPredictRandomSea-v0", with_bayes_gap=False)
+    bound["ShipPredictRandomSea-v0"] = "gap_db"
+    assert {task_of(i).sea_kind for i in ("ShipEstimateRandomSea-v0", "ShipPredictIrregular-v0")} == {"random", "irregular"}
+    fig = chart_figure(rows)
+    panels = {ax.get_gid(): ax for ax in fig.axes}
+    assert set(panels) == set(bound)
+    for env_id, key in bound.items():
+        ax = panels[env_id]
+        widths = sorted(p.get_width() for p in ax.patches)
+        assert widths == pytest.approx(sorted(r[key] for r in _rows_of(rows, env_id)))
+        oracle_lines = [line for line in ax.get_lines() if line.get_gid() == "oracle"]
+        texts = [t.get_text() for t in ax.texts]
+        if key == "gap_bayes_db":
+            assert "gap to bayes" in ax.get_xlabel() and "0: bayes" in ax.get_xlabel()
+            assert ax.get_title(loc="left").startswith(f"{env_id}: gap to bayes; bayes \u221211.66 dB")
+            assert len(oracle_lines) == 1 and oracle_lines[0].get_xdata()[0] == pytest.approx(-0.48)
+            assert "oracle \u22120.48" in texts and "0  bayes" in texts
+            left, _ = ax.get_xlim()
+            assert left < -0.48  # the oracle's line inside the panel
+        else:
+            assert "gap to the oracle" in ax.get_xlabel() and "0: the oracle" in ax.get_xlabel()
+            assert oracle_lines == [] and "0  oracle" in texts
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "the oracle's gap to bayes (the random and irregular seas)" in legend
+    figures.pyplot().close(fig)
+    fig = chart_figure(_bayes_rows("ShipEstimate-v0"))  # no panel against bayes: no oracle line in the legend
+    assert not any("bayes" in t.get_text() for t in fig.legends[0].get_texts())
+    figures.pyplot().close(fig)
+
+
+def test_seed_figures_legends_lie_outside_the_data(monkeypatch):
+    """The trace and normalized-error figures put their legend below the axes, off the data."""
+    from types import SimpleNamespace
+
+    steps, saved = 40, {}
+
+    def keep(fig, path, dpi=110):
+        saved[path] = fig
+        return path
+
+    t = np.arange(steps) * 0.5
+    trace = {"dt": 0.5, "horizon_steps": 4, "position": np.sin(t)[None], "measurement": np.sin(t)[None] + 0.1,
+             "action": np.sin(t[4:] + 0.1)[None]}
+    result = SimpleNamespace(trace=trace, entrant="e", env_id="ShipPredict-v0", position_mse_db=-1.0, episodes=1,
+                             normalized_error=np.full(steps - 4, 0.1), normalized_rmse=np.full(steps - 4, 0.2))
+    monkeypatch.setattr(figures, "_save", keep)
+    figures.trace_figure(result, "Fig. 4", "trace")
+    figures.normalized_error_figure({"a": result, "b": result}, "Fig. 7", "normalized")
+    assert list(saved) == ["trace", "normalized"]
+    for fig in saved.values():
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        (legend,) = fig.legends
+        box = legend.get_window_extent(renderer)
+        assert all(ax.get_legend() is None for ax in fig.axes)
+        assert all(box.y1 <= ax.get_window_extent(renderer).y0 for ax in fig.axes)  # under every axes
+        figures.pyplot().close(fig)
+
+
 def test_chart_saves_a_png_even_with_hostile_labels(tmp_path):
     path = leaderboard_chart(synthetic_rows(), str(tmp_path / "chart.png"))
     with open(path, "rb") as f:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from gymnasium.envs.registration import registry as gym_registry
 from tqdm.auto import tqdm
 
 from ship_gym.arena.entrants import FAMILIES, ORACLE, default_entrants, resolve_entrant
@@ -21,8 +20,8 @@ from ship_gym.arena.report import (
 )
 from ship_gym.envs.render import pyplot
 from ship_gym.io import atomic_write
-from ship_gym.registration import SIM_TO_REAL
-from ship_gym.task import EVAL_SEED, task_of
+from ship_gym.registration import SHIP_ENV_IDS, SIM_TO_REAL
+from ship_gym.task import EVAL_SEED
 
 # -- the seed's figures and the leaderboard chart ---------------------------------------------------
 
@@ -131,7 +130,10 @@ def _panel_metric(rows: list) -> str:
     when its rows have it, else ``gap_db`` if they have a gap to the oracle (the ship ids), else
     ``position_mse_db`` (the buoy ids)."""
     env_id = rows[0].get("env_id") if rows else None
-    if _has(rows, "gap_bayes_db") and env_id in gym_registry and task_of(env_id).sea_kind in BAYES_SEAS:
+    # the id's registered sea (its TaskSpec.sea_kind), read without making the env: a recorded id
+    # would need its records to be made, and the chart is drawn wherever the rows are
+    sea = SHIP_ENV_IDS[env_id][2] if env_id in SHIP_ENV_IDS else None
+    if sea in BAYES_SEAS and _has(rows, "gap_bayes_db"):
         return "gap_bayes_db"
     return "gap_db" if _has(rows, "gap_db") else "position_mse_db"
 
