@@ -33,7 +33,9 @@ FAMILY_LABELS = {"naive": "naive", "kalman": "Kalman", "adaptive": "adaptive", "
                  "user": "user", "privileged": "privileged"}
 
 FIGURE_CAPTIONS = {
-    "chart": "Every entrant on every id: the gap to the oracle for the ship ids, the position MSE for the buoy ids (lower is better).",
+    "chart": ("Every entrant on every id (lower is better): the gap to the oracle on the paper and recorded seas, "
+              "the gap to bayes on the random and irregular seas (the oracle, which reads the true sea, a dashed line), "
+              "the position MSE on the buoy ids."),
     "fig1": "Ship position estimation: neural estimator.",
     "fig2": "Ship position estimation: Kalman filter.",
     "fig3": "Estimation, normalized error: neural estimator vs Kalman filter.",
