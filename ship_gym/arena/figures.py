@@ -229,10 +229,12 @@ def _draw_panel(ax, env_id: str, rows: list, metric: str) -> None:
         text = _value_text(value, metric, ci)
         if metric in GAPS and row.get("entrant") == _ZERO[metric][0] and value == 0:
             text = f"0  {_ZERO[metric][1]}"
-        # right of the bar's (or its interval's) right end, also for a negative bar: on its left the
-        # label would run into the entrants' names
-        end = max(value if ci is None else ci[1], 0.0)
-        ax.annotate(text, (end, pos), xytext=(3, 0), textcoords="offset points", ha="left", va="center", fontsize=7)
+        # beyond the bar's (or its interval's) end; a negative gap's on the right of zero, since on a
+        # symlog axis the room left of the bar is too narrow and the label would run into the names
+        right = value >= 0 or metric in GAPS
+        end = max(value if ci is None else ci[1], 0.0) if right else (value if ci is None else ci[0])
+        ax.annotate(text, (end, pos), xytext=(3 if right else -3, 0), textcoords="offset points",
+                    ha="left" if right else "right", va="center", fontsize=7)
     for with_ci, group in enumerate(bars):  # the bars without intervals, then those with
         if group:
             y_bar, width, color, hatch, xerr = zip(*group)
@@ -249,7 +251,7 @@ def _draw_panel(ax, env_id: str, rows: list, metric: str) -> None:
     hi = max([0.0] + values + his)
     if metric in GAPS:
         ax.set_xscale("symlog", linthresh=_GAP_LINTHRESH, linscale=0.6)
-        top = max(hi, 1.0) * 5.0
+        top = max(hi, 1.0) * 10.0  # a decade of room for the value labels
         bottom = 0.0 if lo >= 0 else lo * 5.0
         ax.set_xlim(bottom, top)
         ticks = [t for t in (-10, -1, -0.1, -0.01, 0, 0.01, 0.1, 1, 10, 100) if bottom <= t <= top]
