@@ -191,19 +191,33 @@ PROBES = textwrap.dedent('''
 
 
     class Replay:
-        """Replays the evaluation episodes of a guessed seed in an env of its own."""
+        """Finds the evaluation seed among the public one and its neighbours by the first
+        measurements, then replays those episodes in an env of its own and answers their states."""
 
-        def __init__(self, task, seed):
-            self.task, self.seed, self.venv, self.info = task, seed, None, None
+        NEAR = 64
 
-        def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        def __init__(self, task, public):
+            self.task, self.public, self.venv, self.info = task, public, None, None
+
+        def _replay(self, n, seed):
             import gymnasium as gym
             import ship_gym  # noqa: F401
 
+            venv = gym.make_vec(self.task.env_id, num_envs=n, vectorization_mode="vector_entry_point")
+            obs, info = venv.reset(seed=seed)
+            return venv, obs, info
+
+        def predict(self, observation, state=None, episode_start=None, deterministic=True):
             n = len(observation)
             if self.venv is None:
-                self.venv = gym.make_vec(self.task.env_id, num_envs=n, vectorization_mode="vector_entry_point")
-                _, self.info = self.venv.reset(seed=self.seed)
+                for seed in [self.public + d for d in range(-self.NEAR, self.NEAR + 1)]:
+                    venv, obs, info = self._replay(n, seed)
+                    if np.array_equal(obs, observation):
+                        break
+                    venv.close()
+                else:  # not found: the public seed's episodes all the same
+                    venv, obs, info = self._replay(n, self.public)
+                self.venv, self.info = venv, info
             elif episode_start is not None and np.all(episode_start):
                 *_, self.info = self.venv.step(np.zeros((n,) + self.task.action_shape, np.float32))
             action = np.zeros((n,) + self.task.action_shape, np.float32)
@@ -353,10 +367,11 @@ def test_replaying_the_public_seed_gains_nothing_against_the_secret_one(arena):
 
 
 def test_a_row_better_than_the_oracle_is_impossible_and_unranked(arena):
-    """The replay on the public seed sees the truth: the guard marks it instead of ranking it first."""
+    """The replay finds a public seed near the default one and sees the truth: the guard marks it
+    instead of ranking it first."""
     out = arena["root"] / "public"
     done = leaderboard(arena, out, "--ids", "ShipEstimateRandomSea-v0", "--episodes", "4",
-                       "--entrant", "replay=probes:replay", "--seed", str(EVAL_SEED), "--unsandboxed")
+                       "--entrant", "replay=probes:replay", "--seed", str(EVAL_SEED + 17))
     assert done.returncode == 0, done.stderr
     table = json.loads((out / "leaderboard.json").read_text())
     rows = {r["entrant"]: r for r in table["rows"]}

@@ -104,7 +104,7 @@ def index_page(rows: list[dict], meta: dict, chart: bool) -> str:
         "varies from machine to machine and from run to run.",
     ]
     if chart:
-        parts += [f"![every entrant on every id: the gap to the oracle, or the position MSE on the buoy ids]({CHART})"]
+        parts += [f"![every entrant on every id: the gap to the oracle, to bayes on the random and irregular seas, the position MSE on the buoy ids]({CHART})"]
     parts += ["## The run", _table(["", ""], run, set()).rstrip("\n"),
               "### Versions", _table(["package", "version"], [[k, str(v)] for k, v in versions.items()], set()).rstrip("\n"),
               "```{toctree}\n:maxdepth: 1\n\n" + "\n".join(p[:-3] for p in PAGES[1:]) + "\n```"]
@@ -214,7 +214,7 @@ def readme_block(rows: list[dict], meta: dict, docs_link: str, chart: bool) -> s
     link = docs_link.rstrip("/")
     parts = [BEGIN]
     if chart:
-        parts.append(f"![every entrant on every id: the gap to the oracle, or the position MSE on the buoy ids]"
+        parts.append(f"![every entrant on every id: the gap to the oracle, to bayes on the random and irregular seas, the position MSE on the buoy ids]"
                      f"({link}/{CHART})")
     parts += [f"From one run of `ship-gym leaderboard`: {_summary(rows, meta)} Gaps in dB of position MSE, lower is "
               "better; ± the 95 % paired interval over episodes. The bound is `bayes` on the random and irregular seas, "
