@@ -153,10 +153,6 @@ def cmd_leaderboard(args) -> int:
         _require_ray("--backend ray")
     _load_entrants(args.entrant, args.entrant_timeout, not args.unsandboxed, args.out)
     jobs = _jobs(args.jobs)
-    if args.backend == "local" and jobs > 1:  # the workers' server starts its imports while this process plans
-        from ship_gym.arena.workers import start_worker_server
-
-        start_worker_server()
     from ship_gym.arena.leaderboard import default_ids, run_leaderboard, to_markdown, write_outputs
     from ship_gym.arena.report import versions, write_index
 

@@ -58,7 +58,7 @@ def test_leaderboard_bad_input_is_one_line_and_overwrites_nothing(capsys, earlie
 
 
 def test_leaderboard_in_worker_processes_writes_the_one_process_tables(capsys, tmp_path):
-    """--jobs 2 (runs in two forked workers, a sealed user entrant among them) gives the rows of
+    """--jobs 2 (runs in two worker processes, a sealed user entrant among them) gives the rows of
     --jobs 1 (every run in this process), bit for bit but for the timing columns, on one public seed."""
     import agents
 
@@ -99,47 +99,26 @@ def test_leaderboard_figures_drawn_after_the_runs(capsys, tmp_path, quick):
     assert "leaderboard_mse.png" in page and ("fig1_" in page) != quick
 
 
-def test_the_first_worker_takes_the_agents_runs_first(monkeypatch):
-    """The local workers' schedule: worker 0 runs the agents' runs first, the others the baselines'
-    (each in the plan's order), and a worker whose kind is done takes the other; every run once."""
-    from concurrent.futures import Future
+def test_every_runner_carries_a_failure_back_as_the_same_error_row():
+    """A run in a worker process answers what the same run in this process answers: the result,
+    bit for bit but for its throughput, or the failure as the same error text."""
+    from ship_gym.arena.entrants import Entrant, _MakeBaseline, resolve_entrant
+    from ship_gym.arena.runs import InProcess, ProcessPool, Run
+    from ship_gym.io import json_value
+    from ship_gym.task import task_of
 
-    import ship_gym.arena.workers as workers
-    from ship_gym.arena.entrants import default_entrants
-    from ship_gym.arena.leaderboard import plan
-
-    log, pools = [], []
-
-    class InstantPool:  # runs nothing: records which worker got which run, answers at once
-        def __init__(self, n, mp_context=None):
-            self.worker = len(pools)
-            pools.append(self)
-
-        def submit(self, fn, entrant, env_id, *rest):
-            log.append((self.worker, entrant.kind, env_id, entrant.name))
-            done = Future()
-            done.set_result((env_id, entrant.name))
-            return done
-
-        def shutdown(self, **kw):
-            pass
-
-    monkeypatch.setattr(workers, "ProcessPoolExecutor", InstantPool)
-    runs = plan(["ShipEstimate-v0", "ShipPredict-v0"], default_entrants())
-    runner = workers.ProcessRuns(runs, episodes=1, seed=0, keep_trace=False, workers=2)
-    answers = [runner.evaluate(e, env_id, 1, 0) for env_id, e in runs]
-    runner.close()
-    assert answers == [(env_id, e.name) for env_id, e in runs]
-    assert sorted((env_id, name) for _, _, env_id, name in log) == sorted((env_id, e.name) for env_id, e in runs)
-    for worker, first in ((0, "agent"), (1, "baseline")):
-        kinds = [kind for w, kind, _, _ in log if w == worker]
-        assert kinds[0] == first and kinds == sorted(kinds, key=lambda k: k != first), kinds
-    order = {(env_id, e.name): i for i, (env_id, e) in enumerate(runs)}
-    for worker in (0, 1):  # each worker's runs of either kind in the plan's order
-        for kind in ("agent", "baseline"):
-            mine = [order[(env_id, name)] for w, k, env_id, name in log if w == worker and k == kind]
-            assert mine == sorted(mine)
-    assert [kind for w, kind, _, _ in log if w == 0].count("agent") == sum(e.kind == "agent" for _, e in runs)
+    task = task_of("ShipPredict-v0")
+    runs = [Run(task, resolve_entrant("measurement")), Run(task, Entrant("missing", "baseline", _MakeBaseline("none")))]
+    answers = []
+    for runner in (InProcess(), ProcessPool(2)):
+        with runner:
+            answers.append(list(runner.outcomes(runs, 3, 7, keep_trace=False)))
+    (ran, failed), (ran_there, failed_there) = answers
+    assert failed.result is None and failed.error and failed.error == failed_there.error
+    assert not ran.error and not ran_there.error
+    summary = lambda r: json_value({k: v for k, v in r.summary().items() if k != "steps_per_second"})  # noqa: E731
+    assert summary(ran.result) == summary(ran_there.result)
+    assert np.array_equal(ran.result.per_step_mse, ran_there.result.per_step_mse)
 
 
 def test_leaderboard_out_is_checked_before_the_run(capsys, tmp_path):
@@ -196,7 +175,7 @@ def test_help_imports_no_heavy_module():
 
 def test_the_leaderboard_plan_imports_no_torch():
     """The leaderboard's own process reads the shipped checkpoints' configs, not their networks:
-    with workers (``--jobs``), torch is imported where the networks run (the workers' fork server)."""
+    with workers (``--jobs``), torch is imported where the networks run (a worker process)."""
     code = ("from ship_gym.arena.entrants import default_entrants\n"
             "from ship_gym.arena.leaderboard import default_ids, plan\n"
             "runs = plan(list(default_ids(recorded=False)), default_entrants())\n"

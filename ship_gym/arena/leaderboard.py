@@ -33,9 +33,10 @@ from typing import Callable, Iterable
 
 import ship_gym
 from ship_gym.arena.entrants import ORACLE, Entrant, check_unique_names, default_entrants, resolve_entrant
-from ship_gym.arena.evaluation import evaluate, score_gap
+from ship_gym.arena.evaluation import score_gap
 from ship_gym.arena.intervals import Z999, gap_db_interval, number_text
-from ship_gym.arena.sealed import DEFAULT_TIMEOUT, EntrantFailure
+from ship_gym.arena.runs import InProcess, ProcessPool, Run
+from ship_gym.arena.sealed import DEFAULT_TIMEOUT
 from ship_gym.arena.seeding import EvaluationSeed, seal_line
 from ship_gym.arena.verdict import verdict, verdict_markdown
 from ship_gym.io import atomic_write, json_value
@@ -78,26 +79,27 @@ def default_ids(log: Callable[[str], None] = _stderr, recorded: bool = True) -> 
     return ship_gym.ALL_ENV_IDS
 
 
-def plan(ids: list[str], entrants: list[Entrant], log: Callable[[str], None] = _stderr) -> list[tuple[str, Entrant]]:
-    """The (id, entrant) runs, the references of each id first; every user entrant skipped on an id says why."""
-    jobs = []
+def plan(ids: list[str], entrants: list[Entrant], log: Callable[[str], None] = _stderr) -> list[Run]:
+    """The runs, each id resolved to its task once, the references of each id first; every user
+    entrant skipped on an id says why."""
+    runs = []
     for env_id in ids:
         task = task_of(env_id)
         refs = references(task)
-        runs = [e for name in refs for e in entrants if e.name == name]
+        chosen = [e for name in refs for e in entrants if e.name == name]
         for entrant in entrants:
             if entrant.name in refs:
                 continue
             reason = entrant.skip_reason(task)
             if reason is None:
-                runs.append(entrant)
+                chosen.append(entrant)
             elif entrant.kind == "user":
                 log(f"ship-gym: {entrant.name} does not run on {env_id}: {reason}")
-        jobs += [(env_id, e) for e in runs]
+        runs += [Run(task, e) for e in chosen]
     for entrant in entrants:
-        if entrant.kind == "user" and not any(e is entrant for _, e in jobs):
+        if entrant.kind == "user" and not any(run.entrant is entrant for run in runs):
             log(f"ship-gym: {entrant.name} runs on none of the ids {', '.join(ids)}")
-    return jobs
+    return runs
 
 
 IMPOSSIBLE = "impossible: better than the oracle"
@@ -158,9 +160,9 @@ def run_leaderboard(
     given, receives every ``EvaluationResult`` (with the first runs' traces, for the figures)
     keyed by ``(env_id, entrant name)``. ``on_id_done(env_id, rows of the id)`` is called when the
     last run of an id has finished (the CLI draws that id's figures in a second process then).
-    ``backend="ray"`` runs the runs as Ray tasks on the cluster at ``address``
-    (:mod:`ship_gym.arena.ray_backend`), ``jobs > 1`` (local) in that many worker processes of this
-    machine (:mod:`ship_gym.arena.workers`): the same rows, bit for bit, but for the timing columns."""
+    The runs run in this process, or (``jobs > 1``, local) in that many worker processes of this
+    machine, or (``backend="ray"``) as Ray tasks on the cluster at ``address``
+    (:mod:`ship_gym.arena.runs`): the same rows, bit for bit, but for the timing columns."""
     from tqdm.auto import tqdm
 
     if backend not in ("local", "ray"):
@@ -200,33 +202,28 @@ def run_leaderboard(
         runs = plan(ids, entrants, log)
         for entrant in entrants:
             entrant.close()  # the probes' workers: every run starts its own
-        run = evaluate
         if backend == "ray":
             from ship_gym.arena.ray_backend import RayRuns
 
-            runner = RayRuns(runs, episodes=episodes, seed=seed, keep_trace=results is not None, address=address)
-            run = runner.evaluate
+            runner = RayRuns(address)
         elif jobs > 1 and len(runs) > 1:
-            from ship_gym.arena.workers import ProcessRuns
-
-            runner = ProcessRuns(runs, episodes=episodes, seed=seed, keep_trace=results is not None,
-                                 workers=min(jobs, len(runs)))
-            run = runner.evaluate
-        bar = tqdm(runs, desc="leaderboard", unit="run", disable=not progress)
-        for i, (env_id, entrant) in enumerate(bar):
+            runner = ProcessPool(min(jobs, len(runs)))
+        else:
+            runner = InProcess()
+        outcomes = runner.outcomes(runs, episodes, seed, keep_trace=results is not None)
+        bar = tqdm(zip(runs, outcomes), total=len(runs), desc="leaderboard", unit="run", disable=not progress)
+        for i, ((task, entrant), (result, error, seconds)) in enumerate(bar):
+            env_id = task.env_id
             bar.set_postfix_str(f"{env_id} {entrant.name}")
             row = {"env_id": env_id, "entrant": entrant.name, "kind": entrant.kind, "family": entrant.family}
-            start = time.perf_counter()
-            try:
-                result = run(entrant, env_id, episodes=episodes, seed=seed, oracle=False,
-                             keep_trace=results is not None, reference=oracles.get(env_id))
-            except Exception as exc:  # an entrant that fails is an error row; the others go on
-                row.update(error=str(exc) if isinstance(exc, EntrantFailure) else f"{type(exc).__name__}: {exc}",
-                           privileged=False)
+            if error:  # an entrant that fails is an error row; the others go on
+                row.update(error=error, privileged=False)
             else:
+                if env_id in oracles:
+                    score_gap(result, oracles[env_id])
                 if entrant.name == ORACLE:
                     oracles[env_id] = score_gap(result, result)
-                if entrant.name == BAYES and BAYES in references(task_of(env_id)):
+                if entrant.name == BAYES and BAYES in references(task):
                     bayes[env_id] = result
                 row.update(result.summary())
                 row["error"] = ""
@@ -247,10 +244,10 @@ def run_leaderboard(
                             done["gap_bayes_db_ci"] = gap_db_interval(x, ref.episode_position_mse)
                 if results is not None:
                     results[(env_id, entrant.name)] = result
-            row["seconds"] = time.perf_counter() - start
+            row["seconds"] = seconds
             rows.append(row)
             rank_with_ties(rows, env_id, per_episode)
-            id_done = i + 1 == len(runs) or runs[i + 1][0] != env_id
+            id_done = i + 1 == len(runs) or runs[i + 1].task.env_id != env_id
             if out_dir is not None and time.perf_counter() - last_write >= WRITE_EVERY:
                 write_outputs(rows, out_dir, meta)
                 last_write = time.perf_counter()

@@ -47,8 +47,8 @@ import numpy as np
 from ship_gym.arena.entrants import Entrant
 from ship_gym.arena.evaluation import EVAL_BATCH, EvaluationResult, db, make_vector_env, rollout, score_gap
 from ship_gym.arena.intervals import mse_db_interval
-from ship_gym.arena.sealed import checkpoint_stem
-from ship_gym.threads import one_thread
+from ship_gym.arena.runs import Outcome, Run, Runner, Where, attempt, driver_place, failure_text, run_one, shipped
+from ship_gym.threads import as_ship_gym_process, one_thread
 
 EXTRA = "pip install 'ship-gym[ray]'"
 
@@ -226,122 +226,71 @@ def combine_batches(batches: list[Batch]) -> EvaluationResult:
 
 # -- the tasks -----------------------------------------------------------------------------------
 
-class _Failed(NamedTuple):
-    """What a task answers when its run raised: the exception, to be raised again in the driver."""
-
-    exception: BaseException
-
-
-def _portable(exc: Exception) -> Exception:
-    """``exc`` if it survives pickling (to be raised as itself in the driver), else a RuntimeError with its text."""
-    try:
-        pickle.loads(pickle.dumps(exc))
-    except Exception:  # noqa: BLE001  (an exception type that does not pickle)
-        return RuntimeError(f"{type(exc).__name__}: {exc}")
-    return exc
-
-
-@contextlib.contextmanager
-def _from_driver(where: tuple[str, list[str]] | None):
-    """Run in the driver's working directory with its ``sys.path`` first (``where``; None: as it is),
-    so that a sealed entrant's worker resolves its spec as it would beside the driver."""
-    if where is None:
-        yield
-        return
-    cwd, path = where
-    old_cwd, old_path = os.getcwd(), list(sys.path)
-    if os.path.isdir(cwd):
-        os.chdir(cwd)
-    sys.path[:] = list(dict.fromkeys(path + old_path))
-    try:
-        yield
-    finally:
-        os.chdir(old_cwd)
-        sys.path[:] = old_path
-
-
-def _run_task(entrant: Entrant, env_id: str, episodes: int, seed: int, keep_trace: bool,
-              start: bytes | None, batched: bool, where):
-    """A Ray task: one run (or one batch of one run, ``batched``) of ``entrant`` on ``env_id``, in
-    a worker process of the arena's, whose numerical libraries run one thread each
-    (:mod:`ship_gym.threads`)."""
-    from ship_gym.arena.evaluation import evaluate
-    from ship_gym.threads import as_ship_gym_process
-
+def _ray_task(run: Run, episodes: int, seed: int, keep_trace: bool, where: Where, start: bytes | None = None,
+              batched: bool = False) -> Outcome:
+    """A Ray task: one run (:func:`~ship_gym.arena.runs.run_one`) or one batch of one run
+    (``batched``: :func:`run_batch`, its :class:`Batch` in the outcome), in a worker process of the
+    arena's whose numerical libraries run one thread each (:mod:`ship_gym.threads`)."""
     as_ship_gym_process()
-
-    try:
-        with _from_driver(where if entrant.sealed else None):
-            if batched:
-                return run_batch(entrant, env_id, episodes, seed, keep_trace, start)
-            return evaluate(entrant, env_id, episodes=episodes, seed=seed, oracle=False, keep_trace=keep_trace)
-    except Exception as exc:  # noqa: BLE001  (the driver makes it the entrant's error row)
-        return _Failed(_portable(exc))
-    finally:
-        entrant.close()
+    if batched:
+        entrant = run.entrant
+        return attempt(entrant, where, lambda: run_batch(entrant, run.task.env_id, episodes, seed, keep_trace, start))
+    return run_one(run, episodes, seed, keep_trace, where)
 
 
-def _shippable(entrant: Entrant) -> Entrant:
-    """``entrant`` as sent to a worker: a sealed one without the driver's worker process (each task
-    starts its own), its checkpoint path absolute."""
-    if not entrant.sealed:
-        return entrant
-    spec = entrant.spec
-    if checkpoint_stem(spec) is not None:
-        spec = os.path.abspath(spec)
-    return dataclasses.replace(entrant, spec=spec)
+def joined(parts: list[Outcome]) -> Outcome:
+    """A run's outcome from its tasks' outcomes (one run, or the batches of a split run, in
+    order): the first failure, else the batches joined by :func:`combine_batches`; its seconds
+    those of all its tasks."""
+    seconds = sum(part.seconds for part in parts)
+    failed = [part.error for part in parts if part.error]
+    if failed:
+        return Outcome(None, failed[0], seconds)
+    result = combine_batches([part.result for part in parts]) if len(parts) > 1 else parts[0].result
+    return Outcome(result, "", seconds)
 
 
-def finish_run(answers: list, reference: EvaluationResult | None) -> EvaluationResult:
-    """A run's result from its tasks' answers (one result, or the batches of a split run), as
-    :func:`~ship_gym.arena.evaluation.evaluate` gives it: a failure raised, the batches joined, the
-    gap scored against ``reference``."""
-    for answer in answers:
-        if isinstance(answer, _Failed):
-            raise answer.exception
-    result = combine_batches(answers) if isinstance(answers[0], Batch) else answers[0]
-    if reference is not None:
-        score_gap(result, reference)
-    return result
+class RayRuns(Runner):
+    """The runs as Ray tasks on the cluster at ``address`` (:func:`ray_session`), all submitted at
+    once, a run of more than :data:`~ship_gym.arena.evaluation.EVAL_BATCH` episodes of an entrant
+    that :func:`splits` as one task per batch. :meth:`close` cancels what is left and stops a Ray
+    this object started."""
 
+    def __init__(self, address: str | None = None):
+        self.address = address
+        self._session = None
+        self.ray = None
+        self.pending: list = []
 
-class RayRuns:
-    """The runs of a leaderboard's plan as Ray tasks, all submitted when it is made;
-    :meth:`evaluate` (called in the plan's order, as the local loop calls
-    :func:`~ship_gym.arena.evaluation.evaluate`) waits for one run's result. :meth:`close`
-    cancels what is left and stops a Ray this object started."""
-
-    def __init__(self, jobs, episodes: int, seed: int, keep_trace: bool, address: str | None = None):
-        self._session = ray_session(address)
-        self.ray = self._session.__enter__()
-        self.pending: dict = {}
-        try:
-            task = self.ray.remote(num_cpus=1)(_run_task)
-            where = (os.getcwd(), list(sys.path))
-            sizes = batch_sizes(episodes)
-            starts = {}  # the current id's batch starts in the object store (every split entrant of the id shares them)
-            for env_id, entrant in jobs:
-                shipped = _shippable(entrant)
-                if len(sizes) > 1 and splits(entrant):
-                    if env_id not in starts:
-                        starts = {env_id: [None] + [self.ray.put(s) for s in batch_starts(env_id, episodes, seed)]}
-                    refs = [task.remote(shipped, env_id, m, seed, keep_trace and r == 0, starts[env_id][r], True, where)
-                            for r, m in enumerate(sizes)]
-                else:
-                    refs = [task.remote(shipped, env_id, episodes, seed, keep_trace, None, False, where)]
-                self.pending[(env_id, id(entrant))] = refs
-        except BaseException:
-            self.close()
-            raise
-
-    def evaluate(self, entrant: Entrant, env_id: str, episodes: int, seed: int, oracle: bool = False,
-                 keep_trace: bool = False, reference: EvaluationResult | None = None) -> EvaluationResult:
-        """The result of the run of ``entrant`` on ``env_id`` (its gap against ``reference``); its
-        error raised here, as :func:`~ship_gym.arena.evaluation.evaluate` raises it."""
-        return finish_run(self.ray.get(self.pending.pop((env_id, id(entrant)))), reference)
+    def outcomes(self, runs, episodes, seed, keep_trace):
+        self._session = ray_session(self.address)
+        self.ray = ray = self._session.__enter__()
+        task = ray.remote(num_cpus=1)(_ray_task)
+        where = driver_place()
+        sizes = batch_sizes(episodes)
+        starts = {}  # the current id's batch starts in the object store (every split entrant of the id shares them)
+        for run in runs:
+            env_id, entrant = run.task.env_id, run.entrant
+            run = Run(run.task, shipped(entrant))
+            if len(sizes) > 1 and splits(entrant):
+                if env_id not in starts:
+                    starts = {env_id: [None] + [ray.put(s) for s in batch_starts(env_id, episodes, seed)]}
+                refs = [task.remote(run, m, seed, keep_trace and r == 0, where, starts[env_id][r], True)
+                        for r, m in enumerate(sizes)]
+            else:
+                refs = [task.remote(run, episodes, seed, keep_trace, where)]
+            self.pending.append(refs)
+        while self.pending:
+            refs = self.pending.pop(0)
+            try:
+                parts = ray.get(refs)
+            except Exception as exc:  # noqa: BLE001  (a task that Ray lost: this run's error row)
+                yield Outcome(None, failure_text(exc), math.nan)
+            else:
+                yield joined(parts)
 
     def close(self) -> None:
-        for refs in self.pending.values():
+        for refs in self.pending:
             for ref in refs:
                 self.ray.cancel(ref)
         self.pending.clear()
@@ -350,5 +299,5 @@ class RayRuns:
             session.__exit__(None, None, None)
 
 
-__all__ = ["EXTRA", "UNSPLIT", "Batch", "RayRuns", "batch_sizes", "batch_starts", "combine_batches", "finish_run", "ray_session",
+__all__ = ["EXTRA", "UNSPLIT", "Batch", "RayRuns", "batch_sizes", "batch_starts", "combine_batches", "joined", "ray_session",
            "require_ray", "run_batch", "splits"]

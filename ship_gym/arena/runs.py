@@ -1,0 +1,185 @@
+"""The leaderboard's runs: one run of one entrant on one id, wherever it runs, and its failure carried back.
+
+A :class:`Run` is an entrant on an id's :class:`~ship_gym.task.TaskSpec`. :func:`run_one` runs it
+-- one call of :func:`~ship_gym.arena.evaluation.evaluate` -- and answers an :class:`Outcome`: the
+result, or the failure as the row's error text (an :class:`~ship_gym.arena.sealed.EntrantFailure`'s
+own message, else ``Type: message``), and the run's wall seconds where it ran. Whatever a run
+raises ends that run only: the others go on.
+
+A :class:`Runner` runs a plan's runs and hands back their outcomes in the plan's order:
+
+* :class:`InProcess` -- one after another in this process (``ship-gym leaderboard --jobs 1``);
+* :class:`ProcessPool` -- in a standard pool of ``N`` worker processes of this machine (``--jobs N``),
+  each taking the plan's next run when it has finished one;
+* :class:`~ship_gym.arena.ray_backend.RayRuns` -- as Ray tasks on a cluster (``--backend ray``).
+
+Each run is the one-process run, whatever runs it: every runner gives the same results, bit for
+bit, but for the timing columns (a run's wall time and throughput are measured beside the other
+runs of its machine).
+
+Sealed user entrants keep their sealing wherever the run goes: the arena process that runs the run
+starts the entrant's own sandboxed worker (:mod:`ship_gym.arena.sealed`) from the driver's working
+directory and ``sys.path`` (:func:`shipped`, :func:`from_driver`), and that worker receives
+observations only. The evaluation seed stays in the arena's processes (the driver and its run
+workers); no user worker ever receives it.
+"""
+
+from __future__ import annotations
+
+import abc
+import contextlib
+import dataclasses
+import math
+import multiprocessing
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any, Callable, Iterator, NamedTuple
+
+from ship_gym.arena.entrants import Entrant
+from ship_gym.arena.evaluation import evaluate
+from ship_gym.arena.sealed import EntrantFailure, checkpoint_stem
+from ship_gym.task import TaskSpec
+from ship_gym.threads import as_ship_gym_process
+
+Where = tuple[str, list[str]]
+"""The driver's working directory and ``sys.path``: where a sealed entrant's spec is resolved."""
+
+
+class Run(NamedTuple):
+    """One run of the plan: ``entrant`` on the id of ``task``."""
+
+    task: TaskSpec
+    entrant: Entrant
+
+
+class Outcome(NamedTuple):
+    """What a run answers: its ``result`` (None when it failed), its ``error`` (the row's error
+    text; empty when it ran) and the wall ``seconds`` it took where it ran."""
+
+    result: Any
+    error: str
+    seconds: float
+
+
+def failure_text(exc: Exception) -> str:
+    """The error row's text of a run that raised ``exc``: an entrant failure's own message (it
+    names the cause: a timeout, a crash, the entrant's exception), else ``Type: message``."""
+    return str(exc) if isinstance(exc, EntrantFailure) else f"{type(exc).__name__}: {exc}"
+
+
+@contextlib.contextmanager
+def from_driver(where: Where | None):
+    """Run in the driver's working directory with its ``sys.path`` first (``where``; None: as it
+    is), so that a sealed entrant's worker resolves its spec as it would beside the driver."""
+    if where is None:
+        yield
+        return
+    cwd, path = where
+    old_cwd, old_path = os.getcwd(), list(sys.path)
+    if os.path.isdir(cwd):
+        os.chdir(cwd)
+    sys.path[:] = list(dict.fromkeys(path + old_path))
+    try:
+        yield
+    finally:
+        os.chdir(old_cwd)
+        sys.path[:] = old_path
+
+
+def attempt(entrant: Entrant, where: Where | None, call: Callable[[], Any]) -> Outcome:
+    """``call()``, a run (or a part of one) of ``entrant``, as an :class:`Outcome`: its value,
+    or what it raised as the row's error text. A sealed entrant runs from ``where`` and its worker
+    ends with the call."""
+    start = time.perf_counter()
+    try:
+        with from_driver(where if entrant.sealed else None):
+            value = call()
+    except Exception as exc:  # noqa: BLE001  (an entrant that fails is an error row; the others go on)
+        return Outcome(None, failure_text(exc), time.perf_counter() - start)
+    finally:
+        entrant.close()
+    return Outcome(value, "", time.perf_counter() - start)
+
+
+def run_one(run: Run, episodes: int, seed: int, keep_trace: bool, where: Where | None = None) -> Outcome:
+    """The run of ``run.entrant`` on ``run.task``'s id: :func:`~ship_gym.arena.evaluation.evaluate`
+    without a gap (the leaderboard scores it against the oracle's run), as an :class:`Outcome`."""
+    return attempt(run.entrant, where, lambda: evaluate(run.entrant, run.task.env_id, episodes=episodes, seed=seed,
+                                                        oracle=False, keep_trace=keep_trace))
+
+
+def shipped(entrant: Entrant) -> Entrant:
+    """``entrant`` as sent to another process: a sealed one without the driver's worker process
+    (the process that runs it starts its own), its checkpoint path absolute."""
+    if not entrant.sealed:
+        return entrant
+    spec = entrant.spec
+    if checkpoint_stem(spec) is not None:
+        spec = os.path.abspath(spec)
+    return dataclasses.replace(entrant, spec=spec)
+
+
+def driver_place() -> Where:
+    """This process's working directory and ``sys.path``, for the runs it sends elsewhere."""
+    return os.getcwd(), list(sys.path)
+
+
+class Runner(abc.ABC):
+    """Runs a plan's runs; :meth:`outcomes` yields their outcomes in the plan's order, and
+    :meth:`close` stops what has not run and ends the processes it started."""
+
+    @abc.abstractmethod
+    def outcomes(self, runs: list[Run], episodes: int, seed: int, keep_trace: bool) -> Iterator[Outcome]:
+        """The outcome of each of ``runs``, in their order, each run of ``episodes`` episodes of ``seed``."""
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class InProcess(Runner):
+    """Every run in this process, one after another."""
+
+    def outcomes(self, runs, episodes, seed, keep_trace):
+        for run in runs:
+            yield run_one(run, episodes, seed, keep_trace)
+
+
+class ProcessPool(Runner):
+    """The runs in a pool of ``workers`` processes of this machine, all submitted in the plan's
+    order. Each worker is a fresh interpreter (spawned: none of the driver's threads or libraries
+    is forked) whose numerical libraries run one thread each (:mod:`ship_gym.threads`)."""
+
+    def __init__(self, workers: int):
+        if not (isinstance(workers, int) and workers >= 1):
+            raise ValueError(f"workers must be a positive integer, got {workers!r}")
+        self.workers = workers
+        self.pool: ProcessPoolExecutor | None = None
+
+    def outcomes(self, runs, episodes, seed, keep_trace):
+        self.pool = ProcessPoolExecutor(min(self.workers, max(1, len(runs))), mp_context=multiprocessing.get_context("spawn"),
+                                        initializer=as_ship_gym_process)
+        where = driver_place()
+        futures = [self.pool.submit(run_one, Run(task, shipped(entrant)), episodes, seed, keep_trace, where)
+                   for task, entrant in runs]
+        for future in futures:
+            try:
+                yield future.result()
+            except Exception as exc:  # noqa: BLE001  (a worker that died: this run's error row)
+                yield Outcome(None, failure_text(exc), math.nan)
+
+    def close(self):
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+            self.pool = None
+
+
+__all__ = ["InProcess", "Outcome", "ProcessPool", "Run", "Runner", "attempt", "driver_place", "failure_text",
+           "from_driver", "run_one", "shipped"]
