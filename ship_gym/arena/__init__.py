@@ -9,9 +9,10 @@ in a worker process that holds no env and no truth.
 * :mod:`ship_gym.arena.entrants` -- the entrant registry (names -> factories, the oracle);
 * :mod:`ship_gym.arena.sealed` -- the worker process of a user entrant;
 * :mod:`ship_gym.arena.evaluation` -- :func:`evaluate`, the one evaluation function;
+* :mod:`ship_gym.arena.runs` -- the leaderboard's runs in this process, in worker processes or on Ray;
 * :mod:`ship_gym.arena.leaderboard` -- every entrant on every id, ranked, written row by row;
 * :mod:`ship_gym.arena.figures` -- the seed's Figs. 1-8 and the leaderboard chart;
-* :mod:`ship_gym.arena.ray_backend` -- the leaderboard's runs as Ray tasks (the optional Ray extra);
+* :mod:`ship_gym.arena.ray_backend` -- the runs as Ray tasks (the optional Ray extra);
 * :mod:`ship_gym.arena.sweep` -- hyperparameter sweeps of the learned estimators on Ray Tune.
 """
 

@@ -207,7 +207,7 @@ def run_leaderboard(
 
             runner = RayRuns(address)
         elif jobs > 1 and len(runs) > 1:
-            runner = ProcessPool(min(jobs, len(runs)))
+            runner = ProcessPool(jobs)
         else:
             runner = InProcess()
         outcomes = runner.outcomes(runs, episodes, seed, keep_trace=results is not None)

@@ -3,10 +3,11 @@
 Ray is an optional extra (``pip install 'ship-gym[ray]'``); without it this module imports, and
 :func:`require_ray` says what to install.
 
-Every (id, entrant) run of the leaderboard's plan is submitted at once as one Ray task (one CPU)
-that calls :func:`~ship_gym.arena.evaluation.evaluate` on a worker, and the rows are made from the
-results in the plan's order, exactly as the local backend makes them: the same rows, bit for bit,
-but for the timing columns. A run of more than :data:`~ship_gym.arena.evaluation.EVAL_BATCH`
+:class:`RayRuns` is the Ray runner of :mod:`ship_gym.arena.runs`: every run of the leaderboard's
+plan is submitted at once as one Ray task (one CPU) that runs it on a worker
+(:func:`~ship_gym.arena.runs.run_one`, its failure carried back as the run's error), and the
+outcomes come back in the plan's order, as every runner's: the same rows, bit for bit, but for the
+timing columns. A run of more than :data:`~ship_gym.arena.evaluation.EVAL_BATCH`
 episodes is split into its batches, one task each:
 
 * The episodes of a run are fixed by ``(seed, num_envs)``: the vector env of ``num_envs =
@@ -26,9 +27,8 @@ episodes is split into its batches, one task each:
   ``bayes``, whose particles come from a random stream that counts every predict call of the run.
   User entrants are never split: arbitrary code may learn across episodes.
 
-User entrants keep their sealing: the task runs them, as the local backend does, in the arena's
-sealed worker process (:mod:`ship_gym.arena.sealed`), started by the task from the driver's
-working directory and ``sys.path``; no env reaches their code. Their time limit applies per task.
+User entrants keep their sealing as on every runner (:mod:`ship_gym.arena.runs`): the task starts
+their sandboxed worker; their time limit applies per task.
 """
 
 from __future__ import annotations
@@ -39,13 +39,12 @@ import logging
 import math
 import os
 import pickle
-import sys
 from typing import NamedTuple
 
 import numpy as np
 
 from ship_gym.arena.entrants import Entrant
-from ship_gym.arena.evaluation import EVAL_BATCH, EvaluationResult, db, make_vector_env, rollout, score_gap
+from ship_gym.arena.evaluation import EVAL_BATCH, EvaluationResult, db, make_vector_env, rollout
 from ship_gym.arena.intervals import mse_db_interval
 from ship_gym.arena.runs import Outcome, Run, Runner, Where, attempt, driver_place, failure_text, run_one, shipped
 from ship_gym.threads import as_ship_gym_process, one_thread

@@ -135,7 +135,7 @@ class Runner(abc.ABC):
         """The outcome of each of ``runs``, in their order, each run of ``episodes`` episodes of ``seed``."""
 
     def close(self) -> None:
-        pass
+        """Nothing to stop where every run has run in this process."""
 
     def __enter__(self):
         return self
@@ -158,8 +158,6 @@ class ProcessPool(Runner):
     is forked) whose numerical libraries run one thread each (:mod:`ship_gym.threads`)."""
 
     def __init__(self, workers: int):
-        if not (isinstance(workers, int) and workers >= 1):
-            raise ValueError(f"workers must be a positive integer, got {workers!r}")
         self.workers = workers
         self.pool: ProcessPoolExecutor | None = None
 
