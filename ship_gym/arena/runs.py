@@ -152,17 +152,31 @@ class InProcess(Runner):
             yield run_one(run, episodes, seed, keep_trace)
 
 
+def pool_context(runs: list[Run]):
+    """The multiprocessing context of a pool for ``runs``: a fork server that imports this module
+    (the envs, the filters, the scoring) once, and torch and the agents' loader too when ``runs``
+    has a shipped agent's, so that each worker forked from it starts with them instead of
+    importing them itself. The server starts as a fresh interpreter: nothing forked holds a
+    thread. Where the platform has no fork server, a spawned interpreter per worker."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    agents = any(run.entrant.kind == "agent" for run in runs)
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload([__name__] + (["agents.checkpoints", "agents.estimator"] if agents else []))
+    return context
+
+
 class ProcessPool(Runner):
-    """The runs in a pool of ``workers`` processes of this machine, all submitted in the plan's
-    order. Each worker is a fresh interpreter (spawned: none of the driver's threads or libraries
-    is forked) whose numerical libraries run one thread each (:mod:`ship_gym.threads`)."""
+    """The runs in a pool of ``workers`` processes of this machine (:func:`pool_context`), all
+    submitted in the plan's order, their numerical libraries on one thread each
+    (:mod:`ship_gym.threads`)."""
 
     def __init__(self, workers: int):
         self.workers = workers
         self.pool: ProcessPoolExecutor | None = None
 
     def outcomes(self, runs, episodes, seed, keep_trace):
-        self.pool = ProcessPoolExecutor(min(self.workers, max(1, len(runs))), mp_context=multiprocessing.get_context("spawn"),
+        self.pool = ProcessPoolExecutor(min(self.workers, max(1, len(runs))), mp_context=pool_context(runs),
                                         initializer=as_ship_gym_process)
         where = driver_place()
         futures = [self.pool.submit(run_one, Run(task, shipped(entrant)), episodes, seed, keep_trace, where)
@@ -180,4 +194,4 @@ class ProcessPool(Runner):
 
 
 __all__ = ["InProcess", "Outcome", "ProcessPool", "Run", "Runner", "attempt", "driver_place", "failure_text",
-           "from_driver", "run_one", "shipped"]
+           "from_driver", "pool_context", "run_one", "shipped"]
