@@ -111,8 +111,10 @@ def test_every_runner_carries_a_failure_back_as_the_same_error_row():
     runs = [Run(task, resolve_entrant("measurement")), Run(task, Entrant("missing", "baseline", _MakeBaseline("none")))]
     answers = []
     for runner in (InProcess(), ProcessPool(2)):
-        with runner:
+        try:
             answers.append(list(runner.outcomes(runs, 3, 7, keep_trace=False)))
+        finally:
+            runner.close()
     (ran, failed), (ran_there, failed_there) = answers
     assert failed.result is None and failed.error and failed.error == failed_there.error
     assert not ran.error and not ran_there.error

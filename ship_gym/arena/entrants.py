@@ -181,6 +181,10 @@ class Entrant:
             return f"it answers actions of shape {np.shape(action)[1:]}, the id needs {task.action_shape}"
         return None
 
+    def __getstate__(self):
+        """Pickled for another process without its worker: the process that runs it starts its own."""
+        return {**self.__dict__, "_worker": None}
+
     def close(self) -> None:
         """Stop a sealed entrant's worker and everything it started (the next run starts a fresh one)."""
         if self._worker is not None:

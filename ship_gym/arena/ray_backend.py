@@ -46,7 +46,7 @@ import numpy as np
 from ship_gym.arena.entrants import Entrant
 from ship_gym.arena.evaluation import EVAL_BATCH, EvaluationResult, db, make_vector_env, rollout
 from ship_gym.arena.intervals import mse_db_interval
-from ship_gym.arena.runs import Outcome, Run, Runner, Where, attempt, driver_place, failure_text, run_one, shipped
+from ship_gym.arena.runs import Outcome, Run, Runner, Where, attempt, driver_place, failure_text, run_one
 from ship_gym.threads import as_ship_gym_process, one_thread
 
 EXTRA = "pip install 'ship-gym[ray]'"
@@ -269,9 +269,8 @@ class RayRuns(Runner):
         sizes = batch_sizes(episodes)
         starts = {}  # the current id's batch starts in the object store (every split entrant of the id shares them)
         for run in runs:
-            env_id, entrant = run.task.env_id, run.entrant
-            run = Run(run.task, shipped(entrant))
-            if len(sizes) > 1 and splits(entrant):
+            env_id = run.task.env_id
+            if len(sizes) > 1 and splits(run.entrant):
                 if env_id not in starts:
                     starts = {env_id: [None] + [ray.put(s) for s in batch_starts(env_id, episodes, seed)]}
                 refs = [task.remote(run, m, seed, keep_trace and r == 0, where, starts[env_id][r], True)

@@ -19,7 +19,7 @@ runs of its machine).
 
 Sealed user entrants keep their sealing wherever the run goes: the arena process that runs the run
 starts the entrant's own sandboxed worker (:mod:`ship_gym.arena.sealed`) from the driver's working
-directory and ``sys.path`` (:func:`shipped`, :func:`from_driver`), and that worker receives
+directory and ``sys.path`` (:func:`from_driver`), and that worker receives
 observations only. The evaluation seed stays in the arena's processes (the driver and its run
 workers); no user worker ever receives it.
 """
@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import abc
 import contextlib
-import dataclasses
 import math
 import multiprocessing
 import os
@@ -39,7 +38,7 @@ from typing import Any, Callable, Iterator, NamedTuple
 
 from ship_gym.arena.entrants import Entrant
 from ship_gym.arena.evaluation import evaluate
-from ship_gym.arena.sealed import EntrantFailure, checkpoint_stem
+from ship_gym.arena.sealed import EntrantFailure
 from ship_gym.task import TaskSpec
 from ship_gym.threads import as_ship_gym_process
 
@@ -110,17 +109,6 @@ def run_one(run: Run, episodes: int, seed: int, keep_trace: bool, where: Where |
                                                         oracle=False, keep_trace=keep_trace))
 
 
-def shipped(entrant: Entrant) -> Entrant:
-    """``entrant`` as sent to another process: a sealed one without the driver's worker process
-    (the process that runs it starts its own), its checkpoint path absolute."""
-    if not entrant.sealed:
-        return entrant
-    spec = entrant.spec
-    if checkpoint_stem(spec) is not None:
-        spec = os.path.abspath(spec)
-    return dataclasses.replace(entrant, spec=spec)
-
-
 def driver_place() -> Where:
     """This process's working directory and ``sys.path``, for the runs it sends elsewhere."""
     return os.getcwd(), list(sys.path)
@@ -136,12 +124,6 @@ class Runner(abc.ABC):
 
     def close(self) -> None:
         """Nothing to stop where every run has run in this process."""
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
 
 class InProcess(Runner):
@@ -179,8 +161,7 @@ class ProcessPool(Runner):
         self.pool = ProcessPoolExecutor(min(self.workers, max(1, len(runs))), mp_context=pool_context(runs),
                                         initializer=as_ship_gym_process)
         where = driver_place()
-        futures = [self.pool.submit(run_one, Run(task, shipped(entrant)), episodes, seed, keep_trace, where)
-                   for task, entrant in runs]
+        futures = [self.pool.submit(run_one, run, episodes, seed, keep_trace, where) for run in runs]
         for future in futures:
             try:
                 yield future.result()
@@ -194,4 +175,4 @@ class ProcessPool(Runner):
 
 
 __all__ = ["InProcess", "Outcome", "ProcessPool", "Run", "Runner", "attempt", "driver_place", "failure_text",
-           "from_driver", "pool_context", "run_one", "shipped"]
+           "from_driver", "pool_context", "run_one"]
