@@ -144,6 +144,7 @@ def pool_context(runs: list[Run]):
         return multiprocessing.get_context("spawn")
     agents = any(run.entrant.kind == "agent" for run in runs)
     context = multiprocessing.get_context("forkserver")
+    # read when the server starts: the first pool of a process decides what its server imports
     context.set_forkserver_preload([__name__] + (["agents.checkpoints", "agents.estimator"] if agents else []))
     return context
 
