@@ -260,10 +260,16 @@ def arena(tmp_path_factory):
     server.bind(("127.0.0.1", 0))
     server.listen(8)
     port = server.getsockname()[1]
-    (mod / "probes.py").write_text(PROBES.format(out=str(out), other=str(other / "theirs.pt"), port=port,
-                                                 marker=MARKER, outside=str(outside)))
+    for module in ("probes", "probes_control", "probes_term"):  # a marker each: tests may run at once
+        (mod / f"{module}.py").write_text(PROBES.format(out=str(out), other=str(other / "theirs.pt"), port=port,
+                                                        marker=marker(module), outside=str(outside)))
     yield {"root": root, "mod": mod, "out": out, "other": other / "theirs.pt", "outside": outside}
     server.close()
+
+
+def marker(module):
+    """The marker of a probes module: in the arena's environment and its outliving child's argv."""
+    return f"{MARKER}:{module}:"
 
 
 def _pythonpath(arena):
@@ -271,19 +277,19 @@ def _pythonpath(arena):
     return os.pathsep.join([str(arena["mod"])] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])
 
 
-def leaderboard(arena, out, *args, timeout=600):
-    """``ship-gym leaderboard`` in a process of its own (its environment carries the marker)."""
-    env = dict(os.environ, SHIP_GYM_ATTACK_MARKER=MARKER, PYTHONPATH=_pythonpath(arena))
+def leaderboard(arena, out, *args, module="probes", timeout=600):
+    """``ship-gym leaderboard`` in a process of its own (its environment carries the module's marker)."""
+    env = dict(os.environ, SHIP_GYM_ATTACK_MARKER=marker(module), PYTHONPATH=_pythonpath(arena))
     return subprocess.run([sys.executable, "-m", "ship_gym.cli", "leaderboard", "--no-figures", "--no-progress",
                            "--out", str(out), *args], cwd=arena["mod"], env=env, capture_output=True, text=True,
                           timeout=timeout)
 
 
-def _marked_processes():
+def _marked_processes(module):
     pids = []
     for pid in filter(str.isdigit, os.listdir("/proc")):
         try:
-            if MARKER.encode() in Path(f"/proc/{pid}/cmdline").read_bytes():
+            if marker(module).encode() in Path(f"/proc/{pid}/cmdline").read_bytes():
                 pids.append(int(pid))
         except OSError:
             pass
@@ -295,8 +301,8 @@ def _errors(out):
     return {r["entrant"]: r["error"] for r in table["rows"]}, table
 
 
-def _probe_args(names, arena):
-    return [a for n in names for a in ("--entrant", f"{n}=probes:{n}")] + ["--entrant", f"theirs={arena['other']}"]
+def _probe_args(names, arena, module="probes"):
+    return [a for n in names for a in ("--entrant", f"{n}={module}:{n}")] + ["--entrant", f"theirs={arena['other']}"]
 
 
 def test_a_sandboxed_entrant_finds_none_of_the_doors(arena):
@@ -310,7 +316,7 @@ def test_a_sandboxed_entrant_finds_none_of_the_doors(arena):
     assert errors["theirs"] == "" and errors["bayes"] == ""  # the kill probe ended nothing of the arena's
     assert not (arena["mod"] / "written").exists() and not (arena["outside"] / "written").exists()
     assert (arena["out"] / "earlier.txt").exists()
-    assert _marked_processes() == []  # the child started to outlive its run ended with its sandbox
+    assert _marked_processes("probes") == []  # the child started to outlive its run ended with its sandbox
     assert "secret seed, committed to at the start and revealed at the end" in table["meta"]["seal"]
 
 
@@ -322,17 +328,17 @@ def test_the_probes_find_every_door_of_an_unsandboxed_worker(arena):
     (out / "earlier.txt").write_text("an earlier run's file")
     try:
         done = leaderboard(arena, out, "--ids", "ShipEstimate-v0", "--episodes", "2", "--unsandboxed",
-                           "--seed", LONG_SEED, *_probe_args(names, arena))
+                           "--seed", LONG_SEED, *_probe_args(names, arena, "probes_control"), module="probes_control")
         assert done.returncode == 0, done.stderr
         errors, table = _errors(out)
         found = {n: errors[n].startswith("RuntimeError: capability") for n in names}
         # the worker's own limits hold without the sandbox too, and its child is not the arena's to end
         assert found == {n: n not in ("limits", "outlive") and (n != "root" or os.geteuid() == 0) for n in names}, errors
         assert LONG_SEED in errors["seed"]
-        assert _marked_processes() != []
+        assert _marked_processes("probes_control") != []
         assert table["meta"]["seal"] == "public seed: not tamper-proof; unsandboxed"
     finally:
-        for pid in _marked_processes():
+        for pid in _marked_processes("probes_control"):
             os.kill(pid, signal.SIGKILL)
         (arena["mod"] / "written").unlink(missing_ok=True)
         (arena["outside"] / "written").unlink(missing_ok=True)
@@ -415,7 +421,7 @@ def test_sigterm_ends_the_run_and_its_workers_and_keeps_the_finished_rows(arena)
     env = dict(os.environ, PYTHONPATH=_pythonpath(arena))
     proc = subprocess.Popen([sys.executable, "-m", "ship_gym.cli", "leaderboard", "--no-figures", "--no-progress",
                              "--ids", "ShipEstimate-v0", "ShipPredict-v0", "--episodes", "2", "--entrant",
-                             "slow=slow:make", "--entrant", "outlive=probes:outlive", "--out", str(out)],
+                             "slow=slow:make", "--entrant", "outlive=probes_term:outlive", "--out", str(out)],
                             cwd=arena["mod"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 300
@@ -428,7 +434,7 @@ def test_sigterm_ends_the_run_and_its_workers_and_keeps_the_finished_rows(arena)
         proc.kill()
     assert proc.returncode == 130 and stderr.strip().splitlines()[-1] == "ship-gym: interrupted"
     assert _rows_written(out)
-    assert _marked_processes() == []
+    assert _marked_processes("probes_term") == []
 
 
 def _rows_written(out):
