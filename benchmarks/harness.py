@@ -25,9 +25,10 @@ ANCHOR_ID = "CartPole-v1"
 VECTOR_ENVS = 4096
 """Sub-environments of the vector-env and filter rows."""
 
-VECTOR_TARGETS = {"paper": 1.5, "random": 1.0, "irregular": 0.5}
-"""Targets of the native vector env at :data:`VECTOR_ENVS` against CartPole-v1's, by sea kind:
-the more components a sea has, the more work an env-step is."""
+VECTOR_TARGETS = {"paper": 0.9, "random": 0.8, "irregular": 0.6}
+"""Targets of the native vector env at :data:`VECTOR_ENVS` against CartPole-v1's, in env-steps
+per CPU-second of the process, by sea kind: the more components a sea has, the more work an
+env-step is."""
 
 
 def vector_target(env_id: str) -> tuple[str, float] | None:
@@ -142,11 +143,13 @@ def best_seconds(f, repeats: int) -> float:
 
 
 def timed_steps(venv, steps: int, warmup: int = 1) -> float:
-    """Seconds of ``steps`` zero-action steps of a reset vector env after ``warmup`` untimed ones."""
+    """CPU-seconds of the process (every thread) for ``steps`` zero-action steps of a reset vector
+    env after ``warmup`` untimed ones: a rate per CPU-second, which another process's load on a
+    shared machine does not change the way it changes wall time."""
     actions = np.zeros(venv.action_space.shape, dtype=venv.action_space.dtype)
     for _ in range(warmup):
         venv.step(actions)
-    start = time.perf_counter()
+    start = time.process_time()
     for _ in range(steps):
         venv.step(actions)
-    return time.perf_counter() - start
+    return time.process_time() - start

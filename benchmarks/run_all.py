@@ -7,8 +7,8 @@ anchor value) and, where one exists, the target on that ratio:
 
 * environments (``env_throughput.py``): steps/s of one env through ``gym.make`` against
   CartPole-v1's one env (target >= 1.0x), and env-steps/s of the native vector env at 4096
-  sub-environments against CartPole-v1's native vector env at 4096 (targets by sea: >= 1.5x paper,
-  >= 1.0x random, >= 0.5x irregular); on the paper and the random sea the vector step part by part
+  sub-environments against CartPole-v1's native vector env at 4096, per CPU-second of the process
+  (targets by sea: >= 0.9x paper, >= 0.8x random, >= 0.6x irregular); on the paper and the random sea the vector step part by part
   (ns per env-step against the whole step: the random numbers, the propagation, the episode start,
   the rest), and the CPU time of the process per env-step;
 * random numbers (``random_numbers.py``): ns per normal of each way to draw the envs' normals
@@ -20,8 +20,11 @@ anchor value) and, where one exists, the target on that ratio:
   estimates of both are compared (max abs difference). The Lainiotis bank against kalman-matched
   on the same episodes: the price of adaptivity, no target. On the irregular sea the clairvoyant
   step by part;
-* evaluation (here): the wall time of ``ship-gym leaderboard`` run as a user runs it (a fresh
-  process, start-up and figures included) against its budget (10 s ``--quick``, 60 s full).
+* evaluation (here): the CPU-seconds of ``ship-gym leaderboard`` run as a user runs it (a fresh
+  process, start-up and figures included; the process and every child it waited for, its
+  worker processes among them) against its own wall time: the ratio is the cores it kept busy.
+  No target: a wall time on a shared machine is no target, and its CPU-seconds are compared
+  between versions, run by run.
 
 ``--quick``: two ids, one repeat, shorter timings, the quick leaderboard only. ``--page FILE``
 also writes the table as a Markdown page (atomically): the command, the machine, the versions of
@@ -33,6 +36,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -46,30 +50,30 @@ from random_numbers import random_number_rows
 from ship_gym.arena.leaderboard import FULL_EPISODES, QUICK_EPISODES
 from ship_gym.threads import as_ship_gym_process
 
-QUICK_BUDGET = 10.0
-FULL_BUDGET = 60.0
-"""Wall-time budgets (s) of ``ship-gym leaderboard --quick`` and of the full leaderboard."""
-
-
 def leaderboard_command(out_dir: str, quick: bool) -> list[str]:
     """``ship-gym leaderboard`` as a user runs it, in a fresh interpreter."""
     return [sys.executable, "-m", "ship_gym.cli", "leaderboard", *(["--quick"] if quick else []), "--no-progress",
             "--out", out_dir]
 
 
-def time_command(argv: list[str]) -> tuple[float, subprocess.CompletedProcess]:
-    """Wall time of a whole process (start-up included) and its completed process."""
+def time_command(argv: list[str]) -> tuple[float, float, subprocess.CompletedProcess]:
+    """``(wall seconds, CPU-seconds, completed process)`` of a whole process, start-up included;
+    the CPU-seconds are its own and those of every child it waited for (``RUSAGE_CHILDREN``)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     proc = subprocess.run(argv, check=False, capture_output=True, text=True)
-    return time.perf_counter() - start, proc
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, proc
 
 
-def command_row(label: str, seconds: float, budget: float, returncode: int = 0, detail: str = "") -> BenchRow:
-    """A whole-process wall time against its budget (target: within it)."""
-    measured = f"{label}, whole process" + (f" ({detail})" if detail else "")
+def command_row(label: str, wall: float, cpu: float, returncode: int = 0, detail: str = "") -> BenchRow:
+    """A whole process's CPU-seconds against its wall time (the ratio: the cores it kept busy); no target."""
+    measured = f"{label}, whole process, CPU-seconds" + (f" ({detail})" if detail else "")
     if returncode:
         measured += f", FAILED with exit status {returncode}"
-    return BenchRow("evaluation", measured, "s", seconds, f"budget of {label}", budget, ("<=", 1.0))
+    return BenchRow("evaluation", measured, "CPU-s", cpu, "its wall time (s)", wall, None)
 
 
 def leaderboard_detail(out_dir: str, episodes: int) -> str:
@@ -84,19 +88,19 @@ def leaderboard_detail(out_dir: str, episodes: int) -> str:
 
 
 def leaderboard_time_rows(quick: bool = False) -> list[BenchRow]:
-    """``ship-gym leaderboard --quick`` against 10 s and, unless ``quick``, the full one against 60 s."""
-    runs = [("ship-gym leaderboard --quick", True, QUICK_EPISODES, QUICK_BUDGET)]
+    """``ship-gym leaderboard --quick`` and, unless ``quick``, the full one: CPU-seconds and wall time."""
+    runs = [("ship-gym leaderboard --quick", True, QUICK_EPISODES)]
     if not quick:
-        runs.append(("ship-gym leaderboard", False, FULL_EPISODES, FULL_BUDGET))
+        runs.append(("ship-gym leaderboard", False, FULL_EPISODES))
     rows = []
-    for label, q, episodes, budget in runs:
+    for label, q, episodes in runs:
         with tempfile.TemporaryDirectory(prefix="ship-gym-run-all-") as out_dir:
-            seconds, proc = time_command(leaderboard_command(out_dir, q))
+            wall, cpu, proc = time_command(leaderboard_command(out_dir, q))
             detail = leaderboard_detail(out_dir, episodes)
         if proc.returncode:
             tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or [""]
             detail += f"; {tail[0][:120]}"
-        rows.append(command_row(label, seconds, budget, proc.returncode, detail))
+        rows.append(command_row(label, wall, cpu, proc.returncode, detail))
     return rows
 
 

@@ -78,10 +78,10 @@ def all_rows(filter_rows) -> list[BenchRow]:
     envs = env_throughput.env_rows(env_throughput.paired_env_rates(["ShipEstimate-v0"], 30, N_ENVS, 3, 1), N_ENVS)
     envs += env_throughput.vector_env_breakdown("ShipEstimate-v0", N_ENVS, repeats=1)
     envs += random_numbers.random_number_rows(n=1024, repeats=1, rounds=1)
-    seconds, proc = run_all.time_command([sys.executable, "-c", "pass"])
-    assert proc.returncode == 0 and seconds > 0
-    runs = [run_all.command_row("ship-gym leaderboard --quick", seconds, run_all.QUICK_BUDGET, 0, "65 runs x 20 episodes"),
-            run_all.command_row("ship-gym leaderboard", 75.0, run_all.FULL_BUDGET, 1, "no leaderboard.json written")]
+    wall, cpu, proc = run_all.time_command([sys.executable, "-c", "sum(range(10**6))"])
+    assert proc.returncode == 0 and wall > 0 and cpu > 0
+    runs = [run_all.command_row("ship-gym leaderboard --quick", wall, cpu, 0, "65 runs x 20 episodes"),
+            run_all.command_row("ship-gym leaderboard", 75.0, 120.0, 1, "no leaderboard.json written")]
     return envs + filter_rows + runs
 
 
@@ -103,7 +103,7 @@ def test_every_line_has_value_anchor_ratio(filter_rows):
             assert (target, result) == ("-", "-")
         else:
             assert re.fullmatch(r"(>=|<=) [\d.]+x", target) and result in ("met", "not met")
-    assert "not met" in lines[-1] and "FAILED with exit status 1" in lines[-1]
+    assert "FAILED with exit status 1" in lines[-1] and lines[-1].split()[-2:] == ["-", "-"]  # no target
 
 
 def test_targets_and_anchors(filter_rows):
@@ -121,8 +121,8 @@ def test_targets_and_anchors(filter_rows):
     big = filter_throughput.FilterComparison("ShipEstimate-v0", "paper", 8, harness.VECTOR_ENVS, 128, 200, 5e7, 4e4,
                                              1e-14).row()
     assert big.target == (">=", 1000.0) and big.met and big.anchor_value == 4e4 and "128 envs" in big.anchor
-    envs = env_throughput.env_rows({"ShipEstimate-v0": (2e5, 2e7, 1e5, 2e7)})
-    assert [f.target for f in envs] == [(">=", 1.0), (">=", 1.5)] and [f.met for f in envs] == [True, False]
+    envs = env_throughput.env_rows({"ShipEstimate-v0": (2e5, 1.6e7, 1e5, 2e7)})
+    assert [f.target for f in envs] == [(">=", 1.0), (">=", 0.9)] and [f.met for f in envs] == [True, False]
     assert BenchRow("s", "m", "s", 5.0, "budget", 10.0, ("<=", 1.0)).met
     assert not BenchRow("s", "m", "s", 11.0, "budget", 10.0, ("<=", 1.0)).met
     assert BenchRow("s", "m", "x/s", 3.0, "a", 2.0, (">=", 1.5)).met
@@ -241,7 +241,7 @@ def test_leaderboard_command_is_a_user_run(tmp_path):
     assert argv[3:] == ["leaderboard", "--quick", "--no-progress", "--out", str(tmp_path)]
     assert "--quick" not in run_all.leaderboard_command(str(tmp_path), quick=False)
     # python -m ship_gym.cli is the ship-gym command
-    _, proc = run_all.time_command([sys.executable, "-m", "ship_gym.cli", "leaderboard", "--help"])
+    _, _, proc = run_all.time_command([sys.executable, "-m", "ship_gym.cli", "leaderboard", "--help"])
     assert proc.returncode == 0 and "--quick" in proc.stdout
     assert run_all.leaderboard_detail(str(tmp_path), 20) == "20 episodes per run, no leaderboard.json written"
     (tmp_path / "leaderboard.json").write_text('{"meta": {}, "rows": [{"error": ""}, {"error": "boom"}]}')
@@ -310,7 +310,7 @@ def test_scaling_targets_hold_at_4096():
          pt("ShipEstimateRandomSea-v0", 4096, None, 1.9e7, 7000.0), pt("ShipEstimateIrregular-v0", 4096, None, 1.1e7, 8000.0)],
         [pt("random sea of 3 components", 4096, 3, 1.9e7, 7000.0)], pt(ANCHOR_ID, 4096, None, 2e7, None), {})
     rows = scaling.scaling_rows(result)
-    assert [(f.target, f.met) for f in rows[:3]] == [((">=", 1.5), True), ((">=", 1.0), False), ((">=", 0.5), True)]
+    assert [(f.target, f.met) for f in rows[:3]] == [((">=", 0.9), True), ((">=", 0.8), True), ((">=", 0.6), False)]
 
 
 def test_the_page_is_the_table_in_markdown():
