@@ -30,6 +30,7 @@ import math
 from pathlib import Path
 
 import ship_gym
+from ship_gym.errors import UserInputError
 from agents.config import (
     ARCHITECTURES, CHECKPOINT_DIR, MAX_TRAIN_SEED, RL_ARCHS, SIZE_LIMITS, checkpoint_files, checkpoint_stem,
 )
@@ -66,24 +67,24 @@ def read_config(path) -> dict:
     """The validated JSON config of checkpoint ``path`` (``.pt``, ``.json`` or the bare stem)."""
     js = checkpoint_files(path)[1]
     if not js.is_file():
-        raise ValueError(f"checkpoint config {js} does not exist")
+        raise UserInputError(f"checkpoint config {js} does not exist")
     try:
         meta = json.loads(js.read_text())
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"checkpoint config {js} is not valid JSON ({exc})") from None
+        raise UserInputError(f"checkpoint config {js} is not valid JSON ({exc})") from None
     except RecursionError:
-        raise ValueError(f"checkpoint config {js} is not a checkpoint config: its JSON is nested too deeply") from None
+        raise UserInputError(f"checkpoint config {js} is not a checkpoint config: its JSON is nested too deeply") from None
     if not isinstance(meta, dict):
-        raise ValueError(f"checkpoint config {js} is not a JSON object")
+        raise UserInputError(f"checkpoint config {js} is not a JSON object")
     missing = [k for k in REQUIRED_KEYS if k not in meta]
     if missing:
-        raise ValueError(f"checkpoint config {js} lacks key(s) {', '.join(missing)}")
+        raise UserInputError(f"checkpoint config {js} lacks key(s) {', '.join(missing)}")
     if meta["format"] != FORMAT or meta["version"] != FORMAT_VERSION or type(meta["version"]) is not int:
-        raise ValueError(f"checkpoint config {js} has format {meta['format']!r} v{meta['version']}, "
+        raise UserInputError(f"checkpoint config {js} has format {meta['format']!r} v{meta['version']}, "
                          f"expected {FORMAT!r} v{FORMAT_VERSION}")
     problem = config_problem(meta)
     if problem:
-        raise ValueError(f"checkpoint config {js}: {problem}")
+        raise UserInputError(f"checkpoint config {js}: {problem}")
     return meta
 
 
@@ -226,10 +227,10 @@ def read_weights(path, meta: dict | None = None) -> bytes:
     meta = read_config(path) if meta is None else meta
     pt, js = checkpoint_files(path)
     if not pt.is_file():
-        raise ValueError(f"checkpoint weights {pt} do not exist")
+        raise UserInputError(f"checkpoint weights {pt} do not exist")
     data = pt.read_bytes()
     if hashlib.sha256(data).hexdigest() != meta["weights_sha256"]:
-        raise ValueError(f"checkpoint weights {pt} do not match their config "
+        raise UserInputError(f"checkpoint weights {pt} do not match their config "
                          f"{js.name} (SHA-256 differs: truncated, corrupt or from another run)")
     return data
 
@@ -250,18 +251,18 @@ def load_checkpoint(path, env_id: str | None = None, builder=None) -> tuple[torc
     meta = read_config(path)
     pt, js = checkpoint_files(path)
     if env_id is not None and meta["env_id"] != env_id:
-        raise ValueError(f"checkpoint {pt} was trained for {meta['env_id']}, not {env_id}")
+        raise UserInputError(f"checkpoint {pt} was trained for {meta['env_id']}, not {env_id}")
     data = read_weights(path, meta)
     try:
         state = torch.load(io.BytesIO(data), weights_only=True, map_location="cpu")
     except Exception as exc:  # torch raises many types for a bad file
-        raise ValueError(f"checkpoint weights {pt} cannot be read ({type(exc).__name__}: {exc})") from None
+        raise UserInputError(f"checkpoint weights {pt} cannot be read ({type(exc).__name__}: {exc})") from None
     if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
-        raise ValueError(f"checkpoint weights {pt} do not hold a state_dict of tensors")
+        raise UserInputError(f"checkpoint weights {pt} do not hold a state_dict of tensors")
     try:
         net = builder(meta) if builder else build_network(meta["arch"], int(meta["out_dim"]), **meta["net_kwargs"])
     except (TypeError, ValueError, KeyError) as exc:
-        raise ValueError(f"checkpoint config {js} describes no valid network ({exc})") from None
+        raise UserInputError(f"checkpoint config {js} describes no valid network ({exc})") from None
     own = net.state_dict()
     missing = sorted(set(own) - set(state))
     unexpected = sorted(set(state) - set(own))
@@ -274,11 +275,11 @@ def load_checkpoint(path, env_id: str | None = None, builder=None) -> tuple[torc
             parts.append(f"unexpected {', '.join(unexpected)}")
         if bad_shape:
             parts.append("wrong shape " + ", ".join(f"{k} {tuple(state[k].shape)} != {tuple(own[k].shape)}" for k in bad_shape))
-        raise ValueError(f"checkpoint weights {pt} do not fit architecture {meta['arch']!r}: {'; '.join(parts)}")
+        raise UserInputError(f"checkpoint weights {pt} do not fit architecture {meta['arch']!r}: {'; '.join(parts)}")
     if any(state[k].dtype != own[k].dtype for k in own):
-        raise ValueError(f"checkpoint weights {pt} have other dtypes than architecture {meta['arch']!r}")
+        raise UserInputError(f"checkpoint weights {pt} have other dtypes than architecture {meta['arch']!r}")
     if not all(torch.isfinite(v).all() for v in state.values() if v.is_floating_point()):
-        raise ValueError(f"checkpoint weights {pt} contain NaN or inf")
+        raise UserInputError(f"checkpoint weights {pt} contain NaN or inf")
     net.load_state_dict(state, strict=True)
     net.eval()
     return net, meta

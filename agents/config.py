@@ -19,6 +19,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ship_gym.errors import UserInputError
 from ship_gym.io import check_output_dir
 from ship_gym.task import EVAL_SEED
 
@@ -105,33 +106,33 @@ class TrainConfig:
 
     def validate(self) -> None:
         if self.arch not in ARCHITECTURES:
-            raise ValueError(f"unknown architecture {self.arch!r}; choose from {', '.join(ARCHITECTURES)}")
+            raise UserInputError(f"unknown architecture {self.arch!r}; choose from {', '.join(ARCHITECTURES)}")
         if not (0 <= self.seed < MAX_TRAIN_SEED):
-            raise ValueError(f"training seed must lie in [0, {MAX_TRAIN_SEED}) (evaluation seeds start at "
+            raise UserInputError(f"training seed must lie in [0, {MAX_TRAIN_SEED}) (evaluation seeds start at "
                              f"{EVAL_SEED}), got {self.seed}")
         for name, (low, high) in TRAIN_LIMITS.items():
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or not low <= value <= high:
-                raise ValueError(f"{name} must be an integer in [{low:,}, {high:,}], got {value!r}")
+                raise UserInputError(f"{name} must be an integer in [{low:,}, {high:,}], got {value!r}")
         for name in ("feature_clip", "output_adapt"):
             if not (getattr(self, name) >= 0 and math.isfinite(getattr(self, name))):
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+                raise UserInputError(f"{name} must be >= 0, got {getattr(self, name)}")
         if self.output_adapt and self.arch != "kalmannet":
-            raise ValueError(f"output_adapt is a kalmannet option, not {self.arch}'s")
+            raise UserInputError(f"output_adapt is a kalmannet option, not {self.arch}'s")
         for name in ("lr", "max_seconds", "grad_clip", "paper_tolerance", "gain_bound"):
             if not (getattr(self, name) > 0 and math.isfinite(getattr(self, name))):
-                raise ValueError(f"{name} must be a positive finite number, got {getattr(self, name)}")
+                raise UserInputError(f"{name} must be a positive finite number, got {getattr(self, name)}")
         if self.teacher is not None:
             from baselines import BASELINE_NAMES  # at training time only: --help stays light
 
             if self.teacher not in BASELINE_NAMES:
-                raise ValueError(f"teacher must be a baseline ({', '.join(BASELINE_NAMES)}), got {self.teacher!r}")
+                raise UserInputError(f"teacher must be a baseline ({', '.join(BASELINE_NAMES)}), got {self.teacher!r}")
             if self.arch.startswith("paper-"):
-                raise ValueError(f"{self.arch} follows the seed's procedure and takes no teacher")
+                raise UserInputError(f"{self.arch} follows the seed's procedure and takes no teacher")
         for name in ("paper_lr", "paper_momentum"):
             v = getattr(self, name)
             if v is not None and not (0 <= v and math.isfinite(v)):
-                raise ValueError(f"{name} must be >= 0, got {v}")
+                raise UserInputError(f"{name} must be >= 0, got {v}")
 
 
 _HELP = {
@@ -194,7 +195,7 @@ def checkpoint_files(path) -> tuple[Path, Path]:
     """``(STEM.pt, STEM.json)`` of a checkpoint path."""
     stem = checkpoint_stem(path)
     if not stem.name or stem.name == "..":  # '', '.pt', 'dir/..': no file name to put a suffix on
-        raise ValueError(f"{str(path)!r} names no checkpoint: it has no file name")
+        raise UserInputError(f"{str(path)!r} names no checkpoint: it has no file name")
     return stem.with_name(stem.name + ".pt"), stem.with_name(stem.name + ".json")
 
 
@@ -218,21 +219,21 @@ def check_save_stem(stem, force: bool = False) -> Path:
     directory that cannot be written (:func:`ship_gym.io.check_output_dir`)."""
     base = checkpoint_stem(stem)
     if not base.name or base.name in (".", ".."):
-        raise ValueError(f"--save {stem!r} names no file")
+        raise UserInputError(f"--save {stem!r} names no file")
     if str(stem).endswith(("/", os.sep)) or base.is_dir():  # adir/ would write adir.pt beside the directory
-        raise ValueError(f"--save {stem} names a directory: name a checkpoint stem in it, e.g. {base / 'ARCH-ENV_ID'}")
+        raise UserInputError(f"--save {stem} names a directory: name a checkpoint stem in it, e.g. {base / 'ARCH-ENV_ID'}")
     for path in (base, *checkpoint_files(base)):
         if path.exists() and not path.is_file():  # /dev/null: the files would go beside it, into /dev
             what = "a directory" if path.is_dir() else "not a regular file (a device, pipe or socket)"
-            raise ValueError(f"--save {stem}: {path} is {what}")
+            raise UserInputError(f"--save {stem}: {path} is {what}")
     target = base.resolve()
     for package in _package_dirs():
         if target == package or package in target.parents:
-            raise ValueError(f"--save {stem}: refusing to write into the installed package ({package}); "
+            raise UserInputError(f"--save {stem}: refusing to write into the installed package ({package}); "
                              f"use a path outside it, e.g. the default ./{default_save_stem('ARCH', 'ENV_ID')}")
     for path in checkpoint_files(base):
         if path.exists() and not force:
-            raise ValueError(f"{path} exists; pass --force to overwrite it or --save another stem")
+            raise UserInputError(f"{path} exists; pass --force to overwrite it or --save another stem")
     check_output_dir(base.parent, "--save")
     return base
 

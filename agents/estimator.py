@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from ship_gym.errors import UserInputError
 from ship_gym.task import batch_observations
 
 
@@ -50,11 +51,11 @@ class LearnedEstimator:
         else:
             state = np.asarray(state, dtype=np.float32)  # read only: the caller's array is never changed
             if state.shape != (n, self.state_dim):
-                raise ValueError(f"state must have shape ({n}, {self.state_dim}), got {state.shape}")
+                raise UserInputError(f"state must have shape ({n}, {self.state_dim}), got {state.shape}")
         if episode_start is not None:
             start = np.asarray(episode_start, dtype=bool).reshape(-1)
             if start.shape != (n,):
-                raise ValueError(f"episode_start must have {n} entries, got shape {np.shape(episode_start)}")
+                raise UserInputError(f"episode_start must have {n} entries, got shape {np.shape(episode_start)}")
             if start.any():
                 state = state.copy(order="K")  # keeps a network's own layout (see inference_step)
                 state[start] = 0.0

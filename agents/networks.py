@@ -25,6 +25,7 @@ import torch
 from torch import nn
 
 from agents.config import ARCHITECTURES
+from ship_gym.errors import UserInputError
 
 
 class _Scaled(nn.Module):
@@ -269,7 +270,7 @@ class KalmanNet(_ShipWaves):
         self.feature_clip = float(feature_clip)
         self.output_adapt = float(output_adapt)
         if self.output_adapt and not self.horizon:
-            raise ValueError("output_adapt corrects the prediction row: it needs a Predict id (horizon > 0)")
+            raise UserInputError("output_adapt corrects the prediction row: it needs a Predict id (horizon > 0)")
         self.hidden = int(hidden)
         n_feat = 2 + 2 * self.dim_x
         self.fc_in = nn.Sequential(nn.Linear(n_feat, 2 * hidden), nn.ReLU())
@@ -520,7 +521,7 @@ def build_network(arch: str, out_dim: int, **kwargs) -> _Scaled:
     classes = {"paper-rmlp": PaperRMLP, "paper-tdl": PaperTDL, "gru": GRUEstimator, "kalmannet": KalmanNet,
                "linear-filter": LinearFilter}
     if arch not in classes:
-        raise ValueError(f"unknown architecture {arch!r}; choose from {', '.join(ARCHITECTURES)}")
+        raise UserInputError(f"unknown architecture {arch!r}; choose from {', '.join(ARCHITECTURES)}")
     return classes[arch](out_dim, **kwargs)
 
 

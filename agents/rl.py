@@ -39,6 +39,7 @@ from agents.config import (
     check_save_stem,
     default_save_stem,
 )
+from ship_gym.errors import UserInputError
 from ship_gym.task import batch_observations, task_of
 
 
@@ -132,18 +133,18 @@ def train_rl(arch: str, env_id: str, seed: int = 0, timesteps: int = 200_000, n_
     from ship_gym.wrappers import SB3VecEnv
 
     if arch not in RL_ARCHS:
-        raise ValueError(f"unknown RL architecture {arch!r}; choose from {', '.join(RL_ARCHS)}")
+        raise UserInputError(f"unknown RL architecture {arch!r}; choose from {', '.join(RL_ARCHS)}")
     if vec not in ("native", "dummy"):
-        raise ValueError(f"vec must be 'native' (SB3VecEnv) or 'dummy' (DummyVecEnv), got {vec!r}")
+        raise UserInputError(f"vec must be 'native' (SB3VecEnv) or 'dummy' (DummyVecEnv), got {vec!r}")
     for label, value in (("timesteps", timesteps), ("n_envs", n_envs), ("val_episodes", val_episodes)):
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ValueError(f"{label} must be a positive integer, got {value!r}")
+            raise UserInputError(f"{label} must be a positive integer, got {value!r}")
     if max_seconds is not None and not max_seconds > 0:
-        raise ValueError(f"max_seconds must be positive, got {max_seconds!r}")
+        raise UserInputError(f"max_seconds must be positive, got {max_seconds!r}")
     if eval_every is not None and (isinstance(eval_every, bool) or not isinstance(eval_every, int) or eval_every < 1):
-        raise ValueError(f"eval_every must be a positive integer, got {eval_every!r}")
+        raise UserInputError(f"eval_every must be a positive integer, got {eval_every!r}")
     if lr_decay and max_seconds is None:
-        raise ValueError("lr_decay decays over the wall-clock budget: give max_seconds too")
+        raise UserInputError("lr_decay decays over the wall-clock budget: give max_seconds too")
     log = log or (lambda msg: None)
     torch.set_num_threads(threads)
     env_seed = TRAIN_SEED_BASE + seed * SEED_STRIDE

@@ -49,6 +49,7 @@ from agents.networks import build_network, count_parameters
 from baselines import make_baseline
 from ship_gym import ENV_IDS, RECORDED_IDS
 from ship_gym.data import Episodes, rollout
+from ship_gym.errors import UserInputError
 from ship_gym.play import db
 from ship_gym.task import TaskSpec
 
@@ -62,14 +63,14 @@ seeds draw training windows only)."""
 def task_info(env_id: str, env_kwargs: dict | None = None) -> TaskSpec:
     """The declared task of a ship id (with ``env_kwargs``): sea kind, horizon, episode length, model."""
     if env_id not in SHIP_IDS:
-        raise ValueError(f"unknown env id {env_id!r}; the learned estimators train on the ship ids {', '.join(SHIP_IDS)}")
+        raise UserInputError(f"unknown env id {env_id!r}; the learned estimators train on the ship ids {', '.join(SHIP_IDS)}")
     venv = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
     try:
         task = venv.task
     finally:
         venv.close()
     if task.episode_steps is None:
-        raise ValueError(f"{env_id} has no max_episode_steps: training needs fixed-length episodes")
+        raise UserInputError(f"{env_id} has no max_episode_steps: training needs fixed-length episodes")
     return task
 
 
@@ -108,7 +109,7 @@ def targets(task: TaskSpec, ep: Episodes, teacher: np.ndarray | None = None) -> 
     mask[:, : T - h] = True
     if teacher is not None:
         if teacher.shape != (ep.n, T, out_dim(task)):
-            raise ValueError(f"teacher outputs must have shape {(ep.n, T, out_dim(task))}, got {teacher.shape}")
+            raise UserInputError(f"teacher outputs must have shape {(ep.n, T, out_dim(task))}, got {teacher.shape}")
         return np.ascontiguousarray(teacher, dtype=np.float32), mask
     if h == 0:
         return ep.states[:, :T].astype(np.float32), mask
@@ -191,7 +192,7 @@ def train_paper(cfg: TrainConfig, task: TaskSpec, net, record: Episodes, log=pri
     T, h = task.episode_steps, task.horizon_steps
     if net.arch == "paper-rmlp":
         if P > T:
-            raise ValueError(f"paper_pairs={P} exceeds the episode length {T}")
+            raise UserInputError(f"paper_pairs={P} exceeds the episode length {T}")
         lr = 0.005 if cfg.paper_lr is None else cfg.paper_lr
         mom = 0.2 if cfg.paper_momentum is None else cfg.paper_momentum
         z = torch.from_numpy(record.z[:1, :P].copy())
@@ -199,7 +200,7 @@ def train_paper(cfg: TrainConfig, task: TaskSpec, net, record: Episodes, log=pri
     else:
         taps = net.taps
         if P + taps - 1 + h > T + 1:
-            raise ValueError(f"paper_pairs={P} with {taps} taps and horizon {h} exceeds the episode length {T}")
+            raise UserInputError(f"paper_pairs={P} with {taps} taps and horizon {h} exceeds the episode length {T}")
         lr = 0.001 if cfg.paper_lr is None else cfg.paper_lr
         mom = 0.1 if cfg.paper_momentum is None else cfg.paper_momentum
         zrec = torch.from_numpy(record.z[:1, : P + taps - 1 + h].copy())
@@ -356,7 +357,7 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
     overrides.update({k: v for k, v in (("env_id", env_id), ("seed", seed)) if v is not None})
     unknown = set(overrides) - {f.name for f in dataclasses.fields(TrainConfig)}
     if unknown:
-        raise ValueError(f"unknown training argument(s): {', '.join(sorted(unknown))}")
+        raise UserInputError(f"unknown training argument(s): {', '.join(sorted(unknown))}")
     cfg = dataclasses.replace(cfg, **overrides)
     cfg.validate()
     torch.set_num_threads(cfg.threads)
@@ -365,9 +366,9 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
     t_start = time.perf_counter()
     task = task_info(cfg.env_id, cfg.env_kwargs)
     if cfg.output_adapt and not task.horizon_steps:
-        raise ValueError(f"output_adapt corrects the prediction row: {cfg.env_id} is an Estimate id")
+        raise UserInputError(f"output_adapt corrects the prediction row: {cfg.env_id} is an Estimate id")
     if cfg.arch in PAPER_TASKS and bool(task.horizon_steps) != PAPER_TASKS[cfg.arch][0]:  # before any data or line
-        raise ValueError(PAPER_TASKS[cfg.arch][1])
+        raise UserInputError(PAPER_TASKS[cfg.arch][1])
     paper = cfg.arch.startswith("paper-")
     n_train = 1 if paper else cfg.train_episodes
     train_seed = TRAIN_SEED_BASE + cfg.seed * SEED_STRIDE
@@ -398,7 +399,7 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
 
             def save(stem):
                 if best_state is None:
-                    raise ValueError("no finite validation result yet: no weights to save")
+                    raise UserInputError("no finite validation result yet: no weights to save")
                 best = copy.deepcopy(net)
                 best.load_state_dict(best_state)
                 so_far = {"iterations": record["iteration"], "best_iteration": record["best_iteration"],

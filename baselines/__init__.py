@@ -37,6 +37,7 @@ from baselines.filters import (
 from baselines.known_input import KnownInputKalmanEstimator
 from baselines.lainiotis import lainiotis_bank
 from baselines.naive import MeasurementEstimator
+from ship_gym.errors import UserInputError
 from ship_gym.model import LinearGaussianModel
 from ship_gym.task import TaskSpec
 
@@ -75,12 +76,12 @@ def make_baseline(name: str, task_or_env, *, particles: int | None = None):
     """The baseline ``name`` for a ship task (:class:`TaskSpec`), an env instance or an id.
     ``particles``: the particles per episode of ``bayes`` (default: its own, per sea kind)."""
     if name not in BASELINE_NAMES:
-        raise ValueError(f"unknown baseline {name!r}; choose one of {', '.join(BASELINE_NAMES)}")
+        raise UserInputError(f"unknown baseline {name!r}; choose one of {', '.join(BASELINE_NAMES)}")
     if particles is not None and name != "bayes":
-        raise ValueError(f"particles is an argument of bayes, not of {name}")
+        raise UserInputError(f"particles is an argument of bayes, not of {name}")
     task, env = resolve_task(task_or_env)
     if task.family != "ship":
-        raise ValueError(f"{name} is a ship baseline; {task.env_id} is a {task.family} id")
+        raise UserInputError(f"{name} is a ship baseline; {task.env_id} is a {task.family} id")
     if name == "measurement":
         est = MeasurementEstimator(task.dt, task.horizon_steps, task.env_id)
     elif name == "kalman-matched":

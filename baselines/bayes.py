@@ -75,6 +75,7 @@ from scipy.special import expit, ndtri
 
 from baselines.estimators import batch_observation, episode_starts, output_columns
 from baselines.kalman import GainSequence, innovation_loglik, log_sum_exp
+from ship_gym.errors import UserInputError
 from ship_gym.model import SHIP_STATES, ShipModel, expm_batched, sea_independent_part
 from ship_gym.task import TaskSpec
 from ship_gym.waves import encounter_frequency, irregular_sea_components
@@ -102,7 +103,7 @@ class _Interval:
 
     def __init__(self, lo: float, hi: float):
         if not hi > lo:
-            raise ValueError(f"a random parameter needs a range lo < hi, got [{lo}, {hi}]")
+            raise UserInputError(f"a random parameter needs a range lo < hi, got [{lo}, {hi}]")
         self.lo, self.hi = float(lo), float(hi)
 
     def to_phi(self, x):
@@ -170,7 +171,7 @@ class RandomSea:
         self.n_components = int(prior["components"])
         self.lo, self.hi = (float(x) for x in prior["frequency"])
         if not self.hi > self.lo:
-            raise ValueError(f"the frequency range must have lo < hi, got {prior['frequency']}")
+            raise UserInputError(f"the frequency range must have lo < hi, got {prior['frequency']}")
         self.u = _u_interval(prior["speed"], prior["heading"])
         self.dim = self.n_components + 1
         a0, a1 = (float(x) for x in prior["amplitude"])
@@ -250,7 +251,7 @@ def sea_parameters(task: TaskSpec):
         return RandomSea(task, var)
     if task.design_sea_kind == "irregular":
         return IrregularSea(task, var)
-    raise ValueError(f"bayes knows the paper, random and irregular seas, not {task.design_sea_kind!r}")
+    raise UserInputError(f"bayes knows the paper, random and irregular seas, not {task.design_sea_kind!r}")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -369,16 +370,16 @@ class BayesEstimator:
                  shrinkage: float = SHRINKAGE, ess_threshold: float = ESS_THRESHOLD, dtype=None, sea=None,
                  name: str = "bayes"):
         if task.family != "ship":
-            raise ValueError(f"{name} is a ship baseline; {task.env_id} is a {task.family} id")
+            raise UserInputError(f"{name} is a ship baseline; {task.env_id} is a {task.family} id")
         if particles is not None and (isinstance(particles, bool) or not isinstance(particles, (int, np.integer))
                                       or particles < 1):
-            raise ValueError(f"particles must be a positive integer, got {particles!r}")
+            raise UserInputError(f"particles must be a positive integer, got {particles!r}")
         if not 0.0 < shrinkage <= 1.0:
-            raise ValueError(f"shrinkage must lie in (0, 1], got {shrinkage!r}")
+            raise UserInputError(f"shrinkage must lie in (0, 1], got {shrinkage!r}")
         if not 0.0 <= ess_threshold <= 1.0:
-            raise ValueError(f"ess_threshold must lie in [0, 1], got {ess_threshold!r}")
+            raise UserInputError(f"ess_threshold must lie in [0, 1], got {ess_threshold!r}")
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+            raise UserInputError(f"seed must be a non-negative integer, got {seed!r}")
         self.name = name
         self.task = task
         self.env_id = task.env_id
@@ -392,7 +393,7 @@ class BayesEstimator:
         self.seed = int(seed)
         self.dtype = np.dtype(dtype or (np.float64 if self.n_particles == 1 else np.float32))
         if self.dtype not in (np.float32, np.float64):
-            raise ValueError(f"dtype must be float32 or float64, got {dtype!r}")
+            raise UserInputError(f"dtype must be float32 or float64, got {dtype!r}")
         model = task.model
         self.model = model
         N = self.sea.n_components
@@ -481,7 +482,7 @@ class BayesEstimator:
         if state is None:
             state = self.initial_state(n)
         if not isinstance(state, BayesBelief) or state.k.shape != (n,) or state.log_w.shape != (n, self.n_particles):
-            raise ValueError(f"{self.name}: state must be the BayesBelief this estimator returned for {n} "
+            raise UserInputError(f"{self.name}: state must be the BayesBelief this estimator returned for {n} "
                              f"environments (or None)")
         b = state
         k = np.where(start, 0, b.k + 1)

@@ -58,6 +58,7 @@ from baselines.estimators import resolve_task
 from baselines.kalman import GainSequence
 from ship_gym.buoy.analysis import response_spectra, spectral_moments
 from ship_gym.buoy.envs import HEAVE, BuoyEnvConfig
+from ship_gym.errors import UserInputError
 from ship_gym.model import van_loan
 from ship_gym.task import TaskSpec, batch_observations
 from ship_gym.waves import GRAVITY, jonswap
@@ -324,7 +325,7 @@ def buoy_task_of(task_or_env) -> TaskSpec:
     a registered buoy id (made with ``gym.make``); ``ValueError`` for any other family."""
     task, _ = resolve_task(task_or_env)
     if task.family != "buoy":
-        raise ValueError(f"buoy baselines need a buoy task (BuoyEstimate-v0 / BuoyPredict-v0), "
+        raise UserInputError(f"buoy baselines need a buoy task (BuoyEstimate-v0 / BuoyPredict-v0), "
                          f"got a {task.family!r} task ({task.env_id})")
     return task
 
@@ -332,7 +333,7 @@ def buoy_task_of(task_or_env) -> TaskSpec:
 def make_buoy_baseline(name: str, task_or_env):
     """Build baseline ``name`` (one of :data:`BUOY_BASELINE_NAMES`) for a buoy task, env or id."""
     if name not in BUOY_BASELINE_NAMES:
-        raise ValueError(f"unknown buoy baseline {name!r}; choose one of {BUOY_BASELINE_NAMES}")
+        raise UserInputError(f"unknown buoy baseline {name!r}; choose one of {BUOY_BASELINE_NAMES}")
     task = buoy_task_of(task_or_env)
     cls = BuoyKalman if name == "buoy-kalman" else BuoyHighPass
     return cls(task)

@@ -54,6 +54,7 @@ import numpy as np
 
 from baselines.kalman import GainSequence, covariance_support, innovation_loglik, log_sum_exp, shares_covariance, validate_model
 from ship_gym.envs.simulator import _rotations, _wave_forcing, _wave_phasors
+from ship_gym.errors import UserInputError
 from ship_gym.model import (
     SHIP_STATES, LinearGaussianModel, ShipModel, discretize_seas_blocks, seas_initial_mean, ship_transition,
 )
@@ -108,16 +109,16 @@ def episode_starts(episode_start, state, n: int) -> np.ndarray:
         return np.zeros(n, dtype=bool)
     start = np.asarray(episode_start, dtype=bool).reshape(-1)
     if start.shape != (n,):
-        raise ValueError(f"episode_start must have one flag per environment, shape ({n},); got {np.shape(episode_start)}")
+        raise UserInputError(f"episode_start must have one flag per environment, shape ({n},); got {np.shape(episode_start)}")
     return start
 
 
 def check_state(state, n: int, expected: int, name: str) -> None:
     if not isinstance(state, tuple) or len(state) != expected:
-        raise ValueError(f"{name}: state must be the tuple this estimator returned (or None), got {type(state).__name__}")
+        raise UserInputError(f"{name}: state must be the tuple this estimator returned (or None), got {type(state).__name__}")
     k = state[1] if expected > 1 else state[0]
     if k.shape[0] != n:
-        raise ValueError(f"{name}: state holds {k.shape[0]} environments but the observation has {n}")
+        raise UserInputError(f"{name}: state holds {k.shape[0]} environments but the observation has {n}")
 
 
 def output(actions: np.ndarray, single: bool) -> np.ndarray:
@@ -155,17 +156,17 @@ def env_sea_source(env) -> SeaSource:
     def read(idx: np.ndarray, n: int) -> np.ndarray:
         if hasattr(env, "env_method") and hasattr(env, "get_attr"):  # SB3 VecEnv
             if env.num_envs != n:
-                raise ValueError(f"the bound VecEnv has {env.num_envs} environments, the observation {n}")
+                raise UserInputError(f"the bound VecEnv has {env.num_envs} environments, the observation {n}")
             return np.stack(env.get_attr("sea", indices=[int(i) for i in idx]))
         sea = getattr(u, "sea", None)
         if sea is None and hasattr(env, "get_attr"):  # Gymnasium vector env of single envs
             sea = np.stack(env.get_attr("sea"))
         if sea is None:
-            raise ValueError(f"cannot read the episode's sea from {type(env).__name__}: it has no .sea")
+            raise UserInputError(f"cannot read the episode's sea from {type(env).__name__}: it has no .sea")
         sea = np.asarray(sea)
         sea = sea[None] if sea.ndim == 1 else sea
         if sea.shape[0] != n:
-            raise ValueError(f"the bound env holds {sea.shape[0]} sub-environments, the observation {n}")
+            raise UserInputError(f"the bound env holds {sea.shape[0]} sub-environments, the observation {n}")
         return sea[idx]
 
     return read
@@ -215,19 +216,19 @@ class KalmanEstimator:
         description: str = "",
     ):
         if bank.F.ndim != 3:
-            raise ValueError(f"bank must stack M models on a leading axis (F of shape (M, d, d)), got F {bank.F.shape}")
+            raise UserInputError(f"bank must stack M models on a leading axis (F of shape (M, d, d)), got F {bank.F.shape}")
         M = bank.F.shape[0]
         for i in range(M):
             validate_model(LinearGaussianModel(*(getattr(bank, f)[i] for f in ("F", "H", "Q", "R", "m0", "P0"))),
                            f"{name} hypothesis {i}")
         if bank.H.shape[-2] != 1:
-            raise ValueError(f"{name}: the estimators take a scalar measurement z(k); H has {bank.H.shape[-2]} rows")
+            raise UserInputError(f"{name}: the estimators take a scalar measurement z(k); H has {bank.H.shape[-2]} rows")
         if not isinstance(horizon_steps, (int, np.integer)) or horizon_steps < 0:
-            raise ValueError(f"horizon_steps must be an integer >= 0, got {horizon_steps!r}")
+            raise UserInputError(f"horizon_steps must be an integer >= 0, got {horizon_steps!r}")
         if sea_model is not None and M != 1:
-            raise ValueError("a clairvoyant filter (sea_model) is a single filter, M = 1")
+            raise UserInputError("a clairvoyant filter (sea_model) is a single filter, M = 1")
         if not 0 <= weight_floor < 1.0 / M:
-            raise ValueError(f"weight_floor must lie in [0, 1/M) = [0, {1.0 / M:.3g}), got {weight_floor}")
+            raise UserInputError(f"weight_floor must lie in [0, 1/M) = [0, {1.0 / M:.3g}), got {weight_floor}")
         self.name = name
         self.env_id = env_id
         self.privileged = bool(privileged)
@@ -241,7 +242,7 @@ class KalmanEstimator:
             log_prior = np.full(M, -np.log(M))
         log_prior = np.asarray(log_prior, dtype=float)
         if log_prior.shape != (M,) or not np.all(np.isfinite(log_prior)):
-            raise ValueError(f"log_prior must be {M} finite log-weights, got {log_prior!r}")
+            raise UserInputError(f"log_prior must be {M} finite log-weights, got {log_prior!r}")
         self.log_prior = log_prior - log_sum_exp(log_prior)
         self.gains = GainSequence(bank.F, bank.H, bank.Q, bank.R, bank.P0, steady=steady)
         self.Fh = np.linalg.matrix_power(bank.F, self.horizon_steps)  # (M, d, d)
@@ -261,19 +262,19 @@ class KalmanEstimator:
         through which the forcing of step k + j reaches ``q(k+h)``."""
         F, d, h, ship = self.bank.F[0], self.dim_x, self.horizon_steps, np.arange(SHIP_STATES)
         if d < SHIP_STATES or (d - SHIP_STATES) % 2:
-            raise ValueError(f"{self.name}: a clairvoyant filter's states are the ship's 2 and 2 per wave "
+            raise UserInputError(f"{self.name}: a clairvoyant filter's states are the ship's 2 and 2 per wave "
                              f"component, got {d}")
         if np.any(self.support >= SHIP_STATES):
-            raise ValueError(f"{self.name}: a clairvoyant filter needs the wave states known (no prior variance and no "
+            raise UserInputError(f"{self.name}: a clairvoyant filter needs the wave states known (no prior variance and no "
                              f"process noise on them); its covariance reaches states {self.support.tolist()}")
         if not np.array_equal(self.bank.H[0], np.eye(1, d)):
-            raise ValueError(f"{self.name}: a clairvoyant filter measures the position q alone (H = [1, 0, 0, ...]), "
+            raise UserInputError(f"{self.name}: a clairvoyant filter measures the position q alone (H = [1, 0, 0, ...]), "
                              f"got H = {self.bank.H[0].tolist()}")
         m = self.sea_model
         reference = np.zeros((d, d))
         reference[:SHIP_STATES, :SHIP_STATES] = ship_transition(m.a, m.b, m.c, m.dt)
         if not shares_covariance(F, reference, ship):
-            raise ValueError(
+            raise UserInputError(
                 f"{self.name}: the episodes' model changes the covariance recursion (its ship block differs "
                 "from the filter's), so the shared gains do not apply"
             )
@@ -295,7 +296,7 @@ class KalmanEstimator:
         """The privileged channel: the sea vectors ``seas (len(indices), sea_size)`` of the episodes
         that start at the next ``predict`` in the sub-environments ``indices``."""
         if not self.clairvoyant:
-            raise ValueError(f"{self.name} does not read the sea")
+            raise UserInputError(f"{self.name} does not read the sea")
         self._delivered = (np.asarray(indices, dtype=np.int64), np.asarray(seas, dtype=float))
 
     def bind(self, env) -> "KalmanEstimator":
@@ -303,11 +304,11 @@ class KalmanEstimator:
         bound to the env it is evaluated on; a fresh ``predict(state=None)`` or ``episode_start``
         then reads it)."""
         if not self.clairvoyant:
-            raise ValueError(f"{self.name} does not read the sea: nothing to bind")
+            raise UserInputError(f"{self.name} does not read the sea: nothing to bind")
         theirs, ours = resolve_task(env)[0].model.ship_parameters(), self.sea_model.ship_parameters()
         differ = [k for k in ours if not np.array_equal(ours[k], theirs[k])]
         if differ:
-            raise ValueError(f"{self.name}: the env's ship differs from the filter's ({', '.join(differ)}): "
+            raise UserInputError(f"{self.name}: the env's ship differs from the filter's ({', '.join(differ)}): "
                              "build the filter from that env's task")
         self._sea_source = env_sea_source(env)
         self.env = env
@@ -318,11 +319,11 @@ class KalmanEstimator:
             delivered, seas = self._delivered
             self._delivered = None
             if not np.array_equal(delivered, idx):
-                raise ValueError(f"{self.name}: seas were delivered for sub-environments {delivered.tolist()}, "
+                raise UserInputError(f"{self.name}: seas were delivered for sub-environments {delivered.tolist()}, "
                                  f"but episodes start in {idx.tolist()}")
             return seas
         if self._sea_source is None:
-            raise ValueError(f"{self.name} is privileged: it needs each episode's sea at its start, through "
+            raise UserInputError(f"{self.name} is privileged: it needs each episode's sea at its start, through "
                              "observe_seas (the arena's channel) or an env it is bound to (make_baseline(name, env))")
         return self._sea_source(idx, n)
 
@@ -565,12 +566,12 @@ class KalmanEstimator:
         seas = np.asarray(seas, dtype=float)
         N, d = self.n_components, self.dim_x
         if seas.ndim != 2 or seas.shape[1] < 2 or (seas.shape[1] - 2) % 4 != 0:
-            raise ValueError(f"{self.name}: sea vectors must be shaped (n, 2 + 4 N), got {seas.shape}")
+            raise UserInputError(f"{self.name}: sea vectors must be shaped (n, 2 + 4 N), got {seas.shape}")
         if seas.shape[1] != 2 + 4 * N:
-            raise ValueError(f"{self.name}: the episode's model has {2 + (seas.shape[1] - 2) // 2} states, "
+            raise UserInputError(f"{self.name}: the episode's model has {2 + (seas.shape[1] - 2) // 2} states, "
                              f"the filter {d}")
         if not np.all(np.isfinite(seas)):
-            raise ValueError(f"{self.name}: the episodes' sea vectors must be finite")
+            raise UserInputError(f"{self.name}: the episodes' sea vectors must be finite")
         m = seas.shape[0]
         comps = seas[:, 2:].reshape(m, N, 4)  # [A_i, w_i, b_i, w_ei] per component
         blocks = discretize_seas_blocks(self.sea_model, comps[..., 1], seas[:, 0], seas[:, 1])

@@ -48,6 +48,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
+from ship_gym.errors import UserInputError
 from ship_gym.model import LinearGaussianModel, psd_sqrt
 
 CONVERGENCE_RTOL = 1e-14
@@ -79,34 +80,34 @@ def check_psd(P: np.ndarray, what: str = "covariance") -> None:
     """ValueError naming ``what`` unless P is finite, symmetric and positive semi-definite (to round-off)."""
     P = np.asarray(P, dtype=float)
     if P.ndim < 2 or P.shape[-1] != P.shape[-2]:
-        raise ValueError(f"{what} must be a square matrix, got shape {P.shape}")
+        raise UserInputError(f"{what} must be a square matrix, got shape {P.shape}")
     if not np.all(np.isfinite(P)):
-        raise ValueError(f"{what} must be finite")
+        raise UserInputError(f"{what} must be finite")
     try:
         psd_sqrt(P)
     except ValueError as err:
-        raise ValueError(f"{what}: {err}") from None
+        raise UserInputError(f"{what}: {err}") from None
 
 
 def validate_model(model: LinearGaussianModel, what: str = "model") -> None:
     """ValueError naming the problem unless shapes agree and Q, R, P0 are symmetric PSD (R > 0)."""
     d = model.F.shape[-1]
     if model.F.shape[-2] != d:
-        raise ValueError(f"{what}: F must be square, got shape {model.F.shape}")
+        raise UserInputError(f"{what}: F must be square, got shape {model.F.shape}")
     m = model.H.shape[-2]
     for name, shape in (("H", (m, d)), ("Q", (d, d)), ("R", (m, m)), ("P0", (d, d)), ("m0", (d,))):
         arr = getattr(model, name)
         if arr.shape[-len(shape):] != shape:
-            raise ValueError(f"{what}: {name} must end in shape {shape}, got {arr.shape}")
+            raise UserInputError(f"{what}: {name} must end in shape {shape}, got {arr.shape}")
         if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{what}: {name} must be finite")
+            raise UserInputError(f"{what}: {name} must be finite")
     if not np.all(np.isfinite(model.F)):
-        raise ValueError(f"{what}: F must be finite")
+        raise UserInputError(f"{what}: F must be finite")
     check_psd(model.Q, f"{what}: process noise covariance Q")
     check_psd(model.P0, f"{what}: prior covariance P0")
     check_psd(model.R, f"{what}: measurement noise covariance R")
     if np.any(np.linalg.eigvalsh(model.R) <= 0):
-        raise ValueError(f"{what}: measurement noise covariance R must be positive definite")
+        raise UserInputError(f"{what}: measurement noise covariance R must be positive definite")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -190,7 +191,7 @@ def predict_ahead(
     """h-step prediction ``x(k+h|k) = F^h x(k|k)``, ``P(k+h|k) = F^h P (F^h)^T + sum_j F^j Q F^jT``
     (h time updates without measurements; h = 0 returns the inputs)."""
     if h < 0:
-        raise ValueError(f"prediction horizon must be >= 0 steps, got {h}")
+        raise UserInputError(f"prediction horizon must be >= 0 steps, got {h}")
     for _ in range(h):
         x, P = kf_predict(x, P, F, Q)
     return x, P
@@ -222,7 +223,7 @@ def steady_state_covariance(F: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.n
     try:
         P = scipy.linalg.solve_discrete_are(F.T, H.T, Q, R)
     except (np.linalg.LinAlgError, ValueError) as err:
-        raise ValueError(f"no stabilising solution of the filter Riccati equation (DARE): {err}") from None
+        raise UserInputError(f"no stabilising solution of the filter Riccati equation (DARE): {err}") from None
     return symmetrize(P)
 
 

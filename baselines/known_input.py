@@ -24,6 +24,7 @@ import numpy as np
 
 from baselines.estimators import KalmanEstimator, batch_observation, check_state, episode_starts
 from ship_gym.envs.recorded import recorded_forcing
+from ship_gym.errors import UserInputError
 from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel
 
 
@@ -40,7 +41,7 @@ class KnownInputKalmanEstimator(KalmanEstimator):
     def __init__(self, name: str, design: LinearGaussianModel, sea_model: ShipModel, *, horizon_steps: int = 0,
                  env_id: str | None = None, steady: bool = False):
         if design.dim_x != SHIP_STATES:
-            raise ValueError(f"{name}: a known-input design is the ship's {SHIP_STATES}-state model, got {design.dim_x}")
+            raise UserInputError(f"{name}: a known-input design is the ship's {SHIP_STATES}-state model, got {design.dim_x}")
         super().__init__(name, LinearGaussianModel.stack([design]), horizon_steps=horizon_steps, env_id=env_id,
                          privileged=True, sea_model=sea_model, steady=steady)
 
@@ -75,7 +76,7 @@ class KnownInputKalmanEstimator(KalmanEstimator):
             f_new, a_new = self._read_seas(idx, n)
             if not start.all():
                 if f_new.shape[1:] != forcing.shape[1:]:
-                    raise ValueError(f"{self.name}: windows of {f_new.shape[1] - self.horizon_steps} steps start "
+                    raise UserInputError(f"{self.name}: windows of {f_new.shape[1] - self.horizon_steps} steps start "
                                      f"beside ones of {forcing.shape[1] - self.horizon_steps}")
                 forcing, ahead = forcing.copy(), ahead.copy()
                 forcing[idx], ahead[idx] = f_new, a_new

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from baselines.filters import random_sea_amplitude_power
+from ship_gym.errors import UserInputError
 from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel, van_loan
 from ship_gym.task import TaskSpec
 from ship_gym.waves import sample_irregular_sea
@@ -38,7 +39,7 @@ evaluation seed); a wider sweep over 1e-4 .. 3e-2 moved the position MSE by less
 def frequency_grid(lo: float, hi: float, n: int) -> np.ndarray:
     """``n`` geometrically spaced frequencies on ``[lo, hi]`` (equal relative resolution)."""
     if not (0 < lo < hi) or n < 1:
-        raise ValueError(f"need 0 < lo < hi and n >= 1, got lo={lo}, hi={hi}, n={n}")
+        raise UserInputError(f"need 0 < lo < hi and n >= 1, got lo={lo}, hi={hi}, n={n}")
     return np.geomspace(lo, hi, n) if n > 1 else np.array([np.sqrt(lo * hi)])
 
 

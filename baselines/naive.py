@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from baselines.estimators import batch_observation, check_state, episode_starts, output
+from ship_gym.errors import UserInputError
 
 
 class MeasurementEstimator:
@@ -20,7 +21,7 @@ class MeasurementEstimator:
 
     def __init__(self, dt: float, horizon_steps: int = 0, env_id: str | None = None, name: str = "measurement"):
         if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"sample period dt must be > 0, got {dt!r}")
+            raise UserInputError(f"sample period dt must be > 0, got {dt!r}")
         self.name = name
         self.dt = float(dt)
         self.horizon_steps = int(horizon_steps)

@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
+from ship_gym.errors import UserInputError
+
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
 """The modes a native vector env takes, its default first."""
 
@@ -36,7 +38,7 @@ def check_autoreset_mode(mode) -> AutoresetMode:
         member = None
     if member not in AUTORESET_MODES:
         names = " or ".join(f"AutoresetMode.{m.name} ({m.value!r})" for m in AUTORESET_MODES)
-        raise ValueError(f"autoreset_mode must be {names}, got {mode!r}")
+        raise UserInputError(f"autoreset_mode must be {names}, got {mode!r}")
     return member
 
 

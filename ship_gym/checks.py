@@ -15,6 +15,8 @@ import math
 
 import numpy as np
 
+from ship_gym.errors import UserInputError
+
 _REAL_TYPES = (int, float, np.integer, np.floating)
 _REAL_KINDS = "fiu"
 """numpy dtype kinds of real numbers: float, signed and unsigned integer (not bool, complex, str, object)."""
@@ -26,7 +28,7 @@ def check_real(name: str, value, *, allow_none: bool = False):
         return None
     if isinstance(value, bool) or not isinstance(value, _REAL_TYPES):
         kind = "a real number (int or float)" + (" or None" if allow_none else "")
-        raise ValueError(f"{name} must be {kind}, got {value!r} of type {type(value).__name__}")
+        raise UserInputError(f"{name} must be {kind}, got {value!r} of type {type(value).__name__}")
     return value
 
 
@@ -39,7 +41,7 @@ def check_reals(name: str, value):
     else:
         ok = not isinstance(value, bool) and isinstance(value, _REAL_TYPES)
     if not ok:
-        raise ValueError(f"{name} must be a real number or a flat sequence of them (int or float, not bool or str), "
+        raise UserInputError(f"{name} must be a real number or a flat sequence of them (int or float, not bool or str), "
                          f"got {value!r}")
     return value
 
@@ -50,7 +52,7 @@ def check_count(name: str, value, *, allow_none: bool = False) -> int | None:
         return None
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
         kind = "a positive integer" + (" or None" if allow_none else "")
-        raise ValueError(f"{name} must be {kind}, got {value!r} of type {type(value).__name__}")
+        raise UserInputError(f"{name} must be {kind}, got {value!r} of type {type(value).__name__}")
     return int(value)
 
 
@@ -58,7 +60,7 @@ def check_action_dtype(a: np.ndarray) -> None:
     """The dtype part of the action rule (:func:`check_actions`; also a sealed entrant's answer):
     ValueError unless ``a`` holds real numbers, a float or integer dtype."""
     if a.dtype.kind not in _REAL_KINDS:
-        raise ValueError(f"action must be real numbers (a float or integer array), got dtype {a.dtype}")
+        raise UserInputError(f"action must be real numbers (a float or integer array), got dtype {a.dtype}")
 
 
 def check_actions(actions, shape: tuple[int, ...], *, as_list: bool = False):
@@ -71,11 +73,11 @@ def check_actions(actions, shape: tuple[int, ...], *, as_list: bool = False):
         try:
             a = np.asarray(a)
         except (ValueError, TypeError) as exc:
-            raise ValueError(f"action must be an array of real numbers, got {type(actions).__name__} ({exc})") from None
+            raise UserInputError(f"action must be an array of real numbers, got {type(actions).__name__} ({exc})") from None
     check_action_dtype(a)
     kind = a.dtype.kind
     if a.shape != shape:
-        raise ValueError(f"action must have shape {shape}, got {a.shape}")
+        raise UserInputError(f"action must have shape {shape}, got {a.shape}")
     if kind != "f":
         a = a.astype(np.float64)
     if as_list:
@@ -90,7 +92,7 @@ def check_actions(actions, shape: tuple[int, ...], *, as_list: bool = False):
 
 def _raise_not_finite(a: np.ndarray):
     bad = np.argwhere(~np.isfinite(a))
-    raise ValueError(f"action must be finite: it contains NaN or infinite values ({len(bad)} of {a.size}, "
+    raise UserInputError(f"action must be finite: it contains NaN or infinite values ({len(bad)} of {a.size}, "
                      f"first at index {tuple(int(i) for i in bad[0])}: {a[tuple(bad[0])]})")
 
 
@@ -122,11 +124,11 @@ def check_options(options, allowed: tuple[str, ...]) -> dict:
     if options is None:
         return {}
     if not isinstance(options, dict):
-        raise ValueError(f"options must be a dict or None, got {type(options).__name__}: {options!r}")
+        raise UserInputError(f"options must be a dict or None, got {type(options).__name__}: {options!r}")
     unknown = [k for k in options if k not in allowed]
     if unknown:
         takes = ", ".join(repr(k) for k in allowed) if allowed else "none"
-        raise ValueError(f"unknown reset option(s) {', '.join(repr(k) for k in unknown)}; this env takes: {takes}")
+        raise UserInputError(f"unknown reset option(s) {', '.join(repr(k) for k in unknown)}; this env takes: {takes}")
     return options
 
 
@@ -134,7 +136,7 @@ def check_reset_mask(mask, num_envs: int) -> np.ndarray:
     """``options["reset_mask"]``: booleans, one per sub-environment."""
     m = np.asarray(mask)
     if m.dtype != bool:
-        raise ValueError(f"reset_mask must be booleans, got dtype {m.dtype}")
+        raise UserInputError(f"reset_mask must be booleans, got dtype {m.dtype}")
     if m.shape != (num_envs,):
-        raise ValueError(f"reset_mask must have shape ({num_envs},), got {m.shape}")
+        raise UserInputError(f"reset_mask must have shape ({num_envs},), got {m.shape}")
     return m

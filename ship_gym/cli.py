@@ -21,8 +21,8 @@ import time
 from ship_gym.arena.leaderboard import FULL_EPISODES, QUICK_EPISODES
 from ship_gym.arena.sealed import DEFAULT_TIMEOUT, EntrantFailure
 from ship_gym.arena.seeding import MAX_SEED
+from ship_gym.errors import UserInputError
 from ship_gym.io import check_output_dir
-from ship_gym.records import MissingRecordsError
 from ship_gym.task import EVAL_SEED
 from ship_gym.threads import as_ship_gym_process
 
@@ -31,8 +31,8 @@ DEFAULT_SWEEP_OUT = os.path.join(DEFAULT_OUT, "sweep")
 MAX_EPISODES = 1_000_000
 
 
-class CliError(Exception):
-    """A user error: printed as one line, exit status 2."""
+class CliError(UserInputError):
+    """A user error of the command line: printed as one line, exit status 2."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -401,9 +401,8 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("ship-gym: interrupted", file=sys.stderr)
         return 130
-    except (CliError, ValueError, FileNotFoundError, KeyError, EntrantFailure, MissingRecordsError) as exc:
-        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"ship-gym: error: {message}", file=sys.stderr)
+    except UserInputError as exc:  # bad input; any other exception is a bug and stays a traceback
+        print(f"ship-gym: error: {exc}", file=sys.stderr)
         return 2
     except SystemExit as exc:
         if isinstance(exc.code, str):  # a subcommand's one-line error

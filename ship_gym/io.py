@@ -10,6 +10,8 @@ from typing import Any, BinaryIO, Callable
 
 import numpy as np
 
+from ship_gym.errors import UserInputError
+
 
 _TEMP_SUFFIX = ".tmp"
 
@@ -112,22 +114,22 @@ def check_output_dir(path: str | os.PathLike, label: str) -> str:
     command refuses before it runs rather than after."""
     path = os.fspath(path)
     if not path.strip():
-        raise ValueError(f"{label} {path!r} is empty: name a directory (e.g. {label} results)")
+        raise UserInputError(f"{label} {path!r} is empty: name a directory (e.g. {label} results)")
     if os.path.exists(path) and not os.path.isdir(path):
-        raise ValueError(f"{label} {path} is a file, not a directory")
+        raise UserInputError(f"{label} {path} is a file, not a directory")
     ancestor = os.path.abspath(path)
     while not os.path.exists(ancestor):
         if os.path.islink(ancestor):  # a dangling link: os.makedirs would fail on it after the run
-            raise ValueError(f"{label} {path}: {ancestor} is a symbolic link to {os.readlink(ancestor)}, "
+            raise UserInputError(f"{label} {path}: {ancestor} is a symbolic link to {os.readlink(ancestor)}, "
                              "which does not exist")
         ancestor = os.path.dirname(ancestor)
     if not os.path.isdir(ancestor):
-        raise ValueError(f"{label} {path}: {ancestor} is a file, not a directory")
+        raise UserInputError(f"{label} {path}: {ancestor} is a file, not a directory")
     try:  # a real write: permissions, read-only mounts and root's exemptions all answer the same way
         with tempfile.TemporaryFile(dir=ancestor):
             pass
     except OSError as exc:
-        raise ValueError(f"{label} {path}: cannot write in {ancestor} ({exc.strerror})") from None
+        raise UserInputError(f"{label} {path}: cannot write in {ancestor} ({exc.strerror})") from None
     return path
 
 

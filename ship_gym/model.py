@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
+from ship_gym.errors import UserInputError
 from ship_gym.waves import PAPER_SEA, encounter_frequency
 
 SHIP_STATES = 2
@@ -122,7 +123,7 @@ class ShipModel:
         for name in ("a", "b", "c", "speed", "heading", "process_noise", "measurement_noise", "dt", "wave_prior_var"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-                raise ValueError(f"{name} must be a real number, got {value!r}")
+                raise UserInputError(f"{name} must be a real number, got {value!r}")
             object.__setattr__(self, name, float(value))
         self.validate()
 
@@ -132,42 +133,42 @@ class ShipModel:
         values.pop("_cache")
         for name, value in values.items():
             if not np.all(np.isfinite(value)):
-                raise ValueError(f"{name} must be finite, got {value!r}")
+                raise UserInputError(f"{name} must be finite, got {value!r}")
         if self.a <= 0:
-            raise ValueError(f"virtual mass a must be > 0, got {self.a}")
+            raise UserInputError(f"virtual mass a must be > 0, got {self.a}")
         if self.b < 0:
-            raise ValueError(f"damping b must be >= 0, got {self.b}")
+            raise UserInputError(f"damping b must be >= 0, got {self.b}")
         if self.c < 0:
-            raise ValueError(f"restoring stiffness c must be >= 0, got {self.c}")
+            raise UserInputError(f"restoring stiffness c must be >= 0, got {self.c}")
         if self.b == 0 and self.c == 0:
-            raise ValueError("b = c = 0 leaves the ship without damping or restoring force: the state diverges")
+            raise UserInputError("b = c = 0 leaves the ship without damping or restoring force: the state diverges")
         if not (len(self.amplitudes) == len(self.frequencies) == len(self.phases)):
-            raise ValueError(
+            raise UserInputError(
                 "amplitudes, frequencies and phases need one entry per wave component, got lengths "
                 f"{len(self.amplitudes)}, {len(self.frequencies)}, {len(self.phases)}"
             )
         if any(A < 0 for A in self.amplitudes):
-            raise ValueError(f"wave amplitudes must be >= 0, got {self.amplitudes}")
+            raise UserInputError(f"wave amplitudes must be >= 0, got {self.amplitudes}")
         if any(w < 0 for w in self.frequencies):
-            raise ValueError(f"wave frequencies must be >= 0 rad/s, got {self.frequencies}")
+            raise UserInputError(f"wave frequencies must be >= 0 rad/s, got {self.frequencies}")
         if self.speed < 0:
-            raise ValueError(f"ship speed must be >= 0, got {self.speed}")
+            raise UserInputError(f"ship speed must be >= 0, got {self.speed}")
         if self.process_noise < 0:
-            raise ValueError(f"process noise intensity must be >= 0, got {self.process_noise}")
+            raise UserInputError(f"process noise intensity must be >= 0, got {self.process_noise}")
         if self.measurement_noise <= 0:
-            raise ValueError(f"measurement noise variance R must be > 0, got {self.measurement_noise}")
+            raise UserInputError(f"measurement noise variance R must be > 0, got {self.measurement_noise}")
         if self.dt <= 0:
-            raise ValueError(f"sample period dt must be > 0, got {self.dt}")
+            raise UserInputError(f"sample period dt must be > 0, got {self.dt}")
         if self.dt >= self.max_dt:
-            raise ValueError(f"sample period dt = {self.dt:g} s is too large: the ship's motion is lost between "
+            raise UserInputError(f"sample period dt = {self.dt:g} s is too large: the ship's motion is lost between "
                              f"samples and its discretization unstable from dt = pi / max(sqrt(c/a), b/a) = "
                              f"{self.max_dt:.3g} s on (a, b, c = {self.a:g}, {self.b:g}, {self.c:g})")
         if len(self.initial_mean) != SHIP_STATES or len(self.initial_var) != SHIP_STATES:
-            raise ValueError("initial_mean and initial_var need two entries, for q and q'")
+            raise UserInputError("initial_mean and initial_var need two entries, for q and q'")
         if any(v < 0 for v in self.initial_var):
-            raise ValueError(f"initial_var must be >= 0, got {self.initial_var}")
+            raise UserInputError(f"initial_var must be >= 0, got {self.initial_var}")
         if self.wave_prior_var < 0:
-            raise ValueError(f"wave_prior_var must be >= 0, got {self.wave_prior_var}")
+            raise UserInputError(f"wave_prior_var must be >= 0, got {self.wave_prior_var}")
 
     @property
     def max_dt(self) -> float:
@@ -186,7 +187,7 @@ class ShipModel:
         """A copy with some parameters changed (``dataclasses.replace``), validated."""
         unknown = set(changes) - {f.name for f in dataclasses.fields(self) if f.init}
         if unknown:
-            raise ValueError(f"unknown ship model parameter(s): {', '.join(sorted(unknown))}")
+            raise UserInputError(f"unknown ship model parameter(s): {', '.join(sorted(unknown))}")
         return dataclasses.replace(self, **changes)
 
     @property
@@ -254,7 +255,7 @@ class ShipModel:
         """Inverse of :meth:`sea_vector` (the other parameters from ``params``)."""
         sea = np.asarray(sea, dtype=float)
         if sea.ndim != 1 or (sea.size - 2) % 4 != 0:
-            raise ValueError(f"a sea vector has 2 + 4 n entries, got shape {sea.shape}")
+            raise UserInputError(f"a sea vector has 2 + 4 n entries, got shape {sea.shape}")
         comps = sea[2:].reshape(-1, 4)
         return cls(
             amplitudes=comps[:, 0], frequencies=comps[:, 1], phases=comps[:, 2],
@@ -333,7 +334,7 @@ def discretize_sea_vectors(base: ShipModel, seas: np.ndarray) -> LinearGaussianM
     as the env's reset did (the matrix exponential scales by the largest norm of its batch)."""
     seas = np.asarray(seas, dtype=float)
     if seas.ndim != 2 or seas.shape[1] < 2 or (seas.shape[1] - 2) % 4 != 0:
-        raise ValueError(f"sea vectors must be shaped (n, 2 + 4 N), got {seas.shape}")
+        raise UserInputError(f"sea vectors must be shaped (n, 2 + 4 N), got {seas.shape}")
     comps = seas[:, 2:].reshape(seas.shape[0], -1, 4)
     return discretize_seas(base, comps[..., 0], comps[..., 1], comps[..., 2], seas[:, 0], seas[:, 1])
 
@@ -385,11 +386,11 @@ def psd_sqrt(P: np.ndarray) -> np.ndarray:
     Raises ValueError when P is not symmetric positive semi-definite (beyond round-off)."""
     P = np.asarray(P, dtype=float)
     if not np.allclose(P, np.swapaxes(P, -1, -2), rtol=1e-9, atol=1e-12):
-        raise ValueError("covariance matrix is not symmetric")
+        raise UserInputError("covariance matrix is not symmetric")
     vals, vecs = np.linalg.eigh(P)
     scale = np.maximum(np.abs(vals).max(axis=-1, keepdims=True), 1e-300)
     if np.any(vals < -1e-9 * scale):
-        raise ValueError(f"covariance matrix is not positive semi-definite (eigenvalue {vals.min():.3g})")
+        raise UserInputError(f"covariance matrix is not positive semi-definite (eigenvalue {vals.min():.3g})")
     return vecs * np.sqrt(np.clip(vals, 0.0, None))[..., None, :]
 
 
@@ -403,9 +404,9 @@ def simulate(
     A batched model must have ``n_episodes`` models.
     """
     if n_episodes < 1 or n_steps < 0:
-        raise ValueError(f"need n_episodes >= 1 and n_steps >= 0, got {n_episodes}, {n_steps}")
+        raise UserInputError(f"need n_episodes >= 1 and n_steps >= 0, got {n_episodes}, {n_steps}")
     if model.batched and model.F.shape[0] != n_episodes:
-        raise ValueError(f"batched model holds {model.F.shape[0]} models for {n_episodes} episodes")
+        raise UserInputError(f"batched model holds {model.F.shape[0]} models for {n_episodes} episodes")
     x = model.m0 + _mvn(psd_sqrt(model.P0), rng, n_episodes)
     states = np.empty((n_episodes, n_steps + 1, model.dim_x))
     states[:, 0] = x

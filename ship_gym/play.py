@@ -23,6 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ship_gym.checks import check_action_dtype
+from ship_gym.errors import UserInputError
 from ship_gym.task import TaskSpec
 
 
@@ -49,7 +50,7 @@ def play(estimator, venv, task: TaskSpec, episodes: int, seed: int, privileged: 
     all end (truncated) after exactly ``task.episode_steps`` steps."""
     n, T = venv.num_envs, task.episode_steps
     if T is None:
-        raise ValueError(f"{task.env_id} has no max_episode_steps: playing whole episodes needs a fixed length")
+        raise UserInputError(f"{task.env_id} has no max_episode_steps: playing whole episodes needs a fixed length")
     act_shape = (n,) + task.action_shape
     zeros = np.zeros(act_shape, dtype=np.float32)
     everyone = np.arange(n)
@@ -77,7 +78,7 @@ def play(estimator, venv, task: TaskSpec, episodes: int, seed: int, privileged: 
                 action = np.asarray(action)
                 check_action_dtype(action)  # before the float64 copy below, which would cast a bool or complex answer
                 if action.shape != act_shape:
-                    raise ValueError(f"{entrant_name(estimator)} returned actions of shape {action.shape}, "
+                    raise UserInputError(f"{entrant_name(estimator)} returned actions of shape {action.shape}, "
                                      f"{task.env_id} needs {act_shape}")
                 actions[t] = action
             obs, reward, terminated, truncated, info = venv.step(action)

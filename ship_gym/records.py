@@ -55,6 +55,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from ship_gym.errors import UserInputError
 from ship_gym.waves import GRAVITY, IRREGULAR_SEA_DRAFT
 
 EXTRA_HINT = "pip install 'ship-gym[records]'"
@@ -90,8 +91,8 @@ RECORDS = (
 """The records of the recorded ids, in the order of ``info["sea"][0]`` (the record index)."""
 
 
-class MissingRecordsError(ImportError):
-    """py3wafo (the extra ``records``) is not installed."""
+class MissingRecordsError(UserInputError, ImportError):
+    """py3wafo (the extra ``records``) is not installed: a user error (an ``ImportError`` too)."""
 
 
 def _data_file(name: str):
@@ -115,7 +116,7 @@ def load_elevation(name: str) -> np.ndarray:
     if rec.mask_file is not None:
         mask = np.loadtxt(_data_file(rec.mask_file))[:, 1]
         if mask.shape != zeta.shape:
-            raise ValueError(f"{rec.file} and {rec.mask_file} differ in length")
+            raise UserInputError(f"{rec.file} and {rec.mask_file} differ in length")
         zeta[np.isnan(mask)] = np.nan
     zeta.setflags(write=False)
     return zeta
@@ -125,13 +126,13 @@ def record(name: str) -> Record:
     for rec in RECORDS:
         if rec.name == name:
             return rec
-    raise ValueError(f"unknown record {name!r}; known: {', '.join(r.name for r in RECORDS)}")
+    raise UserInputError(f"unknown record {name!r}; known: {', '.join(r.name for r in RECORDS)}")
 
 
 def pieces(name: str, split: str) -> list[tuple[int, int]]:
     """``[(first, stop), ...]`` sample ranges of the record's contiguous gap-free pieces in ``split``."""
     if split not in SPLITS:
-        raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
+        raise UserInputError(f"split must be one of {SPLITS}, got {split!r}")
     zeta = load_elevation(name)
     cut = int(math.floor(TRAIN_FRACTION * zeta.size))
     lo, hi = (0, cut) if split == "train" else (cut, zeta.size)
@@ -144,7 +145,7 @@ def _ratio(dt_record: float, dt: float) -> Fraction:
     """``dt_record / dt`` as an exact fraction (the two time grids meet every ``denominator`` samples)."""
     r = Fraction(dt_record / dt).limit_denominator(1000)
     if abs(float(r) - dt_record / dt) > 1e-9 * dt_record / dt:
-        raise ValueError(f"dt = {dt} s and the record's {dt_record} s have no common grid (ratio {dt_record / dt!r})")
+        raise UserInputError(f"dt = {dt} s and the record's {dt_record} s have no common grid (ratio {dt_record / dt!r})")
     return r
 
 
@@ -156,7 +157,7 @@ def froude_krylov(zeta: np.ndarray, dt_record: float, dt: float, stiffness: floa
     ``floor((len - 1) dt_record / dt) + 1`` samples (those inside the piece)."""
     zeta = np.asarray(zeta, dtype=float)
     if zeta.ndim != 1 or zeta.size < 2 or not np.all(np.isfinite(zeta)):
-        raise ValueError("zeta must be a 1-D gap-free record of at least 2 samples")
+        raise UserInputError("zeta must be a 1-D gap-free record of at least 2 samples")
     r = _ratio(dt_record, dt)
     n = zeta.size
     n_pad = 2 * n
@@ -211,7 +212,7 @@ def split_excitation(split: str, stiffness: float, dt: float, window: int) -> Sp
             us.append(u)
             offset += u.size
     if not starts:
-        raise ValueError(f"no record piece of the {split} split holds a window of {window} steps of {dt} s")
+        raise UserInputError(f"no record piece of the {split} split holds a window of {window} steps of {dt} s")
     result = SplitExcitation(np.concatenate(us), np.concatenate(starts), np.concatenate(recs),
                              np.concatenate(times), window)
     for a in (result.u, result.starts, result.record, result.time):

@@ -38,6 +38,8 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from ship_gym.errors import UserInputError
+
 FAMILIES = ("ship", "buoy")
 
 EVAL_SEED = 10_000_000
@@ -76,9 +78,9 @@ class TaskSpec:
 
     def __post_init__(self):
         if self.family not in FAMILIES:
-            raise ValueError(f"task family must be one of {FAMILIES}, got {self.family!r}")
+            raise UserInputError(f"task family must be one of {FAMILIES}, got {self.family!r}")
         if self.horizon_steps < 0:
-            raise ValueError(f"horizon_steps must be >= 0, got {self.horizon_steps}")
+            raise UserInputError(f"horizon_steps must be >= 0, got {self.horizon_steps}")
 
     @property
     def predicts(self) -> bool:
@@ -111,7 +113,7 @@ def env_task(env) -> TaskSpec:
             pass
     task = getattr(inner, "task", None)
     if not isinstance(task, TaskSpec):
-        raise ValueError(f"{type(env).__name__} is not a ship-gym environment: it declares no TaskSpec (.task)")
+        raise UserInputError(f"{type(env).__name__} is not a ship-gym environment: it declares no TaskSpec (.task)")
     spec = getattr(env, "spec", None)
     if spec is None or inner is env:
         return task
@@ -153,10 +155,10 @@ def batch_observations(observation, shape: tuple[int, ...], dtype=np.float64) ->
     if single:
         obs = obs[None]
     elif obs.ndim != len(shape) + 1 or obs.shape[1:] != shape or obs.shape[0] < 1:
-        raise ValueError(f"observation must be shaped (n_envs, {', '.join(map(str, shape))}), or {shape} for a "
+        raise UserInputError(f"observation must be shaped (n_envs, {', '.join(map(str, shape))}), or {shape} for a "
                          f"single env; got shape {obs.shape}")
     if not np.isfinite(obs).all():
-        raise ValueError("observation contains NaN or inf")
+        raise UserInputError("observation contains NaN or inf")
     return obs, single
 
 
@@ -170,7 +172,7 @@ def suite_ids() -> tuple[str, ...]:
 def check_env_id(env_id: str) -> str:
     """``env_id`` if it is a ship-gym id, else a ``ValueError`` listing the known ones."""
     if env_id not in suite_ids():
-        raise ValueError(f"unknown env id {env_id!r}; known: {', '.join(suite_ids())}")
+        raise UserInputError(f"unknown env id {env_id!r}; known: {', '.join(suite_ids())}")
     return env_id
 
 

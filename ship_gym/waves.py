@@ -21,6 +21,8 @@ import functools
 
 import numpy as np
 
+from ship_gym.errors import UserInputError
+
 GRAVITY = 9.80665
 """Standard gravitational acceleration g of seed eq. (4), m/s^2."""
 
@@ -62,9 +64,9 @@ irregular-sea ids."""
 
 def _check_sea_state(hs: float, tp: float) -> None:
     if not (np.isfinite(hs) and hs > 0):
-        raise ValueError(f"significant wave height hs must be positive and finite, got {hs!r}")
+        raise UserInputError(f"significant wave height hs must be positive and finite, got {hs!r}")
     if not (np.isfinite(tp) and tp > 0):
-        raise ValueError(f"peak period tp must be positive and finite, got {tp!r}")
+        raise UserInputError(f"peak period tp must be positive and finite, got {tp!r}")
 
 
 def pierson_moskowitz(omega: np.ndarray, hs: float, tp: float) -> np.ndarray:
@@ -90,7 +92,7 @@ def jonswap(omega: np.ndarray, hs: float, tp: float, gamma: float = IRREGULAR_SE
     """
     _check_sea_state(hs, tp)
     if not (np.isfinite(gamma) and 1.0 <= gamma <= 10.0):
-        raise ValueError(f"JONSWAP peak enhancement gamma must lie in [1, 10], got {gamma!r}")
+        raise UserInputError(f"JONSWAP peak enhancement gamma must lie in [1, 10], got {gamma!r}")
     w = np.asarray(omega, dtype=float)
     wp = 2 * np.pi / tp
     sigma = np.where(w <= wp, 0.07, 0.09)
@@ -129,7 +131,7 @@ def equal_energy_components(
     energy exactly and the sea keeps the spectrum's Hs up to the truncated tails.
     """
     if n_components < 1:
-        raise ValueError(f"n_components must be >= 1, got {n_components}")
+        raise UserInputError(f"n_components must be >= 1, got {n_components}")
     w = np.linspace(omega_min, omega_max, grid)
     s = spectrum_fn(w)
     cum = np.concatenate([[0.0], np.cumsum(0.5 * (s[1:] + s[:-1]) * np.diff(w))])
@@ -191,9 +193,9 @@ def irregular_sea_components(
     hs = np.asarray(hs, dtype=float)
     tp = np.asarray(tp, dtype=float)
     if np.any(~np.isfinite(hs) | (hs <= 0)) or np.any(~np.isfinite(tp) | (tp <= 0)):
-        raise ValueError(f"hs and tp must be positive and finite, got hs={hs}, tp={tp}")
+        raise UserInputError(f"hs and tp must be positive and finite, got hs={hs}, tp={tp}")
     if draft < 0:
-        raise ValueError(f"draft must be >= 0, got {draft}")
+        raise UserInputError(f"draft must be >= 0, got {draft}")
     unit_w, unit_zeta = _unit_jonswap_components(int(n_components), float(gamma))
     freqs = (2 * np.pi / tp)[..., None] * unit_w
     zeta = hs[..., None] * unit_zeta

@@ -48,6 +48,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
+from ship_gym.errors import UserInputError
+
 try:
     from stable_baselines3.common.vec_env import VecEnv
 except ImportError as exc:  # pragma: no cover - SB3 is an optional dependency of the library
@@ -70,9 +72,9 @@ class SB3VecEnv(VecEnv):
                  **env_kwargs):
         if isinstance(env, str):
             if num_envs is None:
-                raise ValueError("SB3VecEnv(env_id, num_envs): num_envs is required with an env id")
+                raise UserInputError("SB3VecEnv(env_id, num_envs): num_envs is required with an env id")
             if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-                raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+                raise UserInputError(f"num_envs must be a positive integer, got {num_envs!r}")
             import ship_gym  # noqa: F401  (registers the ids)
             from ship_gym.task import check_env_id
 
@@ -80,11 +82,11 @@ class SB3VecEnv(VecEnv):
                                **env_kwargs)
         elif isinstance(env, gym.vector.VectorEnv):
             if num_envs is not None or env_kwargs:
-                raise ValueError("num_envs and env kwargs are for an env id; a vector env is taken as it is")
+                raise UserInputError("num_envs and env kwargs are for an env id; a vector env is taken as it is")
         else:
-            raise ValueError(f"SB3VecEnv needs an env id or a native vector env, got {type(env).__name__}")
+            raise UserInputError(f"SB3VecEnv needs an env id or a native vector env, got {type(env).__name__}")
         if env.metadata.get("autoreset_mode") != AutoresetMode.NEXT_STEP:
-            raise ValueError(f"SB3VecEnv needs a vector env with NEXT_STEP autoreset, "
+            raise UserInputError(f"SB3VecEnv needs a vector env with NEXT_STEP autoreset, "
                              f"{type(env).__name__} has {env.metadata.get('autoreset_mode')!r}")
         self.venv = env
         self._native = env.unwrapped
@@ -102,7 +104,7 @@ class SB3VecEnv(VecEnv):
     def reset(self) -> np.ndarray:
         """Reset every sub-environment (one native reset, seeded with ``self._seeds[0]`` if set)."""
         if any(self._options):
-            raise ValueError("the native ship vector env takes no per-environment reset options "
+            raise UserInputError("the native ship vector env takes no per-environment reset options "
                              f"(got {self._options!r})")
         seed = self._seeds[0]
         obs, info = self.venv.reset(seed=None if seed is None else int(seed))
@@ -162,11 +164,11 @@ class SB3VecEnv(VecEnv):
         if isinstance(indices, (int, np.integer)):
             indices = [indices]
         if not isinstance(indices, Iterable):
-            raise ValueError(f"indices must be None, an int or integers, got {indices!r}")
+            raise UserInputError(f"indices must be None, an int or integers, got {indices!r}")
         out = [int(i) for i in indices]
         bad = [i for i in out if not 0 <= i < self.num_envs]
         if bad:
-            raise ValueError(f"indices {bad} out of range for {self.num_envs} environments")
+            raise UserInputError(f"indices {bad} out of range for {self.num_envs} environments")
         return out
 
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
@@ -182,7 +184,7 @@ class SB3VecEnv(VecEnv):
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
         """Set ``attr_name`` on the native env: it holds every sub-environment, so only all at once."""
         if sorted(self._indices(indices)) != list(range(self.num_envs)):
-            raise ValueError("the native vector env holds all sub-environments: set an attribute of all or none")
+            raise UserInputError("the native vector env holds all sub-environments: set an attribute of all or none")
         setattr(self._native, attr_name, value)
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
@@ -190,7 +192,7 @@ class SB3VecEnv(VecEnv):
         its result to each; ValueError for a subset of the sub-environments."""
         idx = self._indices(indices)
         if sorted(idx) != list(range(self.num_envs)):
-            raise ValueError("the native vector env holds all sub-environments: call a method on all or none")
+            raise UserInputError("the native vector env holds all sub-environments: call a method on all or none")
         result = getattr(self._native, method_name)(*method_args, **method_kwargs)
         return [result for _ in idx]
 

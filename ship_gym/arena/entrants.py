@@ -32,6 +32,7 @@ from typing import Callable
 import numpy as np
 
 import ship_gym
+from ship_gym.errors import UserInputError
 from ship_gym.arena.sandbox import Sandbox
 from ship_gym.arena.sealed import (
     DEFAULT_MEMORY, DEFAULT_TIMEOUT, EntrantFailure, SealedWorker, build_estimator, checkpoint_stem,
@@ -118,13 +119,13 @@ class Entrant:
 
     def __post_init__(self):
         if self.kind not in KINDS:
-            raise ValueError(f"entrant kind must be one of {KINDS}, got {self.kind!r}")
+            raise UserInputError(f"entrant kind must be one of {KINDS}, got {self.kind!r}")
         if (self.make is None) == (self.spec is None):
-            raise ValueError(f"entrant {self.name!r} needs exactly one of make (in process) and spec (sealed)")
+            raise UserInputError(f"entrant {self.name!r} needs exactly one of make (in process) and spec (sealed)")
         if not self.family:
             self.family = default_family(self.kind, self.name)
         if self.family not in FAMILIES:
-            raise ValueError(f"entrant family must be one of {FAMILIES}, got {self.family!r}")
+            raise UserInputError(f"entrant family must be one of {FAMILIES}, got {self.family!r}")
 
     @property
     def sealed(self) -> bool:
@@ -228,7 +229,7 @@ class _LoadAgent:
 
     def __call__(self, task: TaskSpec):
         if task.env_id not in self.ids:
-            raise ValueError(f"{self.name} was trained for {self.env_id}, not {task.env_id}")
+            raise UserInputError(f"{self.name} was trained for {self.env_id}, not {task.env_id}")
         if self._agent is None:
             import agents
 
@@ -309,7 +310,7 @@ def check_unique_names(entrants: list[Entrant]) -> None:
     seen = set()
     for entrant in entrants:
         if entrant.name in seen:
-            raise ValueError(f"two entrants are named {entrant.name!r}: give each --entrant its own LABEL=")
+            raise UserInputError(f"two entrants are named {entrant.name!r}: give each --entrant its own LABEL=")
         seen.add(entrant.name)
 
 
@@ -339,19 +340,19 @@ def resolve_entrant(spec: str, timeout: float = DEFAULT_TIMEOUT, memory: int | N
         return _agent(spec)
     label, target = split_label(spec)
     if label != spec and label in builtin_names():
-        raise ValueError(f"the label {label!r} of {spec!r} is a built-in entrant's name: choose another LABEL")
+        raise UserInputError(f"the label {label!r} of {spec!r} is a built-in entrant's name: choose another LABEL")
     stem = checkpoint_stem(target)
     if stem is not None:
         from agents.checkpoints import read_config
 
         if not os.path.isfile(stem + ".json"):
-            raise ValueError(f"no checkpoint at {target} (needs {stem}.json beside {stem}.pt)")
+            raise UserInputError(f"no checkpoint at {target} (needs {stem}.json beside {stem}.pt)")
         meta = read_config(stem)  # validated data: the id is known before any code of the checkpoint's runs
         # an absolute path: the worker starts where the sandbox shows its files, not in this directory
         return Entrant(label, "user", env_ids=(meta["env_id"],), spec=os.path.abspath(stem) + ".pt", timeout=timeout,
                        memory=memory, sandboxed=sandboxed)
     if ":" not in target:
-        raise ValueError(
+        raise UserInputError(
             f"unknown entrant {spec!r}: not a baseline ({', '.join(baselines.BASELINE_NAMES + BUOY_BASELINE_NAMES)}), "
             f"not a shipped agent ({', '.join(agents.AGENT_NAMES)}), not module:attribute, not a checkpoint path"
         )

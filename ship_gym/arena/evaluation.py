@@ -40,6 +40,7 @@ import numpy as np
 from ship_gym.arena.entrants import ORACLE, Entrant, resolve_entrant
 from ship_gym.arena.intervals import gap_db_interval, mse_db_interval
 from ship_gym.arena.sealed import build_estimator
+from ship_gym.errors import UserInputError
 from ship_gym.play import Played, db, entrant_name, play
 from ship_gym.task import EVAL_SEED, TaskSpec, check_env_id
 from ship_gym.threads import one_thread
@@ -125,17 +126,17 @@ def evaluate(
     true positions and actions in ``result.trace`` (for the figures).
     """
     if not isinstance(episodes, (int, np.integer)) or episodes < 1:
-        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+        raise UserInputError(f"episodes must be a positive integer, got {episodes!r}")
     num_envs = int(num_envs or min(episodes, EVAL_BATCH))
     if num_envs < 1:
-        raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        raise UserInputError(f"num_envs must be >= 1, got {num_envs}")
     if isinstance(entrant, str):
         entrant = resolve_entrant(entrant)
     venv = make_vector_env(env_id, num_envs, env_kwargs)
     try:
         task = venv.task
         if task.sea_kind == "recorded" and seed < EVAL_SEED:
-            raise ValueError(f"{env_id} scores on its evaluation windows, which seeds from {EVAL_SEED:,} on draw; "
+            raise UserInputError(f"{env_id} scores on its evaluation windows, which seeds from {EVAL_SEED:,} on draw; "
                              f"seed {seed:,} would draw training windows")
         if isinstance(entrant, Entrant):
             name, estimator = entrant.name, entrant.build(task)
@@ -163,7 +164,7 @@ def score_gap(result: EvaluationResult, reference: EvaluationResult) -> Evaluati
     """``result.gap_db``: its position MSE minus the reference's, in dB, on the same episodes."""
     same = lambda r: (r.env_id, r.episodes, r.seed, r.num_envs)  # noqa: E731
     if same(reference) != same(result):
-        raise ValueError(f"the reference run of {reference.entrant} is not on the episodes of {result.entrant}")
+        raise UserInputError(f"the reference run of {reference.entrant} is not on the episodes of {result.entrant}")
     result.gap_db = result.position_mse_db - reference.position_mse_db
     if result.episodes >= 2:
         result.gap_db_ci = gap_db_interval(result.episode_position_mse, reference.episode_position_mse)

@@ -28,6 +28,8 @@ import math
 
 import numpy as np
 
+from ship_gym.errors import UserInputError
+
 Z95 = 1.959963984540054
 """The two-sided 95 % quantile of the standard normal."""
 
@@ -44,7 +46,7 @@ BOOTSTRAP_RESAMPLES = 2000
 def _per_episode(x, name: str) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     if x.ndim != 1 or x.size < 2:
-        raise ValueError(f"{name}: an interval needs the errors of at least 2 episodes, got shape {x.shape}")
+        raise UserInputError(f"{name}: an interval needs the errors of at least 2 episodes, got shape {x.shape}")
     return x
 
 
@@ -66,7 +68,7 @@ def gap_db_interval(x, y, z: float = Z95) -> tuple[float, float]:
     quantile of another level (:data:`Z999`: 99.9 %)."""
     x, y = _per_episode(x, "gap_db_interval"), _per_episode(y, "gap_db_interval")
     if x.shape != y.shape:
-        raise ValueError(f"gap_db_interval: the two runs are not on the same episodes ({x.size} vs {y.size})")
+        raise UserInputError(f"gap_db_interval: the two runs are not on the same episodes ({x.size} vs {y.size})")
     mx, my = float(np.mean(x)), float(np.mean(y))
     if not (mx > 0 and my > 0 and math.isfinite(mx) and math.isfinite(my)):
         return (math.nan, math.nan)

@@ -32,6 +32,7 @@ import time
 from typing import Callable, Iterable
 
 import ship_gym
+from ship_gym.errors import UserInputError
 from ship_gym.arena.entrants import ORACLE, Entrant, check_unique_names, default_entrants, resolve_entrant
 from ship_gym.arena.evaluation import score_gap
 from ship_gym.arena.intervals import Z999, gap_db_interval, number_text
@@ -166,7 +167,7 @@ def run_leaderboard(
     from tqdm.auto import tqdm
 
     if backend not in ("local", "ray"):
-        raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
+        raise UserInputError(f"backend must be 'local' or 'ray', got {backend!r}")
 
     ids = list(ids or default_ids(log))
     for env_id in ids:
@@ -198,7 +199,7 @@ def run_leaderboard(
     last_write = time.perf_counter()  # when the tables were last written
     try:
         if not (isinstance(jobs, int) and jobs >= 1):
-            raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
+            raise UserInputError(f"jobs must be a positive integer, got {jobs!r}")
         runs = plan(ids, entrants, log)
         for entrant in entrants:
             entrant.close()  # the probes' workers: every run starts its own

@@ -28,6 +28,7 @@ from ship_gym.arena.leaderboard import RANK_RULE, cell, markdown_cell, ranked
 from ship_gym.arena.report import family_of, ids_in_order, number, read_leaderboard
 from ship_gym.arena.seeding import seal_line
 from ship_gym.arena.verdict import BAYES, CLOSE_DB, verdict_sentence
+from ship_gym.errors import UserInputError
 from ship_gym.io import atomic_write
 from ship_gym.task import suite_ids, task_of
 
@@ -72,12 +73,12 @@ def _summary(rows: list[dict], meta: dict) -> str:
 def _verdict_lines(meta: dict) -> list[dict]:
     lines = meta.get("verdict")
     if not isinstance(lines, list) or not lines:
-        raise ValueError("its meta has no verdict (a run of an older ship-gym): run ship-gym leaderboard again")
+        raise UserInputError("its meta has no verdict (a run of an older ship-gym): run ship-gym leaderboard again")
     for i, line in enumerate(lines):
         try:
             line["env_id"], verdict_sentence(line)
         except (TypeError, ValueError, KeyError) as exc:
-            raise ValueError(f"meta.verdict[{i}] is not a verdict line ({type(exc).__name__}: {exc})") from None
+            raise UserInputError(f"meta.verdict[{i}] is not a verdict line ({type(exc).__name__}: {exc})") from None
     return lines
 
 
@@ -231,7 +232,7 @@ def replace_block(text: str, block: str, path: str) -> str:
     ValueError naming ``path`` if the markers are not there once each, in order."""
     start, end = text.find(BEGIN), text.find(END)
     if text.count(BEGIN) != 1 or text.count(END) != 1 or end < start:
-        raise ValueError(f"{path} has no block to rewrite: it needs the lines {BEGIN} and {END}, once each, in order")
+        raise UserInputError(f"{path} has no block to rewrite: it needs the lines {BEGIN} and {END}, once each, in order")
     return text[:start] + block + text[end + len(END):]
 
 
@@ -241,12 +242,12 @@ def write_pages(results_dir: str, docs_dir: str, readme: str | None = None) -> l
     verdict block. Returns the paths written."""
     source = os.path.join(results_dir, SOURCE)
     if not os.path.isfile(source):
-        raise ValueError(f"no leaderboard at {source}: run ship-gym leaderboard --out {results_dir} first")
+        raise UserInputError(f"no leaderboard at {source}: run ship-gym leaderboard --out {results_dir} first")
     rows, meta = read_leaderboard(source)
     try:
         pages = render_pages(rows, meta, chart=os.path.isfile(os.path.join(results_dir, CHART)))
     except ValueError as exc:
-        raise ValueError(f"{source}: {exc}") from None
+        raise UserInputError(f"{source}: {exc}") from None
     chart = os.path.join(results_dir, CHART)
     files = {name: text.encode() for name, text in pages.items()}
     with open(source, "rb") as f:
@@ -259,7 +260,7 @@ def write_pages(results_dir: str, docs_dir: str, readme: str | None = None) -> l
             with open(readme, encoding="utf-8") as f:
                 text = f.read()
         except OSError as exc:
-            raise ValueError(f"--readme {readme} cannot be read ({exc.strerror or exc})") from None
+            raise UserInputError(f"--readme {readme} cannot be read ({exc.strerror or exc})") from None
         link = os.path.relpath(os.path.abspath(docs_dir), os.path.dirname(os.path.abspath(readme))).replace(os.sep, "/")
         new_readme = replace_block(text, readme_block(rows, meta, link, os.path.isfile(chart)), readme)
     written = []

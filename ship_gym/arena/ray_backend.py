@@ -44,6 +44,7 @@ import numpy as np
 from ship_gym.arena.entrants import Entrant
 from ship_gym.arena.evaluation import EVAL_BATCH, EvaluationResult, Score, make_vector_env, rollout
 from ship_gym.arena.runs import Outcome, Run, Runner, Where, attempt, driver_place, failure_text, run_one
+from ship_gym.errors import UserInputError
 from ship_gym.threads import as_ship_gym_process, one_thread
 
 EXTRA = "pip install 'ship-gym[ray]'"
@@ -78,7 +79,7 @@ def ray_session(address: str | None = None, what: str = "--backend ray"):
     try:
         ray.init(address=address, logging_level=logging.WARNING, **options)
     except (ConnectionError, RuntimeError) as exc:
-        raise ValueError(f"cannot start or reach Ray at {address}: {_first_line(exc)}") from None
+        raise UserInputError(f"cannot start or reach Ray at {address}: {_first_line(exc)}") from None
     try:
         yield ray
     finally:
@@ -96,7 +97,7 @@ def _check_reachable(address: str, timeout: float = 5.0) -> None:
     try:
         socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
     except OSError as exc:
-        raise ValueError(f"cannot reach Ray at {address}: {exc.strerror or exc}") from None
+        raise UserInputError(f"cannot reach Ray at {address}: {exc.strerror or exc}") from None
 
 
 def _first_line(exc: BaseException) -> str:

@@ -24,6 +24,7 @@ from ship_gym.arena.intervals import number_text
 from ship_gym.arena.leaderboard import COLUMNS, ranked
 from ship_gym.arena.seeding import seal_line
 from ship_gym.arena.verdict import verdict_sentence
+from ship_gym.errors import UserInputError
 from ship_gym.io import atomic_write
 
 VERSION_PACKAGES = ("ship-gym", "numpy", "gymnasium", "torch", "stable-baselines3")
@@ -410,7 +411,7 @@ def read_leaderboard(path: str) -> tuple[list[dict], dict]:
     from ship_gym.task import suite_ids
 
     def refuse(problem: str):
-        raise ValueError(f"{path} is not a ship-gym leaderboard: {problem}")
+        raise UserInputError(f"{path} is not a ship-gym leaderboard: {problem}")
 
     try:
         with open(path, encoding="utf-8") as f:

@@ -37,6 +37,8 @@ import subprocess
 import sys
 from dataclasses import dataclass
 
+from ship_gym.errors import UserInputError
+
 BWRAP = "bwrap"
 
 INSTALL_HINT = ("install bubblewrap (Debian/Ubuntu: apt-get install bubblewrap), "
@@ -65,7 +67,7 @@ of the arena's environment does."""
 SHIP_GYM_PACKAGES = ("ship_gym", "agents", "baselines")
 
 
-class SandboxUnavailable(ValueError):
+class SandboxUnavailable(UserInputError):
     """bubblewrap is missing or not permitted here; the message names the fix."""
 
 

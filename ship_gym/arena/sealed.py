@@ -40,6 +40,7 @@ from multiprocessing.connection import Connection
 import numpy as np
 
 from ship_gym.checks import check_action_dtype
+from ship_gym.errors import UserInputError
 
 DEFAULT_TIMEOUT = 300.0
 """Seconds one run of a sealed entrant (its build and its whole rollout on one id) may take."""
@@ -56,8 +57,11 @@ MAX_MESSAGE = 64 * 2**20
 ANSWER_DTYPES = ("float32", "float64")
 
 
-class EntrantFailure(RuntimeError):
-    """A sealed entrant failed; the message says how (the error row's text)."""
+class EntrantFailure(UserInputError, RuntimeError):
+    """A sealed entrant failed; the message says how (the error row's text).
+
+    The entrant is the user's code, so its failure is the user's error (a :class:`UserInputError`);
+    it stays a :class:`RuntimeError` for the callers that catch that."""
 
 
 # -- the worker side ---------------------------------------------------------------------------------
@@ -92,10 +96,10 @@ def build_estimator(obj, task):
     if hasattr(obj, "predict"):
         return obj
     if not callable(obj):
-        raise ValueError(f"{obj!r} is neither an estimator (no predict) nor a factory make(task)")
+        raise UserInputError(f"{obj!r} is neither an estimator (no predict) nor a factory make(task)")
     est = obj(task)
     if not hasattr(est, "predict"):
-        raise ValueError(f"the factory returned {type(est).__name__}, which has no predict")
+        raise UserInputError(f"the factory returned {type(est).__name__}, which has no predict")
     return est
 
 
@@ -121,16 +125,16 @@ def load_user_object(target: str):
 
         return load_agent(stem)
     if ":" not in target:
-        raise ValueError(f"entrant {target!r} is neither module:attribute nor a checkpoint path")
+        raise UserInputError(f"entrant {target!r} is neither module:attribute nor a checkpoint path")
     module_name, attr = target.split(":", 1)
     try:
         module = importlib.import_module(module_name)
     except ImportError as exc:
-        raise ValueError(f"cannot import {module_name!r} for entrant {target!r}: {exc}") from None
+        raise UserInputError(f"cannot import {module_name!r} for entrant {target!r}: {exc}") from None
     obj = module
     for part in attr.split("."):
         if not hasattr(obj, part):
-            raise ValueError(f"{module_name} has no attribute {attr!r}")
+            raise UserInputError(f"{module_name} has no attribute {attr!r}")
         obj = getattr(obj, part)
     return obj
 
@@ -228,7 +232,7 @@ class SealedWorker:
     def __init__(self, spec: str, timeout: float = DEFAULT_TIMEOUT, memory: int | None = DEFAULT_MEMORY,
                  sandbox=None):
         if not (timeout > 0):
-            raise ValueError(f"the entrant time limit must be positive, got {timeout!r}")
+            raise UserInputError(f"the entrant time limit must be positive, got {timeout!r}")
         self.spec = spec
         self.timeout = float(timeout)
         self.memory = memory

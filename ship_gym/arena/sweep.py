@@ -54,6 +54,7 @@ from dataclasses import dataclass, field
 from agents.config import TrainConfig, field_type
 from ship_gym.arena.leaderboard import FULL_EPISODES, cell, markdown_cell
 from ship_gym.arena.ray_backend import ray_session, require_ray
+from ship_gym.errors import UserInputError
 from ship_gym.io import atomic_write, check_output_dir
 from ship_gym.task import EVAL_SEED, task_of
 
@@ -170,7 +171,7 @@ class SweepConfig:
 
 
 def _fail(path, where: str, problem: str):
-    raise ValueError(f"{path}: {where}: {problem}")
+    raise UserInputError(f"{path}: {where}: {problem}")
 
 
 def _unknown(path, where: str, key: str, known) -> None:
@@ -193,7 +194,7 @@ def _check_train_value(path, where: str, key: str, value, kind: str):
         _fail(path, where, f"env_id {value!r} is not an id the agents train on ({', '.join(SHIP_IDS)})")
     try:
         dataclasses.replace(TrainConfig(), **{key: value}).validate()
-    except ValueError as exc:
+    except UserInputError as exc:
         _fail(path, where, str(exc))
     return value
 
@@ -250,12 +251,12 @@ def load_config(path: str) -> SweepConfig:
         with open(path, "rb") as f:
             raw = f.read()
     except OSError as exc:
-        raise ValueError(f"cannot read sweep config {path}: {exc.strerror}") from None
+        raise UserInputError(f"cannot read sweep config {path}: {exc.strerror}") from None
     try:
         text = raw.decode()
         body = tomllib.loads(text)
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise ValueError(f"{path}: not valid TOML ({exc})") from None
+        raise UserInputError(f"{path}: not valid TOML ({exc})") from None
     cfg = SweepConfig(path=path, text=text)
     for section in body:
         if section not in SECTIONS:
@@ -449,17 +450,17 @@ def run_sweep(config_path: str, out: str, resume: bool = False, address: str | N
 
     exists = tune.Tuner.can_restore(path)
     if exists and not resume:
-        raise ValueError(f"--out {out} holds a sweep already ({path}): pass --resume to continue it, "
+        raise UserInputError(f"--out {out} holds a sweep already ({path}): pass --resume to continue it, "
                          "or choose another --out")
     if resume and not exists:
-        raise ValueError(f"--resume: no sweep to continue at {path}")
+        raise UserInputError(f"--resume: no sweep to continue at {path}")
     if resume and _saved_config(copy) != tomllib.loads(cfg.text):
-        raise ValueError(f"{config_path} is not the config the sweep at {out} started with ({copy}); "
+        raise UserInputError(f"{config_path} is not the config the sweep at {out} started with ({copy}); "
                          "resume with that one")
     with ray_session(address, "ship-gym sweep") as ray:
         cpus = ray.cluster_resources().get("CPU", 0)
         if cfg.cpus_per_trial > cpus:  # Tune would wait for them for ever
-            raise ValueError(f"{config_path}: sweep.cpus_per_trial: {cfg.cpus_per_trial:g} CPUs per trial is more than "
+            raise UserInputError(f"{config_path}: sweep.cpus_per_trial: {cfg.cpus_per_trial:g} CPUs per trial is more than "
                              f"the Ray cluster has ({cpus:g}): no trial could start")
         if not resume:
             atomic_write(copy, cfg.text)
@@ -492,7 +493,7 @@ def _saved_config(copy: str) -> dict:
         with open(copy, "rb") as f:
             return tomllib.load(f)
     except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ValueError(f"--resume: cannot read the sweep's config {copy} ({exc})") from None
+        raise UserInputError(f"--resume: cannot read the sweep's config {copy} ({exc})") from None
 
 
 def _trial_id(result) -> str:
@@ -563,7 +564,11 @@ def _score(cfg: SweepConfig, results, progress: bool) -> list[dict]:
         trial_id = pending.pop(ready[0])
         try:
             by_trial[trial_id].update(ray.get(ready[0]))
-        except Exception as exc:  # noqa: BLE001  (a checkpoint that does not score is that trial's error)
+        except ray.exceptions.RayError as exc:
+            # a checkpoint that does not load or score, or a worker lost, is that trial's error; a bug
+            # of the scoring itself (any other exception inside the task) is every trial's: a traceback
+            if isinstance(exc, ray.exceptions.RayTaskError) and not isinstance(exc.cause, UserInputError):
+                raise
             by_trial[trial_id]["error"] = _one_line(exc)
             files.pop(trial_id)
         bar.update(1)

@@ -84,6 +84,8 @@ from .hydrodynamics import (
 )
 from .hydrostatics import hydrostatics
 
+from ship_gym.errors import UserInputError
+
 N_FREQUENCIES = 200
 CUTOFF_FACTOR = 4.0
 LOW_FACTOR = 0.2
@@ -130,7 +132,7 @@ def spreading_factors(heading: float, spread: float | None, n: int = 721) -> tup
         return math.cos(heading) ** 2, math.sin(heading) ** 2
     s = float(spread)
     if not (math.isfinite(s) and 0 < s <= SPREAD_MAX):
-        raise ValueError(f"cos-2s spreading exponent s must lie in (0, {SPREAD_MAX:g}], got {spread!r}")
+        raise UserInputError(f"cos-2s spreading exponent s must lie in (0, {SPREAD_MAX:g}], got {spread!r}")
     theta = np.linspace(-np.pi, np.pi, n)
     d = spreading_function(theta, s)
     c2 = float(np.trapezoid(d * np.cos(theta + heading) ** 2, theta))
@@ -147,12 +149,12 @@ def load_spectrum_file(path: str, units: str = "rad") -> tuple[np.ndarray, np.nd
     increasing and positive, densities finite and non-negative, with some energy.
     """
     if units not in ("rad", "hz"):
-        raise ValueError(f"spectrum units must be 'rad' or 'hz', got {units!r}")
+        raise UserInputError(f"spectrum units must be 'rad' or 'hz', got {units!r}")
     try:
         with open(path, encoding="utf-8") as fh:
             lines = fh.read().splitlines()
     except OSError as exc:
-        raise ValueError(f"cannot read spectrum file {path!r}: {exc.strerror}") from None
+        raise UserInputError(f"cannot read spectrum file {path!r}: {exc.strerror}") from None
     rows = []
     for i, line in enumerate(lines, 1):
         line = line.split("#", 1)[0].replace(",", " ").strip()
@@ -160,13 +162,13 @@ def load_spectrum_file(path: str, units: str = "rad") -> tuple[np.ndarray, np.nd
             continue
         fields = line.split()
         if len(fields) < 2:
-            raise ValueError(f"spectrum file {path!r} line {i}: expected two columns (frequency, density)")
+            raise UserInputError(f"spectrum file {path!r} line {i}: expected two columns (frequency, density)")
         try:
             rows.append((float(fields[0]), float(fields[1])))
         except ValueError:
-            raise ValueError(f"spectrum file {path!r} line {i}: not a number: {line!r}") from None
+            raise UserInputError(f"spectrum file {path!r} line {i}: not a number: {line!r}") from None
     if not rows:
-        raise ValueError(f"spectrum file {path!r} is empty")
+        raise UserInputError(f"spectrum file {path!r} is empty")
     data = np.array(rows)
     f, s = data[:, 0], data[:, 1]
     return check_spectrum(f * 2 * np.pi if units == "hz" else f, s / (2 * np.pi) if units == "hz" else s, str(path))
@@ -177,20 +179,20 @@ def check_spectrum(omega, spectrum, what: str = "spectrum") -> tuple[np.ndarray,
     w = np.asarray(omega, dtype=float)
     s = np.asarray(spectrum, dtype=float)
     if w.ndim != 1 or w.shape != s.shape:
-        raise ValueError(f"{what}: frequency and density must be 1-D arrays of the same length")
+        raise UserInputError(f"{what}: frequency and density must be 1-D arrays of the same length")
     if len(w) < 3:
-        raise ValueError(f"{what}: needs at least 3 frequencies, got {len(w)}")
+        raise UserInputError(f"{what}: needs at least 3 frequencies, got {len(w)}")
     if not (np.all(np.isfinite(w)) and np.all(np.isfinite(s))):
-        raise ValueError(f"{what}: contains NaN or infinite values")
+        raise UserInputError(f"{what}: contains NaN or infinite values")
     if np.any(np.diff(w) <= 0):
         i = int(np.nonzero(np.diff(w) <= 0)[0][0])
-        raise ValueError(f"{what}: frequencies are not strictly increasing (row {i + 2}: {w[i + 1]} after {w[i]})")
+        raise UserInputError(f"{what}: frequencies are not strictly increasing (row {i + 2}: {w[i + 1]} after {w[i]})")
     if w[0] <= 0:
-        raise ValueError(f"{what}: frequencies must be positive")
+        raise UserInputError(f"{what}: frequencies must be positive")
     if np.any(s < 0):
-        raise ValueError(f"{what}: negative spectral density")
+        raise UserInputError(f"{what}: negative spectral density")
     if not np.any(s > 0):
-        raise ValueError(f"{what}: all densities are zero")
+        raise UserInputError(f"{what}: all densities are zero")
     return w, s
 
 
@@ -211,7 +213,7 @@ def probable_amplitudes(m: float, m_next: float, duration: float = DEFAULT_DURAT
     tz = float(zero_crossing_period(m, m_next))
     if math.isfinite(tz):
         if not duration >= tz:
-            raise ValueError(f"duration {duration:.4g} s is shorter than the zero-crossing period T_z = {tz:.4g} s")
+            raise UserInputError(f"duration {duration:.4g} s is shorter than the zero-crossing period T_z = {tz:.4g} s")
         mpm = math.sqrt(2 * m * math.log(duration / tz))
     else:
         mpm = 0.0
@@ -347,10 +349,10 @@ def analysis_grid(wp: float, cutoff: float | None = None, n: int = N_FREQUENCIES
     cutoff = float(cutoff)
     lo = LOW_FACTOR * wp
     if not (math.isfinite(cutoff) and cutoff > lo):
-        raise ValueError(f"cutoff {cutoff!r} rad/s must exceed the lowest analysed frequency {lo:.4g} rad/s")
+        raise UserInputError(f"cutoff {cutoff!r} rad/s must exceed the lowest analysed frequency {lo:.4g} rad/s")
     n_lo, n_hi = N_FREQUENCIES_RANGE
     if isinstance(n, bool) or not isinstance(n, numbers.Integral) or not n_lo <= n <= n_hi:
-        raise ValueError(f"number of frequencies must be an integer in [{n_lo}, {n_hi}], got {n!r}")
+        raise UserInputError(f"number of frequencies must be an integer in [{n_lo}, {n_hi}], got {n!r}")
     return np.linspace(lo, cutoff, n), cutoff
 
 
@@ -358,11 +360,11 @@ def check_frequency_range(body: Body, omega, g: float = GRAVITY) -> None:
     """Refuse an analysis grid outside ``[OMEGA_MIN, closed_form_max_frequency(body)]`` (module docstring)."""
     w_max = closed_form_max_frequency(body, g)
     if omega[0] < OMEGA_MIN:
-        raise ValueError(
+        raise UserInputError(
             f"lowest analysed frequency {omega[0]:.4g} rad/s (0.2 w_p) is below {OMEGA_MIN:g} rad/s: the spectrum peaks too low"
         )
     if omega[-1] > w_max:
-        raise ValueError(
+        raise UserInputError(
             f"cutoff {omega[-1]:.4g} rad/s exceeds {w_max:.4g} rad/s, the top of the validity range "
             f"k R_eq <= {FIT_KR_MAX:g} of body {body.name!r}: give a lower cutoff or a longer peak period"
         )
@@ -371,12 +373,12 @@ def check_frequency_range(body: Body, omega, g: float = GRAVITY) -> None:
 def check_sea_state(hs, tp, g: float = GRAVITY) -> None:
     """Refuse ``hs``, ``tp`` outside the validity range (module docstring)."""
     if isinstance(hs, bool) or not isinstance(hs, numbers.Real) or not 0 < hs <= HS_MAX:  # NaN fails too
-        raise ValueError(f"significant wave height hs must lie in (0, {HS_MAX:g}] m, got {hs!r}")
+        raise UserInputError(f"significant wave height hs must lie in (0, {HS_MAX:g}] m, got {hs!r}")
     if isinstance(tp, bool) or not isinstance(tp, numbers.Real) or not TP_RANGE[0] <= tp <= TP_RANGE[1]:
-        raise ValueError(f"peak period tp must lie in [{TP_RANGE[0]:g}, {TP_RANGE[1]:g}] s, got {tp!r}")
+        raise UserInputError(f"peak period tp must lie in [{TP_RANGE[0]:g}, {TP_RANGE[1]:g}] s, got {tp!r}")
     steepness = 2 * math.pi * hs / (g * tp**2)
     if steepness > STEEPNESS_MAX:
-        raise ValueError(
+        raise UserInputError(
             f"sea steepness 2 pi hs / (g tp^2) = {steepness:.3g} (hs {hs:g} m, tp {tp:g} s) exceeds 1/15: such a sea breaks"
         )
 
@@ -428,14 +430,14 @@ def analyze(
     for the most probable maxima. ``source`` ``"closed-form"`` or ``"capytaine"``; ``None`` is the
     closed form inside its domain and refused outside it (module docstring)."""
     if not 0 < duration <= DURATION_MAX:  # also refuses NaN
-        raise ValueError(f"duration must lie in (0, {DURATION_MAX:g}] s, got {duration!r}")
+        raise UserInputError(f"duration must lie in (0, {DURATION_MAX:g}] s, got {duration!r}")
     if not abs(heading) <= HEADING_MAX:
-        raise ValueError(f"heading must lie in [-2 pi, 2 pi] rad, got {heading!r}")
+        raise UserInputError(f"heading must lie in [-2 pi, 2 pi] rad, got {heading!r}")
     if spread is not None:
         spreading_factors(heading, spread)  # validates s before any work
     if spectrum is not None:
         if hs is not None or tp is not None:
-            raise ValueError("give either hs/tp or a spectrum, not both")
+            raise UserInputError("give either hs/tp or a spectrum, not both")
         ws, ss = check_spectrum(*spectrum)
         wp = float(ws[np.argmax(ss)])
         omega, cutoff = analysis_grid(wp, cutoff, n_frequencies, w_max=float(ws[-1]))
@@ -443,7 +445,7 @@ def analyze(
         sea = {"kind": "tabulated", "peak_omega": wp, "description": f"tabulated spectrum (peak {2 * math.pi / wp:.2f} s)"}
     else:
         if hs is None or tp is None:
-            raise ValueError("give hs and tp (or a spectrum)")
+            raise UserInputError("give hs and tp (or a spectrum)")
         check_sea_state(hs, tp, g)
         gam = 1.0 if gamma is None else float(gamma)
         S_fn = lambda w: jonswap(w, hs, tp, gam)  # noqa: E731 - validates gamma
@@ -459,7 +461,7 @@ def analyze(
     warnings = []
     outside = closed_form_domain(body) if source in (None, "closed-form") else None
     if outside and source is None:
-        raise ValueError(
+        raise UserInputError(
             f"body {body.name!r} lies outside the closed form's domain ({outside}); use the BEM solver, "
             "--source capytaine, or accept the closed form's error with --source closed-form"
         )
@@ -478,7 +480,7 @@ def analyze(
     if np.any(tz > duration):
         j, q = np.unravel_index(np.nanargmax(tz), tz.shape)
         quantity = QUANTITIES["rotation" if j >= 3 else "translation"][q]
-        raise ValueError(
+        raise UserInputError(
             f"duration {duration:.4g} s is shorter than the zero-crossing period T_z = {tz[j, q]:.4g} s of the "
             f"{DOF_NAMES[j]} {quantity}: the most probable maximum needs at least one zero crossing"
         )

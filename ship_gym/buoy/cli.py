@@ -20,6 +20,7 @@ import sys
 
 import numpy as np
 
+from ship_gym.errors import UserInputError
 from ship_gym.io import atomic_write, check_output_dir, json_value
 
 # The validity range of ship_gym.buoy.analysis, written out for --help: importing the analysis (scipy)
@@ -124,11 +125,11 @@ def check_arguments(args) -> None:
 
     lo, hi = N_FREQUENCIES_RANGE
     if not lo <= args.frequencies <= hi:
-        raise ValueError(f"--frequencies must lie in [{lo}, {hi}], got {args.frequencies}")
+        raise UserInputError(f"--frequencies must lie in [{lo}, {hi}], got {args.frequencies}")
     if not 0 < args.duration <= DURATION_MAX / 3600:  # NaN fails too
-        raise ValueError(f"--duration must lie in (0, {DURATION_MAX / 3600:g}] hours, got {args.duration:g}")
+        raise UserInputError(f"--duration must lie in (0, {DURATION_MAX / 3600:g}] hours, got {args.duration:g}")
     if not abs(args.heading) <= HEADING_MAX_DEG:
-        raise ValueError(f"--heading must lie in [-{HEADING_MAX_DEG:g}, {HEADING_MAX_DEG:g}] deg, got {args.heading:g}")
+        raise UserInputError(f"--heading must lie in [-{HEADING_MAX_DEG:g}, {HEADING_MAX_DEG:g}] deg, got {args.heading:g}")
 
 
 def run_analyze(args) -> int:
@@ -144,10 +145,10 @@ def run_analyze(args) -> int:
         spectrum = None
         if args.spectrum_file:
             if args.hs is not None or args.tp is not None:
-                raise ValueError("give either --hs/--tp or --spectrum-file, not both")
+                raise UserInputError("give either --hs/--tp or --spectrum-file, not both")
             spectrum = load_spectrum_file(args.spectrum_file, args.units)
         elif args.hs is None or args.tp is None:
-            raise ValueError("give --hs and --tp, or --spectrum-file")
+            raise UserInputError("give --hs and --tp, or --spectrum-file")
         result = analyze(
             body,
             hs=args.hs,
@@ -161,7 +162,7 @@ def run_analyze(args) -> int:
             cutoff=args.cutoff,
             source=args.source,
         )
-    except (ValueError, ImportError) as exc:
+    except UserInputError as exc:  # bad input, a missing extra included; a bug stays a traceback
         raise SystemExit(f"ship-gym buoy analyze: error: {exc}") from None
     # everything is rendered before the first file is written: a failure leaves no partial set
     stem = body.name.replace(os.sep, "_")

@@ -83,6 +83,8 @@ from .geometry import Body, body_from_dict, preset
 from .registration import MAX_EPISODE_STEPS
 from .timedomain import IMUModel, bins, component_coefficients, imu_clean, sample_spread_directions
 
+from ship_gym.errors import UserInputError
+
 NOISE_BLOCK = 256
 DISPLACEMENT_BOUND = 30.0
 OBS_BOUND = np.array([100.0, 100.0, 100.0, 20.0, 20.0, 20.0], dtype=np.float32)
@@ -158,7 +160,7 @@ def make_config(
     elif isinstance(body, dict):
         body = body_from_dict(body)
     elif not isinstance(body, Body):
-        raise ValueError(f"body must be a preset name, a Body or a mapping, got {type(body).__name__}")
+        raise UserInputError(f"body must be a preset name, a Body or a mapping, got {type(body).__name__}")
     for name, value in (("dt", dt), ("gamma", gamma), ("accel_noise", accel_noise), ("accel_bias", accel_bias),
                         ("gyro_noise", gyro_noise), ("gyro_bias", gyro_bias), ("horizon", horizon)):
         check_real(name, value)
@@ -167,23 +169,23 @@ def make_config(
     for name, value in (("hs_range", hs_range), ("tp_range", tp_range), ("weights", weights)):
         check_reals(name, value)
     if not (math.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be positive, got {dt!r}")
+        raise UserInputError(f"dt must be positive, got {dt!r}")
     for name, rng in (("hs_range", hs_range), ("tp_range", tp_range)):
         if np.shape(rng) != (2,):
-            raise ValueError(f"{name} must be (low, high), got {rng!r}")
+            raise UserInputError(f"{name} must be (low, high), got {rng!r}")
         lo, hi = (float(v) for v in rng)
         if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
-            raise ValueError(f"{name} must be (low, high) with 0 < low <= high, got {rng!r}")
+            raise UserInputError(f"{name} must be (low, high) with 0 < low <= high, got {rng!r}")
     if spread is not None and not (math.isfinite(spread) and spread > 0):
-        raise ValueError(f"spread must be positive or None, got {spread!r}")
+        raise UserInputError(f"spread must be positive or None, got {spread!r}")
     w = np.asarray(weights, dtype=float)
     if w.shape != (6,) or not np.all(np.isfinite(w)) or np.any(w < 0):
-        raise ValueError(f"weights must be 6 non-negative numbers, got {weights!r}")
+        raise UserInputError(f"weights must be 6 non-negative numbers, got {weights!r}")
     h = horizon / dt
     if not (math.isfinite(horizon) and horizon > 0 and abs(h - round(h)) < 1e-9):
-        raise ValueError(f"horizon {horizon!r} s is not a positive whole number of steps of dt = {dt} s")
+        raise UserInputError(f"horizon {horizon!r} s is not a positive whole number of steps of dt = {dt} s")
     if horizon >= MAX_EPISODE_STEPS * dt:
-        raise ValueError(f"prediction horizon {horizon} s is at or beyond the episode ({MAX_EPISODE_STEPS} steps of "
+        raise UserInputError(f"prediction horizon {horizon} s is at or beyond the episode ({MAX_EPISODE_STEPS} steps of "
                          f"dt = {dt} s = {MAX_EPISODE_STEPS * dt:g} s): no prediction would ever be paid")
     jonswap(np.array([1.0]), 1.0, 10.0, gamma)  # validates gamma
     imu = IMUModel(accel_noise, accel_bias, gyro_noise, gyro_bias)
@@ -361,7 +363,7 @@ class _BuoyEnvBase(_BuoyTask, gym.Env):
 
     def __init__(self, render_mode=None, **kwargs):
         if render_mode is not None:
-            raise ValueError("buoy envs do not render")
+            raise UserInputError("buoy envs do not render")
         self.config = make_config(**_config_kwargs(type(self), kwargs))
         self._core = _BuoyCore(self.config, 1, future=self.predict)
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, dtype=np.float32)
@@ -429,7 +431,7 @@ class _BuoyVectorEnvBase(_BuoyTask, VectorEnv):
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = MAX_EPISODE_STEPS, render_mode=None,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **kwargs):
         if render_mode is not None:
-            raise ValueError("buoy envs do not render")
+            raise UserInputError("buoy envs do not render")
         self.num_envs = check_count("num_envs", num_envs)
         self.autoreset_mode = check_autoreset_mode(autoreset_mode)
         self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
@@ -460,7 +462,7 @@ class _BuoyVectorEnvBase(_BuoyTask, VectorEnv):
 
     def reset(self, *, seed=None, options=None):
         if seed is not None and not isinstance(seed, (int, np.integer)):
-            raise ValueError("the native buoy vector env takes one integer seed for all sub-environments")
+            raise UserInputError("the native buoy vector env takes one integer seed for all sub-environments")
         mask = check_options(options, ("reset_mask",)).get("reset_mask")
         if mask is not None:
             mask = check_reset_mask(mask, self.num_envs)

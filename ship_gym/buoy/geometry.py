@@ -45,6 +45,8 @@ from functools import cached_property
 
 import numpy as np
 
+from ship_gym.errors import UserInputError
+
 RHO_SEAWATER = 1025.0
 """Sea-water density used throughout, kg/m^3."""
 
@@ -64,17 +66,17 @@ def _number(name: str, value) -> float:
     ``true`` would otherwise read as 1.0, since ``bool`` is an ``int``), strings and other
     non-numbers (``float("2")`` would accept a quoted number), NaN and infinities."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise ValueError(f"{name} must be a number, got {value!r}")
+        raise UserInputError(f"{name} must be a number, got {value!r}")
     v = float(value)
     if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+        raise UserInputError(f"{name} must be finite, got {value!r}")
     return v
 
 
 def _positive(name: str, value) -> float:
     value = _number(name, value)
     if not value > 0:
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+        raise UserInputError(f"{name} must be positive and finite, got {value!r}")
     return value
 
 
@@ -84,9 +86,9 @@ def _length(name: str, value, allow_zero: bool = False) -> float:
     v = _number(name, value)
     lo, hi = LENGTH_RANGE
     if v < 0 or (v == 0 and not allow_zero):
-        raise ValueError(f"{name} must be {'>= 0' if allow_zero else 'positive'}, got {value!r}")
+        raise UserInputError(f"{name} must be {'>= 0' if allow_zero else 'positive'}, got {value!r}")
     if v > hi or (0 < v < lo and not allow_zero):
-        raise ValueError(f"{name} must lie in [{lo:g}, {hi:g}] m, got {value!r}")
+        raise UserInputError(f"{name} must lie in [{lo:g}, {hi:g}] m, got {value!r}")
     return v
 
 
@@ -163,7 +165,7 @@ class Frustum:
         for name, v in (("frustum bottom radius", self.radius_bottom), ("frustum top radius", self.radius_top)):
             _length(name, v, allow_zero=True)  # a cone's tip may be 0
         if max(self.radius_bottom, self.radius_top) < LENGTH_RANGE[0]:
-            raise ValueError(f"a frustum needs a radius of at least {LENGTH_RANGE[0]:g} m at one end")
+            raise UserInputError(f"a frustum needs a radius of at least {LENGTH_RANGE[0]:g} m at one end")
         _length("frustum height", self.height)
         _check_bottom(self.bottom)
 
@@ -216,7 +218,7 @@ class Toroid:
         _length("toroid major radius", self.major_radius)
         _length("toroid tube radius", self.tube_radius)
         if self.tube_radius > self.major_radius:
-            raise ValueError(
+            raise UserInputError(
                 f"toroid tube radius {self.tube_radius} exceeds its major radius {self.major_radius} (self-intersecting)"
             )
         _check_bottom(self.bottom)
@@ -311,43 +313,43 @@ class Body:
             object.__setattr__(self, "parts", (self.parts,))
         object.__setattr__(self, "parts", tuple(self.parts))
         if not self.parts:
-            raise ValueError("a body needs at least one part")
+            raise UserInputError("a body needs at least one part")
         for p in self.parts:
             if not isinstance(p, (Cylinder, Frustum, Toroid)):
-                raise ValueError(f"unknown hull part {p!r}")
+                raise UserInputError(f"unknown hull part {p!r}")
         if min(p.bottom for p in self.parts) != 0.0:
-            raise ValueError("the lowest part must start at the keel (bottom = 0)")
+            raise UserInputError("the lowest part must start at the keel (bottom = 0)")
         rho = _number("water density rho", self.rho)
         if not RHO_RANGE[0] <= rho <= RHO_RANGE[1]:
-            raise ValueError(f"water density rho must lie in [{RHO_RANGE[0]:g}, {RHO_RANGE[1]:g}] kg/m^3, got {self.rho!r}")
+            raise UserInputError(f"water density rho must lie in [{RHO_RANGE[0]:g}, {RHO_RANGE[1]:g}] kg/m^3, got {self.rho!r}")
         if (self.mass is None) == (self.draft is None):
-            raise ValueError("give exactly one of mass and draft")
+            raise UserInputError("give exactly one of mass and draft")
         if self.mass is not None:
             _positive("mass", self.mass)
             if self.mass >= self.rho * self.total_volume:
-                raise ValueError(
+                raise UserInputError(
                     f"body does not float: mass {self.mass:.6g} kg >= displaced mass when fully submerged "
                     f"{self.rho * self.total_volume:.6g} kg"
                 )
             if self.equilibrium_draft < LENGTH_RANGE[0]:  # the draft the mass gives, held to the draft's range
-                raise ValueError(
+                raise UserInputError(
                     f"mass {self.mass:.6g} kg floats the body at a draft of {self.equilibrium_draft:.3g} m, "
                     f"below {LENGTH_RANGE[0]:g} m"
                 )
         else:
             _length("draft", self.draft)
             if self.draft >= self.height:
-                raise ValueError(f"draft {self.draft} m is not below the top of the hull ({self.height} m): body would sink")
+                raise UserInputError(f"draft {self.draft} m is not below the top of the hull ({self.height} m): body would sink")
         for name in ("kg", "gyradius_pitch", "gyradius_yaw"):
             v = getattr(self, name)
             if v is not None:
                 _length(name, v)
         vd = self.viscous_damping
         if isinstance(vd, (str, bytes)) or not hasattr(vd, "__len__") or len(vd) != 6:
-            raise ValueError(f"viscous_damping must be 6 non-negative numbers, got {vd!r}")
+            raise UserInputError(f"viscous_damping must be 6 non-negative numbers, got {vd!r}")
         vd = tuple(_number(f"viscous_damping[{DOF_NAMES[i]}]", v) for i, v in enumerate(vd))
         if not all(0 <= v <= VISCOUS_DAMPING_MAX for v in vd):
-            raise ValueError(f"viscous_damping entries must lie in [0, {VISCOUS_DAMPING_MAX:g}], got {self.viscous_damping!r}")
+            raise UserInputError(f"viscous_damping entries must lie in [0, {VISCOUS_DAMPING_MAX:g}], got {self.viscous_damping!r}")
         object.__setattr__(self, "viscous_damping", vd)
 
     # --- hull integrals -------------------------------------------------------------------------
@@ -476,7 +478,7 @@ PRESETS = {
 def preset(name: str, **overrides) -> Body:
     """The named preset body (``spar-10m``, ``spar-27m``, ``toroid-2m``), optionally with overrides."""
     if name not in PRESETS:
-        raise ValueError(f"unknown buoy preset {name!r}; choose one of {sorted(PRESETS)}")
+        raise UserInputError(f"unknown buoy preset {name!r}; choose one of {sorted(PRESETS)}")
     kw = dict(PRESETS[name], name=name)
     kw.update(overrides)
     return Body(**kw)
@@ -507,20 +509,20 @@ def body_from_dict(spec: dict) -> Body:
     Parts without ``bottom`` are stacked on top of the previous part.
     """
     if not isinstance(spec, dict):
-        raise ValueError("a body description must be a table/object")
+        raise UserInputError("a body description must be a table/object")
     raw_parts = spec.get("parts")
     if not raw_parts:
-        raise ValueError("body description has no 'parts'")
+        raise UserInputError("body description has no 'parts'")
     if not isinstance(raw_parts, (list, tuple)):
-        raise ValueError(f"body description 'parts' must be a list of tables, got {raw_parts!r}")
+        raise UserInputError(f"body description 'parts' must be a list of tables, got {raw_parts!r}")
     parts, top = [], 0.0
     for i, d in enumerate(raw_parts):
         if not isinstance(d, dict):
-            raise ValueError(f"part {i} must be a table/object, got {d!r}")
+            raise UserInputError(f"part {i} must be a table/object, got {d!r}")
         d = dict(d)
         shape = str(d.pop("shape", "")).lower()
         if shape not in _SHAPES:
-            raise ValueError(f"part {i}: unknown shape {shape!r}; choose one of {sorted(_SHAPES)}")
+            raise UserInputError(f"part {i}: unknown shape {shape!r}; choose one of {sorted(_SHAPES)}")
         d.setdefault("bottom", top)
         for key in _SHAPE_FIELDS[shape]:  # all lengths; a bottom and a cone's tip radius may be 0
             if key in d:
@@ -528,9 +530,9 @@ def body_from_dict(spec: dict) -> Body:
         try:
             part = _SHAPES[shape](d)
         except KeyError as exc:
-            raise ValueError(f"part {i} ({shape}): missing field {exc.args[0]!r}") from None
+            raise UserInputError(f"part {i} ({shape}): missing field {exc.args[0]!r}") from None
         except TypeError as exc:
-            raise ValueError(f"part {i} ({shape}): {exc}") from None
+            raise UserInputError(f"part {i} ({shape}): {exc}") from None
         parts.append(part)
         top = part.top
     # mass properties either in a [mass] table or at the top level
@@ -547,7 +549,7 @@ def body_from_dict(spec: dict) -> Body:
         damping = [damping.get(n, DEFAULT_VISCOUS_DAMPING[i]) for i, n in enumerate(DOF_NAMES)]
     if damping is not None:
         if not isinstance(damping, (list, tuple)):
-            raise ValueError(f"viscous_damping must be a list of 6 numbers or a table by DOF name, got {damping!r}")
+            raise UserInputError(f"viscous_damping must be a list of 6 numbers or a table by DOF name, got {damping!r}")
         kw["viscous_damping"] = tuple(damping)  # each entry checked by Body, named by its DOF
     if "rho" in spec:
         kw["rho"] = _number("rho", spec["rho"])
@@ -581,7 +583,7 @@ def load_body(path: str | os.PathLike) -> Body:
         with open(path, "rb") as fh:
             raw = fh.read()
     except OSError as exc:
-        raise ValueError(f"cannot read body file {path!r}: {exc.strerror}") from None
+        raise UserInputError(f"cannot read body file {path!r}: {exc.strerror}") from None
     try:
         if path.lower().endswith(".toml"):
             import tomllib
@@ -590,5 +592,5 @@ def load_body(path: str | os.PathLike) -> Body:
         else:
             spec = json.loads(raw.decode("utf-8"))
     except Exception as exc:  # noqa: BLE001 - any parse error is a bad file
-        raise ValueError(f"cannot parse body file {path!r}: {exc}") from None
+        raise UserInputError(f"cannot parse body file {path!r}: {exc}") from None
     return body_from_dict(spec)

@@ -84,7 +84,15 @@ from ..waves import GRAVITY
 from .geometry import Body, Frustum, Toroid
 from .hydrostatics import hydrostatics
 
+from ship_gym.errors import UserInputError
+
 SOURCES = ("closed-form", "capytaine")
+
+
+class MissingExtraError(UserInputError, ImportError):
+    """The Capytaine source asked for without its optional extra: the user's setup to fix (an ``ImportError`` too)."""
+
+
 
 _A33_FIT = (2.03495165, 0.81203964, 1.6197927, 1.82509318, 0.93178352, 0.41849633)
 FIT_KR_MAX = 2.5  # top of the kR range the heave added mass was fitted over (module docstring)
@@ -130,7 +138,7 @@ def interp_linear(x, grid, values) -> np.ndarray:
 def _check_omega(omega) -> np.ndarray:
     w = np.atleast_1d(np.asarray(omega, dtype=float))
     if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)) or np.any(w <= 0):
-        raise ValueError("wave frequencies must be a non-empty 1-D array of positive finite values (rad/s)")
+        raise UserInputError("wave frequencies must be a non-empty 1-D array of positive finite values (rad/s)")
     return w
 
 
@@ -268,7 +276,7 @@ def _meridian(body: Body, h: float) -> tuple[np.ndarray, np.ndarray]:
     immersed = [p for p in parts if p.bottom < draft]
     if any(isinstance(p, Toroid) for p in immersed):
         if len(immersed) != 1:
-            raise ValueError("Capytaine meshing supports a single immersed toroid or a stack of cylinders/frusta")
+            raise UserInputError("Capytaine meshing supports a single immersed toroid or a stack of cylinders/frusta")
         tor = immersed[0]
         pts = tor.profile(draft, h)
         ri, ro = tor.section(np.array([draft]))
@@ -277,7 +285,7 @@ def _meridian(body: Body, h: float) -> tuple[np.ndarray, np.ndarray]:
         pts_list, r_prev, top_prev = [], 0.0, 0.0
         for i, p in enumerate(immersed):
             if i and abs(p.bottom - top_prev) > 1e-9:
-                raise ValueError("Capytaine meshing needs contiguous parts (each part's bottom on the previous top)")
+                raise UserInputError("Capytaine meshing needs contiguous parts (each part's bottom on the previous top)")
             prof = p.profile(draft, h)
             r_bot = prof[0, 0] if not isinstance(p, Frustum) else p.radius_bottom
             if i:
@@ -330,7 +338,7 @@ def capytaine_coefficients(
     try:
         import capytaine as cpt
     except ImportError as exc:  # pragma: no cover - depends on the extra
-        raise ImportError("the Capytaine source needs the optional extra: pip install 'ship-gym[bem]'") from exc
+        raise MissingExtraError("the Capytaine source needs the optional extra: pip install 'ship-gym[bem]'") from exc
     draft = body.equilibrium_draft
     if panel_size is None:
         panel_size = max(min(draft, body.max_radius) / 5, draft / 100)
@@ -414,11 +422,11 @@ def coefficients(body: Body, omega, source: str = "closed-form", g: float = GRAV
     """Coefficients from ``source`` (``"closed-form"`` or ``"capytaine"``)."""
     if source == "closed-form":
         if kwargs:
-            raise ValueError(f"closed-form coefficients take no options, got {sorted(kwargs)}")
+            raise UserInputError(f"closed-form coefficients take no options, got {sorted(kwargs)}")
         return closed_form(body, omega, g)
     if source == "capytaine":
         return capytaine_coefficients(body, omega, g, **kwargs)
-    raise ValueError(f"unknown hydrodynamic source {source!r}; choose one of {SOURCES}")
+    raise UserInputError(f"unknown hydrodynamic source {source!r}; choose one of {SOURCES}")
 
 
 # --- natural periods and viscous damping ---------------------------------------------------------

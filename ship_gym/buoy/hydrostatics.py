@@ -22,6 +22,8 @@ import numpy as np
 from ..waves import GRAVITY
 from .geometry import Body
 
+from ship_gym.errors import UserInputError
+
 
 @dataclass(frozen=True)
 class Hydrostatics:
@@ -63,12 +65,12 @@ def hydrostatics(body: Body, g: float = GRAVITY, check_stability: bool = True) -
     a_wp, j_wp = body.section(np.array([draft]))
     a_wp, i_wp = float(a_wp[0]), float(j_wp[0]) / 2
     if a_wp <= 0:
-        raise ValueError("the body has no waterplane at its equilibrium draft")
+        raise UserInputError("the body has no waterplane at its equilibrium draft")
     bm = i_wp / volume
     kg = body.kg_value
     gm = kb + bm - kg
     if check_stability and gm <= 0:
-        raise ValueError(
+        raise UserInputError(
             f"body {body.name!r} is unstable: GM = KB + BM - KG = {kb:.4g} + {bm:.4g} - {kg:.4g} = {gm:.4g} m <= 0"
         )
     rho = body.rho

@@ -34,6 +34,8 @@ from ..waves import GRAVITY
 from .analysis import directional_raos, spreading_function
 from .hydrodynamics import interp_linear
 
+from ship_gym.errors import UserInputError
+
 IMU_CHANNELS = ("accel_x", "accel_y", "accel_z", "gyro_p", "gyro_q", "gyro_r")
 
 
@@ -50,7 +52,7 @@ class IMUModel:
         for k in ("accel_noise", "accel_bias", "gyro_noise", "gyro_bias"):
             v = getattr(self, k)
             if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"IMU {k} must be a non-negative number, got {v!r}")
+                raise UserInputError(f"IMU {k} must be a non-negative number, got {v!r}")
 
     @property
     def noise_std(self) -> np.ndarray:

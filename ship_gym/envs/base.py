@@ -31,6 +31,7 @@ from ship_gym.checks import (
 )
 from ship_gym.envs.recorded import RecordedSeaSimulator
 from ship_gym.envs.simulator import SEA_KINDS, ShipSimulator, sea_components
+from ship_gym.errors import UserInputError
 from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel
 from ship_gym.registration import EPISODE_STEPS
 from ship_gym.task import DeclaresTask, TaskSpec, _registered_episode_steps
@@ -59,7 +60,7 @@ def _model_params(kwargs: dict, env_cls) -> dict:
 def estimate_kwargs(model_kwargs: dict) -> dict:
     """The kwargs of an Estimate id, which has no ``horizon``."""
     if "horizon" in model_kwargs:
-        raise ValueError(f"horizon: an Estimate id estimates the state at the last observation and takes no "
+        raise UserInputError(f"horizon: an Estimate id estimates the state at the last observation and takes no "
                          f"prediction horizon (got horizon={model_kwargs['horizon']!r}); the Predict ids take one")
     return model_kwargs
 
@@ -74,13 +75,13 @@ def horizon_steps(horizon: float, dt: float, episode_steps: int = EPISODE_STEPS)
     reaches the end of an episode of ``episode_steps`` (no prediction would ever be paid)."""
     check_real("horizon", horizon)
     if not (np.isfinite(horizon) and horizon > 0):
-        raise ValueError(f"prediction horizon must be positive and finite, got {horizon!r}")
+        raise UserInputError(f"prediction horizon must be positive and finite, got {horizon!r}")
     if horizon >= episode_steps * dt:
-        raise ValueError(f"prediction horizon {horizon} s is at or beyond the episode ({episode_steps} steps of "
+        raise UserInputError(f"prediction horizon {horizon} s is at or beyond the episode ({episode_steps} steps of "
                          f"dt = {dt} s = {episode_steps * dt:g} s): no prediction would ever be paid")
     steps = round(horizon / dt)
     if steps < 1 or abs(steps * dt - horizon) > 1e-9 * max(1.0, horizon):
-        raise ValueError(f"prediction horizon {horizon} s is not a whole number of steps of dt = {dt} s")
+        raise UserInputError(f"prediction horizon {horizon} s is not a whole number of steps of dt = {dt} s")
     return steps
 
 
@@ -132,11 +133,11 @@ class ShipTaskMixin(DeclaresTask):
 
     def _setup(self, sea: str, horizon: float | None, model_kwargs: dict, episode_steps: int | None = None):
         if not isinstance(sea, str) or sea not in SEA_KINDS:
-            raise ValueError(f"sea must be one of {SEA_KINDS}, got {sea!r}")
+            raise UserInputError(f"sea must be one of {SEA_KINDS}, got {sea!r}")
         if sea != "paper":
             fixed = set(PAPER_SEA) & set(model_kwargs)
             if fixed:
-                raise ValueError(f"the {sea} sea draws {', '.join(sorted(fixed))} per episode: they cannot be set")
+                raise UserInputError(f"the {sea} sea draws {', '.join(sorted(fixed))} per episode: they cannot be set")
         self.base_model = ShipModel(**_model_params(model_kwargs, type(self)))
         self.sea_kind = sea
         self.horizon_steps = 0 if horizon is None else horizon_steps(horizon, self.base_model.dt,
@@ -152,7 +153,7 @@ class ShipEnv(ShipTaskMixin, gym.Env):
     def __init__(self, sea: str = "paper", horizon: float | None = None, render_mode: str | None = None, **model_kwargs):
         self._setup(sea, horizon, model_kwargs)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+            raise UserInputError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.render_mode = render_mode
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(1,), dtype=np.float32)
         self.action_space = spaces.Box(-ACTION_BOUND, ACTION_BOUND, shape=(self.action_dim,), dtype=np.float32)
@@ -267,7 +268,7 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
         self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         max_episode_steps = check_count("max_episode_steps", max_episode_steps, allow_none=True)
         if render_mode is not None:
-            raise ValueError("the native vector env does not render; render a single env instead")
+            raise UserInputError("the native vector env does not render; render a single env instead")
         self._setup(sea, horizon, model_kwargs, max_episode_steps)
         if sea == "recorded" and max_episode_steps is None:  # a recorded episode is a window: it ends
             max_episode_steps = EPISODE_STEPS
@@ -304,7 +305,7 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
         if isinstance(seed, (list, tuple)):
-            raise ValueError("the native ship vector env takes one integer seed for all sub-environments")
+            raise UserInputError("the native ship vector env takes one integer seed for all sub-environments")
         mask = check_options(options, ("reset_mask",)).get("reset_mask")
         if mask is not None:
             mask = check_reset_mask(mask, self.num_envs)

@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from ship_gym.envs.simulator import CHUNK, ShipSimulator
+from ship_gym.errors import UserInputError
 from ship_gym.model import LinearGaussianModel, ShipModel, first_order_hold
 from ship_gym.records import check_available, split_excitation
 from ship_gym.task import EVAL_SEED
@@ -111,7 +112,7 @@ def recorded_forcing(seas: np.ndarray, base_model: ShipModel) -> np.ndarray:
     (the layout of ``info["sea"]``): what drives ``x(k) -> x(k+1)`` besides the noise."""
     seas = np.asarray(seas, dtype=float)
     if seas.ndim != 2 or seas.shape[1] < SEA_HEADER + 2:
-        raise ValueError(f"recorded seas must be shaped (n, {SEA_HEADER} + W + 1), got {seas.shape}")
+        raise UserInputError(f"recorded seas must be shaped (n, {SEA_HEADER} + W + 1), got {seas.shape}")
     u = seas[:, SEA_HEADER:]
     _, g0, g1 = first_order_hold(base_model.a, base_model.b, base_model.c, base_model.dt)
     return u[:, :-1, None] * g0 + u[:, 1:, None] * g1

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from ship_gym.errors import UserInputError
 from ship_gym.model import (
     SHIP_STATES, LinearGaussianModel, ShipModel, discretize_blocks, discretize_sea_vectors, discretize_seas_blocks,
     psd_sqrt, sea_independent_part, sea_vectors, seas_initial_mean, ship_transition,
@@ -72,12 +73,12 @@ class ShipSimulator:
 
     def __init__(self, base_model: ShipModel, sea_kind: str, n: int, *, n_components: int | None = None):
         if sea_kind not in SEA_KINDS or sea_kind == "recorded":
-            raise ValueError(f"sea must be one of {SEA_KINDS[:-1]} (a recorded sea: make_simulator), got {sea_kind!r}")
+            raise UserInputError(f"sea must be one of {SEA_KINDS[:-1]} (a recorded sea: make_simulator), got {sea_kind!r}")
         n_comp = sea_components(base_model, sea_kind) if n_components is None else int(n_components)
         if sea_kind == "paper" and n_comp != base_model.n_components:
-            raise ValueError(f"the paper sea has the model's {base_model.n_components} components, got n_components={n_comp}")
+            raise UserInputError(f"the paper sea has the model's {base_model.n_components} components, got n_components={n_comp}")
         if n_comp < 0:
-            raise ValueError(f"n_components must be >= 0, got {n_comp}")
+            raise UserInputError(f"n_components must be >= 0, got {n_comp}")
         self.base_model = base_model
         self.sea_kind = sea_kind
         self.n = n
