@@ -280,3 +280,37 @@ def test_data_episodes_are_the_envs_own_and_refuse_evaluation_seeds():
             episodes("ShipEstimate-v0", 2, seed=seed)
     with pytest.raises(ValueError, match="unknown env id"):
         episodes("NoShip-v0", 2, seed=0)
+
+
+@pytest.mark.parametrize("bug", [ValueError("bug"), KeyError("bug")])
+def test_a_bug_stays_a_traceback_and_only_bad_input_is_one_line(capsys, tmp_path, monkeypatch, bug):
+    import ship_gym.arena.pages
+
+    status, err = run(capsys, ["report", str(tmp_path / "none"), "--docs", str(tmp_path / "docs")])
+    assert status == 2 and len(err) == 1 and err[0].startswith("ship-gym: error: no leaderboard at"), err
+
+    def broken(*args, **kwargs):
+        raise bug
+
+    monkeypatch.setattr(ship_gym.arena.pages, "write_pages", broken)
+    with pytest.raises(type(bug), match="bug") as caught:
+        main(["report", str(tmp_path / "none"), "--docs", str(tmp_path / "docs")])
+    assert caught.value is bug
+
+
+@pytest.mark.parametrize("bug", [ValueError("bug"), KeyError("bug")])
+def test_a_bug_in_the_buoy_analysis_stays_a_traceback(capsys, tmp_path, monkeypatch, bug):
+    import ship_gym.buoy.analysis
+    from ship_gym.buoy.cli import main as buoy_main
+
+    argv = ["analyze", "--preset", "spar-10m", "--hs", "2", "--tp", "8", "--no-plots", "--out", str(tmp_path)]
+    assert buoy_main(argv[:3] + ["--duration", "-1"] + argv[3:]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        "ship-gym buoy analyze: error: --duration must lie in (0, 1000] hours, got -1"]
+
+    def broken(*args, **kwargs):
+        raise bug
+
+    monkeypatch.setattr(ship_gym.buoy.analysis, "analyze", broken)
+    with pytest.raises(type(bug), match="bug"):
+        buoy_main(argv)

@@ -77,7 +77,9 @@ def _answer(conn, status: str, info: dict | None = None, array: np.ndarray | Non
 
 
 def _failure(exc: BaseException) -> dict:
-    return {"error": f"{type(exc).__name__}: {exc}",
+    # a bad input is said as the ValueError it is, as the entrant's own code would raise it
+    name = "ValueError" if type(exc) is UserInputError else type(exc).__name__
+    return {"error": f"{name}: {exc}",
             "where": "".join(traceback.format_exception(exc)[-3:])[-2000:]}
 
 

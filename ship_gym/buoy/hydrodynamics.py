@@ -93,7 +93,6 @@ class MissingExtraError(UserInputError, ImportError):
     """The Capytaine source asked for without its optional extra: the user's setup to fix (an ``ImportError`` too)."""
 
 
-
 _A33_FIT = (2.03495165, 0.81203964, 1.6197927, 1.82509318, 0.93178352, 0.41849633)
 FIT_KR_MAX = 2.5  # top of the kR range the heave added mass was fitted over (module docstring)
 WALL_ANGLE_MAX_DEG = 1.0  # the closed form's domain: immersed walls within this angle of vertical
