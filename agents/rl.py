@@ -280,7 +280,7 @@ def main(argv=None) -> int:
                        n_steps=args.n_steps, batch_size=args.batch_size, learning_rate=args.learning_rate,
                        lr_decay=args.lr_decay, log_std_init=args.log_std_init, vec=args.vec, command=command,
                        log=lambda msg: print(msg, flush=True))
-    except ValueError as exc:
+    except UserInputError as exc:  # a bug stays a traceback
         print(f"agents.rl: error: {exc}", file=sys.stderr)
         return 2
     print(f"{est.name}: {est.config['metrics']}")

@@ -434,7 +434,7 @@ def run_train(args, on_validation=None) -> int:
     without ``--force``). ``on_validation``: as :func:`train`'s."""
     try:
         train(config_from_args(args), on_validation=on_validation)
-    except ValueError as exc:
+    except UserInputError as exc:  # a bug stays a traceback
         print(f"ship-gym train: error: {exc}", file=sys.stderr)
         return 2
     return 0

@@ -85,7 +85,7 @@ def check_psd(P: np.ndarray, what: str = "covariance") -> None:
         raise UserInputError(f"{what} must be finite")
     try:
         psd_sqrt(P)
-    except ValueError as err:
+    except UserInputError as err:
         raise UserInputError(f"{what}: {err}") from None
 
 

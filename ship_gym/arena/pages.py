@@ -246,7 +246,7 @@ def write_pages(results_dir: str, docs_dir: str, readme: str | None = None) -> l
     rows, meta = read_leaderboard(source)
     try:
         pages = render_pages(rows, meta, chart=os.path.isfile(os.path.join(results_dir, CHART)))
-    except ValueError as exc:
+    except UserInputError as exc:
         raise UserInputError(f"{source}: {exc}") from None
     chart = os.path.join(results_dir, CHART)
     files = {name: text.encode() for name, text in pages.items()}
