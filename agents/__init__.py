@@ -25,7 +25,7 @@ def load_agent(name: str, env_id: str | None = None):
     path = CHECKPOINT_DIR / name if name in AGENT_NAMES else Path(name)
     if name not in AGENT_NAMES and not checkpoint_files(path)[1].is_file():
         raise UserInputError(f"unknown agent {name!r}: not a shipped agent ({', '.join(AGENT_NAMES) or 'none'}) "
-                         "nor a checkpoint path")
+                             "nor a checkpoint path")
     from agents.checkpoints import load_checkpoint, read_config
     from agents.estimator import LearnedEstimator
 

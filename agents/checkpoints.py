@@ -81,7 +81,7 @@ def read_config(path) -> dict:
         raise UserInputError(f"checkpoint config {js} lacks key(s) {', '.join(missing)}")
     if meta["format"] != FORMAT or meta["version"] != FORMAT_VERSION or type(meta["version"]) is not int:
         raise UserInputError(f"checkpoint config {js} has format {meta['format']!r} v{meta['version']}, "
-                         f"expected {FORMAT!r} v{FORMAT_VERSION}")
+                             f"expected {FORMAT!r} v{FORMAT_VERSION}")
     problem = config_problem(meta)
     if problem:
         raise UserInputError(f"checkpoint config {js}: {problem}")
@@ -231,7 +231,7 @@ def read_weights(path, meta: dict | None = None) -> bytes:
     data = pt.read_bytes()
     if hashlib.sha256(data).hexdigest() != meta["weights_sha256"]:
         raise UserInputError(f"checkpoint weights {pt} do not match their config "
-                         f"{js.name} (SHA-256 differs: truncated, corrupt or from another run)")
+                             f"{js.name} (SHA-256 differs: truncated, corrupt or from another run)")
     return data
 
 

@@ -109,7 +109,7 @@ class TrainConfig:
             raise UserInputError(f"unknown architecture {self.arch!r}; choose from {', '.join(ARCHITECTURES)}")
         if not (0 <= self.seed < MAX_TRAIN_SEED):
             raise UserInputError(f"training seed must lie in [0, {MAX_TRAIN_SEED}) (evaluation seeds start at "
-                             f"{EVAL_SEED}), got {self.seed}")
+                                 f"{EVAL_SEED}), got {self.seed}")
         for name, (low, high) in TRAIN_LIMITS.items():
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or not low <= value <= high:
@@ -230,7 +230,7 @@ def check_save_stem(stem, force: bool = False) -> Path:
     for package in _package_dirs():
         if target == package or package in target.parents:
             raise UserInputError(f"--save {stem}: refusing to write into the installed package ({package}); "
-                             f"use a path outside it, e.g. the default ./{default_save_stem('ARCH', 'ENV_ID')}")
+                                 f"use a path outside it, e.g. the default ./{default_save_stem('ARCH', 'ENV_ID')}")
     for path in checkpoint_files(base):
         if path.exists() and not force:
             raise UserInputError(f"{path} exists; pass --force to overwrite it or --save another stem")

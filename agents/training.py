@@ -63,7 +63,8 @@ seeds draw training windows only)."""
 def task_info(env_id: str, env_kwargs: dict | None = None) -> TaskSpec:
     """The declared task of a ship id (with ``env_kwargs``): sea kind, horizon, episode length, model."""
     if env_id not in SHIP_IDS:
-        raise UserInputError(f"unknown env id {env_id!r}; the learned estimators train on the ship ids {', '.join(SHIP_IDS)}")
+        raise UserInputError(f"unknown env id {env_id!r}; the learned estimators train on the ship ids "
+                             f"{', '.join(SHIP_IDS)}")
     venv = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
     try:
         task = venv.task
@@ -109,7 +110,7 @@ def targets(task: TaskSpec, ep: Episodes, teacher: np.ndarray | None = None) -> 
     mask[:, : T - h] = True
     if teacher is not None:
         if teacher.shape != (ep.n, T, out_dim(task)):
-            raise UserInputError(f"teacher outputs must have shape {(ep.n, T, out_dim(task))}, got {teacher.shape}")
+            raise ValueError(f"teacher outputs must have shape {(ep.n, T, out_dim(task))}, got {teacher.shape}")
         return np.ascontiguousarray(teacher, dtype=np.float32), mask
     if h == 0:
         return ep.states[:, :T].astype(np.float32), mask
@@ -399,7 +400,7 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
 
             def save(stem):
                 if best_state is None:
-                    raise UserInputError("no finite validation result yet: no weights to save")
+                    raise ValueError("no finite validation result yet: no weights to save")
                 best = copy.deepcopy(net)
                 best.load_state_dict(best_state)
                 so_far = {"iterations": record["iteration"], "best_iteration": record["best_iteration"],

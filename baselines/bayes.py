@@ -483,7 +483,7 @@ class BayesEstimator:
             state = self.initial_state(n)
         if not isinstance(state, BayesBelief) or state.k.shape != (n,) or state.log_w.shape != (n, self.n_particles):
             raise UserInputError(f"{self.name}: state must be the BayesBelief this estimator returned for {n} "
-                             f"environments (or None)")
+                                 f"environments (or None)")
         b = state
         k = np.where(start, 0, b.k + 1)
         idx = np.flatnonzero(start)

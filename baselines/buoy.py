@@ -326,7 +326,7 @@ def buoy_task_of(task_or_env) -> TaskSpec:
     task, _ = resolve_task(task_or_env)
     if task.family != "buoy":
         raise UserInputError(f"buoy baselines need a buoy task (BuoyEstimate-v0 / BuoyPredict-v0), "
-                         f"got a {task.family!r} task ({task.env_id})")
+                             f"got a {task.family!r} task ({task.env_id})")
     return task
 
 

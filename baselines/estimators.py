@@ -109,13 +109,15 @@ def episode_starts(episode_start, state, n: int) -> np.ndarray:
         return np.zeros(n, dtype=bool)
     start = np.asarray(episode_start, dtype=bool).reshape(-1)
     if start.shape != (n,):
-        raise UserInputError(f"episode_start must have one flag per environment, shape ({n},); got {np.shape(episode_start)}")
+        raise UserInputError(f"episode_start must have one flag per environment, shape ({n},); "
+                             f"got {np.shape(episode_start)}")
     return start
 
 
 def check_state(state, n: int, expected: int, name: str) -> None:
     if not isinstance(state, tuple) or len(state) != expected:
-        raise UserInputError(f"{name}: state must be the tuple this estimator returned (or None), got {type(state).__name__}")
+        raise UserInputError(f"{name}: state must be the tuple this estimator returned (or None), "
+                             f"got {type(state).__name__}")
     k = state[1] if expected > 1 else state[0]
     if k.shape[0] != n:
         raise UserInputError(f"{name}: state holds {k.shape[0]} environments but the observation has {n}")
@@ -263,13 +265,13 @@ class KalmanEstimator:
         F, d, h, ship = self.bank.F[0], self.dim_x, self.horizon_steps, np.arange(SHIP_STATES)
         if d < SHIP_STATES or (d - SHIP_STATES) % 2:
             raise UserInputError(f"{self.name}: a clairvoyant filter's states are the ship's 2 and 2 per wave "
-                             f"component, got {d}")
+                                 f"component, got {d}")
         if np.any(self.support >= SHIP_STATES):
             raise UserInputError(f"{self.name}: a clairvoyant filter needs the wave states known (no prior variance and no "
-                             f"process noise on them); its covariance reaches states {self.support.tolist()}")
+                                 f"process noise on them); its covariance reaches states {self.support.tolist()}")
         if not np.array_equal(self.bank.H[0], np.eye(1, d)):
             raise UserInputError(f"{self.name}: a clairvoyant filter measures the position q alone (H = [1, 0, 0, ...]), "
-                             f"got H = {self.bank.H[0].tolist()}")
+                                 f"got H = {self.bank.H[0].tolist()}")
         m = self.sea_model
         reference = np.zeros((d, d))
         reference[:SHIP_STATES, :SHIP_STATES] = ship_transition(m.a, m.b, m.c, m.dt)
@@ -309,7 +311,7 @@ class KalmanEstimator:
         differ = [k for k in ours if not np.array_equal(ours[k], theirs[k])]
         if differ:
             raise UserInputError(f"{self.name}: the env's ship differs from the filter's ({', '.join(differ)}): "
-                             "build the filter from that env's task")
+                                 "build the filter from that env's task")
         self._sea_source = env_sea_source(env)
         self.env = env
         return self
@@ -319,12 +321,12 @@ class KalmanEstimator:
             delivered, seas = self._delivered
             self._delivered = None
             if not np.array_equal(delivered, idx):
-                raise UserInputError(f"{self.name}: seas were delivered for sub-environments {delivered.tolist()}, "
+                raise ValueError(f"{self.name}: seas were delivered for sub-environments {delivered.tolist()}, "
                                  f"but episodes start in {idx.tolist()}")
             return seas
         if self._sea_source is None:
             raise UserInputError(f"{self.name} is privileged: it needs each episode's sea at its start, through "
-                             "observe_seas (the arena's channel) or an env it is bound to (make_baseline(name, env))")
+                                 "observe_seas (the arena's channel) or an env it is bound to (make_baseline(name, env))")
         return self._sea_source(idx, n)
 
     # -- the policy -----------------------------------------------------------------------------
@@ -569,7 +571,7 @@ class KalmanEstimator:
             raise UserInputError(f"{self.name}: sea vectors must be shaped (n, 2 + 4 N), got {seas.shape}")
         if seas.shape[1] != 2 + 4 * N:
             raise UserInputError(f"{self.name}: the episode's model has {2 + (seas.shape[1] - 2) // 2} states, "
-                             f"the filter {d}")
+                                 f"the filter {d}")
         if not np.all(np.isfinite(seas)):
             raise UserInputError(f"{self.name}: the episodes' sea vectors must be finite")
         m = seas.shape[0]

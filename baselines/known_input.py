@@ -76,7 +76,7 @@ class KnownInputKalmanEstimator(KalmanEstimator):
             f_new, a_new = self._read_seas(idx, n)
             if not start.all():
                 if f_new.shape[1:] != forcing.shape[1:]:
-                    raise UserInputError(f"{self.name}: windows of {f_new.shape[1] - self.horizon_steps} steps start "
+                    raise ValueError(f"{self.name}: windows of {f_new.shape[1] - self.horizon_steps} steps start "
                                      f"beside ones of {forcing.shape[1] - self.horizon_steps}")
                 forcing, ahead = forcing.copy(), ahead.copy()
                 forcing[idx], ahead[idx] = f_new, a_new

@@ -42,7 +42,7 @@ def check_reals(name: str, value):
         ok = not isinstance(value, bool) and isinstance(value, _REAL_TYPES)
     if not ok:
         raise UserInputError(f"{name} must be a real number or a flat sequence of them (int or float, not bool or str), "
-                         f"got {value!r}")
+                             f"got {value!r}")
     return value
 
 
@@ -93,7 +93,7 @@ def check_actions(actions, shape: tuple[int, ...], *, as_list: bool = False):
 def _raise_not_finite(a: np.ndarray):
     bad = np.argwhere(~np.isfinite(a))
     raise UserInputError(f"action must be finite: it contains NaN or infinite values ({len(bad)} of {a.size}, "
-                     f"first at index {tuple(int(i) for i in bad[0])}: {a[tuple(bad[0])]})")
+                         f"first at index {tuple(int(i) for i in bad[0])}: {a[tuple(bad[0])]})")
 
 
 def argument_names(cls, *more: str) -> tuple[str, ...]:

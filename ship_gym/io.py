@@ -121,7 +121,7 @@ def check_output_dir(path: str | os.PathLike, label: str) -> str:
     while not os.path.exists(ancestor):
         if os.path.islink(ancestor):  # a dangling link: os.makedirs would fail on it after the run
             raise UserInputError(f"{label} {path}: {ancestor} is a symbolic link to {os.readlink(ancestor)}, "
-                             "which does not exist")
+                                 "which does not exist")
         ancestor = os.path.dirname(ancestor)
     if not os.path.isdir(ancestor):
         raise UserInputError(f"{label} {path}: {ancestor} is a file, not a directory")

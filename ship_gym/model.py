@@ -161,8 +161,8 @@ class ShipModel:
             raise UserInputError(f"sample period dt must be > 0, got {self.dt}")
         if self.dt >= self.max_dt:
             raise UserInputError(f"sample period dt = {self.dt:g} s is too large: the ship's motion is lost between "
-                             f"samples and its discretization unstable from dt = pi / max(sqrt(c/a), b/a) = "
-                             f"{self.max_dt:.3g} s on (a, b, c = {self.a:g}, {self.b:g}, {self.c:g})")
+                                 f"samples and its discretization unstable from dt = pi / max(sqrt(c/a), b/a) = "
+                                 f"{self.max_dt:.3g} s on (a, b, c = {self.a:g}, {self.b:g}, {self.c:g})")
         if len(self.initial_mean) != SHIP_STATES or len(self.initial_var) != SHIP_STATES:
             raise UserInputError("initial_mean and initial_var need two entries, for q and q'")
         if any(v < 0 for v in self.initial_var):

@@ -79,7 +79,7 @@ def play(estimator, venv, task: TaskSpec, episodes: int, seed: int, privileged: 
                 check_action_dtype(action)  # before the float64 copy below, which would cast a bool or complex answer
                 if action.shape != act_shape:
                     raise UserInputError(f"{entrant_name(estimator)} returned actions of shape {action.shape}, "
-                                     f"{task.env_id} needs {act_shape}")
+                                         f"{task.env_id} needs {act_shape}")
                 actions[t] = action
             obs, reward, terminated, truncated, info = venv.step(action)
             rewards += reward

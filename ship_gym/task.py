@@ -156,7 +156,7 @@ def batch_observations(observation, shape: tuple[int, ...], dtype=np.float64) ->
         obs = obs[None]
     elif obs.ndim != len(shape) + 1 or obs.shape[1:] != shape or obs.shape[0] < 1:
         raise UserInputError(f"observation must be shaped (n_envs, {', '.join(map(str, shape))}), or {shape} for a "
-                         f"single env; got shape {obs.shape}")
+                             f"single env; got shape {obs.shape}")
     if not np.isfinite(obs).all():
         raise UserInputError("observation contains NaN or inf")
     return obs, single

@@ -87,7 +87,7 @@ class SB3VecEnv(VecEnv):
             raise UserInputError(f"SB3VecEnv needs an env id or a native vector env, got {type(env).__name__}")
         if env.metadata.get("autoreset_mode") != AutoresetMode.NEXT_STEP:
             raise UserInputError(f"SB3VecEnv needs a vector env with NEXT_STEP autoreset, "
-                             f"{type(env).__name__} has {env.metadata.get('autoreset_mode')!r}")
+                                 f"{type(env).__name__} has {env.metadata.get('autoreset_mode')!r}")
         self.venv = env
         self._native = env.unwrapped
         super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
@@ -105,7 +105,7 @@ class SB3VecEnv(VecEnv):
         """Reset every sub-environment (one native reset, seeded with ``self._seeds[0]`` if set)."""
         if any(self._options):
             raise UserInputError("the native ship vector env takes no per-environment reset options "
-                             f"(got {self._options!r})")
+                                 f"(got {self._options!r})")
         seed = self._seeds[0]
         obs, info = self.venv.reset(seed=None if seed is None else int(seed))
         self._reset_seeds()

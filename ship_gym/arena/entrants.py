@@ -32,11 +32,11 @@ from typing import Callable
 import numpy as np
 
 import ship_gym
-from ship_gym.errors import UserInputError
 from ship_gym.arena.sandbox import Sandbox
 from ship_gym.arena.sealed import (
     DEFAULT_MEMORY, DEFAULT_TIMEOUT, EntrantFailure, SealedWorker, build_estimator, checkpoint_stem,
 )
+from ship_gym.errors import UserInputError
 from ship_gym.registration import SIM_TO_REAL
 from ship_gym.task import TaskSpec
 

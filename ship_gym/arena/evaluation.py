@@ -137,7 +137,7 @@ def evaluate(
         task = venv.task
         if task.sea_kind == "recorded" and seed < EVAL_SEED:
             raise UserInputError(f"{env_id} scores on its evaluation windows, which seeds from {EVAL_SEED:,} on draw; "
-                             f"seed {seed:,} would draw training windows")
+                                 f"seed {seed:,} would draw training windows")
         if isinstance(entrant, Entrant):
             name, estimator = entrant.name, entrant.build(task)
         else:
@@ -164,7 +164,7 @@ def score_gap(result: EvaluationResult, reference: EvaluationResult) -> Evaluati
     """``result.gap_db``: its position MSE minus the reference's, in dB, on the same episodes."""
     same = lambda r: (r.env_id, r.episodes, r.seed, r.num_envs)  # noqa: E731
     if same(reference) != same(result):
-        raise UserInputError(f"the reference run of {reference.entrant} is not on the episodes of {result.entrant}")
+        raise ValueError(f"the reference run of {reference.entrant} is not on the episodes of {result.entrant}")
     result.gap_db = result.position_mse_db - reference.position_mse_db
     if result.episodes >= 2:
         result.gap_db_ci = gap_db_interval(result.episode_position_mse, reference.episode_position_mse)

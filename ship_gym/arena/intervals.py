@@ -68,7 +68,7 @@ def gap_db_interval(x, y, z: float = Z95) -> tuple[float, float]:
     quantile of another level (:data:`Z999`: 99.9 %)."""
     x, y = _per_episode(x, "gap_db_interval"), _per_episode(y, "gap_db_interval")
     if x.shape != y.shape:
-        raise UserInputError(f"gap_db_interval: the two runs are not on the same episodes ({x.size} vs {y.size})")
+        raise ValueError(f"gap_db_interval: the two runs are not on the same episodes ({x.size} vs {y.size})")
     mx, my = float(np.mean(x)), float(np.mean(y))
     if not (mx > 0 and my > 0 and math.isfinite(mx) and math.isfinite(my)):
         return (math.nan, math.nan)

@@ -32,7 +32,6 @@ import time
 from typing import Callable, Iterable
 
 import ship_gym
-from ship_gym.errors import UserInputError
 from ship_gym.arena.entrants import ORACLE, Entrant, check_unique_names, default_entrants, resolve_entrant
 from ship_gym.arena.evaluation import score_gap
 from ship_gym.arena.intervals import Z999, gap_db_interval, number_text
@@ -40,6 +39,7 @@ from ship_gym.arena.runs import InProcess, ProcessPool, Run
 from ship_gym.arena.sealed import DEFAULT_TIMEOUT
 from ship_gym.arena.seeding import EvaluationSeed, seal_line
 from ship_gym.arena.verdict import verdict, verdict_markdown
+from ship_gym.errors import UserInputError
 from ship_gym.io import atomic_write, json_value
 from ship_gym.task import task_of
 

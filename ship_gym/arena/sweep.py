@@ -451,17 +451,17 @@ def run_sweep(config_path: str, out: str, resume: bool = False, address: str | N
     exists = tune.Tuner.can_restore(path)
     if exists and not resume:
         raise UserInputError(f"--out {out} holds a sweep already ({path}): pass --resume to continue it, "
-                         "or choose another --out")
+                             "or choose another --out")
     if resume and not exists:
         raise UserInputError(f"--resume: no sweep to continue at {path}")
     if resume and _saved_config(copy) != tomllib.loads(cfg.text):
         raise UserInputError(f"{config_path} is not the config the sweep at {out} started with ({copy}); "
-                         "resume with that one")
+                             "resume with that one")
     with ray_session(address, "ship-gym sweep") as ray:
         cpus = ray.cluster_resources().get("CPU", 0)
         if cfg.cpus_per_trial > cpus:  # Tune would wait for them for ever
             raise UserInputError(f"{config_path}: sweep.cpus_per_trial: {cfg.cpus_per_trial:g} CPUs per trial is more than "
-                             f"the Ray cluster has ({cpus:g}): no trial could start")
+                                 f"the Ray cluster has ({cpus:g}): no trial could start")
         if not resume:
             atomic_write(copy, cfg.text)
         bar = tqdm(total=cfg.n_trials, desc="sweep", unit="trial", disable=not progress, dynamic_ncols=True)

@@ -186,7 +186,7 @@ def make_config(
         raise UserInputError(f"horizon {horizon!r} s is not a positive whole number of steps of dt = {dt} s")
     if horizon >= MAX_EPISODE_STEPS * dt:
         raise UserInputError(f"prediction horizon {horizon} s is at or beyond the episode ({MAX_EPISODE_STEPS} steps of "
-                         f"dt = {dt} s = {MAX_EPISODE_STEPS * dt:g} s): no prediction would ever be paid")
+                             f"dt = {dt} s = {MAX_EPISODE_STEPS * dt:g} s): no prediction would ever be paid")
     jonswap(np.array([1.0]), 1.0, 10.0, gamma)  # validates gamma
     imu = IMUModel(accel_noise, accel_bias, gyro_noise, gyro_bias)
     inline = inline_raos(body, source)

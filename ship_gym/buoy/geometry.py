@@ -321,7 +321,8 @@ class Body:
             raise UserInputError("the lowest part must start at the keel (bottom = 0)")
         rho = _number("water density rho", self.rho)
         if not RHO_RANGE[0] <= rho <= RHO_RANGE[1]:
-            raise UserInputError(f"water density rho must lie in [{RHO_RANGE[0]:g}, {RHO_RANGE[1]:g}] kg/m^3, got {self.rho!r}")
+            raise UserInputError(f"water density rho must lie in [{RHO_RANGE[0]:g}, {RHO_RANGE[1]:g}] kg/m^3, "
+                                 f"got {self.rho!r}")
         if (self.mass is None) == (self.draft is None):
             raise UserInputError("give exactly one of mass and draft")
         if self.mass is not None:
@@ -339,7 +340,8 @@ class Body:
         else:
             _length("draft", self.draft)
             if self.draft >= self.height:
-                raise UserInputError(f"draft {self.draft} m is not below the top of the hull ({self.height} m): body would sink")
+                raise UserInputError(f"draft {self.draft} m is not below the top of the hull ({self.height} m): "
+                                     "body would sink")
         for name in ("kg", "gyradius_pitch", "gyradius_yaw"):
             v = getattr(self, name)
             if v is not None:
@@ -349,7 +351,8 @@ class Body:
             raise UserInputError(f"viscous_damping must be 6 non-negative numbers, got {vd!r}")
         vd = tuple(_number(f"viscous_damping[{DOF_NAMES[i]}]", v) for i, v in enumerate(vd))
         if not all(0 <= v <= VISCOUS_DAMPING_MAX for v in vd):
-            raise UserInputError(f"viscous_damping entries must lie in [0, {VISCOUS_DAMPING_MAX:g}], got {self.viscous_damping!r}")
+            raise UserInputError(f"viscous_damping entries must lie in [0, {VISCOUS_DAMPING_MAX:g}], "
+                                 f"got {self.viscous_damping!r}")
         object.__setattr__(self, "viscous_damping", vd)
 
     # --- hull integrals -------------------------------------------------------------------------

@@ -61,7 +61,7 @@ def estimate_kwargs(model_kwargs: dict) -> dict:
     """The kwargs of an Estimate id, which has no ``horizon``."""
     if "horizon" in model_kwargs:
         raise UserInputError(f"horizon: an Estimate id estimates the state at the last observation and takes no "
-                         f"prediction horizon (got horizon={model_kwargs['horizon']!r}); the Predict ids take one")
+                             f"prediction horizon (got horizon={model_kwargs['horizon']!r}); the Predict ids take one")
     return model_kwargs
 
 
@@ -78,7 +78,7 @@ def horizon_steps(horizon: float, dt: float, episode_steps: int = EPISODE_STEPS)
         raise UserInputError(f"prediction horizon must be positive and finite, got {horizon!r}")
     if horizon >= episode_steps * dt:
         raise UserInputError(f"prediction horizon {horizon} s is at or beyond the episode ({episode_steps} steps of "
-                         f"dt = {dt} s = {episode_steps * dt:g} s): no prediction would ever be paid")
+                             f"dt = {dt} s = {episode_steps * dt:g} s): no prediction would ever be paid")
     steps = round(horizon / dt)
     if steps < 1 or abs(steps * dt - horizon) > 1e-9 * max(1.0, horizon):
         raise UserInputError(f"prediction horizon {horizon} s is not a whole number of steps of dt = {dt} s")

@@ -76,7 +76,8 @@ class ShipSimulator:
             raise UserInputError(f"sea must be one of {SEA_KINDS[:-1]} (a recorded sea: make_simulator), got {sea_kind!r}")
         n_comp = sea_components(base_model, sea_kind) if n_components is None else int(n_components)
         if sea_kind == "paper" and n_comp != base_model.n_components:
-            raise UserInputError(f"the paper sea has the model's {base_model.n_components} components, got n_components={n_comp}")
+            raise UserInputError(f"the paper sea has the model's {base_model.n_components} components, "
+                                 f"got n_components={n_comp}")
         if n_comp < 0:
             raise UserInputError(f"n_components must be >= 0, got {n_comp}")
         self.base_model = base_model
