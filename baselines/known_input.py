@@ -24,6 +24,7 @@ import numpy as np
 
 from baselines.estimators import KalmanEstimator, batch_observation, check_state, episode_starts
 from ship_gym.envs.recorded import recorded_forcing
+from ship_gym.errors import UserInputError
 from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel
 
 
@@ -40,7 +41,7 @@ class KnownInputKalmanEstimator(KalmanEstimator):
     def __init__(self, name: str, design: LinearGaussianModel, sea_model: ShipModel, *, horizon_steps: int = 0,
                  env_id: str | None = None, steady: bool = False):
         if design.dim_x != SHIP_STATES:
-            raise ValueError(f"{name}: a known-input design is the ship's {SHIP_STATES}-state model, got {design.dim_x}")
+            raise UserInputError(f"{name}: a known-input design is the ship's {SHIP_STATES}-state model, got {design.dim_x}")
         super().__init__(name, LinearGaussianModel.stack([design]), horizon_steps=horizon_steps, env_id=env_id,
                          privileged=True, sea_model=sea_model, steady=steady)
 

@@ -28,6 +28,8 @@ import math
 
 import numpy as np
 
+from ship_gym.errors import UserInputError
+
 Z95 = 1.959963984540054
 """The two-sided 95 % quantile of the standard normal."""
 
@@ -44,7 +46,7 @@ BOOTSTRAP_RESAMPLES = 2000
 def _per_episode(x, name: str) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     if x.ndim != 1 or x.size < 2:
-        raise ValueError(f"{name}: an interval needs the errors of at least 2 episodes, got shape {x.shape}")
+        raise UserInputError(f"{name}: an interval needs the errors of at least 2 episodes, got shape {x.shape}")
     return x
 
 

@@ -39,6 +39,7 @@ from ship_gym.arena.runs import InProcess, ProcessPool, Run
 from ship_gym.arena.sealed import DEFAULT_TIMEOUT
 from ship_gym.arena.seeding import EvaluationSeed, seal_line
 from ship_gym.arena.verdict import verdict, verdict_markdown
+from ship_gym.errors import UserInputError
 from ship_gym.io import atomic_write, json_value
 from ship_gym.task import task_of
 
@@ -166,7 +167,7 @@ def run_leaderboard(
     from tqdm.auto import tqdm
 
     if backend not in ("local", "ray"):
-        raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
+        raise UserInputError(f"backend must be 'local' or 'ray', got {backend!r}")
 
     ids = list(ids or default_ids(log))
     for env_id in ids:
@@ -198,7 +199,7 @@ def run_leaderboard(
     last_write = time.perf_counter()  # when the tables were last written
     try:
         if not (isinstance(jobs, int) and jobs >= 1):
-            raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
+            raise UserInputError(f"jobs must be a positive integer, got {jobs!r}")
         runs = plan(ids, entrants, log)
         for entrant in entrants:
             entrant.close()  # the probes' workers: every run starts its own
