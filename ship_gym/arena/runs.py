@@ -38,8 +38,7 @@ from typing import Any, Callable, Iterator, NamedTuple
 
 from ship_gym.arena.entrants import Entrant
 from ship_gym.arena.evaluation import evaluate
-from ship_gym.arena.sealed import EntrantFailure
-from ship_gym.errors import UserInputError
+from ship_gym.arena.sealed import EntrantFailure, error_text
 from ship_gym.task import TaskSpec
 from ship_gym.threads import as_ship_gym_process
 
@@ -67,10 +66,7 @@ def failure_text(exc: Exception) -> str:
     """The error row's text of a run that raised ``exc``: an entrant failure's own message (it
     names the cause: a timeout, a crash, the entrant's exception), else ``Type: message`` -- a
     bad input said as the ``ValueError`` it is, as a sealed worker says it."""
-    if isinstance(exc, EntrantFailure):
-        return str(exc)
-    name = "ValueError" if type(exc) is UserInputError else type(exc).__name__
-    return f"{name}: {exc}"
+    return str(exc) if isinstance(exc, EntrantFailure) else error_text(exc)
 
 
 @contextlib.contextmanager

@@ -76,11 +76,15 @@ def _answer(conn, status: str, info: dict | None = None, array: np.ndarray | Non
     conn.send_bytes(struct.pack("<I", len(raw)) + raw + data)
 
 
-def _failure(exc: BaseException) -> dict:
-    # a bad input is said as the ValueError it is, as the entrant's own code would raise it
+def error_text(exc: BaseException) -> str:
+    """``Type: message`` of an entrant's error row; a bad input is said as the ValueError it is,
+    as the entrant's own code would raise it."""
     name = "ValueError" if type(exc) is UserInputError else type(exc).__name__
-    return {"error": f"{name}: {exc}",
-            "where": "".join(traceback.format_exception(exc)[-3:])[-2000:]}
+    return f"{name}: {exc}"
+
+
+def _failure(exc: BaseException) -> dict:
+    return {"error": error_text(exc), "where": "".join(traceback.format_exception(exc)[-3:])[-2000:]}
 
 
 def _describe(obj) -> dict:
