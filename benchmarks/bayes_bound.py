@@ -37,7 +37,8 @@ import agents  # noqa: E402
 from agents.networks import count_parameters  # noqa: E402
 from ship_gym.threads import as_ship_gym_process  # noqa: E402
 from ship_gym.arena.evaluation import EVAL_BATCH, evaluate  # noqa: E402
-from ship_gym.arena.leaderboard import BAYES, references  # noqa: E402
+from ship_gym.arena.entrants import BAYES  # noqa: E402
+from ship_gym.arena.leaderboard import references  # noqa: E402
 from ship_gym.io import atomic_write  # noqa: E402
 from ship_gym.task import EVAL_SEED, task_of  # noqa: E402
 from ship_gym.threads import one_thread  # noqa: E402

@@ -33,8 +33,8 @@ env-step is."""
 
 def vector_target(env_id: str) -> tuple[str, float] | None:
     """The target of ``env_id``'s native vector env at :data:`VECTOR_ENVS` (None: none)."""
-    entry = ship_gym.registration.SHIP_ENV_IDS.get(env_id)
-    return None if entry is None else (">=", VECTOR_TARGETS[entry[2]])
+    sea = ship_gym.registration.registered_sea(env_id)
+    return None if sea not in VECTOR_TARGETS else (">=", VECTOR_TARGETS[sea])
 
 
 @dataclass(frozen=True)

@@ -208,8 +208,7 @@ def cmd_evaluate(args) -> int:
     chosen = EvaluationSeed.choose(args.seed, user_code)
     seal = chosen.meta(user_code, entrant.sandboxed, revealed=False).get("seal")
     if chosen.secret:
-        print(f"ship-gym: user code is scored on the episodes of a secret seed drawn for this run; its SHA-256 "
-              f"is {chosen.commitment}, and the seed is revealed when the run has finished", file=sys.stderr)
+        print(chosen.committed_line(), file=sys.stderr)
     elif seal:
         print(f"ship-gym: {seal}", file=sys.stderr)
     try:
@@ -220,8 +219,7 @@ def cmd_evaluate(args) -> int:
     finally:
         entrant.close()
     if chosen.secret:
-        print(f"ship-gym: the secret seed was {chosen.value} (SHA-256 {chosen.commitment}); "
-              f"--seed {chosen.value} reruns the same episodes", file=sys.stderr)
+        print(chosen.revealed_line(), file=sys.stderr)
     if args.json:
         print(json.dumps(json_value(result.to_dict() if args.per_step else result.summary()), indent=2, allow_nan=False))
     else:

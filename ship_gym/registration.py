@@ -34,6 +34,14 @@ SIM_TO_REAL = {"ShipEstimateIrregular-v0": "ShipEstimateRecorded-v0", "ShipPredi
 sea (the same ship, the same excitation transfer), so that their rows there are the sim-to-real result."""
 
 
+def registered_sea(env_id: str) -> str | None:
+    """The sea of a ship id as registered -- its ``TaskSpec.sea_kind``: ``"paper"``, ``"random"``,
+    ``"irregular"`` or ``"recorded"`` -- read from the table above without making the env (a
+    recorded id would need its records); None for any other id."""
+    entry = SHIP_ENV_IDS.get(env_id) or RECORDED_ENV_IDS.get(env_id)
+    return None if entry is None else entry[2]
+
+
 def register() -> None:
     """Register every ship and buoy id that is not yet in ``gymnasium.registry``."""
     for env_id, (entry, vector_entry, sea) in {**SHIP_ENV_IDS, **RECORDED_ENV_IDS}.items():
@@ -49,4 +57,4 @@ def register() -> None:
     register_buoy_envs()
 
 
-__all__ = ["BUOY_ENV_IDS", "EPISODE_STEPS", "RECORDED_ENV_IDS", "SHIP_ENV_IDS", "SIM_TO_REAL", "register"]
+__all__ = ["BUOY_ENV_IDS", "EPISODE_STEPS", "RECORDED_ENV_IDS", "SHIP_ENV_IDS", "SIM_TO_REAL", "register", "registered_sea"]

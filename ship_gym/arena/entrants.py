@@ -44,6 +44,10 @@ ORACLE = "kalman-matched"
 """The Bayes-optimal filter of the ship ids (clairvoyant on random and irregular seas): every gap
 is measured against it, on the same episodes."""
 
+BAYES = "bayes"
+"""The Bayes bound without privilege (a Rao-Blackwellized particle filter over the unknown sea):
+on the random and irregular ids every gap is also measured against it, on the same episodes."""
+
 KINDS = ("baseline", "agent", "user")
 
 FAMILIES = ("naive", "kalman", "adaptive", "learned", "user", "privileged")
@@ -359,5 +363,5 @@ def resolve_entrant(spec: str, timeout: float = DEFAULT_TIMEOUT, memory: int | N
     return Entrant(label, "user", spec=target, timeout=timeout, memory=memory, sandboxed=sandboxed)
 
 
-__all__ = ["FAMILIES", "ORACLE", "Entrant", "builtin_names", "check_unique_names", "default_family", "default_entrants",
+__all__ = ["BAYES", "FAMILIES", "ORACLE", "Entrant", "builtin_names", "check_unique_names", "default_family", "default_entrants",
            "resolve_entrant", "split_label"]

@@ -7,9 +7,8 @@ import os
 import numpy as np
 from tqdm.auto import tqdm
 
-from ship_gym.arena.entrants import FAMILIES, ORACLE, default_entrants, resolve_entrant
+from ship_gym.arena.entrants import BAYES, FAMILIES, ORACLE, default_entrants, resolve_entrant
 from ship_gym.arena.evaluation import evaluate
-from ship_gym.arena.leaderboard import BAYES
 from ship_gym.arena.report import (
     FAMILY_LABELS,
     family_of,
@@ -18,9 +17,10 @@ from ship_gym.arena.report import (
     interval,
     number,
 )
+from ship_gym.arena.verdict import BAYES_SEAS
 from ship_gym.envs.render import pyplot
 from ship_gym.io import atomic_write
-from ship_gym.registration import SHIP_ENV_IDS, SIM_TO_REAL
+from ship_gym.registration import SIM_TO_REAL, registered_sea
 from ship_gym.task import EVAL_SEED
 
 # -- the seed's figures and the leaderboard chart ---------------------------------------------------
@@ -106,11 +106,6 @@ def _short_label(name: str, env_id: str) -> str:
     return name.replace("$", r"\$")
 
 
-BAYES_SEAS = ("random", "irregular")
-"""The sea kinds whose panels measure against ``bayes``: there the oracle reads each episode's sea,
-so no estimator of the measurements alone can reach it, and ``bayes`` is the achievable bound
-(on a recorded sea ``bayes`` assumes a sea model and bounds nothing: the oracle stays the zero)."""
-
 GAPS = ("gap_db", "gap_bayes_db")
 """The row keys of the gaps a panel may show: to the oracle, to ``bayes``."""
 
@@ -130,10 +125,7 @@ def _panel_metric(rows: list) -> str:
     when its rows have it, else ``gap_db`` if they have a gap to the oracle (the ship ids), else
     ``position_mse_db`` (the buoy ids)."""
     env_id = rows[0].get("env_id") if rows else None
-    # the id's registered sea (its TaskSpec.sea_kind), read without making the env: a recorded id
-    # would need its records to be made, and the chart is drawn wherever the rows are
-    sea = SHIP_ENV_IDS[env_id][2] if env_id in SHIP_ENV_IDS else None
-    if sea in BAYES_SEAS and _has(rows, "gap_bayes_db"):
+    if registered_sea(env_id) in BAYES_SEAS and _has(rows, "gap_bayes_db"):
         return "gap_bayes_db"
     return "gap_db" if _has(rows, "gap_db") else "position_mse_db"
 

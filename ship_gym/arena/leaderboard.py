@@ -32,7 +32,7 @@ import time
 from typing import Callable, Iterable
 
 import ship_gym
-from ship_gym.arena.entrants import ORACLE, Entrant, check_unique_names, default_entrants, resolve_entrant
+from ship_gym.arena.entrants import BAYES, ORACLE, Entrant, check_unique_names, default_entrants, resolve_entrant
 from ship_gym.arena.evaluation import score_gap
 from ship_gym.arena.intervals import Z999, gap_db_interval, number_text
 from ship_gym.arena.runs import InProcess, ProcessPool, Run
@@ -50,11 +50,6 @@ FULL_EPISODES = 100
 
 def _stderr(message: str) -> None:
     print(message, file=sys.stderr)
-
-
-BAYES = "bayes"
-"""The Bayes bound without privilege (a Rao-Blackwellized particle filter over the unknown sea):
-on the random and irregular ids every gap is also measured against it, on the same episodes."""
 
 
 def references(task) -> tuple[str, ...]:
@@ -189,8 +184,7 @@ def run_leaderboard(
     meta = meta if meta is not None else {}
     meta.update(chosen.meta(user_code, sandboxed, revealed=False))
     if chosen.secret:
-        log(f"ship-gym: user code is scored on the episodes of a secret seed drawn for this run; its SHA-256 "
-            f"is {chosen.commitment}, and the seed is revealed when every run has finished")
+        log(chosen.committed_line())
     if out_dir is not None:
         os.makedirs(out_dir, exist_ok=True)  # before any sandbox starts: each hides it
     seal_entrants(entrants, out_dir)
@@ -265,8 +259,7 @@ def run_leaderboard(
         if chosen.secret:
             for row in rows:
                 row["seed"] = seed
-            log(f"ship-gym: the secret seed was {seed} (SHA-256 {chosen.commitment}); "
-                f"--seed {seed} reruns the same episodes")
+            log(chosen.revealed_line())
         if out_dir is not None:  # at the end (with the verdict and any revealed seed), or interrupted
             write_outputs(rows, out_dir, meta)
     return rows

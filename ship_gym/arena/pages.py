@@ -22,15 +22,16 @@ from __future__ import annotations
 
 import os
 
-from ship_gym.arena.entrants import ORACLE
+from ship_gym.arena.entrants import BAYES, ORACLE
 from ship_gym.arena.intervals import number_text
 from ship_gym.arena.leaderboard import RANK_RULE, cell, markdown_cell, ranked
-from ship_gym.arena.report import family_of, ids_in_order, number, read_leaderboard
+from ship_gym.arena.report import family_of, ids_in_order, number, read_leaderboard, run_summary
 from ship_gym.arena.seeding import seal_line
-from ship_gym.arena.verdict import BAYES, CLOSE_DB, verdict_sentence
+from ship_gym.arena.verdict import BAYES_SEAS, CLOSE_DB, verdict_sentence
 from ship_gym.errors import UserInputError
 from ship_gym.io import atomic_write
-from ship_gym.task import suite_ids, task_of
+from ship_gym.registration import registered_sea
+from ship_gym.task import suite_ids
 
 SOURCE = "leaderboard.json"
 CHART = "leaderboard_mse.png"
@@ -60,14 +61,7 @@ def _gap(row: dict, key: str) -> str:
 
 
 def _summary(rows: list[dict], meta: dict) -> str:
-    ids = ids_in_order(rows)
-    failed = sum(bool(r.get("error")) for r in rows)
-    text = f"{len(rows)} runs on {len(ids)} ids" + (f", {failed} failed" if failed else "")
-    if "episodes" in meta:
-        text += f", {meta['episodes']} episodes each"
-    if meta.get("seed") is not None:
-        text += f", evaluation seed {meta['seed']}"
-    return text + "."
+    return run_summary(rows, meta) + "."
 
 
 def _verdict_lines(meta: dict) -> list[dict]:
@@ -130,7 +124,7 @@ def tables_page(rows: list[dict], meta: dict) -> str:
 
 def _bound_ids(rows: list[dict]) -> list[str]:
     """The ids where ``bayes`` is the bound: a sea drawn per episode from the id's prior, and gaps to bayes measured."""
-    return [env_id for env_id in ids_in_order(rows) if task_of(env_id).sea_kind in ("random", "irregular")
+    return [env_id for env_id in ids_in_order(rows) if registered_sea(env_id) in BAYES_SEAS
             and any(number(r.get("gap_bayes_db")) is not None for r in rows if r["env_id"] == env_id)]
 
 
@@ -179,14 +173,14 @@ def sim_to_real_page(rows: list[dict], meta: dict) -> str:
              "sea's prior, so here it is a strong baseline, not a bound, and a negative gap to it is possible. "
              "Gaps are paired, ± the 95 % interval over episodes. The per-record breakdown is "
              "`python benchmarks/sim_to_real.py`'s ([the measured seas](../records.md))."]
-    ids = [env_id for env_id in ids_in_order(rows) if task_of(env_id).sea_kind == "recorded"]
+    ids = [env_id for env_id in ids_in_order(rows) if registered_sea(env_id) == "recorded"]
     if not ids:
         parts.append("This run has no recorded id (they need `pip install 'ship-gym[records]'`).")
     for env_id in ids:
         lines = []
         for r in (r for r in rows if r["env_id"] == env_id and not r.get("error")):
             origin = trained_on(r["entrant"]) if r.get("kind") == "agent" else ""
-            sea = "" if not origin else "records" if task_of(origin).sea_kind == "recorded" else f"simulation ({origin})"
+            sea = "" if not origin else "records" if registered_sea(origin) == "recorded" else f"simulation ({origin})"
             lines.append([r["entrant"], family_of(r), sea, cell(r, "position_mse_db"), _gap(r, "gap_db"),
                           _gap(r, "gap_bayes_db")])
         parts += [f"## {env_id}", _table(["entrant", "family", "trained on", "position MSE (dB)", "gap to oracle (dB)",

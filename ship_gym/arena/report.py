@@ -337,18 +337,25 @@ def _verdict(lines) -> str:
             f"better.</p></section>")
 
 
+def run_summary(rows: list[dict], meta: dict) -> str:
+    """``"102 runs on 10 ids, 100 episodes each, evaluation seed 10000000"`` of a run (the seed left
+    to the seal's sentence, :func:`~ship_gym.arena.seeding.seal_line`, when user code ran)."""
+    failed = sum(bool(r.get("error")) for r in rows)
+    summary = f"{len(rows)} runs on {len(ids_in_order(rows))} ids" + (f", {failed} failed" if failed else "")
+    if number(meta.get("episodes")) is not None:
+        summary += f", {meta['episodes']} episodes each"
+    if meta.get("seed") not in (None, "") and not seal_line(meta):  # the seal's sentence names the seed
+        summary += f", evaluation seed {meta['seed']}"
+    return summary
+
+
 def render_index(rows: list[dict], out_dir: str, meta: dict | None = None, figures: dict | None = None) -> str:
     """The page's HTML (see :func:`write_index`)."""
     rows = ranked(list(rows or []))
     ids = ids_in_order(rows)
     by_id = {env_id: [r for r in rows if r["env_id"] == env_id] for env_id in ids}
-    failed = sum(bool(r.get("error")) for r in rows)
-    summary = f"{len(rows)} runs on {len(ids)} ids" + (f", {failed} failed" if failed else "")
     meta = dict(meta or {})
-    if number(meta.get("episodes")) is not None:
-        summary += f", {meta['episodes']} episodes each"
-    if meta.get("seed") not in (None, "") and not seal_line(meta):  # the seal's sentence names the seed
-        summary += f", evaluation seed {meta['seed']}"
+    summary = run_summary(rows, meta)
     nav = " ".join(f'<a href="#{_anchor(i)}">{_e(i)}</a>' for i in ids)
     if figures:
         nav += ' <a href="#figures">figures</a>'

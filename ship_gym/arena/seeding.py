@@ -61,6 +61,16 @@ class EvaluationSeed:
     def commitment(self) -> str:
         return commitment(self.value)
 
+    def committed_line(self) -> str:
+        """What a run with a secret seed says at its start: the commitment, not the seed."""
+        return (f"ship-gym: user code is scored on the episodes of a secret seed drawn for this run; its SHA-256 "
+                f"is {self.commitment}, and the seed is revealed when every run has finished")
+
+    def revealed_line(self) -> str:
+        """What it says when no user code runs any more: the seed, and how to rerun its episodes."""
+        return (f"ship-gym: the secret seed was {self.value} (SHA-256 {self.commitment}); "
+                f"--seed {self.value} reruns the same episodes")
+
     def meta(self, user_code: bool, sandboxed: bool, revealed: bool) -> dict:
         """What the tables and the page record of the seed and the seal: the seed (a secret one only
         once ``revealed``), its SHA-256 and, when user code ran, how sealed the run was."""

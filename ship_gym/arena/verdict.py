@@ -20,14 +20,18 @@ from __future__ import annotations
 
 import math
 
-from ship_gym.arena.entrants import ORACLE
+from ship_gym.arena.entrants import BAYES, ORACLE
 from ship_gym.arena.intervals import gap_db_interval, number_text
-from ship_gym.task import task_of
+from ship_gym.registration import registered_sea
 
 CLOSE_DB = 0.1
 """How close to the best position MSE (dB) an entrant must be to count as the cheapest of the best."""
 
-BAYES = "bayes"
+BAYES_SEAS = ("random", "irregular")
+"""The seas on which ``bayes`` is the bound (and the chart's zero): there the oracle reads each
+episode's sea, so no estimator of the measurements alone can reach it, and ``bayes`` is the
+achievable bound (on a recorded sea ``bayes`` assumes a sea model and bounds nothing: the oracle
+stays the zero)."""
 
 
 def _usable(row: dict) -> bool:
@@ -40,8 +44,8 @@ def _usable(row: dict) -> bool:
 
 def _bound(env_id: str, names: set[str]) -> tuple[str | None, str | None]:
     """The bound's entrant of ``env_id`` and the row key of the gap to it."""
-    kind = task_of(env_id).sea_kind
-    if kind in ("random", "irregular") and BAYES in names:
+    kind = registered_sea(env_id)
+    if kind in BAYES_SEAS and BAYES in names:
         return BAYES, "gap_bayes_db"
     if kind in ("paper", "recorded"):
         return ORACLE, "gap_db"
@@ -114,4 +118,4 @@ def verdict_markdown(lines: list[dict]) -> str:
             "a negative learned-against-classical gap means the learned estimator is better.\n\n")
 
 
-__all__ = ["CLOSE_DB", "verdict", "verdict_markdown", "verdict_sentence"]
+__all__ = ["BAYES_SEAS", "CLOSE_DB", "verdict", "verdict_markdown", "verdict_sentence"]
