@@ -106,11 +106,12 @@ def _entrant_spec(spec: str, what: str) -> str:
     return spec
 
 
-def _load_entrants(specs, timeout: float, sandboxed: bool, out: str) -> None:
+def _load_entrants(specs, timeout: float, sandboxed: bool, out: str) -> list:
     """Each ``--entrant`` resolved and loaded before anything runs (a module in its sealed worker,
     sandboxed as its runs will be and with ``out`` hidden; of a checkpoint its config and the hash
     of its weights, without torch): one that cannot load, two of one name, one that declares no id
-    are one line, and nothing is written."""
+    are one line, and nothing is written. Returns the entrants, their declarations kept for the
+    leaderboard's plan."""
     from ship_gym.arena.entrants import check_unique_names, resolve_entrant
     from ship_gym.arena.leaderboard import seal_entrants
     from ship_gym.arena.sealed import checkpoint_stem
@@ -130,16 +131,17 @@ def _load_entrants(specs, timeout: float, sandboxed: bool, out: str) -> None:
         from ship_gym.arena.sandbox import check_available
 
         check_available()
-    seal_entrants([entrant for _, entrant in modules], out if os.path.isdir(out) else None)
+    seal_entrants(entrants, out if os.path.isdir(out) else None)
     for spec, entrant in modules:
         try:
-            declared = entrant.worker.start()
+            declared = entrant.declared()
         except EntrantFailure as exc:
             raise CliError(f"--entrant {spec} cannot load: {exc}") from None
         finally:
             entrant.close()
         if declared.get("env_ids") == []:
             raise CliError(f"--entrant {spec} declares env_ids empty: it runs on no id")
+    return entrants
 
 
 def cmd_leaderboard(args) -> int:
@@ -151,8 +153,9 @@ def cmd_leaderboard(args) -> int:
         raise CliError("--jobs is for the local backend (Ray places the runs on its cluster's CPUs)")
     if args.backend == "ray":
         _require_ray("--backend ray")
-    _load_entrants(args.entrant, args.entrant_timeout, not args.unsandboxed, args.out)
+    users = _load_entrants(args.entrant, args.entrant_timeout, not args.unsandboxed, args.out)
     jobs = _jobs(args.jobs)
+    from ship_gym.arena.entrants import default_entrants
     from ship_gym.arena.leaderboard import default_ids, run_leaderboard, to_markdown, write_outputs
     from ship_gym.arena.report import versions, write_index
 
@@ -167,10 +170,9 @@ def cmd_leaderboard(args) -> int:
             "eval_seed_default": EVAL_SEED, "versions": versions()}
     start = time.perf_counter()
     results = {}
-    rows = run_leaderboard(ids=ids, extra=args.entrant, episodes=episodes, seed=args.seed,
+    rows = run_leaderboard(ids=ids, entrants=default_entrants() + users, episodes=episodes, seed=args.seed,
                            progress=not args.no_progress, results=results, out_dir=args.out, meta=meta,
-                           entrant_timeout=args.entrant_timeout, backend=args.backend, address=args.address, jobs=jobs,
-                           sandboxed=not args.unsandboxed)
+                           backend=args.backend, address=args.address, jobs=jobs)
     elapsed = time.perf_counter() - start
     meta["seconds"] = round(elapsed, 1)
     paths = write_outputs(rows, args.out, meta)

@@ -246,3 +246,16 @@ def test_an_interrupted_leaderboard_keeps_its_finished_rows(tmp_path):
     assert [(r["env_id"], r["entrant"]) for r in rows] == [
         ("ShipEstimate-v0", ORACLE), ("ShipEstimate-v0", "interrupt"), ("ShipPredict-v0", ORACLE)]
     assert sorted(os.listdir(tmp_path)) == ["leaderboard.csv", "leaderboard.json", "leaderboard.md"]
+
+
+def test_a_path_hidden_after_a_worker_was_built_is_hidden_from_the_next_one(user_module, tmp_path):
+    """The CLI loads every entrant before the run, and the run hides its output directory then:
+    the worker built for the load must not be the one that runs, with a sandbox that shows it."""
+    entrant = resolve_entrant(f"{user_module}:matched")
+    first = entrant.worker
+    out = str(tmp_path / "out")
+    entrant.hide([out])
+    assert entrant.worker is not first and out in entrant.worker.sandbox.hidden
+    again = entrant.worker
+    entrant.hide([out])  # nothing new: the worker stays
+    assert entrant.worker is again

@@ -195,6 +195,15 @@ class Entrant:
         if self._worker is not None:
             self._worker.close()
 
+    def hide(self, paths) -> None:
+        """Hide ``paths`` too from this entrant's sandbox: a worker built before is dropped, so that
+        the next one is started with them hidden (what it declared is kept)."""
+        hidden = tuple(dict.fromkeys(self.hidden + tuple(paths)))
+        if hidden != self.hidden:
+            self.close()
+            self._worker = None
+            self.hidden = hidden
+
 
 class _MakeBaseline:
     """``make(task)`` of a baseline entrant (a named class, not a closure: worker processes

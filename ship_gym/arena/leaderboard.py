@@ -118,7 +118,7 @@ def seal_entrants(entrants: list[Entrant], out_dir: str | None) -> None:
     own = {id(e): e.own_paths() for e in sealed}
     out = (os.path.abspath(out_dir),) if out_dir is not None else ()
     for e in sealed:
-        e.hidden = tuple(dict.fromkeys(e.hidden + out + tuple(p for o in sealed if o is not e for p in own[id(o)])))
+        e.hide(out + tuple(p for o in sealed if o is not e for p in own[id(o)]))
 
 
 WRITE_EVERY = 5.0
