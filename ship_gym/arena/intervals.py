@@ -33,9 +33,6 @@ from ship_gym.errors import UserInputError
 Z95 = 1.959963984540054
 """The two-sided 95 % quantile of the standard normal."""
 
-Z999 = 3.2905267314919255
-"""The two-sided 99.9 % quantile of the standard normal."""
-
 DB = 10.0 / math.log(10.0)
 """d(10 log10 m) / d(ln m)."""
 
@@ -65,7 +62,7 @@ def mse_db_interval(x) -> tuple[float, float]:
 def gap_db_interval(x, y, z: float = Z95) -> tuple[float, float]:
     """95 % interval of the paired gap ``10 log10(mean x / mean y)``, ``x`` and ``y`` the
     per-episode MSEs of two entrants on the same episodes (delta method); ``z`` the normal
-    quantile of another level (:data:`Z999`: 99.9 %)."""
+    quantile of another level (or a Student-t quantile for few episodes)."""
     x, y = _per_episode(x, "gap_db_interval"), _per_episode(y, "gap_db_interval")
     if x.shape != y.shape:
         raise ValueError(f"gap_db_interval: the two runs are not on the same episodes ({x.size} vs {y.size})")
@@ -127,5 +124,5 @@ def number_text(key: str, value: float, ci=None) -> str:
     return text
 
 
-__all__ = ["BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "Z95", "Z999", "bootstrap_gap_interval", "gap_db_interval",
+__all__ = ["BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "Z95", "bootstrap_gap_interval", "gap_db_interval",
            "mse_db_interval", "number_text", "tied"]

@@ -34,7 +34,7 @@ from typing import Callable, Iterable
 import ship_gym
 from ship_gym.arena.entrants import BAYES, ORACLE, Entrant, check_unique_names, default_entrants, resolve_entrant
 from ship_gym.arena.evaluation import score_gap
-from ship_gym.arena.intervals import Z999, gap_db_interval, number_text
+from ship_gym.arena.intervals import gap_db_interval, number_text
 from ship_gym.arena.runs import InProcess, ProcessPool, Run
 from ship_gym.arena.sealed import DEFAULT_TIMEOUT
 from ship_gym.arena.seeding import EvaluationSeed, seal_line
@@ -105,10 +105,15 @@ in one id of 2 000 at most)."""
 
 
 def impossible(x, oracle) -> bool:
-    """Whether per-episode MSEs ``x`` beat the oracle's ``oracle`` (same episodes) beyond the paired 99.9 % interval."""
+    """Whether per-episode MSEs ``x`` beat the oracle's ``oracle`` (same episodes) beyond the paired
+    99.9 % interval. Its quantile is Student's t with ``len(x) - 1`` degrees of freedom, not the
+    normal's: on a handful of episodes the spread is itself a guess (two episodes of an honest
+    filter near the bound may differ by little), and the normal quantile would then flag it."""
     if len(x) < 2:
         return False
-    lo, hi = gap_db_interval(x, oracle, z=Z999)
+    from scipy.special import stdtrit
+
+    lo, hi = gap_db_interval(x, oracle, z=float(stdtrit(len(x) - 1, 0.9995)))
     return hi < 0 or (hi != hi and float(sum(x)) < float(sum(oracle)))  # nan: a zero error beats any oracle
 
 
