@@ -29,7 +29,16 @@ RECORDED_ENV_IDS = {
     "ShipPredictRecorded-v0": ("ship_predict:ShipPredictEnv", "ship_predict:ShipPredictVectorEnv", "recorded"),
 }
 
-SIM_TO_REAL = {"ShipEstimateIrregular-v0": "ShipEstimateRecorded-v0", "ShipPredictIrregular-v0": "ShipPredictRecorded-v0"}
+FORECAST_ENV_IDS = {
+    # Gaussian forecasts of q(k + l) for every lead l = 0 .. L (ship_gym.forecast); the recorded one needs "records"
+    "ShipForecast-v0": ("ship_forecast:ShipForecastEnv", "ship_forecast:ShipForecastVectorEnv", "paper"),
+    "ShipForecastRandomSea-v0": ("ship_forecast:ShipForecastEnv", "ship_forecast:ShipForecastVectorEnv", "random"),
+    "ShipForecastIrregular-v0": ("ship_forecast:ShipForecastEnv", "ship_forecast:ShipForecastVectorEnv", "irregular"),
+    "ShipForecastRecorded-v0": ("ship_forecast:ShipForecastEnv", "ship_forecast:ShipForecastVectorEnv", "recorded"),
+}
+
+SIM_TO_REAL = {"ShipEstimateIrregular-v0": "ShipEstimateRecorded-v0", "ShipPredictIrregular-v0": "ShipPredictRecorded-v0",
+               "ShipForecastIrregular-v0": "ShipForecastRecorded-v0"}
 """The simulated id whose agents also run on a recorded id: the sea model closest to a measured
 sea (the same ship, the same excitation transfer), so that their rows there are the sim-to-real result."""
 
@@ -38,13 +47,13 @@ def registered_sea(env_id: str) -> str | None:
     """The sea of a ship id as registered -- its ``TaskSpec.sea_kind``: ``"paper"``, ``"random"``,
     ``"irregular"`` or ``"recorded"`` -- read from the table above without making the env (a
     recorded id would need its records); None for any other id."""
-    entry = SHIP_ENV_IDS.get(env_id) or RECORDED_ENV_IDS.get(env_id)
+    entry = SHIP_ENV_IDS.get(env_id) or RECORDED_ENV_IDS.get(env_id) or FORECAST_ENV_IDS.get(env_id)
     return None if entry is None else entry[2]
 
 
 def register() -> None:
     """Register every ship and buoy id that is not yet in ``gymnasium.registry``."""
-    for env_id, (entry, vector_entry, sea) in {**SHIP_ENV_IDS, **RECORDED_ENV_IDS}.items():
+    for env_id, (entry, vector_entry, sea) in {**SHIP_ENV_IDS, **RECORDED_ENV_IDS, **FORECAST_ENV_IDS}.items():
         if env_id in gym.registry:
             continue
         gym.register(
@@ -57,4 +66,4 @@ def register() -> None:
     register_buoy_envs()
 
 
-__all__ = ["BUOY_ENV_IDS", "EPISODE_STEPS", "RECORDED_ENV_IDS", "SHIP_ENV_IDS", "SIM_TO_REAL", "register", "registered_sea"]
+__all__ = ["BUOY_ENV_IDS", "EPISODE_STEPS", "FORECAST_ENV_IDS", "RECORDED_ENV_IDS", "SHIP_ENV_IDS", "SIM_TO_REAL", "register", "registered_sea"]

@@ -26,6 +26,8 @@ Fields
     ``sea_prior``: the distribution each episode's sea is drawn from (its ranges), public.
     ``design_sea``: on a recorded sea, ``"irregular"``: the sea model that the filters not told
     the record assume (:attr:`TaskSpec.design_sea_kind`); None elsewhere.
+    ``lead_steps``: L on the Forecast ids, whose action is a Gaussian forecast of ``q(k + l)`` for
+    every lead ``l = 0 .. L`` (:mod:`ship_gym.forecast`; :attr:`TaskSpec.lead_times`); 0 elsewhere.
 """
 
 from __future__ import annotations
@@ -69,6 +71,7 @@ class TaskSpec:
     velocity_action: int | None = None
     weights: tuple[float, ...] | None = None
     design_sea: str | None = None
+    lead_steps: int = 0
 
     @property
     def design_sea_kind(self) -> str:
@@ -79,13 +82,25 @@ class TaskSpec:
     def __post_init__(self):
         if self.family not in FAMILIES:
             raise UserInputError(f"task family must be one of {FAMILIES}, got {self.family!r}")
-        if self.horizon_steps < 0:
-            raise UserInputError(f"horizon_steps must be >= 0, got {self.horizon_steps}")
+        if self.horizon_steps < 0 or self.lead_steps < 0:
+            raise UserInputError(f"horizon_steps and lead_steps must be >= 0, got {self.horizon_steps}, {self.lead_steps}")
+        if self.horizon_steps and self.lead_steps:
+            raise UserInputError("a task predicts at one horizon or forecasts at every lead, not both")
 
     @property
     def predicts(self) -> bool:
         """True on Predict ids (the action is the position h steps ahead)."""
         return self.horizon_steps > 0
+
+    @property
+    def forecasts(self) -> bool:
+        """True on Forecast ids (the action is a Gaussian forecast per lead, ``(2, L + 1)``)."""
+        return self.lead_steps > 0
+
+    @property
+    def lead_times(self) -> np.ndarray:
+        """The forecast leads in seconds, ``dt * [0, 1, .., L]`` (empty on other ids)."""
+        return self.dt * np.arange(self.lead_steps + 1) if self.lead_steps else np.zeros(0)
 
     @property
     def action_shape(self) -> tuple[int, ...]:

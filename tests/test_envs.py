@@ -24,7 +24,7 @@ from ship_gym.model import (
 )
 from ship_gym.waves import sample_irregular_sea, sample_random_sea
 
-IDS = list(ship_gym.ENV_IDS + ship_gym.RECORDED_IDS)
+IDS = list(dict.fromkeys(ship_gym.ENV_IDS + ship_gym.RECORDED_IDS + ship_gym.FORECAST_IDS))
 # Warnings the checkers print that are justified (README, "The ids"): actions are in
 # physical units (m, m/s), not [-1, 1]; a Gaussian measurement has unbounded support.
 JUSTIFIED = ("symmetric and normalized", "is -infinity", "is infinity")

@@ -12,6 +12,8 @@ against ``x(t)``, advances to ``x(t + 1)`` and returns ``z(t + 1)``:
 * Predict ids (h steps): ``r(t) = -(action(t - h)[0] - q(t))^2`` for ``t >= h``, 0 before: the
   prediction is paid at the step whose true state it predicted, exactly h steps after it was made.
   The last h predictions of an episode are never paid (their truth lies after the episode).
+* Forecast ids (leads 0 .. L): ``r(t)`` is the mean log score of the leads ``l <= min(t, L)`` of
+  the forecasts made at ``t - l``, against ``q(t)`` (:class:`ship_gym.forecast.ForecastBook`).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from ship_gym.checks import (
 from ship_gym.envs.recorded import RecordedSeaSimulator
 from ship_gym.envs.simulator import SEA_KINDS, ShipSimulator, sea_components
 from ship_gym.errors import UserInputError
+from ship_gym.forecast import LOG_STD_BOUNDS, ForecastBook, lead_steps
 from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel
 from ship_gym.registration import EPISODE_STEPS
 from ship_gym.task import DeclaresTask, TaskSpec, _registered_episode_steps
@@ -109,10 +112,10 @@ def sea_prior(base_model: ShipModel, sea_kind: str) -> dict:
 
 
 def ship_task(env_id: str | None, base_model: ShipModel, sea_kind: str, horizon: int, episode_steps: int | None,
-              observation_space: spaces.Box, action_space: spaces.Box) -> TaskSpec:
+              observation_space: spaces.Box, action_space: spaces.Box, leads: int = 0) -> TaskSpec:
     """The :class:`~ship_gym.task.TaskSpec` of a ship id: q scored (and q' on Estimate ids), an oracle."""
     n_comp = sea_components(base_model, sea_kind)
-    estimate = horizon == 0
+    estimate = horizon == 0 and leads == 0
     recorded = sea_kind == "recorded"
     sea_size = 2 + (episode_steps or EPISODE_STEPS) + 1 if recorded else 2 + 4 * n_comp
     return TaskSpec(
@@ -121,7 +124,19 @@ def ship_task(env_id: str | None, base_model: ShipModel, sea_kind: str, horizon:
         velocity_state=1 if estimate else None, velocity_action=1 if estimate else None,
         has_oracle=True, sea_kind=sea_kind, n_components=n_comp, sea_size=sea_size,
         model=base_model, sea_prior=sea_prior(base_model, sea_kind), design_sea="irregular" if recorded else None,
+        lead_steps=leads,
     )
+
+
+def ship_action_space(action_dim: int, leads: int) -> spaces.Box:
+    """One sub-environment's action space: ``(action_dim,)`` within :data:`ACTION_BOUND`, or on a
+    Forecast id ``(2, L + 1)``: means within it, log standard deviations within
+    :data:`~ship_gym.forecast.LOG_STD_BOUNDS` (the env clips them there)."""
+    if not leads:
+        return spaces.Box(-ACTION_BOUND, ACTION_BOUND, shape=(action_dim,), dtype=np.float32)
+    low = np.array([[-ACTION_BOUND], [LOG_STD_BOUNDS[0]]], dtype=np.float32).repeat(leads + 1, axis=1)
+    high = np.array([[ACTION_BOUND], [LOG_STD_BOUNDS[1]]], dtype=np.float32).repeat(leads + 1, axis=1)
+    return spaces.Box(low, high, dtype=np.float32)
 
 
 class ShipTaskMixin(DeclaresTask):
@@ -129,9 +144,10 @@ class ShipTaskMixin(DeclaresTask):
 
     def _declare_task(self, env_id, episode_steps, observation_space, action_space) -> TaskSpec:
         return ship_task(env_id, self.base_model, self.sea_kind, self.horizon_steps, episode_steps,
-                         observation_space, action_space)
+                         observation_space, action_space, self.lead_steps)
 
-    def _setup(self, sea: str, horizon: float | None, model_kwargs: dict, episode_steps: int | None = None):
+    def _setup(self, sea: str, horizon: float | None, model_kwargs: dict, episode_steps: int | None = None,
+               lead_time: float | None = None):
         if not isinstance(sea, str) or sea not in SEA_KINDS:
             raise UserInputError(f"sea must be one of {SEA_KINDS}, got {sea!r}")
         if sea != "paper":
@@ -142,7 +158,10 @@ class ShipTaskMixin(DeclaresTask):
         self.sea_kind = sea
         self.horizon_steps = 0 if horizon is None else horizon_steps(horizon, self.base_model.dt,
                                                                      episode_steps or EPISODE_STEPS)
+        self.lead_steps = 0 if lead_time is None else lead_steps(lead_time, self.base_model.dt,
+                                                                  episode_steps or EPISODE_STEPS)
         self.action_dim = SHIP_STATES if self.horizon_steps == 0 else 1
+        self.single_action_shape = (2, self.lead_steps + 1) if self.lead_steps else (self.action_dim,)
 
 
 class ShipEnv(ShipTaskMixin, gym.Env):
@@ -150,16 +169,18 @@ class ShipEnv(ShipTaskMixin, gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 4}
 
-    def __init__(self, sea: str = "paper", horizon: float | None = None, render_mode: str | None = None, **model_kwargs):
-        self._setup(sea, horizon, model_kwargs)
+    def __init__(self, sea: str = "paper", horizon: float | None = None, render_mode: str | None = None,
+                 lead_time: float | None = None, **model_kwargs):
+        self._setup(sea, horizon, model_kwargs, lead_time=lead_time)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise UserInputError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.render_mode = render_mode
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(1,), dtype=np.float32)
-        self.action_space = spaces.Box(-ACTION_BOUND, ACTION_BOUND, shape=(self.action_dim,), dtype=np.float32)
+        self.action_space = ship_action_space(self.action_dim, self.lead_steps)
         self._sim = make_simulator(self.base_model, sea, 1, EPISODE_STEPS)
-        self._act_shape = (self.action_dim,)
+        self._act_shape = self.single_action_shape
         self._ring = [0.0] * max(self.horizon_steps, 1)
+        self._book = ForecastBook(1, self.lead_steps) if self.lead_steps else None
         self._started = False
 
     # The current episode's model and sea.
@@ -201,13 +222,18 @@ class ShipEnv(ShipTaskMixin, gym.Env):
     def step(self, action):
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
-        values = check_actions(action, self._act_shape, as_list=True)
         q = float(self._sim.state[self._sim.col, 0, 0])
         h = self.horizon_steps
-        if h == 0:
+        if self._book is not None:
+            a = check_actions(action, self._act_shape)
+            reward = float(self._book.pay(a[None], np.array([q]), np.array([self._k]), self._k)[0])
+            values = [float(a[0, 0])]  # the history keeps the lead-0 mean
+        elif h == 0:
+            values = check_actions(action, self._act_shape, as_list=True)
             err = values[0] - q
             reward = -(err * err)
         else:
+            values = check_actions(action, self._act_shape, as_list=True)
             slot = self._k % h
             err = self._ring[slot] - q
             reward = -(err * err) if self._k >= h else 0.0
@@ -262,26 +288,28 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
 
     def __init__(self, num_envs: int = 1, sea: str = "paper", horizon: float | None = None,
                  max_episode_steps: int | None = None, render_mode: str | None = None,
-                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **model_kwargs):
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, lead_time: float | None = None,
+                 **model_kwargs):
         num_envs = check_count("num_envs", num_envs)
         self.autoreset_mode = check_autoreset_mode(autoreset_mode)
         self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         max_episode_steps = check_count("max_episode_steps", max_episode_steps, allow_none=True)
         if render_mode is not None:
             raise UserInputError("the native vector env does not render; render a single env instead")
-        self._setup(sea, horizon, model_kwargs, max_episode_steps)
+        self._setup(sea, horizon, model_kwargs, max_episode_steps, lead_time)
         if sea == "recorded" and max_episode_steps is None:  # a recorded episode is a window: it ends
             max_episode_steps = EPISODE_STEPS
         self.num_envs = num_envs
         self.max_episode_steps = max_episode_steps
         self.render_mode = None
         self.single_observation_space = spaces.Box(-np.inf, np.inf, shape=(1,), dtype=np.float32)
-        self.single_action_space = spaces.Box(-ACTION_BOUND, ACTION_BOUND, shape=(self.action_dim,), dtype=np.float32)
+        self.single_action_space = ship_action_space(self.action_dim, self.lead_steps)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._sim = make_simulator(self.base_model, sea, self.num_envs, max_episode_steps or EPISODE_STEPS)
-        self._act_shape = (self.num_envs, self.action_dim)
+        self._act_shape = (self.num_envs,) + self.single_action_shape
         self._ring = np.zeros((max(self.horizon_steps, 1), self.num_envs))
+        self._book = ForecastBook(self.num_envs, self.lead_steps) if self.lead_steps else None
         self._k = np.zeros(self.num_envs, dtype=np.int64)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._every = np.ones(self.num_envs, dtype=bool)  # the info masks' template: a copy is cheaper than np.ones
@@ -335,7 +363,9 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
         sim = self._sim
         q = sim.state[sim.col, :, 0]
         h = self.horizon_steps
-        if h == 0:
+        if self._book is not None:
+            reward = self._book.pay(a, q, self._k, self._step_count)
+        elif h == 0:
             reward = np.subtract(a[:, 0], q)  # -(a - q)^2, in place
             np.multiply(reward, reward, out=reward)
             np.negative(reward, out=reward)
