@@ -23,6 +23,7 @@ from ship_gym.arena.sealed import DEFAULT_TIMEOUT, EntrantFailure
 from ship_gym.arena.seeding import MAX_SEED
 from ship_gym.errors import UserInputError
 from ship_gym.io import check_output_dir
+from ship_gym.registration import FORECAST_ENV_IDS
 from ship_gym.task import EVAL_SEED
 from ship_gym.threads import as_ship_gym_process
 
@@ -180,8 +181,12 @@ def cmd_leaderboard(args) -> int:
     if not args.no_figures:  # after the runs, from the seed they ran on (meta's: a secret one is known by now)
         from ship_gym.arena.figures import leaderboard_chart, leaderboard_figures
 
-        if args.quick:  # a quick look: the chart; the seed's Figs. 1-8 (its protocol is 100 runs) by ship-gym plot
-            drawn = {"chart": leaderboard_chart(rows, os.path.join(args.out, "leaderboard_mse.png"))}
+        if args.quick:  # a quick look: the charts; the seed's Figs. 1-8 (its protocol is 100 runs) by ship-gym plot
+            from ship_gym.arena.forecast_figures import forecast_figures
+
+            drawn = forecast_figures(rows, args.out, results)
+            if any(r["env_id"] not in FORECAST_ENV_IDS for r in rows):
+                drawn["chart"] = leaderboard_chart(rows, os.path.join(args.out, "leaderboard_mse.png"))
         else:
             drawn = leaderboard_figures(rows, args.out, episodes, meta["seed"], progress=not args.no_progress, ids=ids,
                                         results=results)

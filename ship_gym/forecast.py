@@ -31,7 +31,6 @@ import functools
 import math
 
 import numpy as np
-from scipy.special import ndtr, ndtri
 
 from ship_gym.errors import UserInputError
 
@@ -50,7 +49,12 @@ CLIMATOLOGY_SEED = 9_500_000
 """The env seed of the episodes the climatology is estimated from (a training seed: below
 ``EVAL_SEED``, apart from the agents' training and validation seeds)."""
 
-CLIMATOLOGY_EPISODES = 4096
+CLIMATOLOGY_EPISODES = 2048
+
+CLIMATOLOGY_BURN = 600
+"""Steps (300 s) after which an episode counts as stationary: the ship's transient from its
+initial state decays like ``exp(-b t / 2a)``, by ``e^-9`` at 300 s with the suite's b = 0.06, a = 1.
+The climatology is taken over the next 600 steps of 1 200-step episodes."""
 
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 _INV_SQRT_PI = 1.0 / math.sqrt(math.pi)
@@ -72,6 +76,8 @@ def log_score(y, mean, log_std) -> np.ndarray:
 def crps(y, mean, log_std) -> np.ndarray:
     """``s [u (2 Phi(u) - 1) + 2 phi(u) - 1/sqrt(pi)]``, ``u = (y - m)/s`` (metres, lower is better),
     with ``log s`` clipped; broadcasts."""
+    from scipy.special import ndtr  # scipy on first use: ``ship-gym --help`` stays light
+
     log_std = clip_log_std(log_std)
     s = np.exp(log_std)
     u = (np.asarray(y) - mean) / s
@@ -81,6 +87,8 @@ def crps(y, mean, log_std) -> np.ndarray:
 
 def interval_half_widths(levels=NOMINAL_COVERAGE) -> np.ndarray:
     """``z_p = Phi^-1((1 + p) / 2)`` of the central intervals of probability ``p``."""
+    from scipy.special import ndtri
+
     return ndtri((1.0 + np.asarray(levels, dtype=float)) / 2.0)
 
 
@@ -147,25 +155,26 @@ def _climatology(env_id: str, lead_time: float, episodes: int, seed: int) -> tup
     from ship_gym.play import play
     from ship_gym.task import check_env_id
 
+    burn = CLIMATOLOGY_BURN
     venv = gym.make_vec(check_env_id(env_id), num_envs=episodes, vectorization_mode="vector_entry_point",
-                        lead_time=lead_time)
+                        lead_time=lead_time, max_episode_steps=2 * burn)
     try:
         task = venv.task
         played = next(iter(play(None, venv, task, episodes, seed)))
     finally:
         venv.close()
-    T, L = task.episode_steps, task.lead_steps
-    q, z = played.states[:T, :, task.scored_state], played.obs[:T, :, 0].astype(float)
-    persistence = tuple(float(np.mean((q[l:] - z[:T - l]) ** 2)) for l in range(L + 1))
+    L = task.lead_steps
+    q, z = played.states[burn:2 * burn, :, task.scored_state], played.obs[burn:2 * burn, :, 0].astype(float)
+    persistence = tuple(float(np.mean((q[l:] - z[:burn - l]) ** 2)) for l in range(L + 1))
     return float(np.mean(q * q)), persistence
 
 
 def climatology(task, episodes: int = CLIMATOLOGY_EPISODES, seed: int = CLIMATOLOGY_SEED) -> tuple[float, np.ndarray]:
-    """``(Var(q), persistence (L + 1,))`` of a forecast id: the climatological variance
-    ``E[q(k)^2]`` of the position over the steps of ``episodes`` episodes drawn with the training
-    seed ``seed`` (the seas are zero-mean), and the mean squared error ``E[(q(k + l) - z(k))^2]``
-    of persistence at every lead. They are the id's with its registered model and the task's
-    leads; computed once per process (a fraction of a second)."""
+    """``(Var(q), persistence (L + 1,))`` of a forecast id: the stationary variance ``E[q(k)^2]``
+    of the position (the seas are zero-mean), and the mean squared error ``E[(q(k + l) - z(k))^2]``
+    of persistence at every lead, both over the stationary part (:data:`CLIMATOLOGY_BURN`) of
+    ``episodes`` long episodes drawn with the training seed ``seed``. They are the id's with its
+    registered model and the task's leads; computed once per process (about a second)."""
     if not getattr(task, "lead_steps", 0) or task.env_id is None:
         raise UserInputError(f"{task.env_id} is not a registered forecast id: it declares no lead times")
     var, persistence = _climatology(task.env_id, task.lead_steps * task.dt, int(episodes), int(seed))

@@ -91,3 +91,21 @@ def test_the_task_declares_the_leads():
     assert task.forecasts and not task.predicts and task.lead_steps == 10 and task.velocity_state is None
     np.testing.assert_array_equal(task.lead_times, 0.5 * np.arange(11))
     assert task.action_shape == (2, 11)
+
+
+def test_the_climatological_variance_of_the_paper_sea_is_its_stationary_variance():
+    """Var(q) = the ship's stationary noise response (discrete Lyapunov equation of its block) plus
+    the forced response |G(j w)|^2 |sum_i A_i e^(j b_i)|^2 / 2 of eq. (9)'s three in-phase-frequency components."""
+    import scipy.linalg
+
+    from ship_gym.forecast import climatology
+    from ship_gym.task import task_of
+
+    task = task_of("ShipForecast-v0")
+    m, lgm = task.model, task.model.discretize()
+    noise = scipy.linalg.solve_discrete_lyapunov(lgm.F[:2, :2], lgm.Q[:2, :2])[0, 0]
+    w = m.frequencies[0]
+    forced = abs(1 / (m.a * (1j * w) ** 2 + m.b * 1j * w + m.c)) ** 2 * abs(np.sum(np.multiply(m.amplitudes, np.exp(1j * np.asarray(m.phases))))) ** 2 / 2
+    var, persistence = climatology(task)
+    assert var == pytest.approx(noise + forced, rel=0.01)
+    assert persistence[0] == pytest.approx(m.measurement_noise, rel=0.02)  # lead 0: persistence errs by v(k)

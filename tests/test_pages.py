@@ -101,7 +101,7 @@ def test_bad_input_is_one_line_and_nothing_is_written(tmp_path, capsys, case, ex
         results = _damaged(tmp_path, lambda b: b["meta"].pop("verdict"))
     elif case == "bad verdict":
         results = _damaged(tmp_path, lambda b: b["meta"]["verdict"].__setitem__(0, {"env_id": "x", "best": "a",
-                                                                                      "best_gap_db": "wide"}))
+                                                                                      "best_gap": "wide"}))
     elif case == "bad row":
         results = _damaged(tmp_path, lambda b: b["rows"][0].__setitem__("env_id", "Nope-v0"))
     elif case == "no markers":

@@ -26,7 +26,7 @@ def test_the_verdict_is_the_runs_rows(tmp_path):
     # the bound of a random sea is bayes; the best is the best other honest row, and its gap is to bayes
     assert line["bound"] == "bayes"
     best = min((r for r in honest if r["entrant"] != "bayes"), key=lambda r: r["position_mse_db"])
-    assert line["best"] == best["entrant"] and line["best_gap_db"] == best["gap_bayes_db"]
+    assert line["best"] == best["entrant"] and line["best_gap"] == best["gap_bayes_db"]
     # learned against classical: the best agent against the best baseline other than the bound, paired
     learned = min((r for r in honest if r["kind"] == "agent"), key=lambda r: r["position_mse_db"])
     classical = min((r for r in honest if r["kind"] == "baseline" and r["entrant"] != "bayes"),
@@ -34,8 +34,8 @@ def test_the_verdict_is_the_runs_rows(tmp_path):
     assert (line["learned"], line["classical"]) == (learned["entrant"], classical["entrant"])
     x = results[("ShipEstimateRandomSea-v0", learned["entrant"])].episode_position_mse
     y = results[("ShipEstimateRandomSea-v0", classical["entrant"])].episode_position_mse
-    assert line["learned_minus_classical_db_ci"] == list(gap_db_interval(x, y))
-    assert math.isclose(line["learned_minus_classical_db"], learned["position_mse_db"] - classical["position_mse_db"])
+    assert line["learned_minus_classical_ci"] == list(gap_db_interval(x, y))
+    assert math.isclose(line["learned_minus_classical"], learned["position_mse_db"] - classical["position_mse_db"])
     # the cheapest of the rows within CLOSE_DB of the best honest row
     top = min(r["position_mse_db"] for r in honest)
     close = [r for r in honest if r["position_mse_db"] <= top + CLOSE_DB]
@@ -55,5 +55,5 @@ def test_the_verdict_is_the_runs_rows(tmp_path):
 
 
 def test_a_damaged_verdict_in_a_json_leaves_the_page_whole(tmp_path):
-    page = render_index([], str(tmp_path), {"verdict": [5, {"env_id": "x", "best": "y", "best_gap_db": "z"}, None]})
+    page = render_index([], str(tmp_path), {"verdict": [5, {"env_id": "x", "best": "y", "best_gap": "z"}, None]})
     assert 'id="verdict"' not in page and "<h1>ship-gym leaderboard</h1>" in page

@@ -222,8 +222,14 @@ class _MakeBaseline:
         return baselines.make_baseline(self.name, task)
 
 
+FORECAST_BASELINES = ("climatology",)
+"""Baselines that only forecast: they run on the Forecast ids alone."""
+
+
 def _baseline(name: str) -> Entrant:
-    return Entrant(name, "baseline", _MakeBaseline(name), ship_gym.ENV_IDS + ship_gym.RECORDED_IDS)
+    ids = ship_gym.FORECAST_IDS if name in FORECAST_BASELINES else tuple(
+        dict.fromkeys(ship_gym.ENV_IDS + ship_gym.RECORDED_IDS + ship_gym.FORECAST_IDS))
+    return Entrant(name, "baseline", _MakeBaseline(name), ids)
 
 
 def _buoy_baseline(name: str) -> Entrant:

@@ -16,6 +16,10 @@
   at its zero crossings, the robust normalized RMSE ``sqrt(mean_i e_i(k)^2 / mean_i x_i(k)^2)``;
 * the estimator's throughput: env-steps per second spent inside ``predict``.
 
+On a Forecast id the scores are those of :mod:`ship_gym.arena.forecast_score` (per lead: RMSE,
+skill, log score, CRPS, coverage; per row: the mean log score and its gap in nats, the usable
+horizon, the calibration error) in a :class:`~ship_gym.arena.forecast_score.ForecastResult`.
+
 Sealing. The entrant is built from the task (``make(task)``), never from the env, and sees only
 the observations and ``episode_start``. A privileged built-in entrant (``privileged = True``: the
 clairvoyant oracles) also gets each new episode's sea through the one privileged channel of
@@ -38,6 +42,7 @@ import gymnasium as gym
 import numpy as np
 
 from ship_gym.arena.entrants import ORACLE, Entrant, resolve_entrant
+from ship_gym.arena.forecast_score import ForecastResult, ForecastScore, forecast_gap, forecast_trace
 from ship_gym.arena.intervals import gap_db_interval, mse_db_interval
 from ship_gym.arena.sealed import build_estimator
 from ship_gym.errors import UserInputError
@@ -160,11 +165,15 @@ def evaluate(
     return result
 
 
-def score_gap(result: EvaluationResult, reference: EvaluationResult) -> EvaluationResult:
-    """``result.gap_db``: its position MSE minus the reference's, in dB, on the same episodes."""
+def score_gap(result, reference):
+    """``result.gap_db``: its position MSE minus the reference's, in dB, on the same episodes (on a
+    Forecast id ``result.gap_nats``: the reference's mean log score minus its own)."""
     same = lambda r: (r.env_id, r.episodes, r.seed, r.num_envs)  # noqa: E731
     if same(reference) != same(result):
         raise ValueError(f"the reference run of {reference.entrant} is not on the episodes of {result.entrant}")
+    if isinstance(result, ForecastResult):
+        result.gap_nats, result.gap_nats_ci = forecast_gap(result, reference)
+        return result
     result.gap_db = result.position_mse_db - reference.position_mse_db
     if result.episodes >= 2:
         result.gap_db_ci = gap_db_interval(result.episode_position_mse, reference.episode_position_mse)
@@ -181,10 +190,10 @@ def rollout(estimator, venv, task: TaskSpec, episodes: int, seed: int, keep_trac
     10 000 episodes cost no more memory than one batch."""
     if privileged is None:
         privileged = bool(getattr(estimator, "privileged", False))
-    score, trace = Score(task), {}
+    score, trace = (ForecastScore(task) if task.forecasts else Score(task)), {}
     for played in play(estimator, venv, task, episodes, seed, privileged=privileged):
         if keep_trace and not trace:
-            trace = _trace(task, played)
+            trace = forecast_trace(task, played) if task.forecasts else _trace(task, played)
         score.add(played)
     result = score.result(entrant_name(estimator), seed, venv.num_envs, privileged)
     result.trace = trace

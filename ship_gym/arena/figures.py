@@ -18,20 +18,14 @@ from ship_gym.arena.report import (
     number,
 )
 from ship_gym.arena.verdict import BAYES_SEAS
-from ship_gym.envs.render import pyplot
-from ship_gym.io import atomic_write
-from ship_gym.registration import SIM_TO_REAL, registered_sea
+from ship_gym.arena.forecast_figures import forecast_figures
+from ship_gym.envs.render import pyplot, save_png
+from ship_gym.registration import FORECAST_ENV_IDS, SIM_TO_REAL, registered_sea
 from ship_gym.task import EVAL_SEED
 
 # -- the seed's figures and the leaderboard chart ---------------------------------------------------
 
-def _save(fig, path: str, dpi: int = 110) -> str:
-    """Save a PNG atomically and close the figure."""
-    try:
-        atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=dpi))
-    finally:
-        pyplot().close(fig)
-    return path
+_save = save_png
 
 
 def trace_figure(result, title: str, path: str, episode: int = 0) -> str:
@@ -356,6 +350,7 @@ def leaderboard_chart(rows: list, path: str) -> str:
     (negative). The ids without an oracle (buoy) get their own panels, on a line of their own,
     showing the position MSE. Failed runs are listed as "error"; privileged runs are hatched.
     Intervals (the rows' ``<key>_ci``), when the rows have them, are drawn as error bars."""
+    rows = [r for r in rows if r.get("env_id") not in FORECAST_ENV_IDS]  # forecast ids: forecast_figures
     return _save(chart_figure(rows), path, dpi=CHART_DPI)
 
 
@@ -374,11 +369,13 @@ SEED_FIGURE_IDS = ("ShipEstimate-v0", "ShipPredict-v0")
 
 def leaderboard_figures(rows, out_dir: str, episodes: int = 100, seed: int | None = None,
                         progress: bool = True, ids=None, results: dict | None = None) -> dict:
-    """The seed's Figs. 1-8 and the leaderboard chart. The runs they show come from ``results``
+    """The seed's Figs. 1-8, the leaderboard chart and the forecast figures
+    (:mod:`ship_gym.arena.forecast_figures`). The runs they show come from ``results``
     (``run_leaderboard``'s, keyed by ``(env_id, entrant)``) or, where missing, fresh evaluations."""
     paths = {}
-    if rows:
+    if any(r.get("env_id") not in FORECAST_ENV_IDS for r in rows or []):
         paths["chart"] = leaderboard_chart(rows, os.path.join(out_dir, "leaderboard_mse.png"))
+    paths.update(forecast_figures(rows or [], out_dir, results))
     paths.update(seed_figures(rows, out_dir, episodes, seed, progress, ids, results))
     return paths
 

@@ -90,10 +90,35 @@ def bootstrap_gap_interval(x, y, resamples: int = BOOTSTRAP_RESAMPLES, seed: int
     return (float(lo), float(hi))
 
 
+def mean_interval(x, z: float = Z95) -> tuple[float, float]:
+    """Interval ``mean(x) +- z s_x / sqrt(n)`` of a per-episode score (normal approximation; 95 %
+    by default): the interval of every forecast score, which is a mean and not a ratio."""
+    x = _per_episode(x, "mean_interval")
+    m = float(np.mean(x))
+    half = z * float(np.std(x, ddof=1)) / math.sqrt(x.size)
+    return (m - half, m + half)
+
+
+def difference_interval(x, y, z: float = Z95) -> tuple[float, float]:
+    """Paired interval of ``mean(x) - mean(y)`` for scores of the same episodes: :func:`mean_interval`
+    of ``x_i - y_i`` (the gap in nats of two forecasters' log scores)."""
+    x, y = _per_episode(x, "difference_interval"), _per_episode(y, "difference_interval")
+    if x.shape != y.shape:
+        raise UserInputError(f"difference_interval: both need the same episodes, got {x.size} and {y.size}")
+    return mean_interval(x - y, z)
+
+
 def tied(interval) -> bool:
     """Whether a paired interval of a gap contains 0 (the two entrants are not distinguishable)."""
     lo, hi = interval
     return bool(lo <= 0.0 <= hi)
+
+
+ONE_DECIMAL = ("mean_reward", "coverage", "calibration_error")
+"""Keys printed to one decimal: the reward, and coverages and their errors in percentage points."""
+THREE_DECIMALS = ("log_score", "crps", "gap_nats", "gap_bayes_nats")
+"""Keys printed to three decimals: nats and metres of the forecast scores, whose gaps of interest
+are hundredths."""
 
 
 def number_text(key: str, value: float, ci=None) -> str:
@@ -106,7 +131,7 @@ def number_text(key: str, value: float, ci=None) -> str:
         return f"{value:+.2e}" if key.startswith("gap") else f"{value:.2e}"
     if key == "steps_per_second":
         return f"{value:,.0f}"
-    decimals = 1 if key == "mean_reward" else 2
+    decimals = 1 if key in ONE_DECIMAL else 3 if key in THREE_DECIMALS else 2
     gap = key.startswith("gap")
     if gap and 0 < abs(value) < 0.1:
         decimals = 3
@@ -124,5 +149,5 @@ def number_text(key: str, value: float, ci=None) -> str:
     return text
 
 
-__all__ = ["BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "Z95", "bootstrap_gap_interval", "gap_db_interval",
-           "mse_db_interval", "number_text", "tied"]
+__all__ = ["BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "Z95", "bootstrap_gap_interval", "difference_interval",
+           "gap_db_interval", "mean_interval", "mse_db_interval", "number_text", "tied"]

@@ -8,7 +8,8 @@ is scored, of a secret seed drawn for the run, committed to at its start and rev
 The oracle of a ship id,
 kalman-matched (on random and irregular seas the clairvoyant filter, marked privileged), runs
 first on every id that has one; the gap of an entrant is its position MSE minus the oracle's, in
-dB. The buoy ids have no Bayes-optimal oracle: their gap column is empty. An entrant that fails
+dB (on the Forecast ids: the oracle's mean log score minus its own, in nats; every comparison goes
+through the id's :class:`~ship_gym.arena.metric.Metric`). The buoy ids have no Bayes-optimal oracle: their gap column is empty. An entrant that fails
 (raises, crashes, hangs past its time limit, answers wrongly shaped actions) becomes an error row
 and the rest goes on; an entrant that does not run on an id says why. A non-privileged row whose
 position MSE is below the oracle's beyond the paired 99.9 % interval cannot be honest: it is
@@ -34,7 +35,8 @@ from typing import Callable, Iterable
 import ship_gym
 from ship_gym.arena.entrants import BAYES, ORACLE, Entrant, check_unique_names, default_entrants, resolve_entrant
 from ship_gym.arena.evaluation import score_gap
-from ship_gym.arena.intervals import gap_db_interval, number_text
+from ship_gym.arena.intervals import number_text
+from ship_gym.arena.metric import MSE, Metric, metric_of
 from ship_gym.arena.runs import InProcess, ProcessPool, Run
 from ship_gym.arena.sealed import DEFAULT_TIMEOUT
 from ship_gym.arena.seeding import EvaluationSeed, seal_line
@@ -104,16 +106,18 @@ stricter level than the tables' 95 %, so that an honest entrant at the bound is 
 in one id of 2 000 at most)."""
 
 
-def impossible(x, oracle) -> bool:
-    """Whether per-episode MSEs ``x`` beat the oracle's ``oracle`` (same episodes) beyond the paired
-    99.9 % interval. Its quantile is Student's t with ``len(x) - 1`` degrees of freedom, not the
+def impossible(x, oracle, metric: Metric = MSE) -> bool:
+    """Whether per-episode values ``x`` (MSEs, or log scores on a Forecast id: ``metric``) beat the
+    oracle's ``oracle`` (same episodes) beyond the paired 99.9 % interval. Its quantile is Student's t with ``len(x) - 1`` degrees of freedom, not the
     normal's: on a handful of episodes the spread is itself a guess (two episodes of an honest
     filter near the bound may differ by little), and the normal quantile would then flag it."""
     if len(x) < 2:
         return False
     from scipy.special import stdtrit
 
-    lo, hi = gap_db_interval(x, oracle, z=float(stdtrit(len(x) - 1, 0.9995)))
+    lo, hi = metric.worse_interval(x, oracle, z=float(stdtrit(len(x) - 1, 0.9995)))
+    if metric.higher_is_better:
+        return hi < 0
     return hi < 0 or (hi != hi and float(sum(x)) < float(sum(oracle)))  # nan: a zero error beats any oracle
 
 
@@ -213,7 +217,7 @@ def run_leaderboard(
         outcomes = runner.outcomes(runs, episodes, seed, keep_trace=results is not None)
         bar = tqdm(zip(runs, outcomes), total=len(runs), desc="leaderboard", unit="run", disable=not progress)
         for i, ((task, entrant), (result, error, seconds)) in enumerate(bar):
-            env_id = task.env_id
+            env_id, metric = task.env_id, metric_of(task.env_id)
             bar.set_postfix_str(f"{env_id} {entrant.name}")
             row = {"env_id": env_id, "entrant": entrant.name, "kind": entrant.kind, "family": entrant.family}
             if error:  # an entrant that fails is an error row; the others go on
@@ -226,22 +230,24 @@ def run_leaderboard(
                 if entrant.name == BAYES and BAYES in references(task):
                     bayes[env_id] = result
                 row.update(result.summary())
+                if hasattr(result, "curves"):  # a forecast row carries its curves: the pages draw them
+                    row["curves"] = result.curves()
                 row["error"] = ""
                 if chosen.secret:
                     row["seed"] = None  # until every run has finished
                 if row.get("privileged"):
                     row["family"] = "privileged"
-                elif (env_id, ORACLE) in per_episode and impossible(result.episode_position_mse,
-                                                                     per_episode[(env_id, ORACLE)]):
+                elif (env_id, ORACLE) in per_episode and impossible(metric.per_episode(result),
+                                                                     per_episode[(env_id, ORACLE)], metric):
                     row["error"] = IMPOSSIBLE
-                per_episode[(env_id, entrant.name)] = result.episode_position_mse
+                per_episode[(env_id, entrant.name)] = metric.per_episode(result)
                 if env_id in bayes:  # this row, and the oracle's that ran before bayes
-                    for done in (r for r in rows + [row] if r["env_id"] == env_id and "gap_bayes_db" not in r
+                    for done in (r for r in rows + [row] if r["env_id"] == env_id and metric.gap_bayes not in r
                                  and (env_id, r["entrant"]) in per_episode):
                         x, ref = per_episode[(env_id, done["entrant"])], bayes[env_id]
-                        done["gap_bayes_db"] = done["position_mse_db"] - ref.position_mse_db
+                        done[metric.gap_bayes] = metric.gap_value(done[metric.key], getattr(ref, metric.key))
                         if episodes >= 2:
-                            done["gap_bayes_db_ci"] = gap_db_interval(x, ref.episode_position_mse)
+                            done[f"{metric.gap_bayes}_ci"] = metric.worse_interval(x, metric.per_episode(ref))
                 if results is not None:
                     results[(env_id, entrant.name)] = result
             row["seconds"] = seconds
@@ -280,6 +286,7 @@ def rank_with_ties(rows: list[dict], env_id: str, per_episode: dict) -> None:
     errors, so the half-widths are subadditive, and A better than B better than C makes A better
     than C (whoever is better than B is better than C: C's count exceeds B's). ``tie`` marks a rank
     that another row shares. With fewer than 2 episodes there is no interval: the rank is the place."""
+    metric = metric_of(env_id)
     done = [r for r in ranked([r for r in rows if r["env_id"] == env_id]) if not r.get("error")]
     x = [per_episode[(env_id, r["entrant"])] for r in done]
     if any(len(e) < 2 for e in x):
@@ -292,9 +299,9 @@ def rank_with_ties(rows: list[dict], env_id: str, per_episode: dict) -> None:
     for i in range(n):
         for j in range(n):
             if i != j:
-                lo, _ = gap_db_interval(x[i], x[j])  # i's MSE over j's, in dB
-                # no interval (an MSE of 0, inf or NaN): the MSEs alone order them
-                beats[j][i] = bool(lo > 0.0) if math.isfinite(lo) else _mse(done[j]) < _mse(done[i])
+                lo, _ = metric.worse_interval(x[i], x[j])  # how much worse i is than j
+                # no interval (an MSE of 0, inf or NaN): the values alone order them
+                beats[j][i] = bool(lo > 0.0) if math.isfinite(lo) else metric.loss(done[j]) < metric.loss(done[i])
     rank = [1 + sum(beats[j][i] for j in range(n)) for i in range(n)]
     for i, r in enumerate(done):
         r["rank"] = rank[i]
@@ -310,11 +317,26 @@ COLUMNS = [
 """The table's columns (key, header). An interval ``KEY_ci`` (95 %, over episodes) is shown beside
 its value as ``value ± half-width``; ``rank`` is marked ``=`` where another row shares it (:data:`RANK_RULE`)."""
 
+FORECAST_COLUMNS = [
+    ("env_id", "id"), ("rank", "rank"), ("entrant", "entrant"), ("kind", "kind"), ("privileged", "privileged"),
+    ("log_score", "log score (nats)"), ("gap_nats", "gap to oracle (nats)"), ("gap_bayes_nats", "gap to bayes (nats)"),
+    ("crps", "CRPS (m)"), ("usable_horizon_s", "usable horizon (s)"), ("calibration_error", "calibration error (points)"),
+    ("steps_per_second", "estimator env-steps/s"), ("error", "error"),
+]
+"""The columns of the Forecast ids' table: the mean log score over leads (higher is better) and its
+gaps (positive: worse), the mean CRPS, the usable horizon with its interval, the calibration error."""
+
 RANK_RULE = ("Rank: 1 + the number of entrants better beyond their paired 95 % interval; "
              "=k: a rank shared with an entrant the data cannot tell apart (their paired interval contains 0).")
 """The rule of the rank column, stated under every table."""
 
-INTERVALS = ("position_mse_db", "velocity_mse_db", "gap_db", "gap_bayes_db")
+INTERVALS = ("position_mse_db", "velocity_mse_db", "gap_db", "gap_bayes_db", "log_score", "gap_nats", "gap_bayes_nats",
+             "crps", "usable_horizon_s")
+
+
+def columns_of(row: dict) -> list[tuple[str, str]]:
+    """The table columns of a row's id: :data:`FORECAST_COLUMNS` on a Forecast id, else :data:`COLUMNS`."""
+    return FORECAST_COLUMNS if metric_of(row["env_id"]).key == "log_score" else COLUMNS
 
 
 def _fmt(key, value) -> str:
@@ -327,9 +349,27 @@ def _fmt(key, value) -> str:
     return str(value)
 
 
+def horizon_text(value, ci=None) -> str:
+    """A usable horizon in seconds with its interval ``[lo, hi]`` (not symmetric; ``inf``: the skill
+    never fell below the limit within the leads)."""
+    def one(v) -> str:
+        try:
+            v = float(v)
+        except (TypeError, ValueError):
+            return "n/a"
+        return "beyond" if v == math.inf else "n/a" if math.isnan(v) else f"{v:.1f}"
+
+    text = one(value)
+    if ci is not None and len(ci) == 2 and not all(one(v) == "n/a" for v in ci):
+        text += f" [{one(ci[0])}, {one(ci[1])}]"
+    return text
+
+
 def cell(row: dict, key: str) -> str:
     """One table cell of ``row``: the value, its interval as ``± half-width``, the tie mark of a rank."""
     value = row.get(key)
+    if key == "usable_horizon_s" and value is not None and value != "":
+        return horizon_text(value, row.get(f"{key}_ci"))
     if isinstance(value, float) and not isinstance(value, bool) and math.isfinite(value):
         return number_text(key, value, row.get(f"{key}_ci"))
     text = _fmt(key, value)
@@ -341,28 +381,20 @@ def cell(row: dict, key: str) -> str:
 def summary_lines(summary: dict) -> list[str]:
     """One evaluation's summary as ``ship-gym evaluate`` prints it: each column of the tables that
     the run has, with the tables' header and formatting (:func:`cell`), and its episodes and seed."""
-    headers = dict(COLUMNS)
-    keys = [k for k, _ in COLUMNS if k in summary and k not in ("rank", "kind", "error")]
+    columns = FORECAST_COLUMNS if "log_score" in summary else COLUMNS
+    headers = dict(columns)
+    keys = [k for k, _ in columns if k in summary and k not in ("rank", "kind", "error")]
     keys[1:1] = [k for k in ("episodes", "seed") if k in summary]
     shown = [(headers.get(k, k), "no" if k == "privileged" and not summary[k] else cell(summary, k)) for k in keys]
     width = max(len(header) for header, _ in shown)
     return [f"{header:{width}s}  {text}" for header, text in shown]
 
 
-def _mse(row: dict) -> float:
-    """The row's position MSE for sorting: missing, null or NaN last (a table read back from JSON
-    holds ``"inf"`` for an infinity)."""
-    try:
-        value = float(row.get("position_mse_db"))
-    except (TypeError, ValueError):
-        return math.inf
-    return math.inf if math.isnan(value) else value
-
-
 def ranked(rows: list[dict]) -> list[dict]:
-    """Rows by id, then by position MSE (error rows last)."""
+    """Rows by id, then by the id's metric, best first (error rows last; missing, null or NaN values
+    last: a table read back from JSON holds ``"inf"`` for an infinity)."""
     order = {env_id: i for i, env_id in enumerate(dict.fromkeys(r["env_id"] for r in rows))}
-    return sorted(rows, key=lambda r: (order[r["env_id"]], bool(r.get("error")), _mse(r)))
+    return sorted(rows, key=lambda r: (order[r["env_id"]], bool(r.get("error")), metric_of(r["env_id"]).loss(r)))
 
 
 def markdown_cell(text: str) -> str:
@@ -371,17 +403,21 @@ def markdown_cell(text: str) -> str:
 
 
 def to_markdown(rows: list[dict]) -> str:
-    lines = ["| " + " | ".join(h for _, h in COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
-    for r in ranked(rows):
-        lines.append("| " + " | ".join(markdown_cell(cell(r, k)) for k, _ in COLUMNS) + " |")
-    return "\n".join(lines) + "\n"
+    """The rows as Markdown tables: one of the estimate, predict and buoy ids, one of the Forecast ids."""
+    tables = []
+    groups = [(columns, [r for r in ranked(rows) if columns_of(r) is columns]) for columns in (COLUMNS, FORECAST_COLUMNS)]
+    for columns, mine in [g for g in groups if g[1]] or groups[:1]:
+        lines = ["| " + " | ".join(h for _, h in columns) + " |", "|" + "---|" * len(columns)]
+        lines += ["| " + " | ".join(markdown_cell(cell(r, k)) for k, _ in columns) + " |" for r in mine]
+        tables.append("\n".join(lines) + "\n")
+    return "\n".join(tables)
 
 
 def to_csv(rows: list[dict]) -> str:
     buf = io.StringIO()
     bounds = [f"{k}_ci_{end}" for k in INTERVALS for end in ("lo", "hi")]
-    writer = csv.DictWriter(buf, fieldnames=[k for k, _ in COLUMNS] + ["tie"] + bounds + ["episodes", "seed", "seconds"],
-                            extrasaction="ignore")
+    keys = list(dict.fromkeys(k for k, _ in COLUMNS + FORECAST_COLUMNS))
+    writer = csv.DictWriter(buf, fieldnames=keys + ["tie"] + bounds + ["episodes", "seed", "seconds"], extrasaction="ignore")
     writer.writeheader()
     for r in ranked(rows):
         flat = dict(r)

@@ -9,9 +9,12 @@
   (:func:`~ship_gym.arena.intervals.number_text`);
 * ``bayes-bound.md``: on the ids whose sea is drawn per episode, every learned agent against
   ``bayes``, the best estimator that sees only the measurements: the paired gap in dB;
-* ``sim-to-real.md``: the recorded ids' rows, each agent with the sea it was trained on;
-* ``leaderboard.json`` (the source, copied unchanged) and ``leaderboard_mse.png`` (the chart, if
-  the run drew one).
+* ``sim-to-real.md``: the recorded ids' rows, each agent with the sea it was trained on (on the
+  recorded forecast id also the usable horizon and calibration per measured record);
+* ``forecasts.md``: the Forecast ids: skill and 90 % coverage at a few leads, the climatological
+  variance each skill is measured against, the skill, reliability and fan-chart figures;
+* ``leaderboard.json`` (the source, copied unchanged) and the figures the run drew
+  (``leaderboard_mse.png``, ``forecast_*.png``).
 
 The pages are a function of ``leaderboard.json`` alone, so regenerating them from the copied
 source gives the same bytes (the test of the checked-in pages). With ``--readme FILE`` the block
@@ -24,18 +27,21 @@ import os
 
 from ship_gym.arena.entrants import BAYES, ORACLE
 from ship_gym.arena.intervals import number_text
-from ship_gym.arena.leaderboard import RANK_RULE, cell, markdown_cell, ranked
+from ship_gym.arena.leaderboard import RANK_RULE, cell, horizon_text, markdown_cell, ranked
+from ship_gym.arena.metric import metric_of
 from ship_gym.arena.report import family_of, ids_in_order, number, read_leaderboard, run_summary
 from ship_gym.arena.seeding import seal_line
-from ship_gym.arena.verdict import BAYES_SEAS, CLOSE_DB, verdict_sentence
+from ship_gym.arena.verdict import BAYES_SEAS, CLOSE_DB, gap_text, verdict_sentence
 from ship_gym.errors import UserInputError
 from ship_gym.io import atomic_write
-from ship_gym.registration import registered_sea
+from ship_gym.registration import FORECAST_ENV_IDS, registered_sea
 from ship_gym.task import suite_ids
 
 SOURCE = "leaderboard.json"
 CHART = "leaderboard_mse.png"
-PAGES = ("index.md", "tables.md", "bayes-bound.md", "sim-to-real.md")
+PAGES = ("index.md", "tables.md", "bayes-bound.md", "sim-to-real.md", "forecasts.md")
+FORECAST_FIGURES = ("forecast_skill.png", "forecast_reliability.png")
+"""The forecast figures the pages show (and the fan charts, ``forecast_fan_*.png``)."""
 BEGIN = "<!-- begin: the verdict, written by ship-gym report; do not edit -->"
 END = "<!-- end: the verdict -->"
 WRITTEN = ("*Written by `ship-gym report` from the run's `leaderboard.json`, which lies beside this page in the "
@@ -45,7 +51,13 @@ _TABLE = [("rank", "rank"), ("entrant", "entrant"), ("family", "family"), ("posi
           ("velocity_mse_db", "velocity MSE (dB)"), ("gap_db", "gap to oracle (dB)"),
           ("gap_bayes_db", "gap to bayes (dB)"), ("mean_reward", "mean episode reward"),
           ("steps_per_second", "estimator env-steps/s"), ("error", "error")]
-_OPTIONAL = ("velocity_mse_db", "gap_db", "gap_bayes_db", "error")  # shown on an id where a row has one
+_FORECAST_TABLE = [("rank", "rank"), ("entrant", "entrant"), ("family", "family"), ("log_score", "log score (nats)"),
+                   ("gap_nats", "gap to oracle (nats)"), ("gap_bayes_nats", "gap to bayes (nats)"), ("crps", "CRPS (m)"),
+                   ("usable_horizon_s", "usable horizon (s)"), ("calibration_error", "calibration error (points)"),
+                   ("steps_per_second", "estimator env-steps/s"), ("error", "error")]
+_OPTIONAL = ("velocity_mse_db", "gap_db", "gap_bayes_db", "gap_nats", "gap_bayes_nats", "error")  # shown where a row has one
+FORECAST_LEADS = (2.0, 5.0, 10.0, 20.0)
+"""The lead times (s) of the forecasts page's skill and coverage columns."""
 
 
 def _table(header: list[str], lines: list[list[str]], right: set[int]) -> str:
@@ -114,7 +126,7 @@ def tables_page(rows: list[dict], meta: dict) -> str:
              f"estimators that could run at sea. {RANK_RULE}"]
     for env_id in ids_in_order(rows):
         mine = [r for r in rows if r["env_id"] == env_id]
-        columns = [(k, h) for k, h in _TABLE
+        columns = [(k, h) for k, h in (_FORECAST_TABLE if env_id in FORECAST_ENV_IDS else _TABLE)
                    if k not in _OPTIONAL or any(r.get(k) not in (None, "") for r in mine)]
         lines = [[family_of(r) if k == "family" else cell(r, k) for k, _ in columns] for r in mine]
         right = {i for i, (k, _) in enumerate(columns) if k not in ("entrant", "family", "error")}
@@ -125,7 +137,7 @@ def tables_page(rows: list[dict], meta: dict) -> str:
 def _bound_ids(rows: list[dict]) -> list[str]:
     """The ids where ``bayes`` is the bound: a sea drawn per episode from the id's prior, and gaps to bayes measured."""
     return [env_id for env_id in ids_in_order(rows) if registered_sea(env_id) in BAYES_SEAS
-            and any(number(r.get("gap_bayes_db")) is not None for r in rows if r["env_id"] == env_id)]
+            and any(number(r.get(metric_of(env_id).gap_bayes)) is not None for r in rows if r["env_id"] == env_id)]
 
 
 def bayes_page(rows: list[dict], meta: dict) -> str:
@@ -140,15 +152,17 @@ def bayes_page(rows: list[dict], meta: dict) -> str:
     if not ids:
         parts.append("This run has no id where `bayes` is the bound.")
     for env_id in ids:
+        m = metric_of(env_id)
+        what = "log score (nats)" if m.higher_is_better else "position MSE (dB)"
         mine = [r for r in rows if r["env_id"] == env_id]
         bayes = next((r for r in mine if r["entrant"] == BAYES), {})
         agents = sorted((r for r in mine if r.get("kind") == "agent" and not r.get("error")
-                         and number(r.get("gap_bayes_db")) is not None), key=lambda r: float(r["gap_bayes_db"]))
-        lines = [[r["entrant"], cell(r, "position_mse_db"), _gap(r, "gap_bayes_db"), _gap(r, "gap_db")] for r in agents]
+                         and number(r.get(m.gap_bayes)) is not None), key=lambda r: float(r[m.gap_bayes]))
+        lines = [[r["entrant"], cell(r, m.key), _gap(r, m.gap_bayes), _gap(r, m.gap)] for r in agents]
         parts += [f"## {env_id}",
-                  f"`bayes`: {cell(bayes, 'position_mse_db')} dB, {_gap(bayes, 'gap_db')} dB from the oracle "
-                  f"`{ORACLE}` (privileged: it reads the episode's sea).",
-                  _table(["learned agent", "position MSE (dB)", "gap to bayes (dB)", "gap to oracle (dB)"],
+                  f"`bayes`: {what.split(' (')[0]} {cell(bayes, m.key)} {m.unit}, {_gap(bayes, m.gap)} {m.unit} from "
+                  f"the oracle `{ORACLE}` (privileged: it reads the episode's sea).",
+                  _table(["learned agent", what, f"gap to bayes ({m.unit})", f"gap to oracle ({m.unit})"],
                          lines, {1, 2, 3}).rstrip("\n") if lines else "No learned agent ran on this id."]
     return "\n\n".join(parts) + "\n"
 
@@ -177,21 +191,104 @@ def sim_to_real_page(rows: list[dict], meta: dict) -> str:
     if not ids:
         parts.append("This run has no recorded id (they need `pip install 'ship-gym[records]'`).")
     for env_id in ids:
+        if env_id in FORECAST_ENV_IDS:
+            parts += forecast_sim_to_real(env_id, rows)
+            continue
         lines = []
         for r in (r for r in rows if r["env_id"] == env_id and not r.get("error")):
-            origin = trained_on(r["entrant"]) if r.get("kind") == "agent" else ""
-            sea = "" if not origin else "records" if registered_sea(origin) == "recorded" else f"simulation ({origin})"
-            lines.append([r["entrant"], family_of(r), sea, cell(r, "position_mse_db"), _gap(r, "gap_db"),
+            lines.append([r["entrant"], family_of(r), _origin(r), cell(r, "position_mse_db"), _gap(r, "gap_db"),
                           _gap(r, "gap_bayes_db")])
         parts += [f"## {env_id}", _table(["entrant", "family", "trained on", "position MSE (dB)", "gap to oracle (dB)",
                                           "gap to bayes (dB)"], lines, {3, 4, 5}).rstrip("\n")]
     return "\n\n".join(parts) + "\n"
 
 
-def render_pages(rows: list[dict], meta: dict, chart: bool) -> dict[str, str]:
-    """Every page's Markdown by file name (:data:`PAGES`); ValueError for a run without a verdict."""
+def _origin(row: dict) -> str:
+    """The sea an agent's row was trained on ('' for another entrant)."""
+    origin = trained_on(row["entrant"]) if row.get("kind") == "agent" else ""
+    return "" if not origin else "records" if registered_sea(origin) == "recorded" else f"simulation ({origin})"
+
+
+STORM = "gullfaks"
+"""The record of the North Sea storm (Gullfaks C, 24 Dec 1989, Hm0 6.6 m): the hardest measured sea."""
+
+
+def forecast_sim_to_real(env_id: str, rows: list[dict]) -> list[str]:
+    """The recorded forecast id's table: every family's usable horizon and calibration error, over
+    every record and on the storm alone, then what the agents' rows say about training on records."""
+    mine = [r for r in rows if r["env_id"] == env_id and not r.get("error")]
+    lines = []
+    for r in mine:
+        storm = (r.get("curves") or {}).get("per_record", {}).get(STORM, {})
+        lines.append([r["entrant"], family_of(r), _origin(r), cell(r, "log_score"), _gap(r, "gap_nats"),
+                      cell(r, "usable_horizon_s"), cell(r, "calibration_error"),
+                      horizon_text(storm["usable_horizon_s"]) if storm else "",
+                      number_text("calibration_error", storm["calibration_error"]) if storm else ""])
+    table = _table(["entrant", "family", "trained on", "log score (nats)", "gap to oracle (nats)", "usable horizon (s)",
+                    "calibration error (points)", f"{STORM}: usable horizon (s)", f"{STORM}: calibration error (points)"],
+                   lines, {3, 4, 5, 6, 7, 8}).rstrip("\n")
+    agents = [r for r in mine if r.get("kind") == "agent"]
+    said = []
+    for r in agents:
+        said.append(f"`{r['entrant']}` (trained on {_origin(r)}): usable horizon {cell(r, 'usable_horizon_s')} s, "
+                    f"calibration error {cell(r, 'calibration_error')} points")
+    note = ("The learned forecasters here: " + "; ".join(said) + ". Intervals are 95 % over episodes "
+            "(the horizon's: pointwise, from the skill's).") if said else "No learned forecaster ran on this id."
+    return [f"## {env_id}", table, note]
+
+
+def _at(curves: dict, key: str, seconds: float):
+    """A per-lead value of ``curves`` at the lead time ``seconds`` (None beyond the leads)."""
+    times = curves.get("lead_times") or []
+    hits = [i for i, t in enumerate(times) if abs(float(t) - seconds) < 1e-9]
+    return (curves[key][hits[0]], curves.get(f"{key}_ci", [None] * len(times))[hits[0]]) if hits else (None, None)
+
+
+def forecasts_page(rows: list[dict], meta: dict, figures: tuple[str, ...]) -> str:
+    """The Forecast ids: skill and 90 % coverage at :data:`FORECAST_LEADS`, and the figures."""
+    rows = ranked(rows)
+    ids = [i for i in ids_in_order(rows) if i in FORECAST_ENV_IDS]
+    parts = ["# Forecasts", WRITTEN,
+             "On the Forecast ids every estimator issues, after each measurement, a Gaussian forecast of the position "
+             "for every lead to 20 s, scored by the log score when each truth arrives. Skill is 1 − MSE / Var(q) with "
+             "Var(q) the id's stationary variance (climatology has skill 0); the usable horizon is the first lead "
+             "whose skill falls below 0.5; the calibration error the mean absolute error of the 50 % and 90 % "
+             "intervals' coverage, in points. ± is the 95 % interval over episodes."]
+    if not ids:
+        parts.append("This run has no Forecast id.")
+    for env_id in ids:
+        mine = [r for r in rows if r["env_id"] == env_id and not r.get("error") and isinstance(r.get("curves"), dict)]
+        header = (["entrant"] + [f"skill at {t:g} s" for t in FORECAST_LEADS]
+                  + [f"90 % coverage at {t:g} s" for t in FORECAST_LEADS])
+        lines = []
+        for r in mine:
+            line = [r["entrant"]]
+            for key, scale in (("skill", 1.0), ("coverage_90", 100.0)):
+                for t in FORECAST_LEADS:
+                    value, ci = _at(r["curves"], key, t)
+                    line.append("" if value is None else number_text(
+                        key.split("_")[0], scale * float(value), None if ci is None else [scale * float(c) for c in ci]))
+            lines.append(line)
+        var = next((number(r.get("climatological_variance")) for r in mine), None)
+        parts += [f"## {env_id}",
+                  (f"Var(q) = {var:.3f} m² (the stationary variance of the position)." if var is not None else ""),
+                  _table(header, lines, set(range(1, len(header)))).rstrip("\n") if lines else "No finished run."]
+        slug = env_id.replace("-v0", "")
+        if f"forecast_fan_{slug}.png" in figures:
+            parts.append(f"![{env_id}: one forecast of the best learned entrant beside the oracle's](forecast_fan_{slug}.png)")
+    for name, alt in (("forecast_skill.png", "skill against lead time, every Forecast id"),
+                      ("forecast_reliability.png", "observed against nominal coverage, every Forecast id")):
+        if name in figures:
+            parts.append(f"![{alt}]({name})")
+    return "\n\n".join(p for p in parts if p) + "\n"
+
+
+def render_pages(rows: list[dict], meta: dict, chart: bool, figures: tuple[str, ...] = ()) -> dict[str, str]:
+    """Every page's Markdown by file name (:data:`PAGES`); ``figures``: the forecast figures'
+    file names present. ValueError for a run without a verdict."""
     return {"index.md": index_page(rows, meta, chart), "tables.md": tables_page(rows, meta),
-            "bayes-bound.md": bayes_page(rows, meta), "sim-to-real.md": sim_to_real_page(rows, meta)}
+            "bayes-bound.md": bayes_page(rows, meta), "sim-to-real.md": sim_to_real_page(rows, meta),
+            "forecasts.md": forecasts_page(rows, meta, figures)}
 
 
 def readme_block(rows: list[dict], meta: dict, docs_link: str, chart: bool) -> str:
@@ -200,10 +297,8 @@ def readme_block(rows: list[dict], meta: dict, docs_link: str, chart: bool) -> s
     lines = []
     for line in _verdict_lines(meta):
         env_id = line["env_id"]
-        gap = (f"{number_text('gap_db', float(line['best_gap_db']), line.get('best_gap_db_ci'))} from {line['bound']}"
-               if "best_gap_db" in line else "")
-        learned = (f"{short_name(line['learned'], env_id)} − {line['classical']}: "
-                   f"{number_text('gap_db', float(line['learned_minus_classical_db']), line.get('learned_minus_classical_db_ci'))}"
+        gap = f"{gap_text(line, 'best_gap')} from {line['bound']}" if "best_gap" in line else ""
+        learned = (f"{short_name(line['learned'], env_id)} − {line['classical']}: {gap_text(line, 'learned_minus_classical')}"
                    if "learned" in line else "")
         lines.append([env_id, short_name(line.get("best", ""), env_id), gap, learned])
     link = docs_link.rstrip("/")
@@ -216,7 +311,7 @@ def readme_block(rows: list[dict], meta: dict, docs_link: str, chart: bool) -> s
               f"the oracle `{ORACLE}` elsewhere; a negative learned − classical gap means learning wins. An agent "
               "trained for the row's id is named by its architecture. Every "
               f"table, the Bayes bound and sim to real: [the measured results]({link}/index.md).",
-              _table(["id", "best estimator", "its gap to the bound (dB)", "best learned − best classical (dB)"],
+              _table(["id", "best estimator", "its gap to the bound", "best learned − best classical"],
                      lines, set()).rstrip("\n"), END]
     return "\n\n".join(parts)
 
@@ -238,17 +333,19 @@ def write_pages(results_dir: str, docs_dir: str, readme: str | None = None) -> l
     if not os.path.isfile(source):
         raise UserInputError(f"no leaderboard at {source}: run ship-gym leaderboard --out {results_dir} first")
     rows, meta = read_leaderboard(source)
+    figures = tuple(sorted(name for name in os.listdir(results_dir)
+                           if name in FORECAST_FIGURES or (name.startswith("forecast_fan_") and name.endswith(".png"))))
     try:
-        pages = render_pages(rows, meta, chart=os.path.isfile(os.path.join(results_dir, CHART)))
+        pages = render_pages(rows, meta, chart=os.path.isfile(os.path.join(results_dir, CHART)), figures=figures)
     except UserInputError as exc:
         raise UserInputError(f"{source}: {exc}") from None
     chart = os.path.join(results_dir, CHART)
     files = {name: text.encode() for name, text in pages.items()}
     with open(source, "rb") as f:
         files[SOURCE] = f.read()
-    if os.path.isfile(chart):
-        with open(chart, "rb") as f:
-            files[CHART] = f.read()
+    for name in (CHART,) * os.path.isfile(chart) + figures:
+        with open(os.path.join(results_dir, name), "rb") as f:
+            files[name] = f.read()
     if readme is not None:
         try:
             with open(readme, encoding="utf-8") as f:

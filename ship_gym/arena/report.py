@@ -21,7 +21,8 @@ from urllib.parse import quote
 
 from ship_gym.arena.entrants import FAMILIES, ORACLE, default_family
 from ship_gym.arena.intervals import number_text
-from ship_gym.arena.leaderboard import COLUMNS, ranked
+from ship_gym.arena.leaderboard import columns_of, horizon_text, ranked
+from ship_gym.arena.metric import metric_of
 from ship_gym.arena.seeding import seal_line
 from ship_gym.arena.verdict import verdict_sentence
 from ship_gym.errors import UserInputError
@@ -189,19 +190,23 @@ def _fmt_number(key: str, row: dict) -> tuple[str, str]:
 
 
 _FAMILY_TITLES = {"privileged": ' title="this run read the true sea"'}
-_NUMERIC = ("position_mse_db", "velocity_mse_db", "gap_db", "gap_bayes_db", "mean_reward", "steps_per_second")
-_TABLE_COLUMNS = [(k, h) for k, h in COLUMNS if k not in ("env_id", "rank")]  # the rank is the "#" column
+_NUMERIC = ("position_mse_db", "velocity_mse_db", "gap_db", "gap_bayes_db", "mean_reward", "steps_per_second",
+            "log_score", "gap_nats", "gap_bayes_nats", "crps", "usable_horizon_s", "calibration_error")
 
 
 def _cell(key: str, row: dict) -> str:
     if key == "entrant":
         name = str(row.get("entrant", ""))
         badges = ""
-        if row.get("entrant") == ORACLE and number(row.get("gap_db")) == 0.0:
+        if row.get("entrant") == ORACLE and number(row.get(metric_of(row.get("env_id", "")).gap)) == 0.0:
             badges += '<span class="badge oracle">oracle</span>'
         if row.get("error"):
             badges += '<span class="badge failed">failed</span>'
         return f'<td class="name" data-sort="{_e(name)}">{_e(name)}{badges}</td>'
+    if key == "usable_horizon_s":
+        value = number(row.get(key))
+        text = "" if row.get("error") else horizon_text(row.get(key), row.get(f"{key}_ci"))
+        return f'<td class="num" data-sort="{_e("" if value is None else repr(value))}">{_e(text)}</td>'
     if key in _NUMERIC:
         text, sort = _fmt_number(key, row)
         return f'<td class="num" data-sort="{_e(sort)}">{_e(text)}</td>'
@@ -218,12 +223,15 @@ def _cell(key: str, row: dict) -> str:
 
 
 def _table(env_id: str, rows: list[dict]) -> str:
-    has_gap = any(number(r.get("gap_db")) is not None for r in rows)
-    has_bayes = any(number(r.get("gap_bayes_db")) is not None for r in rows)
+    metric = metric_of(env_id)
+    has_gap = any(number(r.get(metric.gap)) is not None for r in rows)
+    has_bayes = any(number(r.get(metric.gap_bayes)) is not None for r in rows)
     has_velocity = any(number(r.get("velocity_mse_db")) is not None for r in rows)
     has_error = any(r.get("error") for r in rows)
-    columns = [(k, h) for k, h in _TABLE_COLUMNS
-               if (k != "gap_db" or has_gap) and (k != "gap_bayes_db" or has_bayes) and (k != "velocity_mse_db" or has_velocity)
+    table_columns = columns_of({"env_id": env_id})  # the rank is the "#" column
+    columns = [(k, h) for k, h in table_columns
+               if k not in ("env_id", "rank")
+               and (k != metric.gap or has_gap) and (k != metric.gap_bayes or has_bayes) and (k != "velocity_mse_db" or has_velocity)
                and (k != "error" or has_error) and k != "privileged"]
     head = ['<th class="num" aria-sort="ascending">#</th>', "<th>family</th>"]
     head += [(f'<th class="num">{_e(h)}</th>' if k in _NUMERIC else f"<th>{_e(h)}</th>") for k, h in columns]

@@ -13,7 +13,10 @@ For every id, one line:
 * the **cheapest** estimator within :data:`CLOSE_DB` of the best non-privileged position MSE
   (the bound included): the most estimator env-steps per second.
 
-Gaps are printed as the tables print them (:func:`~ship_gym.arena.intervals.number_text`).
+Gaps are printed as the tables print them (:func:`~ship_gym.arena.intervals.number_text`). On
+the Forecast ids everything above is said of the mean log score instead, in nats (the id's
+:class:`~ship_gym.arena.metric.Metric`; a positive gap is worse; "within" means
+``Metric.close`` of the best); each line says its ``unit``.
 """
 
 from __future__ import annotations
@@ -21,11 +24,14 @@ from __future__ import annotations
 import math
 
 from ship_gym.arena.entrants import BAYES, ORACLE
-from ship_gym.arena.intervals import gap_db_interval, number_text
+from ship_gym.arena.intervals import number_text
+from ship_gym.arena.metric import LOG_SCORE, MSE, Metric, metric_of
 from ship_gym.registration import registered_sea
 
-CLOSE_DB = 0.1
+CLOSE_DB = MSE.close
 """How close to the best position MSE (dB) an entrant must be to count as the cheapest of the best."""
+CLOSE_NATS = LOG_SCORE.close
+"""Likewise of the best mean log score (nats) on the Forecast ids."""
 
 BAYES_SEAS = ("random", "irregular")
 """The seas on which ``bayes`` is the bound (and the chart's zero): there the oracle reads each
@@ -34,61 +40,61 @@ achievable bound (on a recorded sea ``bayes`` assumes a sea model and bounds not
 stays the zero)."""
 
 
-def _usable(row: dict) -> bool:
-    try:
-        value = float(row.get("position_mse_db"))
-    except (TypeError, ValueError):
-        return False
-    return not row.get("error") and not row.get("privileged") and math.isfinite(value)
+def _usable(row: dict, metric: Metric) -> bool:
+    return not row.get("error") and not row.get("privileged") and math.isfinite(metric.loss(row))
 
 
-def _bound(env_id: str, names: set[str]) -> tuple[str | None, str | None]:
+def _bound(env_id: str, names: set[str], metric: Metric) -> tuple[str | None, str | None]:
     """The bound's entrant of ``env_id`` and the row key of the gap to it."""
     kind = registered_sea(env_id)
     if kind in BAYES_SEAS and BAYES in names:
-        return BAYES, "gap_bayes_db"
+        return BAYES, metric.gap_bayes
     if kind in ("paper", "recorded"):
-        return ORACLE, "gap_db"
+        return ORACLE, metric.gap
     return None, None
 
 
-def _best(rows: list[dict]) -> dict | None:
-    return min(rows, key=lambda r: float(r["position_mse_db"])) if rows else None
+def _best(rows: list[dict], metric: Metric) -> dict | None:
+    return min(rows, key=metric.loss) if rows else None
 
 
 def verdict(rows: list[dict], per_episode: dict) -> list[dict]:
     """One verdict per id of ``rows``; ``per_episode[(env_id, entrant)]``: the runs' per-episode
-    position MSEs (for the paired learned-against-classical interval)."""
+    values of the id's metric (for the paired learned-against-classical interval)."""
     out = []
     for env_id in dict.fromkeys(r["env_id"] for r in rows):
+        metric = metric_of(env_id)
         every = [r for r in rows if r["env_id"] == env_id]
-        pool = [r for r in every if _usable(r)]
-        bound, key = _bound(env_id, {r["entrant"] for r in every if not r.get("error")})
-        line = {"env_id": env_id, "bound": bound}
-        best = _best([r for r in pool if r["entrant"] != bound])
+        pool = [r for r in every if _usable(r, metric)]
+        bound, key = _bound(env_id, {r["entrant"] for r in every if not r.get("error")}, metric)
+        line = {"env_id": env_id, "bound": bound, "unit": metric.unit}
+        best = _best([r for r in pool if r["entrant"] != bound], metric)
         if best is not None:
             line["best"] = best["entrant"]
-            if key is not None and best.get(key) is not None:
-                line["best_gap_db"], line["best_gap_db_ci"] = best[key], best.get(f"{key}_ci")
-        learned = _best([r for r in pool if r.get("kind") == "agent"])
-        classical = _best([r for r in pool if r.get("kind") == "baseline" and r["entrant"] != bound])
+            gap = best.get(key) if key is not None else None
+            if isinstance(gap, (int, float)) and math.isfinite(gap):  # no gap where the bound's run failed
+                line["best_gap"], line["best_gap_ci"] = best[key], best.get(f"{key}_ci")
+        learned = _best([r for r in pool if r.get("kind") == "agent"], metric)
+        classical = _best([r for r in pool if r.get("kind") == "baseline" and r["entrant"] != bound], metric)
         if learned is not None and classical is not None:
             x, y = per_episode.get((env_id, learned["entrant"])), per_episode.get((env_id, classical["entrant"]))
             line["learned"], line["classical"] = learned["entrant"], classical["entrant"]
-            line["learned_minus_classical_db"] = float(learned["position_mse_db"]) - float(classical["position_mse_db"])
+            line["learned_minus_classical"] = metric.gap_value(metric.value(learned), metric.value(classical))
             if x is not None and y is not None and len(x) >= 2:
-                line["learned_minus_classical_db_ci"] = gap_db_interval(x, y)
-        top = _best(pool)
+                line["learned_minus_classical_ci"] = metric.worse_interval(x, y)
+        top = _best(pool, metric)
         if top is not None:
-            close = [r for r in pool if float(r["position_mse_db"]) <= float(top["position_mse_db"]) + CLOSE_DB]
+            close = [r for r in pool if metric.loss(r) <= metric.loss(top) + metric.close]
             cheapest = max(close, key=lambda r: float(r.get("steps_per_second") or 0.0))
             line["cheapest"], line["cheapest_steps_per_second"] = cheapest["entrant"], cheapest.get("steps_per_second")
         out.append(line)
     return out
 
 
-def _gap(value, ci) -> str:
-    return number_text("gap_db", float(value), ci)
+def gap_text(line: dict, key: str) -> str:
+    """A verdict's gap ``key`` with its interval and unit, as the tables print gaps."""
+    unit = line.get("unit", "dB")
+    return f"{number_text('gap_nats' if unit == 'nats' else 'gap_db', float(line[key]), line.get(f'{key}_ci'))} {unit}"
 
 
 def verdict_sentence(line: dict) -> str:
@@ -96,16 +102,17 @@ def verdict_sentence(line: dict) -> str:
     parts = []
     if "best" in line:
         best = f"best {line['best']}"
-        if "best_gap_db" in line:
-            best += f", {_gap(line['best_gap_db'], line.get('best_gap_db_ci'))} dB from {line['bound']}"
+        if "best_gap" in line:
+            best += f", {gap_text(line, 'best_gap')} from {line['bound']}"
         parts.append(best)
     if "learned" in line:
         parts.append(f"best learned {line['learned']} against best classical {line['classical']}: "
-                     f"{_gap(line['learned_minus_classical_db'], line.get('learned_minus_classical_db_ci'))} dB")
+                     f"{gap_text(line, 'learned_minus_classical')}")
     if "cheapest" in line:
         speed = line.get("cheapest_steps_per_second")
         speed = f" ({float(speed):,.0f} env-steps/s)" if isinstance(speed, (int, float)) and math.isfinite(speed) else ""
-        parts.append(f"cheapest within {CLOSE_DB:g} dB of the best: {line['cheapest']}{speed}")
+        close = f"{CLOSE_NATS:g} nats" if line.get("unit") == "nats" else f"{CLOSE_DB:g} dB"
+        parts.append(f"cheapest within {close} of the best: {line['cheapest']}{speed}")
     return "; ".join(parts) + "." if parts else "no finished run."
 
 
@@ -114,8 +121,9 @@ def verdict_markdown(lines: list[dict]) -> str:
     if not lines:
         return ""
     items = "\n".join(f"- **{line['env_id']}**: {verdict_sentence(line)}" for line in lines)
-    return ("## Verdict\n\n" + items + "\n\nGaps in dB of position MSE, ± the 95 % paired interval; "
-            "a negative learned-against-classical gap means the learned estimator is better.\n\n")
+    return ("## Verdict\n\n" + items + "\n\nGaps in dB of position MSE (in nats of mean log score on the forecast "
+            "ids), ± the 95 % paired interval; a negative learned-against-classical gap means the learned estimator "
+            "is better.\n\n")
 
 
-__all__ = ["BAYES_SEAS", "CLOSE_DB", "verdict", "verdict_markdown", "verdict_sentence"]
+__all__ = ["BAYES_SEAS", "CLOSE_DB", "CLOSE_NATS", "gap_text", "verdict", "verdict_markdown", "verdict_sentence"]

@@ -16,6 +16,17 @@ def pyplot(interactive: bool = False):
     return plt
 
 
+def save_png(fig, path: str, dpi: int = 110) -> str:
+    """Save ``fig`` as a PNG at ``path`` atomically (never a half-written file) and close it."""
+    from ship_gym.io import atomic_write
+
+    try:
+        atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=dpi))
+    finally:
+        pyplot().close(fig)
+    return path
+
+
 def render_episode(env, mode: str):
     """Draw the episode so far: true position, measurements and the estimator's actions.
 
