@@ -76,6 +76,7 @@ from scipy.special import expit, ndtri
 from baselines.estimators import batch_observation, episode_starts, output_columns
 from baselines.kalman import GainSequence, innovation_loglik, log_sum_exp
 from ship_gym.errors import UserInputError
+from ship_gym.forecast import gaussian_forecast
 from ship_gym.model import SHIP_STATES, ShipModel, expm_batched, sea_independent_part
 from ship_gym.task import TaskSpec
 from ship_gym.waves import encounter_frequency, irregular_sea_components
@@ -411,6 +412,17 @@ class BayesEstimator:
         h = self.horizon_steps
         self._plan = ((1, 2, ship_block(model, 1)),) + (((h, 1, ship_block(model, h)),) if h else ())
         self._h0_list = [float(v) for v in self.h0] if h else None
+        self.lead_steps = int(task.lead_steps)
+        if self.lead_steps:
+            # e_0^T F_ss^l of every lead, and the ship's noise pushed through: sum_{i<l} e_0^T F_ss^i Q F_ss^iT e_0
+            lead_rows = np.empty((self.lead_steps + 1, SHIP_STATES))
+            lead_rows[0] = (1.0, 0.0)
+            for lead in range(self.lead_steps):
+                lead_rows[lead + 1] = lead_rows[lead] @ self.Fss
+            noise = np.einsum("la,ab,lb->l", lead_rows, ship.Q[s, s], lead_rows)
+            self._lead_rows = lead_rows
+            self._lead_rows_list = [[float(v) for v in row] for row in lead_rows]
+            self._lead_noise = np.concatenate([[0.0], np.cumsum(noise)[:-1]])
         self._scratch = (None, None)  # (n, thread) and its arrays: _work
 
     # -- belief ---------------------------------------------------------------------------------
@@ -442,6 +454,11 @@ class BayesEstimator:
             N, m, P, f = self.n_components, self.m, self.n_particles, self.dtype
             work = {"W": np.empty((2, N, 2, n, P), f), "tmp": np.empty((m, n, P), f), "buf": np.empty((m, n, P), f),
                     "s": np.empty((n, P), f), "nu": np.empty((n, P), f), "est": np.empty((2, n, P), f)}
+            if self.lead_steps:
+                work.update({"Pa2": np.empty((self._packed, n, P), f), "G": np.empty((m, n, P), f),
+                             "ft": np.empty((m, n, P), f), "rt": np.empty((m, n, P), f),
+                             "mean_l": np.empty((n, P), f), "var_l": np.empty((n, P), f),
+                             "row": np.empty((n, P), f)})
             self._scratch = (owner, work)
         return work
 
@@ -552,7 +569,10 @@ class BayesEstimator:
         yhat = y + K * eps
         # the mixture estimate
         w = np.exp(log_w)
-        if self.horizon_steps == 0:
+        if self.lead_steps:
+            # W (whose row 1 is spent) becomes F_sw C(k) in _forecast
+            forecast = gaussian_forecast(*self._forecast(yhat, k, b, w, ws))
+        elif self.horizon_steps == 0:
             est = yhat + (w * np.einsum("rmnp,mnp->rnp", b.D, alpha, out=ws["est"])).sum(axis=-1)
         else:
             h00, h01 = self._h0_list
@@ -569,6 +589,8 @@ class BayesEstimator:
         if dim and P > 1:
             self._resample(b, w, b.calls)
         new = b._replace(k=k, calls=b.calls + 1, yhat=yhat, log_w=log_w)
+        if self.lead_steps:
+            return (forecast[0] if single else forecast), new
         return output_columns(est, single), new
 
     def _pa_times(self, Pa: np.ndarray, g: np.ndarray, u: np.ndarray, buf: np.ndarray) -> np.ndarray:
@@ -591,6 +613,121 @@ class BayesEstimator:
         for i, off in enumerate(self._offsets):
             row = Pa[off:off + m - i]
             np.subtract(row, np.multiply(k[i:], ks[i], out=buf[i:]), out=row)
+
+    # -- the forecast ----------------------------------------------------------------------------
+    def _lead_moments(self, yhat: np.ndarray, k: np.ndarray, b: BayesBelief, ws: dict):
+        """Each particle's Gaussian forecast of ``q(k + l)``, lead by lead: yields ``(l, ship_mean,
+        ship_var, c, v)`` with the parts every particle shares (scalars ``(n,)``) and the particles'
+        own ``c, v (n, P)`` (scratch, overwritten at the next lead), so that particle j forecasts
+        ``N(ship_mean + c_j, ship_var + v_j)``.
+
+        Row 0 of ``F_j^l`` is ``[h_l, f_l]``: ``h_l = e_0^T F_ss^l`` (the same for every theta) and
+        ``f_l`` on the wave states, ``f_{l+1} = h_l F_sw + f_l Rot`` (the block recursion of
+        ``F^{l+1} = F^l F``). In the turning frame ``f~_l = f_l C(k)`` (rotations commute), so
+        ``f~_{l+1} = h_l W + f~_l Rot`` with ``W = F_sw C(k)``, and the coefficient of alpha_j in
+        ``e_0^T F_j^l x_j`` is ``G_l = h_l D_j + f~_l``. The full covariance of particle j is
+        ``blockdiag(P_y(k|k), 0) + [D_j; C] Pa_j [D_j; C]^T`` (the shared ship filter's error is
+        uncorrelated with the wave states', which are constant in this frame), hence
+
+            m_jl = h_l y(k|k) + G_l alpha_j,
+            v_jl = h_l P_y(k|k) h_l^T + sum_{i<l} h_i Q_ss h_i^T + G_l Pa_j G_l^T,
+
+        which is ``e_0^T F_j^l x_j`` and ``[F_j^l P_j F_j^lT + sum_{i<l} F^i Q F^iT]_00`` (Q drives the
+        ship only). Per lead: a few products over (m, n, P) and one packed quadratic form."""
+        N, m, P, f = self.n_components, self.m, self.n_particles, self.dtype
+        n = yhat.shape[1]
+        Py = self.gains.P_post[self.gains.index(k)]  # (n, 2, 2)
+        H = self._lead_rows
+        ship_mean = H @ yhat  # (L + 1, n)
+        ship_var = np.einsum("la,nab,lb->ln", H, Py, H) + self._lead_noise[:, None]
+        # W = F_sw C(k), the coefficient of alpha in F_sw w(k) (as in predict, one frame later)
+        half = ws["tmp"].reshape(2, N, n, P)
+        Fs, Fc = b.Fsw[:, :, 0], b.Fsw[:, :, 1]
+        cc, ss = b.C[0], b.C[1]
+        W = ws["W"]
+        np.multiply(Fs, cc, out=W[:, :, 0])
+        W[:, :, 0] -= np.multiply(Fc, ss, out=half)
+        np.multiply(Fs, ss, out=W[:, :, 1])
+        W[:, :, 1] += np.multiply(Fc, cc, out=half)
+        W = W.reshape(2, m, n, P)
+        # Pa with its off-diagonal entries doubled: G Pa G^T = sum_i G_i sum_{j >= i} Pa2_ij G_j
+        Pa2 = np.multiply(b.Pa, 2.0, out=ws["Pa2"])
+        for off in self._offsets:
+            Pa2[off] = b.Pa[off]
+        G, ft, rt = ws["G"], ws["ft"], ws["rt"]
+        ft[...] = 0.0
+        ft2, rt2 = ft.reshape(N, 2, n, P), rt.reshape(N, 2, n, P)
+        D0, D1 = b.D[0], b.D[1]
+        rc, rs = b.rot[0], b.rot[1]
+        last = self.lead_steps
+        for lead, (h0, h1) in enumerate(self._lead_rows_list):
+            np.multiply(D0, h0, out=G)
+            G += np.multiply(D1, h1, out=rt)
+            G += ft
+            c = np.einsum("mnp,mnp->np", G, b.alpha, out=ws["mean_l"])
+            v = self._quadratic(Pa2, G, ws["var_l"], ws["row"])
+            yield lead, ship_mean[lead], ship_var[lead], c, v
+            if lead < last:  # f~ <- f~ Rot + h_l W: [a, b] Rot = [a cos - b sin, a sin + b cos] per component
+                a, bb = ft2[:, 0], ft2[:, 1]
+                np.multiply(bb, rs, out=rt2[:, 0])
+                np.multiply(a, rs, out=rt2[:, 1])
+                a *= rc
+                a -= rt2[:, 0]
+                bb *= rc
+                bb += rt2[:, 1]
+                ft += np.multiply(W[0], h0, out=rt)
+                ft += np.multiply(W[1], h1, out=rt)
+
+    def _quadratic(self, Pa2: np.ndarray, G: np.ndarray, out: np.ndarray, row: np.ndarray) -> np.ndarray:
+        """``G Pa G^T (n, P)`` from the doubled packed covariance ``Pa2`` (into ``out``; ``row`` scratch)."""
+        m = self.m
+        for i, off in enumerate(self._offsets):
+            t = np.einsum("jnp,jnp->np", Pa2[off:off + m - i], G[i:], out=row)
+            if i == 0:
+                np.multiply(G[0], t, out=out)
+            else:
+                t *= G[i]
+                out += t
+        return out
+
+    def _forecast(self, yhat: np.ndarray, k: np.ndarray, b: BayesBelief, w: np.ndarray,
+                  ws: dict) -> tuple[np.ndarray, np.ndarray]:
+        """The moment-matched mixture ``(mean, var)``, each ``(n, L + 1)``, of the particles' forecasts
+        (weights ``w (n, P)``): ``mean_l = sum_j w_j m_jl``, ``var_l = sum_j w_j (v_jl + (m_jl - mean_l)^2)``;
+        the shared parts are added outside the sums (they move every particle alike)."""
+        n = yhat.shape[1]
+        mean, var = np.empty((n, self.lead_steps + 1)), np.empty((n, self.lead_steps + 1))
+        for lead, ship_mean, ship_var, c, v in self._lead_moments(yhat, k, b, ws):
+            cbar = (w * c).sum(axis=-1)
+            dev = c - cbar[:, None]
+            dev *= dev
+            dev += v
+            mean[:, lead] = ship_mean + cbar
+            var[:, lead] = ship_var + (w * dev).sum(axis=-1)
+        return mean, var
+
+    def _check_forecasting(self, state) -> None:
+        if not self.lead_steps:
+            raise UserInputError(f"{self.name}: {self.env_id} is not a forecast id: it declares no lead times")
+        if not isinstance(state, BayesBelief) or state.log_w.shape[-1] != self.n_particles:
+            raise UserInputError(f"{self.name}: state must be a BayesBelief this estimator returned")
+
+    def forecast_moments(self, state: BayesBelief) -> tuple[np.ndarray, np.ndarray]:
+        """``(mean, var)`` of the mixture forecast of ``q(k + l)``, each ``(n, L + 1)``, for the belief
+        ``state`` as it stands. ``predict`` returns the forecast of the belief before it resamples
+        (as the estimate): the two agree wherever no episode resampled at that call."""
+        self._check_forecasting(state)
+        return self._forecast(state.yhat, state.k, state, np.exp(state.log_w), self._work(state.k.shape[0]))
+
+    def particle_forecasts(self, state: BayesBelief) -> tuple[np.ndarray, np.ndarray]:
+        """Each particle's forecast ``(m_jl, v_jl)``, each ``(n, P, L + 1)`` float64 (for analysis)."""
+        self._check_forecasting(state)
+        n, P = state.log_w.shape
+        mean, var = np.empty((n, P, self.lead_steps + 1)), np.empty((n, P, self.lead_steps + 1))
+        for lead, ship_mean, ship_var, c, v in self._lead_moments(state.yhat, state.k, state, self._work(n)):
+            mean[..., lead] = ship_mean[:, None] + c
+            var[..., lead] = ship_var[:, None] + v
+        return mean, var
 
     def _resample(self, b: BayesBelief, w: np.ndarray, calls: int) -> None:
         """Systematic resampling and the Liu-West move for the episodes whose ESS is low. The draws
@@ -646,6 +783,29 @@ class BayesEstimator:
     def particle_means(self, state: BayesBelief) -> np.ndarray:
         """Each particle's ship mean x_s,j(k|k) = y(k|k) + D_j alpha_j, ``(2, n, P)``."""
         return state.yhat[:, :, None] + np.einsum("rmnp,mnp->rnp", state.D, state.alpha)
+
+    def particle_gaussians(self, state: BayesBelief) -> tuple[np.ndarray, np.ndarray]:
+        """Each particle's Gaussian over the whole state ``[q, q', s_1, c_1, ..., s_N, c_N]`` (the
+        order of ``ship_gym.model``): ``x_j = [y(k|k); 0] + T_j alpha_j`` and ``P_j = blockdiag(P_y(k|k), 0)
+        + T_j Pa_j T_j^T`` with ``T_j = [D_j; C]``, C the frame's rotation per component; ``(n, P, d)``
+        and ``(n, P, d, d)`` float64 (dense, for analysis and tests)."""
+        N, m = self.n_components, self.m
+        n, P = state.log_w.shape
+        Pa = np.zeros((m, m, n, P))
+        rows, cols = np.triu_indices(m)
+        Pa[rows, cols] = state.Pa
+        Pa[cols, rows] = state.Pa
+        T = np.zeros((SHIP_STATES + m, m, n, P))
+        T[:SHIP_STATES] = state.D
+        cc, ss = state.C[0], state.C[1]
+        i = np.arange(N)
+        T[SHIP_STATES + 2 * i, 2 * i], T[SHIP_STATES + 2 * i, 2 * i + 1] = cc, ss  # w_s = cos a_s + sin a_c
+        T[SHIP_STATES + 2 * i + 1, 2 * i], T[SHIP_STATES + 2 * i + 1, 2 * i + 1] = -ss, cc  # w_c = -sin a_s + cos a_c
+        x = np.einsum("dmnp,mnp->npd", T, state.alpha)
+        x[..., :SHIP_STATES] += state.yhat.T[:, None]
+        cov = np.einsum("amnp,mlnp,blnp->npab", T, Pa, T)
+        cov[..., :SHIP_STATES, :SHIP_STATES] += self.gains.P_post[self.gains.index(state.k)][:, None]
+        return x, cov
 
 
 def make_bayes(task: TaskSpec, particles: int | None = None, **kwargs) -> BayesEstimator:
