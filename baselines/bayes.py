@@ -94,7 +94,19 @@ ESS_THRESHOLD = 0.5
 
 DEFAULT_SEED = 0
 
+FORECAST_BLOCK_BYTES = 8 << 20
+"""The forecast runs over blocks of environments whose arrays take about this many bytes, so that
+its 41 passes over them (one a lead) hit the cache instead of memory."""
+
 _TINY = 1e-12
+
+
+def _split(a: np.ndarray, lead: tuple) -> np.ndarray:
+    """A view of ``a`` with its leading axes reshaped to ``lead`` (the last two, ``(n, P)``, kept):
+    never a copy (setting ``shape`` raises where a reshape would copy), so writes reach ``a``."""
+    view = a.view()
+    view.shape = tuple(lead) + a.shape[-2:]
+    return view
 
 
 # ---------------------------------------------------------------------------------------------
@@ -423,6 +435,10 @@ class BayesEstimator:
             self._lead_rows = lead_rows
             self._lead_rows_list = [[float(v) for v in row] for row in lead_rows]
             self._lead_noise = np.concatenate([[0.0], np.cumsum(noise)[:-1]])
+            # environments per block of the forecast: its arrays (the doubled packed covariance, V,
+            # D, G, ... about packed + 9 m numbers a particle) within FORECAST_BLOCK_BYTES
+            per_env = (self._packed + 9 * m) * self.n_particles * self.dtype.itemsize
+            self.forecast_block = max(1, FORECAST_BLOCK_BYTES // per_env)
         self._scratch = (None, None)  # (n, thread) and its arrays: _work
 
     # -- belief ---------------------------------------------------------------------------------
@@ -455,10 +471,11 @@ class BayesEstimator:
             work = {"W": np.empty((2, N, 2, n, P), f), "tmp": np.empty((m, n, P), f), "buf": np.empty((m, n, P), f),
                     "s": np.empty((n, P), f), "nu": np.empty((n, P), f), "est": np.empty((2, n, P), f)}
             if self.lead_steps:
-                work.update({"Pa2": np.empty((self._packed, n, P), f), "G": np.empty((m, n, P), f),
-                             "ft": np.empty((m, n, P), f), "rt": np.empty((m, n, P), f),
-                             "mean_l": np.empty((n, P), f), "var_l": np.empty((n, P), f),
-                             "row": np.empty((n, P), f)})
+                r = min(n, self.forecast_block)
+                work["blocks"] = {"Pa2": np.empty((self._packed, r, P), f), "V": np.empty((2, m, r, P), f),
+                                  "tmp": np.empty((2, m, r, P), f), "G": np.empty((m, r, P), f),
+                                  "rt": np.empty((m, r, P), f), "c": np.empty((r, P), f),
+                                  "v": np.empty((r, P), f), "row": np.empty((r, P), f), "prod": np.empty((r, P), f)}
             self._scratch = (owner, work)
         return work
 
@@ -570,7 +587,6 @@ class BayesEstimator:
         # the mixture estimate
         w = np.exp(log_w)
         if self.lead_steps:
-            # W (whose row 1 is spent) becomes F_sw C(k) in _forecast
             forecast = gaussian_forecast(*self._forecast(yhat, k, b, w, ws))
         elif self.horizon_steps == 0:
             est = yhat + (w * np.einsum("rmnp,mnp->rnp", b.D, alpha, out=ws["est"])).sum(axis=-1)
@@ -615,71 +631,79 @@ class BayesEstimator:
             np.subtract(row, np.multiply(k[i:], ks[i], out=buf[i:]), out=row)
 
     # -- the forecast ----------------------------------------------------------------------------
-    def _lead_moments(self, yhat: np.ndarray, k: np.ndarray, b: BayesBelief, ws: dict):
-        """Each particle's Gaussian forecast of ``q(k + l)``, lead by lead: yields ``(l, ship_mean,
-        ship_var, c, v)`` with the parts every particle shares (scalars ``(n,)``) and the particles'
-        own ``c, v (n, P)`` (scratch, overwritten at the next lead), so that particle j forecasts
-        ``N(ship_mean + c_j, ship_var + v_j)``.
+    def _lead_moments(self, yhat: np.ndarray, k: np.ndarray, b: BayesBelief, cols: slice, ws: dict):
+        """Each particle's Gaussian forecast of ``q(k + l)`` for the environments ``cols``, lead by
+        lead: yields ``(l, ship_mean, ship_var, c, v)`` with the parts every particle shares
+        (``(r,)``) and the particles' own ``c, v (r, P)`` (scratch, overwritten at the next lead),
+        so that particle j forecasts ``N(ship_mean + c_j, ship_var + v_j)``.
 
-        Row 0 of ``F_j^l`` is ``[h_l, f_l]``: ``h_l = e_0^T F_ss^l`` (the same for every theta) and
-        ``f_l`` on the wave states, ``f_{l+1} = h_l F_sw + f_l Rot`` (the block recursion of
-        ``F^{l+1} = F^l F``). In the turning frame ``f~_l = f_l C(k)`` (rotations commute), so
-        ``f~_{l+1} = h_l W + f~_l Rot`` with ``W = F_sw C(k)``, and the coefficient of alpha_j in
-        ``e_0^T F_j^l x_j`` is ``G_l = h_l D_j + f~_l``. The full covariance of particle j is
-        ``blockdiag(P_y(k|k), 0) + [D_j; C] Pa_j [D_j; C]^T`` (the shared ship filter's error is
-        uncorrelated with the wave states', which are constant in this frame), hence
+        Row 0 of ``F_j^l`` is ``[h_l, f_l]``: ``h_l = e_0^T F_ss^l``, the same for every theta, and
+        ``f_{l+1} = h_l F_sw + f_l Rot`` on the wave states (the blocks of ``F^{l+1} = F^l F``).
+        Particle j's whole state is ``x_j = [y(k|k); 0] + T alpha_j``, ``T = [D_j; C]``, with
+        covariance ``blockdiag(P_y(k|k), 0) + T Pa_j T^T`` (the shared ship filter's error is
+        uncorrelated with the wave states', constant in the turning frame), so with the coefficient
+        of alpha_j in ``e_0^T F_j^l x_j``, ``G_l = h_l D_j + f_l C``,
 
             m_jl = h_l y(k|k) + G_l alpha_j,
             v_jl = h_l P_y(k|k) h_l^T + sum_{i<l} h_i Q_ss h_i^T + G_l Pa_j G_l^T,
 
-        which is ``e_0^T F_j^l x_j`` and ``[F_j^l P_j F_j^lT + sum_{i<l} F^i Q F^iT]_00`` (Q drives the
-        ship only). Per lead: a few products over (m, n, P) and one packed quadratic form."""
-        N, m, P, f = self.n_components, self.m, self.n_particles, self.dtype
-        n = yhat.shape[1]
-        Py = self.gains.P_post[self.gains.index(k)]  # (n, 2, 2)
+        which are ``e_0^T F_j^l x_j`` and ``[F_j^l P_j F_j^lT + sum_{i<l} F^i Q F^iT]_00`` (Q drives the
+        ship only). C and Rot are rotations of each component's pair and commute, which gives
+
+            G_0 = D_j[0],   G_{l+1} = G_l Rot + h_l V_j,   V_j = F_ss D_j + F_sw C - D_j Rot,
+
+        V_j once per step; per lead a rotation, two scaled adds and one packed quadratic form."""
+        N, m = self.n_components, self.m
+        D, alpha, Pa, C, rot, Fsw = (a[..., cols, :] for a in (b.D, b.alpha, b.Pa, b.C, b.rot, b.Fsw))
+        r = D.shape[-2]
+        blk = {key: a[..., :r, :] for key, a in ws["blocks"].items()}  # scratch of this block's size
+        Py = self.gains.P_post[self.gains.index(k[cols])]  # (r, 2, 2)
         H = self._lead_rows
-        ship_mean = H @ yhat  # (L + 1, n)
-        ship_var = np.einsum("la,nab,lb->ln", H, Py, H) + self._lead_noise[:, None]
-        # W = F_sw C(k), the coefficient of alpha in F_sw w(k) (as in predict, one frame later)
-        half = ws["tmp"].reshape(2, N, n, P)
-        Fs, Fc = b.Fsw[:, :, 0], b.Fsw[:, :, 1]
-        cc, ss = b.C[0], b.C[1]
-        W = ws["W"]
-        np.multiply(Fs, cc, out=W[:, :, 0])
-        W[:, :, 0] -= np.multiply(Fc, ss, out=half)
-        np.multiply(Fs, ss, out=W[:, :, 1])
-        W[:, :, 1] += np.multiply(Fc, cc, out=half)
-        W = W.reshape(2, m, n, P)
+        ship_mean = H @ yhat[:, cols]  # (L + 1, r)
+        ship_var = np.einsum("la,rab,lb->lr", H, Py, H) + self._lead_noise[:, None]
+        # V = F_ss D + F_sw C - D Rot (as predict's W = F_sw C(k-1), one frame later)
+        V, tmp = blk["V"], blk["tmp"]
+        half, V4 = _split(tmp[0], (2, N)), _split(V, (2, N, 2))
+        Fs, Fc = Fsw[:, :, 0], Fsw[:, :, 1]
+        cc, ss = C[0], C[1]
+        np.multiply(Fs, cc, out=V4[:, :, 0])
+        V4[:, :, 0] -= np.multiply(Fc, ss, out=half)
+        np.multiply(Fs, ss, out=V4[:, :, 1])
+        V4[:, :, 1] += np.multiply(Fc, cc, out=half)
+        rc, rs = rot[0], rot[1]
+        for row, (f0, f1) in zip(V, self._Fss_list):
+            row += np.multiply(D[0], f0, out=tmp[0])
+            row += np.multiply(D[1], f1, out=tmp[0])
+        D4 = _split(D, (2, N, 2))
+        V4[:, :, 0] -= np.multiply(D4[:, :, 0], rc, out=half)  # D Rot: [a, b] -> [a cos - b sin, a sin + b cos]
+        V4[:, :, 0] += np.multiply(D4[:, :, 1], rs, out=half)
+        V4[:, :, 1] -= np.multiply(D4[:, :, 0], rs, out=half)
+        V4[:, :, 1] -= np.multiply(D4[:, :, 1], rc, out=half)
         # Pa with its off-diagonal entries doubled: G Pa G^T = sum_i G_i sum_{j >= i} Pa2_ij G_j
-        Pa2 = np.multiply(b.Pa, 2.0, out=ws["Pa2"])
+        Pa2 = np.multiply(Pa, 2.0, out=blk["Pa2"])
         for off in self._offsets:
-            Pa2[off] = b.Pa[off]
-        G, ft, rt = ws["G"], ws["ft"], ws["rt"]
-        ft[...] = 0.0
-        ft2, rt2 = ft.reshape(N, 2, n, P), rt.reshape(N, 2, n, P)
-        D0, D1 = b.D[0], b.D[1]
-        rc, rs = b.rot[0], b.rot[1]
+            Pa2[off] = Pa[off]
+        G, rt = blk["G"], blk["rt"]
+        G[...] = D[0]
+        G2, rt2 = _split(G, (N, 2)), _split(rt, (N, 2))
         last = self.lead_steps
         for lead, (h0, h1) in enumerate(self._lead_rows_list):
-            np.multiply(D0, h0, out=G)
-            G += np.multiply(D1, h1, out=rt)
-            G += ft
-            c = np.einsum("mnp,mnp->np", G, b.alpha, out=ws["mean_l"])
-            v = self._quadratic(Pa2, G, ws["var_l"], ws["row"])
+            c = np.einsum("mnp,mnp->np", G, alpha, out=blk["c"])
+            v = self._quadratic(Pa2, G, blk["v"], blk["row"])
             yield lead, ship_mean[lead], ship_var[lead], c, v
-            if lead < last:  # f~ <- f~ Rot + h_l W: [a, b] Rot = [a cos - b sin, a sin + b cos] per component
-                a, bb = ft2[:, 0], ft2[:, 1]
-                np.multiply(bb, rs, out=rt2[:, 0])
-                np.multiply(a, rs, out=rt2[:, 1])
-                a *= rc
-                a -= rt2[:, 0]
-                bb *= rc
-                bb += rt2[:, 1]
-                ft += np.multiply(W[0], h0, out=rt)
-                ft += np.multiply(W[1], h1, out=rt)
+            if lead < last:  # G <- G Rot + h_l V
+                ga, gb = G2[:, 0], G2[:, 1]
+                np.multiply(gb, rs, out=rt2[:, 0])
+                np.multiply(ga, rs, out=rt2[:, 1])
+                ga *= rc
+                ga -= rt2[:, 0]
+                gb *= rc
+                gb += rt2[:, 1]
+                G += np.multiply(V[0], h0, out=rt)
+                G += np.multiply(V[1], h1, out=rt)
 
     def _quadratic(self, Pa2: np.ndarray, G: np.ndarray, out: np.ndarray, row: np.ndarray) -> np.ndarray:
-        """``G Pa G^T (n, P)`` from the doubled packed covariance ``Pa2`` (into ``out``; ``row`` scratch)."""
+        """``G Pa G^T (r, P)`` from the doubled packed covariance ``Pa2`` (into ``out``; ``row`` scratch)."""
         m = self.m
         for i, off in enumerate(self._offsets):
             t = np.einsum("jnp,jnp->np", Pa2[off:off + m - i], G[i:], out=row)
@@ -690,6 +714,11 @@ class BayesEstimator:
                 out += t
         return out
 
+    def _blocks(self, n: int):
+        """The environments in blocks of :attr:`forecast_block` (the forecast's working set then
+        stays in cache across its leads)."""
+        return [slice(i, min(i + self.forecast_block, n)) for i in range(0, n, self.forecast_block)]
+
     def _forecast(self, yhat: np.ndarray, k: np.ndarray, b: BayesBelief, w: np.ndarray,
                   ws: dict) -> tuple[np.ndarray, np.ndarray]:
         """The moment-matched mixture ``(mean, var)``, each ``(n, L + 1)``, of the particles' forecasts
@@ -697,13 +726,17 @@ class BayesEstimator:
         the shared parts are added outside the sums (they move every particle alike)."""
         n = yhat.shape[1]
         mean, var = np.empty((n, self.lead_steps + 1)), np.empty((n, self.lead_steps + 1))
-        for lead, ship_mean, ship_var, c, v in self._lead_moments(yhat, k, b, ws):
-            cbar = (w * c).sum(axis=-1)
-            dev = c - cbar[:, None]
-            dev *= dev
-            dev += v
-            mean[:, lead] = ship_mean + cbar
-            var[:, lead] = ship_var + (w * dev).sum(axis=-1)
+        wf = w.astype(self.dtype)
+        for cols in self._blocks(n):
+            wc = wf[cols]
+            prod = ws["blocks"]["prod"][:wc.shape[0]]
+            for lead, ship_mean, ship_var, c, v in self._lead_moments(yhat, k, b, cols, ws):
+                cbar = np.multiply(wc, c, out=prod).sum(axis=-1)
+                dev = np.subtract(c, cbar[:, None], out=c)
+                dev *= dev
+                dev += v
+                mean[cols, lead] = ship_mean + cbar
+                var[cols, lead] = ship_var + np.multiply(wc, dev, out=prod).sum(axis=-1)
         return mean, var
 
     def _check_forecasting(self, state) -> None:
@@ -724,9 +757,11 @@ class BayesEstimator:
         self._check_forecasting(state)
         n, P = state.log_w.shape
         mean, var = np.empty((n, P, self.lead_steps + 1)), np.empty((n, P, self.lead_steps + 1))
-        for lead, ship_mean, ship_var, c, v in self._lead_moments(state.yhat, state.k, state, self._work(n)):
-            mean[..., lead] = ship_mean[:, None] + c
-            var[..., lead] = ship_var[:, None] + v
+        ws = self._work(n)
+        for cols in self._blocks(n):
+            for lead, ship_mean, ship_var, c, v in self._lead_moments(state.yhat, state.k, state, cols, ws):
+                mean[cols, :, lead] = ship_mean[:, None] + c
+                var[cols, :, lead] = ship_var[:, None] + v
         return mean, var
 
     def _resample(self, b: BayesBelief, w: np.ndarray, calls: int) -> None:

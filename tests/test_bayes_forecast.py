@@ -212,3 +212,18 @@ def test_lead_h_is_the_prediction():
         a, sf = fc.predict(z[t], sf)
         b, sp = pr.predict(z[t], sp)
         assert np.max(np.abs(a[:, 0, h] - b[:, 0])) <= 1e-5 * max(1.0, np.abs(b[:, 0]).max()), t
+
+
+def test_blocks_of_environments_change_nothing():
+    """The forecast over blocks of environments (two and a partial one here) is bit for bit the
+    forecast of one block."""
+    env_id = "ShipForecastIrregular-v0"
+    z = _observations(env_id, 5, 30, seed=9)
+    one, blocks = (make_baseline("bayes", task_of(env_id), particles=16) for _ in range(2))
+    blocks.forecast_block = 2
+    s1 = s2 = None
+    for t in range(len(z)):
+        a, s1 = one.predict(z[t], s1)
+        b, s2 = blocks.predict(z[t], s2)
+        assert np.array_equal(a, b), t
+    assert all(np.array_equal(x, y) for x, y in zip(one.particle_forecasts(s1), blocks.particle_forecasts(s2)))
