@@ -631,9 +631,16 @@ class BayesEstimator:
             np.subtract(row, np.multiply(k[i:], ks[i], out=buf[i:]), out=row)
 
     # -- the forecast ----------------------------------------------------------------------------
-    def _lead_moments(self, yhat: np.ndarray, k: np.ndarray, b: BayesBelief, cols: slice, ws: dict):
+    def _ship_forecast(self, yhat: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The parts of the forecast every particle shares, ``(L + 1, n)`` each: ``h_l y(k|k)`` and
+        ``h_l P_y(k|k) h_l^T + sum_{i<l} h_i Q_ss h_i^T`` (:meth:`_lead_moments`)."""
+        H = self._lead_rows
+        Py = self.gains.P_post[self.gains.index(k)]  # (n, 2, 2)
+        return H @ yhat, np.einsum("la,nab,lb->ln", H, Py, H) + self._lead_noise[:, None]
+
+    def _lead_moments(self, ship: tuple, b: BayesBelief, cols: slice, ws: dict):
         """Each particle's Gaussian forecast of ``q(k + l)`` for the environments ``cols``, lead by
-        lead: yields ``(l, ship_mean, ship_var, c, v)`` with the parts every particle shares
+        lead, given the shared parts ``ship`` (:meth:`_ship_forecast`): yields ``(l, ship_mean, ship_var, c, v)`` with the parts every particle shares
         (``(r,)``) and the particles' own ``c, v (r, P)`` (scratch, overwritten at the next lead),
         so that particle j forecasts ``N(ship_mean + c_j, ship_var + v_j)``.
 
@@ -657,10 +664,7 @@ class BayesEstimator:
         D, alpha, Pa, C, rot, Fsw = (a[..., cols, :] for a in (b.D, b.alpha, b.Pa, b.C, b.rot, b.Fsw))
         r = D.shape[-2]
         blk = {key: a[..., :r, :] for key, a in ws["blocks"].items()}  # scratch of this block's size
-        Py = self.gains.P_post[self.gains.index(k[cols])]  # (r, 2, 2)
-        H = self._lead_rows
-        ship_mean = H @ yhat[:, cols]  # (L + 1, r)
-        ship_var = np.einsum("la,rab,lb->lr", H, Py, H) + self._lead_noise[:, None]
+        ship_mean, ship_var = ship[0][:, cols], ship[1][:, cols]
         # V = F_ss D + F_sw C - D Rot (as predict's W = F_sw C(k-1), one frame later)
         V, tmp = blk["V"], blk["tmp"]
         half, V4 = _split(tmp[0], (2, N)), _split(V, (2, N, 2))
@@ -727,10 +731,11 @@ class BayesEstimator:
         n = yhat.shape[1]
         mean, var = np.empty((n, self.lead_steps + 1)), np.empty((n, self.lead_steps + 1))
         wf = w.astype(self.dtype)
+        ship = self._ship_forecast(yhat, k)
         for cols in self._blocks(n):
             wc = wf[cols]
             prod = ws["blocks"]["prod"][:wc.shape[0]]
-            for lead, ship_mean, ship_var, c, v in self._lead_moments(yhat, k, b, cols, ws):
+            for lead, ship_mean, ship_var, c, v in self._lead_moments(ship, b, cols, ws):
                 cbar = np.multiply(wc, c, out=prod).sum(axis=-1)
                 dev = np.subtract(c, cbar[:, None], out=c)
                 dev *= dev
@@ -757,9 +762,9 @@ class BayesEstimator:
         self._check_forecasting(state)
         n, P = state.log_w.shape
         mean, var = np.empty((n, P, self.lead_steps + 1)), np.empty((n, P, self.lead_steps + 1))
-        ws = self._work(n)
+        ws, ship = self._work(n), self._ship_forecast(state.yhat, state.k)
         for cols in self._blocks(n):
-            for lead, ship_mean, ship_var, c, v in self._lead_moments(state.yhat, state.k, state, cols, ws):
+            for lead, ship_mean, ship_var, c, v in self._lead_moments(ship, state, cols, ws):
                 mean[cols, :, lead] = ship_mean[:, None] + c
                 var[cols, :, lead] = ship_var[:, None] + v
         return mean, var
