@@ -23,7 +23,14 @@ unbounded transform phi of theta that keeps every parameter inside its prior sup
 which keeps the cloud's mean and covariance and stops it from collapsing onto a few values; a moved
 particle keeps its Kalman filter's mean and covariance and continues with the F of its new theta.
 The estimate is the mixture mean ``sum_j w_j x_j(k|k)``; on Predict ids the mixture of the h-step
-predictions ``sum_j w_j e_0^T F_j^h x_j(k|k)``.
+predictions ``sum_j w_j e_0^T F_j^h x_j(k|k)``. On Forecast ids the action is, for every lead
+l = 0..L, the Gaussian with the moments of the mixture of the particles' Kalman forecasts of q(k+l),
+
+    m_jl = e_0^T F_j^l x_j(k|k),   v_jl = [F_j^l P_j(k|k) F_j^lT + sum_{i<l} F_j^i Q F_j^iT]_00,
+    mean_l = sum_j w_j m_jl,       var_l = sum_j w_j (v_jl + (m_jl - mean_l)^2)
+
+(``ship_gym.forecast.gaussian_forecast``), made, like the estimate, from the belief before it
+resamples; on the paper sea (one particle) it is the matched Kalman filter's exact forecast.
 
 Priors (the env's public ``task.sea_prior``; the particles are drawn from exactly the distributions
 the env samples from, and the filter never reads an episode's sea):
@@ -51,7 +58,11 @@ regressors gives ``g_j(k) = H D_j^-(k)``, ``D_j^-(k) = F_ss D_j(k-1) + F_sw,j C_
 
 which is algebraically the full-state Kalman filter (``kf_predict`` / ``kf_update`` of
 :mod:`baselines.kalman` on ``F(theta)``: equal to round-off, tested), at the cost of one rank-one
-update of the wave-state covariance instead of an ``F P F^T`` of the whole state. The per-particle
+update of the wave-state covariance instead of an ``F P F^T`` of the whole state. The forecast uses
+the same split: particle j's covariance is ``blockdiag(P_y(k|k), 0) + [D_j; C] P_j [D_j; C]^T``, so
+its lead-l moments are a shared ship part plus ``G_l alpha_j`` and ``G_l P_j G_l^T``, with the row
+``G_l`` of ``e_0^T F_j^l [D_j; C]`` from a recursion over the leads (:meth:`BayesEstimator._lead_moments`);
+the lead loop runs over blocks of environments small enough to stay in cache. The per-particle
 blocks of F come in closed form (the particular solution of the ship driven by one harmonic:
 ``F_sw = Y Rot(w dt) - F_ss Y`` with ``Y`` from ``1 / (c - a w^2 + i b w)``), equal to the batched
 matrix exponential of ``ship_gym.model`` to round-off, with that exponential as the fallback at an
@@ -96,7 +107,7 @@ DEFAULT_SEED = 0
 
 FORECAST_BLOCK_BYTES = 8 << 20
 """The forecast runs over blocks of environments whose arrays take about this many bytes, so that
-its 41 passes over them (one a lead) hit the cache instead of memory."""
+its passes over them, one a lead, hit the cache instead of memory."""
 
 _TINY = 1e-12
 
@@ -375,7 +386,8 @@ class BayesEstimator:
     is more than one particle (the ship filter, the weights and the unknowns stay float64), float64
     for one. ``sea``: the unknowns' parametrization (default :func:`sea_parameters` of the task; an
     object with ``dim``, ``n_components``, ``draw``, ``components`` and ``natural``). Not privileged:
-    it is built from the task alone."""
+    it is built from the task alone. On a Forecast id (``task.lead_steps > 0``) its action is the
+    ``(n, 2, L + 1)`` Gaussian forecast of the module docstring (:meth:`forecast_moments`)."""
 
     privileged = False
 
@@ -640,9 +652,10 @@ class BayesEstimator:
 
     def _lead_moments(self, ship: tuple, b: BayesBelief, cols: slice, ws: dict):
         """Each particle's Gaussian forecast of ``q(k + l)`` for the environments ``cols``, lead by
-        lead, given the shared parts ``ship`` (:meth:`_ship_forecast`): yields ``(l, ship_mean, ship_var, c, v)`` with the parts every particle shares
-        (``(r,)``) and the particles' own ``c, v (r, P)`` (scratch, overwritten at the next lead),
-        so that particle j forecasts ``N(ship_mean + c_j, ship_var + v_j)``.
+        lead, given the shared parts ``ship`` (:meth:`_ship_forecast`): yields ``(l, ship_mean,
+        ship_var, c, v)`` with the shared parts of the block (``(r,)``) and the particles' own
+        ``c, v (r, P)`` (scratch, overwritten at the next lead), so that particle j forecasts
+        ``N(ship_mean + c_j, ship_var + v_j)``.
 
         Row 0 of ``F_j^l`` is ``[h_l, f_l]``: ``h_l = e_0^T F_ss^l``, the same for every theta, and
         ``f_{l+1} = h_l F_sw + f_l Rot`` on the wave states (the blocks of ``F^{l+1} = F^l F``).
