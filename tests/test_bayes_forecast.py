@@ -227,3 +227,19 @@ def test_blocks_of_environments_change_nothing():
         b, s2 = blocks.predict(z[t], s2)
         assert np.array_equal(a, b), t
     assert all(np.array_equal(x, y) for x, y in zip(one.particle_forecasts(s1), blocks.particle_forecasts(s2)))
+
+
+def test_a_shorter_lead_time_is_the_first_leads():
+    """With ``lead_time`` 5 s (L = 10) the forecast is the first 11 leads of the default one."""
+    env_id = "ShipForecastRandomSea-v0"
+    venv = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point", lead_time=5.0)
+    short_task = venv.task
+    venv.close()
+    assert short_task.lead_steps == 10
+    z = _observations(env_id, 3, 30, seed=4)
+    short, full = make_baseline("bayes", short_task, particles=16), make_baseline("bayes", task_of(env_id), particles=16)
+    s1 = s2 = None
+    for t in range(len(z)):
+        a, s1 = short.predict(z[t], s1)
+        b, s2 = full.predict(z[t], s2)
+        assert a.shape == (3, 2, 11) and np.array_equal(a, b[..., :11]), t
