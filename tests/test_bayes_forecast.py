@@ -103,6 +103,7 @@ def test_mixture_is_the_particles_dense_kalman_forecasts(env_id):
                     filters[e, j] = [shared.m0.copy(), P0, 0.0]
         mean, var = est.forecast_moments(state)
         assert np.array_equal(a, gaussian_forecast(mean, var))
+        x_j, P_j = est.particle_gaussians(state)
         for e in range(n):
             means, variances = np.empty((P, L + 1)), np.empty((P, L + 1))
             for j in range(P):
@@ -111,6 +112,8 @@ def test_mixture_is_the_particles_dense_kalman_forecasts(env_id):
                     x, C = kf_predict(x, C, F[e, j], shared.Q)
                 x, C, nu, S = kf_update(x, C, z[t, e], shared.H, shared.R)
                 filters[e, j] = [x, C, loglik + innovation_loglik(nu, S)]
+                assert np.max(np.abs(x_j[e, j] - x)) <= 1e-9 * max(1.0, np.abs(x).max()), (t, e, j)
+                assert np.max(np.abs(P_j[e, j] - C)) <= 1e-9 * np.abs(C).max(), (t, e, j)
                 means[j], variances[j] = _dense_forecast(F[e, j], shared.Q, x, C, L)
             lw = np.array([filters[e, j][2] for j in range(P)])
             w = np.exp(lw - lw.max())
@@ -237,7 +240,8 @@ def test_a_shorter_lead_time_is_the_first_leads():
     venv.close()
     assert short_task.lead_steps == 10
     z = _observations(env_id, 3, 30, seed=4)
-    short, full = make_baseline("bayes", short_task, particles=16), make_baseline("bayes", task_of(env_id), particles=16)
+    short = make_baseline("bayes", short_task, particles=16)
+    full = make_baseline("bayes", task_of(env_id), particles=16)
     s1 = s2 = None
     for t in range(len(z)):
         a, s1 = short.predict(z[t], s1)
