@@ -23,7 +23,14 @@ unbounded transform phi of theta that keeps every parameter inside its prior sup
 which keeps the cloud's mean and covariance and stops it from collapsing onto a few values; a moved
 particle keeps its Kalman filter's mean and covariance and continues with the F of its new theta.
 The estimate is the mixture mean ``sum_j w_j x_j(k|k)``; on Predict ids the mixture of the h-step
-predictions ``sum_j w_j e_0^T F_j^h x_j(k|k)``.
+predictions ``sum_j w_j e_0^T F_j^h x_j(k|k)``. On Forecast ids the action is, for every lead
+l = 0..L, the Gaussian with the moments of the mixture of the particles' Kalman forecasts of q(k+l),
+
+    m_jl = e_0^T F_j^l x_j(k|k),   v_jl = [F_j^l P_j(k|k) F_j^lT + sum_{i<l} F_j^i Q F_j^iT]_00,
+    mean_l = sum_j w_j m_jl,       var_l = sum_j w_j (v_jl + (m_jl - mean_l)^2)
+
+(``ship_gym.forecast.gaussian_forecast``), made, like the estimate, from the belief before it
+resamples; on the paper sea (one particle) it is the matched Kalman filter's exact forecast.
 
 Priors (the env's public ``task.sea_prior``; the particles are drawn from exactly the distributions
 the env samples from, and the filter never reads an episode's sea):
@@ -51,7 +58,11 @@ regressors gives ``g_j(k) = H D_j^-(k)``, ``D_j^-(k) = F_ss D_j(k-1) + F_sw,j C_
 
 which is algebraically the full-state Kalman filter (``kf_predict`` / ``kf_update`` of
 :mod:`baselines.kalman` on ``F(theta)``: equal to round-off, tested), at the cost of one rank-one
-update of the wave-state covariance instead of an ``F P F^T`` of the whole state. The per-particle
+update of the wave-state covariance instead of an ``F P F^T`` of the whole state. The forecast uses
+the same split: particle j's covariance is ``blockdiag(P_y(k|k), 0) + [D_j; C] P_j [D_j; C]^T``, so
+its lead-l moments are a shared ship part plus ``G_l alpha_j`` and ``G_l P_j G_l^T``, with the row
+``G_l`` of ``e_0^T F_j^l [D_j; C]`` from a recursion over the leads (:meth:`BayesEstimator._lead_moments`);
+the lead loop runs over blocks of environments small enough to stay in cache. The per-particle
 blocks of F come in closed form (the particular solution of the ship driven by one harmonic:
 ``F_sw = Y Rot(w dt) - F_ss Y`` with ``Y`` from ``1 / (c - a w^2 + i b w)``), equal to the batched
 matrix exponential of ``ship_gym.model`` to round-off, with that exponential as the fallback at an
@@ -76,6 +87,7 @@ from scipy.special import expit, ndtri
 from baselines.estimators import batch_observation, episode_starts, output_columns
 from baselines.kalman import GainSequence, innovation_loglik, log_sum_exp
 from ship_gym.errors import UserInputError
+from ship_gym.forecast import gaussian_forecast
 from ship_gym.model import SHIP_STATES, ShipModel, expm_batched, sea_independent_part
 from ship_gym.task import TaskSpec
 from ship_gym.waves import encounter_frequency, irregular_sea_components
@@ -93,7 +105,19 @@ ESS_THRESHOLD = 0.5
 
 DEFAULT_SEED = 0
 
+FORECAST_BLOCK_BYTES = 8 << 20
+"""The forecast runs over blocks of environments whose arrays take about this many bytes, so that
+its passes over them, one a lead, hit the cache instead of memory."""
+
 _TINY = 1e-12
+
+
+def _split(a: np.ndarray, lead: tuple) -> np.ndarray:
+    """A view of ``a`` with its leading axes reshaped to ``lead`` (the last two, ``(n, P)``, kept):
+    never a copy (setting ``shape`` raises where a reshape would copy), so writes reach ``a``."""
+    view = a.view()
+    view.shape = tuple(lead) + a.shape[-2:]
+    return view
 
 
 # ---------------------------------------------------------------------------------------------
@@ -362,7 +386,8 @@ class BayesEstimator:
     is more than one particle (the ship filter, the weights and the unknowns stay float64), float64
     for one. ``sea``: the unknowns' parametrization (default :func:`sea_parameters` of the task; an
     object with ``dim``, ``n_components``, ``draw``, ``components`` and ``natural``). Not privileged:
-    it is built from the task alone."""
+    it is built from the task alone. On a Forecast id (``task.lead_steps > 0``) its action is the
+    ``(n, 2, L + 1)`` Gaussian forecast of the module docstring (:meth:`forecast_moments`)."""
 
     privileged = False
 
@@ -411,6 +436,21 @@ class BayesEstimator:
         h = self.horizon_steps
         self._plan = ((1, 2, ship_block(model, 1)),) + (((h, 1, ship_block(model, h)),) if h else ())
         self._h0_list = [float(v) for v in self.h0] if h else None
+        self.lead_steps = int(task.lead_steps)
+        if self.lead_steps:
+            # e_0^T F_ss^l of every lead, and the ship's noise pushed through: sum_{i<l} e_0^T F_ss^i Q F_ss^iT e_0
+            lead_rows = np.empty((self.lead_steps + 1, SHIP_STATES))
+            lead_rows[0] = (1.0, 0.0)
+            for lead in range(self.lead_steps):
+                lead_rows[lead + 1] = lead_rows[lead] @ self.Fss
+            noise = np.einsum("la,ab,lb->l", lead_rows, ship.Q[s, s], lead_rows)
+            self._lead_rows = lead_rows
+            self._lead_rows_list = [[float(v) for v in row] for row in lead_rows]
+            self._lead_noise = np.concatenate([[0.0], np.cumsum(noise)[:-1]])
+            # environments per block of the forecast: its arrays (the doubled packed covariance, V,
+            # D, G, ... about packed + 9 m numbers a particle) within FORECAST_BLOCK_BYTES
+            per_env = (self._packed + 9 * m) * self.n_particles * self.dtype.itemsize
+            self.forecast_block = max(1, FORECAST_BLOCK_BYTES // per_env)
         self._scratch = (None, None)  # (n, thread) and its arrays: _work
 
     # -- belief ---------------------------------------------------------------------------------
@@ -442,6 +482,12 @@ class BayesEstimator:
             N, m, P, f = self.n_components, self.m, self.n_particles, self.dtype
             work = {"W": np.empty((2, N, 2, n, P), f), "tmp": np.empty((m, n, P), f), "buf": np.empty((m, n, P), f),
                     "s": np.empty((n, P), f), "nu": np.empty((n, P), f), "est": np.empty((2, n, P), f)}
+            if self.lead_steps:
+                r = min(n, self.forecast_block)
+                work["blocks"] = {"Pa2": np.empty((self._packed, r, P), f), "V": np.empty((2, m, r, P), f),
+                                  "tmp": np.empty((2, m, r, P), f), "G": np.empty((m, r, P), f),
+                                  "rt": np.empty((m, r, P), f), "c": np.empty((r, P), f),
+                                  "v": np.empty((r, P), f), "row": np.empty((r, P), f), "prod": np.empty((r, P), f)}
             self._scratch = (owner, work)
         return work
 
@@ -552,7 +598,9 @@ class BayesEstimator:
         yhat = y + K * eps
         # the mixture estimate
         w = np.exp(log_w)
-        if self.horizon_steps == 0:
+        if self.lead_steps:
+            forecast = gaussian_forecast(*self._forecast(yhat, k, b, w, ws))
+        elif self.horizon_steps == 0:
             est = yhat + (w * np.einsum("rmnp,mnp->rnp", b.D, alpha, out=ws["est"])).sum(axis=-1)
         else:
             h00, h01 = self._h0_list
@@ -569,6 +617,8 @@ class BayesEstimator:
         if dim and P > 1:
             self._resample(b, w, b.calls)
         new = b._replace(k=k, calls=b.calls + 1, yhat=yhat, log_w=log_w)
+        if self.lead_steps:
+            return (forecast[0] if single else forecast), new
         return output_columns(est, single), new
 
     def _pa_times(self, Pa: np.ndarray, g: np.ndarray, u: np.ndarray, buf: np.ndarray) -> np.ndarray:
@@ -591,6 +641,146 @@ class BayesEstimator:
         for i, off in enumerate(self._offsets):
             row = Pa[off:off + m - i]
             np.subtract(row, np.multiply(k[i:], ks[i], out=buf[i:]), out=row)
+
+    # -- the forecast ----------------------------------------------------------------------------
+    def _ship_forecast(self, yhat: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The parts of the forecast every particle shares, ``(L + 1, n)`` each: ``h_l y(k|k)`` and
+        ``h_l P_y(k|k) h_l^T + sum_{i<l} h_i Q_ss h_i^T`` (:meth:`_lead_moments`)."""
+        H = self._lead_rows
+        Py = self.gains.P_post[self.gains.index(k)]  # (n, 2, 2)
+        return H @ yhat, np.einsum("la,nab,lb->ln", H, Py, H) + self._lead_noise[:, None]
+
+    def _lead_moments(self, ship: tuple, b: BayesBelief, cols: slice, ws: dict):
+        """Each particle's Gaussian forecast of ``q(k + l)`` for the environments ``cols``, lead by
+        lead, given the shared parts ``ship`` (:meth:`_ship_forecast`): yields ``(l, ship_mean,
+        ship_var, c, v)`` with the shared parts of the block (``(r,)``) and the particles' own
+        ``c, v (r, P)`` (scratch, overwritten at the next lead), so that particle j forecasts
+        ``N(ship_mean + c_j, ship_var + v_j)``.
+
+        Row 0 of ``F_j^l`` is ``[h_l, f_l]``: ``h_l = e_0^T F_ss^l``, the same for every theta, and
+        ``f_{l+1} = h_l F_sw + f_l Rot`` on the wave states (the blocks of ``F^{l+1} = F^l F``).
+        Particle j's whole state is ``x_j = [y(k|k); 0] + T alpha_j``, ``T = [D_j; C]``, with
+        covariance ``blockdiag(P_y(k|k), 0) + T Pa_j T^T`` (the shared ship filter's error is
+        uncorrelated with the wave states', constant in the turning frame), so with the coefficient
+        of alpha_j in ``e_0^T F_j^l x_j``, ``G_l = h_l D_j + f_l C``,
+
+            m_jl = h_l y(k|k) + G_l alpha_j,
+            v_jl = h_l P_y(k|k) h_l^T + sum_{i<l} h_i Q_ss h_i^T + G_l Pa_j G_l^T,
+
+        which are ``e_0^T F_j^l x_j`` and ``[F_j^l P_j F_j^lT + sum_{i<l} F^i Q F^iT]_00`` (Q drives the
+        ship only). C and Rot are rotations of each component's pair and commute, which gives
+
+            G_0 = D_j[0],   G_{l+1} = G_l Rot + h_l V_j,   V_j = F_ss D_j + F_sw C - D_j Rot,
+
+        V_j once per step; per lead a rotation, two scaled adds and one packed quadratic form."""
+        N, m = self.n_components, self.m
+        D, alpha, Pa, C, rot, Fsw = (a[..., cols, :] for a in (b.D, b.alpha, b.Pa, b.C, b.rot, b.Fsw))
+        r = D.shape[-2]
+        blk = {key: a[..., :r, :] for key, a in ws["blocks"].items()}  # scratch of this block's size
+        ship_mean, ship_var = ship[0][:, cols], ship[1][:, cols]
+        # V = F_ss D + F_sw C - D Rot (as predict's W = F_sw C(k-1), one frame later)
+        V, tmp = blk["V"], blk["tmp"]
+        half, V4 = _split(tmp[0], (2, N)), _split(V, (2, N, 2))
+        Fs, Fc = Fsw[:, :, 0], Fsw[:, :, 1]
+        cc, ss = C[0], C[1]
+        np.multiply(Fs, cc, out=V4[:, :, 0])
+        V4[:, :, 0] -= np.multiply(Fc, ss, out=half)
+        np.multiply(Fs, ss, out=V4[:, :, 1])
+        V4[:, :, 1] += np.multiply(Fc, cc, out=half)
+        rc, rs = rot[0], rot[1]
+        for row, (f0, f1) in zip(V, self._Fss_list):
+            row += np.multiply(D[0], f0, out=tmp[0])
+            row += np.multiply(D[1], f1, out=tmp[0])
+        D4 = _split(D, (2, N, 2))
+        V4[:, :, 0] -= np.multiply(D4[:, :, 0], rc, out=half)  # D Rot: [a, b] -> [a cos - b sin, a sin + b cos]
+        V4[:, :, 0] += np.multiply(D4[:, :, 1], rs, out=half)
+        V4[:, :, 1] -= np.multiply(D4[:, :, 0], rs, out=half)
+        V4[:, :, 1] -= np.multiply(D4[:, :, 1], rc, out=half)
+        # Pa with its off-diagonal entries doubled: G Pa G^T = sum_i G_i sum_{j >= i} Pa2_ij G_j
+        Pa2 = np.multiply(Pa, 2.0, out=blk["Pa2"])
+        for off in self._offsets:
+            Pa2[off] = Pa[off]
+        G, rt = blk["G"], blk["rt"]
+        G[...] = D[0]
+        G2, rt2 = _split(G, (N, 2)), _split(rt, (N, 2))
+        last = self.lead_steps
+        for lead, (h0, h1) in enumerate(self._lead_rows_list):
+            c = np.einsum("mnp,mnp->np", G, alpha, out=blk["c"])
+            v = self._quadratic(Pa2, G, blk["v"], blk["row"])
+            yield lead, ship_mean[lead], ship_var[lead], c, v
+            if lead < last:  # G <- G Rot + h_l V
+                ga, gb = G2[:, 0], G2[:, 1]
+                np.multiply(gb, rs, out=rt2[:, 0])
+                np.multiply(ga, rs, out=rt2[:, 1])
+                ga *= rc
+                ga -= rt2[:, 0]
+                gb *= rc
+                gb += rt2[:, 1]
+                G += np.multiply(V[0], h0, out=rt)
+                G += np.multiply(V[1], h1, out=rt)
+
+    def _quadratic(self, Pa2: np.ndarray, G: np.ndarray, out: np.ndarray, row: np.ndarray) -> np.ndarray:
+        """``G Pa G^T (r, P)`` from the doubled packed covariance ``Pa2`` (into ``out``; ``row`` scratch)."""
+        m = self.m
+        for i, off in enumerate(self._offsets):
+            t = np.einsum("jnp,jnp->np", Pa2[off:off + m - i], G[i:], out=row)
+            if i == 0:
+                np.multiply(G[0], t, out=out)
+            else:
+                t *= G[i]
+                out += t
+        return out
+
+    def _blocks(self, n: int):
+        """The environments in blocks of :attr:`forecast_block` (the forecast's working set then
+        stays in cache across its leads)."""
+        return [slice(i, min(i + self.forecast_block, n)) for i in range(0, n, self.forecast_block)]
+
+    def _forecast(self, yhat: np.ndarray, k: np.ndarray, b: BayesBelief, w: np.ndarray,
+                  ws: dict) -> tuple[np.ndarray, np.ndarray]:
+        """The moment-matched mixture ``(mean, var)``, each ``(n, L + 1)``, of the particles' forecasts
+        (weights ``w (n, P)``): ``mean_l = sum_j w_j m_jl``, ``var_l = sum_j w_j (v_jl + (m_jl - mean_l)^2)``;
+        the shared parts are added outside the sums (they move every particle alike)."""
+        n = yhat.shape[1]
+        mean, var = np.empty((n, self.lead_steps + 1)), np.empty((n, self.lead_steps + 1))
+        wf = w.astype(self.dtype)
+        ship = self._ship_forecast(yhat, k)
+        for cols in self._blocks(n):
+            wc = wf[cols]
+            prod = ws["blocks"]["prod"][:wc.shape[0]]
+            for lead, ship_mean, ship_var, c, v in self._lead_moments(ship, b, cols, ws):
+                cbar = np.multiply(wc, c, out=prod).sum(axis=-1)
+                dev = np.subtract(c, cbar[:, None], out=c)
+                dev *= dev
+                dev += v
+                mean[cols, lead] = ship_mean + cbar
+                var[cols, lead] = ship_var + np.multiply(wc, dev, out=prod).sum(axis=-1)
+        return mean, var
+
+    def _check_forecasting(self, state) -> None:
+        if not self.lead_steps:
+            raise UserInputError(f"{self.name}: {self.env_id} is not a forecast id: it declares no lead times")
+        if not isinstance(state, BayesBelief) or state.log_w.shape[-1] != self.n_particles:
+            raise UserInputError(f"{self.name}: state must be a BayesBelief this estimator returned")
+
+    def forecast_moments(self, state: BayesBelief) -> tuple[np.ndarray, np.ndarray]:
+        """``(mean, var)`` of the mixture forecast of ``q(k + l)``, each ``(n, L + 1)``, for the belief
+        ``state`` as it stands. ``predict`` returns the forecast of the belief before it resamples
+        (as the estimate): the two agree wherever no episode resampled at that call."""
+        self._check_forecasting(state)
+        return self._forecast(state.yhat, state.k, state, np.exp(state.log_w), self._work(state.k.shape[0]))
+
+    def particle_forecasts(self, state: BayesBelief) -> tuple[np.ndarray, np.ndarray]:
+        """Each particle's forecast ``(m_jl, v_jl)``, each ``(n, P, L + 1)`` float64 (for analysis)."""
+        self._check_forecasting(state)
+        n, P = state.log_w.shape
+        mean, var = np.empty((n, P, self.lead_steps + 1)), np.empty((n, P, self.lead_steps + 1))
+        ws, ship = self._work(n), self._ship_forecast(state.yhat, state.k)
+        for cols in self._blocks(n):
+            for lead, ship_mean, ship_var, c, v in self._lead_moments(ship, state, cols, ws):
+                mean[cols, :, lead] = ship_mean[:, None] + c
+                var[cols, :, lead] = ship_var[:, None] + v
+        return mean, var
 
     def _resample(self, b: BayesBelief, w: np.ndarray, calls: int) -> None:
         """Systematic resampling and the Liu-West move for the episodes whose ESS is low. The draws
@@ -646,6 +836,29 @@ class BayesEstimator:
     def particle_means(self, state: BayesBelief) -> np.ndarray:
         """Each particle's ship mean x_s,j(k|k) = y(k|k) + D_j alpha_j, ``(2, n, P)``."""
         return state.yhat[:, :, None] + np.einsum("rmnp,mnp->rnp", state.D, state.alpha)
+
+    def particle_gaussians(self, state: BayesBelief) -> tuple[np.ndarray, np.ndarray]:
+        """Each particle's Gaussian over the whole state ``[q, q', s_1, c_1, ..., s_N, c_N]`` (the
+        order of ``ship_gym.model``): ``x_j = [y(k|k); 0] + T_j alpha_j`` and ``P_j = blockdiag(P_y(k|k), 0)
+        + T_j Pa_j T_j^T`` with ``T_j = [D_j; C]``, C the frame's rotation per component; ``(n, P, d)``
+        and ``(n, P, d, d)`` float64 (dense, for analysis and tests)."""
+        N, m = self.n_components, self.m
+        n, P = state.log_w.shape
+        Pa = np.zeros((m, m, n, P))
+        rows, cols = np.triu_indices(m)
+        Pa[rows, cols] = state.Pa
+        Pa[cols, rows] = state.Pa
+        T = np.zeros((SHIP_STATES + m, m, n, P))
+        T[:SHIP_STATES] = state.D
+        cc, ss = state.C[0], state.C[1]
+        i = np.arange(N)
+        T[SHIP_STATES + 2 * i, 2 * i], T[SHIP_STATES + 2 * i, 2 * i + 1] = cc, ss  # w_s = cos a_s + sin a_c
+        T[SHIP_STATES + 2 * i + 1, 2 * i], T[SHIP_STATES + 2 * i + 1, 2 * i + 1] = -ss, cc  # w_c = -sin a_s + cos a_c
+        x = np.einsum("dmnp,mnp->npd", T, state.alpha)
+        x[..., :SHIP_STATES] += state.yhat.T[:, None]
+        cov = np.einsum("amnp,mlnp,blnp->npab", T, Pa, T)
+        cov[..., :SHIP_STATES, :SHIP_STATES] += self.gains.P_post[self.gains.index(state.k)][:, None]
+        return x, cov
 
 
 def make_bayes(task: TaskSpec, particles: int | None = None, **kwargs) -> BayesEstimator:
