@@ -5,14 +5,18 @@ baseline is an SB3 ``PolicyPredictor`` (``predict(observation, state, episode_st
 deterministic) -> (actions, state)``) with attributes ``name``, ``privileged``, ``env_id`` and
 ``task``.
 
-* ``measurement`` (:mod:`baselines.naive`), the naive estimate z(k);
+* ``measurement`` (:mod:`baselines.naive`), the naive estimate z(k) (persistence with the
+  climatological spread on a Forecast id);
+* ``climatology`` (:mod:`baselines.naive`, Forecast ids only): ``N(0, Var(q))`` at every lead;
 * ``kalman-matched``, ``kalman-paper``, ``kalman-mismatched``, ``kalman-steady-state``,
   ``kalman-augmented`` (:mod:`baselines.filters`);
 * ``lainiotis``, the adaptive partitioned filter (:mod:`baselines.lainiotis`);
 * ``bayes``, the Bayes-optimal estimator not told the sea: a Rao-Blackwellized particle filter
   (:mod:`baselines.bayes`; ``make_baseline("bayes", task, particles=P)``).
 
-On Predict ids each returns the h-step prediction ``q(k+h|k)``. The batched Kalman core is
+On Predict ids each returns the h-step prediction ``q(k+h|k)``; on Forecast ids the Gaussian
+forecast ``(2, L + 1)`` of ``q(k+l)`` for every lead (``ship_gym.forecast.gaussian_forecast``: the
+Kalman family's exact predictive moments, :mod:`baselines.estimators`). The batched Kalman core is
 :mod:`baselines.kalman`, the estimator machinery :mod:`baselines.estimators`; the buoy ids have
 theirs in :mod:`baselines.buoy`.
 
@@ -36,8 +40,9 @@ from baselines.filters import (
 )
 from baselines.known_input import KnownInputKalmanEstimator
 from baselines.lainiotis import lainiotis_bank
-from baselines.naive import MeasurementEstimator
+from baselines.naive import ClimatologyEstimator, MeasurementEstimator
 from ship_gym.errors import UserInputError
+from ship_gym.forecast import climatology
 from ship_gym.model import LinearGaussianModel
 from ship_gym.task import TaskSpec
 
@@ -50,7 +55,11 @@ BASELINE_NAMES = (
     "kalman-augmented",
     "lainiotis",
     "bayes",
+    "climatology",
 )
+
+FORECAST_BASELINE_NAMES = ("climatology",)
+"""Baselines that only forecast: built for a Forecast id alone."""
 
 PRIVILEGED_ON_RANDOM_SEAS = ("kalman-matched", "kalman-paper", "kalman-steady-state")
 """Baselines that read the episode's true sea on random, irregular and recorded seas (on a
@@ -61,15 +70,21 @@ def _single(name, design, task: TaskSpec, env, **kw) -> KalmanEstimator:
     clairvoyant = task.sea_kind != "paper" and name in PRIVILEGED_ON_RANDOM_SEAS
     if clairvoyant and task.sea_kind == "recorded":  # the measured excitation as a known input
         est = KnownInputKalmanEstimator(name, design, task.model, horizon_steps=task.horizon_steps,
-                                        env_id=task.env_id, **kw)
+                                        lead_steps=task.lead_steps, env_id=task.env_id, **kw)
         return est.bind(env) if env is not None else est
     est = KalmanEstimator(
-        name, LinearGaussianModel.stack([design]), horizon_steps=task.horizon_steps, env_id=task.env_id,
-        privileged=clairvoyant, sea_model=task.model if clairvoyant else None, **kw,
+        name, LinearGaussianModel.stack([design]), horizon_steps=task.horizon_steps, lead_steps=task.lead_steps,
+        env_id=task.env_id, privileged=clairvoyant, sea_model=task.model if clairvoyant else None, **kw,
     )
     if clairvoyant and env is not None:
         est.bind(env)
     return est
+
+
+def baseline_names(task: TaskSpec) -> tuple[str, ...]:
+    """The names of :data:`BASELINE_NAMES` that build for ``task`` (the forecast-only ones on a
+    Forecast id alone)."""
+    return tuple(n for n in BASELINE_NAMES if task.forecasts or n not in FORECAST_BASELINE_NAMES)
 
 
 def make_baseline(name: str, task_or_env, *, particles: int | None = None):
@@ -82,8 +97,14 @@ def make_baseline(name: str, task_or_env, *, particles: int | None = None):
     task, env = resolve_task(task_or_env)
     if task.family != "ship":
         raise UserInputError(f"{name} is a ship baseline; {task.env_id} is a {task.family} id")
+    if name in FORECAST_BASELINE_NAMES and not task.forecasts:
+        raise UserInputError(f"{name} is a forecast baseline; {task.env_id} is not a forecast id (it declares no lead times)")
     if name == "measurement":
-        est = MeasurementEstimator(task.dt, task.horizon_steps, task.env_id)
+        persistence = climatology(task)[1] if task.forecasts else None
+        est = MeasurementEstimator(task.dt, task.horizon_steps, task.env_id, lead_steps=task.lead_steps,
+                                   lead_variance=persistence)
+    elif name == "climatology":
+        est = ClimatologyEstimator(climatology(task)[0], task.lead_steps, task.env_id)
     elif name == "kalman-matched":
         est = _single(name, matched_design(task), task, env)
     elif name == "kalman-paper":
@@ -96,7 +117,8 @@ def make_baseline(name: str, task_or_env, *, particles: int | None = None):
         est = _single(name, augmented_design(task), task, env)
     elif name == "lainiotis":
         bank, _ = lainiotis_bank(task)
-        est = KalmanEstimator(name, bank, horizon_steps=task.horizon_steps, env_id=task.env_id)
+        est = KalmanEstimator(name, bank, horizon_steps=task.horizon_steps, lead_steps=task.lead_steps,
+                              env_id=task.env_id)
     else:
         est = BayesEstimator(task, particles)
     est.task = task
@@ -104,6 +126,6 @@ def make_baseline(name: str, task_or_env, *, particles: int | None = None):
 
 
 __all__ = [
-    "BASELINE_NAMES", "BayesEstimator", "KalmanEstimator", "KnownInputKalmanEstimator", "MeasurementEstimator", "PRIVILEGED_ON_RANDOM_SEAS",
-    "make_baseline", "mixture_moments", "resolve_task",
+    "BASELINE_NAMES", "BayesEstimator", "ClimatologyEstimator", "FORECAST_BASELINE_NAMES", "KalmanEstimator",
+    "KnownInputKalmanEstimator", "MeasurementEstimator", "PRIVILEGED_ON_RANDOM_SEAS", "baseline_names", "make_baseline", "mixture_moments", "resolve_task",
 ]

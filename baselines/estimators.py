@@ -21,6 +21,18 @@ After normalisation each weight is raised to a floor and renormalised, so that a
 lost all weight (a sea that changed, or early bad luck) can recover. The h-step prediction of the
 bank is ``sum_i p_i F_i^h x_i(k|k)``.
 
+Forecasts (``lead_steps = L > 0``, the Forecast ids). After the update at step k each filter's
+predictive distribution of ``q(k+l)``, l = 0..L, is Gaussian with
+
+    m_l = H F^l x(k|k),    v_l = H (F^l P(k|k) F^lT + sum_{j<l} F^j Q F^jT) H^T,
+
+from ``Sigma_0 = P(k|k)``, ``Sigma_{l+1} = F Sigma_l F^T + Q``. The rows ``H F^l`` are a constant
+``(M, L + 1, d)`` table, so the means are one matmul per step; the variances are data-independent,
+a table per row of the shared gain table (grown with it; the steady-state filter has one row).
+A bank forecasts the moment-matched mixture of its hypotheses' forecasts under the posterior
+weights, ``m_l = sum_i p_i m_il``, ``v_l = sum_i p_i (v_il + (m_il - m_l)^2)``. The action is
+``ship_gym.forecast.gaussian_forecast(m, v)``, ``(n, 2, L + 1)``.
+
 Hot path. The covariance of each hypothesis is the data-independent :class:`~baselines.kalman.GainSequence`,
 shared by every environment and indexed by each environment's own step count (episodes may start
 at different steps); the means are one matmul ``F x`` per hypothesis per step for all environments.
@@ -43,6 +55,16 @@ sum_i (a_i + b_i)`` over 2N phasors turning by ``rho_i`` and ``conj(rho_i)``, an
 part rides on N more, ``e_i = eta_i p_i``: O(N) per step where the dense ``F x`` is O(N^2).
 :class:`~baselines.known_input.KnownInputKalmanEstimator` is the same ship filter with a
 tabulated forcing (:meth:`KalmanEstimator._ship_step`).
+
+The clairvoyant forecast of lead l is, with the same phasors,
+
+    m_l = [F_ss^l x_s(k|k)]_0 + Re(sum_i eta_i^(l) p_i(k)),
+    eta_i^(0) = 0,   eta_i^(l+1) = rho_i eta_i^(l) + c_il,   c_il = [F_ss^l]_00 gamma_0i + [F_ss^l]_01 gamma_1i,
+
+(``x_s(k+l) = F_ss^l x_s(k) + sum_{j<l} F_ss^(l-1-j) g(k+j)`` with ``g(k+j) = Re(gamma rho^j p(k))``),
+``eta`` tabulated per episode at its start and ``p_i(k) = rho_i p_i(k-1)`` carried along; P and Q
+vanish on the wave states, so ``v_l`` is the ship block's ``[F_ss^l P_ss F_ss^lT + sum_{j<l} F_ss^j
+Q_ss F_ss^jT]_00``, the table of the general filter.
 """
 
 from __future__ import annotations
@@ -55,6 +77,7 @@ import numpy as np
 from baselines.kalman import GainSequence, covariance_support, innovation_loglik, log_sum_exp, shares_covariance, validate_model
 from ship_gym.envs.simulator import _rotations, _wave_forcing, _wave_phasors
 from ship_gym.errors import UserInputError
+from ship_gym.forecast import gaussian_forecast
 from ship_gym.model import (
     SHIP_STATES, LinearGaussianModel, ShipModel, discretize_seas_blocks, seas_initial_mean, ship_transition,
 )
@@ -78,7 +101,10 @@ class HarmonicWaves(NamedTuple):
     n)``, the phasors ``c_i + j s_i`` of x_w(0). Per block of :data:`WAVE_BLOCK` steps: ``forcing
     (B, n)`` complex, ``g_0 + j g_1`` at each step of the block, and ``phasors (2N, n)``, the forcing
     phasors at the first step of the next block; on Predict ids likewise ``ahead (B, n)`` (its real
-    part ``[F^h]_{0,w} x_w(k)``) and ``ahead_phasors (N, n)``. ``col`` is the current step's column
+    part ``[F^h]_{0,w} x_w(k)``) and ``ahead_phasors (N, n)``. On Forecast ids ``now (N, n)``, the
+    phasors ``p_i(k)`` at the current step, and ``leads (n, L + 1, N)``, the ``eta_i^(l)`` of each
+    episode (module docstring: the forecast of lead l is ``Re(sum_i eta_i^(l) p_i(k))`` on the
+    ship's own part). ``col`` is the current step's column
     of the block, ``lo``/``hi`` the least and greatest step count k of the environments. Never
     changed once returned: a step that changes an entry makes a new array."""
 
@@ -91,6 +117,8 @@ class HarmonicWaves(NamedTuple):
     forcing: np.ndarray
     ahead_phasors: np.ndarray | None
     ahead: np.ndarray | None
+    now: np.ndarray | None = None
+    leads: np.ndarray | None = None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -209,6 +237,7 @@ class KalmanEstimator:
         bank: LinearGaussianModel,
         *,
         horizon_steps: int = 0,
+        lead_steps: int = 0,
         env_id: str | None = None,
         privileged: bool = False,
         sea_model: ShipModel | None = None,
@@ -227,6 +256,10 @@ class KalmanEstimator:
             raise UserInputError(f"{name}: the estimators take a scalar measurement z(k); H has {bank.H.shape[-2]} rows")
         if not isinstance(horizon_steps, (int, np.integer)) or horizon_steps < 0:
             raise UserInputError(f"horizon_steps must be an integer >= 0, got {horizon_steps!r}")
+        if not isinstance(lead_steps, (int, np.integer)) or lead_steps < 0:
+            raise UserInputError(f"lead_steps must be an integer >= 0, got {lead_steps!r}")
+        if horizon_steps and lead_steps:
+            raise UserInputError("an estimator predicts at one horizon or forecasts at every lead, not both")
         if sea_model is not None and M != 1:
             raise UserInputError("a clairvoyant filter (sea_model) is a single filter, M = 1")
         if not 0 <= weight_floor < 1.0 / M:
@@ -235,6 +268,7 @@ class KalmanEstimator:
         self.env_id = env_id
         self.privileged = bool(privileged)
         self.horizon_steps = int(horizon_steps)
+        self.lead_steps = int(lead_steps)
         self.description = description
         self.bank = bank
         self.n_hypotheses = M
@@ -255,8 +289,25 @@ class KalmanEstimator:
         self.action_dim = 2 if self.horizon_steps == 0 else 1
         self.env = None
         self._fused_cache: dict = {}
+        if self.lead_steps:
+            self._init_leads()
         if sea_model is not None:
             self._init_ship_filter()
+
+    def _init_leads(self) -> None:
+        """The data-independent parts of the forecasts (module docstring): the rows ``H F^l``
+        ``(M, L + 1, d)`` and the process noise's variance ``sum_{j<l} H F^j Q F^jT H^T`` ``(M, L + 1)``
+        (the variance table of the gain rows, :meth:`_lead_variance`, grows with the gains)."""
+        M, d, L = self.n_hypotheses, self.dim_x, self.lead_steps
+        rows = np.empty((M, L + 1, d))
+        rows[:, 0] = self.bank.H[:, 0, :]
+        for l in range(L):
+            rows[:, l + 1] = np.matmul(rows[:, l:l + 1], self.bank.F)[:, 0]
+        noise = np.zeros((M, L + 1))
+        noise[:, 1:] = np.cumsum(np.einsum("mld,mde,mle->ml", rows[:, :L], self.bank.Q, rows[:, :L]), axis=1)
+        self._lead_rows = rows
+        self._lead_noise = noise
+        self._lead_var_table = np.zeros((0, M, L + 1))
 
     def _init_ship_filter(self) -> None:
         """Check that the filter is the ship filter with a known forcing and keep its constants:
@@ -338,8 +389,10 @@ class KalmanEstimator:
             return np.zeros((M, d + 1, n)), np.zeros(n, dtype=np.int64), np.tile(self.log_prior[:, None], (1, n))
         N, h = self.n_components, self.horizon_steps
         zeros = lambda *shape: np.zeros(shape, dtype=complex)  # noqa: E731
+        L = self.lead_steps
         waves = HarmonicWaves(WAVE_BLOCK - 1, 0, 0, np.ones((2 * N, n), dtype=complex), zeros(N, n), zeros(2 * N, n),
-                              zeros(WAVE_BLOCK, n), zeros(N, n) if h else None, zeros(WAVE_BLOCK, n) if h else None)
+                              zeros(WAVE_BLOCK, n), zeros(N, n) if h else None, zeros(WAVE_BLOCK, n) if h else None,
+                              zeros(N, n) if L else None, zeros(n, L + 1, N) if L else None)
         return np.zeros((2 * SHIP_STATES + 1, n)), np.zeros(n, dtype=np.int64), np.zeros((1, n)), waves
 
     def means(self, state) -> np.ndarray:
@@ -390,7 +443,8 @@ class KalmanEstimator:
         rows = self.gains.index(k)
         any_start = bool(start.any())
         all_start = any_start and bool(start.all())
-        if (all_start or not any_start) and bool(np.all(rows == rows[0])):
+        one_row = bool(np.all(rows == rows[0]))
+        if (all_start or not any_start) and one_row:
             # lockstep on one shared gain: the whole step is one matmul per hypothesis
             W = self._fused(int(rows[0]), all_start)
             if all_start:
@@ -415,6 +469,9 @@ class KalmanEstimator:
                 log_w = np.log(w / w.sum(axis=0))
             w = np.exp(log_w)
         x = out[:, :d, :]  # (M, d, n)
+        if self.lead_steps:
+            action = self._forecast(x, w if M > 1 else None, int(rows[0]) if one_row else rows)
+            return (action[0] if single else action), (out, k, log_w)
         if self.horizon_steps == 0:
             est = x[:, :SHIP_STATES, :]
         elif M == 1:
@@ -423,6 +480,34 @@ class KalmanEstimator:
             est = np.matmul(self.Fh[:, :1, :], x)  # (M, 1, n) = q(k+h|k) per hypothesis
         action = est[0] if M == 1 else np.einsum("mn,man->an", w, est)
         return output_columns(action, single), (out, k, log_w)
+
+    # -- forecasts ------------------------------------------------------------------------------
+    def _lead_variance(self, rows) -> np.ndarray:
+        """The forecast variances ``H (F^l P(k|k) F^lT + sum_{j<l} F^j Q F^jT) H^T`` of each hypothesis
+        at the gain rows ``rows``: ``(1, M, L + 1)`` for one row (an int), else ``(n, M, L + 1)``.
+        Data-independent, so a table of every row of the gain table, extended as that grows."""
+        table = self._lead_var_table
+        if table.shape[0] != len(self.gains):
+            E, P = self._lead_rows, self.gains.P_post[table.shape[0]:]  # (M, L + 1, d), (rows, M, d, d)
+            new = np.einsum("mld,rmde,mle->rml", E, P, E, optimize=True) + self._lead_noise
+            table = self._lead_var_table = np.concatenate([table, new])
+        if isinstance(rows, (int, np.integer)):
+            return table[rows:rows + 1]
+        return table[rows]
+
+    def _forecast(self, x: np.ndarray, w: np.ndarray | None, rows) -> np.ndarray:
+        """The Gaussian forecasts ``(n, 2, L + 1)`` of the bank's means ``x (M, d, n)`` at gain
+        ``rows``: per hypothesis ``m_il = H F_i^l x_i(k|k)`` and ``v_il`` (:meth:`_lead_variance`);
+        a bank (``w (M, n)`` its posterior weights) gives the moment-matched mixture
+
+            m_l = sum_i w_i m_il,    v_l = sum_i w_i (v_il + (m_il - m_l)^2)."""
+        var = self._lead_variance(rows)
+        if w is None:
+            return gaussian_forecast((self._lead_rows[0] @ x[0]).T, var[:, 0])
+        m = np.matmul(self._lead_rows, x)  # (M, L + 1, n)
+        mean = np.einsum("mn,mln->ln", w, m)
+        dev = m - mean
+        return gaussian_forecast(mean.T, np.einsum("mn,mln->nl", w, var.transpose(1, 2, 0) + dev * dev))
 
     def _general_step(self, x, z, start, rows):
         """Predict + update when the environments are at different steps (gathered gains).
@@ -532,9 +617,23 @@ class KalmanEstimator:
             else:
                 k = k + 1
                 mask = None
-        xg = self._ship_step(xg, z, g, mask, self._gain_rows(k, waves.lo, waves.hi))
+        rows = self._gain_rows(k, waves.lo, waves.hi)
+        xg = self._ship_step(xg, z, g, mask, rows)
+        if self.lead_steps:
+            action = self._clairvoyant_forecast(xg[:SHIP_STATES], waves, rows)
+            return (action[0] if single else action), (xg, k, log_w, waves)
         ahead = waves.ahead[waves.col].real if self.horizon_steps else None
         return self._ship_actions(xg[:SHIP_STATES], ahead, single), (xg, k, log_w, waves)
+
+    def _clairvoyant_forecast(self, x: np.ndarray, waves: HarmonicWaves, rows) -> np.ndarray:
+        """The forecasts ``(n, 2, L + 1)`` of the clairvoyant filter with ship means ``x (2, n)``:
+
+            m_l = [F_ss^l x_s(k|k)]_0 + Re(sum_i eta_i^(l) p_i(k)),   v_l = the ship block's variance,
+
+        (module docstring), the wave states being known."""
+        wave = np.einsum("nli,in->nl", waves.leads, waves.now).real
+        wave += x.T @ self._lead_rows[0, :, :SHIP_STATES].T
+        return gaussian_forecast(wave, self._lead_variance(rows)[:, 0])
 
     @staticmethod
     def _forcing_of(waves: HarmonicWaves) -> np.ndarray:
@@ -544,13 +643,16 @@ class KalmanEstimator:
     def _next_column(self, waves: HarmonicWaves) -> HarmonicWaves:
         """The waves one step on: the next column of the block, or a new block."""
         col, lo, hi = waves.col + 1, waves.lo + 1, waves.hi + 1
+        if self.lead_steps:  # p_i(k) = rho_i p_i(k - 1)
+            waves = waves._replace(now=waves.now * waves.rotation[:self.n_components])
         if col < WAVE_BLOCK:
             return waves._replace(col=col, lo=lo, hi=hi)
         phasors, forcing = self._run_waves(waves.phasors, waves.rotation, WAVE_BLOCK)
         ahead_phasors, ahead = waves.ahead_phasors, waves.ahead
         if self.horizon_steps:
             ahead_phasors, ahead = self._run_waves(ahead_phasors, waves.rotation[:self.n_components], WAVE_BLOCK)
-        return HarmonicWaves(0, lo, hi, waves.rotation, waves.p0, phasors, forcing, ahead_phasors, ahead)
+        return HarmonicWaves(0, lo, hi, waves.rotation, waves.p0, phasors, forcing, ahead_phasors, ahead, waves.now,
+                             waves.leads)
 
     def _run_waves(self, phasors: np.ndarray, rotation: np.ndarray, cols: int, copy: bool = True):
         """``(phasors cols steps on, sums (cols, m))``: the sums of the phasors at ``cols`` steps,
@@ -561,10 +663,11 @@ class KalmanEstimator:
         return phasors, _wave_forcing(phasors, rotation, cols)
 
     def _episode_waves(self, seas: np.ndarray):
-        """``(rotation (2N, m), p0 (N, m), phasors (2N, m), ahead_phasors (N, m) or None)`` of new
-        episodes from their sea vectors ``seas (m, 2 + 4 N)``, at their step 0: the blocks of F
-        (``discretize_seas_blocks``), the wave states of m0 (``seas_initial_mean``), the forcing
-        phasors (the simulator's), and ``e_i = eta_i p_i`` (module docstring) on Predict ids."""
+        """``(rotation (2N, m), p0 (N, m), phasors (2N, m), ahead_phasors (N, m) or None, leads (m, L + 1,
+        N) or None)`` of new episodes from their sea vectors ``seas (m, 2 + 4 N)``, at their step 0:
+        the blocks of F (``discretize_seas_blocks``), the wave states of m0 (``seas_initial_mean``),
+        the forcing phasors (the simulator's), ``e_i = eta_i p_i`` (module docstring) on Predict ids
+        and the ``eta_i^(l)`` of every lead on Forecast ids."""
         seas = np.asarray(seas, dtype=float)
         N, d = self.n_components, self.dim_x
         if seas.ndim != 2 or seas.shape[1] < 2 or (seas.shape[1] - 2) % 4 != 0:
@@ -599,21 +702,29 @@ class KalmanEstimator:
             P1 *= gamma[:, 1]
             P0 += P1
             ahead_phasors = np.ascontiguousarray(P0.T * p0)
-        return rotation, p0, phasors, ahead_phasors
+        leads = None
+        if self.lead_steps:
+            # eta^(0) = 0, eta^(l+1) = rho eta^(l) + c_l,  c_l = [F_ss^l]_00 gamma_0 + [F_ss^l]_01 gamma_1
+            reach, rho = self._lead_rows[0, :, :SHIP_STATES], blocks.rotation
+            leads = np.zeros((m, self.lead_steps + 1, N), dtype=complex)
+            for l in range(self.lead_steps):
+                leads[:, l + 1] = rho * leads[:, l] + reach[l, 0] * gamma[:, 0] + reach[l, 1] * gamma[:, 1]
+        return rotation, p0, phasors, ahead_phasors, leads
 
     def _start_waves(self, n: int) -> HarmonicWaves:
         """The waves of new episodes in every environment, a block starting now."""
-        rotation, p0, phasors, ahead_phasors = self._episode_waves(self._seas(np.arange(n), n))
+        rotation, p0, phasors, ahead_phasors, leads = self._episode_waves(self._seas(np.arange(n), n))
         phasors, forcing = self._run_waves(phasors, rotation, WAVE_BLOCK, copy=False)
         ahead = None
         if self.horizon_steps:
             ahead_phasors, ahead = self._run_waves(ahead_phasors, rotation[:self.n_components], WAVE_BLOCK, copy=False)
-        return HarmonicWaves(0, 0, 0, rotation, p0, phasors, forcing, ahead_phasors, ahead)
+        return HarmonicWaves(0, 0, 0, rotation, p0, phasors, forcing, ahead_phasors, ahead,
+                             p0 if self.lead_steps else None, leads)
 
     def _restart_waves(self, waves: HarmonicWaves, idx: np.ndarray, n: int, k: np.ndarray) -> HarmonicWaves:
         """``waves`` with new episodes in the environments ``idx`` from the current column on (new
         arrays: the old state stays valid)."""
-        rotation, p0, phasors, ahead_phasors = self._episode_waves(self._seas(idx, n))
+        rotation, p0, phasors, ahead_phasors, leads = self._episode_waves(self._seas(idx, n))
         c, cols = waves.col, WAVE_BLOCK - waves.col
         phasors, forcing = self._run_waves(phasors, rotation, cols, copy=False)
 
@@ -628,6 +739,10 @@ class KalmanEstimator:
             ahead_phasors, ahead = self._run_waves(ahead_phasors, rotation[:self.n_components], cols, copy=False)
             new.update(ahead_phasors=put(waves.ahead_phasors, ahead_phasors),
                        ahead=put(waves.ahead, ahead, slice(c, None)))
+        if self.lead_steps:
+            table = waves.leads.copy()
+            table[idx] = leads
+            new.update(now=put(waves.now, p0), leads=table)
         return waves._replace(**new)
 
     # -- beliefs for analysis -------------------------------------------------------------------

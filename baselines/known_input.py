@@ -13,6 +13,14 @@ Bayes-optimal:
 
     q(k+h|k) = [F^h x(k|k)]_0 + sum_{j<h} [F^(h-1-j) g(k+j)]_0.
 
+On the Forecast id the forecast of lead l = 0..L is Gaussian with the mean
+
+    m_l(k) = [F^l x(k|k)]_0 + f_l(k),   f_l(k) = [y_l(k)]_0,   y_0 = 0,   y_{l+1}(k) = F y_l(k) + g(k+l),
+
+the known forcing's part (zero past the window), tabulated for every step of a window at its
+start, and the variance of the ship filter (``KalmanEstimator._lead_variance``: the input moves
+the means only).
+
 The input changes the means only: the covariance recursion, hence the gains ``K(k)`` and the
 MSE floor, is the one of the ship block of the clairvoyant filter on every other sea (whose
 wave states are known exactly): the same :class:`~baselines.kalman.GainSequence`.
@@ -25,6 +33,7 @@ import numpy as np
 from baselines.estimators import KalmanEstimator, batch_observation, check_state, episode_starts
 from ship_gym.envs.recorded import recorded_forcing
 from ship_gym.errors import UserInputError
+from ship_gym.forecast import gaussian_forecast
 from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel
 
 
@@ -36,26 +45,35 @@ class KnownInputKalmanEstimator(KalmanEstimator):
     ``observe_seas`` or a bound env). State: ``(xg (5, n), k (n,), forcing (n, W + h, 2), ahead (n,
     W))``: the means x(k|k) in ``xg[:2]`` (the other rows scratch of the shared ship step,
     :meth:`KalmanEstimator._ship_step`), each environment's step, its window's forcing (zero past
-    the window) and, on Predict ids, the forcing's part of ``q(k+h|k)`` at every step."""
+    the window) and, on Predict ids, the forcing's part of ``q(k+h|k)`` at every step; on the
+    Forecast id ``forcing (n, W + L, 2)`` and ``ahead (n, W, L + 1)``, the ``f_l(k)`` of every lead."""
 
     def __init__(self, name: str, design: LinearGaussianModel, sea_model: ShipModel, *, horizon_steps: int = 0,
-                 env_id: str | None = None, steady: bool = False):
+                 lead_steps: int = 0, env_id: str | None = None, steady: bool = False):
         if design.dim_x != SHIP_STATES:
             raise UserInputError(f"{name}: a known-input design is the ship's {SHIP_STATES}-state model, got {design.dim_x}")
-        super().__init__(name, LinearGaussianModel.stack([design]), horizon_steps=horizon_steps, env_id=env_id,
-                         privileged=True, sea_model=sea_model, steady=steady)
+        super().__init__(name, LinearGaussianModel.stack([design]), horizon_steps=horizon_steps, lead_steps=lead_steps,
+                         env_id=env_id, privileged=True, sea_model=sea_model, steady=steady)
 
     def initial_state(self, n: int) -> tuple:
         return (np.zeros((2 * SHIP_STATES + 1, n)), np.zeros(n, dtype=np.int64), np.zeros((n, 1, SHIP_STATES)),
-                np.zeros((n, 1)))
+                np.zeros((n, 1, self.lead_steps + 1)) if self.lead_steps else np.zeros((n, 1)))
 
     def _read_seas(self, idx: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """``(forcing (m, W + h, 2), ahead (m, W))`` of the windows starting in ``idx``."""
+        """``(forcing (m, W + h, 2), ahead (m, W))`` of the windows starting in ``idx`` (on the
+        Forecast id ``(forcing (m, W + L, 2), ahead (m, W, L + 1))``, module docstring)."""
         g = recorded_forcing(self._seas(idx, n), self.sea_model)
         m, W, _ = g.shape
-        h = self.horizon_steps
+        h = self.horizon_steps + self.lead_steps  # one of them is 0
         forcing = np.zeros((m, W + h, SHIP_STATES))
         forcing[:, :W] = g
+        if self.lead_steps:
+            ahead = np.zeros((m, W, h + 1))
+            y = np.zeros((m, W, SHIP_STATES))
+            for l in range(h):  # y_{l+1}(k) = F y_l(k) + g(k + l), for every k of the window at once
+                y = y @ self._F_ss.T + forcing[:, l:l + W]
+                ahead[:, :, l + 1] = y[..., 0]
+            return forcing, ahead
         ahead = np.zeros((m, W))
         for j in range(h):  # self._reach[j]: row 0 of F^(h-1-j), how the forcing of step k + j reaches q(k+h)
             ahead += forcing[:, j:j + W] @ self._reach[j]
@@ -85,7 +103,13 @@ class KnownInputKalmanEstimator(KalmanEstimator):
         rows = np.arange(n)
         g = forcing[rows, np.clip(k - 1, 0, forcing.shape[1] - 1)].T  # g(k-1), (2, n)
         mask = (True if bool(start.all()) else start) if any_start else None
-        xg = self._ship_step(xg, z, g, mask, self._gain_rows(k, int(k.min()), int(k.max())))
+        gain_rows = self._gain_rows(k, int(k.min()), int(k.max()))
+        xg = self._ship_step(xg, z, g, mask, gain_rows)
+        if self.lead_steps:
+            f = ahead[rows, np.clip(k, 0, ahead.shape[1] - 1)]  # (n, L + 1)
+            f += xg[:SHIP_STATES].T @ self._lead_rows[0].T
+            action = gaussian_forecast(f, self._lead_variance(gain_rows)[:, 0])
+            return (action[0] if single else action), (xg, k, forcing, ahead)
         a = ahead[rows, np.clip(k, 0, ahead.shape[1] - 1)] if self.horizon_steps else None
         return self._ship_actions(xg[:SHIP_STATES], a, single), (xg, k, forcing, ahead)
 
