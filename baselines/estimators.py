@@ -470,7 +470,7 @@ class KalmanEstimator:
             w = np.exp(log_w)
         x = out[:, :d, :]  # (M, d, n)
         if self.lead_steps:
-            action = self._forecast(x, w if M > 1 else None, int(rows[0]) if one_row else rows)
+            action = gaussian_forecast(*self._bank_moments(x, w if M > 1 else None, int(rows[0]) if one_row else rows))
             return (action[0] if single else action), (out, k, log_w)
         if self.horizon_steps == 0:
             est = x[:, :SHIP_STATES, :]
@@ -495,19 +495,31 @@ class KalmanEstimator:
             return table[rows:rows + 1]
         return table[rows]
 
-    def _forecast(self, x: np.ndarray, w: np.ndarray | None, rows) -> np.ndarray:
-        """The Gaussian forecasts ``(n, 2, L + 1)`` of the bank's means ``x (M, d, n)`` at gain
-        ``rows``: per hypothesis ``m_il = H F_i^l x_i(k|k)`` and ``v_il`` (:meth:`_lead_variance`);
-        a bank (``w (M, n)`` its posterior weights) gives the moment-matched mixture
+    def _bank_moments(self, x: np.ndarray, w: np.ndarray | None, rows) -> tuple[np.ndarray, np.ndarray]:
+        """The forecasts' means and variances ``(n, L + 1)`` of the bank's means ``x (M, d, n)`` at
+        gain ``rows``: per hypothesis ``m_il = H F_i^l x_i(k|k)`` and ``v_il``
+        (:meth:`_lead_variance`); a bank (``w (M, n)`` its posterior weights, None for M = 1) gives
+        the moment-matched mixture
 
             m_l = sum_i w_i m_il,    v_l = sum_i w_i (v_il + (m_il - m_l)^2)."""
         var = self._lead_variance(rows)
         if w is None:
-            return gaussian_forecast((self._lead_rows[0] @ x[0]).T, var[:, 0])
+            return (self._lead_rows[0] @ x[0]).T, var[:, 0]
         m = np.matmul(self._lead_rows, x)  # (M, L + 1, n)
         mean = np.einsum("mn,mln->ln", w, m)
         dev = m - mean
-        return gaussian_forecast(mean.T, np.einsum("mn,mln->nl", w, var.transpose(1, 2, 0) + dev * dev))
+        return mean.T, np.einsum("mn,mln->nl", w, var.transpose(1, 2, 0) + dev * dev)
+
+    def forecast_moments(self, state) -> tuple[np.ndarray, np.ndarray]:
+        """The float64 means and variances ``(n, L + 1)`` of the forecasts that ``predict`` returned
+        with ``state`` (its action is ``gaussian_forecast`` of them; module docstring)."""
+        if not self.lead_steps:
+            raise UserInputError(f"{self.name} was built for a task without lead times: it does not forecast")
+        k = state[1]
+        if self.clairvoyant:
+            return self._clairvoyant_moments(state[0][:SHIP_STATES], state[3], self._gain_rows(k, int(k.min()), int(k.max())))
+        w = np.exp(state[2]) if self.n_hypotheses > 1 else None
+        return self._bank_moments(state[0][:, :self.dim_x, :], w, self.gains.index(k))
 
     def _general_step(self, x, z, start, rows):
         """Predict + update when the environments are at different steps (gathered gains).
@@ -620,20 +632,21 @@ class KalmanEstimator:
         rows = self._gain_rows(k, waves.lo, waves.hi)
         xg = self._ship_step(xg, z, g, mask, rows)
         if self.lead_steps:
-            action = self._clairvoyant_forecast(xg[:SHIP_STATES], waves, rows)
+            action = gaussian_forecast(*self._clairvoyant_moments(xg[:SHIP_STATES], waves, rows))
             return (action[0] if single else action), (xg, k, log_w, waves)
         ahead = waves.ahead[waves.col].real if self.horizon_steps else None
         return self._ship_actions(xg[:SHIP_STATES], ahead, single), (xg, k, log_w, waves)
 
-    def _clairvoyant_forecast(self, x: np.ndarray, waves: HarmonicWaves, rows) -> np.ndarray:
-        """The forecasts ``(n, 2, L + 1)`` of the clairvoyant filter with ship means ``x (2, n)``:
+    def _clairvoyant_moments(self, x: np.ndarray, waves: HarmonicWaves, rows) -> tuple[np.ndarray, np.ndarray]:
+        """The forecasts' means and variances ``(n, L + 1)`` of the clairvoyant filter with ship
+        means ``x (2, n)`` at gain ``rows``:
 
             m_l = [F_ss^l x_s(k|k)]_0 + Re(sum_i eta_i^(l) p_i(k)),   v_l = the ship block's variance,
 
         (module docstring), the wave states being known."""
         wave = np.einsum("nli,in->nl", waves.leads, waves.now).real
         wave += x.T @ self._lead_rows[0, :, :SHIP_STATES].T
-        return gaussian_forecast(wave, self._lead_variance(rows)[:, 0])
+        return wave, self._lead_variance(rows)[:, 0]
 
     @staticmethod
     def _forcing_of(waves: HarmonicWaves) -> np.ndarray:

@@ -7,9 +7,11 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import ship_gym
-from baselines import BASELINE_NAMES, PRIVILEGED_ON_RANDOM_SEAS, make_baseline
+from baselines import BASELINE_NAMES, FORECAST_BASELINE_NAMES, PRIVILEGED_ON_RANDOM_SEAS, make_baseline
 from ship_gym.arena.evaluation import evaluate
 from test_baselines_kalman import filterpy_run
+
+NAMES = tuple(n for n in BASELINE_NAMES if n not in FORECAST_BASELINE_NAMES)  # the forecast-only ones build on Forecast ids alone
 
 IDS = ship_gym.ENV_IDS
 
@@ -20,7 +22,7 @@ def test_evaluate_policy_scores_every_baseline_as_the_arena_does(env_id):
     """SB3's evaluate_policy on a seeded DummyVecEnv (the baseline built from that env, reading its
     seas when privileged) gives the episode returns of the arena's sealed run on the same episodes."""
     seed = 77
-    for name in BASELINE_NAMES:
+    for name in NAMES:
         env = DummyVecEnv([lambda: gym.make(env_id)])
         env.seed(seed)
         est = make_baseline(name, env)
@@ -41,7 +43,7 @@ def test_id_string_builds_with_gym_make_and_single_observations_are_unbatched():
     assert a.shape == (2,) and a.dtype == np.float32
     a2, _ = est.predict(obs[None], None)
     assert np.array_equal(a, a2[0])
-    for name in BASELINE_NAMES:
+    for name in NAMES:
         est = make_baseline(name, "ShipPredict-v0")
         a, state = est.predict(np.zeros(1, dtype=np.float32))
         assert a.shape == (1,) and a.dtype == np.float32
@@ -51,7 +53,7 @@ def test_id_string_builds_with_gym_make_and_single_observations_are_unbatched():
         make_baseline("kalman-magic", "ShipEstimate-v0")
 
 
-@pytest.mark.parametrize("name", BASELINE_NAMES)
+@pytest.mark.parametrize("name", NAMES)
 def test_episode_start_resets_in_a_staggered_batch(name):
     """A batch whose environments restart at different steps equals each environment run alone."""
     n, T = 4, 60

@@ -18,9 +18,11 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from baselines import BASELINE_NAMES, make_baseline
+from baselines import BASELINE_NAMES, FORECAST_BASELINE_NAMES, make_baseline
 from baselines.kalman import predict_ahead
 from ship_gym.arena.evaluation import evaluate
+
+NAMES = tuple(n for n in BASELINE_NAMES if n not in FORECAST_BASELINE_NAMES)  # the forecast-only ones build on Forecast ids alone
 
 N = 1000
 SEED = 20_000_000
@@ -49,7 +51,7 @@ def run(name, env_id):
 @pytest.fixture(scope="module")
 def results():
     return {(name, env_id): run(name, env_id)
-            for env_id in ("ShipEstimate-v0", "ShipPredict-v0") for name in BASELINE_NAMES}
+            for env_id in ("ShipEstimate-v0", "ShipPredict-v0") for name in NAMES}
 
 
 @pytest.mark.parametrize("env_id", ["ShipEstimate-v0", "ShipPredict-v0", "ShipEstimateRandomSea-v0",
@@ -75,7 +77,7 @@ def test_no_baseline_beats_kalman_matched(env_id, results):
     T_paid = len(ref.per_step_mse)
     ref_mse = float(np.mean(ref.per_step_mse))
     tol = 4 * ref.std_reward / T_paid / math.sqrt(N)
-    for name in BASELINE_NAMES:
+    for name in NAMES:
         res, _ = results[(name, env_id)]
         mse = float(np.mean(res.per_step_mse))
         assert mse >= ref_mse - tol, (name, mse, ref_mse, tol)

@@ -207,13 +207,13 @@ def test_the_oracle_reaches_its_floor_on_1000_evaluation_episodes(env_id):
 
 
 def test_every_baseline_runs_on_the_recorded_ids_with_the_irregular_prior():
-    from baselines import BASELINE_NAMES
+    from baselines import baseline_names
 
     task = task_of("ShipPredictRecorded-v0")
     assert task.sea_kind == "recorded" and task.design_sea_kind == "irregular"
     venv = gym.make_vec("ShipPredictRecorded-v0", num_envs=8, vectorization_mode="vector_entry_point")
     obs, _ = venv.reset(seed=EVAL_SEED)
-    for name in BASELINE_NAMES:
+    for name in baseline_names(task):
         est = make_baseline(name, venv)
         action, state = est.predict(obs, None, np.ones(8, dtype=bool))
         assert action.shape == (8, 1) and action.dtype == np.float32 and np.all(np.isfinite(action))
