@@ -102,9 +102,9 @@ class HarmonicWaves(NamedTuple):
     (B, n)`` complex, ``g_0 + j g_1`` at each step of the block, and ``phasors (2N, n)``, the forcing
     phasors at the first step of the next block; on Predict ids likewise ``ahead (B, n)`` (its real
     part ``[F^h]_{0,w} x_w(k)``) and ``ahead_phasors (N, n)``. On Forecast ids ``now (N, n)``, the
-    phasors ``p_i(k)`` at the current step, and ``leads (n, L + 1, N)``, the ``eta_i^(l)`` of each
-    episode (module docstring: the forecast of lead l is ``Re(sum_i eta_i^(l) p_i(k))`` on the
-    ship's own part). ``col`` is the current step's column
+    phasors ``p_i(k)`` at the current step, ``last (N, n)``, each episode's ``eta_i^(L)``, and
+    ``wave (n, L + 1)``, the waves' part ``W_l(k) = Re(sum_i eta_i^(l) p_i(k))`` of the forecast
+    of every lead (module docstring). ``col`` is the current step's column
     of the block, ``lo``/``hi`` the least and greatest step count k of the environments. Never
     changed once returned: a step that changes an entry makes a new array."""
 
@@ -118,7 +118,8 @@ class HarmonicWaves(NamedTuple):
     ahead_phasors: np.ndarray | None
     ahead: np.ndarray | None
     now: np.ndarray | None = None
-    leads: np.ndarray | None = None
+    last: np.ndarray | None = None
+    wave: np.ndarray | None = None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -392,7 +393,7 @@ class KalmanEstimator:
         L = self.lead_steps
         waves = HarmonicWaves(WAVE_BLOCK - 1, 0, 0, np.ones((2 * N, n), dtype=complex), zeros(N, n), zeros(2 * N, n),
                               zeros(WAVE_BLOCK, n), zeros(N, n) if h else None, zeros(WAVE_BLOCK, n) if h else None,
-                              zeros(N, n) if L else None, zeros(n, L + 1, N) if L else None)
+                              zeros(N, n) if L else None, zeros(N, n) if L else None, np.zeros((n, L + 1)) if L else None)
         return np.zeros((2 * SHIP_STATES + 1, n)), np.zeros(n, dtype=np.int64), np.zeros((1, n)), waves
 
     def means(self, state) -> np.ndarray:
@@ -501,14 +502,19 @@ class KalmanEstimator:
         (:meth:`_lead_variance`); a bank (``w (M, n)`` its posterior weights, None for M = 1) gives
         the moment-matched mixture
 
-            m_l = sum_i w_i m_il,    v_l = sum_i w_i (v_il + (m_il - m_l)^2)."""
+            m_l = sum_i w_i m_il,    v_l = sum_i w_i v_il + sum_i w_i (m_il - m_l)^2
+
+        (the deviations squared in place: one (M, L + 1, n) array per step)."""
         var = self._lead_variance(rows)
         if w is None:
             return (self._lead_rows[0] @ x[0]).T, var[:, 0]
         m = np.matmul(self._lead_rows, x)  # (M, L + 1, n)
         mean = np.einsum("mn,mln->ln", w, m)
-        dev = m - mean
-        return mean.T, np.einsum("mn,mln->nl", w, var.transpose(1, 2, 0) + dev * dev)
+        m -= mean
+        m *= m
+        v = w.T @ var[0] if var.shape[0] == 1 else np.einsum("nml,mn->nl", var, w)  # sum_i w_i v_il (n, L + 1)
+        v += np.einsum("mn,mln->nl", w, m)
+        return mean.T, v
 
     def forecast_moments(self, state) -> tuple[np.ndarray, np.ndarray]:
         """The float64 means and variances ``(n, L + 1)`` of the forecasts that ``predict`` returned
@@ -644,9 +650,9 @@ class KalmanEstimator:
             m_l = [F_ss^l x_s(k|k)]_0 + Re(sum_i eta_i^(l) p_i(k)),   v_l = the ship block's variance,
 
         (module docstring), the wave states being known."""
-        wave = np.einsum("nli,in->nl", waves.leads, waves.now).real
-        wave += x.T @ self._lead_rows[0, :, :SHIP_STATES].T
-        return wave, self._lead_variance(rows)[:, 0]
+        mean = np.ascontiguousarray(x.T) @ self._lead_rows[0, :, :SHIP_STATES].T
+        mean += waves.wave
+        return mean, self._lead_variance(rows)[:, 0]
 
     @staticmethod
     def _forcing_of(waves: HarmonicWaves) -> np.ndarray:
@@ -656,8 +662,8 @@ class KalmanEstimator:
     def _next_column(self, waves: HarmonicWaves) -> HarmonicWaves:
         """The waves one step on: the next column of the block, or a new block."""
         col, lo, hi = waves.col + 1, waves.lo + 1, waves.hi + 1
-        if self.lead_steps:  # p_i(k) = rho_i p_i(k - 1)
-            waves = waves._replace(now=waves.now * waves.rotation[:self.n_components])
+        if self.lead_steps:
+            waves = self._next_wave(waves)
         if col < WAVE_BLOCK:
             return waves._replace(col=col, lo=lo, hi=hi)
         phasors, forcing = self._run_waves(waves.phasors, waves.rotation, WAVE_BLOCK)
@@ -665,7 +671,29 @@ class KalmanEstimator:
         if self.horizon_steps:
             ahead_phasors, ahead = self._run_waves(ahead_phasors, waves.rotation[:self.n_components], WAVE_BLOCK)
         return HarmonicWaves(0, lo, hi, waves.rotation, waves.p0, phasors, forcing, ahead_phasors, ahead, waves.now,
-                             waves.leads)
+                             waves.last, waves.wave)
+
+    def _next_wave(self, waves: HarmonicWaves) -> HarmonicWaves:
+        """The waves' part of the forecasts one step on, O(L + N) per environment: a forecast of
+        q(k+l) made at k + 1 has one forcing term fewer than the one of lead l + 1 made at k,
+
+            W_l(k+1) = W_(l+1)(k) - [F_ss^l]_0 g(k)   (l < L),    W_L(k+1) = Re(sum_i eta_i^(L) p_i(k+1)),
+
+        with ``p_i(k+1) = rho_i p_i(k)`` (each entry lives L steps, so the rounding stays that of
+        L subtractions)."""
+        L, reach = self.lead_steps, self._lead_rows[0, :, :SHIP_STATES]
+        g = np.ascontiguousarray(self._forcing_of(waves).T)  # g(k) (n, 2)
+        now = waves.now * waves.rotation[:self.n_components]
+        wave = np.empty_like(waves.wave)
+        np.subtract(waves.wave[:, 1:], g @ reach[:L].T, out=wave[:, :L])
+        newest = waves.last * now
+        wave[:, L] = newest.real.sum(axis=0)
+        return waves._replace(now=now, wave=wave)
+
+    def _first_wave(self, leads: np.ndarray, p0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(eta^(L) (N, m), W (m, L + 1))`` of new episodes at their step 0 from their ``eta``
+        table ``leads (m, L + 1, N)`` and phasors ``p0 (N, m)``: ``W_l(0) = Re(sum_i eta_i^(l) p_i(0))``."""
+        return np.ascontiguousarray(leads[:, -1].T), np.einsum("mli,im->ml", leads, p0).real.copy()
 
     def _run_waves(self, phasors: np.ndarray, rotation: np.ndarray, cols: int, copy: bool = True):
         """``(phasors cols steps on, sums (cols, m))``: the sums of the phasors at ``cols`` steps,
@@ -731,8 +759,9 @@ class KalmanEstimator:
         ahead = None
         if self.horizon_steps:
             ahead_phasors, ahead = self._run_waves(ahead_phasors, rotation[:self.n_components], WAVE_BLOCK, copy=False)
+        last, wave = self._first_wave(leads, p0) if self.lead_steps else (None, None)
         return HarmonicWaves(0, 0, 0, rotation, p0, phasors, forcing, ahead_phasors, ahead,
-                             p0 if self.lead_steps else None, leads)
+                             p0 if self.lead_steps else None, last, wave)
 
     def _restart_waves(self, waves: HarmonicWaves, idx: np.ndarray, n: int, k: np.ndarray) -> HarmonicWaves:
         """``waves`` with new episodes in the environments ``idx`` from the current column on (new
@@ -753,9 +782,10 @@ class KalmanEstimator:
             new.update(ahead_phasors=put(waves.ahead_phasors, ahead_phasors),
                        ahead=put(waves.ahead, ahead, slice(c, None)))
         if self.lead_steps:
-            table = waves.leads.copy()
-            table[idx] = leads
-            new.update(now=put(waves.now, p0), leads=table)
+            last, wave = self._first_wave(leads, p0)
+            table = waves.wave.copy()
+            table[idx] = wave
+            new.update(now=put(waves.now, p0), last=put(waves.last, last), wave=table)
         return waves._replace(**new)
 
     # -- beliefs for analysis -------------------------------------------------------------------

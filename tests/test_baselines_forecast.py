@@ -24,7 +24,7 @@ from ship_gym.task import task_of
 from test_baselines_clairvoyant import record
 
 SEED = 31_000_000
-EPISODES = 400
+EPISODES = 1000
 FORECASTERS = tuple(n for n in BASELINE_NAMES if n != "bayes")  # bayes's forecasts: tests/test_bayes_forecast.py
 
 
@@ -89,11 +89,13 @@ def matched_paper():
 
 
 def test_matched_central_intervals_cover_their_nominal_level_at_every_lead(matched_paper):
-    """Coverage of the central 50 % and 90 % intervals within 1.5 points at every lead over 400
-    episodes. The tolerance: a lead's 400 (T - l) >= 64 000 hits are binomial (0.12 points of
-    standard deviation at 90 % if independent), but successive forecasts of one episode share
-    most of their error (a 20 s lead's errors are correlated over ~10-20 steps), leaving a few
-    thousand independent ones: about 0.5 points, so 1.5 points is three standard deviations."""
+    """Coverage of the central 50 % and 90 % intervals within 1.5 points at every lead over 1000
+    episodes. The tolerance: a lead's 1000 (T - l) >= 160 000 hits would be binomial with a
+    standard deviation of 0.1 points at 50 % if independent, but the forecasts of one episode
+    share most of their error (successive steps, and neighbouring leads), so the episodes are the
+    independent unit: their spread gives 0.13-0.34 points (0.08-0.22 at 90 %) per lead, and
+    1.5 points is over four of them (the 400-episode standard errors, up to 0.53 points, would
+    leave three)."""
     _, u, _, _ = matched_paper
     for p, z in zip(NOMINAL_COVERAGE, interval_half_widths()):
         coverage = np.array([np.mean(np.abs(e) <= z) for e in u])
@@ -102,7 +104,9 @@ def test_matched_central_intervals_cover_their_nominal_level_at_every_lead(match
 
 def test_matched_log_score_is_its_riccati_value(matched_paper):
     """The filter reports the Riccati variances (to float32), and its mean log score over the paid
-    (k, l) equals ``mean of -log(2 pi var_l(k)) / 2 - 1/2`` over them within 0.01 nats."""
+    (k, l) equals ``mean of -log(2 pi var_l(k)) / 2 - 1/2`` over them within 0.01 nats: 2.5
+    standard errors of the mean over 1000 episodes (0.004 nats from the spread of the episodes'
+    means, which are the independent unit)."""
     task, _, scores, log_std = matched_paper
     T, L = task.episode_steps, task.lead_steps
     var = riccati_lead_variances(task, T)
