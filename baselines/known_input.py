@@ -17,9 +17,14 @@ On the Forecast id the forecast of lead l = 0..L is Gaussian with the mean
 
     m_l(k) = [F^l x(k|k)]_0 + f_l(k),   f_l(k) = [y_l(k)]_0,   y_0 = 0,   y_{l+1}(k) = F y_l(k) + g(k+l),
 
-the known forcing's part (zero past the window), tabulated for every step of a window at its
-start, and the variance of the ship filter (``KalmanEstimator._lead_variance``: the input moves
-the means only).
+the known forcing's part (zero past the window), and the variance of the ship filter
+(``KalmanEstimator._lead_variance``: the input moves the means only). ``f(0)`` comes from the
+recursion at a window's start; after it the forecast of q(k+l) made at k + 1 has one forcing
+term fewer than the one of lead l + 1 made at k, so the table shifts one lead a step, O(L):
+
+    f_l(k+1) = f_(l+1)(k) - [F^l g(k)]_0   (l < L),    f_L(k+1) = sum_{j<L} [F^(L-1-j) g(k+1+j)]_0,
+
+the newest lead tabulated for every step of the window at its start (as the Predict ids' part).
 
 The input changes the means only: the covariance recursion, hence the gains ``K(k)`` and the
 MSE floor, is the one of the ship block of the clairvoyant filter on every other sea (whose
@@ -28,6 +33,8 @@ wave states are known exactly): the same :class:`~baselines.kalman.GainSequence`
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from baselines.estimators import KalmanEstimator, batch_observation, check_state, episode_starts
@@ -35,6 +42,21 @@ from ship_gym.envs.recorded import recorded_forcing
 from ship_gym.errors import UserInputError
 from ship_gym.forecast import gaussian_forecast
 from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel
+
+
+class KnownLeads(NamedTuple):
+    """The forcing's part of the forecasts (module docstring), environments first: ``newest (n, W +
+    1)``, ``f_L(k)`` of each window at every step (zero from W on), and ``wave (n, L + 1)``,
+    ``f_l(k)`` at the current step. Never changed once returned."""
+
+    newest: np.ndarray
+    wave: np.ndarray
+
+    def put(self, idx: np.ndarray, new: "KnownLeads") -> "KnownLeads":
+        """A copy with the windows ``new`` in the environments ``idx``."""
+        newest, wave = self.newest.copy(), self.wave.copy()
+        newest[idx], wave[idx] = new.newest, new.wave
+        return KnownLeads(newest, wave)
 
 
 class KnownInputKalmanEstimator(KalmanEstimator):
@@ -46,7 +68,7 @@ class KnownInputKalmanEstimator(KalmanEstimator):
     W))``: the means x(k|k) in ``xg[:2]`` (the other rows scratch of the shared ship step,
     :meth:`KalmanEstimator._ship_step`), each environment's step, its window's forcing (zero past
     the window) and, on Predict ids, the forcing's part of ``q(k+h|k)`` at every step; on the
-    Forecast id ``forcing (n, W + L, 2)`` and ``ahead (n, W, L + 1)``, the ``f_l(k)`` of every lead."""
+    Forecast id ``forcing (n, W + L, 2)`` and ``ahead`` the :class:`KnownLeads`."""
 
     def __init__(self, name: str, design: LinearGaussianModel, sea_model: ShipModel, *, horizon_steps: int = 0,
                  lead_steps: int = 0, env_id: str | None = None, steady: bool = False):
@@ -56,24 +78,27 @@ class KnownInputKalmanEstimator(KalmanEstimator):
                          env_id=env_id, privileged=True, sea_model=sea_model, steady=steady)
 
     def initial_state(self, n: int) -> tuple:
-        return (np.zeros((2 * SHIP_STATES + 1, n)), np.zeros(n, dtype=np.int64), np.zeros((n, 1, SHIP_STATES)),
-                np.zeros((n, 1, self.lead_steps + 1)) if self.lead_steps else np.zeros((n, 1)))
+        ahead = KnownLeads(np.zeros((n, 1)), np.zeros((n, self.lead_steps + 1))) if self.lead_steps else np.zeros((n, 1))
+        return np.zeros((2 * SHIP_STATES + 1, n)), np.zeros(n, dtype=np.int64), np.zeros((n, 1, SHIP_STATES)), ahead
 
     def _read_seas(self, idx: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
         """``(forcing (m, W + h, 2), ahead (m, W))`` of the windows starting in ``idx`` (on the
-        Forecast id ``(forcing (m, W + L, 2), ahead (m, W, L + 1))``, module docstring)."""
+        Forecast id ``(forcing (m, W + L, 2), KnownLeads)`` at step 0, module docstring)."""
         g = recorded_forcing(self._seas(idx, n), self.sea_model)
         m, W, _ = g.shape
         h = self.horizon_steps + self.lead_steps  # one of them is 0
         forcing = np.zeros((m, W + h, SHIP_STATES))
         forcing[:, :W] = g
         if self.lead_steps:
-            ahead = np.zeros((m, W, h + 1))
-            y = np.zeros((m, W, SHIP_STATES))
-            for l in range(h):  # y_{l+1}(k) = F y_l(k) + g(k + l), for every k of the window at once
-                y = y @ self._F_ss.T + forcing[:, l:l + W]
-                ahead[:, :, l + 1] = y[..., 0]
-            return forcing, ahead
+            reach = self._lead_rows[0]  # (L + 1, 2): row 0 of F^l
+            newest = np.zeros((m, W + 1))  # f_L(k); zero from k = W on (the last column, where k is clipped)
+            for j in range(h):
+                newest[:, :W] += forcing[:, j:j + W] @ reach[h - 1 - j]
+            wave, y = np.zeros((m, h + 1)), np.zeros((m, SHIP_STATES))
+            for l in range(h):  # y_{l+1}(0) = F y_l(0) + g(l)
+                y = y @ self._F_ss.T + forcing[:, l]
+                wave[:, l + 1] = y[:, 0]
+            return forcing, KnownLeads(newest, wave)
         ahead = np.zeros((m, W))
         for j in range(h):  # self._reach[j]: row 0 of F^(h-1-j), how the forcing of step k + j reaches q(k+h)
             ahead += forcing[:, j:j + W] @ self._reach[j]
@@ -89,6 +114,8 @@ class KnownInputKalmanEstimator(KalmanEstimator):
         xg, k, forcing, ahead = state
         k = np.where(start, 0, k + 1)
         any_start = bool(start.any())
+        if self.lead_steps and not (any_start and start.all()):
+            ahead = self._next_leads(ahead, forcing, k)
         if any_start:
             idx = np.flatnonzero(start)
             f_new, a_new = self._read_seas(idx, n)
@@ -96,8 +123,11 @@ class KnownInputKalmanEstimator(KalmanEstimator):
                 if f_new.shape[1:] != forcing.shape[1:]:
                     raise ValueError(f"{self.name}: windows of {f_new.shape[1] - self.horizon_steps} steps start "
                                      f"beside ones of {forcing.shape[1] - self.horizon_steps}")
-                forcing, ahead = forcing.copy(), ahead.copy()
-                forcing[idx], ahead[idx] = f_new, a_new
+                forcing = forcing.copy()
+                forcing[idx] = f_new
+                ahead = ahead.put(idx, a_new) if self.lead_steps else ahead.copy()
+                if not self.lead_steps:
+                    ahead[idx] = a_new
             else:
                 forcing, ahead = f_new, a_new
         rows = np.arange(n)
@@ -106,22 +136,32 @@ class KnownInputKalmanEstimator(KalmanEstimator):
         gain_rows = self._gain_rows(k, int(k.min()), int(k.max()))
         xg = self._ship_step(xg, z, g, mask, gain_rows)
         if self.lead_steps:
-            action = gaussian_forecast(*self._known_input_moments(xg, k, ahead, gain_rows))
+            action = gaussian_forecast(*self._known_input_moments(xg, ahead, gain_rows))
             return (action[0] if single else action), (xg, k, forcing, ahead)
         a = ahead[rows, np.clip(k, 0, ahead.shape[1] - 1)] if self.horizon_steps else None
         return self._ship_actions(xg[:SHIP_STATES], a, single), (xg, k, forcing, ahead)
 
-    def _known_input_moments(self, xg, k, ahead, gain_rows) -> tuple[np.ndarray, np.ndarray]:
+    def _next_leads(self, leads: "KnownLeads", forcing: np.ndarray, k: np.ndarray) -> "KnownLeads":
+        """The forcing's part one step on, to step ``k`` (module docstring):
+        ``f_l(k) = f_(l+1)(k-1) - [F^l g(k-1)]_0`` for l < L, ``f_L(k)`` from the window's table."""
+        L, rows = self.lead_steps, np.arange(len(k))
+        g = forcing[rows, np.clip(k - 1, 0, forcing.shape[1] - 1)]  # g(k-1) (n, 2)
+        wave = np.empty_like(leads.wave)
+        np.subtract(leads.wave[:, 1:], g @ self._lead_rows[0, :L].T, out=wave[:, :L])
+        wave[:, L] = leads.newest[rows, np.clip(k, 0, leads.newest.shape[1] - 1)]
+        return leads._replace(wave=wave)
+
+    def _known_input_moments(self, xg, ahead: "KnownLeads", gain_rows) -> tuple[np.ndarray, np.ndarray]:
         """``m_l = [F^l x(k|k)]_0 + f_l(k)`` and the ship filter's ``v_l``, ``(n, L + 1)`` each."""
-        f = ahead[np.arange(len(k)), np.clip(k, 0, ahead.shape[1] - 1)]  # (n, L + 1): a gathered copy
-        f += xg[:SHIP_STATES].T @ self._lead_rows[0].T
+        f = np.ascontiguousarray(xg[:SHIP_STATES].T) @ self._lead_rows[0].T
+        f += ahead.wave
         return f, self._lead_variance(gain_rows)[:, 0]
 
     def forecast_moments(self, state) -> tuple[np.ndarray, np.ndarray]:
         if not self.lead_steps:
             raise UserInputError(f"{self.name} was built for a task without lead times: it does not forecast")
         xg, k, _, ahead = state
-        return self._known_input_moments(xg, k, ahead, self._gain_rows(k, int(k.min()), int(k.max())))
+        return self._known_input_moments(xg, ahead, self._gain_rows(k, int(k.min()), int(k.max())))
 
     def belief(self, state) -> tuple[np.ndarray, np.ndarray]:
         """The mean ``(n, 2)`` and covariance ``(n, 2, 2)`` of x(k|k)."""
@@ -136,4 +176,4 @@ class KnownInputKalmanEstimator(KalmanEstimator):
         return state[0][:SHIP_STATES].T[None]
 
 
-__all__ = ["KnownInputKalmanEstimator"]
+__all__ = ["KnownInputKalmanEstimator", "KnownLeads"]
