@@ -127,5 +127,6 @@ def make_baseline(name: str, task_or_env, *, particles: int | None = None):
 
 __all__ = [
     "BASELINE_NAMES", "BayesEstimator", "ClimatologyEstimator", "FORECAST_BASELINE_NAMES", "KalmanEstimator",
-    "KnownInputKalmanEstimator", "MeasurementEstimator", "PRIVILEGED_ON_RANDOM_SEAS", "baseline_names", "make_baseline", "mixture_moments", "resolve_task",
+    "KnownInputKalmanEstimator", "MeasurementEstimator", "PRIVILEGED_ON_RANDOM_SEAS", "baseline_names", "make_baseline",
+    "mixture_moments", "resolve_task",
 ]

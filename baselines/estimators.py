@@ -61,10 +61,13 @@ The clairvoyant forecast of lead l is, with the same phasors,
     m_l = [F_ss^l x_s(k|k)]_0 + Re(sum_i eta_i^(l) p_i(k)),
     eta_i^(0) = 0,   eta_i^(l+1) = rho_i eta_i^(l) + c_il,   c_il = [F_ss^l]_00 gamma_0i + [F_ss^l]_01 gamma_1i,
 
-(``x_s(k+l) = F_ss^l x_s(k) + sum_{j<l} F_ss^(l-1-j) g(k+j)`` with ``g(k+j) = Re(gamma rho^j p(k))``),
-``eta`` tabulated per episode at its start and ``p_i(k) = rho_i p_i(k-1)`` carried along; P and Q
-vanish on the wave states, so ``v_l`` is the ship block's ``[F_ss^l P_ss F_ss^lT + sum_{j<l} F_ss^j
-Q_ss F_ss^jT]_00``, the table of the general filter.
+(``x_s(k+l) = F_ss^l x_s(k) + sum_{j<l} F_ss^(l-1-j) g(k+j)`` with ``g(k+j) = Re(gamma rho^j p(k))``).
+The waves' part ``W_l(k) = Re(sum_i eta_i^(l) p_i(k))`` is computed for every lead at an episode's
+start only; after it the forecast of q(k+l) made at k + 1 has one forcing term fewer than the one
+of lead l + 1 made at k, ``W_l(k+1) = W_(l+1)(k) - [F_ss^l]_0 g(k)``, so a step shifts the leads
+and computes the newest one, ``W_L = Re(sum_i eta_i^(L) p_i)``: O(L + N) per environment where
+the dense ``F^l x`` is O(L N). P and Q vanish on the wave states, so ``v_l`` is the ship block's
+``[F_ss^l P_ss F_ss^lT + sum_{j<l} F_ss^j Q_ss F_ss^jT]_00``, the table of the general filter.
 """
 
 from __future__ import annotations
