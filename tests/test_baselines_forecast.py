@@ -71,21 +71,32 @@ def riccati_lead_variances(task, T):
     return var
 
 
-@pytest.fixture(scope="module")
-def matched_paper():
-    """kalman-matched over EPISODES episodes of ShipForecast-v0: per lead the paid forecasts'
-    standardized errors ``u = (q(k+l) - m_l(k)) / s_l(k)`` ``(T - l, EPISODES)``, their log scores,
-    and the log standard deviations the filter reported ``(T, EPISODES, L + 1)``."""
-    task = task_of("ShipForecast-v0")
-    venv = gym.make_vec("ShipForecast-v0", num_envs=EPISODES, vectorization_mode="vector_entry_point")
-    est = make_baseline("kalman-matched", task)
-    (b,) = list(play(est, venv, task, EPISODES, SEED))
+def paid_forecasts(name, env_id, episodes=EPISODES):
+    """``name`` over ``episodes`` episodes of ``env_id`` (privileged ones through the arena's
+    channel): per lead the paid forecasts' standardized errors ``u = (q(k+l) - m_l(k)) / s_l(k)``
+    ``(T - l, episodes)``, their log scores, and the log standard deviations reported ``(T,
+    episodes, L + 1)``."""
+    task = task_of(env_id)
+    venv = gym.make_vec(env_id, num_envs=episodes, vectorization_mode="vector_entry_point")
+    est = make_baseline(name, task)
+    (b,) = list(play(est, venv, task, episodes, SEED, privileged=est.privileged))
     venv.close()
     T, L = task.episode_steps, task.lead_steps
     q = b.states[:, :, task.scored_state]
     u = [(q[l:T] - b.actions[:T - l, :, 0, l]) * np.exp(-b.actions[:T - l, :, 1, l]) for l in range(L + 1)]
     scores = [log_score(q[l:T], b.actions[:T - l, :, 0, l], b.actions[:T - l, :, 1, l]) for l in range(L + 1)]
     return task, u, scores, b.actions[:, :, 1, :]
+
+
+def assert_covered(u, tolerance=0.015):
+    for p, z in zip(NOMINAL_COVERAGE, interval_half_widths()):
+        coverage = np.array([np.mean(np.abs(e) <= z) for e in u])
+        assert np.all(np.abs(coverage - p) <= tolerance), (p, coverage.min(), coverage.max())
+
+
+@pytest.fixture(scope="module")
+def matched_paper():
+    return paid_forecasts("kalman-matched", "ShipForecast-v0")
 
 
 def test_matched_central_intervals_cover_their_nominal_level_at_every_lead(matched_paper):
@@ -96,10 +107,15 @@ def test_matched_central_intervals_cover_their_nominal_level_at_every_lead(match
     independent unit: their spread gives 0.13-0.34 points (0.08-0.22 at 90 %) per lead, and
     1.5 points is over four of them (the 400-episode standard errors, up to 0.53 points, would
     leave three)."""
-    _, u, _, _ = matched_paper
-    for p, z in zip(NOMINAL_COVERAGE, interval_half_widths()):
-        coverage = np.array([np.mean(np.abs(e) <= z) for e in u])
-        assert np.all(np.abs(coverage - p) <= 0.015), (p, coverage.min(), coverage.max())
+    assert_covered(matched_paper[1])
+
+
+@pytest.mark.parametrize("env_id", ["ShipForecastRandomSea-v0", "ShipForecastIrregular-v0", "ShipForecastRecorded-v0"])
+def test_the_oracles_are_calibrated_at_every_lead(env_id):
+    """The clairvoyant filter (random, irregular seas) and the known-input filter (the recorded
+    sea) likewise: their central 50 % and 90 % intervals within 1.5 points at every lead over
+    1000 episodes (the episodes' spread: at most 0.34 points per lead)."""
+    assert_covered(paid_forecasts("kalman-matched", env_id)[1])
 
 
 def test_matched_log_score_is_its_riccati_value(matched_paper):

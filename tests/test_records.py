@@ -196,7 +196,8 @@ def test_the_oracle_reaches_its_floor_on_1000_evaluation_episodes(env_id):
         prior = sum(np.linalg.matrix_power(est.bank.F[0], j) @ Q @ np.linalg.matrix_power(est.bank.F[0], j).T
                     for j in range(h))
         var = (Fh @ P @ Fh.T + prior)[:, 0, 0]
-    err = actions[:, :T - h, 0] - ep.states[:, h:T, 0]
+    mean = actions[:, :T - h, 0, 0] if task.forecasts else actions[:, :T - h, 0]  # a forecast's lead 0: q(k|k)
+    err = mean - ep.states[:, h:T, 0]
     n = err.shape[0]
     ratio = np.sum(err**2, axis=0) / var  # chi-square with n degrees of freedom at every step
     alpha = 1e-3 / len(k)
