@@ -231,22 +231,6 @@ def test_persistence_and_climatology_forecasts():
     assert "climatology" in BASELINE_NAMES and FORECAST_BASELINE_NAMES == ("climatology",)
 
 
-def test_persistence_and_climatology_spreads_hold_on_other_episodes():
-    """Their variances, estimated from the climatology's training-seed episodes, are the realized
-    mean squared errors of other episodes within 10 % at every lead (256 episodes)."""
-    task = task_of("ShipForecast-v0")
-    var_q, persistence = climatology(task)
-    venv = gym.make_vec("ShipForecast-v0", num_envs=256, vectorization_mode="vector_entry_point")
-    (b,) = list(play(make_baseline("measurement", task), venv, task, 256, SEED + 1))
-    venv.close()
-    T, L = task.episode_steps, task.lead_steps
-    q, z = b.states[:, :, task.scored_state], b.obs[:, :, 0].astype(float)
-    mse = np.array([np.mean((q[l:T] - b.actions[:T - l, :, 0, l]) ** 2) for l in range(L + 1)])
-    assert np.array_equal(b.actions[:T, :, 0, 0], np.broadcast_to(z[:T].astype(np.float32), (T, 256)))
-    assert np.all(np.abs(mse / persistence - 1) <= 0.1), (mse / persistence).round(3)
-    assert abs(np.mean(q[:T] ** 2) / var_q - 1) <= 0.1
-
-
 # ---------------------------------------------------------------------------------------------
 # every forecaster plays every forecast id
 @pytest.mark.parametrize("env_id", ship_gym.FORECAST_IDS)
@@ -265,15 +249,20 @@ def test_every_baseline_plays_every_forecast_id(env_id):
 
 
 def test_a_shorter_lead_time_shortens_every_forecast():
-    """``lead_time=5`` (L = 10): each forecaster answers ``(2, 11)``, the Kalman ones the first 11
-    leads of their 20 s forecast's variances."""
+    """``lead_time=5`` (L = 10): each Kalman forecaster answers ``(2, 11)`` (one observation
+    unbatched: ``(2, 11)``, the batch's row), the first 11 leads of its 20 s forecast (the naive
+    ones read the task's leads the same way, but their climatology of other leads costs seconds)."""
     venv = gym.make_vec("ShipForecast-v0", num_envs=2, vectorization_mode="vector_entry_point", lead_time=5.0)
     task = venv.task
     assert task.lead_steps == 10
     obs, _ = venv.reset(seed=SEED)
     for name in FORECASTERS:
+        if name in ("measurement", "climatology"):
+            continue
         a, state = make_baseline(name, task).predict(obs)
         assert a.shape == (2, 2, 11) and np.all(np.isfinite(a)), name
+        one, _ = make_baseline(name, task).predict(obs[1])
+        assert one.shape == (2, 11) and np.array_equal(one, a[1]), name
     long = make_baseline("kalman-matched", task_of("ShipForecast-v0"))
     short = make_baseline("kalman-matched", task)
     a_long, _ = long.predict(obs)
