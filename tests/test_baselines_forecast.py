@@ -269,3 +269,21 @@ def test_a_shorter_lead_time_shortens_every_forecast():
     a_short, _ = short.predict(obs)
     assert np.allclose(a_long[..., :11], a_short, rtol=1e-6, atol=1e-6)
     venv.close()
+
+
+@pytest.mark.parametrize("name", ["kalman-matched", "lainiotis"])
+def test_sb3_evaluate_policy_scores_a_bound_forecaster_as_the_arena_does(name):
+    """Built from an SB3 DummyVecEnv (the clairvoyant reading the seas of the env it is bound to),
+    SB3's evaluate_policy gives the episode returns of the arena's run on the same episodes."""
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from ship_gym.arena.evaluation import evaluate
+
+    env = DummyVecEnv([lambda: gym.make("ShipForecastRandomSea-v0")])
+    env.seed(77)
+    est = make_baseline(name, env)
+    returns, _ = evaluate_policy(est, env, n_eval_episodes=2, warn=False, return_episode_rewards=True)
+    arena = evaluate(name, "ShipForecastRandomSea-v0", episodes=2, seed=77, num_envs=1, oracle=False)
+    assert np.mean(returns) == pytest.approx(arena.mean_reward, rel=1e-6)
+    env.close()
