@@ -310,6 +310,10 @@ class KalmanEstimator:
         noise = np.zeros((M, L + 1))
         noise[:, 1:] = np.cumsum(np.einsum("mld,mde,mle->ml", rows[:, :L], self.bank.Q, rows[:, :L]), axis=1)
         self._lead_rows = rows
+        self._lead_rows_T = np.ascontiguousarray(rows[0].T)  # (d, L + 1): one filter's means x^T E^T, (n, L + 1)
+        # row 0 of F^l on the ship states, (2, L + 1) and (2, L) contiguous (for matmuls from (n, 2))
+        self._ship_reach = np.ascontiguousarray(rows[0, :, :SHIP_STATES].T)
+        self._ship_reach_short = np.ascontiguousarray(rows[0, :L, :SHIP_STATES].T)
         self._lead_noise = noise
         self._lead_var_table = np.zeros((0, M, L + 1))
 
@@ -510,7 +514,7 @@ class KalmanEstimator:
         (the deviations squared in place: one (M, L + 1, n) array per step)."""
         var = self._lead_variance(rows)
         if w is None:
-            return (self._lead_rows[0] @ x[0]).T, var[:, 0]
+            return x[0].T @ self._lead_rows_T, var[:, 0]
         m = np.matmul(self._lead_rows, x)  # (M, L + 1, n)
         mean = np.einsum("mn,mln->ln", w, m)
         m -= mean
@@ -653,7 +657,7 @@ class KalmanEstimator:
             m_l = [F_ss^l x_s(k|k)]_0 + Re(sum_i eta_i^(l) p_i(k)),   v_l = the ship block's variance,
 
         (module docstring), the wave states being known."""
-        mean = np.ascontiguousarray(x.T) @ self._lead_rows[0, :, :SHIP_STATES].T
+        mean = np.ascontiguousarray(x.T) @ self._ship_reach
         mean += waves.wave
         return mean, self._lead_variance(rows)[:, 0]
 
@@ -684,11 +688,11 @@ class KalmanEstimator:
 
         with ``p_i(k+1) = rho_i p_i(k)`` (each entry lives L steps, so the rounding stays that of
         L subtractions)."""
-        L, reach = self.lead_steps, self._lead_rows[0, :, :SHIP_STATES]
+        L = self.lead_steps
         g = np.ascontiguousarray(self._forcing_of(waves).T)  # g(k) (n, 2)
         now = waves.now * waves.rotation[:self.n_components]
         wave = np.empty_like(waves.wave)
-        np.subtract(waves.wave[:, 1:], g @ reach[:L].T, out=wave[:, :L])
+        np.subtract(waves.wave[:, 1:], g @ self._ship_reach_short, out=wave[:, :L])
         newest = waves.last * now
         wave[:, L] = newest.real.sum(axis=0)
         return waves._replace(now=now, wave=wave)
@@ -749,7 +753,7 @@ class KalmanEstimator:
         leads = None
         if self.lead_steps:
             # eta^(0) = 0, eta^(l+1) = rho eta^(l) + c_l,  c_l = [F_ss^l]_00 gamma_0 + [F_ss^l]_01 gamma_1
-            reach, rho = self._lead_rows[0, :, :SHIP_STATES], blocks.rotation
+            reach, rho = self._ship_reach.T, blocks.rotation
             leads = np.zeros((m, self.lead_steps + 1, N), dtype=complex)
             for l in range(self.lead_steps):
                 leads[:, l + 1] = rho * leads[:, l] + reach[l, 0] * gamma[:, 0] + reach[l, 1] * gamma[:, 1]

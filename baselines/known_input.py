@@ -147,13 +147,13 @@ class KnownInputKalmanEstimator(KalmanEstimator):
         L, rows = self.lead_steps, np.arange(len(k))
         g = forcing[rows, np.clip(k - 1, 0, forcing.shape[1] - 1)]  # g(k-1) (n, 2)
         wave = np.empty_like(leads.wave)
-        np.subtract(leads.wave[:, 1:], g @ self._lead_rows[0, :L].T, out=wave[:, :L])
+        np.subtract(leads.wave[:, 1:], g @ self._ship_reach_short, out=wave[:, :L])
         wave[:, L] = leads.newest[rows, np.clip(k, 0, leads.newest.shape[1] - 1)]
         return leads._replace(wave=wave)
 
     def _known_input_moments(self, xg, ahead: "KnownLeads", gain_rows) -> tuple[np.ndarray, np.ndarray]:
         """``m_l = [F^l x(k|k)]_0 + f_l(k)`` and the ship filter's ``v_l``, ``(n, L + 1)`` each."""
-        f = np.ascontiguousarray(xg[:SHIP_STATES].T) @ self._lead_rows[0].T
+        f = np.ascontiguousarray(xg[:SHIP_STATES].T) @ self._ship_reach
         f += ahead.wave
         return f, self._lead_variance(gain_rows)[:, 0]
 
