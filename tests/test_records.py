@@ -196,7 +196,8 @@ def test_the_oracle_reaches_its_floor_on_1000_evaluation_episodes(env_id):
         prior = sum(np.linalg.matrix_power(est.bank.F[0], j) @ Q @ np.linalg.matrix_power(est.bank.F[0], j).T
                     for j in range(h))
         var = (Fh @ P @ Fh.T + prior)[:, 0, 0]
-    err = actions[:, :T - h, 0] - ep.states[:, h:T, 0]
+    mean = actions[:, :T - h, 0, 0] if task.forecasts else actions[:, :T - h, 0]  # a forecast's lead 0: q(k|k)
+    err = mean - ep.states[:, h:T, 0]
     n = err.shape[0]
     ratio = np.sum(err**2, axis=0) / var  # chi-square with n degrees of freedom at every step
     alpha = 1e-3 / len(k)
@@ -207,13 +208,13 @@ def test_the_oracle_reaches_its_floor_on_1000_evaluation_episodes(env_id):
 
 
 def test_every_baseline_runs_on_the_recorded_ids_with_the_irregular_prior():
-    from baselines import BASELINE_NAMES
+    from baselines import baseline_names
 
     task = task_of("ShipPredictRecorded-v0")
     assert task.sea_kind == "recorded" and task.design_sea_kind == "irregular"
     venv = gym.make_vec("ShipPredictRecorded-v0", num_envs=8, vectorization_mode="vector_entry_point")
     obs, _ = venv.reset(seed=EVAL_SEED)
-    for name in BASELINE_NAMES:
+    for name in baseline_names(task):
         est = make_baseline(name, venv)
         action, state = est.predict(obs, None, np.ones(8, dtype=bool))
         assert action.shape == (8, 1) and action.dtype == np.float32 and np.all(np.isfinite(action))
