@@ -100,11 +100,11 @@ def make_baseline(name: str, task_or_env, *, particles: int | None = None):
     if name in FORECAST_BASELINE_NAMES and not task.forecasts:
         raise UserInputError(f"{name} is a forecast baseline; {task.env_id} is not a forecast id (it declares no lead times)")
     if name == "measurement":
-        persistence = climatology(task)[1] if task.forecasts else None
+        persistence = climatology(task).persistence if task.forecasts else None
         est = MeasurementEstimator(task.dt, task.horizon_steps, task.env_id, lead_steps=task.lead_steps,
                                    lead_variance=persistence)
     elif name == "climatology":
-        est = ClimatologyEstimator(climatology(task)[0], task.lead_steps, task.env_id)
+        est = ClimatologyEstimator(climatology(task).lead_variance, task.lead_steps, task.env_id)
     elif name == "kalman-matched":
         est = _single(name, matched_design(task), task, env)
     elif name == "kalman-paper":

@@ -74,8 +74,9 @@ class MeasurementEstimator:
 
 
 class ClimatologyEstimator:
-    """``PolicyPredictor`` forecasting ``N(0, variance)`` at each of the ``lead_steps + 1`` leads,
-    whatever it observes. State: ``(k (n,),)``, each environment's step."""
+    """``PolicyPredictor`` forecasting ``N(0, variance_l)`` at each lead ``l = 0 .. lead_steps``,
+    whatever it observes (``variance``: one per lead, or one for all: the id's climatology,
+    :func:`ship_gym.forecast.climatology`). State: ``(k (n,),)``, each environment's step."""
 
     privileged = False
 
@@ -86,9 +87,10 @@ class ClimatologyEstimator:
         self.lead_steps = int(lead_steps)
         self.horizon_steps = 0
         self.env_id = env_id
-        self.variance = float(check_lead_variances(np.full(self.lead_steps + 1, variance), self.lead_steps, name)[0])
-        self.description = "forecast N(0, Var(q)) at every lead (the stationary distribution)"
-        self._action = gaussian_forecast(np.zeros((1, self.lead_steps + 1)), np.full((1, self.lead_steps + 1), self.variance))
+        variance = np.broadcast_to(np.asarray(variance, dtype=float), (self.lead_steps + 1,))
+        self.variance = check_lead_variances(np.array(variance), self.lead_steps, name)
+        self.description = "forecast N(0, E[q^2]) at every lead: the climatology of the scored positions"
+        self._action = gaussian_forecast(np.zeros((1, self.lead_steps + 1)), self.variance[None])
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         z, single = batch_observation(observation)

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -49,12 +50,15 @@ CLIMATOLOGY_SEED = 9_500_000
 """The env seed of the episodes the climatology is estimated from (a training seed: below
 ``EVAL_SEED``, apart from the agents' training and validation seeds)."""
 
-CLIMATOLOGY_EPISODES = 2048
+CLIMATOLOGY_EPISODES = 1024
 
-CLIMATOLOGY_BURN = 600
-"""Steps (300 s) after which an episode counts as stationary: the ship's transient from its
-initial state decays like ``exp(-b t / 2a)``, by ``e^-9`` at 300 s with the suite's b = 0.06, a = 1.
-The climatology is taken over the next 600 steps of 1 200-step episodes."""
+CLIMATOLOGY_BURN = 200
+"""Steps (100 s) after which an episode counts as stationary: the ship's transient from its
+initial state decays like ``exp(-b t / 2a)``, to ``e^-3`` of its amplitude at 100 s with the
+suite's b = 0.06, a = 1 (its variance to ``e^-6``). The climatology is taken over the next
+:data:`CLIMATOLOGY_STEPS` steps."""
+
+CLIMATOLOGY_STEPS = 400
 
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 _INV_SQRT_PI = 1.0 / math.sqrt(math.pi)
@@ -122,66 +126,89 @@ def lead_steps(lead_time, dt: float, episode_steps: int) -> int:
 class ForecastBook:
     """The forecasts of ``n`` sub-environments waiting for their truth, and the reward they earn.
 
-    ``book`` holds the last ``L + 1`` actions ``(L + 1, n, 2, L + 1)``, slot ``s mod (L + 1)`` for
-    the action of global step ``s``. At step ``s``, with the episode at its step ``k`` (per
-    sub-environment) and the truth ``q = q(k)``, lead ``l`` of the forecast of step ``s - l`` is
-    paid for every ``l <= min(k, L)``; the reward is the mean log score over those leads:
+    At step ``s``, with the episode at its step ``k`` (per sub-environment) and the truth
+    ``q = q(k)``, lead ``l`` of the forecast of step ``s - l`` is paid for every ``l <= min(k, L)``;
+    the reward is the mean log score of those leads:
 
         r = (1 / (min(k, L) + 1)) sum_{l <= min(k, L)} LS(q(k); m_l(k - l), s_l(k - l)).
+
+    ``book[s mod (L + 1), l]`` holds lead ``l`` of the forecast of step ``s``, means and log
+    standard deviations of every sub-environment side by side ``(2, n)``, so that the leads due at a
+    step are ``L + 1`` contiguous rows. The sum over the leads runs along the last axis of an
+    ``(n, L + 1)`` array, the same summation for one sub-environment as for many: a single env and
+    the vector env of one pay the same bits.
     """
 
     def __init__(self, n: int, leads: int):
         self.leads = int(leads)
-        self.book = np.zeros((leads + 1, n, 2, leads + 1))
+        self.book = np.zeros((leads + 1, leads + 1, 2, n))
         self._lead = np.arange(leads + 1)
 
     def pay(self, actions: np.ndarray, q: np.ndarray, k: np.ndarray, step: int) -> np.ndarray:
         """File ``actions (n, 2, L + 1)`` of global step ``step`` and return the reward ``(n,)``
         of the leads paid against ``q (n,)`` at episode steps ``k (n,)`` (class docstring)."""
         L1 = self.leads + 1
-        self.book[step % L1] = actions
-        slots = (step - self._lead) % L1
-        due = self.book[slots, :, :, self._lead]  # (L + 1, n, 2): lead l of the forecast of step - l
-        mean, log_std = due[:, :, 0].T, due[:, :, 1].T  # (n, L + 1): reduced along the last axis, as for n = 1
-        paid = self._lead[None, :] <= np.asarray(k)[:, None]
-        score = np.where(paid, log_score(q[:, None], mean, log_std), 0.0)
-        return score.sum(axis=-1) / paid.sum(axis=-1)
+        self.book[step % L1] = actions.transpose(2, 1, 0)
+        due = self.book[(step - self._lead) % L1, self._lead]  # (L + 1, 2, n): lead l of the forecast of step - l
+        score = log_score(q, due[:, 0], due[:, 1]).T.copy()  # (n, L + 1), C order
+        k = np.asarray(k)
+        if k.min() >= self.leads:  # every lead is paid (all but the first L steps of an episode)
+            return score.sum(axis=-1) / L1
+        paid = self._lead[None, :] <= k[:, None]
+        return np.where(paid, score, 0.0).sum(axis=-1) / paid.sum(axis=-1)
+
+
+class Climatology(NamedTuple):
+    """What is known of a forecast id before any measurement (:func:`climatology`).
+
+    ``stationary_variance``: ``E[q^2]`` once the ship's transient from its initial state has
+    decayed (the reference of the skill, ``1 - MSE / Var(q)``). ``lead_variance (L + 1,)``: the
+    mean of ``q^2`` over the truths the id scores at each lead, ``q(k + l)`` for ``k = 0 .. T - 1 - l``
+    of its own episodes, which start from ``x(0) ~ N(0, I)`` and move less than the stationary sea
+    in their first tens of seconds: the climatological forecast's variance. ``persistence (L + 1,)``:
+    the mean squared error ``E[(q(k + l) - z(k))^2]`` of persistence over the same scored pairs."""
+
+    stationary_variance: float
+    lead_variance: np.ndarray
+    persistence: np.ndarray
 
 
 @functools.lru_cache(maxsize=None)
-def _climatology(env_id: str, lead_time: float, episodes: int, seed: int) -> tuple[float, tuple[float, ...]]:
+def _climatology(env_id: str, lead_time: float, episodes: int, seed: int) -> tuple:
     import gymnasium as gym
 
     from ship_gym.play import play
     from ship_gym.task import check_env_id
 
+    T = gym.registry[check_env_id(env_id)].max_episode_steps
     burn = CLIMATOLOGY_BURN
-    venv = gym.make_vec(check_env_id(env_id), num_envs=episodes, vectorization_mode="vector_entry_point",
-                        lead_time=lead_time, max_episode_steps=2 * burn)
+    venv = gym.make_vec(env_id, num_envs=episodes, vectorization_mode="vector_entry_point",
+                        lead_time=lead_time, max_episode_steps=max(burn + CLIMATOLOGY_STEPS, T))
     try:
         task = venv.task
         played = next(iter(play(None, venv, task, episodes, seed)))
     finally:
         venv.close()
     L = task.lead_steps
-    q, z = played.states[burn:2 * burn, :, task.scored_state], played.obs[burn:2 * burn, :, 0].astype(float)
-    persistence = tuple(float(np.mean((q[l:] - z[:burn - l]) ** 2)) for l in range(L + 1))
-    return float(np.mean(q * q)), persistence
+    q, z = played.states[:, :, task.scored_state], played.obs[:, :, 0].astype(float)
+    stationary = float(np.mean(q[burn:burn + CLIMATOLOGY_STEPS] ** 2))
+    lead_variance = tuple(float(np.mean(q[l:T] ** 2)) for l in range(L + 1))
+    persistence = tuple(float(np.mean((q[l:T] - z[:T - l]) ** 2)) for l in range(L + 1))
+    return stationary, lead_variance, persistence
 
 
-def climatology(task, episodes: int = CLIMATOLOGY_EPISODES, seed: int = CLIMATOLOGY_SEED) -> tuple[float, np.ndarray]:
-    """``(Var(q), persistence (L + 1,))`` of a forecast id: the stationary variance ``E[q(k)^2]``
-    of the position (the seas are zero-mean), and the mean squared error ``E[(q(k + l) - z(k))^2]``
-    of persistence at every lead, both over the stationary part (:data:`CLIMATOLOGY_BURN`) of
-    ``episodes`` long episodes drawn with the training seed ``seed``. They are the id's with its
-    registered model and the task's leads; computed once per process (about a second)."""
+def climatology(task, episodes: int = CLIMATOLOGY_EPISODES, seed: int = CLIMATOLOGY_SEED) -> Climatology:
+    """The :class:`Climatology` of a forecast id, from ``episodes`` episodes drawn with the training
+    seed ``seed``, long enough for their stationary part (:data:`CLIMATOLOGY_BURN`); the episodes'
+    first ``T`` steps are the id's own. They are the id's with its registered model and the
+    task's leads; computed once per process (about a second)."""
     if not getattr(task, "lead_steps", 0) or task.env_id is None:
         raise UserInputError(f"{task.env_id} is not a registered forecast id: it declares no lead times")
-    var, persistence = _climatology(task.env_id, task.lead_steps * task.dt, int(episodes), int(seed))
-    return var, np.array(persistence)
+    stationary, lead_variance, persistence = _climatology(task.env_id, task.lead_steps * task.dt, int(episodes), int(seed))
+    return Climatology(stationary, np.array(lead_variance), np.array(persistence))
 
 
 __all__ = [
-    "CLIMATOLOGY_SEED", "LEAD_TIME", "LOG_STD_BOUNDS", "NOMINAL_COVERAGE", "ForecastBook", "climatology", "clip_log_std",
+    "CLIMATOLOGY_SEED", "LEAD_TIME", "Climatology", "LOG_STD_BOUNDS", "NOMINAL_COVERAGE", "ForecastBook", "climatology", "clip_log_std",
     "crps", "gaussian_forecast", "interval_half_widths", "lead_steps", "log_score",
 ]

@@ -212,10 +212,11 @@ def test_bank_forecast_is_the_mixture_of_its_hypotheses(name, env_id):
 # ---------------------------------------------------------------------------------------------
 # the naive anchors
 def test_persistence_and_climatology_forecasts():
-    """measurement forecasts ``N(z(k), persistence MSE_l)``, climatology ``N(0, Var(q))`` at every
-    lead; climatology is a forecast baseline only."""
+    """measurement forecasts ``N(z(k), persistence MSE_l)``, climatology ``N(0, E[q(k + l)^2])`` at
+    every lead l; climatology is a forecast baseline only."""
     task = task_of("ShipForecast-v0")
-    var_q, persistence = climatology(task)
+    clim = climatology(task)
+    var_q, persistence = clim.lead_variance, clim.persistence
     z = np.random.default_rng(3).normal(0.0, 2.0, (5, 1)).astype(np.float32)
     a, _ = make_baseline("measurement", task).predict(z)
     assert a.shape == (5, 2, task.lead_steps + 1) and a.dtype == np.float32

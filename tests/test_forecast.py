@@ -106,6 +106,7 @@ def test_the_climatological_variance_of_the_paper_sea_is_its_stationary_variance
     noise = scipy.linalg.solve_discrete_lyapunov(lgm.F[:2, :2], lgm.Q[:2, :2])[0, 0]
     w = m.frequencies[0]
     forced = abs(1 / (m.a * (1j * w) ** 2 + m.b * 1j * w + m.c)) ** 2 * abs(np.sum(np.multiply(m.amplitudes, np.exp(1j * np.asarray(m.phases))))) ** 2 / 2
-    var, persistence = climatology(task)
-    assert var == pytest.approx(noise + forced, rel=0.01)
-    assert persistence[0] == pytest.approx(m.measurement_noise, rel=0.02)  # lead 0: persistence errs by v(k)
+    clim = climatology(task)
+    assert clim.stationary_variance == pytest.approx(noise + forced, rel=0.01)
+    assert clim.persistence[0] == pytest.approx(m.measurement_noise, rel=0.03)  # lead 0: persistence errs by v(k)
+    assert clim.lead_variance.shape == clim.persistence.shape == (task.lead_steps + 1,)

@@ -55,7 +55,7 @@ FAMILIES = ("naive", "kalman", "adaptive", "learned", "user", "privileged")
 filters, adaptive filters, learned estimators, user entrants; a run that reads the true sea is
 shown as privileged, whatever its family."""
 
-BASELINE_FAMILIES = {"measurement": "naive", "buoy-highpass": "naive", "lainiotis": "adaptive", "bayes": "adaptive"}
+BASELINE_FAMILIES = {"measurement": "naive", "climatology": "naive", "buoy-highpass": "naive", "lainiotis": "adaptive", "bayes": "adaptive"}
 """Families of the baselines that are not Kalman filters."""
 
 
@@ -222,12 +222,10 @@ class _MakeBaseline:
         return baselines.make_baseline(self.name, task)
 
 
-FORECAST_BASELINES = ("climatology",)
-"""Baselines that only forecast: they run on the Forecast ids alone."""
-
-
 def _baseline(name: str) -> Entrant:
-    ids = ship_gym.FORECAST_IDS if name in FORECAST_BASELINES else tuple(
+    import baselines
+
+    ids = ship_gym.FORECAST_IDS if name in baselines.FORECAST_BASELINE_NAMES else tuple(
         dict.fromkeys(ship_gym.ENV_IDS + ship_gym.RECORDED_IDS + ship_gym.FORECAST_IDS))
     return Entrant(name, "baseline", _MakeBaseline(name), ids)
 

@@ -12,8 +12,10 @@ are the unit of every interval (95 %, normal approximation over the ``E`` episod
 :func:`~ship_gym.arena.intervals.mean_interval`). Per lead the run reports
 
 * RMSE ``sqrt(mean_i mse_il)``; skill ``1 - mean_i mse_il / Var(q)``, with ``Var(q)`` the id's
-  climatological variance (:func:`ship_gym.forecast.climatology`, stated in the result), so that
-  climatology has skill 0 and a perfect forecast 1;
+  stationary variance (:func:`ship_gym.forecast.climatology`, stated in the result): a perfect
+  forecast has skill 1, the stationary distribution 0. (The episodes start from ``x(0) ~ N(0, I)``
+  and move less than the stationary sea in their first tens of seconds, so the climatology of
+  their scored positions, the ``climatology`` baseline, scores a little above 0.)
 * the mean log score and CRPS; the coverage of both intervals.
 
 and per row
@@ -174,7 +176,7 @@ class ForecastScore:
         task = self.task
         per = {k: np.concatenate(v) for k, v in self.sums.items()}  # (E, L + 1) each
         E = per["sq"].shape[0]
-        var_q, _ = climatology(task)
+        var_q = climatology(task).stationary_variance
         lead_times = task.lead_times
         series, intervals = {}, {}
 

@@ -1,0 +1,212 @@
+"""The forecast tier against its targets: calibration of the matched filter, the learned forecasters
+against ``bayes``, and the recorded sea's horizons.
+
+    python benchmarks/forecast_targets.py                       # 1 000 episodes at the evaluation seed
+    python benchmarks/forecast_targets.py --episodes 200 --page docs/benchmarks/forecast-targets.md
+
+Every run is ``ship_gym.arena.evaluation.evaluate`` (the one scorer) on the held-out episodes of
+the evaluation seed 10 000 000, every entrant of an id on the same episodes.
+
+* **ShipForecast-v0**, ``kalman-matched`` (the optimal forecast on the paper sea): the coverage of
+  its central 90 % interval at every lead (target 90 +- 1 %), and its mean log score against the
+  value its own Riccati covariances imply for a calibrated Gaussian forecast,
+  ``mean_l mean_k (-log(2 pi)/2 - log s_l(k) - 1/2)`` (target within 0.005 nats).
+* **ShipForecastRandomSea-v0, ShipForecastIrregular-v0**: ``bayes`` and every shipped learned
+  forecaster of the id. Per lead the paired gap ``mean_i (LS_bayes,il - LS_il)`` with its 95 %
+  interval; targets for the best learned forecaster: the gap at most 0.03 nats at every lead, its
+  throughput inside ``predict`` at least 100x that of ``bayes``, its calibration error at most 2 points.
+* **ShipForecastRecorded-v0**: the usable horizon and the calibration error of every family, over
+  every record and in the Gullfaks storm alone; whether the forecaster trained on the records'
+  training windows reaches further than the one trained on the irregular simulated sea.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from ship_gym.arena.entrants import BAYES, ORACLE, default_entrants, resolve_entrant  # noqa: E402
+from ship_gym.arena.evaluation import evaluate  # noqa: E402
+from ship_gym.arena.intervals import difference_interval  # noqa: E402
+from ship_gym.arena.leaderboard import horizon_text  # noqa: E402
+from ship_gym.io import atomic_write, check_output_dir, json_value  # noqa: E402
+from ship_gym.task import EVAL_SEED  # noqa: E402
+from ship_gym.threads import as_ship_gym_process  # noqa: E402
+
+COVERAGE_TARGET = (0.89, 0.91)
+RICCATI_TARGET = 0.005
+GAP_TARGET = 0.03
+SPEED_TARGET = 100.0
+CALIBRATION_TARGET = 2.0
+BOUND_IDS = ("ShipForecastRandomSea-v0", "ShipForecastIrregular-v0")
+RECORDED = "ShipForecastRecorded-v0"
+RECORDED_ENTRANTS = ("kalman-matched", "bayes", "kalman-augmented", "lainiotis", "kalman-mismatched", "measurement",
+                     "climatology")
+
+
+def run(name: str, env_id: str, episodes: int, keep_trace: bool = False):
+    return evaluate(resolve_entrant(name), env_id, episodes=episodes, seed=EVAL_SEED, oracle=False,
+                    keep_trace=keep_trace)
+
+
+def agents_of(env_id: str) -> list[str]:
+    """The shipped learned agents that run on ``env_id`` (trained for it, or for its simulated sea)."""
+    return [e.name for e in default_entrants() if e.kind == "agent" and env_id in (e.env_ids or ())]
+
+
+def per_lead_ls(result) -> np.ndarray:
+    """``(E, L + 1)``: each episode's mean log score at each lead."""
+    return np.concatenate(result.score.sums["ls"])
+
+
+def matched_section(episodes: int) -> dict:
+    res = run(ORACLE, "ShipForecast-v0", episodes, keep_trace=True)
+    log_std = res.trace["forecast"][:, :, 1, :]  # (episodes kept, T, L + 1): the Riccati variances, data-free
+    T, L = log_std.shape[1], log_std.shape[2] - 1
+    expected = float(np.mean([np.mean(-0.5 * math.log(2 * math.pi) - log_std[0, :T - lead, lead] - 0.5)
+                              for lead in range(L + 1)]))
+    cover = np.asarray(res.per_lead["coverage_90"])
+    return {"episodes": res.episodes, "coverage_90_min": float(cover.min()), "coverage_90_max": float(cover.max()),
+            "coverage_50_min": float(np.min(res.per_lead["coverage_50"])),
+            "coverage_50_max": float(np.max(res.per_lead["coverage_50"])),
+            "log_score": res.log_score, "log_score_ci": res.log_score_ci, "riccati_log_score": expected,
+            "same_variances_every_episode": bool(np.all(log_std == log_std[:1])),
+            "coverage_met": bool(COVERAGE_TARGET[0] <= cover.min() and cover.max() <= COVERAGE_TARGET[1]),
+            "riccati_met": bool(abs(res.log_score - expected) <= RICCATI_TARGET)}
+
+
+def bound_section(env_id: str, episodes: int) -> dict:
+    bayes = run(BAYES, env_id, episodes)
+    ref = per_lead_ls(bayes)
+    rows = []
+    for name in agents_of(env_id):
+        res = run(name, env_id, episodes)
+        x = per_lead_ls(res)
+        gaps = ref.mean(axis=0) - x.mean(axis=0)
+        upper = np.array([difference_interval(ref[:, j], x[:, j])[1] for j in range(x.shape[1])])
+        speed = res.steps_per_second / bayes.steps_per_second
+        rows.append({"entrant": name, "log_score": res.log_score, "gap_nats": bayes.log_score - res.log_score,
+                     "max_lead_gap": float(gaps.max()), "max_lead_gap_upper": float(upper.max()),
+                     "worst_lead_s": float(res.lead_times[int(gaps.argmax())]),
+                     "calibration_error": res.calibration_error, "usable_horizon_s": res.usable_horizon_s,
+                     "steps_per_second": res.steps_per_second, "speed_ratio": speed,
+                     "gap_met": bool(gaps.max() <= GAP_TARGET), "speed_met": bool(speed >= SPEED_TARGET),
+                     "calibration_met": bool(res.calibration_error <= CALIBRATION_TARGET)})
+    rows.sort(key=lambda r: r["max_lead_gap"])
+    return {"episodes": bayes.episodes, "bayes": {"log_score": bayes.log_score, "steps_per_second": bayes.steps_per_second,
+                                                  "calibration_error": bayes.calibration_error,
+                                                  "usable_horizon_s": bayes.usable_horizon_s},
+            "agents": rows}
+
+
+def recorded_section(episodes: int) -> dict:
+    rows = []
+    for name in RECORDED_ENTRANTS + tuple(agents_of(RECORDED)):
+        res = run(name, RECORDED, episodes)
+        storm = res.per_record.get("gullfaks", {})
+        rows.append({"entrant": name, "log_score": res.log_score, "usable_horizon_s": res.usable_horizon_s,
+                     "usable_horizon_s_ci": res.usable_horizon_s_ci, "calibration_error": res.calibration_error,
+                     "gullfaks_usable_horizon_s": storm.get("usable_horizon_s", math.nan),
+                     "gullfaks_calibration_error": storm.get("calibration_error", math.nan),
+                     "gullfaks_episodes": storm.get("episodes", 0)})
+    return {"episodes": episodes, "rows": rows}
+
+
+def yes(flag: bool) -> str:
+    return "met" if flag else "not met"
+
+
+def page(report: dict, command: str) -> str:
+    import platform
+
+    from ship_gym.arena.report import versions
+    from ship_gym.threads import usable_cpus
+
+    libs = ", ".join(f"{k} {v}" for k, v in versions().items())
+    out = [f"# The forecast targets\n\n*Written by `{command}`; do not edit: run it again.* "
+           f"Machine: {platform.machine()}, {usable_cpus()} usable CPUs. Versions: {libs}. Evaluation seed {EVAL_SEED:,}."]
+    m = report.get("matched")
+    if m:
+        out.append(f"## ShipForecast-v0: the matched filter ({m['episodes']} episodes)\n\n"
+                   "| quantity | measured | target | |\n|---|---:|---|---|\n"
+                   f"| 90 % coverage, least and greatest over the leads | {100 * m['coverage_90_min']:.2f} – "
+                   f"{100 * m['coverage_90_max']:.2f} % | 90 ± 1 % at every lead | {yes(m['coverage_met'])} |\n"
+                   f"| 50 % coverage, least and greatest | {100 * m['coverage_50_min']:.2f} – {100 * m['coverage_50_max']:.2f} % | | |\n"
+                   f"| mean log score | {m['log_score']:.4f} nats | | |\n"
+                   f"| its Riccati value | {m['riccati_log_score']:.4f} nats | within {RICCATI_TARGET} nats: "
+                   f"{abs(m['log_score'] - m['riccati_log_score']):.4f} | {yes(m['riccati_met'])} |")
+    for env_id, sec in report.get("bound", {}).items():
+        b = sec["bayes"]
+        lines = [f"## {env_id}: the learned forecasters against bayes ({sec['episodes']} episodes)",
+                 f"`bayes`: mean log score {b['log_score']:.4f} nats, calibration error {b['calibration_error']:.2f} "
+                 f"points, {b['steps_per_second']:,.0f} env-steps/s.",
+                 "| agent | log score (nats) | worst lead gap to bayes (nats) [upper 95 %] | at lead (s) | calibration "
+                 "error (points) | env-steps/s | × bayes | gap ≤ 0.03 | × ≥ 100 | calibration ≤ 2 |\n"
+                 "|---|---:|---:|---:|---:|---:|---:|---|---|---|"]
+        for r in sec["agents"]:
+            lines[-1] += (f"\n| {r['entrant']} | {r['log_score']:.4f} | {r['max_lead_gap']:+.4f} [{r['max_lead_gap_upper']:+.4f}] "
+                          f"| {r['worst_lead_s']:g} | {r['calibration_error']:.2f} | {r['steps_per_second']:,.0f} | "
+                          f"{r['speed_ratio']:.1f} | {yes(r['gap_met'])} | {yes(r['speed_met'])} | {yes(r['calibration_met'])} |")
+        if not sec["agents"]:
+            lines.append("No shipped learned forecaster runs on this id.")
+        out.append("\n\n".join(lines))
+    rec = report.get("recorded")
+    if rec:
+        lines = [f"## {RECORDED}: horizons and calibration on measured seas ({rec['episodes']} episodes)",
+                 "| entrant | log score (nats) | usable horizon (s) | calibration error (points) | Gullfaks: usable "
+                 "horizon (s) | Gullfaks: calibration error (points) |\n|---|---:|---:|---:|---:|---:|"]
+        for r in rec["rows"]:
+            lines[-1] += (f"\n| {r['entrant']} | {r['log_score']:.4f} | {horizon_text(r['usable_horizon_s'], r['usable_horizon_s_ci'])} "
+                          f"| {r['calibration_error']:.2f} | {horizon_text(r['gullfaks_usable_horizon_s'])} "
+                          f"| {r['gullfaks_calibration_error']:.2f} |")
+        out.append("\n\n".join(lines))
+    return "\n\n".join(out) + "\n"
+
+
+def main(argv=None) -> int:
+    as_ship_gym_process()
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=1000, help="episodes per run (default 1 000)")
+    parser.add_argument("--sections", nargs="*", default=["matched", "bound", "recorded"],
+                        choices=["matched", "bound", "recorded"], help="which targets to measure")
+    parser.add_argument("--json", default=str(ROOT / "results" / "forecast_targets.json"), help="where the numbers go")
+    parser.add_argument("--page", metavar="FILE", default=None, help="also write the tables as a Markdown page")
+    args = parser.parse_args(argv)
+    if args.episodes < 2:
+        parser.error("--episodes must be at least 2 (the intervals need two episodes)")
+    for path, flag in ((args.page, "--page"), (args.json, "--json")):
+        if path is not None:
+            if os.path.isdir(path):
+                parser.error(f"{flag} {path} is a directory, not a file")
+            try:
+                check_output_dir(os.path.dirname(os.path.abspath(path)) or ".", flag)
+            except ValueError as exc:
+                parser.error(str(exc))
+    report = {}
+    if "matched" in args.sections:
+        report["matched"] = matched_section(args.episodes)
+    if "bound" in args.sections:
+        report["bound"] = {env_id: bound_section(env_id, args.episodes) for env_id in BOUND_IDS}
+    if "recorded" in args.sections:
+        report["recorded"] = recorded_section(args.episodes)
+    command = "python benchmarks/forecast_targets.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    text = page(report, command.strip())
+    print(text)
+    atomic_write(args.json, json.dumps(json_value(report), indent=2) + "\n")
+    if args.page is not None:
+        atomic_write(args.page, text)
+        print(f"wrote {args.page}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
