@@ -41,26 +41,30 @@ def forecast_rows(rows: list[dict]) -> dict[str, list[dict]]:
     return {i: sorted(rs, key=lambda r: -float(r["log_score"])) for i, rs in by_id.items()}
 
 
-def _chosen(rows: list[dict]) -> list[dict]:
-    """The rows a panel draws: the oracle and bayes, then the best others, :data:`MAX_CURVES` in all."""
+PALETTE = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
+"""The colours of the entrants other than the oracle (black, dashed) and bayes (purple)."""
+
+
+def _chosen(rows: list[dict]) -> list[tuple[dict, dict]]:
+    """``(row, line style)`` of what a panel draws: the oracle, bayes, then the best estimators
+    that see the measurements alone (the other privileged rows are the oracle's kin), at most
+    :data:`MAX_CURVES` in all."""
     fixed = [r for r in rows if r["entrant"] in (ORACLE, BAYES)]
-    rest = [r for r in rows if r not in fixed]
-    return fixed + rest[:max(MAX_CURVES - len(fixed), 0)]
-
-
-def _style(row: dict):
-    if row["entrant"] == ORACLE:
-        return {"color": "black", "ls": (0, (5, 2)), "lw": 1.3}
-    if row["entrant"] == BAYES:
-        return {"color": "tab:purple", "lw": 1.6}
-    return {"lw": 1.2}
+    rest = [r for r in rows if r not in fixed and not r.get("privileged")]
+    styles = []
+    for r in fixed:
+        styles.append((r, {"color": "black", "ls": (0, (5, 2)), "lw": 1.3} if r["entrant"] == ORACLE
+                       else {"color": "tab:purple", "lw": 1.6}))
+    for r, color in zip(rest[:max(MAX_CURVES - len(fixed), 0)], PALETTE):
+        styles.append((r, {"color": color, "lw": 1.2}))
+    return styles
 
 
 def _panels(n: int, title: str):
     plt = pyplot()
     cols = min(n, 2)
     rows = -(-n // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(6.2 * cols, 3.9 * rows), layout="constrained", squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(max(6.2 * cols, 7.6), 3.9 * rows), layout="constrained", squeeze=False)
     fig.suptitle(title, x=0.01, ha="left", fontsize=12)
     for ax in axes.flat[n:]:
         ax.set_visible(False)
@@ -73,13 +77,13 @@ def skill_figure(rows: list[dict], path: str) -> str | None:
     by_id = forecast_rows(rows)
     if not by_id:
         return None
-    fig, axes = _panels(len(by_id), "Forecast skill against lead time (higher is better; 95 % bands over episodes)")
+    fig, axes = _panels(len(by_id), "Forecast skill against lead time (higher is better, 95 % bands)")
     for ax, (env_id, id_rows) in zip(axes, by_id.items()):
-        for r in _chosen(id_rows):
+        for r, style in _chosen(id_rows):
             c = r["curves"]
             t, skill, ci = np.array(c["lead_times"]), np.array(c["skill"]), np.array(c["skill_ci"])
-            (line,) = ax.plot(t, skill, label=r["entrant"], **_style(r))
-            ax.fill_between(t, ci[:, 0], ci[:, 1], color=line.get_color(), alpha=0.15, lw=0)
+            ax.plot(t, skill, label=r["entrant"], **style)
+            ax.fill_between(t, ci[:, 0], ci[:, 1], color=style["color"], alpha=0.15, lw=0)
         ax.axhline(USABLE_SKILL, color="tab:gray", lw=0.8, ls=":")
         ax.set_title(env_id, fontsize=10)
         ax.set_xlabel("lead time (s)")
@@ -95,12 +99,12 @@ def reliability_figure(rows: list[dict], path: str) -> str | None:
     by_id = forecast_rows(rows)
     if not by_id:
         return None
-    fig, axes = _panels(len(by_id), "Reliability: observed coverage of the central intervals, every lead (on the diagonal: calibrated)")
+    fig, axes = _panels(len(by_id), "Reliability: observed coverage of the central intervals, all leads (calibrated: on the diagonal)")
     for ax, (env_id, id_rows) in zip(axes, by_id.items()):
         ax.plot([0, 1], [0, 1], color="tab:gray", lw=0.8)
-        for r in _chosen(id_rows):
+        for r, style in _chosen(id_rows):
             c = r["curves"]
-            ax.plot(c["reliability_levels"], c["reliability"], marker="o", ms=3, label=r["entrant"], **_style(r))
+            ax.plot(c["reliability_levels"], c["reliability"], marker="o", ms=3, label=r["entrant"], **style)
         ax.set_title(env_id, fontsize=10)
         ax.set_xlabel("nominal coverage")
         ax.set_ylabel("observed coverage")
