@@ -17,7 +17,9 @@ inside ``predict`` against the reference's on the same batch (each agent warmed 
 Targets: the best learned agent of an id within 0.1 dB of ``bayes`` (0.05 dB of kalman-matched on
 the paper sea), meaning the paired interval of its gap reaches that bound; and its throughput at
 least 100x that of ``bayes`` (on the random and irregular ids: the particle filter is what a
-learned estimator should be cheaper than). Prints a markdown table per id and writes ``results/bayes_bound.json``.
+learned estimator should be cheaper than). Prints a markdown table per id and writes ``results/bayes_bound.json``;
+``--page FILE`` also writes the tables as a page (``docs/benchmarks/bayes-bound.md``), the report as
+JSON beside it.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ from ship_gym.arena.evaluation import EVAL_BATCH, evaluate  # noqa: E402
 from ship_gym.arena.entrants import BAYES  # noqa: E402
 from ship_gym.arena.leaderboard import references  # noqa: E402
 from ship_gym.io import atomic_write  # noqa: E402
+from harness import add_page_option, check_page_option, page_header, page_meta, write_page  # noqa: E402
 from ship_gym.task import EVAL_SEED, task_of  # noqa: E402
 from ship_gym.threads import one_thread  # noqa: E402
 
@@ -74,6 +77,46 @@ def warm_up(est, n: int, steps: int = 3) -> None:
         _, state = est.predict(obs, state, np.full(n, k == 0))
 
 
+def id_section(env_id: str, report: dict) -> str:
+    """One id's table of a report: the reference's line, then a row per agent, best first."""
+    entry = report["ids"][env_id]
+    ref_name, rows = entry["reference"], entry["rows"]
+    bound = GAP_TARGET["bound" if ref_name == BAYES else "paper"]
+    lo, hi = entry["reference_mse_db_ci"]
+    lines = [f"## {env_id}", "",
+             f"{ref_name}: {entry['reference_mse_db']:.3f} dB [{lo:.3f}, {hi:.3f}], "
+             f"{entry['reference_steps_per_second']:,.0f} steps/s in predict ({report['episodes']} episodes, "
+             f"batch {entry['num_envs']}).", "",
+             f"| agent | parameters | train (s) | position MSE (dB) | gap to {ref_name} (dB), paired | "
+             f"worst episode (dB) | steps/s | x {ref_name} | gap <= {bound} | speed >= {SPEED_TARGET:.0f}x |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |"]
+    for r in rows:
+        (mlo, mhi), (glo, ghi) = r["position_mse_db_ci"], r["gap_db_ci"]
+        lines.append(
+            f"| {r['agent']} | {r['parameters'] or '-'} | {r['train_seconds'] or '-'} | {r['position_mse_db']:.3f} "
+            f"[{mlo:.3f}, {mhi:.3f}] | {r['gap_db']:+.3f} [{glo:+.3f}, {ghi:+.3f}] | {r['worst_episode_db']:+.1f} | "
+            f"{r['steps_per_second']:,.0f} | {r['speed_ratio']:,.1f} | {'met' if r['gap_met'] else 'not met'} | "
+            f"{'-' if r['speed_met'] is None else 'met' if r['speed_met'] else 'not met'} |")
+    return "\n".join(lines) + "\n"
+
+
+def render_page(report: dict) -> str:
+    """The page of a run's report (what ``results/bayes_bound.json`` and the page's data hold)."""
+    about = (f"Every shipped learned agent against the Bayes bound on the same {report['episodes']} held-out "
+             f"episodes (env seed {report['seed']:,}), each in the same batch as its reference, one thread, each "
+             "agent warmed up by three untimed steps first. The reference is `bayes` (its default particle "
+             "count) where the sea is drawn per episode and the Bayes-optimal `kalman-matched` on the paper sea. "
+             "Per agent: its parameters, its training wall time (the whole command, from its checkpoint), its "
+             "position MSE with the 95 % interval over episodes, the gap to the reference with its paired "
+             "interval, the worst episode (the largest per-episode gap to the reference on the same episode: a "
+             "filter that diverges once shows there first) and its throughput inside `predict` against the "
+             f"reference's. Targets: the gap's paired interval reaching {GAP_TARGET['bound']} dB "
+             f"({GAP_TARGET['paper']} dB to kalman-matched on the paper sea), and {SPEED_TARGET:.0f}x `bayes`'s "
+             "throughput. The throughputs vary with the machine's load.")
+    return page_header("Against the Bayes bound", report["meta"], about) + "\n".join(
+        id_section(env_id, report) for env_id in report["ids"])
+
+
 def main(argv=None) -> int:
     as_ship_gym_process()
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -83,9 +126,13 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=EVAL_SEED)
     p.add_argument("--entrant", nargs="*", default=[], help="checkpoint stems to score beside the shipped agents")
     p.add_argument("--out", default=str(ROOT / "results"))
+    add_page_option(p)
     args = p.parse_args(argv)
+    check_page_option(p, args)
+    if args.episodes < 2:
+        p.error("--episodes must be at least 2 (an interval needs two episodes)")
     torch.set_num_threads(1)
-    report = {"episodes": args.episodes, "seed": args.seed, "ids": {}}
+    report = {"meta": page_meta("bayes_bound.py", argv), "episodes": args.episodes, "seed": args.seed, "ids": {}}
     for env_id in args.ids:
         ref_name = reference_of(env_id)
         kw = {"episodes": args.episodes, "seed": args.seed, "num_envs": args.num_envs, "oracle": False}
@@ -120,22 +167,13 @@ def main(argv=None) -> int:
         report["ids"][env_id] = {"reference": ref_name, "reference_mse_db": ref.position_mse_db,
                                  "reference_mse_db_ci": list(ref.position_mse_db_ci),
                                  "reference_steps_per_second": ref.steps_per_second, "num_envs": ref.num_envs, "rows": rows}
-        lo, hi = ref.position_mse_db_ci
-        print(f"\n#### {env_id}: {ref_name} {ref.position_mse_db:.3f} dB [{lo:.3f}, {hi:.3f}], "
-              f"{ref.steps_per_second:,.0f} steps/s in predict ({args.episodes} episodes, batch {ref.num_envs})\n")
-        print(f"| agent | parameters | train (s) | position MSE (dB) | gap to {ref_name} (dB), paired | "
-              f"worst episode (dB) | steps/s | x {ref_name} | gap <= {bound} | speed >= {SPEED_TARGET:.0f}x |")
-        print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |")
-        for r in rows:
-            (mlo, mhi), (glo, ghi) = r["position_mse_db_ci"], r["gap_db_ci"]
-            print(f"| {r['agent']} | {r['parameters'] or ''} | {r['train_seconds'] or ''} | {r['position_mse_db']:.3f} "
-                  f"[{mlo:.3f}, {mhi:.3f}] | {r['gap_db']:+.3f} [{glo:+.3f}, {ghi:+.3f}] | {r['worst_episode_db']:+.1f} | "
-                  f"{r['steps_per_second']:,.0f} | "
-                  f"{r['speed_ratio']:,.1f} | {'met' if r['gap_met'] else 'not met'} | "
-                  f"{'-' if r['speed_met'] is None else 'met' if r['speed_met'] else 'not met'} |", flush=True)
+        print(id_section(env_id, report), flush=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write(out / "bayes_bound.json", json.dumps(report, indent=2) + "\n")
+    if args.page is not None:
+        write_page(args.page, render_page(report), report)
+        print(f"wrote {args.page}")
     return 0
 
 

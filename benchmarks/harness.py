@@ -12,8 +12,10 @@ path); not a part of the ``ship_gym`` package.
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -153,3 +155,96 @@ def timed_steps(venv, steps: int, warmup: int = 1) -> float:
     for _ in range(steps):
         venv.step(actions)
     return time.process_time() - start
+
+
+PAGE_DIR = "docs/benchmarks"
+"""Where the pages of the benchmark scripts go in the repository (the site's ``benchmarks`` section)."""
+
+
+def add_page_option(parser) -> None:
+    """``--page FILE``: also write the script's result as a Markdown page and its data beside it."""
+    parser.add_argument("--page", metavar="FILE", default=None,
+                        help=f"also write the result as a Markdown page (e.g. {PAGE_DIR}/NAME.md) and its "
+                             "data as NAME.json beside it; atomically")
+
+
+def page_data_path(page: str | os.PathLike) -> Path:
+    """The JSON file beside a page: ``NAME.md`` -> ``NAME.json``."""
+    return Path(page).with_suffix(".json")
+
+
+def page_problem(page: str) -> str | None:
+    """Why ``page`` cannot be written (a directory, an empty name, a place that cannot be written),
+    or None. Asked before the run, so that a long run never ends in an unwritable path."""
+    from ship_gym.io import check_output_dir
+
+    if not str(page).strip():
+        return "--page '' names no file"
+    if os.path.isdir(page) or str(page).endswith(("/", os.sep)):
+        return f"--page {page} is a directory, not a file"
+    for path in (Path(page), page_data_path(page)):
+        if path.exists() and not path.is_file():
+            return f"--page {page}: {path} is not a regular file"
+    try:
+        check_output_dir(os.path.dirname(os.path.abspath(page)), "--page")
+    except ValueError as exc:
+        return str(exc)
+    return None
+
+
+def check_page_option(parser, args) -> None:
+    """``parser.error`` (one line, exit status 2) if ``args.page`` cannot be written; nothing is written."""
+    if getattr(args, "page", None) is not None:
+        problem = page_problem(args.page)
+        if problem:
+            parser.error(problem)
+
+
+def page_meta(script: str, argv: list[str] | None = None) -> dict:
+    """What a page's header says about its run: the command line as typed (``python
+    benchmarks/SCRIPT`` and its arguments), the machine and the versions of the libraries."""
+    import platform
+    import shlex
+    import sys
+
+    from ship_gym.arena.report import versions
+    from ship_gym.threads import usable_cpus
+
+    words = list(sys.argv[1:] if argv is None else argv)
+    return {"command": " ".join(["python", f"benchmarks/{script}", *map(shlex.quote, words)]),
+            "machine": f"{platform.machine()}, {platform.system()}, {usable_cpus()} usable CPUs",
+            "versions": versions()}
+
+
+def page_header(title: str, meta: dict, about: str = "") -> str:
+    """The top of a benchmark page: its title, the command that wrote it, the machine and the
+    versions, from ``meta`` (:func:`page_meta`, as recorded in the page's data)."""
+    libs = ", ".join(f"{name} {version}" for name, version in meta["versions"].items())
+    intro = f"*Written by `{meta['command']}`; do not edit: run it again.*"
+    if about:
+        intro += " " + about
+    return f"# {title}\n\n{intro}\n\nMachine: {meta['machine']}. Versions: {libs}.\n\n"
+
+
+def write_page(page: str | os.PathLike, text: str, data: dict | None = None) -> None:
+    """``text`` to ``page`` and, given ``data``, ``data`` as JSON beside it (:func:`page_data_path`),
+    each atomically: the data first, so that a page is never newer than what it was rendered from."""
+    import json
+
+    from ship_gym.io import atomic_write
+
+    if data is not None:
+        atomic_write(page_data_path(page), json.dumps(data, indent=1, sort_keys=False) + "\n")
+    atomic_write(page, text)
+
+
+def rows_data(rows: list[BenchRow]) -> list[dict]:
+    """The rows as JSON-ready dicts (a page's data), read back by :func:`rows_from_data`."""
+    import dataclasses
+
+    return [dataclasses.asdict(row) for row in rows]
+
+
+def rows_from_data(data: list[dict]) -> list[BenchRow]:
+    """The :class:`BenchRow` of :func:`rows_data`'s dicts."""
+    return [BenchRow(**{**d, "target": None if d.get("target") is None else tuple(d["target"])}) for d in data]

@@ -27,8 +27,8 @@ anchor value) and, where one exists, the target on that ratio:
   between versions, run by run.
 
 ``--quick``: two ids, one repeat, shorter timings, the quick leaderboard only. ``--page FILE``
-also writes the table as a Markdown page (atomically): the command, the machine, the versions of
-the libraries and a table per section. The scaling benchmark is ``scaling.py``.
+also writes the table as a Markdown page, and its rows as JSON beside it (``harness.write_page``):
+the command, the machine, the versions of the libraries and a table per section. The scaling benchmark is ``scaling.py``.
 """
 
 from __future__ import annotations
@@ -45,7 +45,8 @@ import time
 import ship_gym
 from env_throughput import ENV_BREAKDOWN_IDS, ENV_TIMINGS, env_rows, paired_env_rates, vector_env_breakdown
 from filter_throughput import filter_rows
-from harness import VECTOR_ENVS, BenchRow, format_table, markdown_table
+from harness import (VECTOR_ENVS, BenchRow, add_page_option, check_page_option, format_table, markdown_table, page_header,
+                     page_meta, rows_data, rows_from_data, write_page)
 from random_numbers import random_number_rows
 from ship_gym.arena.leaderboard import FULL_EPISODES, QUICK_EPISODES
 from ship_gym.threads import as_ship_gym_process
@@ -127,46 +128,28 @@ def run_all(quick: bool = False) -> str:
     return format_table(rows_of_suite(quick), table_title(quick))
 
 
-def page(rows: list[BenchRow], quick: bool) -> str:
-    """The rows as a Markdown page: what wrote it, the machine, the versions, a table per section."""
-    import platform
-
-    from ship_gym.arena.report import versions
-    from ship_gym.threads import usable_cpus
-
-    command = f"python benchmarks/run_all.py{' --quick' if quick else ''} --page FILE"
-    machine = f"{platform.machine()}, {platform.system()}, {usable_cpus()} usable CPUs"
-    libs = ", ".join(f"{name} {version}" for name, version in versions().items())
-    return (f"# Benchmarks\n\n*Written by `{command}`; do not edit: run it again.* Each row against an anchor "
-            f"measured in the same run on this machine; ratio = value / anchor value. The machines are shared "
-            f"and noisy: the rows vary from run to run.\n\nMachine: {machine}. Versions: {libs}.\n\n"
-            + markdown_table(rows))
+def render_page(data: dict) -> str:
+    """The page of a run's data (``{"meta": page_meta(...), "rows": rows_data(rows)}``): what wrote
+    it, the machine, the versions, a table per section."""
+    return page_header("Benchmarks", data["meta"], "Each row against an anchor measured in the same run on this "
+                       "machine; ratio = value / anchor value. The machines are shared and noisy: the rows vary "
+                       "from run to run.") + markdown_table(rows_from_data(data["rows"]))
 
 
 def main(argv=None) -> int:
     as_ship_gym_process()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter timings")
-    parser.add_argument("--page", metavar="FILE", default=None, help="also write the table as a Markdown page")
+    add_page_option(parser)
     args = parser.parse_args(argv)
-    if args.page is not None:
-        from ship_gym.io import check_output_dir
-
-        try:
-            check_output_dir(os.path.dirname(os.path.abspath(args.page)), "--page")
-        except ValueError as exc:
-            parser.error(str(exc))
-        if os.path.isdir(args.page):
-            parser.error(f"--page {args.page} is a directory, not a file")
+    check_page_option(parser, args)
     rows = rows_of_suite(quick=args.quick)
     print(format_table(rows, table_title(args.quick)))
     if args.page is not None:
-        from ship_gym.io import atomic_write
-
-        atomic_write(args.page, page(rows, args.quick))
+        data = {"meta": page_meta("run_all.py", argv), "rows": rows_data(rows)}
+        write_page(args.page, render_page(data), data)
         print(f"wrote {args.page}")
     return 0
-
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -318,8 +318,9 @@ def test_the_page_is_the_table_in_markdown():
                              (">=", 1.0)),
             harness.BenchRow("evaluation", "ship-gym leaderboard --quick, whole process", "s", 12.0, "budget", 10.0,
                              ("<=", 1.0))]
-    text = run_all.page(rows, quick=True)
-    assert text.startswith("# Benchmarks\n") and "`python benchmarks/run_all.py --quick --page FILE`" in text
+    meta = harness.page_meta("run_all.py", ["--quick", "--page", "docs/benchmarks/all.md"])
+    text = run_all.render_page({"meta": meta, "rows": harness.rows_data(rows)})
+    assert text.startswith("# Benchmarks\n") and "`python benchmarks/run_all.py --quick --page docs/benchmarks/all.md`" in text
     assert re.findall(r"^## (.+)$", text, re.M) == ["environments", "evaluation"]
     assert ("| ShipEstimate-v0 \\| one env [steps/s] | 12,345 | CartPole-v1 | 10,000 | 1.23x | >= 1.0x | met |"
             in text.splitlines())
