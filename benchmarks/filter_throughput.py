@@ -3,6 +3,7 @@
     python benchmarks/filter_throughput.py            # 4096 envs, 1000 evaluation episodes per id
     python benchmarks/filter_throughput.py --quick    # 4096 envs, 100 episodes
     python benchmarks/filter_throughput.py --quick --filters-only --against REV
+    python benchmarks/filter_throughput.py --episodes 300 --page docs/benchmarks/filter-throughput.md
 
 Part 1 is the filters section of ``run_all.py``. kalman-matched, as the arena builds it, runs
 over 4096 episodes of each id's native vector env (the evaluation seed, one 200-step episode
@@ -22,7 +23,9 @@ per-episode F) on the same episodes, against this checkout's (target on the irre
 compares their estimates.
 
 Part 2 is the MSE table (position, and velocity on Estimate ids, in dB) from
-``ship_gym.arena.evaluation.evaluate`` on each id's native vector env.
+``ship_gym.arena.evaluation.evaluate`` on each id's native vector env (``--episodes`` per id).
+
+``--page FILE`` also writes both as a page, and their numbers as JSON beside it.
 """
 
 from __future__ import annotations
@@ -39,7 +42,8 @@ import numpy as np
 import ship_gym
 from baselines import BASELINE_NAMES, make_baseline
 from baselines.filters import matched_design
-from harness import VECTOR_ENVS, BenchRow, best_seconds, format_table
+from harness import (VECTOR_ENVS, BenchRow, add_page_option, best_seconds, check_page_option, format_table, markdown_table,
+                     page_header, page_meta, rows_data, rows_from_data, write_page)
 from ship_gym.arena.evaluation import evaluate
 from ship_gym.model import LinearGaussianModel
 from ship_gym.threads import as_ship_gym_process
@@ -338,53 +342,84 @@ def against_rows(rev: str, n_envs: int, repeats: int) -> list[BenchRow]:
     return rows
 
 
-def mse_table(episodes: int) -> None:
-    ids = ship_gym.ENV_IDS
-    print(f"\nposition MSE in dB (velocity MSE in dB on Estimate ids), {episodes} episodes per id, "
-          "ship_gym.arena.evaluation.evaluate, default seed")
-    rows = {}
-    for env_id in ids:
-        for name in BASELINE_NAMES:
-            res = evaluate(name, env_id, episodes=episodes, oracle=False)
-            rows[(name, env_id)] = res
-    print("| baseline | " + " | ".join(ids) + " |")
-    print("| --- | " + " | ".join("---:" for _ in ids) + " |")
+def mse_data(episodes: int) -> dict:
+    """Every baseline on every id, ``episodes`` evaluation episodes (default seed): position and
+    velocity MSE (dB; the velocity None on Predict ids) and whether the baseline is privileged."""
+    ids = list(ship_gym.ENV_IDS)
+    cells = {}
     for name in BASELINE_NAMES:
-        cells = []
+        cells[name] = {}
         for env_id in ids:
-            res = rows[(name, env_id)]
-            cell = f"{res.position_mse_db:.2f}"
-            if np.isfinite(res.velocity_mse_db):
-                cell += f" ({res.velocity_mse_db:.2f})"
-            if res.privileged:
-                cell += " *"
-            cells.append(cell)
-        print(f"| {name} | " + " | ".join(cells) + " |")
-    print("\n* privileged: reads the episode's true sea (clairvoyant)")
-    pm = {n: rows[(n, "ShipPredict-v0")].position_mse_db for n in BASELINE_NAMES}
-    loss = pm["kalman-mismatched"] - pm["kalman-matched"]
-    rec = (pm["kalman-mismatched"] - pm["lainiotis"]) / loss
-    print(f"ShipPredict-v0: kalman-mismatched is {loss:.2f} dB worse than kalman-matched; "
-          f"lainiotis recovers {100 * rec:.0f} % of it ({pm['lainiotis'] - pm['kalman-matched']:.2f} dB above matched)")
+            res = evaluate(name, env_id, episodes=episodes, oracle=False)
+            velocity = float(res.velocity_mse_db) if np.isfinite(res.velocity_mse_db) else None
+            cells[name][env_id] = [float(res.position_mse_db), velocity, bool(res.privileged)]
+    return {"episodes": episodes, "ids": ids, "baselines": list(BASELINE_NAMES), "cells": cells}
 
 
-def main() -> None:
+def mse_text(mse: dict) -> str:
+    """The MSE table of :func:`mse_data`, Markdown, and what the mismatched predictor loses on ShipPredict-v0."""
+    ids, cells = mse["ids"], mse["cells"]
+    lines = ["| baseline | " + " | ".join(ids) + " |", "| --- | " + " | ".join("---:" for _ in ids) + " |"]
+    for name in mse["baselines"]:
+        row = []
+        for env_id in ids:
+            position, velocity, privileged = cells[name][env_id]
+            row.append(f"{position:.2f}" + ("" if velocity is None else f" ({velocity:.2f})") + (" *" if privileged else ""))
+        lines.append(f"| {name} | " + " | ".join(row) + " |")
+    lines.append("\n`*` privileged: reads the episode's true sea (clairvoyant).")
+    if "ShipPredict-v0" in ids and {"kalman-mismatched", "kalman-matched", "lainiotis"} <= set(cells):
+        pm = {n: cells[n]["ShipPredict-v0"][0] for n in ("kalman-mismatched", "kalman-matched", "lainiotis")}
+        loss = pm["kalman-mismatched"] - pm["kalman-matched"]
+        rec = (pm["kalman-mismatched"] - pm["lainiotis"]) / loss
+        lines.append(f"\nShipPredict-v0: kalman-mismatched is {loss:.2f} dB worse than kalman-matched; lainiotis, "
+                     f"not told the sea, recovers {100 * rec:.0f} % of it ({pm['lainiotis'] - pm['kalman-matched']:.2f} dB "
+                     "above matched).")
+    return "\n".join(lines) + "\n"
+
+
+def render_page(data: dict) -> str:
+    """The page of a run's data: the filter rows, then (unless ``--filters-only``) the MSE table."""
+    about = ("Each row against an anchor measured in the same run on this machine; ratio = value / anchor value. "
+             "The machines are shared and noisy: the rates vary from run to run, the MSEs do not.")
+    text = page_header("Filter throughput and every baseline's MSE", data["meta"], about) + markdown_table(
+        rows_from_data(data["rows"]))
+    if data.get("mse"):
+        text += (f"\n## Position MSE of every baseline\n\nPosition MSE in dB (the velocity MSE in brackets on "
+                 f"Estimate ids), {data['mse']['episodes']} episodes of 200 steps per id from "
+                 "`ship_gym.arena.evaluate` at the default evaluation seed.\n\n" + mse_text(data["mse"]))
+    return text
+
+
+def main(argv=None) -> int:
     as_ship_gym_process()
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="100 evaluation episodes per id, 32 filterpy envs")
     parser.add_argument("--envs", type=int, default=4096)
     parser.add_argument("--filterpy-envs", type=int, default=None, help="envs of the filterpy anchor (default 128, 32 --quick)")
+    parser.add_argument("--episodes", type=int, default=None,
+                        help="evaluation episodes per id of the MSE table (default 1000, 100 --quick)")
     parser.add_argument("--against", metavar="REV", default=None,
                         help="also time the clairvoyant filter of baselines/estimators.py at this git revision")
     parser.add_argument("--filters-only", action="store_true", help="skip the MSE table")
-    args = parser.parse_args()
+    add_page_option(parser)
+    args = parser.parse_args(argv)
+    check_page_option(parser, args)
+    episodes = args.episodes if args.episodes is not None else 100 if args.quick else 1000
+    if episodes < 1:
+        parser.error("--episodes must be at least 1")
     rows = filter_rows(quick=args.quick, n_envs=args.envs, n_filterpy=args.filterpy_envs)
     if args.against:
         rows += against_rows(args.against, args.envs, 3 if args.quick else 5)
     print(format_table(rows, "filter throughput; ratio = value / anchor value"))
+    data = {"meta": page_meta("filter_throughput.py", argv), "rows": rows_data(rows), "mse": None}
     if not args.filters_only:
-        mse_table(100 if args.quick else 1000)
-
+        data["mse"] = mse_data(episodes)
+        print(f"\nposition MSE in dB (velocity MSE in dB on Estimate ids), {episodes} episodes per id\n"
+              + mse_text(data["mse"]))
+    if args.page is not None:
+        write_page(args.page, render_page(data), data)
+        print(f"wrote {args.page}")
+    return 0
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
