@@ -5,6 +5,7 @@
     python benchmarks/bayes_convergence.py --part tuning --episodes 200      # on env seed 1
     python benchmarks/bayes_convergence.py --part timing                     # 100 episodes per id
     python benchmarks/bayes_convergence.py --part prior --prior-episodes 100
+    python benchmarks/bayes_convergence.py --part convergence timing --episodes 100 --page docs/benchmarks/bayes-convergence.md
 
 Part 1 (convergence): the position MSE (dB) of ``bayes`` on the random and irregular ids at several
 particle counts and a few settings of the Liu-West move (shrinkage a, ESS threshold) and of the
@@ -27,6 +28,9 @@ Monte Carlo over the components' polar coordinates on both seas, and on random s
 importance sampling from the Gaussian posterior (the two agree). Exact up to Monte Carlo error,
 because given theta the likelihood of the wave states is Gaussian and E[x | z, alpha] is linear in
 alpha. Next to them the clairvoyant filter and ``bayes`` itself (``--prior-episodes``, default 100).
+
+``--part`` takes one or more parts; ``--page FILE`` also writes their tables as a page, and the
+parts' text as JSON beside it.
 """
 
 from __future__ import annotations
@@ -40,6 +44,7 @@ import numpy as np
 
 import ship_gym  # noqa: F401  (registers the ids)
 from baselines import make_baseline
+from harness import add_page_option, check_page_option, page_header, page_meta, write_page
 from baselines.bayes import DEFAULT_PARTICLES, ESS_THRESHOLD, SHRINKAGE, BayesEstimator
 from ship_gym.arena import evaluate
 from ship_gym.threads import as_ship_gym_process
@@ -49,6 +54,18 @@ RANDOM_IDS = ("ShipEstimateRandomSea-v0", "ShipPredictRandomSea-v0")
 IRREGULAR_IDS = ("ShipEstimateIrregular-v0", "ShipPredictIrregular-v0")
 COUNTS = {"random": (256, 1024, 2048, 4096), "irregular": (64, 256, 1024)}
 TUNINGS = ({"shrinkage": 0.98}, {"shrinkage": 0.995}, {"ess_threshold": 0.3}, {"seed": 1}, {"seed": 2})
+
+
+def part_writer():
+    """``(lines, out)``: ``out(text)`` prints a line of a part as it runs and keeps it in ``lines``,
+    the part's section of the page."""
+    lines: list[str] = []
+
+    def out(text: str = "", **_) -> None:
+        print(text, flush=True)
+        lines.append(text)
+
+    return lines, out
 
 
 def run(env_id: str, episodes: int, particles: int | None = None, **kwargs):
@@ -76,10 +93,11 @@ def probe_seconds(env_id: str, episodes: int, particles: int, steps: int = 5) ->
     return seconds
 
 
-def convergence(episodes: int, full: bool) -> None:
-    print(f"\n### bayes: position MSE (dB), {episodes} episodes per run, default evaluation seed\n")
-    print("| id | particles | shrinkage a | ESS threshold | seed | MSE (dB) | change from the fewer particles above (dB) | seconds |")
-    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+def convergence(episodes: int, full: bool) -> str:
+    lines, out = part_writer()
+    out(f"\n## bayes: position MSE (dB), {episodes} episodes per run, default evaluation seed\n")
+    out("| id | particles | shrinkage a | ESS threshold | seed | MSE (dB) | change from the fewer particles above (dB) | seconds |")
+    out("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for env_id in RANDOM_IDS + IRREGULAR_IDS:
         kind = "random" if env_id in RANDOM_IDS else "irregular"
         counts = COUNTS[kind] + ((4096,) if kind == "irregular" and full else ())
@@ -88,46 +106,51 @@ def convergence(episodes: int, full: bool) -> None:
             res, sec = run(env_id, episodes, P)
             change = "" if prev is None else f"{res.position_mse_db - prev:+.3f}"
             prev = res.position_mse_db
-            print(f"| {env_id} | {P} | {SHRINKAGE} | {ESS_THRESHOLD} | 0 | {res.position_mse_db:.3f} | {change} | {sec:.1f} |",
+            out(f"| {env_id} | {P} | {SHRINKAGE} | {ESS_THRESHOLD} | 0 | {res.position_mse_db:.3f} | {change} | {sec:.1f} |",
                   flush=True)
         if kind == "irregular" and not full:
             sec = probe_seconds(env_id, episodes, 4096)
-            print(f"| {env_id} | 4096 | {SHRINKAGE} | {ESS_THRESHOLD} | 0 | not run | | ~{sec:.0f} (probe) |", flush=True)
+            out(f"| {env_id} | 4096 | {SHRINKAGE} | {ESS_THRESHOLD} | 0 | not run | | ~{sec:.0f} (probe) |", flush=True)
         P = DEFAULT_PARTICLES[kind]
         for tuning in TUNINGS:
             kw = {"shrinkage": SHRINKAGE, "ess_threshold": ESS_THRESHOLD, "seed": 0, **tuning}
             res, sec = run(env_id, episodes, P, **kw)
-            print(f"| {env_id} | {P} | {kw['shrinkage']} | {kw['ess_threshold']} | {kw['seed']} | "
+            out(f"| {env_id} | {P} | {kw['shrinkage']} | {kw['ess_threshold']} | {kw['seed']} | "
                   f"{res.position_mse_db:.3f} | | {sec:.1f} |", flush=True)
+    return "\n".join(lines) + "\n"
 
 
-def tuning(episodes: int) -> None:
+def tuning(episodes: int) -> str:
     """The grid the move's defaults were picked from: ShipPredictRandomSea-v0 (the id most sensitive
     to the move) at 1024 particles, on episodes of env seed 1 -- not the evaluation episodes."""
-    print(f"\n### tuning grid: ShipPredictRandomSea-v0, 1024 particles, {episodes} episodes of env seed 1, MSE (dB)\n")
+    lines, out = part_writer()
+    out(f"\n## tuning grid: ShipPredictRandomSea-v0, 1024 particles, {episodes} episodes of env seed 1, MSE (dB)\n")
     thresholds = (0.1, 0.2, 0.3, 0.5)
-    print("| shrinkage a | " + " | ".join(f"ESS {t}" for t in thresholds) + " |")
-    print("| ---: |" + " ---: |" * len(thresholds))
+    out("| shrinkage a | " + " | ".join(f"ESS {t}" for t in thresholds) + " |")
+    out("| ---: |" + " ---: |" * len(thresholds))
     for a in (0.995, 0.998, 0.999):
         cells = []
         for t in thresholds:
             factory = lambda task, a=a, t=t: BayesEstimator(task, 1024, shrinkage=a, ess_threshold=t)  # noqa: E731
             cells.append(f"{evaluate(factory, RANDOM_IDS[1], episodes=episodes, seed=1, oracle=False).position_mse_db:.3f}")
-        print(f"| {a} | " + " | ".join(cells) + " |", flush=True)
+        out(f"| {a} | " + " | ".join(cells) + " |", flush=True)
+    return "\n".join(lines) + "\n"
 
 
-def timing() -> None:
-    print("\n### bayes at its default particle count: 100 episodes per id (ship_gym.arena.evaluate, oracle=False)\n")
-    print("| id | particles | MSE (dB) | wall seconds | inside predict (s) |")
-    print("| --- | ---: | ---: | ---: | ---: |")
+def timing() -> str:
+    lines, out = part_writer()
+    out("\n## bayes at its default particle count: 100 episodes per id (ship_gym.arena.evaluate, oracle=False)\n")
+    out("| id | particles | MSE (dB) | wall seconds | inside predict (s) |")
+    out("| --- | ---: | ---: | ---: | ---: |")
     total = 0.0
     for env_id in ship_gym.ENV_IDS:
         res, sec = run(env_id, 100)
         est = make_baseline("bayes", env_id)
         inside = res.episodes * 200 / res.steps_per_second
         total += sec
-        print(f"| {env_id} | {est.n_particles} | {res.position_mse_db:.3f} | {sec:.1f} | {inside:.1f} |", flush=True)
-    print(f"\nall six ids: {total:.1f} s")
+        out(f"| {env_id} | {est.n_particles} | {res.position_mse_db:.3f} | {sec:.1f} | {inside:.1f} |", flush=True)
+    out(f"\nall six ids: {total:.1f} s")
+    return "\n".join(lines) + "\n"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -310,11 +333,12 @@ def theta_known(env_id: str, episodes: int, draws: int = 1000) -> dict:
     return res
 
 
-def prior(episodes: int) -> None:
-    print(f"\n### the wave prior's shape, {episodes} episodes per id (position MSE in dB; first 20 steps in brackets)\n")
-    print("| id | clairvoyant | theta known, Gaussian prior | theta known, ring prior (SMC) | theta known, ring prior (IS) "
+def prior(episodes: int) -> str:
+    lines, out = part_writer()
+    out(f"\n## the wave prior's shape, {episodes} episodes per id (position MSE in dB; first 20 steps in brackets)\n")
+    out("| id | clairvoyant | theta known, Gaussian prior | theta known, ring prior (SMC) | theta known, ring prior (IS) "
           "| bayes | SMC: min ESS, MH acceptance; IS: min ESS |")
-    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: |")
+    out("| --- | ---: | ---: | ---: | ---: | ---: | ---: |")
     for env_id in RANDOM_IDS + IRREGULAR_IDS:
         known = theta_known(env_id, episodes)
         matched = evaluate("kalman-matched", env_id, episodes=episodes, oracle=False)
@@ -322,27 +346,44 @@ def prior(episodes: int) -> None:
         both = lambda res: (res.position_mse_db, 10 * math.log10(np.mean(res.per_step_mse[:20])))  # noqa: E731
         fmt = lambda s: f"{s[0]:.3f} ({s[1]:.2f})"  # noqa: E731
         diag = f"{known['smc'][0]:.2f}, {known['smc'][1]:.2f}" + ("" if math.isnan(known["is"]) else f"; {known['is']:.3f}")
-        print(f"| {env_id} | {fmt(both(matched))} | {fmt(known['gauss'])} | {fmt(known['ring (SMC)'])} | "
+        out(f"| {env_id} | {fmt(both(matched))} | {fmt(known['gauss'])} | {fmt(known['ring (SMC)'])} | "
               f"{fmt(known['ring (IS)']) if 'ring (IS)' in known else 'n/a'} | {fmt(both(bayes))} | {diag} |", flush=True)
+    return "\n".join(lines) + "\n"
 
 
-def main() -> None:
+PARTS = ("convergence", "tuning", "timing", "prior")
+
+
+def render_page(data: dict) -> str:
+    """The page of a run's data: the header, then each part's tables as the run printed them."""
+    about = ("`bayes` against its particle count and its move's tuning, its cost, and what the Gaussian prior of the "
+             "wave states costs against the exact ring prior with the sea's frequencies known (a privileged "
+             "analysis). Every run is `ship_gym.arena.evaluate` at the default evaluation seed unless its heading "
+             "says otherwise; the seconds vary with the machine's load, the MSEs do not.")
+    return page_header("bayes: convergence, tuning, cost and the prior", data["meta"], about) + "".join(
+        data["parts"][part] for part in PARTS if part in data["parts"])
+
+
+def main(argv=None) -> int:
     as_ship_gym_process()
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--part", choices=("convergence", "tuning", "timing", "prior", "all"), default="all")
+    parser.add_argument("--part", nargs="+", choices=(*PARTS, "all"), default=["all"], help="the parts to run")
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--prior-episodes", type=int, default=100)
     parser.add_argument("--full", action="store_true", help="also run the irregular ids at 4096 particles")
-    args = parser.parse_args()
-    if args.part in ("convergence", "all"):
-        convergence(args.episodes, args.full)
-    if args.part in ("tuning", "all"):
-        tuning(args.episodes)
-    if args.part in ("timing", "all"):
-        timing()
-    if args.part in ("prior", "all"):
-        prior(args.prior_episodes)
-
+    add_page_option(parser)
+    args = parser.parse_args(argv)
+    check_page_option(parser, args)
+    if min(args.episodes, args.prior_episodes) < 1:
+        parser.error("--episodes and --prior-episodes must be at least 1")
+    chosen = PARTS if "all" in args.part else [p for p in PARTS if p in args.part]
+    runs = {"convergence": lambda: convergence(args.episodes, args.full), "tuning": lambda: tuning(args.episodes),
+            "timing": timing, "prior": lambda: prior(args.prior_episodes)}
+    data = {"meta": page_meta("bayes_convergence.py", argv), "parts": {part: runs[part]() for part in chosen}}
+    if args.page is not None:
+        write_page(args.page, render_page(data), data)
+        print(f"wrote {args.page}")
+    return 0
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -9,7 +9,8 @@ episodes and on those of each record (Gullfaks C, Yura, WAT's sample sea), score
 is read from the same episodes' ``info["sea"]`` (``ship_gym.data.rollout``, the same seed and
 batch). Entrants: the oracle (the known-input Kalman filter), ``bayes`` and the classical filters
 (their sea model: the irregular sea's), the agents trained on the irregular sea (simulation)
-and those trained on the recorded training windows.
+and those trained on the recorded training windows. The recorded ids scored by position MSE (not the
+forecast ones, which the log score ranks).
 
 First, the records themselves, split by split (:func:`record_rows`): the hours of gap-free record,
 the significant wave height ``Hm0 = 4 std(zeta)`` (each piece's mean removed), the peak period of
@@ -147,7 +148,7 @@ def main(argv=None) -> int:
     check_page_option(parser, args)
     if args.episodes < 2:
         parser.error("--episodes must be at least 2 (an interval needs two episodes)")
-    ids = list(SIM_TO_REAL.values())
+    ids = [real for real in SIM_TO_REAL.values() if not task_of(real).forecasts]  # scored by position MSE
     task = task_of(ids[0])
     data = {"meta": page_meta("sim_to_real.py", argv), "dt": task.dt, "window_steps": task.episode_steps,
             "records": record_rows(ids[0]), "ids": []}
