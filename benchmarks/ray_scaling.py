@@ -1,7 +1,7 @@
 """Ray against one process on this machine: a 10 000-episode leaderboard row and an 8-trial sweep.
 
     python benchmarks/ray_scaling.py [--episodes 10000] [--id ShipEstimateRandomSea-v0] [--entrant lainiotis]
-                                     [--trials 8] [--iters 60] [--repeats 3]
+                                     [--trials 8] [--iters 60] [--repeats 3] [--page FILE]
 
 Needs the Ray extra (``pip install 'ship-gym[ray]'``). Every figure is a wall time against an anchor
 measured in the same run, ratio = value / anchor (below 1: Ray is faster):
@@ -17,6 +17,8 @@ measured in the same run, ratio = value / anchor (below 1: Ray is faster):
   trainings (``agents.train``) and scorings (the sweep's ``evaluate_checkpoint``) one after another in
   this process. Each trial trains a fixed ``--iters`` batches (not a wall-time budget), so both do
   the same work.
+
+``--page FILE`` also writes the table as a page, and its rows as JSON beside it.
 """
 
 from __future__ import annotations
@@ -34,7 +36,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from harness import BenchRow, format_table  # noqa: E402
+from harness import (BenchRow, add_page_option, check_page_option, format_table, markdown_table, page_header,  # noqa: E402
+                     page_meta, rows_data, rows_from_data, write_page)
 from ship_gym.arena.entrants import resolve_entrant  # noqa: E402
 from ship_gym.arena.leaderboard import run_leaderboard  # noqa: E402
 from ship_gym.arena.ray_backend import require_ray  # noqa: E402
@@ -109,7 +112,9 @@ def main(argv=None) -> int:
     parser.add_argument("--trials", type=int, default=8, help="grid points of the sweep (rounded up to a multiple of 4)")
     parser.add_argument("--iters", type=int, default=60, help="training batches of each trial")
     parser.add_argument("--repeats", type=int, default=3, help="leaderboard-row timings, the best kept")
+    add_page_option(parser)
     args = parser.parse_args(argv)
+    check_page_option(parser, args)
     try:
         ray = require_ray("benchmarks/ray_scaling.py")
     except ImportError as exc:
@@ -144,9 +149,26 @@ def main(argv=None) -> int:
     ]
     print(format_table(timings, f"Ray against one process on this machine ({cores} cores): wall times, "
                                 "ratio = value / anchor (below 1: Ray is faster)"))
-    print(f"leaderboard rows of the ray backend identical to the local ones (timing aside), no errors: "
-          f"{'yes' if same else 'NO'}")
+    print(same_line(same))
+    if args.page is not None:
+        data = {"meta": page_meta("ray_scaling.py", argv), "cores": cores, "rows": rows_data(timings), "same": same}
+        write_page(args.page, render_page(data), data)
+        print(f"wrote {args.page}")
     return 0 if same and not sweep_errors else 1
+
+
+def same_line(same: bool) -> str:
+    return ("The leaderboard rows of the ray backend are identical to the local ones (timing aside), with no errors: "
+            f"{'yes' if same else 'NO'}.")
+
+
+def render_page(data: dict) -> str:
+    """The page of a run's data: the wall times against their anchors, and whether the rows agree."""
+    about = (f"Wall times on this machine ({data['cores']} cores), each against its anchor measured in the same "
+             "run; ratio = value / anchor (below 1: Ray is faster). Wall times on a shared machine vary from run "
+             "to run.")
+    return (page_header("Ray against one process", data["meta"], about) + markdown_table(rows_from_data(data["rows"]))
+            + "\n" + same_line(data["same"]) + "\n")
 
 
 if __name__ == "__main__":
