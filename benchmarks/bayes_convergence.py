@@ -352,16 +352,18 @@ def prior(episodes: int) -> str:
 
 
 PARTS = ("convergence", "tuning", "timing", "prior")
+PART_TITLES = {"convergence": "convergence", "tuning": "tuning", "timing": "cost", "prior": "the wave prior's shape"}
 
 
 def render_page(data: dict) -> str:
     """The page of a run's data: the header, then each part's tables as the run printed them."""
-    about = ("`bayes` against its particle count and its move's tuning, its cost, and what the Gaussian prior of the "
-             "wave states costs against the exact ring prior with the sea's frequencies known (a privileged "
-             "analysis). Every run is `ship_gym.arena.evaluate` at the default evaluation seed unless its heading "
+    about = ("Of `bayes`: the convergence in its particle count and its move's tuning, its cost, or what the Gaussian "
+             "prior of the wave states costs against the exact ring prior with the sea's frequencies known (a "
+             "privileged analysis), as the command's parts say. Every run is `ship_gym.arena.evaluate` at the default evaluation seed unless its heading "
              "says otherwise; the seconds vary with the machine's load, the MSEs do not.")
-    return page_header("bayes: convergence, tuning, cost and the prior", data["meta"], about) + "".join(
-        data["parts"][part] for part in PARTS if part in data["parts"])
+    parts = [part for part in PARTS if part in data["parts"]]
+    title = "bayes: " + ", ".join(PART_TITLES[part] for part in parts)
+    return page_header(title, data["meta"], about) + "".join(data["parts"][part] for part in parts)
 
 
 def main(argv=None) -> int:
