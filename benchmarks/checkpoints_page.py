@@ -37,6 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from agents.config import RL_ARCHS, TrainConfig  # noqa: E402
+from ship_gym.threads import as_ship_gym_process  # noqa: E402
 
 CHECKPOINTS = ROOT / "agents" / "checkpoints"
 SCRIPT = "benchmarks/checkpoints_page.py"
@@ -163,6 +164,7 @@ def render_page(directory: Path = CHECKPOINTS, command: str = f"python {SCRIPT} 
 
 
 def main(argv=None) -> int:
+    as_ship_gym_process()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--checkpoints", metavar="DIR", default=None,
                         help="the directory of the checkpoints' JSON files (default agents/checkpoints)")

@@ -3,7 +3,7 @@
     python benchmarks/filter_throughput.py            # 4096 envs, 1000 evaluation episodes per id
     python benchmarks/filter_throughput.py --quick    # 4096 envs, 100 episodes
     python benchmarks/filter_throughput.py --quick --filters-only --against REV
-    python benchmarks/filter_throughput.py --episodes 300 --page docs/benchmarks/filter-throughput.md
+    python benchmarks/filter_throughput.py --episodes 300 --page PAGE   # and the numbers beside PAGE
 
 Part 1 is the filters section of ``run_all.py``. kalman-matched, as the arena builds it, runs
 over 4096 episodes of each id's native vector env (the evaluation seed, one 200-step episode

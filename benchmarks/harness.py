@@ -169,7 +169,7 @@ def add_page_option(parser) -> None:
 
 
 def page_data_path(page: str | os.PathLike) -> Path:
-    """The JSON file beside a page: ``NAME.md`` -> ``NAME.json``."""
+    """The JSON file beside a page: the page's path with the suffix ``.json``."""
     return Path(page).with_suffix(".json")
 
 
