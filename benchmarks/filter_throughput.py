@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 import ship_gym
-from baselines import BASELINE_NAMES, make_baseline
+from baselines import BASELINE_NAMES, FORECAST_BASELINE_NAMES, make_baseline
 from baselines.filters import matched_design
 from harness import (VECTOR_ENVS, BenchRow, add_page_option, best_seconds, check_page_option, format_table, markdown_table,
                      page_header, page_meta, rows_data, rows_from_data, write_page)
@@ -347,13 +347,14 @@ def mse_data(episodes: int) -> dict:
     velocity MSE (dB; the velocity None on Predict ids) and whether the baseline is privileged."""
     ids = list(ship_gym.ENV_IDS)
     cells = {}
-    for name in BASELINE_NAMES:
+    names = [n for n in BASELINE_NAMES if n not in FORECAST_BASELINE_NAMES]  # these ids score a position, not a forecast
+    for name in names:
         cells[name] = {}
         for env_id in ids:
             res = evaluate(name, env_id, episodes=episodes, oracle=False)
             velocity = float(res.velocity_mse_db) if np.isfinite(res.velocity_mse_db) else None
             cells[name][env_id] = [float(res.position_mse_db), velocity, bool(res.privileged)]
-    return {"episodes": episodes, "ids": ids, "baselines": list(BASELINE_NAMES), "cells": cells}
+    return {"episodes": episodes, "ids": ids, "baselines": names, "cells": cells}
 
 
 def mse_text(mse: dict) -> str:

@@ -34,7 +34,7 @@ sys.path.insert(0, str(ROOT))
 import agents  # noqa: E402
 from agents.checkpoints import read_config  # noqa: E402
 from agents.training import SHIP_IDS, TrainConfig  # noqa: E402
-from baselines import BASELINE_NAMES  # noqa: E402
+from baselines import BASELINE_NAMES, FORECAST_BASELINE_NAMES  # noqa: E402
 from ship_gym.threads import as_ship_gym_process  # noqa: E402
 from ship_gym.arena.evaluation import evaluate  # noqa: E402
 from ship_gym.task import EVAL_SEED  # noqa: E402
@@ -78,7 +78,7 @@ def main(argv=None) -> int:
             trained = retrain(env_id, out / "checkpoints", log=lambda *a: print(*a, file=sys.stderr))
             learned = trained + [n for n in learned if not n.startswith(TRAINED_ARCHS)]
         rows = {}
-        for name in BASELINE_NAMES:
+        for name in (n for n in BASELINE_NAMES if n not in FORECAST_BASELINE_NAMES):  # position-scored ids
             res = evaluate(name, env_id, episodes=args.episodes,
                            seed=args.seed, oracle=False)
             rows[name] = {"position_mse_db": res.position_mse_db, "velocity_mse_db": res.velocity_mse_db,
