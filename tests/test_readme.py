@@ -56,13 +56,17 @@ def test_your_own_estimator_section_runs_as_written(tmp_path):
 
 
 def test_the_training_data_table_matches_the_code():
+    """The how-to's seed table (the README links to it) names the seeds the code uses."""
     from agents.config import MAX_TRAIN_SEED, SEED_STRIDE, TRAIN_SEED_BASE, VALIDATION_SEED
+    from ship_gym.forecast import CLIMATOLOGY_SEED
     from ship_gym.task import EVAL_SEED
 
-    own = section("Your own estimator")
+    howto = (ROOT / "docs" / "howto" / "estimator.md").read_text()
+    own = howto[howto.index("## Training data"):howto.index("## Score it")]
     last_train = TRAIN_SEED_BASE + (MAX_TRAIN_SEED - 1) * SEED_STRIDE
-    for value in (TRAIN_SEED_BASE, last_train, VALIDATION_SEED, EVAL_SEED, TRAIN_SEED_BASE - 1):
+    for value in (TRAIN_SEED_BASE, last_train, VALIDATION_SEED, CLIMATOLOGY_SEED, EVAL_SEED, TRAIN_SEED_BASE - 1):
         assert f"{value:,}".replace(",", " ") in own, value
+    assert "docs/howto/estimator.md#training-data" in section("Your own estimator")
 
 
 def test_readme_is_a_short_guide():
