@@ -70,3 +70,10 @@ def test_a_forecaster_is_compared_with_the_reference_on_the_same_episodes():
     assert other.gap_nats == pytest.approx(ref.log_score - other.log_score)
     lo, hi = other.gap_nats_ci
     assert lo < other.gap_nats < hi
+
+
+def test_the_json_keeps_the_row_scalars_apart_from_the_curves():
+    res = evaluate(lambda task: Climatology(task), "ShipForecast-v0", episodes=3, oracle=False)
+    d = res.to_dict()
+    assert d["log_score"] == res.log_score and d["crps"] == res.crps
+    assert len(d["curves"]["log_score"]) == 41 and len(d["episode_log_score"]) == 3

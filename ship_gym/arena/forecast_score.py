@@ -112,8 +112,9 @@ class ForecastResult:
         return d
 
     def to_dict(self) -> dict[str, Any]:
-        """The scalar fields, the curves and the per-episode log scores."""
-        d = {**self.summary(), **self.curves()}
+        """The scalar fields, the curves (under ``curves``, as in a leaderboard row) and the
+        per-episode log scores."""
+        d = {**self.summary(), "curves": self.curves()}
         d["episode_log_score"] = [float(v) for v in self.episode_log_score]
         return d
 
