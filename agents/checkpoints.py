@@ -32,7 +32,7 @@ from pathlib import Path
 import ship_gym
 from ship_gym.errors import UserInputError
 from agents.config import (
-    ARCHITECTURES, CHECKPOINT_DIR, MAX_TRAIN_SEED, RL_ARCHS, SIZE_LIMITS, checkpoint_files, checkpoint_stem,
+    ARCHITECTURES, CHECKPOINT_DIR, FORECAST_ARCHS, MAX_TRAIN_SEED, RL_ARCHS, SIZE_LIMITS, checkpoint_files, checkpoint_stem,
 )
 from ship_gym.io import atomic_write
 from ship_gym.registration import SIM_TO_REAL
@@ -104,9 +104,10 @@ _SIMULATED_TWIN = {recorded: simulated for simulated, recorded in SIM_TO_REAL.it
 
 
 def action_size(env_id: str) -> int:
-    """The action size of ship id ``env_id``, without making an env that needs an extra: a recorded
-    id answers what its simulated twin answers (the same env class on the same ship)."""
-    return task_of(_SIMULATED_TWIN.get(env_id, env_id)).action_shape[0]
+    """The outputs of a network for ship id ``env_id`` -- the size of its action, ``2 (L + 1)`` on a
+    Forecast id -- without making an env that needs an extra: a recorded id answers what its
+    simulated twin answers (the same env class on the same ship, the same leads)."""
+    return math.prod(task_of(_SIMULATED_TWIN.get(env_id, env_id)).action_shape)
 
 
 def _is_real(v) -> bool:
@@ -155,6 +156,12 @@ def _horizon(key, value, task, kwargs):
     return None
 
 
+def _lead_steps(key, value, task, kwargs):
+    if not isinstance(value, int) or isinstance(value, bool) or value != task.lead_steps:
+        return f"{key} must be the longest lead of {task.env_id} in steps ({task.lead_steps}), got {value!r}"
+    return None
+
+
 def _ship(key, value, task, kwargs):
     if not (isinstance(value, list) and len(value) == 3 and all(_is_real(v) for v in value)
             and value[0] > 0 and value[1] >= 0 and value[2] >= 0):
@@ -162,7 +169,7 @@ def _ship(key, value, task, kwargs):
     return None
 
 
-_OUT = _reals(lambda task, kw: task.action_shape[0])
+_OUT = _reals(lambda task, kw: 1 if task.forecasts else task.action_shape[0])  # a forecast head: the position's one scale
 _STATES = _reals(lambda task, kw: 2 + 2 * (kw.get("n_waves", 8) if isinstance(kw.get("n_waves", 8), int) else 0))
 _SCALED = {"z_scale": _real(0.0), "y_scale": _OUT}
 _SHIP_WAVES = {**_SCALED, "ship": _ship, "dt": _dt, "horizon": _horizon, "n_waves": _size("int"), "w_min": _real(0.0),
@@ -171,7 +178,7 @@ NET_KWARGS = {
     "paper-rmlp": {**_SCALED, "hidden": _size("list")},
     "paper-tdl": {**_SCALED, "taps": _size("int"), "hidden": _size("list")},
     "gru": {**_SCALED, "hidden": _size("int"), "layers": _size("int"), "n_time": _size("int"), "w_max": _real(0.0),
-            "dt": _dt},
+            "dt": _dt, "lead_steps": _lead_steps},
     "kalmannet": {**_SHIP_WAVES, "hidden": _size("int"), "feature_clip": _real(0.0, False),
                   "output_adapt": _real(0.0, False)},
     "linear-filter": {**_SHIP_WAVES, "n_gains": _size("int")},
@@ -191,18 +198,22 @@ def config_problem(meta: dict) -> str | None:
     """What is wrong with a checkpoint config, in a few words (None: nothing): every field is
     checked by type and range (:data:`NET_KWARGS`, :data:`_OPTIONAL_KEYS`)."""
     env_id, arch = meta["env_id"], meta["arch"]
-    ship_ids = ship_gym.ENV_IDS + ship_gym.RECORDED_IDS
+    ship_ids = tuple(dict.fromkeys(ship_gym.ENV_IDS + ship_gym.RECORDED_IDS + ship_gym.FORECAST_IDS))
     if not isinstance(env_id, str) or env_id not in ship_ids:
         return f"env_id {env_id!r} is not a ship-gym ship id ({', '.join(ship_ids)})"
     if not isinstance(arch, str) or arch not in ARCHITECTURES + RL_ARCHS:
         return f"arch {arch!r} is not one of {', '.join(ARCHITECTURES + RL_ARCHS)}"
     task = task_of(_SIMULATED_TWIN.get(env_id, env_id))  # a recorded id's twin: no env that needs an extra
-    out_dim = task.action_shape[0]
+    out_dim = math.prod(task.action_shape)
+    if task.forecasts and arch not in FORECAST_ARCHS:
+        return f"arch {arch!r} has no forecast head: on {env_id} use {', '.join(FORECAST_ARCHS)}"
     if meta["out_dim"] != out_dim or not isinstance(meta["out_dim"], int) or isinstance(meta["out_dim"], bool):
         return f"out_dim {meta['out_dim']!r} is not the action size of {env_id} ({out_dim})"
     if not isinstance(meta["net_kwargs"], dict):
         return "net_kwargs must be a JSON object"
     allowed = NET_KWARGS[arch]
+    if task.forecasts and meta["net_kwargs"].get("lead_steps") is None:
+        return f"net_kwargs.lead_steps must be the longest lead of {env_id} in steps ({task.lead_steps}), got none"
     for key, value in meta["net_kwargs"].items():
         if key not in allowed:
             return f"net_kwargs.{key} is not an argument of {arch} (it takes {', '.join(allowed)})"

@@ -33,6 +33,8 @@ ARCHITECTURES = ("paper-rmlp", "paper-tdl", "gru", "kalmannet", "linear-filter")
 """The networks of :mod:`agents.networks`."""
 RL_ARCHS = ("ppo", "recurrent-ppo")
 """The SB3 policies of :mod:`agents.rl`."""
+FORECAST_ARCHS = ("gru",)
+"""The architectures with a probabilistic multi-lead head, the ones that train on the Forecast ids."""
 
 SIZE_LIMITS = {"hidden": 4096, "layers": 16, "n_time": 1024, "n_waves": 1024, "taps": 256,
                "lstm_hidden_size": 4096, "net_arch": 4096, "n_gains": 1_000_000}
@@ -266,6 +268,25 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+def train_command(cfg: TrainConfig) -> str | None:
+    """The command that repeats run ``cfg``: ``python -m agents.training train ARCH ENV_ID`` with
+    every argument that differs from its default (``--save``, or ``--save none``); None for a run
+    with ``env_kwargs`` (they have no flag)."""
+    import shlex
+
+    if cfg.env_kwargs:
+        return None
+    defaults = TrainConfig()
+    words = ["python", "-m", "agents.training", "train", cfg.arch, cfg.env_id]
+    for f in dataclasses.fields(TrainConfig):
+        value = getattr(cfg, f.name)
+        if f.name in ("arch", "env_id", "env_kwargs", "progress", "save") or value == getattr(defaults, f.name):
+            continue
+        words += ["--" + f.name.replace("_", "-"), str(value)]
+    words += ["--save", cfg.save if cfg.save is not None else "none"]
+    return " ".join(shlex.quote(w) for w in words)
+
+
 def config_from_args(args) -> TrainConfig:
     """The :class:`TrainConfig` of parsed ``train`` arguments, its save stem checked (see :func:`check_save_stem`)."""
     values = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig) if hasattr(args, f.name)}
@@ -282,8 +303,8 @@ def config_from_args(args) -> TrainConfig:
 
 
 __all__ = [
-    "AGENT_NAMES", "ARCHITECTURES", "CHECKPOINT_DIR", "DEFAULT_SAVE_DIR", "MAX_TRAIN_SEED", "RL_ARCHS", "SEED_STRIDE",
+    "AGENT_NAMES", "ARCHITECTURES", "CHECKPOINT_DIR", "DEFAULT_SAVE_DIR", "FORECAST_ARCHS", "MAX_TRAIN_SEED", "RL_ARCHS", "SEED_STRIDE",
     "SIZE_LIMITS", "TRAIN_SEED_BASE", "TrainConfig", "VALIDATION_SEED", "add_train_parser", "check_save_stem",
     "checkpoint_files", "checkpoint_stem", "field_type",
-    "config_from_args", "default_save_stem",
+    "config_from_args", "default_save_stem", "train_command",
 ]

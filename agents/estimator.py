@@ -7,7 +7,9 @@ unbatched as SB3 does); ``state`` is the recurrent state ``(n_envs, state_dim)``
 by the previous call (``None`` = every env at its episode start); rows where ``episode_start`` is
 True are reset to zeros -- the network's start state -- before the step. The action is
 ``[q_hat, q'_hat](k|k)`` ``(n_envs, 2)`` on Estimate ids and the h-step prediction
-``q_hat(k+h|k)`` ``(n_envs, 1)`` on Predict ids, float32. Every row is computed independently,
+``q_hat(k+h|k)`` ``(n_envs, 1)`` on Predict ids, float32; on Forecast ids (a network with
+``lead_steps = L``) the Gaussian forecasts ``(n_envs, 2, L + 1)``, row 0 the means of ``q(k + l)``,
+row 1 their log standard deviations clipped by :func:`ship_gym.forecast.clip_log_std`. Every row is computed independently,
 so a batch gives what one-env-at-a-time rollouts give.
 """
 
@@ -17,6 +19,7 @@ import numpy as np
 import torch
 
 from ship_gym.errors import UserInputError
+from ship_gym.forecast import clip_log_std
 from ship_gym.task import batch_observations
 
 
@@ -31,6 +34,7 @@ class LearnedEstimator:
         self.name = name or f"{net.arch}-{env_id}"
         self.config = dict(config or {})
         self.action_dim = int(net.out_dim)
+        self.lead_steps = int(getattr(net, "lead_steps", 0))
         self.state_dim = int(net.state_dim)
         # the constants of a network's inference step, read from the trained network again only
         # when one of its tensors changed in place (an optimizer step, load_state_dict)
@@ -69,6 +73,9 @@ class LearnedEstimator:
                 y, new_state = self.net.step(torch.from_numpy(obs), torch.from_numpy(state))
             action, new_state = y.numpy(), new_state.numpy()
         action = action.astype(np.float32, copy=False)
+        if self.lead_steps:  # (n, 2 (L + 1)) -> (n, 2, L + 1): means, clipped log standard deviations
+            action = action.reshape(n, 2, self.lead_steps + 1)
+            action[:, 1] = clip_log_std(action[:, 1])
         new_state = new_state.astype(np.float32, copy=False)
         return (action[0] if single else action), new_state
 

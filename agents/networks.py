@@ -26,17 +26,24 @@ from torch import nn
 
 from agents.config import ARCHITECTURES
 from ship_gym.errors import UserInputError
+from ship_gym.forecast import LOG_STD_BOUNDS
 
 
 class _Scaled(nn.Module):
-    """Holds the fixed normalisation scales ``z_scale (1,)`` and ``y_scale (out_dim,)``."""
+    """Holds the fixed normalisation scales ``z_scale (1,)`` and ``y_scale (scale_dim,)``
+    (``scale_dim = out_dim``, or 1 for a forecast head: the one scale of the position)."""
 
-    def __init__(self, out_dim: int, z_scale=1.0, y_scale=None):
+    lead_steps = 0
+
+    def __init__(self, out_dim: int, z_scale=1.0, y_scale=None, scale_dim: int | None = None):
         super().__init__()
         self.out_dim = int(out_dim)
+        n_scale = self.out_dim if scale_dim is None else int(scale_dim)
         self.register_buffer("z_scale", torch.as_tensor(np.atleast_1d(z_scale), dtype=torch.float32).reshape(1))
-        ys = np.ones(out_dim) if y_scale is None else np.atleast_1d(y_scale)
-        self.register_buffer("y_scale", torch.as_tensor(ys, dtype=torch.float32).reshape(out_dim))
+        ys = np.ones(n_scale) if y_scale is None else np.atleast_1d(y_scale)
+        if ys.size != n_scale:
+            raise UserInputError(f"y_scale must hold {n_scale} scale(s), got {ys.size}")
+        self.register_buffer("y_scale", torch.as_tensor(ys, dtype=torch.float32).reshape(n_scale))
 
     def initial_state(self, n: int) -> torch.Tensor:
         return torch.zeros(n, self.state_dim)
@@ -130,14 +137,22 @@ class GRUEstimator(_Scaled):
         u(k) = [z~(k), sin(w t_k), cos(w t_k)],   h(k) = GRU(u(k), h(k-1)),   h(-1) = 0,
         y(k) = s_y * (W_o [h(k), u(k)] + b_o).
 
+    With ``lead_steps = L > 0`` (the Forecast ids) the head is probabilistic: ``out_dim = 2 (L + 1)``
+    outputs, the Gaussian forecast ``N(m_l, s_l^2)`` of ``q(k + l)`` for every lead ``l = 0 .. L``
+    (:func:`forecast_head`), learned in units of the position scale ``s_q = y_scale (1,)``.
+
     State: ``[k, h (layers * hidden)]``.
     """
 
     arch = "gru"
 
     def __init__(self, out_dim: int, z_scale=1.0, y_scale=None, hidden: int = 64, layers: int = 1,
-                 n_time: int = 24, w_max: float = 2.0, dt: float = 0.5):
-        super().__init__(out_dim, z_scale, y_scale)
+                 n_time: int = 24, w_max: float = 2.0, dt: float = 0.5, lead_steps: int = 0):
+        self.lead_steps = int(lead_steps)
+        if self.lead_steps and out_dim != 2 * (self.lead_steps + 1):
+            raise UserInputError(f"a forecast head for {self.lead_steps} leads has out_dim {2 * (self.lead_steps + 1)}, "
+                                 f"got {out_dim}")
+        super().__init__(out_dim, z_scale, y_scale, scale_dim=1 if self.lead_steps else None)
         self.hidden, self.layers, self.n_time, self.dt = int(hidden), int(layers), int(n_time), float(dt)
         self.time_freq = nn.Parameter(torch.linspace(w_max / max(self.n_time, 1), w_max, self.n_time))
         in_dim = 1 + 2 * self.n_time
@@ -156,7 +171,8 @@ class GRUEstimator(_Scaled):
         arg = t[..., None] * self.time_freq
         u = torch.cat([z / self.z_scale, torch.sin(arg), torch.cos(arg)], dim=-1)
         h, hT = self.gru(u, h0)
-        y = self.head(torch.cat([h, u], dim=-1)) * self.y_scale
+        y = self.head(torch.cat([h, u], dim=-1))
+        y = forecast_head(y, self.y_scale) if self.lead_steps else y * self.y_scale
         new_state = torch.cat([k0 + T, hT.transpose(0, 1).reshape(B, -1)], dim=-1)
         return y, new_state
 
@@ -507,6 +523,19 @@ class LinearFilter(_ShipWaves):
         return y, new_state
 
 
+def forecast_head(y: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
+    """The Gaussian forecasts ``(..., 2 (L + 1))`` of normalised outputs ``y~ (..., 2 (L + 1))``:
+    the first half the means, the second the log standard deviations, in physical units,
+
+        m_l = s_q y~_l,   log s_l = clip(y~_{L+1+l} + log s_q),
+
+    clipped to :data:`ship_gym.forecast.LOG_STD_BOUNDS` as the scorer clips them (the network
+    works in normalised units: a zero output is the forecast ``N(0, s_q^2)``)."""
+    n = y.shape[-1] // 2
+    low, high = LOG_STD_BOUNDS
+    return torch.cat([y[..., :n] * scale, torch.clamp(y[..., n:] + torch.log(scale), low, high)], dim=-1)
+
+
 def _mlp(n_in: int, hidden: tuple[int, ...], n_out: int) -> nn.Sequential:
     layers: list[nn.Module] = []
     for width in hidden:
@@ -529,4 +558,4 @@ def count_parameters(net: nn.Module) -> int:
     return sum(p.numel() for p in net.parameters())
 
 
-__all__ = ["ARCHITECTURES", "PaperRMLP", "PaperTDL", "GRUEstimator", "KalmanNet", "LinearFilter", "build_network", "count_parameters"]
+__all__ = ["ARCHITECTURES", "forecast_head", "PaperRMLP", "PaperTDL", "GRUEstimator", "KalmanNet", "LinearFilter", "build_network", "count_parameters"]

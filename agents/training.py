@@ -37,25 +37,28 @@ import torch
 
 from agents.checkpoints import save_checkpoint
 from agents.config import (
+    FORECAST_ARCHS,
     SEED_STRIDE,
     TRAIN_SEED_BASE,
     VALIDATION_SEED,
     TrainConfig,
     add_train_parser,
     config_from_args,
+    train_command,
 )
 from agents.estimator import LearnedEstimator
 from agents.networks import build_network, count_parameters
 from baselines import make_baseline
-from ship_gym import ENV_IDS, RECORDED_IDS
+from ship_gym import ENV_IDS, FORECAST_IDS, RECORDED_IDS
 from ship_gym.data import Episodes, rollout
 from ship_gym.errors import UserInputError
+from ship_gym.forecast import LOG_STD_BOUNDS, NOMINAL_COVERAGE, interval_half_widths, log_score
 from ship_gym.play import db
 from ship_gym.task import TaskSpec
 
-SHIP_IDS = ENV_IDS + RECORDED_IDS
+SHIP_IDS = tuple(dict.fromkeys(ENV_IDS + RECORDED_IDS + FORECAST_IDS))
 """The ids the learned estimators train on: the ship ids, simulated and recorded (whose training
-seeds draw training windows only)."""
+seeds draw training windows only), Estimate, Predict and Forecast."""
 
 
 # ------------------------------------------------------------------------------------------ data
@@ -76,8 +79,9 @@ def task_info(env_id: str, env_kwargs: dict | None = None) -> TaskSpec:
 
 
 def out_dim(task: TaskSpec) -> int:
-    """Outputs of a network for ``task``: ``[q, q']`` on Estimate ids, ``q(k+h)`` on Predict ids."""
-    return task.action_shape[0]
+    """Outputs of a network for ``task``: ``[q, q']`` on Estimate ids, ``q(k+h)`` on Predict ids,
+    the means and log standard deviations of ``q(k + l)``, ``l = 0 .. L``, on Forecast ids."""
+    return math.prod(task.action_shape)
 
 
 def collect_episodes(task: TaskSpec, n_episodes: int, seed: int, env_kwargs: dict | None = None,
@@ -119,6 +123,63 @@ def targets(task: TaskSpec, ep: Episodes, teacher: np.ndarray | None = None) -> 
     return y, mask
 
 
+def forecast_targets(task: TaskSpec, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The truths and the paid mask of the forecasts of a Forecast id, ``(N, T, L + 1)`` each:
+    ``y[:, k, l] = q(k + l)`` from the true states ``(N, T + 1, S)`` (``info["state"]``), paid
+    where ``k + l <= T - 1`` (the forecasts whose truth lies beyond the episode are never paid)."""
+    T, L = task.episode_steps, task.lead_steps
+    q = states[:, :T, task.scored_state].astype(np.float32)
+    padded = np.concatenate([q, np.zeros((q.shape[0], L), dtype=np.float32)], axis=1)
+    y = np.lib.stride_tricks.sliding_window_view(padded, L + 1, axis=1)[:, :T]
+    mask = np.arange(T)[:, None] + np.arange(L + 1)[None, :] < T
+    return np.ascontiguousarray(y), np.broadcast_to(mask, y.shape).copy()
+
+
+def forecast_loss(out: torch.Tensor, y: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Minus the mean log score of the paid forecasts, nats: for outputs ``out (..., 2 (L + 1))``
+    (means, then log standard deviations), truths ``y (..., L + 1)`` and the paid ``mask``,
+
+        loss = -(1 / |paid|) sum_{(k, l) paid} [-log(2 pi)/2 - log s_l(k) - (q(k + l) - m_l(k))^2 / (2 s_l(k)^2)],
+
+    ``log s`` clipped to :data:`~ship_gym.forecast.LOG_STD_BOUNDS` as
+    :func:`ship_gym.forecast.log_score` clips it."""
+    n = y.shape[-1]
+    mean, log_std = out[..., :n], torch.clamp(out[..., n:], *LOG_STD_BOUNDS)
+    u = (y - mean) * torch.exp(-log_std)
+    score = -0.5 * math.log(2.0 * math.pi) - log_std - 0.5 * u * u
+    mask = mask.to(score.dtype)
+    return -(score * mask).sum() / mask.sum()
+
+
+def forecast_metrics(task: TaskSpec, ep: Episodes, forecasts: np.ndarray) -> dict:
+    """The scores of forecasts ``(N, T, 2, L + 1)`` on episodes ``ep`` over the paid ``(k, l)``:
+    ``log_score`` the mean over all of them (minus the training loss), ``log_score_over_leads``
+    the mean over leads of each lead's mean, ``log_score_per_lead``, ``rmse_per_lead``,
+    ``coverage`` per nominal level (mean over leads) and ``calibration_error_points``
+    ``= 100 mean_{p, l} |coverage_l(p) - p|`` over the central 50 % and 90 % intervals."""
+    y, mask = forecast_targets(task, ep.states)
+    mean, log_std = forecasts[:, :, 0].astype(float), forecasts[:, :, 1].astype(float)
+    score = log_score(y, mean, log_std)
+    paid = mask.sum(axis=(0, 1))
+    per_lead = np.where(mask, score, 0.0).sum(axis=(0, 1)) / paid
+    rmse = np.sqrt(np.where(mask, (y - mean) ** 2, 0.0).sum(axis=(0, 1)) / paid)
+    u = np.abs(y - mean) * np.exp(-np.clip(log_std, *LOG_STD_BOUNDS))
+    cover = np.array([np.where(mask, u <= zp, False).sum(axis=(0, 1)) / paid for zp in interval_half_widths()])
+    nominal = np.asarray(NOMINAL_COVERAGE)[:, None]
+    return {"log_score": float(score[mask].mean()), "log_score_over_leads": float(per_lead.mean()),
+            "log_score_per_lead": [round(float(v), 4) for v in per_lead],
+            "rmse_per_lead": [round(float(v), 4) for v in rmse],
+            "coverage": {f"{p:g}": round(float(c.mean()), 4) for p, c in zip(NOMINAL_COVERAGE, cover)},
+            "calibration_error_points": float(100 * np.abs(cover - nominal).mean())}
+
+
+def climatology_log_score(task: TaskSpec, ep: Episodes) -> float:
+    """The mean log score of the climatological forecast ``N(0, Var q)`` on episodes ``ep``,
+    ``-log(2 pi e Var q) / 2`` with ``Var q = mean q(k)^2`` over their steps: the skill-free anchor."""
+    var = float(np.mean(ep.states[:, : task.episode_steps, task.scored_state] ** 2))
+    return -0.5 * math.log(2.0 * math.pi * math.e * var)
+
+
 def position_mse(task: TaskSpec, ep: Episodes, q_hat: np.ndarray) -> float:
     """Position MSE over the paid steps: ``mean (q_hat(k) - q(k+h))^2``, ``q_hat (N, T)``."""
     T, h = task.episode_steps, task.horizon_steps
@@ -131,11 +192,18 @@ def position_mse(task: TaskSpec, ep: Episodes, q_hat: np.ndarray) -> float:
 def make_network(cfg: TrainConfig, task: TaskSpec, ep: Episodes):
     """The network of ``cfg.arch`` for ``task`` with normalisation scales from the training data."""
     z_scale = float(ep.z[:, : task.episode_steps].std())
-    y_scale = ep.states[:, : task.episode_steps].reshape(-1, 2).std(axis=0) if task.horizon_steps == 0 else np.array([z_scale])
-    kwargs = {"z_scale": z_scale, "y_scale": [float(v) for v in y_scale]}
+    if task.forecasts:  # the forecast head's one scale: the position's
+        y_scale = ep.states[:, : task.episode_steps, task.scored_state].std(keepdims=True)
+    elif task.horizon_steps == 0:
+        y_scale = ep.states[:, : task.episode_steps].reshape(-1, 2).std(axis=0)
+    else:
+        y_scale = np.array([z_scale])
+    kwargs = {"z_scale": z_scale, "y_scale": [float(v) for v in np.ravel(y_scale)]}
     m = task.model
     if cfg.arch == "gru":
         kwargs.update(hidden=cfg.hidden, layers=cfg.layers, n_time=cfg.n_time, dt=m.dt)
+        if task.forecasts:  # only then: the other checkpoints keep their kwargs
+            kwargs.update(lead_steps=task.lead_steps)
     elif cfg.arch in ("kalmannet", "linear-filter"):
         xs = ep.states[:, : task.episode_steps].reshape(-1, 2).std(axis=0)
         kwargs.update(ship=[m.a, m.b, m.c], dt=m.dt, horizon=task.horizon_steps, n_waves=cfg.n_waves,
@@ -149,15 +217,26 @@ def make_network(cfg: TrainConfig, task: TaskSpec, ep: Episodes):
     return build_network(cfg.arch, out_dim(task), **kwargs), kwargs
 
 
-def _outputs_q(net, z: np.ndarray, horizon: int, chunk: int = 1024) -> np.ndarray:
-    """Position output ``(N, T)`` of ``net`` on whole episodes ``z (N, T, 1)``."""
+def _outputs(net, z: np.ndarray, chunk: int = 1024) -> np.ndarray:
+    """Outputs ``(N, T, out_dim)`` float32 of ``net`` on whole episodes ``z (N, T, 1)``."""
     out = []
     with torch.no_grad():
         for i in range(0, z.shape[0], chunk):
             zz = torch.from_numpy(np.ascontiguousarray(z[i:i + chunk]))
             y, _ = net(zz, net.initial_state(zz.shape[0]))
-            out.append(y[..., 0].numpy().astype(float))
+            out.append(y.numpy())
     return np.concatenate(out)
+
+
+def _outputs_q(net, z: np.ndarray, horizon: int, chunk: int = 1024) -> np.ndarray:
+    """Position output ``(N, T)`` of ``net`` on whole episodes ``z (N, T, 1)``."""
+    return _outputs(net, z, chunk)[..., 0].astype(float)
+
+
+def forecasts_of(net, task: TaskSpec, ep: Episodes) -> np.ndarray:
+    """The forecasts ``(N, T, 2, L + 1)`` of a network with a forecast head on episodes ``ep``."""
+    y = _outputs(net, ep.z[:, : task.episode_steps])
+    return y.reshape(y.shape[:2] + (2, task.lead_steps + 1))
 
 
 # -------------------------------------------------------- the seed's back-propagation procedure
@@ -266,10 +345,23 @@ def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, v
     given, is called after every validation with the round's ``record`` (iteration, seconds, loss,
     validation and best validation MSE in dB, the best round's iteration) and the best weights so far.
     ``teacher``: the targets are these outputs of a filter on the training episodes (:func:`targets`).
+
+    On a Forecast id the loss of a chunk is :func:`forecast_loss`, minus the mean log score over
+    its paid ``(k, l)`` against the true positions ``q(k + l)`` (:func:`forecast_targets`), and the
+    validation score is the mean log score over the paid forecasts of the validation episodes
+    (nats, higher is better: the record's ``val_log_score``, ``best_val_log_score``);
+    ``kf_val_db`` is then the reference shown beside it (the climatology's log score).
     """
     from tqdm import tqdm
 
-    y_all, m_all = targets(task, train_ep, teacher)
+    forecasting = task.forecasts
+    if forecasting and teacher is not None:
+        raise UserInputError("a forecast head trains on the true positions: no teacher on a Forecast id")
+    if forecasting:
+        y_all = train_ep.states
+        m_all = None
+    else:
+        y_all, m_all = targets(task, train_ep, teacher)
     z_all = train_ep.z[:, : task.episode_steps]
     scale = net.y_scale.detach().clone()
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
@@ -283,8 +375,11 @@ def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, v
     for it in range(1, cfg.max_iters + 1):
         idx = rng.choice(train_ep.n, size=min(cfg.batch_size, train_ep.n), replace=False)
         z = torch.from_numpy(z_all[idx])
-        y = torch.from_numpy(y_all[idx])
-        m = torch.from_numpy(m_all[idx]).float()
+        if forecasting:  # the truths of a batch's forecasts, (B, T, L + 1), built per batch
+            y, m = (torch.from_numpy(a) for a in forecast_targets(task, y_all[idx]))
+        else:
+            y = torch.from_numpy(y_all[idx])
+            m = torch.from_numpy(m_all[idx]).float()
         state = net.initial_state(len(idx))
         net.train()
         for c0 in range(0, task.episode_steps, cfg.bptt):
@@ -294,7 +389,10 @@ def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, v
             state = state.detach()
             if mk.sum() == 0:
                 continue
-            loss = ((((out - y[:, sl]) / scale) ** 2).mean(-1) * mk).sum() / mk.sum()
+            if forecasting:
+                loss = forecast_loss(out, y[:, sl], mk)
+            else:
+                loss = ((((out - y[:, sl]) / scale) ** 2).mean(-1) * mk).sum() / mk.sum()
             if not torch.isfinite(loss):
                 skipped += 1
                 state = net.initial_state(len(idx)) if not torch.isfinite(state).all() else state
@@ -308,9 +406,12 @@ def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, v
         bar.update(it, elapsed)
         if it % cfg.eval_every == 0 or elapsed > cfg.max_seconds:
             net.eval()
-            val = db(position_mse(task, val_ep, _outputs_q(net, val_ep.z[:, : task.episode_steps], task.horizon_steps)))
+            if forecasting:  # minimised: minus the mean log score
+                val = -forecast_metrics(task, val_ep, forecasts_of(net, task, val_ep))["log_score"]
+            else:
+                val = db(position_mse(task, val_ep, _outputs_q(net, val_ep.z[:, : task.episode_steps], task.horizon_steps)))
             val = val if math.isfinite(val) else math.inf
-            history.append((it, round(elapsed, 1), running, val))
+            history.append((it, round(elapsed, 1), running, -val if forecasting else val))
             if val < best - 1e-4:
                 best, best_it, bad = val, it, 0
                 best_state = {k: v.detach().clone() for k, v in net.state_dict().items()}
@@ -319,10 +420,16 @@ def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, v
                 if bad % max(1, cfg.patience // 3) == 0:
                     for g in opt.param_groups:
                         g["lr"] *= 0.5
-            bar.bar.set_postfix_str(f"val MSE {val:.3f} dB (best {best:.3f}, kalman-matched {kf_val_db:.3f}) loss {running:.4f}")
+            if forecasting:
+                bar.bar.set_postfix_str(f"val log score {-val:.4f} nats (best {-best:.4f}, climatology {kf_val_db:.4f}) "
+                                        f"loss {running:.4f}")
+                record = {"val_log_score": -val, "best_val_log_score": -best}
+            else:
+                bar.bar.set_postfix_str(f"val MSE {val:.3f} dB (best {best:.3f}, kalman-matched {kf_val_db:.3f}) loss {running:.4f}")
+                record = {"val_position_mse_db": val, "best_val_position_mse_db": best}
             if on_validation is not None:
-                on_validation({"iteration": it, "seconds": round(elapsed, 1), "loss": running, "val_position_mse_db": val,
-                               "best_val_position_mse_db": best, "best_iteration": best_it}, best_state)
+                on_validation({"iteration": it, "seconds": round(elapsed, 1), "loss": running, **record,
+                               "best_iteration": best_it}, best_state)
             if bad >= cfg.patience:
                 stop = "early_stopping"
                 break
@@ -368,6 +475,10 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
     task = task_info(cfg.env_id, cfg.env_kwargs)
     if cfg.output_adapt and not task.horizon_steps:
         raise UserInputError(f"output_adapt corrects the prediction row: {cfg.env_id} is an Estimate id")
+    if task.forecasts and cfg.arch not in FORECAST_ARCHS:  # before any data
+        raise UserInputError(f"{cfg.arch} has no forecast head: on {cfg.env_id} train {', '.join(FORECAST_ARCHS)}")
+    if task.forecasts and cfg.teacher is not None:
+        raise UserInputError(f"a forecast head trains on the true positions: no teacher on {cfg.env_id}")
     if cfg.arch in PAPER_TASKS and bool(task.horizon_steps) != PAPER_TASKS[cfg.arch][0]:  # before any data or line
         raise UserInputError(PAPER_TASKS[cfg.arch][1])
     paper = cfg.arch.startswith("paper-")
@@ -378,12 +489,20 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
     else:
         train_ep, teacher = collect_episodes(task, n_train, train_seed, cfg.env_kwargs, reference=cfg.teacher,
                                              all_outputs=True)
-    val_ep, q_kf = collect_episodes(task, cfg.val_episodes, VALIDATION_SEED, cfg.env_kwargs, reference="kalman-matched")
-    kf_val = db(position_mse(task, val_ep, q_kf))
+    if task.forecasts:  # the reference beside the validation score: the skill-free climatology
+        val_ep = collect_episodes(task, cfg.val_episodes, VALIDATION_SEED, cfg.env_kwargs)
+        kf_val = climatology_log_score(task, val_ep)
+        reference = f"climatology validation log score {kf_val:.4f} nats"
+    else:
+        val_ep, q_kf = collect_episodes(task, cfg.val_episodes, VALIDATION_SEED, cfg.env_kwargs, reference="kalman-matched")
+        kf_val = db(position_mse(task, val_ep, q_kf))
+        reference = f"kalman-matched validation {kf_val:.3f} dB"
     net, net_kwargs = make_network(cfg, task, train_ep)
     log(f"{cfg.arch} on {cfg.env_id}: {count_parameters(net)} parameters, {train_ep.n} training / {val_ep.n} "
-        f"validation episodes (data {time.perf_counter() - t_start:.1f} s); kalman-matched validation {kf_val:.3f} dB")
+        f"validation episodes (data {time.perf_counter() - t_start:.1f} s); {reference}")
     name = f"{cfg.arch}-{cfg.env_id}"
+
+    command = train_command(cfg)
 
     def checkpoint_config(info: dict) -> dict:  # the JSON beside the weights
         return {"arch": cfg.arch, "env_id": cfg.env_id, "out_dim": out_dim(task), "net_kwargs": net_kwargs,
@@ -391,12 +510,13 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
                 "history": info.get("history", []), "train_config": dataclasses.asdict(cfg),
                 "seeds": {"train_env_seeds": [train_seed, n_train],
                           "validation_env_seeds": [VALIDATION_SEED, cfg.val_episodes]},
-                "torch": torch.__version__}
+                "torch": torch.__version__, **({"command": command} if command else {})}
 
     hook, history = None, []
     if on_validation is not None:
         def hook(record, best_state):
-            history.append((record["iteration"], record["seconds"], record["loss"], record["val_position_mse_db"]))
+            history.append((record["iteration"], record["seconds"], record["loss"],
+                            record["val_log_score" if task.forecasts else "val_position_mse_db"]))
 
             def save(stem):
                 if best_state is None:
@@ -404,9 +524,14 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
                 best = copy.deepcopy(net)
                 best.load_state_dict(best_state)
                 so_far = {"iterations": record["iteration"], "best_iteration": record["best_iteration"],
-                          "stop_reason": "running", "val_position_mse_db": round(record["best_val_position_mse_db"], 4),
-                          "kalman_matched_val_db": round(kf_val, 4),
-                          "gap_db": round(record["best_val_position_mse_db"] - kf_val, 4), "history": list(history)}
+                          "stop_reason": "running", "history": list(history)}
+                if task.forecasts:
+                    so_far.update(val_log_score=round(record["best_val_log_score"], 4),
+                                  climatology_val_log_score=round(kf_val, 4))
+                else:
+                    so_far.update(val_position_mse_db=round(record["best_val_position_mse_db"], 4),
+                                  kalman_matched_val_db=round(kf_val, 4),
+                                  gap_db=round(record["best_val_position_mse_db"] - kf_val, 4))
                 save_checkpoint(stem, best, checkpoint_config(so_far))
 
             on_validation(record, save)
@@ -416,11 +541,22 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
         net.eval()
     else:
         info = train_recurrent(cfg, task, net, train_ep, val_ep, kf_val, rng, on_validation=hook, teacher=teacher)
-    val = db(position_mse(task, val_ep, _outputs_q(net, val_ep.z[:, : task.episode_steps], task.horizon_steps)))
-    info.update(val_position_mse_db=round(val, 4), kalman_matched_val_db=round(kf_val, 4),
-                gap_db=round(val - kf_val, 4), total_seconds=round(time.perf_counter() - t_start, 1))
-    log(f"{cfg.arch} on {cfg.env_id}: validation position MSE {val:.3f} dB, kalman-matched {kf_val:.3f} dB "
-        f"(gap {val - kf_val:+.3f} dB), {info['total_seconds']} s")
+    if task.forecasts:
+        scores = forecast_metrics(task, val_ep, forecasts_of(net, task, val_ep))
+        info.update(val_log_score=round(scores["log_score"], 4),
+                    val_log_score_over_leads=round(scores["log_score_over_leads"], 4),
+                    val_coverage=scores["coverage"], val_calibration_error_points=round(scores["calibration_error_points"], 3),
+                    val_log_score_per_lead=scores["log_score_per_lead"], val_rmse_per_lead=scores["rmse_per_lead"],
+                    climatology_val_log_score=round(kf_val, 4), total_seconds=round(time.perf_counter() - t_start, 1))
+        log(f"{cfg.arch} on {cfg.env_id}: validation log score {scores['log_score']:.4f} nats (over leads "
+            f"{scores['log_score_over_leads']:.4f}), climatology {kf_val:.4f}; coverage {scores['coverage']}, "
+            f"calibration error {scores['calibration_error_points']:.2f} points, {info['total_seconds']} s")
+    else:
+        val = db(position_mse(task, val_ep, _outputs_q(net, val_ep.z[:, : task.episode_steps], task.horizon_steps)))
+        info.update(val_position_mse_db=round(val, 4), kalman_matched_val_db=round(kf_val, 4),
+                    gap_db=round(val - kf_val, 4), total_seconds=round(time.perf_counter() - t_start, 1))
+        log(f"{cfg.arch} on {cfg.env_id}: validation position MSE {val:.3f} dB, kalman-matched {kf_val:.3f} dB "
+            f"(gap {val - kf_val:+.3f} dB), {info['total_seconds']} s")
     config = checkpoint_config(info)
     if cfg.save:
         save_checkpoint(cfg.save, net, config)
