@@ -2,7 +2,8 @@
 
 Every network maps the measurement stream ``z(0), z(1), ...`` of one episode to one output per
 step: the state estimate ``x_hat(k|k) = [q, q']`` on Estimate ids, or the h-step prediction
-``z_hat(k+h|k)`` of the position on Predict ids. They share one recurrent interface:
+``z_hat(k+h|k)`` of the position on Predict ids; the GRU also forecasts, on Forecast ids, the
+Gaussian ``N(m_l, s_l^2)`` of ``q(k+l)`` for every lead ``l = 0 .. L``. They share one recurrent interface:
 
 * ``state_dim`` and :meth:`initial_state` -- the recurrent state is one float tensor
   ``(n, state_dim)`` that is all zeros at the start of an episode (what ``predict`` resets to);

@@ -10,7 +10,11 @@ observation ``z(k)``. Predict ids train on measurements only: the target of the 
 after ``z(k)`` is the future measurement ``z(k+h)`` (the seed's Simulation II: "the network does
 not know the actual states"); since ``E[(y - z(k+h))^2] = E[(y - q(k+h))^2] + R`` the minimiser
 is the same as for the true position. Validation always scores the true position, like the
-reward: position MSE ``mean_k (q_hat(k) - q(k))^2`` over the paid steps, in dB.
+reward: position MSE ``mean_k (q_hat(k) - q(k))^2`` over the paid steps, in dB. Forecast ids train
+the GRU's Gaussian head on the proper score the env pays: minus the mean log score of the paid
+forecasts ``N(m_l(k), s_l(k)^2)`` against the true positions ``q(k + l)`` (``k + l <= T - 1``,
+:func:`forecast_loss`); their validation score, and the checkpoint selection, is that mean log
+score on the validation episodes (nats, higher is better).
 
 **Seeds.** Evaluation and the leaderboard use env seeds from 10_000_000 upward; everything here
 stays below. The training episodes of training seed ``s`` (``0 <= s < 800``) are played by the
