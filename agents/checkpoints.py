@@ -10,8 +10,9 @@ atomically (temporary file in the same directory, then ``os.replace``).
 Every problem with a checkpoint -- missing, truncated or corrupt file, bad JSON (also nested too
 deeply to parse), a missing key, an id that is not a ship-gym ship id, an unknown architecture, a
 constructor argument the architecture does not take or of the wrong type or range (a sample period
-or horizon other than the id's), an output size that is not the id's action size, weights that do not fit the architecture, a checkpoint
-for another env id -- raises one ``ValueError`` naming the file and the problem. The JSON is
+or horizon other than the id's, a longest lead other than a Forecast id's ``lead_steps``, an
+architecture without a forecast head on a Forecast id), an output size that is not the id's
+action size, weights that do not fit the architecture, a checkpoint for another env id -- raises one ``ValueError`` naming the file and the problem. The JSON is
 validated before anything is built or imported: its ``env_id`` never reaches ``gym.make``
 unchecked (Gymnasium would import the module of a ``module:Id`` string).
 

@@ -9,8 +9,9 @@ True are reset to zeros -- the network's start state -- before the step. The act
 ``[q_hat, q'_hat](k|k)`` ``(n_envs, 2)`` on Estimate ids and the h-step prediction
 ``q_hat(k+h|k)`` ``(n_envs, 1)`` on Predict ids, float32; on Forecast ids (a network with
 ``lead_steps = L``) the Gaussian forecasts ``(n_envs, 2, L + 1)``, row 0 the means of ``q(k + l)``,
-row 1 their log standard deviations clipped by :func:`ship_gym.forecast.clip_log_std`. Every row is computed independently,
-so a batch gives what one-env-at-a-time rollouts give.
+row 1 their log standard deviations clipped by :func:`ship_gym.forecast.clip_log_std` (one
+unbatched observation: ``(2, L + 1)``). Every row is computed independently, so a batch gives
+what one-env-at-a-time rollouts give.
 """
 
 from __future__ import annotations
