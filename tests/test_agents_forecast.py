@@ -151,7 +151,8 @@ def test_forecast_checkpoint_config_reads_without_records(monkeypatch):
 
 @pytest.mark.slow
 def test_a_tiny_training_run_improves_the_validation_log_score():
-    """About 10 s: 40 batches of 256 paper-sea episodes, validated every 10."""
+    """Slow: a training run (40 batches from 256 paper-sea episodes, validated every 10), 6 s on an idle
+    core and over a minute on two cores shared with other runs."""
     est = train("gru", "ShipForecast-v0", 0, train_episodes=256, val_episodes=64, max_iters=40, eval_every=10,
                 hidden=16, progress=False, log=lambda *a: None)
     metrics, history = est.config["metrics"], est.config["history"]
