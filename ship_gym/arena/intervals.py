@@ -133,6 +133,8 @@ def number_text(key: str, value: float, ci=None) -> str:
         return f"{value:,.0f}"
     decimals = 1 if key in ONE_DECIMAL else 3 if key in THREE_DECIMALS else 2
     gap = key.startswith("gap")
+    if gap and abs(value) < 1e-12:  # round-off of two equal filters (bayes on the paper sea is the oracle)
+        value = 0.0
     if gap and 0 < abs(value) < 0.1:
         decimals = 3
     if gap:

@@ -31,7 +31,7 @@ from ship_gym.arena.leaderboard import RANK_RULE, cell, horizon_text, markdown_c
 from ship_gym.arena.metric import metric_of
 from ship_gym.arena.report import family_of, ids_in_order, number, read_leaderboard, run_summary
 from ship_gym.arena.seeding import seal_line
-from ship_gym.arena.verdict import BAYES_SEAS, CLOSE_DB, gap_text, verdict_sentence
+from ship_gym.arena.verdict import BAYES_SEAS, CLOSE_DB, CLOSE_NATS, gap_text, verdict_sentence
 from ship_gym.errors import UserInputError
 from ship_gym.io import atomic_write
 from ship_gym.registration import FORECAST_ENV_IDS, registered_sea
@@ -102,12 +102,13 @@ def index_page(rows: list[dict], meta: dict, chart: bool) -> str:
         "# Measured results", WRITTEN,
         f"One run of `ship-gym leaderboard`: {_summary(rows, meta)}" + (f" {seal}" if seal else ""),
         "## Verdict", verdict,
-        "Gaps in dB of position MSE, ± the 95 % paired interval over episodes; a negative "
-        "learned-against-classical gap means the learned estimator is better. The bound is `bayes` on the "
+        "Gaps in dB of position MSE (in nats of mean log score on the Forecast ids), ± the 95 % paired interval "
+        "over episodes; a negative learned-against-classical gap means the learned estimator is better. The bound is `bayes` on the "
         "random and irregular seas (the best an estimator that sees only the measurements can reach), the "
         f"oracle `{ORACLE}` on the paper sea (the true model) and on the measured seas (the filter given the "
         "measured excitation, a reference rather than a reachable bound). The cheapest is the estimator "
-        f"with the most env-steps per second within {CLOSE_DB:g} dB of the best position MSE; that column "
+        f"with the most env-steps per second within {CLOSE_DB:g} dB of the best position MSE ({CLOSE_NATS:g} nats of "
+        "the best log score); that column "
         "varies from machine to machine and from run to run.",
     ]
     if chart:
@@ -251,7 +252,9 @@ def forecasts_page(rows: list[dict], meta: dict, figures: tuple[str, ...]) -> st
     parts = ["# Forecasts", WRITTEN,
              "On the Forecast ids every estimator issues, after each measurement, a Gaussian forecast of the position "
              "for every lead to 20 s, scored by the log score when each truth arrives. Skill is 1 − MSE / Var(q) with "
-             "Var(q) the id's stationary variance (climatology has skill 0); the usable horizon is the first lead "
+             "Var(q) the id's stationary variance: the stationary distribution has skill 0, but the episodes start "
+             "from x(0) ~ N(0, I), not from the stationary sea, so the `climatology` of their own positions "
+             "scores a little off 0. The usable horizon is the first lead "
              "whose skill falls below 0.5; the calibration error the mean absolute error of the 50 % and 90 % "
              "intervals' coverage, in points. ± is the 95 % interval over episodes."]
     if not ids:
@@ -306,8 +309,8 @@ def readme_block(rows: list[dict], meta: dict, docs_link: str, chart: bool) -> s
     if chart:
         parts.append(f"![every entrant on every id: the gap to the oracle, to bayes on the random and irregular seas, the position MSE on the buoy ids]"
                      f"({link}/{CHART})")
-    parts += [f"From one run of `ship-gym leaderboard`: {_summary(rows, meta)} Gaps in dB of position MSE, lower is "
-              "better; ± the 95 % paired interval over episodes. The bound is `bayes` on the random and irregular seas, "
+    parts += [f"From one run of `ship-gym leaderboard`: {_summary(rows, meta)} Gaps in dB of position MSE (nats of "
+              "mean log score on the Forecast ids), lower is better; ± the 95 % paired interval over episodes. The bound is `bayes` on the random and irregular seas, "
               f"the oracle `{ORACLE}` elsewhere; a negative learned − classical gap means learning wins. An agent "
               "trained for the row's id is named by its architecture. Every "
               f"table, the Bayes bound and sim to real: [the measured results]({link}/index.md).",
