@@ -110,3 +110,12 @@ def test_the_climatological_variance_of_the_paper_sea_is_its_stationary_variance
     assert clim.stationary_variance == pytest.approx(noise + forced, rel=0.01)
     assert clim.persistence[0] == pytest.approx(m.measurement_noise, rel=0.03)  # lead 0: persistence errs by v(k)
     assert clim.lead_variance.shape == clim.persistence.shape == (task.lead_steps + 1,)
+
+
+@pytest.mark.parametrize("env_id, name", [("ShipEstimate-v0", "lead_time"), ("ShipPredictRandomSea-v0", "lead_time"),
+                                          ("ShipForecast-v0", "horizon")])
+def test_the_other_familys_argument_is_an_unknown_keyword(env_id, name):
+    for make in (lambda: gym.make(env_id, **{name: 5.0}),
+                 lambda: gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", **{name: 5.0})):
+        with pytest.raises(TypeError, match=f"unexpected keyword argument '{name}'"):
+            make()

@@ -158,7 +158,7 @@ def _checkpoint(tmp_path, **net_kwargs):
     ({"y_scale": [1.0]}, "net_kwargs.y_scale must be a list of 2 finite numbers > 0, got [1.0]"),
     ({"w_max": float("nan")}, "net_kwargs.w_max must be a finite number > 0, got nan"),
     ({"taps": 5}, "net_kwargs.taps is not an argument of gru (it takes z_scale, y_scale, hidden, layers, n_time, "
-                  "w_max, dt)"),
+                  "w_max, dt, lead_steps)"),
 ])
 def test_checkpoint_metadata_is_checked_by_type_and_range(capsys, tmp_path, earlier, change, problem):
     from agents.checkpoints import load_checkpoint

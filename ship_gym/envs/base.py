@@ -47,17 +47,34 @@ ACTION_BOUND = 1.0e4
 """Finite, physically generous action bounds (SB3 needs finite Box bounds): positions in m,
 velocities in m/s. A ship of the suite never moves more than a few tens of metres."""
 
+_MODEL_FIELDS = tuple(f for f in ShipModel.__dataclass_fields__ if f != "_cache")
+"""The keyword arguments of every ship id that set its model (the fields of ShipModel)."""
+
 _SEQUENCE_FIELDS = frozenset(f.name for f in ShipModel.__dataclass_fields__.values() if isinstance(f.default, tuple))
 
 
 def _model_params(kwargs: dict, env_cls) -> dict:
     """The ShipModel kwargs among the env kwargs: an unknown name is a TypeError listing the valid
     ones (:func:`~ship_gym.checks.check_argument_names`), a non-numeric value a ValueError."""
-    fields = [f for f in ShipModel.__dataclass_fields__ if f != "_cache"]
-    check_argument_names(env_cls, kwargs, argument_names(env_cls, *fields))
+    check_argument_names(env_cls, kwargs, argument_names(env_cls, *_MODEL_FIELDS))
     for name, value in kwargs.items():
         (check_reals if name in _SEQUENCE_FIELDS else check_real)(name, value)
     return kwargs
+
+
+def position_kwargs(cls, model_kwargs: dict) -> dict:
+    """The kwargs of an Estimate or Predict id, which forecast nothing: ``lead_time`` (a Forecast
+    id's argument, which the shared base env takes) is an unknown name there, a TypeError."""
+    if "lead_time" in model_kwargs:
+        check_argument_names(cls, model_kwargs, argument_names(cls, *_MODEL_FIELDS))
+    return model_kwargs
+
+
+def forecast_kwargs(cls, model_kwargs: dict) -> dict:
+    """The kwargs of a Forecast id: its leads are ``lead_time``; ``horizon`` is an unknown name there."""
+    if "horizon" in model_kwargs:
+        check_argument_names(cls, model_kwargs, argument_names(cls, *_MODEL_FIELDS))
+    return model_kwargs
 
 
 def estimate_kwargs(model_kwargs: dict) -> dict:

@@ -54,14 +54,15 @@ from __future__ import annotations
 
 from gymnasium.vector import AutoresetMode
 
-from ship_gym.envs.base import ShipEnv, ShipVectorEnv, estimate_kwargs
+from ship_gym.envs.base import ShipEnv, ShipVectorEnv, estimate_kwargs, position_kwargs
 
 
 class ShipEstimateEnv(ShipEnv):
     __doc__ = __doc__
 
     def __init__(self, sea: str = "paper", render_mode: str | None = None, **model_kwargs):
-        super().__init__(sea=sea, horizon=None, render_mode=render_mode, **estimate_kwargs(model_kwargs))
+        super().__init__(sea=sea, horizon=None, render_mode=render_mode,
+                         **estimate_kwargs(position_kwargs(type(self), model_kwargs)))
 
 
 class ShipEstimateVectorEnv(ShipVectorEnv):
@@ -71,4 +72,5 @@ class ShipEstimateVectorEnv(ShipVectorEnv):
                  render_mode: str | None = None, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
                  **model_kwargs):
         super().__init__(num_envs=num_envs, sea=sea, horizon=None, max_episode_steps=max_episode_steps,
-                         render_mode=render_mode, autoreset_mode=autoreset_mode, **estimate_kwargs(model_kwargs))
+                         render_mode=render_mode, autoreset_mode=autoreset_mode,
+                         **estimate_kwargs(position_kwargs(type(self), model_kwargs)))
