@@ -19,7 +19,7 @@ torchrl_envs = pytest.importorskip("torchrl.envs")
 pytestmark = pytest.mark.slow  # TorchRL imports for seconds
 from torchrl.envs.utils import check_env_specs  # noqa: E402
 
-from ship_gym import records  # noqa: E402
+from ship_gym import RECORDED_IDS, records  # noqa: E402
 from ship_gym.registration import BUOY_ENV_IDS, FORECAST_ENV_IDS, RECORDED_ENV_IDS, SHIP_ENV_IDS  # noqa: E402
 
 ENV_IDS = sorted([*SHIP_ENV_IDS, *RECORDED_ENV_IDS, *FORECAST_ENV_IDS, *BUOY_ENV_IDS])
@@ -27,14 +27,10 @@ ROLLOUT_STEPS = 250
 NUM_ENVS = 8
 
 
-def records_needed(env_id) -> bool:
-    return env_id in RECORDED_ENV_IDS or FORECAST_ENV_IDS.get(env_id, ("", "", ""))[2] == "recorded"
-
-
 def _recorded_extra(env_id):
     """Skip a recorded id without py3wafo's data files (looked up, not imported: ``import wafo`` takes
     tens of seconds)."""
-    if records_needed(env_id):
+    if env_id in RECORDED_IDS:
         try:
             importlib.metadata.distribution(records.DISTRIBUTION)
         except importlib.metadata.PackageNotFoundError:
