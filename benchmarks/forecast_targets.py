@@ -23,9 +23,7 @@ the evaluation seed 10 000 000, every entrant of an id on the same episodes.
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import os
 import sys
 from pathlib import Path
 
@@ -33,12 +31,14 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from harness import check_page_option, page_header, page_meta, write_page  # noqa: E402
 from ship_gym.arena.entrants import BAYES, ORACLE, default_entrants, resolve_entrant  # noqa: E402
 from ship_gym.arena.evaluation import evaluate  # noqa: E402
 from ship_gym.arena.intervals import difference_interval  # noqa: E402
 from ship_gym.arena.leaderboard import horizon_text  # noqa: E402
-from ship_gym.io import atomic_write, check_output_dir, json_value  # noqa: E402
+from ship_gym.io import json_value  # noqa: E402
 from ship_gym.task import EVAL_SEED  # noqa: E402
 from ship_gym.threads import as_ship_gym_process  # noqa: E402
 
@@ -125,15 +125,11 @@ def yes(flag: bool) -> str:
     return "met" if flag else "not met"
 
 
-def page(report: dict, command: str) -> str:
-    import platform
-
-    from ship_gym.arena.report import versions
-    from ship_gym.threads import usable_cpus
-
-    libs = ", ".join(f"{k} {v}" for k, v in versions().items())
-    out = [f"# The forecast targets\n\n*Written by `{command}`; do not edit: run it again.* "
-           f"Machine: {platform.machine()}, {usable_cpus()} usable CPUs. Versions: {libs}. Evaluation seed {EVAL_SEED:,}."]
+def render_page(data: dict) -> str:
+    """The page of one run's ``data`` (its ``meta`` and its sections), as ``--page`` writes it."""
+    report = {k: v for k, v in data.items() if k != "meta"}
+    out = [page_header("The forecast targets", data["meta"], f"Evaluation seed {EVAL_SEED:,}; every run is "
+                       "`ship_gym.arena.evaluation.evaluate` on the same held-out episodes.").rstrip("\n")]
     m = report.get("matched")
     if m:
         out.append(f"## ShipForecast-v0: the matched filter ({m['episodes']} episodes)\n\n"
@@ -167,7 +163,7 @@ def page(report: dict, command: str) -> str:
         for r in rec["rows"]:
             lines[-1] += (f"\n| {r['entrant']} | {r['log_score']:.4f} | {horizon_text(r['usable_horizon_s'], r['usable_horizon_s_ci'])} "
                           f"| {r['calibration_error']:.2f} | {horizon_text(r['gullfaks_usable_horizon_s'])} "
-                          f"| {r['gullfaks_calibration_error']:.2f} |")
+                          f"| {float(r['gullfaks_calibration_error']):.2f} |")
         out.append("\n\n".join(lines))
     return "\n\n".join(out) + "\n"
 
@@ -178,32 +174,24 @@ def main(argv=None) -> int:
     parser.add_argument("--episodes", type=int, default=1000, help="episodes per run (default 1 000)")
     parser.add_argument("--sections", nargs="*", default=["matched", "bound", "recorded"],
                         choices=["matched", "bound", "recorded"], help="which targets to measure")
-    parser.add_argument("--json", default=str(ROOT / "results" / "forecast_targets.json"), help="where the numbers go")
-    parser.add_argument("--page", metavar="FILE", default=None, help="also write the tables as a Markdown page")
+    parser.add_argument("--page", metavar="FILE", default=None,
+                        help="also write the tables as a Markdown page, the run's numbers as JSON beside it")
     args = parser.parse_args(argv)
     if args.episodes < 2:
         parser.error("--episodes must be at least 2 (the intervals need two episodes)")
-    for path, flag in ((args.page, "--page"), (args.json, "--json")):
-        if path is not None:
-            if os.path.isdir(path):
-                parser.error(f"{flag} {path} is a directory, not a file")
-            try:
-                check_output_dir(os.path.dirname(os.path.abspath(path)) or ".", flag)
-            except ValueError as exc:
-                parser.error(str(exc))
-    report = {}
+    check_page_option(parser, args)
+    data = {"meta": page_meta("forecast_targets.py", argv)}
     if "matched" in args.sections:
-        report["matched"] = matched_section(args.episodes)
+        data["matched"] = matched_section(args.episodes)
     if "bound" in args.sections:
-        report["bound"] = {env_id: bound_section(env_id, args.episodes) for env_id in BOUND_IDS}
+        data["bound"] = {env_id: bound_section(env_id, args.episodes) for env_id in BOUND_IDS}
     if "recorded" in args.sections:
-        report["recorded"] = recorded_section(args.episodes)
-    command = "python benchmarks/forecast_targets.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    text = page(report, command.strip())
+        data["recorded"] = recorded_section(args.episodes)
+    data = json_value(data)
+    text = render_page(data)
     print(text)
-    atomic_write(args.json, json.dumps(json_value(report), indent=2) + "\n")
     if args.page is not None:
-        atomic_write(args.page, text)
+        write_page(args.page, text, data)
         print(f"wrote {args.page}")
     return 0
 

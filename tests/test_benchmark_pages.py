@@ -24,7 +24,7 @@ import checkpoints_page  # noqa: E402
 import harness  # noqa: E402
 
 SCRIPTS_WITH_PAGES = ("bayes_bound", "bayes_convergence", "buoy_analysis", "buoy_capytaine", "checkpoints_page",
-                      "filter_throughput", "ray_scaling", "run_all", "sim_to_real")
+                      "filter_throughput", "forecast_targets", "ray_scaling", "run_all", "sim_to_real")
 DATA_PAGES = sorted(p.with_suffix(".md") for p in PAGES.glob("*.json"))
 
 
