@@ -137,7 +137,8 @@ def render_page(data: dict) -> str:
                    f"| 90 % coverage, least and greatest over the leads | {100 * m['coverage_90_min']:.2f} – "
                    f"{100 * m['coverage_90_max']:.2f} % | 90 ± 1 % at every lead | {yes(m['coverage_met'])} |\n"
                    f"| 50 % coverage, least and greatest | {100 * m['coverage_50_min']:.2f} – {100 * m['coverage_50_max']:.2f} % | | |\n"
-                   f"| mean log score | {m['log_score']:.4f} nats | | |\n"
+                   f"| mean log score, ± its 95 % interval over episodes | {m['log_score']:.4f} ± "
+                   f"{(float(m['log_score_ci'][1]) - float(m['log_score_ci'][0])) / 2:.4f} nats | | |\n"
                    f"| its Riccati value | {m['riccati_log_score']:.4f} nats | within {RICCATI_TARGET} nats: "
                    f"{abs(m['log_score'] - m['riccati_log_score']):.4f} | {yes(m['riccati_met'])} |")
     for env_id, sec in report.get("bound", {}).items():
