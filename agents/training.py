@@ -141,7 +141,7 @@ def forecast_targets(task: TaskSpec, states: np.ndarray) -> tuple[np.ndarray, np
 
 def forecast_loss(out: torch.Tensor, y: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """Minus the mean log score of the paid forecasts, nats: for outputs ``out (..., 2 (L + 1))``
-    (means, then log standard deviations), truths ``y (..., L + 1)`` and the paid ``mask``,
+    (means, then log standard deviations), truths ``y (..., L + 1)`` and the paid ``mask``::
 
         loss = -(1 / |paid|) sum_{(k, l) paid} [-log(2 pi)/2 - log s_l(k) - (q(k + l) - m_l(k))^2 / (2 s_l(k)^2)],
 

@@ -33,7 +33,9 @@ def test_the_checked_in_pages_are_those_of_their_run():
     rows, meta = checked_in_run()
     chart = (RESULTS / pages.CHART).is_file()
     assert chart, "docs/results has no chart: the README shows it"
-    for name, text in pages.render_pages(rows, meta, chart).items():
+    figures = pages.forecast_figures_in(str(RESULTS))
+    assert "forecast_skill.png" in figures and "forecast_reliability.png" in figures
+    for name, text in pages.render_pages(rows, meta, chart, figures).items():
         assert (RESULTS / name).read_text() == text, f"docs/results/{name} differs from its run: run ship-gym report"
     block = pages.readme_block(rows, meta, "docs/results", chart)
     assert block in README.read_text(), "README.md's verdict block differs from docs/results' run: run ship-gym report"

@@ -328,6 +328,12 @@ def replace_block(text: str, block: str, path: str) -> str:
     return text[:start] + block + text[end + len(END):]
 
 
+def forecast_figures_in(results_dir: str) -> tuple[str, ...]:
+    """The forecast figures a run drew into ``results_dir`` (their file names, sorted)."""
+    return tuple(sorted(name for name in os.listdir(results_dir)
+                        if name in FORECAST_FIGURES or (name.startswith("forecast_fan_") and name.endswith(".png"))))
+
+
 def write_pages(results_dir: str, docs_dir: str, readme: str | None = None) -> list[str]:
     """Write the pages of ``results_dir``'s run into ``docs_dir`` (each file atomically, all of them
     rendered before the first is written, so bad input writes nothing) and, with ``readme``, its
@@ -336,8 +342,7 @@ def write_pages(results_dir: str, docs_dir: str, readme: str | None = None) -> l
     if not os.path.isfile(source):
         raise UserInputError(f"no leaderboard at {source}: run ship-gym leaderboard --out {results_dir} first")
     rows, meta = read_leaderboard(source)
-    figures = tuple(sorted(name for name in os.listdir(results_dir)
-                           if name in FORECAST_FIGURES or (name.startswith("forecast_fan_") and name.endswith(".png"))))
+    figures = forecast_figures_in(results_dir)
     try:
         pages = render_pages(rows, meta, chart=os.path.isfile(os.path.join(results_dir, CHART)), figures=figures)
     except UserInputError as exc:
@@ -368,4 +373,4 @@ def write_pages(results_dir: str, docs_dir: str, readme: str | None = None) -> l
     return written
 
 
-__all__ = ["BEGIN", "END", "PAGES", "readme_block", "render_pages", "replace_block", "write_pages"]
+__all__ = ["BEGIN", "END", "PAGES", "forecast_figures_in", "readme_block", "render_pages", "replace_block", "write_pages"]
