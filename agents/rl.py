@@ -128,7 +128,7 @@ def train_rl(arch: str, env_id: str, seed: int = 0, timesteps: int = 200_000, n_
 
     import ship_gym  # noqa: F401
     from agents.training import position_mse
-    from ship_gym.data import rollout
+    from ship_gym.data import play_episodes
     from ship_gym.play import db
     from ship_gym.wrappers import SB3VecEnv
 
@@ -188,7 +188,7 @@ def train_rl(arch: str, env_id: str, seed: int = 0, timesteps: int = 200_000, n_
     def validate(steps: int) -> None:
         est = RLEstimator(model.policy, env_id, name, config)
         # the validation episodes as the arena plays them (one vector env reset with the seed)
-        ep, actions = rollout(env_id, val_episodes, VALIDATION_SEED, num_envs=val_episodes, make_estimator=lambda _: est)
+        ep, actions = play_episodes(env_id, val_episodes, VALIDATION_SEED, num_envs=val_episodes, make_estimator=lambda _: est)
         model.policy.set_training_mode(False)
         mse_db = round(db(position_mse(task_of(env_id), ep, actions[..., 0])), 4)
         history.append((int(steps), round(time.perf_counter() - t0, 1), mse_db))

@@ -54,7 +54,7 @@ from agents.estimator import LearnedEstimator
 from agents.networks import build_network, count_parameters
 from baselines import make_baseline
 from ship_gym import ENV_IDS, FORECAST_IDS, RECORDED_IDS
-from ship_gym.data import Episodes, rollout
+from ship_gym.data import Episodes, play_episodes
 from ship_gym.errors import UserInputError
 from ship_gym.forecast import LOG_STD_BOUNDS, NOMINAL_COVERAGE, interval_half_widths, log_score
 from ship_gym.play import db
@@ -90,13 +90,13 @@ def out_dim(task: TaskSpec) -> int:
 
 def collect_episodes(task: TaskSpec, n_episodes: int, seed: int, env_kwargs: dict | None = None,
                      num_envs: int = 256, reference: str | None = None, all_outputs: bool = False):
-    """:func:`ship_gym.data.rollout` of ``task``'s id; with ``reference`` (a baseline name, bound
+    """:func:`ship_gym.data.play_episodes` of ``task``'s id; with ``reference`` (a baseline name, bound
     to the rollout's env so that a clairvoyant filter reads its seas) also its position output
     ``q_hat (N, T)``, or with ``all_outputs`` its whole action ``(N, T, action_dim)`` float32:
     ``(episodes, q_hat)``."""
     if reference is None:
-        return rollout(task.env_id, n_episodes, seed, env_kwargs, num_envs)
-    ep, actions = rollout(task.env_id, n_episodes, seed, env_kwargs, num_envs,
+        return play_episodes(task.env_id, n_episodes, seed, env_kwargs, num_envs)
+    ep, actions = play_episodes(task.env_id, n_episodes, seed, env_kwargs, num_envs,
                           make_estimator=lambda venv: make_baseline(reference, venv))
     if all_outputs:
         return ep, actions[:, : task.episode_steps].astype(np.float32)

@@ -6,7 +6,7 @@
 The position MSE (dB, 95 % interval over episodes) of each entrant on all of an id's evaluation
 episodes and on those of each record (Gullfaks C, Yura, WAT's sample sea), scored by
 ``ship_gym.arena.evaluate`` (the leaderboard's episodes: seed 10 000 000); each episode's record
-is read from the same episodes' ``info["sea"]`` (``ship_gym.data.rollout``, the same seed and
+is read from the same episodes' ``info["sea"]`` (``ship_gym.data.play_episodes``, the same seed and
 batch). Entrants: the oracle (the known-input Kalman filter), ``bayes`` and the classical filters
 (their sea model: the irregular sea's), the agents trained on the irregular sea (simulation)
 and those trained on the recorded training windows. The recorded ids scored by position MSE (not the
@@ -30,7 +30,7 @@ from harness import add_page_option, check_page_option, page_header, page_meta, 
 from ship_gym.threads import as_ship_gym_process
 from ship_gym.arena.evaluation import EVAL_BATCH, evaluate
 from ship_gym.arena.intervals import mse_db_interval
-from ship_gym.data import rollout
+from ship_gym.data import play_episodes
 from ship_gym.records import RECORDS, SPLITS, load_elevation, pieces, split_excitation
 from ship_gym.registration import SIM_TO_REAL
 from ship_gym.task import EVAL_SEED, task_of
@@ -87,7 +87,7 @@ def id_table(env_id: str, episodes: int) -> dict:
     sim = next(s for s, real in SIM_TO_REAL.items() if real == env_id)
     entrants = list(CLASSICAL) + [f"{arch}-{sim}" for arch in ("kalmannet", "gru")] + \
         [f"{arch}-{env_id}" for arch in ("kalmannet", "gru")]
-    record = rollout(env_id, episodes, seed=EVAL_SEED, num_envs=min(episodes, EVAL_BATCH)).seas[:, 0].astype(int)
+    record = play_episodes(env_id, episodes, seed=EVAL_SEED, num_envs=min(episodes, EVAL_BATCH)).seas[:, 0].astype(int)
     counts = np.bincount(record, minlength=len(RECORDS))
     rows = []
     for name in entrants:

@@ -56,7 +56,7 @@ class Episodes(NamedTuple):
         return self.z.shape[0]
 
 
-def rollout(env_id: str, n_episodes: int, seed: int, env_kwargs: dict | None = None, num_envs: int = 256,
+def play_episodes(env_id: str, n_episodes: int, seed: int, env_kwargs: dict | None = None, num_envs: int = 256,
             make_estimator: Callable[[gym.vector.VectorEnv], object] | None = None):
     """Play ``n_episodes`` whole episodes of ``env_id``'s native vector env reset once with ``seed``
     (:func:`ship_gym.play.play`, the arena's loop).
@@ -97,7 +97,7 @@ def episodes(env_id: str, n: int, seed: int, **env_kwargs) -> Episodes:
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < EVAL_SEED:
         raise UserInputError(f"seed must be an integer in [0, {EVAL_SEED:,}): seeds from {EVAL_SEED:,} on are the "
                          f"evaluation's, got {seed!r}")
-    return rollout(env_id, n, int(seed), env_kwargs)
+    return play_episodes(env_id, n, int(seed), env_kwargs)
 
 
-__all__ = ["Episodes", "episodes", "rollout"]
+__all__ = ["Episodes", "episodes", "play_episodes"]

@@ -12,7 +12,7 @@ from baselines import make_baseline
 from ship_gym.arena.evaluation import evaluate
 from ship_gym.arena.intervals import bootstrap_gap_interval, gap_db_interval, mse_db_interval, tied
 from ship_gym.arena.leaderboard import cell, rank_with_ties
-from ship_gym.data import rollout
+from ship_gym.data import play_episodes
 
 
 def test_delta_method_agrees_with_the_paired_bootstrap_on_one_id():
@@ -109,7 +109,7 @@ def test_ranks_shared_only_by_rows_whose_own_interval_contains_zero():
 def test_batched_evaluation_scores_each_episode_as_the_env_played_it():
     # 7 episodes, 3 at a time: three batches, the last one partial
     result = evaluate("measurement", "ShipPredict-v0", episodes=7, num_envs=3, oracle=False)
-    ep, actions = rollout("ShipPredict-v0", 7, 10_000_000, num_envs=3,
+    ep, actions = play_episodes("ShipPredict-v0", 7, 10_000_000, num_envs=3,
                           make_estimator=lambda venv: make_baseline("measurement", venv))
     h = 4
     expected = np.mean((actions[:, : 200 - h, 0] - ep.states[:, h:200, 0]) ** 2, axis=1)

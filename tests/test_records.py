@@ -13,7 +13,7 @@ from scipy import stats
 import ship_gym
 from baselines import make_baseline
 from ship_gym import records
-from ship_gym.data import rollout
+from ship_gym.data import play_episodes
 from ship_gym.envs.recorded import SEA_HEADER
 from ship_gym.model import ShipModel, first_order_hold
 from ship_gym.task import EVAL_SEED, task_of
@@ -116,8 +116,8 @@ def test_no_window_crosses_a_gap_or_the_split():
 
 
 def test_training_seeds_draw_training_windows_and_evaluation_seeds_evaluation_windows():
-    train = rollout("ShipEstimateRecorded-v0", 512, seed=1_000_000).seas
-    evaluation = rollout("ShipEstimateRecorded-v0", 512, seed=EVAL_SEED).seas
+    train = play_episodes("ShipEstimateRecorded-v0", 512, seed=1_000_000).seas
+    evaluation = play_episodes("ShipEstimateRecorded-v0", 512, seed=EVAL_SEED).seas
     for index, rec in enumerate(records.RECORDS):
         cut = int(np.floor(records.TRAIN_FRACTION * records.load_elevation(rec.name).size)) * rec.dt
         t_train, t_eval = train[train[:, 0] == index, 1], evaluation[evaluation[:, 0] == index, 1]
@@ -181,7 +181,7 @@ def test_the_oracle_reaches_its_floor_on_1000_evaluation_episodes(env_id):
     Predict ids, of the h-step prediction covariance), at a level that Bonferroni-corrects the
     201 steps."""
     task = task_of(env_id)
-    (ep, actions) = rollout(env_id, 1000, seed=EVAL_SEED, num_envs=1000,
+    (ep, actions) = play_episodes(env_id, 1000, seed=EVAL_SEED, num_envs=1000,
                             make_estimator=lambda venv: make_baseline("kalman-matched", venv))
     est = make_baseline("kalman-matched", task)
     h, T = task.horizon_steps, task.episode_steps
