@@ -43,7 +43,7 @@ import numpy as np
 
 from ship_gym.arena.entrants import Entrant
 from ship_gym.arena.evaluation import EVAL_BATCH, EvaluationResult, Score, make_vector_env, rollout
-from ship_gym.arena.runs import Outcome, Run, Runner, Where, attempt, driver_place, failure_text, run_one
+from ship_gym.arena.runs import DriverPlace, Outcome, Run, Runner, attempt, driver_place, failure_text, run_one
 from ship_gym.errors import UserInputError
 from ship_gym.threads import as_ship_gym_process, one_thread
 
@@ -201,7 +201,7 @@ def combine_batches(batches: list[Batch]) -> EvaluationResult:
 
 # -- the tasks -----------------------------------------------------------------------------------
 
-def _ray_task(run: Run, episodes: int, seed: int, keep_trace: bool, where: Where, start: bytes | None = None,
+def _ray_task(run: Run, episodes: int, seed: int, keep_trace: bool, driver: DriverPlace, start: bytes | None = None,
               batched: bool = False) -> Outcome:
     """A Ray task: one run (:func:`~ship_gym.arena.runs.run_one`) or one batch of one run
     (``batched``: :func:`run_batch`, its :class:`Batch` in the outcome), in a worker process of the
@@ -209,8 +209,8 @@ def _ray_task(run: Run, episodes: int, seed: int, keep_trace: bool, where: Where
     as_ship_gym_process()
     if batched:
         entrant = run.entrant
-        return attempt(entrant, where, lambda: run_batch(entrant, run.task.env_id, episodes, seed, keep_trace, start))
-    return run_one(run, episodes, seed, keep_trace, where)
+        return attempt(entrant, driver, lambda: run_batch(entrant, run.task.env_id, episodes, seed, keep_trace, start))
+    return run_one(run, episodes, seed, keep_trace, driver)
 
 
 def joined(parts: list[Outcome]) -> Outcome:
@@ -241,7 +241,7 @@ class RayRuns(Runner):
         self._session = ray_session(self.address)
         self.ray = ray = self._session.__enter__()
         task = ray.remote(num_cpus=1)(_ray_task)
-        where = driver_place()
+        driver = driver_place()
         sizes = batch_sizes(episodes)
         starts = {}  # the current id's batch starts in the object store (every split entrant of the id shares them)
         for run in runs:
@@ -249,10 +249,10 @@ class RayRuns(Runner):
             if len(sizes) > 1 and splits(run.entrant):
                 if env_id not in starts:
                     starts = {env_id: [None] + [ray.put(s) for s in batch_starts(env_id, episodes, seed)]}
-                refs = [task.remote(run, m, seed, keep_trace and r == 0, where, starts[env_id][r], True)
+                refs = [task.remote(run, m, seed, keep_trace and r == 0, driver, starts[env_id][r], True)
                         for r, m in enumerate(sizes)]
             else:
-                refs = [task.remote(run, episodes, seed, keep_trace, where)]
+                refs = [task.remote(run, episodes, seed, keep_trace, driver)]
             self.pending.append(refs)
         while self.pending:
             refs = self.pending.pop(0)

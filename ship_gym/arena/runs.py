@@ -42,7 +42,7 @@ from ship_gym.arena.sealed import EntrantFailure, error_text
 from ship_gym.task import TaskSpec
 from ship_gym.threads import as_ship_gym_process
 
-Where = tuple[str, list[str]]
+DriverPlace = tuple[str, list[str]]
 """The driver's working directory and ``sys.path``: where a sealed entrant's spec is resolved."""
 
 
@@ -70,13 +70,13 @@ def failure_text(exc: Exception) -> str:
 
 
 @contextlib.contextmanager
-def from_driver(where: Where | None):
-    """Run in the driver's working directory with its ``sys.path`` first (``where``; None: as it
+def from_driver(driver: DriverPlace | None):
+    """Run in the driver's working directory with its ``sys.path`` first (``driver``; None: as it
     is), so that a sealed entrant's worker resolves its spec as it would beside the driver."""
-    if where is None:
+    if driver is None:
         yield
         return
-    cwd, path = where
+    cwd, path = driver
     old_cwd, old_path = os.getcwd(), list(sys.path)
     if os.path.isdir(cwd):
         os.chdir(cwd)
@@ -88,13 +88,13 @@ def from_driver(where: Where | None):
         sys.path[:] = old_path
 
 
-def attempt(entrant: Entrant, where: Where | None, call: Callable[[], Any]) -> Outcome:
+def attempt(entrant: Entrant, driver: DriverPlace | None, call: Callable[[], Any]) -> Outcome:
     """``call()``, a run (or a part of one) of ``entrant``, as an :class:`Outcome`: its value,
-    or what it raised as the row's error text. A sealed entrant runs from ``where`` and its worker
+    or what it raised as the row's error text. A sealed entrant runs from ``driver`` and its worker
     ends with the call."""
     start = time.perf_counter()
     try:
-        with from_driver(where if entrant.sealed else None):
+        with from_driver(driver if entrant.sealed else None):
             value = call()
     except Exception as exc:  # noqa: BLE001  (an entrant that fails is an error row; the others go on)
         return Outcome(None, failure_text(exc), time.perf_counter() - start)
@@ -103,14 +103,14 @@ def attempt(entrant: Entrant, where: Where | None, call: Callable[[], Any]) -> O
     return Outcome(value, "", time.perf_counter() - start)
 
 
-def run_one(run: Run, episodes: int, seed: int, keep_trace: bool, where: Where | None = None) -> Outcome:
+def run_one(run: Run, episodes: int, seed: int, keep_trace: bool, driver: DriverPlace | None = None) -> Outcome:
     """The run of ``run.entrant`` on ``run.task``'s id: :func:`~ship_gym.arena.evaluation.evaluate`
     without a gap (the leaderboard scores it against the oracle's run), as an :class:`Outcome`."""
-    return attempt(run.entrant, where, lambda: evaluate(run.entrant, run.task.env_id, episodes=episodes, seed=seed,
+    return attempt(run.entrant, driver, lambda: evaluate(run.entrant, run.task.env_id, episodes=episodes, seed=seed,
                                                         oracle=False, keep_trace=keep_trace))
 
 
-def driver_place() -> Where:
+def driver_place() -> DriverPlace:
     """This process's working directory and ``sys.path``, for the runs it sends elsewhere."""
     return os.getcwd(), list(sys.path)
 
@@ -162,8 +162,8 @@ class ProcessPool(Runner):
     def outcomes(self, runs, episodes, seed, keep_trace):
         self.pool = ProcessPoolExecutor(min(self.workers, max(1, len(runs))), mp_context=pool_context(runs),
                                         initializer=as_ship_gym_process)
-        where = driver_place()
-        futures = [self.pool.submit(run_one, run, episodes, seed, keep_trace, where) for run in runs]
+        driver = driver_place()
+        futures = [self.pool.submit(run_one, run, episodes, seed, keep_trace, driver) for run in runs]
         for future in futures:
             try:
                 yield future.result()
