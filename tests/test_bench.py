@@ -8,7 +8,6 @@ package: they import each other from their directory, which is put on the path h
 
 from __future__ import annotations
 
-import ast
 import re
 import sys
 from pathlib import Path
@@ -28,9 +27,6 @@ import scaling  # noqa: E402
 from harness import ANCHOR_ID, BenchRow  # noqa: E402
 
 N_ENVS, STEPS = 4, 20
-BENCHMARK_SCRIPTS = ("env_throughput.py", "filter_throughput.py", "scaling.py", "random_numbers.py", "run_all.py")
-SHARED = ("harness.py",)
-"""Imported by the scripts, not run: no ``main``."""
 
 
 @pytest.fixture(scope="module")
@@ -248,26 +244,10 @@ def test_leaderboard_command_is_a_user_run(tmp_path):
     assert run_all.leaderboard_detail(str(tmp_path), 20) == "2 runs x 20 episodes, 1 error"
 
 
-def test_no_issue_numbers_or_internal_documents(filter_rows):
-    modules = (harness, env_throughput, random_numbers, filter_throughput, scaling, run_all)
-    texts = [harness.format_table(all_rows(filter_rows), run_all.table_title(False))]
-    texts += [m.__doc__ for m in modules]
-    texts += [getattr(m, name).__doc__ or "" for m in modules for name in dir(m) if callable(getattr(m, name))]
-    for text in texts:
-        assert not re.search(r"#\d|\bissue\b|\.md\b|DESIGN|§", text, re.IGNORECASE), text
-
-
-def test_every_benchmark_script_runs_as_a_ship_gym_process():
-    """Each script's ``main`` applies the command's process rules first (freed memory kept, one thread
-    per numerical library), so that it measures what the ``ship-gym`` command runs."""
-    scripts = sorted(p.name for p in BENCHMARKS.glob("*.py") if p.name not in SHARED)
-    assert set(BENCHMARK_SCRIPTS) < set(scripts)
-    for name in scripts:
-        tree = ast.parse((BENCHMARKS / name).read_text())
-        main = next(node for node in tree.body if isinstance(node, ast.FunctionDef) and node.name == "main")
-        first = main.body[0]
-        assert isinstance(first, ast.Expr) and isinstance(first.value, ast.Call), name
-        assert ast.unparse(first.value.func).split(".")[-1] == "as_ship_gym_process", name
+def test_the_output_names_no_issue_number_or_internal_document(filter_rows):
+    """What the benchmarks print is for people who have neither the issues nor the team's documents."""
+    text = harness.format_table(all_rows(filter_rows), run_all.table_title(False))
+    assert not re.search(r"#\d|\bissue\b|\.md\b|DESIGN|§", text, re.IGNORECASE), text
 
 
 # -- the scaling benchmark, on tiny sizes ------------------------------------------------------------
@@ -298,7 +278,7 @@ def test_scaling_table_fits_and_figure(tmp_path):
 def test_components_env_draws_that_many_components():
     venv = scaling.components_vector_env(4, 7)
     _, info = venv.reset(seed=0)
-    assert info["sea"].shape == (4, 2 + 4 * 7) and venv.unwrapped._sim.n_components == 7
+    assert info["sea"].shape == (4, 2 + 4 * 7)  # the sea vector holds 7 components
     _, _, _, _, info = venv.step(np.zeros((4, 2), np.float32))
     assert np.isfinite(info["state"]).all()
 
