@@ -128,6 +128,18 @@ def env_sections(env_id: str, env_ids: list[str]) -> dict[str, str]:
     return {name: markdown(text, env_ids, env_id) for name, text in found.items()}
 
 
+def space_text(space) -> str:
+    """A Box as one line: Gymnasium's own text when its bounds are uniform, else the bounds row by row."""
+    import numpy as np
+
+    low, high = np.asarray(space.low), np.asarray(space.high)
+    if low.ndim < 2 or (np.all(low == low.flat[0]) and np.all(high == high.flat[0])):
+        return f"`{space}`"
+    rows = ", ".join(f"row {i} in [{_value(float(lo.min()))}, {_value(float(hi.max()))}]"
+                     for i, (lo, hi) in enumerate(zip(low, high)))
+    return f"`Box({space.shape}, {space.dtype})`: {rows}"
+
+
 def env_page(env_id: str, env_ids: list[str]) -> str:
     """The Markdown page of one id."""
     import gymnasium as gym
@@ -142,6 +154,9 @@ def env_page(env_id: str, env_ids: list[str]) -> str:
                              f"so it is built with every extra an id needs: pip install -e '.[docs,records]'") from error
     sections = env_sections(env_id, env_ids)
     scored = f"`info[\"state\"][{task.scored_state}]` by action `[{task.scored_action}]`"
+    if task.forecasts:
+        scored = (f"`info[\"state\"][{task.scored_state}]` `l` steps later by the Gaussian of action `[:, l]` "
+                  f"(mean, log std), every lead `l`")
     if task.velocity_state is not None:
         scored += f"; velocity `info[\"state\"][{task.velocity_state}]` by action `[{task.velocity_action}]`"
     if task.weights is not None:
@@ -151,10 +166,11 @@ def env_page(env_id: str, env_ids: list[str]) -> str:
         ("Entry point", f"`{spec.entry_point}`"),
         ("Vector entry point", f"`{spec.vector_entry_point}`"),
         ("Observation space", f"`{task.observation_space}`"),
-        ("Action space", f"`{task.action_space}`"),
+        ("Action space", space_text(task.action_space)),
         ("Family", task.family),
         ("dt", f"{_value(task.dt)} s"),
         ("Horizon", f"{task.horizon_steps} steps ({_value(task.horizon_steps * task.dt)} s)" if task.predicts
+         else f"leads 0 .. {task.lead_steps} steps (0 .. {_value(task.lead_steps * task.dt)} s)" if task.forecasts
          else "none (estimate at the last observation)"),
         ("max_episode_steps", str(spec.max_episode_steps)),
         ("Scored", scored),

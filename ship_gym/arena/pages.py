@@ -261,21 +261,23 @@ def forecasts_page(rows: list[dict], meta: dict, figures: tuple[str, ...]) -> st
         parts.append("This run has no Forecast id.")
     for env_id in ids:
         mine = [r for r in rows if r["env_id"] == env_id and not r.get("error") and isinstance(r.get("curves"), dict)]
-        header = (["entrant"] + [f"skill at {t:g} s" for t in FORECAST_LEADS]
-                  + [f"90 % coverage at {t:g} s" for t in FORECAST_LEADS])
-        lines = []
-        for r in mine:
-            line = [r["entrant"]]
-            for key, scale in (("skill", 1.0), ("coverage_90", 100.0)):
+        var = next((number(r.get("climatological_variance")) for r in mine), None)
+        parts += [f"## {env_id}",
+                  (f"Var(q) = {var:.3f} m² (the stationary variance of the position)." if var is not None else "")]
+        if not mine:
+            parts.append("No finished run.")
+        for key, scale, what in (("skill", 1.0, "skill"), ("coverage_90", 100.0, "90 % coverage (%)")):
+            lines = []
+            for r in mine:
+                line = [r["entrant"]]
                 for t in FORECAST_LEADS:
                     value, ci = _at(r["curves"], key, t)
                     line.append("" if value is None else number_text(
                         key.split("_")[0], scale * float(value), None if ci is None else [scale * float(c) for c in ci]))
-            lines.append(line)
-        var = next((number(r.get("climatological_variance")) for r in mine), None)
-        parts += [f"## {env_id}",
-                  (f"Var(q) = {var:.3f} m² (the stationary variance of the position)." if var is not None else ""),
-                  _table(header, lines, set(range(1, len(header)))).rstrip("\n") if lines else "No finished run."]
+                lines.append(line)
+            if lines:
+                header = ["entrant"] + [f"{what} at {t:g} s" for t in FORECAST_LEADS]
+                parts.append(_table(header, lines, set(range(1, len(header)))).rstrip("\n"))
         slug = env_id.replace("-v0", "")
         if f"forecast_fan_{slug}.png" in figures:
             parts.append(f"![{env_id}: one forecast of the best learned entrant beside the oracle's](forecast_fan_{slug}.png)")
