@@ -46,7 +46,18 @@ FIGURE_CAPTIONS = {
     "fig6": "Ship position prediction 2 s ahead: mismatched Kalman filter.",
     "fig7": "Prediction, normalized error: comparative evaluation.",
     "fig8": "Prediction, normalized error: neural predictor vs mismatched Kalman filter.",
+    "skill": "Forecast skill against lead time on every Forecast id, with 95 % bands (higher is better).",
+    "reliability": "Reliability of the forecasts: observed against nominal coverage of the central intervals.",
 }
+
+
+def caption_of(key: str, path: str) -> str:
+    """A figure's caption: its own (:data:`FIGURE_CAPTIONS`), a fan chart's from its id, else its file name."""
+    if key in FIGURE_CAPTIONS:
+        return FIGURE_CAPTIONS[key]
+    if key.startswith("fan_"):
+        return f"{key[4:]}-v0: one forecast to 20 s of the best learned forecaster beside the oracle's."
+    return os.path.basename(path)
 
 
 # -- helpers shared with the chart ------------------------------------------------------------------
@@ -306,7 +317,7 @@ def _href(path: str, out_dir: str) -> str:
 
 
 def _figure(key: str, path: str, out_dir: str) -> str:
-    caption = FIGURE_CAPTIONS.get(key, os.path.basename(path))
+    caption = caption_of(key, path)
     href = _e(_href(path, out_dir))
     return (f'<figure id="fig-{_e(key)}"><a href="{href}"><img src="{href}" alt="{_e(caption)}"></a>'
             f'<figcaption>{_e(caption)} <a class="muted" href="{href}">{_e(os.path.basename(path))}</a></figcaption></figure>')
