@@ -10,7 +10,9 @@ the evaluation seed 10 000 000, every entrant of an id on the same episodes.
 * **ShipForecast-v0**, ``kalman-matched`` (the optimal forecast on the paper sea): the coverage of
   its central 90 % interval at every lead (target 90 +- 1 %), and its mean log score against the
   value its own Riccati covariances imply for a calibrated Gaussian forecast,
-  ``mean_l mean_k (-log(2 pi)/2 - log s_l(k) - 1/2)`` (target within 0.005 nats).
+  ``mean_l mean_k (-log(2 pi)/2 - log s_l(k) - 1/2)`` (target within 0.005 nats), on
+  ``--matched-episodes`` (10 000): over 1 000 episodes the mean log score's own 95 % interval is
+  about +-0.008 nats, wider than the target.
 * **ShipForecastRandomSea-v0, ShipForecastIrregular-v0**: ``bayes`` and every shipped learned
   forecaster of the id. Per lead the paired gap ``mean_i (LS_bayes,il - LS_il)`` with its 95 %
   interval; targets for the best learned forecaster: the gap at most 0.03 nats at every lead, its
@@ -173,17 +175,20 @@ def main(argv=None) -> int:
     as_ship_gym_process()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=1000, help="episodes per run (default 1 000)")
+    parser.add_argument("--matched-episodes", type=int, default=10_000,
+                        help="episodes of the matched filter's check (default 10 000: at 1 000 the 95 %% interval of "
+                             "its mean log score is wider than the 0.005-nat target)")
     parser.add_argument("--sections", nargs="*", default=["matched", "bound", "recorded"],
                         choices=["matched", "bound", "recorded"], help="which targets to measure")
     parser.add_argument("--page", metavar="FILE", default=None,
                         help="also write the tables as a Markdown page, the run's numbers as JSON beside it")
     args = parser.parse_args(argv)
-    if args.episodes < 2:
-        parser.error("--episodes must be at least 2 (the intervals need two episodes)")
+    if min(args.episodes, args.matched_episodes) < 2:
+        parser.error("--episodes and --matched-episodes must be at least 2 (the intervals need two episodes)")
     check_page_option(parser, args)
     data = {"meta": page_meta("forecast_targets.py", argv)}
     if "matched" in args.sections:
-        data["matched"] = matched_section(args.episodes)
+        data["matched"] = matched_section(args.matched_episodes)
     if "bound" in args.sections:
         data["bound"] = {env_id: bound_section(env_id, args.episodes) for env_id in BOUND_IDS}
     if "recorded" in args.sections:

@@ -52,7 +52,12 @@ def test_every_registered_id_has_its_page_in_gymnasiums_sections():
         assert re.findall(r"^# (.+)$", text, re.M) == [env_id]
         assert re.findall(r"^## (.+)$", text, re.M) == list(SECTIONS), env_id
         task = task_of(env_id)
-        assert f"| Action space | `{task.action_space}` |" in text and f"| dt | {task.dt:g} s |" in text
+        assert f"| Action space | {pages.space_text(task.action_space)} |" in text and f"| dt | {task.dt:g} s |" in text
+        assert "\n " not in text.split("## Description")[0], f"{env_id}: its table is one line a row"
+    forecast = pages.env_page("ShipForecast-v0", ids)
+    assert "| Action space | `Box((2, 41), float32)`: row 0 in [-10000, 10000], row 1 in [-7, 4] |" in forecast
+    assert "| Horizon | leads 0 .. 40 steps (0 .. 20 s) |" in forecast
+    assert "| Action space | `Box(-10000.0, 10000.0, (2,), float32)` |" in pages.env_page("ShipEstimate-v0", ids)
     index = pages.index_page(ids)
     assert re.findall(r"^\| \[([^\]]+)\]\(\1\.md\)", index, re.M) == ids
 
