@@ -77,3 +77,25 @@ def test_the_json_keeps_the_row_scalars_apart_from_the_curves():
     d = res.to_dict()
     assert d["log_score"] == res.log_score and d["crps"] == res.crps
     assert len(d["curves"]["log_score"]) == 41 and len(d["episode_log_score"]) == 3
+
+
+def test_a_forecast_id_ranks_higher_log_scores_first_and_flags_the_impossible():
+    """On a Forecast id the metric is the log score: higher is better, the rank and the impossibility
+    guard read it that way round (an entrant far above the oracle cannot be honest)."""
+    from ship_gym.arena.leaderboard import impossible, rank_with_ties
+    from ship_gym.arena.metric import LOG_SCORE, metric_of
+
+    assert metric_of("ShipForecastIrregular-v0") is LOG_SCORE
+    rng = np.random.default_rng(0)
+    oracle = rng.normal(-1.8, 0.3, 200)
+    honest = oracle - 0.2 + rng.normal(0, 0.05, 200)
+    cheat = oracle + 0.5 + rng.normal(0, 0.05, 200)
+    near = oracle + rng.normal(0, 0.05, 200)  # the oracle's own level: noise, not a cheat
+    assert impossible(cheat, oracle, LOG_SCORE) and not impossible(honest, oracle, LOG_SCORE)
+    assert not impossible(near, oracle, LOG_SCORE)
+    env_id = "ShipForecastIrregular-v0"
+    per_episode = {(env_id, "oracle"): oracle, (env_id, "honest"): honest, (env_id, "worse"): honest - 0.5}
+    rows = [{"env_id": env_id, "entrant": name, "log_score": float(np.mean(x)), "error": ""}
+            for (_, name), x in per_episode.items()]
+    rank_with_ties(rows, env_id, per_episode)
+    assert [r["rank"] for r in rows] == [1, 2, 3]
