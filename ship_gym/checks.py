@@ -46,6 +46,23 @@ def check_reals(name: str, value):
     return value
 
 
+def whole_steps(name: str, label: str, seconds, dt: float, episode_steps: int, unpaid: str) -> int:
+    """``seconds`` (the argument ``name``) in whole steps of ``dt``: ValueError naming ``label`` unless
+    it is a positive, finite real number, a whole number of steps, and shorter than an episode of
+    ``episode_steps`` (``unpaid`` says what would otherwise never be paid). A prediction horizon and
+    a forecast's longest lead are both checked here."""
+    check_real(name, seconds)
+    if not (math.isfinite(seconds) and seconds > 0):
+        raise UserInputError(f"{label} must be positive and finite (seconds), got {seconds!r}")
+    if seconds >= episode_steps * dt:
+        raise UserInputError(f"{label} {seconds} s is at or beyond the episode ({episode_steps} steps of dt = {dt} s = "
+                             f"{episode_steps * dt:g} s): {unpaid}")
+    steps = round(seconds / dt)
+    if steps < 1 or abs(steps * dt - seconds) > 1e-9 * max(1.0, seconds):
+        raise UserInputError(f"{label} {seconds} s is not a whole number of steps of dt = {dt} s")
+    return steps
+
+
 def check_count(name: str, value, *, allow_none: bool = False) -> int | None:
     """``value`` as an int if it is an integer >= 1 (int or numpy integer; not a bool or a float)."""
     if value is None and allow_none:

@@ -109,18 +109,9 @@ def gaussian_forecast(mean: np.ndarray, var: np.ndarray) -> np.ndarray:
 def lead_steps(lead_time, dt: float, episode_steps: int) -> int:
     """The longest lead L in whole steps of ``dt``: ValueError unless ``lead_time`` is a positive
     real number of seconds, a whole number of steps, shorter than the episode."""
-    from ship_gym.checks import check_real
+    from ship_gym.checks import whole_steps
 
-    check_real("lead_time", lead_time)
-    if not (math.isfinite(lead_time) and lead_time > 0):
-        raise UserInputError(f"lead_time must be positive and finite (seconds), got {lead_time!r}")
-    if lead_time >= episode_steps * dt:
-        raise UserInputError(f"lead_time {lead_time} s is at or beyond the episode ({episode_steps} steps of dt = {dt} s "
-                             f"= {episode_steps * dt:g} s): its longest lead would never be paid")
-    steps = round(lead_time / dt)
-    if steps < 1 or abs(steps * dt - lead_time) > 1e-9 * max(1.0, lead_time):
-        raise UserInputError(f"lead_time {lead_time} s is not a whole number of steps of dt = {dt} s")
-    return steps
+    return whole_steps("lead_time", "lead_time", lead_time, dt, episode_steps, "its longest lead would never be paid")
 
 
 class ForecastBook:

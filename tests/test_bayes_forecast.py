@@ -12,19 +12,7 @@ from baselines.kalman import innovation_loglik, kf_predict, kf_update
 from ship_gym.forecast import gaussian_forecast
 from ship_gym.model import SHIP_STATES, continuous_matrix, expm_batched, sea_independent_part
 from ship_gym.task import task_of
-
-
-def _observations(env_id, n, T, seed=0):
-    """Real measurements of ``n`` episodes (``z (T, n, 1)`` float32) from the id's vector env."""
-    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
-    obs, _ = venv.reset(seed=seed)
-    act = np.zeros((n,) + venv.single_action_space.shape, dtype=np.float32)
-    z = [obs]
-    for _ in range(T - 1):
-        obs, *_ = venv.step(act)
-        z.append(obs)
-    venv.close()
-    return np.stack(z)
+from test_baselines_bayes import _observations
 
 
 def _dense_forecast(F, Q, x, P, leads):

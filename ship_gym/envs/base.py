@@ -29,7 +29,7 @@ from gymnasium.vector.utils import batch_space
 from ship_gym.autoreset import check_autoreset_mode, same_step_info
 from ship_gym.checks import (
     argument_names, check_actions, check_argument_names, check_count, check_options, check_real, check_reals,
-    check_reset_mask,
+    check_reset_mask, whole_steps,
 )
 from ship_gym.envs.recorded import RecordedSeaSimulator
 from ship_gym.envs.simulator import SEA_KINDS, ShipSimulator, sea_components
@@ -62,17 +62,11 @@ def _model_params(kwargs: dict, env_cls) -> dict:
     return kwargs
 
 
-def position_kwargs(cls, model_kwargs: dict) -> dict:
-    """The kwargs of an Estimate or Predict id, which forecast nothing: ``lead_time`` (a Forecast
-    id's argument, which the shared base env takes) is an unknown name there, a TypeError."""
-    if "lead_time" in model_kwargs:
-        check_argument_names(cls, model_kwargs, argument_names(cls, *_MODEL_FIELDS))
-    return model_kwargs
-
-
-def forecast_kwargs(cls, model_kwargs: dict) -> dict:
-    """The kwargs of a Forecast id: its leads are ``lead_time``; ``horizon`` is an unknown name there."""
-    if "horizon" in model_kwargs:
+def refuse_argument(cls, model_kwargs: dict, name: str) -> dict:
+    """``model_kwargs`` of ``cls`` without ``name``, the other task family's argument that the shared
+    base env takes (``lead_time`` on an Estimate or Predict id, ``horizon`` on a Forecast id): an
+    unknown name there, a TypeError listing the valid ones."""
+    if name in model_kwargs:
         check_argument_names(cls, model_kwargs, argument_names(cls, *_MODEL_FIELDS))
     return model_kwargs
 
@@ -93,16 +87,7 @@ def predict_horizon(horizon) -> float:
 def horizon_steps(horizon: float, dt: float, episode_steps: int = EPISODE_STEPS) -> int:
     """The prediction horizon in whole steps; ValueError if ``horizon`` is not a multiple of dt, or
     reaches the end of an episode of ``episode_steps`` (no prediction would ever be paid)."""
-    check_real("horizon", horizon)
-    if not (np.isfinite(horizon) and horizon > 0):
-        raise UserInputError(f"prediction horizon must be positive and finite, got {horizon!r}")
-    if horizon >= episode_steps * dt:
-        raise UserInputError(f"prediction horizon {horizon} s is at or beyond the episode ({episode_steps} steps of "
-                             f"dt = {dt} s = {episode_steps * dt:g} s): no prediction would ever be paid")
-    steps = round(horizon / dt)
-    if steps < 1 or abs(steps * dt - horizon) > 1e-9 * max(1.0, horizon):
-        raise UserInputError(f"prediction horizon {horizon} s is not a whole number of steps of dt = {dt} s")
-    return steps
+    return whole_steps("horizon", "prediction horizon", horizon, dt, episode_steps, "no prediction would ever be paid")
 
 
 def make_simulator(base_model: ShipModel, sea_kind: str, n: int, window: int) -> ShipSimulator:

@@ -54,7 +54,7 @@ from __future__ import annotations
 
 from gymnasium.vector import AutoresetMode
 
-from ship_gym.envs.base import ShipEnv, ShipVectorEnv, estimate_kwargs, position_kwargs
+from ship_gym.envs.base import ShipEnv, ShipVectorEnv, estimate_kwargs, refuse_argument
 
 
 class ShipEstimateEnv(ShipEnv):
@@ -62,7 +62,7 @@ class ShipEstimateEnv(ShipEnv):
 
     def __init__(self, sea: str = "paper", render_mode: str | None = None, **model_kwargs):
         super().__init__(sea=sea, horizon=None, render_mode=render_mode,
-                         **estimate_kwargs(position_kwargs(type(self), model_kwargs)))
+                         **estimate_kwargs(refuse_argument(type(self), model_kwargs, "lead_time")))
 
 
 class ShipEstimateVectorEnv(ShipVectorEnv):
@@ -73,4 +73,4 @@ class ShipEstimateVectorEnv(ShipVectorEnv):
                  **model_kwargs):
         super().__init__(num_envs=num_envs, sea=sea, horizon=None, max_episode_steps=max_episode_steps,
                          render_mode=render_mode, autoreset_mode=autoreset_mode,
-                         **estimate_kwargs(position_kwargs(type(self), model_kwargs)))
+                         **estimate_kwargs(refuse_argument(type(self), model_kwargs, "lead_time")))

@@ -42,7 +42,7 @@ from __future__ import annotations
 from gymnasium.vector import AutoresetMode
 
 from ship_gym.checks import check_real
-from ship_gym.envs.base import ShipEnv, ShipVectorEnv, forecast_kwargs
+from ship_gym.envs.base import ShipEnv, ShipVectorEnv, refuse_argument
 from ship_gym.forecast import LEAD_TIME
 
 
@@ -52,7 +52,7 @@ class ShipForecastEnv(ShipEnv):
     def __init__(self, sea: str = "paper", lead_time: float = LEAD_TIME, render_mode: str | None = None,
                  **model_kwargs):
         super().__init__(sea=sea, horizon=None, render_mode=render_mode, lead_time=check_real("lead_time", lead_time),
-                         **forecast_kwargs(type(self), model_kwargs))
+                         **refuse_argument(type(self), model_kwargs, "horizon"))
 
 
 class ShipForecastVectorEnv(ShipVectorEnv):
@@ -64,4 +64,4 @@ class ShipForecastVectorEnv(ShipVectorEnv):
         super().__init__(num_envs=num_envs, sea=sea, horizon=None, max_episode_steps=max_episode_steps,
                          render_mode=render_mode, autoreset_mode=autoreset_mode,
                          lead_time=check_real("lead_time", lead_time),
-                         **forecast_kwargs(type(self), model_kwargs))
+                         **refuse_argument(type(self), model_kwargs, "horizon"))

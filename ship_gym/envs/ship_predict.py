@@ -32,7 +32,7 @@ from __future__ import annotations
 
 from gymnasium.vector import AutoresetMode
 
-from ship_gym.envs.base import ShipEnv, ShipVectorEnv, position_kwargs, predict_horizon
+from ship_gym.envs.base import ShipEnv, ShipVectorEnv, refuse_argument, predict_horizon
 
 PREDICTION_HORIZON = 2.0
 """Seconds ahead, as the seed's Simulation II."""
@@ -44,7 +44,7 @@ class ShipPredictEnv(ShipEnv):
     def __init__(self, sea: str = "paper", horizon: float = PREDICTION_HORIZON, render_mode: str | None = None,
                  **model_kwargs):
         super().__init__(sea=sea, horizon=predict_horizon(horizon), render_mode=render_mode,
-                         **position_kwargs(type(self), model_kwargs))
+                         **refuse_argument(type(self), model_kwargs, "lead_time"))
 
 
 class ShipPredictVectorEnv(ShipVectorEnv):
@@ -55,4 +55,4 @@ class ShipPredictVectorEnv(ShipVectorEnv):
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **model_kwargs):
         super().__init__(num_envs=num_envs, sea=sea, horizon=predict_horizon(horizon),
                          max_episode_steps=max_episode_steps, render_mode=render_mode, autoreset_mode=autoreset_mode,
-                         **position_kwargs(type(self), model_kwargs))
+                         **refuse_argument(type(self), model_kwargs, "lead_time"))
