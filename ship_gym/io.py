@@ -24,14 +24,11 @@ def atomic_write(path: str | os.PathLike, data: bytes | str | Callable[[BinaryIO
     """Write ``data`` to ``path`` so that no reader ever sees it half written.
 
     ``data`` is bytes, text (UTF-8) or a function that writes to the open binary file (e.g.
-    ``lambda f: fig.savefig(f, format="png")``). It goes to a temporary file in the same directory,
-    flushed to disk, then ``os.replace`` puts it in place; on any error the temporary file is
-    removed and an existing ``path`` is left as it was. The file gets the permissions of the umask
-    (``mkstemp``'s own are 0600).
-
-    The temporary file is ``.NAME.PID-XXXXXXXX.tmp`` (NAME the target's file name, PID the writing
-    process, X ``mkstemp``'s random letters). A writer killed before it could clean up leaves its
-    temporary behind; the next write of the same target removes it (:func:`remove_stale_temporaries`).
+    ``lambda f: fig.savefig(f, format="png")``). It goes to a temporary ``.NAME.PID-XXXXXXXX.tmp`` in
+    the same directory (PID the writer's, X ``mkstemp``'s letters), flushed to disk, then
+    ``os.replace`` puts it in place with the umask's permissions (``mkstemp``'s are 0600); on any
+    error the temporary is removed and an existing ``path`` left as it was. A writer killed before
+    it could clean up leaves its temporary to the next write (:func:`remove_stale_temporaries`).
     """
     path = os.fspath(path)
     directory = os.path.dirname(os.path.abspath(path))
@@ -60,16 +57,11 @@ def remove_stale_temporaries(path: str | os.PathLike) -> list[str]:
     """Remove the temporaries of :func:`atomic_write` to ``path`` whose writer is dead; returns their paths.
 
     A file is removed when, and only when, its name is exactly ``.NAME.PID-XXXXXXXX.tmp`` for this
-    target's NAME (PID decimal, X among ``mkstemp``'s ``[a-z0-9_]``) and no process PID exists on
-    this machine. The part between NAME and ``.tmp`` has no dot, so no other target's temporary
-    matches, and its ``-`` is no ``mkstemp`` letter, so neither does an older ``.NAME.XXXXXXXX.tmp``
-    (written before the PID was part of the name: left alone, nothing tells whether it is in
-    use). A live writer (another process, or another thread of this one) keeps its temporary; so
-    does a dead writer whose PID a live process has taken again (until that one ends). A killed
-    writer is dead once its parent has reaped it (a zombie still counts as alive). PIDs are per
-    machine and PID namespace: a directory written at once from several machines (NFS) or
-    containers is not supported. Only on POSIX; failures to list or remove are ignored (the write
-    itself goes on).
+    target's NAME (X among ``mkstemp``'s ``[a-z0-9_]``: no dot, so no other target's temporary
+    matches, and no ``-``, so neither does an older ``.NAME.XXXXXXXX.tmp``) and no process PID exists
+    (a zombie counts as alive; a reused PID keeps the file until its process ends). PIDs are per
+    machine and namespace: one directory written from several machines (NFS) or containers is not
+    supported. POSIX only; failures to list or remove are ignored (the write goes on).
     """
     if os.name != "posix":
         return []
@@ -108,10 +100,9 @@ def _pid_alive(pid: int) -> bool:
 
 
 def check_output_dir(path: str | os.PathLike, label: str) -> str:
-    """``path`` if files can be written there: an existing writable directory, or one that can be
-    created. ValueError naming ``label`` (the option, e.g. ``--out``) and the problem otherwise (an
-    empty path, a file, a dangling symbolic link, a directory that cannot be written), so that a
-    command refuses before it runs rather than after."""
+    """``path`` if files can be written there (an existing writable directory, or one that can be
+    created), else ValueError naming ``label`` (e.g. ``--out``) and the problem: a command refuses
+    before it runs rather than after."""
     path = os.fspath(path)
     if not path.strip():
         raise UserInputError(f"{label} {path!r} is empty: name a directory (e.g. {label} results)")

@@ -37,10 +37,10 @@ from ship_gym.errors import UserInputError
 from ship_gym.waves import PAPER_SEA, encounter_frequency
 
 SHIP_STATES = 2
+"""The ship states [q, q'] come first in every state vector."""
 
 SEA_FIELDS = ("amplitudes", "frequencies", "phases", "speed", "heading")
 """The fields of a :class:`ShipModel` that describe the sea (drawn per episode on random seas)."""
-"""The ship states [q, q'] come first in every state vector."""
 
 
 def _as_tuple(values) -> tuple[float, ...]:
@@ -74,11 +74,6 @@ class LinearGaussianModel:
     @property
     def dim_z(self) -> int:
         return self.H.shape[-2]
-
-    @property
-    def n_batch(self) -> int | None:
-        """Number of per-environment models, or None for one shared model."""
-        return self.F.shape[0] if self.batched else None
 
     @staticmethod
     def stack(models: "list[LinearGaussianModel]") -> "LinearGaussianModel":
@@ -134,12 +129,10 @@ class ShipModel:
         for name, value in values.items():
             if not np.all(np.isfinite(value)):
                 raise UserInputError(f"{name} must be finite, got {value!r}")
-        if self.a <= 0:
-            raise UserInputError(f"virtual mass a must be > 0, got {self.a}")
-        if self.b < 0:
-            raise UserInputError(f"damping b must be >= 0, got {self.b}")
-        if self.c < 0:
-            raise UserInputError(f"restoring stiffness c must be >= 0, got {self.c}")
+        for label, value, positive in (("virtual mass a", self.a, True), ("damping b", self.b, False),
+                                       ("restoring stiffness c", self.c, False)):
+            if value < 0 or positive and value == 0:
+                raise UserInputError(f"{label} must be {'>' if positive else '>='} 0, got {value}")
         if self.b == 0 and self.c == 0:
             raise UserInputError("b = c = 0 leaves the ship without damping or restoring force: the state diverges")
         if not (len(self.amplitudes) == len(self.frequencies) == len(self.phases)):
@@ -147,18 +140,14 @@ class ShipModel:
                 "amplitudes, frequencies and phases need one entry per wave component, got lengths "
                 f"{len(self.amplitudes)}, {len(self.frequencies)}, {len(self.phases)}"
             )
-        if any(A < 0 for A in self.amplitudes):
-            raise UserInputError(f"wave amplitudes must be >= 0, got {self.amplitudes}")
-        if any(w < 0 for w in self.frequencies):
-            raise UserInputError(f"wave frequencies must be >= 0 rad/s, got {self.frequencies}")
-        if self.speed < 0:
-            raise UserInputError(f"ship speed must be >= 0, got {self.speed}")
-        if self.process_noise < 0:
-            raise UserInputError(f"process noise intensity must be >= 0, got {self.process_noise}")
-        if self.measurement_noise <= 0:
-            raise UserInputError(f"measurement noise variance R must be > 0, got {self.measurement_noise}")
-        if self.dt <= 0:
-            raise UserInputError(f"sample period dt must be > 0, got {self.dt}")
+        for label, value in (("wave amplitudes", self.amplitudes), ("wave frequencies", self.frequencies),
+                             ("ship speed", self.speed), ("process noise intensity", self.process_noise)):
+            if np.any(np.less(value, 0)):
+                unit = " rad/s" if label == "wave frequencies" else ""
+                raise UserInputError(f"{label} must be >= 0{unit}, got {value}")
+        for label, value in (("measurement noise variance R", self.measurement_noise), ("sample period dt", self.dt)):
+            if value <= 0:
+                raise UserInputError(f"{label} must be > 0, got {value}")
         if self.dt >= self.max_dt:
             raise UserInputError(f"sample period dt = {self.dt:g} s is too large: the ship's motion is lost between "
                                  f"samples and its discretization unstable from dt = pi / max(sqrt(c/a), b/a) = "
@@ -203,19 +192,12 @@ class ShipModel:
         """Seed eq. (4), one per wave component (rad/s)."""
         return encounter_frequency(np.asarray(self.frequencies), self.speed, self.heading)
 
-    @property
-    def natural_frequency(self) -> float:
-        return float(np.sqrt(self.c / self.a))
-
     def continuous(self) -> tuple[np.ndarray, np.ndarray, float]:
-        """``(A, G, q_c)`` of ``x' = A x + G w`` with ``E[w w^T] = q_c delta``."""
-        return continuous_matrix(self.a, self.b, self.c, self.encounter_frequencies), self.noise_input(), self.process_noise
-
-    def noise_input(self) -> np.ndarray:
-        """``G = [0, 1/a, 0, ...]^T``: the white random force enters the velocity equation."""
+        """``(A, G, q_c)`` of ``x' = A x + G w`` with ``E[w w^T] = q_c delta``; ``G = [0, 1/a, 0, ...]^T``:
+        the white random force enters the velocity equation."""
         G = np.zeros((self.dim_x, 1))
         G[1, 0] = 1.0 / self.a
-        return G
+        return continuous_matrix(self.a, self.b, self.c, self.encounter_frequencies), G, self.process_noise
 
     def wave_state(self, t: float = 0.0) -> np.ndarray:
         """The exosystem states ``[A_i sin(w_ei t + b_i), A_i cos(w_ei t + b_i)]`` at time t."""
@@ -313,17 +295,15 @@ def discretize_seas(base: ShipModel, amplitudes, frequencies, phases, speed, hea
     (waves drive the ship, never the reverse), so ``Q = [[Q_ship, 0], [0, 0]]`` with ``Q_ship``
     fixed by a, b, c, q_c and dt alone. Equals ``ShipModel.discretize()`` sea by sea.
     """
-    amplitudes = np.asarray(amplitudes, dtype=float)
-    phases = np.asarray(phases, dtype=float)
-    we = encounter_frequency(np.asarray(frequencies, dtype=float), np.asarray(speed, dtype=float)[..., None],
-                             np.asarray(heading, dtype=float)[..., None])
-    shared = sea_independent_part(base, amplitudes.shape[-1])
-    F = expm_batched(continuous_matrix(base.a, base.b, base.c, we) * base.dt)
-    m0 = np.broadcast_to(shared.m0, (amplitudes.shape[0], shared.dim_x)).copy()
-    if base.wave_prior_var == 0:
-        m0[:, SHIP_STATES::2] = amplitudes * np.sin(phases)
-        m0[:, SHIP_STATES + 1::2] = amplitudes * np.cos(phases)
-    return LinearGaussianModel(F, shared.H, shared.Q, shared.R, m0, shared.P0)
+    shared = sea_independent_part(base, np.shape(amplitudes)[-1])
+    F = expm_batched(continuous_matrix(base.a, base.b, base.c, _encounter_batched(frequencies, speed, heading)) * base.dt)
+    return LinearGaussianModel(F, shared.H, shared.Q, shared.R, seas_initial_mean(base, amplitudes, phases), shared.P0)
+
+
+def _encounter_batched(frequencies, speed, heading) -> np.ndarray:
+    """Seed eq. (4) of a batch of seas: ``frequencies (n, N)``, ``speed`` and ``heading (n,)``."""
+    return encounter_frequency(np.asarray(frequencies, dtype=float), np.asarray(speed, dtype=float)[..., None],
+                               np.asarray(heading, dtype=float)[..., None])
 
 
 def discretize_sea_vectors(base: ShipModel, seas: np.ndarray) -> LinearGaussianModel:
@@ -415,7 +395,7 @@ def simulate(
     for k in range(n_steps):
         x = _apply(model.F, x) + noise[:, k]
         states[:, k + 1] = x
-    meas = _apply_seq(model.H, states) + _mvn(psd_sqrt(model.R), rng, n_episodes, n_steps + 1)
+    meas = _apply(model.H, states) + _mvn(psd_sqrt(model.R), rng, n_episodes, n_steps + 1)
     return states, meas
 
 
@@ -429,16 +409,9 @@ def _mvn(sqrt_cov: np.ndarray, rng: np.random.Generator, n: int, steps: int | No
 
 
 def _apply(M: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``M x`` for a batch of vectors x (n, d), M shared (r, d) or per batch (n, r, d)."""
+    """``M x`` for a batch of vectors x (n, d) or of sequences (n, T, d), M shared (r, d) or per batch (n, r, d)."""
     if M.ndim == 3:
-        return np.einsum("bij,bj->bi", M, x)
-    return x @ M.T
-
-
-def _apply_seq(M: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``M x`` over a batch of sequences x (n, T, d)."""
-    if M.ndim == 3:
-        return np.einsum("bij,btj->bti", M, x)
+        return np.einsum("bij,b...j->b...i", M, x)
     return x @ M.T
 
 
@@ -551,12 +524,7 @@ def wave_blocks(a: float, b: float, c: float, encounter_frequencies, dt: float) 
     X[..., 1, 0::2] = c1 * gv_re - sin * gv_im - F_ss[1, 0] * gq_re
     X[..., 1, 1::2] = c1 * gv_im + sin * gv_re - F_ss[1, 0] * gq_im
     if np.any(bad):
-        w_bad = we[bad]
-        M = np.zeros((w_bad.size, 4, 4))
-        M[:, 0, 1] = 1.0
-        M[:, 1, 0], M[:, 1, 1], M[:, 1, 2] = -c / a, -b / a, 1.0 / a
-        M[:, 2, 3], M[:, 3, 2] = w_bad, -w_bad
-        X_bad = expm_batched(M * dt)[:, :SHIP_STATES, SHIP_STATES:]
+        X_bad = expm_batched(continuous_matrix(a, b, c, we[bad][:, None]) * dt)[:, :SHIP_STATES, SHIP_STATES:]
         Xv = X.reshape(X.shape[:-1] + (we.shape[-1], 2))  # (..., 2, N, 2): [s_i, c_i] pairs
         Xv = np.moveaxis(Xv, -3, -2)  # (..., N, 2, 2)
         Xv[bad] = X_bad
@@ -571,9 +539,7 @@ def discretize_blocks(model: ShipModel) -> ShipWaveBlocks:
 def discretize_seas_blocks(base: ShipModel, frequencies, speed, heading) -> ShipWaveBlocks:
     """The blocks of :func:`discretize_seas`' F for a batch of seas: ``frequencies (n, N)`` wave
     frequencies, ``speed`` and ``heading (n,)``; O(N) per sea where the dense F costs O(N^3)."""
-    we = encounter_frequency(np.asarray(frequencies, dtype=float), np.asarray(speed, dtype=float)[..., None],
-                             np.asarray(heading, dtype=float)[..., None])
-    return wave_blocks(base.a, base.b, base.c, we, base.dt)
+    return wave_blocks(base.a, base.b, base.c, _encounter_batched(frequencies, speed, heading), base.dt)
 
 
 def seas_initial_mean(base: ShipModel, amplitudes, phases) -> np.ndarray:

@@ -145,15 +145,15 @@ def equal_energy_components(
     return frequencies, amplitudes
 
 
-def sample_random_sea(rng: np.random.Generator, n: int | None = None) -> dict:
-    """Draw the random 3-component sea (:data:`RANDOM_SEA_RANGES`); ``n`` seas at once if given."""
-    shape3 = (RANDOM_SEA_COMPONENTS,) if n is None else (n, RANDOM_SEA_COMPONENTS)
+def sample_random_sea(rng: np.random.Generator, n: int | None = None, n_components: int = RANDOM_SEA_COMPONENTS) -> dict:
+    """Draw the random sea (:data:`RANDOM_SEA_RANGES`, 3 components unless told); ``n`` seas at once if given."""
     shape1 = () if n is None else (n,)
+    shape = shape1 + (n_components,)
     r = RANDOM_SEA_RANGES
     return {
-        "amplitudes": rng.uniform(*r["amplitude"], size=shape3),
-        "frequencies": rng.uniform(*r["frequency"], size=shape3),
-        "phases": rng.uniform(*r["phase"], size=shape3),
+        "amplitudes": rng.uniform(*r["amplitude"], size=shape),
+        "frequencies": rng.uniform(*r["frequency"], size=shape),
+        "phases": rng.uniform(*r["phase"], size=shape),
         "speed": rng.uniform(*r["speed"], size=shape1),
         "heading": rng.uniform(*r["heading"], size=shape1),
     }

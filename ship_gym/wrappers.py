@@ -5,37 +5,32 @@
 one vectorised call instead of a Python loop over single envs (``DummyVecEnv``).
 
 **Autoreset.** The native env autoresets NEXT_STEP: the step that ends an episode returns
-``truncated = True`` with the episode's last observation ``z(T)``; the *next* step ignores its
-action, pays reward 0 and returns the next episode's first observation ``z'(0)``. SB3 expects the
-ending step itself to return ``done = True`` with ``z'(0)`` as the observation, ``z(T)`` in
-``infos[i]["terminal_observation"]`` and ``infos[i]["TimeLimit.truncated"] = True``. The adapter
-therefore performs the reset step at once, inside the ``step`` that ended the episodes:
+``truncated = True`` with its last observation ``z(T)``, and the *next* step ignores its action, pays
+0 and returns the next episode's ``z'(0)``. SB3 wants the ending step itself to return ``done =
+True`` with ``z'(0)``, ``z(T)`` in ``infos[i]["terminal_observation"]`` and
+``infos[i]["TimeLimit.truncated"] = True``, so the adapter takes the reset step inside that ``step``:
 
-* when every sub-environment ended (always the case here: the adapter resets all of them
-  together and every episode lasts ``max_episode_steps``), it steps the native env once more with
-  zero actions. That step is exactly the native autoreset step: its action is ignored, its reward
-  (0 for everyone) is dropped, and the random stream is the native one, so the episodes of an
-  ``SB3VecEnv`` seeded ``s`` are, episode for episode, those of a plain native rollout reset with
-  ``s`` (and those of ``ship_gym.arena.evaluate(..., seed=s, num_envs=n)``);
-* when only some ended (episodes out of step, e.g. a native env handed over after a partial
-  reset), it calls the native ``reset(options={"reset_mask": done})``, which starts new episodes
-  for those only and leaves the others untouched. The reset draws its numbers at the current
-  column rather than after an advance, so from there on the seeded streams differ from a plain
-  native rollout's (the episodes are equally distributed, just other draws).
+* when every sub-environment ended (always here: all reset together and every episode lasts
+  ``max_episode_steps``), it steps the native env once more with zero actions: the native
+  autoreset step itself (its reward, 0, dropped; the native random stream), so the episodes of an
+  ``SB3VecEnv`` seeded ``s`` are those of a plain native rollout reset with ``s`` (and of
+  ``ship_gym.arena.evaluate(..., seed=s, num_envs=n)``);
+* when only some ended (a native env handed over after a partial reset), it calls the native
+  ``reset(options={"reset_mask": done})`` for those only. That reset draws at the current column,
+  not after an advance, so the seeded streams differ from a plain native rollout's from there on
+  (equally distributed episodes, other draws).
 
-Either way no reward of the native env is lost or invented: the dropped autoreset step pays 0 by
-definition, so ``sum`` of an episode's SB3 rewards is its native return (``VecMonitor``'s episode
-return), and every SB3 step is one real env step (``T`` per episode, not ``T + 1``).
+No reward is lost or invented: ``sum`` of an episode's SB3 rewards is its native return
+(``VecMonitor``'s), and every SB3 step is one env step (``T`` per episode, not ``T + 1``).
 
-**Seeds.** The native env takes one integer seed for the whole batch. ``seed(s)`` (SB3's, used
-by ``BaseAlgorithm(seed=...)``) stores ``[s, s + 1, ...]`` in ``self._seeds`` as SB3 does; the
-next ``reset()`` seeds the batch with ``self._seeds[0] = s``: sub-environment ``i``'s episodes are
-then the ``i``-th columns of the batch seeded ``s``, not those of a single env seeded ``s + i``.
+**Seeds.** The native env takes one integer seed for the batch. ``seed(s)`` (SB3's, used by
+``BaseAlgorithm(seed=...)``) stores ``[s, s + 1, ...]`` in ``self._seeds`` as SB3 does; the next
+``reset()`` seeds the batch with ``s``: sub-environment ``i``'s episodes are the ``i``-th columns
+of the batch seeded ``s``, not those of a single env seeded ``s + i``.
 
 **Infos.** ``infos[i]["state"]`` is sub-environment ``i``'s true state at the returned
-observation (for the privileged and the scoring code outside an agent); the seas are read with
-``get_attr("sea", indices)`` (row ``i`` of the native ``sea``), what
-``baselines.estimators.env_sea_source`` does on an SB3 ``VecEnv``. Observations are float32
+observation; the seas are read with ``get_attr("sea", indices)`` (row ``i`` of the native ``sea``),
+as ``baselines.estimators.env_sea_source`` does on an SB3 ``VecEnv``. Observations are float32
 ``(n, 1)``, rewards float32 ``(n,)``, dones bool ``(n,)``.
 """
 
@@ -48,6 +43,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
+from ship_gym.checks import check_count
 from ship_gym.errors import UserInputError
 
 try:
@@ -73,13 +69,11 @@ class SB3VecEnv(VecEnv):
         if isinstance(env, str):
             if num_envs is None:
                 raise UserInputError("SB3VecEnv(env_id, num_envs): num_envs is required with an env id")
-            if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-                raise UserInputError(f"num_envs must be a positive integer, got {num_envs!r}")
             import ship_gym  # noqa: F401  (registers the ids)
             from ship_gym.task import check_env_id
 
-            env = gym.make_vec(check_env_id(env), num_envs=int(num_envs), vectorization_mode="vector_entry_point",
-                               **env_kwargs)
+            env = gym.make_vec(check_env_id(env), num_envs=check_count("num_envs", num_envs),
+                               vectorization_mode="vector_entry_point", **env_kwargs)
         elif isinstance(env, gym.vector.VectorEnv):
             if num_envs is not None or env_kwargs:
                 raise UserInputError("num_envs and env kwargs are for an env id; a vector env is taken as it is")
@@ -158,7 +152,8 @@ class SB3VecEnv(VecEnv):
         raise NotImplementedError("the native ship vector env does not render; render a single env instead")
 
     # -- attributes and methods ------------------------------------------------------------
-    def _indices(self, indices) -> list[int]:
+    def _indices(self, indices, every: str | None = None) -> list[int]:
+        """``indices`` as a list; with ``every`` (what is done), ValueError unless they are all of them."""
         if indices is None:
             return list(range(self.num_envs))
         if isinstance(indices, (int, np.integer)):
@@ -169,6 +164,8 @@ class SB3VecEnv(VecEnv):
         bad = [i for i in out if not 0 <= i < self.num_envs]
         if bad:
             raise UserInputError(f"indices {bad} out of range for {self.num_envs} environments")
+        if every is not None and sorted(out) != list(range(self.num_envs)):
+            raise UserInputError(f"the native vector env holds all sub-environments: {every} all or none")
         return out
 
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
@@ -183,16 +180,13 @@ class SB3VecEnv(VecEnv):
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
         """Set ``attr_name`` on the native env: it holds every sub-environment, so only all at once."""
-        if sorted(self._indices(indices)) != list(range(self.num_envs)):
-            raise UserInputError("the native vector env holds all sub-environments: set an attribute of all or none")
+        self._indices(indices, "set an attribute of")
         setattr(self._native, attr_name, value)
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
         """Call ``method_name`` once on the native env (it acts on every sub-environment) and hand
         its result to each; ValueError for a subset of the sub-environments."""
-        idx = self._indices(indices)
-        if sorted(idx) != list(range(self.num_envs)):
-            raise UserInputError("the native vector env holds all sub-environments: call a method on all or none")
+        idx = self._indices(indices, "call a method on")
         result = getattr(self._native, method_name)(*method_args, **method_kwargs)
         return [result for _ in idx]
 

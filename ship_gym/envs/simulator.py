@@ -17,7 +17,7 @@ from ship_gym.model import (
     SHIP_STATES, LinearGaussianModel, ShipModel, discretize_blocks, discretize_sea_vectors, discretize_seas_blocks,
     psd_sqrt, sea_independent_part, sea_vectors, seas_initial_mean, ship_transition,
 )
-from ship_gym.waves import IRREGULAR_SEA_COMPONENTS, RANDOM_SEA_COMPONENTS, RANDOM_SEA_RANGES, sample_irregular_sea, sample_random_sea
+from ship_gym.waves import IRREGULAR_SEA_COMPONENTS, RANDOM_SEA_COMPONENTS, sample_irregular_sea, sample_random_sea
 
 CHUNK = 64
 """Steps simulated ahead at a time."""
@@ -158,7 +158,7 @@ class ShipSimulator:
             return self._shared.m0, self._gamma
         m = self.n if isinstance(idx, slice) else len(idx)
         if self.sea_kind == "random":
-            sea = _sample_random_sea(rng, m, self.n_components)
+            sea = sample_random_sea(rng, m, self.n_components)
         else:
             sea = sample_irregular_sea(rng, m, stiffness=self.base_model.c, n_components=self.n_components)
         blocks = discretize_seas_blocks(self.base_model, sea["frequencies"], sea["speed"], sea["heading"])
@@ -413,19 +413,6 @@ def _wave_forcing_at_once(phi: np.ndarray, R: np.ndarray, cols: int) -> np.ndarr
     np.multiply.accumulate(A, axis=0, out=A)
     phi[...] = A[cols]
     return np.add.reduce(A[:cols].view(np.float64), axis=1).view(complex)
-
-
-def _sample_random_sea(rng: np.random.Generator, m: int, n_components: int) -> dict:
-    """``sample_random_sea`` with any number of components (the same draws for three)."""
-    if n_components == RANDOM_SEA_COMPONENTS:
-        return sample_random_sea(rng, m)
-    r = RANDOM_SEA_RANGES
-    shape = (m, n_components)
-    return {
-        "amplitudes": rng.uniform(*r["amplitude"], size=shape), "frequencies": rng.uniform(*r["frequency"], size=shape),
-        "phases": rng.uniform(*r["phase"], size=shape), "speed": rng.uniform(*r["speed"], size=m),
-        "heading": rng.uniform(*r["heading"], size=m),
-    }
 
 
 def _column_space(S: np.ndarray) -> np.ndarray:
