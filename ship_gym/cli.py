@@ -88,13 +88,17 @@ def _require_ray(what: str) -> None:
         raise CliError(str(exc)) from None
 
 
-def _jobs(jobs: int | None) -> int:
-    """``--jobs``, by default the CPUs this process may use."""
-    if jobs is not None:
-        return jobs
-    from ship_gym.threads import usable_cpus
+def _command_line() -> str:
+    """The command as typed, when it ran as ``ship-gym`` (else empty)."""
+    return "ship-gym " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[0].endswith("ship-gym") else ""
 
-    return usable_cpus()
+
+def _check_sandbox(entrants) -> None:
+    """The sandbox's own error where a sealed, sandboxed entrant would need it and it is missing."""
+    if any(entrant.sealed and entrant.sandboxed for entrant in entrants):
+        from ship_gym.arena.sandbox import check_available
+
+        check_available()
 
 
 def _entrant_spec(spec: str, what: str) -> str:
@@ -128,10 +132,7 @@ def _load_entrants(specs, timeout: float, sandboxed: bool, out: str) -> list:
             read_weights(entrant.spec)
         elif entrant.sealed:
             modules.append((spec, entrant))
-    if any(entrant.sandboxed for _, entrant in modules):
-        from ship_gym.arena.sandbox import check_available
-
-        check_available()
+    _check_sandbox(entrant for _, entrant in modules)
     seal_entrants(entrants, out if os.path.isdir(out) else None)
     for spec, entrant in modules:
         try:
@@ -155,7 +156,9 @@ def cmd_leaderboard(args) -> int:
     if args.backend == "ray":
         _require_ray("--backend ray")
     users = _load_entrants(args.entrant, args.entrant_timeout, not args.unsandboxed, args.out)
-    jobs = _jobs(args.jobs)
+    from ship_gym.threads import usable_cpus
+
+    jobs = args.jobs if args.jobs is not None else usable_cpus()
     from ship_gym.arena.entrants import default_entrants
     from ship_gym.arena.leaderboard import default_ids, run_leaderboard, to_markdown, write_outputs
     from ship_gym.arena.report import versions, write_index
@@ -163,7 +166,7 @@ def cmd_leaderboard(args) -> int:
     if ids is None:  # every id; a quick look: the simulated seas (the recorded ones by --ids)
         ids = list(default_ids(recorded=not args.quick))
     episodes = args.episodes if args.episodes is not None else QUICK_EPISODES if args.quick else FULL_EPISODES
-    command = "ship-gym " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[0].endswith("ship-gym") else ""
+    command = _command_line()
     public = args.seed if args.seed is not None else None if args.entrant else EVAL_SEED  # None: a secret seed
     seed_flag = f" --seed {public}" if public is not None else ""
     meta = {"episodes": episodes,
@@ -207,10 +210,7 @@ def cmd_evaluate(args) -> int:
 
     entrant = resolve_entrant(_entrant_spec(args.entrant, "the entrant"), timeout=args.entrant_timeout,
                               sandboxed=not args.unsandboxed)
-    if entrant.sealed and entrant.sandboxed:
-        from ship_gym.arena.sandbox import check_available
-
-        check_available()
+    _check_sandbox([entrant])
     user_code = entrant.kind == "user"
     chosen = EvaluationSeed.choose(args.seed, user_code)
     seal = chosen.meta(user_code, entrant.sandboxed, revealed=False).get("seal")
@@ -275,9 +275,8 @@ def cmd_sweep(args) -> int:
     _require_ray("sweep")
     from ship_gym.arena.sweep import run_sweep, to_markdown
 
-    command = "ship-gym " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[0].endswith("ship-gym") else ""
     outcome = run_sweep(args.config, args.out, resume=args.resume, address=args.address,
-                        progress=not args.no_progress, command=command)
+                        progress=not args.no_progress, command=_command_line())
     if outcome.interrupted:
         print(f"ship-gym: sweep interrupted with {outcome.done} of {outcome.trials} trials done; continue it with "
               f"ship-gym sweep {shlex.quote(args.config)} --out {shlex.quote(args.out)} --resume", file=sys.stderr)

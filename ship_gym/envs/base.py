@@ -79,17 +79,6 @@ def estimate_kwargs(model_kwargs: dict) -> dict:
     return model_kwargs
 
 
-def predict_horizon(horizon) -> float:
-    """The ``horizon`` of a Predict id: a real number of seconds (None is not one)."""
-    return check_real("horizon", horizon)
-
-
-def horizon_steps(horizon: float, dt: float, episode_steps: int = EPISODE_STEPS) -> int:
-    """The prediction horizon in whole steps; ValueError if ``horizon`` is not a multiple of dt, or
-    reaches the end of an episode of ``episode_steps`` (no prediction would ever be paid)."""
-    return whole_steps("horizon", "prediction horizon", horizon, dt, episode_steps, "no prediction would ever be paid")
-
-
 def make_simulator(base_model: ShipModel, sea_kind: str, n: int, window: int) -> ShipSimulator:
     """The simulator of a sea kind for ``n`` sub-environments (``window``: the steps of a recorded
     episode; the other seas run for as long as they are stepped)."""
@@ -158,10 +147,10 @@ class ShipTaskMixin(DeclaresTask):
                 raise UserInputError(f"the {sea} sea draws {', '.join(sorted(fixed))} per episode: they cannot be set")
         self.base_model = ShipModel(**_model_params(model_kwargs, type(self)))
         self.sea_kind = sea
-        self.horizon_steps = 0 if horizon is None else horizon_steps(horizon, self.base_model.dt,
-                                                                     episode_steps or EPISODE_STEPS)
-        self.lead_steps = 0 if lead_time is None else lead_steps(lead_time, self.base_model.dt,
-                                                                  episode_steps or EPISODE_STEPS)
+        dt, steps = self.base_model.dt, episode_steps or EPISODE_STEPS
+        self.horizon_steps = 0 if horizon is None else whole_steps("horizon", "prediction horizon", horizon, dt, steps,
+                                                                   "no prediction would ever be paid")
+        self.lead_steps = 0 if lead_time is None else lead_steps(lead_time, dt, steps)
         self.action_dim = SHIP_STATES if self.horizon_steps == 0 else 1
         self.single_action_shape = (2, self.lead_steps + 1) if self.lead_steps else (self.action_dim,)
 
@@ -230,14 +219,10 @@ class ShipEnv(ShipTaskMixin, gym.Env):
             a = check_actions(action, self._act_shape)
             reward = float(self._book.pay(a[None], np.array([q]), np.array([self._k]), self._k)[0])
             values = [float(a[0, 0])]  # the history keeps the lead-0 mean
-        elif h == 0:
-            values = check_actions(action, self._act_shape, as_list=True)
-            err = values[0] - q
-            reward = -(err * err)
         else:
             values = check_actions(action, self._act_shape, as_list=True)
-            slot = self._k % h
-            err = self._ring[slot] - q
+            slot = self._k % h if h else 0
+            err = (self._ring[slot] if h else values[0]) - q  # a Predict id pays the prediction of h steps ago
             reward = -(err * err) if self._k >= h else 0.0
             self._ring[slot] = values[0]
         if self._history is not None:
@@ -367,17 +352,14 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
         h = self.horizon_steps
         if self._book is not None:
             reward = self._book.pay(a, q, self._k, self._step_count)
-        elif h == 0:
-            reward = np.subtract(a[:, 0], q)  # -(a - q)^2, in place
-            np.multiply(reward, reward, out=reward)
-            np.negative(reward, out=reward)
         else:
-            slot = int(self._step_count % h)
-            reward = np.subtract(self._ring[slot], q)  # -(a(k-h) - q)^2 in place, 0 for the unpaid first h steps
+            slot = int(self._step_count % h) if h else 0
+            reward = np.subtract(self._ring[slot] if h else a[:, 0], q)  # -(a(k - h) - q)^2 in place
             np.multiply(reward, reward, out=reward)
             np.negative(reward, out=reward)
-            reward[self._k < h] = 0.0
-            self._ring[slot] = a[:, 0]
+            if h:
+                reward[self._k < h] = 0.0  # the unpaid first h steps
+                self._ring[slot] = a[:, 0]
         self._step_count += 1
         self._k += 1
         sim.advance(self.np_random)

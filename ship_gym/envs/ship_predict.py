@@ -32,7 +32,8 @@ from __future__ import annotations
 
 from gymnasium.vector import AutoresetMode
 
-from ship_gym.envs.base import ShipEnv, ShipVectorEnv, refuse_argument, predict_horizon
+from ship_gym.checks import check_real
+from ship_gym.envs.base import ShipEnv, ShipVectorEnv, refuse_argument
 
 PREDICTION_HORIZON = 2.0
 """Seconds ahead, as the seed's Simulation II."""
@@ -43,7 +44,7 @@ class ShipPredictEnv(ShipEnv):
 
     def __init__(self, sea: str = "paper", horizon: float = PREDICTION_HORIZON, render_mode: str | None = None,
                  **model_kwargs):
-        super().__init__(sea=sea, horizon=predict_horizon(horizon), render_mode=render_mode,
+        super().__init__(sea=sea, horizon=check_real("horizon", horizon), render_mode=render_mode,
                          **refuse_argument(type(self), model_kwargs, "lead_time"))
 
 
@@ -53,6 +54,6 @@ class ShipPredictVectorEnv(ShipVectorEnv):
     def __init__(self, num_envs: int = 1, sea: str = "paper", horizon: float = PREDICTION_HORIZON,
                  max_episode_steps: int | None = None, render_mode: str | None = None,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **model_kwargs):
-        super().__init__(num_envs=num_envs, sea=sea, horizon=predict_horizon(horizon),
+        super().__init__(num_envs=num_envs, sea=sea, horizon=check_real("horizon", horizon),
                          max_episode_steps=max_episode_steps, render_mode=render_mode, autoreset_mode=autoreset_mode,
                          **refuse_argument(type(self), model_kwargs, "lead_time"))
