@@ -37,6 +37,7 @@ from typing import NamedTuple
 import gymnasium as gym
 import numpy as np
 
+from ship_gym.checks import check_count
 from ship_gym.errors import UserInputError
 from ship_gym.play import play
 from ship_gym.task import EVAL_SEED, check_env_id
@@ -67,13 +68,12 @@ def play_episodes(env_id: str, n_episodes: int, seed: int, env_kwargs: dict | No
     gives an estimator (e.g. a filter bound to this env): then its actions are played and
     ``(episodes, actions (N, T, action_dim))`` float32 is returned."""
     check_env_id(env_id)
-    if isinstance(n_episodes, bool) or not isinstance(n_episodes, (int, np.integer)) or n_episodes < 1:
-        raise UserInputError(f"n must be a positive integer, got {n_episodes!r}")
-    num_envs = max(1, min(int(num_envs), int(n_episodes)))
+    n_episodes = check_count("n", n_episodes)
+    num_envs = max(1, min(int(num_envs), n_episodes))
     venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
     try:
         est = make_estimator(venv) if make_estimator is not None else None
-        batches = list(play(est, venv, venv.task, int(n_episodes), seed))
+        batches = list(play(est, venv, venv.task, n_episodes, seed))
     finally:
         venv.close()
 
@@ -96,7 +96,7 @@ def episodes(env_id: str, n: int, seed: int, **env_kwargs) -> Episodes:
     arguments go to the env (``dt=...``, ``horizon=...``, as in ``gym.make``)."""
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < EVAL_SEED:
         raise UserInputError(f"seed must be an integer in [0, {EVAL_SEED:,}): seeds from {EVAL_SEED:,} on are the "
-                         f"evaluation's, got {seed!r}")
+                             f"evaluation's, got {seed!r}")
     return play_episodes(env_id, n, int(seed), env_kwargs)
 
 

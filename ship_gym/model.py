@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
+from ship_gym.checks import check_real
 from ship_gym.errors import UserInputError
 from ship_gym.waves import PAPER_SEA, encounter_frequency
 
@@ -116,10 +117,7 @@ class ShipModel:
         for name in ("amplitudes", "frequencies", "phases", "initial_mean", "initial_var"):
             object.__setattr__(self, name, _as_tuple(getattr(self, name)))
         for name in ("a", "b", "c", "speed", "heading", "process_noise", "measurement_noise", "dt", "wave_prior_var"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-                raise UserInputError(f"{name} must be a real number, got {value!r}")
-            object.__setattr__(self, name, float(value))
+            object.__setattr__(self, name, float(check_real(name, getattr(self, name))))
         self.validate()
 
     def validate(self) -> None:
@@ -165,8 +163,7 @@ class ShipModel:
         ship's natural frequency (or of its damping rate, when that is faster). Beyond it the ship's
         motion aliases, and the exact discretization (:func:`van_loan`) loses its covariance to
         round-off long before it overflows."""
-        rate = max(math.sqrt(self.c / self.a), self.b / self.a)
-        return math.pi / rate
+        return math.pi / max(math.sqrt(self.c / self.a), self.b / self.a)
 
     def ship_parameters(self) -> dict:
         """Every field but the sea's (a, b, c, noises, dt, prior): what stays when the sea changes."""

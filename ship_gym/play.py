@@ -44,10 +44,9 @@ def entrant_name(estimator) -> str:
 
 
 def play(estimator, venv, task: TaskSpec, episodes: int, seed: int, privileged: bool = False):
-    """Yield the :class:`Played` batches of ``episodes`` episodes of ``venv`` reset with ``seed``
-    (module docstring); the last holds only the episodes asked for. ValueError for an action that
-    is not real numbers of shape ``(n,) + task.action_shape``; RuntimeError if the episodes do not
-    all end (truncated) after exactly ``task.episode_steps`` steps."""
+    """Yield the :class:`Played` batches (module docstring); the last holds only the episodes asked
+    for. ValueError for an action not real numbers of shape ``(n,) + task.action_shape``;
+    RuntimeError if the episodes do not all end (truncated) after exactly ``task.episode_steps``."""
     n, T = venv.num_envs, task.episode_steps
     if T is None:
         raise UserInputError(f"{task.env_id} has no max_episode_steps: playing whole episodes needs a fixed length")

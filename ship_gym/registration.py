@@ -13,29 +13,22 @@ from ship_gym.buoy.registration import BUOY_ENV_IDS, register_buoy_envs
 EPISODE_STEPS = 200
 """Steps per ship episode: 100 s at dt = 0.5 s."""
 
-SHIP_ENV_IDS = {
-    # id: (module:class of the single env, of the vector env, sea)
-    "ShipEstimate-v0": ("ship_estimate:ShipEstimateEnv", "ship_estimate:ShipEstimateVectorEnv", "paper"),
-    "ShipPredict-v0": ("ship_predict:ShipPredictEnv", "ship_predict:ShipPredictVectorEnv", "paper"),
-    "ShipEstimateRandomSea-v0": ("ship_estimate:ShipEstimateEnv", "ship_estimate:ShipEstimateVectorEnv", "random"),
-    "ShipPredictRandomSea-v0": ("ship_predict:ShipPredictEnv", "ship_predict:ShipPredictVectorEnv", "random"),
-    "ShipEstimateIrregular-v0": ("ship_estimate:ShipEstimateEnv", "ship_estimate:ShipEstimateVectorEnv", "irregular"),
-    "ShipPredictIrregular-v0": ("ship_predict:ShipPredictEnv", "ship_predict:ShipPredictVectorEnv", "irregular"),
-}
+SEA_SUFFIXES = {"paper": "", "random": "RandomSea", "irregular": "Irregular", "recorded": "Recorded"}
+"""The ending of an id's name per sea: ``ShipEstimate-v0`` on the paper sea, ``ShipEstimateRandomSea-v0``..."""
 
-RECORDED_ENV_IDS = {
-    # the ship at rest in measured seas (ship_gym.records; needs the extra "records")
-    "ShipEstimateRecorded-v0": ("ship_estimate:ShipEstimateEnv", "ship_estimate:ShipEstimateVectorEnv", "recorded"),
-    "ShipPredictRecorded-v0": ("ship_predict:ShipPredictEnv", "ship_predict:ShipPredictVectorEnv", "recorded"),
-}
 
-FORECAST_ENV_IDS = {
-    # Gaussian forecasts of q(k + l) for every lead l = 0 .. L (ship_gym.forecast); the recorded one needs "records"
-    "ShipForecast-v0": ("ship_forecast:ShipForecastEnv", "ship_forecast:ShipForecastVectorEnv", "paper"),
-    "ShipForecastRandomSea-v0": ("ship_forecast:ShipForecastEnv", "ship_forecast:ShipForecastVectorEnv", "random"),
-    "ShipForecastIrregular-v0": ("ship_forecast:ShipForecastEnv", "ship_forecast:ShipForecastVectorEnv", "irregular"),
-    "ShipForecastRecorded-v0": ("ship_forecast:ShipForecastEnv", "ship_forecast:ShipForecastVectorEnv", "recorded"),
-}
+def _ids(tasks: tuple[str, ...], seas: tuple[str, ...]) -> dict[str, tuple[str, str, str]]:
+    """id: (module:class of the single env, of the vector env, sea), per sea then per task."""
+    return {f"Ship{task}{SEA_SUFFIXES[sea]}-v0": (f"ship_{task.lower()}:Ship{task}Env",
+                                                  f"ship_{task.lower()}:Ship{task}VectorEnv", sea)
+            for sea in seas for task in tasks}
+
+
+SHIP_ENV_IDS = _ids(("Estimate", "Predict"), ("paper", "random", "irregular"))
+RECORDED_ENV_IDS = _ids(("Estimate", "Predict"), ("recorded",))
+"""The ship at rest in measured seas (ship_gym.records; needs the extra "records")."""
+FORECAST_ENV_IDS = _ids(("Forecast",), ("paper", "random", "irregular", "recorded"))
+"""Gaussian forecasts of q(k + l) for every lead l = 0 .. L (ship_gym.forecast); the recorded one needs "records"."""
 
 SIM_TO_REAL = {"ShipEstimateIrregular-v0": "ShipEstimateRecorded-v0", "ShipPredictIrregular-v0": "ShipPredictRecorded-v0",
                "ShipForecastIrregular-v0": "ShipForecastRecorded-v0"}

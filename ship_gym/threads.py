@@ -1,13 +1,11 @@
 """The threads of the numerical libraries in ship-gym's work: one each.
 
 ship-gym's batches are small for a thread pool (an 8x8 product per env, a 64-unit GRU), and its
-parallelism is processes: the arena's run workers. The libraries' own pools -- numpy's and scipy's
-OpenBLAS, torch's OpenMP -- start a thread per core, and a thread waiting for its next job spins on
-a core for a while before it sleeps, so with a process per core the idle threads take cores from
-the work. :func:`as_ship_gym_process` makes one thread each the rule of a whole process and of the
-processes it starts (the ``ship-gym`` command, the arena's run workers, the benchmark scripts);
-:func:`one_thread` runs a block on one thread of each (every rollout of
-:func:`ship_gym.arena.evaluation.evaluate`, in whatever process calls it).
+parallelism is processes: the arena's run workers. The libraries' own pools (OpenBLAS, torch's
+OpenMP) start a thread per core whose idle threads spin, taking cores from the work of a process per
+core. :func:`as_ship_gym_process` makes one thread each the rule of a process and of those it starts;
+:func:`one_thread` runs a block on one thread each (every rollout of
+:func:`ship_gym.arena.evaluation.evaluate`).
 
 A thread count set in the environment (:data:`THREAD_VARIABLES`) is the user's choice and is kept.
 Training sets torch's own count (``threads`` of an agent's config).
@@ -39,10 +37,10 @@ def one_thread():
 
 
 def as_ship_gym_process() -> bool:
-    """The rule of ship-gym's own processes, called once where one starts: its numerical
-    libraries on one thread each from now on, and those of the processes it starts (through
-    :data:`THREAD_VARIABLES`, which the libraries of a new process read when they load; torch's,
-    loaded later here, too). Does nothing where one of the variables is set; True where it set them."""
+    """The rule of ship-gym's own processes (the ``ship-gym`` command, the run workers, the
+    benchmarks), called once where one starts: its numerical libraries on one thread each, and
+    those of the processes it starts (through :data:`THREAD_VARIABLES`, read when a library loads).
+    Does nothing where one of the variables is set; True where it set them."""
     if any(name in os.environ for name in THREAD_VARIABLES):
         return False
     os.environ.update({name: "1" for name in THREAD_VARIABLES})

@@ -253,17 +253,12 @@ class ShipEnv(ShipTaskMixin, gym.Env):
 class ShipVectorEnv(ShipTaskMixin, VectorEnv):
     """Native batched numpy vector env of an id: ``num_envs`` sub-environments stepped at once.
 
-    Episodes end by truncation at ``max_episode_steps`` (the ship never terminates).
-    ``autoreset_mode`` (:mod:`ship_gym.autoreset`):
-
-    * NEXT_STEP (default): the step after a sub-environment's episode ends ignores its action, pays
-      reward 0 and returns the first observation of its next episode.
-    * SAME_STEP: the step that ends an episode returns the next one's first observation, the
-      ended one's last in ``info["final_obs"]``. When every sub-environment ends at once (always,
-      unless masked resets have staggered them) the next episodes start where NEXT_STEP's reset
-      step starts them, one column later, as the single env's ``reset()`` does: the episodes are
-      NEXT_STEP's, without its reset steps. A sub-environment that ends alone starts its next
-      episode at the current column, as a masked reset does (the others cannot skip a column).
+    Episodes end by truncation at ``max_episode_steps`` (the ship never terminates), then autoreset
+    NEXT_STEP (the default) or SAME_STEP (:mod:`ship_gym.autoreset`). On SAME_STEP, when every
+    sub-environment ends at once (always, unless masked resets have staggered them) the next
+    episodes start where NEXT_STEP's reset step starts them, one column later, as the single env's
+    ``reset()`` does: the episodes are NEXT_STEP's, without its reset steps. A sub-environment that
+    ends alone starts its next episode at the current column, as a masked reset does.
 
     ``reset(options={"reset_mask": m})`` (the only option; ``m`` booleans, one per
     sub-environment) starts new episodes for the True ones and returns the others' last
