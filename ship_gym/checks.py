@@ -2,11 +2,8 @@
 every id, ship and buoy.
 
 Each check raises a ``ValueError`` naming the argument and what is wrong with it. Numbers are int
-or float, numpy ones included, never bool or str; actions are real arrays (float or integer
-dtype: bool, complex, string and object arrays are refused) of the exact shape, all finite. The
-action check is the vector envs' hot path: O(1) Python work whatever the batch size.
-
-A library module of the lowest layer: numpy and the standard library only.
+or float, numpy ones included, never bool or str. A library module of the lowest layer: numpy and
+the standard library only.
 """
 
 from __future__ import annotations
@@ -47,10 +44,9 @@ def check_reals(name: str, value):
 
 
 def whole_steps(name: str, label: str, seconds, dt: float, episode_steps: int, unpaid: str) -> int:
-    """``seconds`` (the argument ``name``) in whole steps of ``dt``: ValueError naming ``label`` unless
-    it is a positive, finite real number, a whole number of steps, and shorter than an episode of
-    ``episode_steps`` (``unpaid`` says what would otherwise never be paid). A prediction horizon and
-    a forecast's longest lead are both checked here."""
+    """``seconds`` (the argument ``name``: a prediction horizon, a forecast's longest lead) in whole
+    steps of ``dt``: ValueError naming ``label`` unless it is a positive, finite real number, a whole
+    number of steps, and shorter than an episode of ``episode_steps`` (``unpaid``: what would never be paid)."""
     check_real(name, seconds)
     if not (math.isfinite(seconds) and seconds > 0):
         raise UserInputError(f"{label} must be positive and finite (seconds), got {seconds!r}")
@@ -74,8 +70,7 @@ def check_count(name: str, value, *, allow_none: bool = False) -> int | None:
 
 
 def check_action_dtype(a: np.ndarray) -> None:
-    """The dtype part of the action rule (:func:`check_actions`; also a sealed entrant's answer):
-    ValueError unless ``a`` holds real numbers, a float or integer dtype."""
+    """ValueError unless ``a`` has a float or integer dtype (:func:`check_actions`; a sealed entrant's answer)."""
     if a.dtype.kind not in _REAL_KINDS:
         raise UserInputError(f"action must be real numbers (a float or integer array), got dtype {a.dtype}")
 
@@ -125,9 +120,8 @@ def argument_names(cls, *more: str) -> tuple[str, ...]:
 
 def check_argument_names(cls, kwargs: dict, valid: tuple[str, ...]) -> dict:
     """``kwargs`` if every name is in ``valid``; else a ``TypeError`` in Python's own wording
-    (``X.__init__() got an unexpected keyword argument 'frameskip'``: wrappers such as TorchRL's
-    GymEnv read it to drop an argument the env does not take), then the valid names. An unknown
-    NAME is a TypeError; a bad VALUE of a known one stays a ValueError."""
+    (``X.__init__() got an unexpected keyword argument 'frameskip'``: TorchRL's GymEnv reads it to drop
+    an argument the env does not take), then the valid names. A bad VALUE stays a ValueError."""
     unknown = [k for k in kwargs if k not in valid]
     if unknown:
         more = f" (and {', '.join(repr(k) for k in unknown[1:])})" if len(unknown) > 1 else ""

@@ -293,7 +293,8 @@ def discretize_seas(base: ShipModel, amplitudes, frequencies, phases, speed, hea
     fixed by a, b, c, q_c and dt alone. Equals ``ShipModel.discretize()`` sea by sea.
     """
     shared = sea_independent_part(base, np.shape(amplitudes)[-1])
-    F = expm_batched(continuous_matrix(base.a, base.b, base.c, _encounter_batched(frequencies, speed, heading)) * base.dt)
+    A = continuous_matrix(base.a, base.b, base.c, _encounter_batched(frequencies, speed, heading))
+    F = expm_batched(A * base.dt)
     return LinearGaussianModel(F, shared.H, shared.Q, shared.R, seas_initial_mean(base, amplitudes, phases), shared.P0)
 
 

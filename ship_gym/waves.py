@@ -62,11 +62,11 @@ IRREGULAR_SEA_DRAFT = 2.0
 irregular-sea ids."""
 
 
-def _check_sea_state(hs: float, tp: float) -> None:
-    if not (np.isfinite(hs) and hs > 0):
-        raise UserInputError(f"significant wave height hs must be positive and finite, got {hs!r}")
-    if not (np.isfinite(tp) and tp > 0):
-        raise UserInputError(f"peak period tp must be positive and finite, got {tp!r}")
+def _check_sea_state(hs, tp) -> None:
+    """ValueError unless every ``hs`` and ``tp`` (numbers or arrays) is positive and finite."""
+    for label, value in (("significant wave height hs", hs), ("peak period tp", tp)):
+        if not np.all(np.isfinite(value) & (np.asarray(value) > 0)):
+            raise UserInputError(f"{label} must be positive and finite, got {value!r}")
 
 
 def pierson_moskowitz(omega: np.ndarray, hs: float, tp: float) -> np.ndarray:
@@ -121,9 +121,8 @@ def encounter_frequency(omega, speed, heading):
     return np.abs(w - w**2 * speed * np.cos(heading) / GRAVITY)
 
 
-def equal_energy_components(
-    spectrum_fn, n_components: int, omega_min: float, omega_max: float, grid: int = 4000
-) -> tuple[np.ndarray, np.ndarray]:
+def equal_energy_components(spectrum_fn, n_components: int, omega_min: float, omega_max: float,
+                            grid: int = 4000) -> tuple[np.ndarray, np.ndarray]:
     """Split a spectrum on ``[omega_min, omega_max]`` into bands of equal energy.
 
     Returns ``(frequencies, amplitudes)``: each component sits at the energy-weighted mean frequency
@@ -145,7 +144,8 @@ def equal_energy_components(
     return frequencies, amplitudes
 
 
-def sample_random_sea(rng: np.random.Generator, n: int | None = None, n_components: int = RANDOM_SEA_COMPONENTS) -> dict:
+def sample_random_sea(rng: np.random.Generator, n: int | None = None,
+                      n_components: int = RANDOM_SEA_COMPONENTS) -> dict:
     """Draw the random sea (:data:`RANDOM_SEA_RANGES`, 3 components unless told); ``n`` seas at once if given."""
     shape1 = () if n is None else (n,)
     shape = shape1 + (n_components,)
@@ -167,22 +167,16 @@ def _unit_jonswap_components(n_components: int, gamma: float) -> tuple[np.ndarra
     Hs^2 / wp * S(omega / wp; 1, 1)``: every sea's components are these, frequencies times wp and
     amplitudes times Hs. That makes drawing thousands of seas one multiplication.
     """
-    freqs, zeta = equal_energy_components(
-        lambda w: jonswap(w, 1.0, 2 * np.pi, gamma), n_components, 0.5, 4.0, grid=20000
-    )
+    freqs, zeta = equal_energy_components(lambda w: jonswap(w, 1.0, 2 * np.pi, gamma), n_components, 0.5, 4.0,
+                                          grid=20000)
     freqs.setflags(write=False)
     zeta.setflags(write=False)
     return freqs, zeta
 
 
-def irregular_sea_components(
-    hs,
-    tp,
-    n_components: int = IRREGULAR_SEA_COMPONENTS,
-    stiffness: float = 1.0,
-    gamma: float = IRREGULAR_SEA_GAMMA,
-    draft: float = IRREGULAR_SEA_DRAFT,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def irregular_sea_components(hs, tp, n_components: int = IRREGULAR_SEA_COMPONENTS, stiffness: float = 1.0,
+                             gamma: float = IRREGULAR_SEA_GAMMA,
+                             draft: float = IRREGULAR_SEA_DRAFT) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A JONSWAP sea as components: ``(frequencies, elevation amplitudes, force amplitudes)``.
 
     Elevation components come from :func:`equal_energy_components` over ``[0.5 wp, 4 wp]``
@@ -192,8 +186,7 @@ def irregular_sea_components(
     """
     hs = np.asarray(hs, dtype=float)
     tp = np.asarray(tp, dtype=float)
-    if np.any(~np.isfinite(hs) | (hs <= 0)) or np.any(~np.isfinite(tp) | (tp <= 0)):
-        raise UserInputError(f"hs and tp must be positive and finite, got hs={hs}, tp={tp}")
+    _check_sea_state(hs, tp)
     if draft < 0:
         raise UserInputError(f"draft must be >= 0, got {draft}")
     unit_w, unit_zeta = _unit_jonswap_components(int(n_components), float(gamma))
@@ -202,10 +195,8 @@ def irregular_sea_components(
     return freqs, zeta, stiffness * zeta * np.exp(-(freqs**2) / GRAVITY * draft)
 
 
-def sample_irregular_sea(
-    rng: np.random.Generator, n: int | None = None, stiffness: float = 1.0,
-    n_components: int = IRREGULAR_SEA_COMPONENTS,
-) -> dict:
+def sample_irregular_sea(rng: np.random.Generator, n: int | None = None, stiffness: float = 1.0,
+                         n_components: int = IRREGULAR_SEA_COMPONENTS) -> dict:
     """Draw irregular seas (:data:`IRREGULAR_SEA_RANGES`): Hs, Tp, phases, speed, heading.
 
     ``amplitudes`` are the Froude-Krylov force amplitudes of :func:`irregular_sea_components`.
@@ -218,7 +209,5 @@ def sample_irregular_sea(
     speed = rng.uniform(*r["speed"], size=shape1)
     heading = rng.uniform(*r["heading"], size=shape1)
     freqs, _, amps = irregular_sea_components(hs, tp, n_components, stiffness)
-    return {
-        "amplitudes": amps, "frequencies": freqs, "phases": phases,
-        "speed": speed, "heading": heading, "hs": hs, "tp": tp,
-    }
+    return {"amplitudes": amps, "frequencies": freqs, "phases": phases, "speed": speed, "heading": heading,
+            "hs": hs, "tp": tp}

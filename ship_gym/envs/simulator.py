@@ -172,8 +172,7 @@ class ShipSimulator:
         return seas_initial_mean(self.base_model, sea["amplitudes"], sea["phases"]), blocks.coupling_phasors()
 
     def _phasors(self, gamma: np.ndarray, x0: np.ndarray, idx) -> np.ndarray:
-        """The wave phasors of new episodes of the sub-environments ``idx`` from their coupling
-        phasors and initial states."""
+        """The wave phasors of the new episodes of ``idx`` (:func:`_wave_phasors`)."""
         return _wave_phasors(gamma, x0)
 
     def seeded(self, seed: int) -> None:
@@ -196,13 +195,11 @@ class ShipSimulator:
                 self._normals[e:].reshape(CHUNK, n))
 
     def _process_noise(self, b=None, e=None) -> None:
-        """The chunk's process noise ``S b`` into column 0 and ``S e`` into the others, one BLAS
-        product each, into ``_wb``, ``_we``."""
-        rows, n = len(self._noise_rows), self.n
+        """The chunk's process noise ``S b`` into column 0 (``_wb``) and ``S e`` into the others (``_we``)."""
         if b is not None:
             np.matmul(self._noise_sqrt, b, out=self._wb)
         if e is not None:
-            np.matmul(self._noise_sqrt, e, out=self._we.reshape(rows, (CHUNK - 1) * n))
+            np.matmul(self._noise_sqrt, e, out=self._we.reshape(len(self._noise_rows), (CHUNK - 1) * self.n))
 
     def _block(self) -> int:
         """Columns propagated at a time."""
@@ -272,24 +269,21 @@ class ShipSimulator:
         """``(P, T)``: ``P`` stacks ``F^1 .. F^(CHUNK-1)`` ``(2 (CHUNK-1), 2)``, ``T`` the block
         lower-triangular Toeplitz matrix of ``F^(k-1-j)`` ``(2 (CHUNK-1), 2 (CHUNK-1))``: the ship
         recursion of a block of columns as two products (built once)."""
-        if getattr(self, "_powers", None) is None:
+        if self._powers is None:
             s, n = SHIP_STATES, CHUNK - 1
             Fp = [np.eye(s)]
             for _ in range(n):
                 Fp.append(self._ship_F @ Fp[-1])
-            T = np.zeros((s * n, s * n))
-            for k in range(n):
-                for j in range(k + 1):
-                    T[s * k: s * k + s, s * j: s * j + s] = Fp[k - j]
-            self._powers = (np.ascontiguousarray(np.concatenate(Fp[1:])), T)
+            k, j = np.tril_indices(n)
+            T = np.zeros((n, n, s, s))
+            T[k, j] = np.stack(Fp)[k - j]
+            self._powers = (np.ascontiguousarray(np.concatenate(Fp[1:])), T.swapaxes(1, 2).reshape(s * n, s * n))
         return self._powers
 
     def _waves(self, phi: np.ndarray, R: np.ndarray, cols: int, small: bool = False) -> np.ndarray:
         """The forcing ``u (cols, m)`` of the phasors ``phi (2N, m)``, advanced in place by ``cols``
         columns; ``small``: all columns at once (a cumulative product), for a few sub-environments."""
-        if small:
-            return _wave_forcing_at_once(phi, R, cols)
-        return _wave_forcing(phi, R, cols)
+        return (_wave_forcing_at_once if small else _wave_forcing)(phi, R, cols)
 
     def _extend(self) -> None:
         """Propagate the next block of columns of every sub-environment."""
