@@ -106,14 +106,6 @@ def gaussian_forecast(mean: np.ndarray, var: np.ndarray) -> np.ndarray:
     return out
 
 
-def lead_steps(lead_time, dt: float, episode_steps: int) -> int:
-    """The longest lead L in whole steps of ``dt``: ValueError unless ``lead_time`` is a positive
-    real number of seconds, a whole number of steps, shorter than the episode."""
-    from ship_gym.checks import whole_steps
-
-    return whole_steps("lead_time", "lead_time", lead_time, dt, episode_steps, "its longest lead would never be paid")
-
-
 class ForecastBook:
     """The forecasts of ``n`` sub-environments waiting for their truth, and the reward they earn.
 
@@ -201,5 +193,5 @@ def climatology(task, episodes: int = CLIMATOLOGY_EPISODES, seed: int = CLIMATOL
 
 __all__ = [
     "CLIMATOLOGY_SEED", "LEAD_TIME", "Climatology", "LOG_STD_BOUNDS", "NOMINAL_COVERAGE", "ForecastBook", "climatology", "clip_log_std",
-    "crps", "gaussian_forecast", "interval_half_widths", "lead_steps", "log_score",
+    "crps", "gaussian_forecast", "interval_half_widths", "log_score",
 ]

@@ -34,7 +34,7 @@ from ship_gym.checks import (
 from ship_gym.envs.recorded import RecordedSeaSimulator
 from ship_gym.envs.simulator import SEA_KINDS, ShipSimulator, sea_components
 from ship_gym.errors import UserInputError
-from ship_gym.forecast import LOG_STD_BOUNDS, ForecastBook, lead_steps
+from ship_gym.forecast import LOG_STD_BOUNDS, ForecastBook
 from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel
 from ship_gym.registration import EPISODE_STEPS
 from ship_gym.task import DeclaresTask, TaskSpec, _registered_episode_steps
@@ -137,8 +137,10 @@ class ShipTaskMixin(DeclaresTask):
         return ship_task(env_id, self.base_model, self.sea_kind, self.horizon_steps, episode_steps,
                          observation_space, action_space, self.lead_steps)
 
-    def _setup(self, sea: str, horizon: float | None, model_kwargs: dict, episode_steps: int | None = None,
-               lead_time: float | None = None):
+    def _setup(self, sea: str, horizon: float | None, model_kwargs: dict, n: int, episode_steps: int | None = None,
+               lead_time: float | None = None) -> tuple[spaces.Box, spaces.Box]:
+        """The model, the task's steps and the forecast book of ``n`` sub-environments; returns the
+        spaces of one."""
         if not isinstance(sea, str) or sea not in SEA_KINDS:
             raise UserInputError(f"sea must be one of {SEA_KINDS}, got {sea!r}")
         if sea != "paper":
@@ -150,9 +152,13 @@ class ShipTaskMixin(DeclaresTask):
         dt, steps = self.base_model.dt, episode_steps or EPISODE_STEPS
         self.horizon_steps = 0 if horizon is None else whole_steps("horizon", "prediction horizon", horizon, dt, steps,
                                                                    "no prediction would ever be paid")
-        self.lead_steps = 0 if lead_time is None else lead_steps(lead_time, dt, steps)
+        self.lead_steps = 0 if lead_time is None else whole_steps("lead_time", "lead_time", lead_time, dt, steps,
+                                                                  "its longest lead would never be paid")
         self.action_dim = SHIP_STATES if self.horizon_steps == 0 else 1
         self.single_action_shape = (2, self.lead_steps + 1) if self.lead_steps else (self.action_dim,)
+        self._book = ForecastBook(n, self.lead_steps) if self.lead_steps else None
+        return (spaces.Box(-np.inf, np.inf, shape=(1,), dtype=np.float32),
+                ship_action_space(self.action_dim, self.lead_steps))
 
 
 class ShipEnv(ShipTaskMixin, gym.Env):
@@ -162,16 +168,13 @@ class ShipEnv(ShipTaskMixin, gym.Env):
 
     def __init__(self, sea: str = "paper", horizon: float | None = None, render_mode: str | None = None,
                  lead_time: float | None = None, **model_kwargs):
-        self._setup(sea, horizon, model_kwargs, lead_time=lead_time)
+        self.observation_space, self.action_space = self._setup(sea, horizon, model_kwargs, 1, lead_time=lead_time)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise UserInputError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.render_mode = render_mode
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(1,), dtype=np.float32)
-        self.action_space = ship_action_space(self.action_dim, self.lead_steps)
         self._sim = make_simulator(self.base_model, sea, 1, EPISODE_STEPS)
         self._act_shape = self.single_action_shape
         self._ring = [0.0] * max(self.horizon_steps, 1)
-        self._book = ForecastBook(1, self.lead_steps) if self.lead_steps else None
         self._started = False
 
     # The current episode's model and sea.
@@ -278,20 +281,18 @@ class ShipVectorEnv(ShipTaskMixin, VectorEnv):
         max_episode_steps = check_count("max_episode_steps", max_episode_steps, allow_none=True)
         if render_mode is not None:
             raise UserInputError("the native vector env does not render; render a single env instead")
-        self._setup(sea, horizon, model_kwargs, max_episode_steps, lead_time)
+        self.single_observation_space, self.single_action_space = self._setup(sea, horizon, model_kwargs, num_envs,
+                                                                              max_episode_steps, lead_time)
         if sea == "recorded" and max_episode_steps is None:  # a recorded episode is a window: it ends
             max_episode_steps = EPISODE_STEPS
         self.num_envs = num_envs
         self.max_episode_steps = max_episode_steps
         self.render_mode = None
-        self.single_observation_space = spaces.Box(-np.inf, np.inf, shape=(1,), dtype=np.float32)
-        self.single_action_space = ship_action_space(self.action_dim, self.lead_steps)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._sim = make_simulator(self.base_model, sea, self.num_envs, max_episode_steps or EPISODE_STEPS)
         self._act_shape = (self.num_envs,) + self.single_action_shape
         self._ring = np.zeros((max(self.horizon_steps, 1), self.num_envs))
-        self._book = ForecastBook(self.num_envs, self.lead_steps) if self.lead_steps else None
         self._k = np.zeros(self.num_envs, dtype=np.int64)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._every = np.ones(self.num_envs, dtype=bool)  # the info masks' template: a copy is cheaper than np.ones
