@@ -44,11 +44,9 @@ def check_autoreset_mode(mode) -> AutoresetMode:
 
 def same_step_info(info: dict[str, Any], final_obs: np.ndarray, final_info: dict[str, Any],
                    ended: np.ndarray) -> dict[str, Any]:
-    """``info`` (of the next episodes' first observations) with the SAME_STEP entries of the
-    sub-environments that ``ended``: ``final_obs`` as an object array of their last observations
-    (None elsewhere) and ``final_info`` their last info, its ``_key`` masks restricted to them
-    (the other rows hold those sub-environments' current values, masked out). The object array
-    takes one Python object per ended sub-environment, built only on a step where episodes end."""
+    """``info`` (of the next episodes' first observations) with the SAME_STEP entries (module
+    docstring) of the sub-environments that ``ended``; ``final_info``'s ``_key`` masks are restricted
+    to them (its other rows hold the other sub-environments' current values, masked out)."""
     ended = ended.copy()
     rows = np.flatnonzero(ended)
     last = np.full(ended.size, None, dtype=object)

@@ -60,13 +60,10 @@ class Episodes(NamedTuple):
 def play_episodes(env_id: str, n_episodes: int, seed: int, env_kwargs: dict | None = None, num_envs: int = 256,
             make_estimator: Callable[[gym.vector.VectorEnv], object] | None = None):
     """Play ``n_episodes`` whole episodes of ``env_id``'s native vector env reset once with ``seed``
-    (:func:`ship_gym.play.play`, the arena's loop).
-
-    ``min(num_envs, n_episodes)`` sub-envs play consecutive episodes (autoreset NEXT_STEP: after
-    the step that ends an episode, one step returns the next episode's ``z(0)``). The actions
-    never influence the simulated truth, so zeros are played -- unless ``make_estimator(venv)``
-    gives an estimator (e.g. a filter bound to this env): then its actions are played and
-    ``(episodes, actions (N, T, action_dim))`` float32 is returned."""
+    on ``min(num_envs, n_episodes)`` sub-environments (:func:`ship_gym.play.play`, the arena's loop).
+    Zeros are played (the actions never influence the simulated truth) unless
+    ``make_estimator(venv)`` gives an estimator (e.g. a filter bound to this env): then its actions
+    are played and ``(episodes, actions (N, T, action_dim))`` float32 is returned."""
     check_env_id(env_id)
     n_episodes = check_count("n", n_episodes)
     num_envs = max(1, min(int(num_envs), n_episodes))
@@ -78,8 +75,7 @@ def play_episodes(env_id: str, n_episodes: int, seed: int, env_kwargs: dict | No
         venv.close()
 
     def by_episode(arrays, dtype) -> np.ndarray:
-        """Batches ``(T, m, ...)`` as ``(N, T, ...)``: one batch seen episode-first where numpy can
-        (as a view of it), more batches copied."""
+        """Batches ``(T, m, ...)`` as ``(N, T, ...)``: one batch as a view where numpy can, more copied."""
         if len(arrays) > 1:
             return np.ascontiguousarray(np.swapaxes(np.concatenate(arrays, axis=1), 0, 1), dtype=dtype)
         a = arrays[0].astype(dtype, copy=False)

@@ -117,9 +117,8 @@ class TaskSpec:
 
 def env_task(env) -> TaskSpec:
     """The :class:`TaskSpec` of a ship-gym env: a single env (wrapped or not), a native vector env,
-    or an SB3 VecEnv / Gymnasium vector env of ship-gym single envs (their first one's).
-
-    ``ValueError`` for anything else, naming its type."""
+    or an SB3 VecEnv / Gymnasium vector env of ship-gym single envs (their first one's); ValueError
+    naming the type of anything else."""
     inner = getattr(env, "unwrapped", env)
     if not isinstance(getattr(inner, "task", None), TaskSpec) and hasattr(env, "get_attr"):
         try:  # SB3's VecEnv takes indices, Gymnasium's vector env does not
@@ -160,10 +159,8 @@ class DeclaresTask:
 
 def batch_observations(observation, shape: tuple[int, ...], dtype=np.float64) -> tuple[np.ndarray, bool]:
     """``(observations (n_envs, *shape), single)`` from a batch, or from one unbatched observation of
-    ``shape`` (``single`` True: the estimator answers unbatched, as SB3 does).
-
-    ``ValueError`` naming the shapes for anything else, and for NaN or inf: every estimator of the
-    suite checks its input here."""
+    ``shape`` (``single`` True: the estimator answers unbatched, as SB3 does). ValueError naming the
+    shapes for anything else, and for NaN or inf: every estimator of the suite checks its input here."""
     obs = np.asarray(observation, dtype=dtype)
     shape = tuple(shape)
     single = obs.shape == shape

@@ -33,11 +33,6 @@ SEA_HEADER = 2
 """Entries of ``info["sea"]`` before the excitation samples: the record index and the start time."""
 
 
-def split_of_seed(seed: int) -> str:
-    """``"eval"`` for the evaluation seeds (from ``EVAL_SEED`` on), else ``"train"``."""
-    return "eval" if seed >= EVAL_SEED else "train"
-
-
 class RecordedSeaSimulator(ShipSimulator):
     """:class:`~ship_gym.envs.base.ShipSimulator` with the waves' forcing replaced by a measured one.
 
@@ -61,7 +56,7 @@ class RecordedSeaSimulator(ShipSimulator):
         self.sea.setflags(write=False)
 
     def seeded(self, seed: int) -> None:
-        self.split = split_of_seed(seed)
+        self.split = "eval" if seed >= EVAL_SEED else "train"  # the evaluation seeds draw evaluation windows
 
     @property
     def lgm(self) -> LinearGaussianModel:
@@ -118,4 +113,4 @@ def recorded_forcing(seas: np.ndarray, base_model: ShipModel) -> np.ndarray:
     return u[:, :-1, None] * g0 + u[:, 1:, None] * g1
 
 
-__all__ = ["SEA_HEADER", "RecordedSeaSimulator", "recorded_forcing", "split_of_seed"]
+__all__ = ["SEA_HEADER", "RecordedSeaSimulator", "recorded_forcing"]

@@ -32,9 +32,11 @@ class ShipSimulator:
     ``z[col]`` (n, 1) float32 and ``state[col]`` (n, 2) are the measurement and ship state at the
     current column; :meth:`advance` moves every sub-environment one step, :meth:`reset` starts new
     episodes (new sea, new ``x(0)``) for a mask of sub-environments at the current column.
-    Draw order (the contract behind ``make_vec(id, 1) == make(id)``): a chunk refill draws process
-    then measurement noise; a reset draws the seas, then ``x(0)``, then the noise of the rest of the
-    chunk.
+    Draw order (the contract behind ``make_vec(id, 1) == make(id)``), all on ``np_random`` with
+    ``Generator.standard_normal`` in float64 (PCG64, ziggurat): a chunk refill draws process then
+    measurement noise in one call; a reset draws the seas, then ``x(0)``, then the noise of the rest
+    of the chunk (process, then measurement). Another generator or way of drawing normals
+    (``benchmarks/random_numbers.py`` compares them) would change every published number.
 
     The propagation follows the structure of the model (:class:`~ship_gym.model.ShipWaveBlocks`):
     O(N) work per step for N wave components, where the dense ``F x`` is O(N^2).
@@ -64,11 +66,6 @@ class ShipSimulator:
     Memory: the chunk's arrays are time-major and planar, ``(columns, 2, n)`` (``state`` is the
     ``(columns, n, 2)`` view of the chunk's buffer), allocated once and rewritten by every chunk
     and reset: whoever hands a column out copies it.
-
-    Random numbers: ``Generator.standard_normal`` in float64 on ``np_random`` (PCG64, ziggurat), a
-    refill's in one call, a reset's in two (the process noise's, the measurement noise's: the same
-    stream). Another generator or another way of drawing normals (``benchmarks/random_numbers.py``
-    compares them) would change every trajectory, hence every published number.
     """
 
     def __init__(self, base_model: ShipModel, sea_kind: str, n: int, *, n_components: int | None = None):
@@ -135,9 +132,8 @@ class ShipSimulator:
     # -- the model ----------------------------------------------------------------------------------
     @property
     def lgm(self) -> LinearGaussianModel:
-        """The discrete model of every sub-environment's current episode: F and m0 batched on
-        random seas (:func:`~ship_gym.model.discretize_sea_vectors` of :attr:`sea`, built when
-        asked: the dense F is O(n N^3) work and O(n N^2) memory that the simulation never needs)."""
+        """The discrete model of every sub-environment's current episode (F and m0 batched on random
+        seas), built when asked: the dense F is O(n N^3) work that the simulation never needs."""
         if self.sea_kind == "paper":
             return self._shared
         if self._lgm is None or self._lgm[0] is not self.sea:
@@ -145,8 +141,7 @@ class ShipSimulator:
         return self._lgm[1]
 
     def nbytes(self) -> int:
-        """Bytes held by the simulator's arrays: the chunk, the random numbers, the process noise,
-        the phasors and rotations, the seas (not the dense :attr:`lgm`, built on demand)."""
+        """Bytes held by the simulator's arrays (not the dense :attr:`lgm`, built on demand)."""
         arrays = [self.z, self._planar, self._normals, self._wb, self._we, self._x_front, self._u_front, self._phi, self._R,
                   self.sea]
         return sum(a.nbytes for a in arrays if isinstance(a, np.ndarray))
@@ -186,9 +181,8 @@ class ShipSimulator:
 
     # -- simulation -----------------------------------------------------------------------------
     def _chunk_noise(self):
-        """Views of the chunk's standard normals in the order they are drawn: ``b (k, n)`` of the
-        process noise into column 0, ``e (k, (CHUNK - 1) n)`` into columns 1.., ``v (CHUNK, n)`` of
-        the measurement noise."""
+        """Views of the chunk's standard normals as drawn: ``b (k, n)`` of the process noise into
+        column 0, ``e (k, (CHUNK - 1) n)`` into columns 1.., ``v (CHUNK, n)`` of the measurement noise."""
         k, n = self._noise_sqrt.shape[1], self.n
         b, e = k * n, k * n + k * (CHUNK - 1) * n
         return (self._normals[:b].reshape(k, n), self._normals[b:e].reshape(k, (CHUNK - 1) * n),
