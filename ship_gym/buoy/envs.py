@@ -74,7 +74,7 @@ from gymnasium.vector.utils import batch_space
 from ..autoreset import check_autoreset_mode, same_step_info
 from ..checks import (
     argument_names, check_actions, check_argument_names, check_count, check_options, check_real, check_reals,
-    check_reset_mask,
+    check_reset_mask, whole_steps,
 )
 from ..task import DeclaresTask, TaskSpec
 from ..waves import jonswap
@@ -181,12 +181,7 @@ def make_config(
     w = np.asarray(weights, dtype=float)
     if w.shape != (6,) or not np.all(np.isfinite(w)) or np.any(w < 0):
         raise UserInputError(f"weights must be 6 non-negative numbers, got {weights!r}")
-    h = horizon / dt
-    if not (math.isfinite(horizon) and horizon > 0 and abs(h - round(h)) < 1e-9):
-        raise UserInputError(f"horizon {horizon!r} s is not a positive whole number of steps of dt = {dt} s")
-    if horizon >= MAX_EPISODE_STEPS * dt:
-        raise UserInputError(f"prediction horizon {horizon} s is at or beyond the episode ({MAX_EPISODE_STEPS} steps of "
-                             f"dt = {dt} s = {MAX_EPISODE_STEPS * dt:g} s): no prediction would ever be paid")
+    whole_steps("horizon", "prediction horizon", horizon, dt, MAX_EPISODE_STEPS, "no prediction would ever be paid")
     jonswap(np.array([1.0]), 1.0, 10.0, gamma)  # validates gamma
     imu = IMUModel(accel_noise, accel_bias, gyro_noise, gyro_bias)
     inline = inline_raos(body, source)
@@ -351,10 +346,26 @@ def _config_kwargs(env_cls, kwargs: dict) -> dict:
 
 
 class _BuoyTask(DeclaresTask):
-    """The declared task shared by the single and the vector buoy env."""
+    """What the single and the vector buoy env share: the declared task and the construction of the
+    config, the simulator and the single spaces."""
 
     def _declare_task(self, env_id, episode_steps, observation_space, action_space) -> TaskSpec:
         return buoy_task(env_id, self.config, self.predict, episode_steps, observation_space, action_space)
+
+    def _build(self, n: int, render_mode, kwargs: dict) -> tuple[spaces.Box, spaces.Box]:
+        """Config and simulator of ``n`` sub-envs; returns the single observation and action spaces."""
+        if render_mode is not None:
+            raise UserInputError("buoy envs do not render")
+        self.config = make_config(**_config_kwargs(type(self), kwargs))
+        self._core = _BuoyCore(self.config, n, future=self.predict)
+        self._weights = np.asarray(self.config.weights)
+        self._state = None
+        if self.predict:
+            action = spaces.Box(-DISPLACEMENT_BOUND, DISPLACEMENT_BOUND, (1,), dtype=np.float32)
+        else:
+            hi = np.array([DISPLACEMENT_BOUND] * 3 + [np.pi] * 3, dtype=np.float32)
+            action = spaces.Box(-hi, hi, dtype=np.float32)
+        return spaces.Box(-OBS_BOUND, OBS_BOUND, dtype=np.float32), action
 
 
 class _BuoyEnvBase(_BuoyTask, gym.Env):
@@ -362,18 +373,7 @@ class _BuoyEnvBase(_BuoyTask, gym.Env):
     predict = False
 
     def __init__(self, render_mode=None, **kwargs):
-        if render_mode is not None:
-            raise UserInputError("buoy envs do not render")
-        self.config = make_config(**_config_kwargs(type(self), kwargs))
-        self._core = _BuoyCore(self.config, 1, future=self.predict)
-        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, dtype=np.float32)
-        if self.predict:
-            self.action_space = spaces.Box(-DISPLACEMENT_BOUND, DISPLACEMENT_BOUND, (1,), dtype=np.float32)
-        else:
-            hi = np.array([DISPLACEMENT_BOUND] * 3 + [np.pi] * 3, dtype=np.float32)
-            self.action_space = spaces.Box(-hi, hi, dtype=np.float32)
-        self._weights = np.asarray(self.config.weights)
-        self._state = None
+        self.observation_space, self.action_space = self._build(1, render_mode, kwargs)
 
     def _info(self, state, future):
         info = {"state": state[0].copy(), "sea": self._core.sea[0].copy()}
@@ -394,21 +394,17 @@ class _BuoyEnvBase(_BuoyTask, gym.Env):
         if self._state is None:
             raise RuntimeError("call reset() before step()")
         core = self._core
+        a = check_actions(action, self.action_space.shape)
         if self.predict:
-            a = check_actions(action, (1,))
-            h = self.config.horizon_steps
             # As the ship ids: step t pays the prediction made at t - h against the heave at
             # observation t (the state this step's action answers), exactly h steps later.
-            k, slot = core.k[0], core.k[0] % h
-            reward = -float((core.pred[0, slot] - self._state[0, 2]) ** 2) if k >= h else 0.0
-            core.pred[0, slot] = a[0]
-            core.k += 1
-            obs, state, future = core.observe()
+            k, h = core.k[0], self.config.horizon_steps
+            reward = -float((core.pred[0, k % h] - self._state[0, HEAVE]) ** 2) if k >= h else 0.0
+            core.pred[0, k % h] = a[0]
         else:
-            a = check_actions(action, (6,))
             reward = -float(np.sum(self._weights * (a - self._state[0, :6]) ** 2))
-            core.k += 1
-            obs, state, future = core.observe()
+        core.k += 1
+        obs, state, future = core.observe()
         self._state = state
         return obs[0], reward, False, False, self._info(state, future)
 
@@ -430,25 +426,13 @@ class _BuoyVectorEnvBase(_BuoyTask, VectorEnv):
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = MAX_EPISODE_STEPS, render_mode=None,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **kwargs):
-        if render_mode is not None:
-            raise UserInputError("buoy envs do not render")
         self.num_envs = check_count("num_envs", num_envs)
         self.autoreset_mode = check_autoreset_mode(autoreset_mode)
         self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         self.max_episode_steps = check_count("max_episode_steps", max_episode_steps, allow_none=True)
-        self.config = make_config(**_config_kwargs(type(self), kwargs))
-        self._core = _BuoyCore(self.config, self.num_envs, future=self.predict)
-        self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, dtype=np.float32)
-        if self.predict:
-            self.single_action_space = spaces.Box(-DISPLACEMENT_BOUND, DISPLACEMENT_BOUND, (1,), dtype=np.float32)
-        else:
-            hi = np.array([DISPLACEMENT_BOUND] * 3 + [np.pi] * 3, dtype=np.float32)
-            self.single_action_space = spaces.Box(-hi, hi, dtype=np.float32)
+        self.single_observation_space, self.single_action_space = self._build(self.num_envs, render_mode, kwargs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self._weights = np.asarray(self.config.weights)
-        self._horizon_steps = self.config.horizon_steps
-        self._state = None
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
 
     def _infos(self, state, future):
@@ -485,10 +469,10 @@ class _BuoyVectorEnvBase(_BuoyTask, VectorEnv):
         reset_now = self._autoreset  # (replaced, not written to, below)
         live = ~reset_now
         if self.predict:
-            h, rows = self._horizon_steps, core.rows
+            h, rows = self.config.horizon_steps, core.rows
             slot = core.k % h
             paid = live & (core.k >= h)
-            rewards = np.where(paid, -((core.pred[rows, slot] - self._state[:, 2]) ** 2), 0.0)
+            rewards = np.where(paid, -((core.pred[rows, slot] - self._state[:, HEAVE]) ** 2), 0.0)
             core.pred[rows[live], slot[live]] = a[live, 0]
         else:
             err = np.sum(self._weights * (a - self._state[:, :6]) ** 2, axis=1)
@@ -498,12 +482,9 @@ class _BuoyVectorEnvBase(_BuoyTask, VectorEnv):
             core.reset(np.flatnonzero(reset_now))
         obs, state, future = core.observe()
         self._state = state
-        terminated = np.zeros(n, dtype=bool)
-        if self.max_episode_steps is None:
-            truncated = np.zeros(n, dtype=bool)
-        else:
-            truncated = live & (core.k >= self.max_episode_steps)
-        ended = terminated | truncated
+        terminated = np.zeros(n, dtype=bool)  # a buoy episode only ever ends by its time limit
+        truncated = terminated.copy() if self.max_episode_steps is None else live & (core.k >= self.max_episode_steps)
+        ended = truncated.copy()
         infos = self._infos(state, future)
         if self.autoreset_mode is AutoresetMode.NEXT_STEP:
             self._autoreset = ended

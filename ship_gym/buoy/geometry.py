@@ -40,7 +40,7 @@ import json
 import math
 import numbers
 import os
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from functools import cached_property
 
 import numpy as np
@@ -73,13 +73,6 @@ def _number(name: str, value) -> float:
     return v
 
 
-def _positive(name: str, value) -> float:
-    value = _number(name, value)
-    if not value > 0:
-        raise UserInputError(f"{name} must be positive and finite, got {value!r}")
-    return value
-
-
 def _length(name: str, value, allow_zero: bool = False) -> float:
     """A length (m): a positive number (or 0 with ``allow_zero``) no larger than 1 km and, unless
     zero, no smaller than 1 mm (:data:`LENGTH_RANGE`)."""
@@ -101,18 +94,34 @@ def _check_bottom(bottom) -> None:
     _length("part bottom (height above the keel)", bottom, allow_zero=True)
 
 
-def _straight_nodes(part, lo: float, hi: float):
-    """Gauss nodes in z over ``[max(lo, bottom), min(hi, top)]`` of a part with straight sides."""
-    a, b = max(lo, part.bottom), min(hi, part.top)
-    if b <= a:
-        return (np.empty(0),) * 4
-    z, w = _gauss(a, b)
-    ri, ro = part.section(z)
-    return z, w, ri, ro
+class _Part:
+    """What every hull part has: a ``bottom`` above the keel and a ``height``."""
+
+    @property
+    def top(self) -> float:
+        return self.bottom + self.height
+
+
+class _Straight(_Part):
+    """A part with straight sides: a solid section of outer radius ``_radius_at(z)``."""
+
+    def section(self, z):
+        """``(r_i, r_o)`` of the section at heights ``z`` (zero width outside the part)."""
+        z = np.asarray(z, dtype=float)
+        inside = (z >= self.bottom) & (z <= self.top)
+        return np.zeros_like(z), np.where(inside, self._radius_at(z), 0.0)
+
+    def nodes(self, lo: float, hi: float):
+        """Quadrature ``(z, w, r_i, r_o)`` for ``int f dz`` over the part between heights lo and hi."""
+        a, b = max(lo, self.bottom), min(hi, self.top)
+        if b <= a:
+            return (np.empty(0),) * 4
+        z, w = _gauss(a, b)
+        return z, w, *self.section(z)
 
 
 @dataclass(frozen=True)
-class Cylinder:
+class Cylinder(_Straight):
     """Solid vertical cylinder of ``radius`` and ``height`` whose bottom is ``bottom`` above the keel."""
 
     radius: float
@@ -125,22 +134,11 @@ class Cylinder:
         _check_bottom(self.bottom)
 
     @property
-    def top(self) -> float:
-        return self.bottom + self.height
-
-    @property
     def max_radius(self) -> float:
         return self.radius
 
-    def section(self, z):
-        """``(r_i, r_o)`` of the section at heights ``z`` (zero width outside the part)."""
-        z = np.asarray(z, dtype=float)
-        inside = (z >= self.bottom) & (z <= self.top)
-        return np.zeros_like(z), np.where(inside, self.radius, 0.0)
-
-    def nodes(self, lo: float, hi: float):
-        """Quadrature ``(z, w, r_i, r_o)`` for ``int f dz`` over the part between heights lo and hi."""
-        return _straight_nodes(self, lo, hi)
+    def _radius_at(self, z):
+        return self.radius
 
     def profile(self, top: float, h: float) -> np.ndarray:
         """Meridian ``(r, z)`` points of the outer surface from the axis at the bottom up to ``top``."""
@@ -153,7 +151,7 @@ class Cylinder:
 
 
 @dataclass(frozen=True)
-class Frustum:
+class Frustum(_Straight):
     """Solid cone frustum: radius ``radius_bottom`` at its bottom, ``radius_top`` at its top."""
 
     radius_bottom: float
@@ -170,10 +168,6 @@ class Frustum:
         _check_bottom(self.bottom)
 
     @property
-    def top(self) -> float:
-        return self.bottom + self.height
-
-    @property
     def max_radius(self) -> float:
         return max(self.radius_bottom, self.radius_top)
 
@@ -181,14 +175,7 @@ class Frustum:
         s = (np.asarray(z, dtype=float) - self.bottom) / self.height
         return self.radius_bottom + (self.radius_top - self.radius_bottom) * s
 
-    def section(self, z):
-        z = np.asarray(z, dtype=float)
-        inside = (z >= self.bottom) & (z <= self.top)
-        return np.zeros_like(z), np.where(inside, self.radius(z), 0.0)
-
-    def nodes(self, lo: float, hi: float):
-        """Quadrature ``(z, w, r_i, r_o)`` for ``int f dz`` over the part between heights lo and hi."""
-        return _straight_nodes(self, lo, hi)
+    _radius_at = radius
 
     def profile(self, top: float, h: float) -> np.ndarray:
         zt = min(top, self.top)
@@ -203,7 +190,7 @@ class Frustum:
 
 
 @dataclass(frozen=True)
-class Toroid:
+class Toroid(_Part):
     """Solid torus: centre-line radius ``major_radius``, tube radius ``tube_radius``, bottom above keel.
 
     Its tube centre lies at ``bottom + tube_radius``; at height ``u`` from the tube centre the section
@@ -226,10 +213,6 @@ class Toroid:
     @property
     def height(self) -> float:
         return 2 * self.tube_radius
-
-    @property
-    def top(self) -> float:
-        return self.bottom + self.height
 
     @property
     def centre(self) -> float:
@@ -309,13 +292,11 @@ class Body:
     name: str = "buoy"
 
     def __post_init__(self):
-        if isinstance(self.parts, (Cylinder, Frustum, Toroid)):
-            object.__setattr__(self, "parts", (self.parts,))
-        object.__setattr__(self, "parts", tuple(self.parts))
+        object.__setattr__(self, "parts", (self.parts,) if isinstance(self.parts, _Part) else tuple(self.parts))
         if not self.parts:
             raise UserInputError("a body needs at least one part")
         for p in self.parts:
-            if not isinstance(p, (Cylinder, Frustum, Toroid)):
+            if not isinstance(p, _Part):
                 raise UserInputError(f"unknown hull part {p!r}")
         if min(p.bottom for p in self.parts) != 0.0:
             raise UserInputError("the lowest part must start at the keel (bottom = 0)")
@@ -326,7 +307,8 @@ class Body:
         if (self.mass is None) == (self.draft is None):
             raise UserInputError("give exactly one of mass and draft")
         if self.mass is not None:
-            _positive("mass", self.mass)
+            if not _number("mass", self.mass) > 0:
+                raise UserInputError(f"mass must be positive and finite, got {self.mass!r}")
             if self.mass >= self.rho * self.total_volume:
                 raise UserInputError(
                     f"body does not float: mass {self.mass:.6g} kg >= displaced mass when fully submerged "
@@ -452,19 +434,11 @@ class Body:
         return np.diag([m, m, m, m * self.r_pitch**2, m * self.r_pitch**2, m * self.r_yaw**2])
 
     def to_dict(self) -> dict:
-        parts = []
-        for p in self.parts:
-            d = {"shape": type(p).__name__.lower()}
-            d.update({k: getattr(p, k) for k in p.__dataclass_fields__})
-            parts.append(d)
+        """The body as the mapping :func:`body_from_dict` reads (each part by its ``shape``)."""
         return {
             "name": self.name,
-            "parts": parts,
-            "mass": self.mass,
-            "draft": self.draft,
-            "kg": self.kg,
-            "gyradius_pitch": self.gyradius_pitch,
-            "gyradius_yaw": self.gyradius_yaw,
+            "parts": [{"shape": type(p).__name__.lower(), **asdict(p)} for p in self.parts],
+            **{k: getattr(self, k) for k in MASS_PROPERTIES},
             "viscous_damping": list(self.viscous_damping),
             "rho": self.rho,
         }
@@ -482,27 +456,20 @@ def preset(name: str, **overrides) -> Body:
     """The named preset body (``spar-10m``, ``spar-27m``, ``toroid-2m``), optionally with overrides."""
     if name not in PRESETS:
         raise UserInputError(f"unknown buoy preset {name!r}; choose one of {sorted(PRESETS)}")
-    kw = dict(PRESETS[name], name=name)
-    kw.update(overrides)
-    return Body(**kw)
+    return Body(**{**PRESETS[name], "name": name, **overrides})
 
 
 _SHAPES = {
-    "cylinder": lambda d: Cylinder(d["radius"], d["height"], d.get("bottom", 0.0)),
-    "spar": lambda d: spar(d["length"], d["diameter"], d.get("bottom", 0.0)),
-    "discus": lambda d: discus(d["diameter"], d["height"], d.get("bottom", 0.0)),
-    "frustum": lambda d: Frustum(d["radius_bottom"], d["radius_top"], d["height"], d.get("bottom", 0.0)),
-    "toroid": lambda d: Toroid(d["major_radius"], d["tube_radius"], d.get("bottom", 0.0)),
+    "cylinder": (Cylinder, ("radius", "height", "bottom")),
+    "spar": (spar, ("length", "diameter", "bottom")),
+    "discus": (discus, ("diameter", "height", "bottom")),
+    "frustum": (Frustum, ("radius_bottom", "radius_top", "height", "bottom")),
+    "toroid": (Toroid, ("major_radius", "tube_radius", "bottom")),
 }
-_SHAPE_FIELDS = {
-    "cylinder": ("radius", "height", "bottom"),
-    "spar": ("length", "diameter", "bottom"),
-    "discus": ("diameter", "height", "bottom"),
-    "frustum": ("radius_bottom", "radius_top", "height", "bottom"),
-    "toroid": ("major_radius", "tube_radius", "bottom"),
-}
-"""The numeric fields of each shape in a body file (checked by name before the part is built:
-``spar``'s ``diameter`` becomes a radius, so the part itself could not name it)."""
+"""Each shape of a body file: its constructor and numeric fields, the constructor's arguments in
+order (checked by name before the part is built: ``spar``'s ``diameter`` becomes a radius, so the
+part itself could not name it)."""
+MASS_PROPERTIES = ("mass", "draft", "kg", "gyradius_pitch", "gyradius_yaw")
 _MAY_BE_ZERO = ("bottom", "radius_bottom", "radius_top")
 
 
@@ -527,26 +494,23 @@ def body_from_dict(spec: dict) -> Body:
         if shape not in _SHAPES:
             raise UserInputError(f"part {i}: unknown shape {shape!r}; choose one of {sorted(_SHAPES)}")
         d.setdefault("bottom", top)
-        for key in _SHAPE_FIELDS[shape]:  # all lengths; a bottom and a cone's tip radius may be 0
+        make, keys = _SHAPES[shape]
+        for key in keys:  # all lengths; a bottom and a cone's tip radius may be 0
             if key in d:
                 d[key] = _length(f"part {i} ({shape}) field {key!r}", d[key], allow_zero=key in _MAY_BE_ZERO)
-        try:
-            part = _SHAPES[shape](d)
-        except KeyError as exc:
-            raise UserInputError(f"part {i} ({shape}): missing field {exc.args[0]!r}") from None
-        except TypeError as exc:
-            raise UserInputError(f"part {i} ({shape}): {exc}") from None
+        missing = [key for key in keys if key not in d]
+        if missing:
+            raise UserInputError(f"part {i} ({shape}): missing field {missing[0]!r}")
+        part = make(*(d[key] for key in keys))
         parts.append(part)
         top = part.top
     # mass properties either in a [mass] table or at the top level
     mass_spec = dict(spec["mass"]) if isinstance(spec.get("mass"), dict) else {}
-    for k in ("mass", "draft", "kg", "gyradius_pitch", "gyradius_yaw"):
+    for k in MASS_PROPERTIES:
         if k in spec and k not in mass_spec and not isinstance(spec[k], dict):
             mass_spec[k] = spec[k]
-    for k, v in mass_spec.items():
-        if v is not None:
-            mass_spec[k] = _number(f"mass property {k!r}", v)
-    kw = {k: mass_spec.get(k) for k in ("mass", "draft", "kg", "gyradius_pitch", "gyradius_yaw")}
+    mass_spec = {k: v if v is None else _number(f"mass property {k!r}", v) for k, v in mass_spec.items()}
+    kw = {k: mass_spec.get(k) for k in MASS_PROPERTIES}
     damping = spec.get("viscous_damping", spec.get("damping"))
     if isinstance(damping, dict):
         damping = [damping.get(n, DEFAULT_VISCOUS_DAMPING[i]) for i, n in enumerate(DOF_NAMES)]

@@ -123,15 +123,10 @@ def interp_linear(x, grid, values) -> np.ndarray:
     interpolated separately (``np.interp`` per column, constant beyond the ends of ``grid``)."""
     x = np.asarray(x, dtype=float)
     values = np.asarray(values)
-    flat_x = np.ravel(x)
-    cols = values.reshape(len(grid), -1)
-    out = np.empty((flat_x.size, cols.shape[1]), dtype=cols.dtype)
-    for j in range(cols.shape[1]):  # a loop over the table's columns, never over the points
-        if np.iscomplexobj(cols):
-            out[:, j] = np.interp(flat_x, grid, cols[:, j].real) + 1j * np.interp(flat_x, grid, cols[:, j].imag)
-        else:
-            out[:, j] = np.interp(flat_x, grid, cols[:, j])
-    return out.reshape(x.shape + values.shape[1:])
+    table = np.ascontiguousarray(values.reshape(len(grid), -1), dtype=complex if np.iscomplexobj(values) else float)
+    # a complex column is a (real, imaginary) pair of float columns; a loop over columns, never over points
+    out = np.stack([np.interp(np.ravel(x), grid, col) for col in table.view(float).T], axis=1)
+    return out.view(table.dtype).reshape(x.shape + values.shape[1:])
 
 
 def _check_omega(omega) -> np.ndarray:
@@ -141,18 +136,20 @@ def _check_omega(omega) -> np.ndarray:
     return w
 
 
-def _fill_symmetric(w, a11, a15, a33, a55, b11, b15, b33, b55, x1, x3, x5, source) -> HydroCoefficients:
+def _fill_symmetric(w, added_mass, damping, excitation, source) -> HydroCoefficients:
+    """The 6x6 coefficients of a body of revolution from its ``(11, 15, 33, 55)`` entries of added
+    mass and damping and its ``(X1, X3, X5)`` excitation (module docstring)."""
     n = len(w)
     A = np.zeros((n, 6, 6))
     B = np.zeros((n, 6, 6))
-    for M, (m11, m15, m33, m55) in ((A, (a11, a15, a33, a55)), (B, (b11, b15, b33, b55))):
+    for M, (m11, m15, m33, m55) in ((A, added_mass), (B, damping)):
         M[:, 0, 0] = M[:, 1, 1] = m11
         M[:, 2, 2] = m33
         M[:, 3, 3] = M[:, 4, 4] = m55
         M[:, 0, 4] = M[:, 4, 0] = m15
         M[:, 1, 3] = M[:, 3, 1] = -m15
     X = np.zeros((n, 6), dtype=complex)
-    X[:, 0], X[:, 2], X[:, 4] = x1, x3, x5
+    X[:, 0], X[:, 2], X[:, 4] = excitation
     return HydroCoefficients(w, A, B, X, source)
 
 
@@ -255,8 +252,7 @@ def closed_form(body: Body, omega, g: float = GRAVITY) -> HydroCoefficients:
     b55 = c * np.abs(x5) ** 2
     b15 = c * np.real(x1 * np.conj(x5))
     b33 = 2 * c * np.abs(x3) ** 2
-    ones = np.ones_like(w)
-    return _fill_symmetric(w, a11 * ones, a15 * ones, a33, a55 * ones, b11, b15, b33, b55, x1, x3, x5, "closed-form")
+    return _fill_symmetric(w, (a11, a15, a33, a55), (b11, b15, b33, b55), (x1, x3, x5), "closed-form")
 
 
 # --- Capytaine -----------------------------------------------------------------------------------
@@ -391,26 +387,16 @@ def capytaine_coefficients(
     results = cpt.BEMSolver().solve_all(problems, progress_bar=False)
     ds = cpt.assemble_dataset(results, hydrostatics=False).sel(omega=w)
 
-    def rad(name, i, j):
-        return ds[name].sel(radiating_dof=i, influenced_dof=j).values.astype(float)
+    def entries(name):
+        """The ``(11, 15, 33, 55)`` entries of ``name``, the surge-pitch coupling symmetrised."""
+        def m(i, j):
+            return ds[name].sel(radiating_dof=i, influenced_dof=j).values.astype(float)
+
+        return m("Surge", "Surge"), 0.5 * (m("Surge", "Pitch") + m("Pitch", "Surge")), m("Heave", "Heave"), m("Pitch", "Pitch")
 
     exc = np.conj((ds["Froude_Krylov_force"] + ds["diffraction_force"]).squeeze())
-    x = {d: np.asarray(exc.sel(influenced_dof=d).values, dtype=complex).reshape(-1) for d in ("Surge", "Heave", "Pitch")}
-    coeffs = _fill_symmetric(
-        w,
-        rad("added_mass", "Surge", "Surge"),
-        0.5 * (rad("added_mass", "Surge", "Pitch") + rad("added_mass", "Pitch", "Surge")),
-        rad("added_mass", "Heave", "Heave"),
-        rad("added_mass", "Pitch", "Pitch"),
-        rad("radiation_damping", "Surge", "Surge"),
-        0.5 * (rad("radiation_damping", "Surge", "Pitch") + rad("radiation_damping", "Pitch", "Surge")),
-        rad("radiation_damping", "Heave", "Heave"),
-        rad("radiation_damping", "Pitch", "Pitch"),
-        x["Surge"],
-        x["Heave"],
-        x["Pitch"],
-        "capytaine",
-    )
+    x = [np.asarray(exc.sel(influenced_dof=d).values, dtype=complex).reshape(-1) for d in ("Surge", "Heave", "Pitch")]
+    coeffs = _fill_symmetric(w, entries("added_mass"), entries("radiation_damping"), x, "capytaine")
     if use_cache:
         atomic_write(path, lambda fh: np.savez(fh, omega=w, A=coeffs.added_mass, B=coeffs.radiation_damping,
                                                X=coeffs.excitation))
@@ -460,13 +446,6 @@ def natural_frequencies(body: Body, coeffs: HydroCoefficients, g: float = GRAVIT
     heave = _natural_frequency(w, M[2, 2] + A[:, 2, 2], hs.c33)
     pitch = _natural_frequency(w, _pitch_inertia(M, A), hs.c55)
     return {"heave": heave, "roll": pitch, "pitch": pitch}
-
-
-def natural_periods(body: Body, source: str = "closed-form", g: float = GRAVITY, omega=None, **kwargs) -> dict:
-    """Natural periods (s) of heave, roll and pitch, from coefficients on ``omega`` (default 0.05-8 rad/s)."""
-    w = np.linspace(0.05, 8.0, 800) if omega is None else _check_omega(omega)
-    coeffs = coefficients(body, w, source, g, **kwargs)
-    return {k: 2 * np.pi / v for k, v in natural_frequencies(body, coeffs, g).items()}
 
 
 def viscous_damping_matrix(body: Body, coeffs: HydroCoefficients, g: float = GRAVITY) -> np.ndarray:

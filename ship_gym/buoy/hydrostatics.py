@@ -10,7 +10,7 @@ the keel:
 * ``C33 = rho g A_wp``, ``C44 = C55 = rho g V GM``  (free floating: no surge, sway, yaw stiffness)
 
 and the natural periods ``T_n = 2 pi sqrt((M + A(w_n)) / C)`` of heave and of roll/pitch (the
-latter with the surge coupling eliminated, see :func:`ship_gym.buoy.hydrodynamics.natural_periods`).
+latter with the surge coupling eliminated, see :func:`ship_gym.buoy.hydrodynamics.natural_frequencies`).
 """
 
 from __future__ import annotations
