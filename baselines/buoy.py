@@ -54,7 +54,7 @@ import math
 import numpy as np
 from scipy.linalg import expm, solve_continuous_lyapunov
 
-from baselines.estimators import resolve_task
+from baselines.estimators import output, resolve_task
 from baselines.kalman import GainSequence
 from ship_gym.buoy.analysis import response_spectra, spectral_moments
 from ship_gym.buoy.envs import HEAVE, BuoyEnvConfig
@@ -129,25 +129,31 @@ def _foh(A: np.ndarray, B: np.ndarray, dt: float):
     return E[:n, :n], E[:n, n : n + m], E[:n, n + m :]
 
 
-def level(f, phi, theta):
-    """Earth-frame acceleration ``R(phi, theta) f - g e_z`` from body specific forces (yaw ignored)."""
+def level(f, phi, theta, vertical_only: bool = False):
+    """Earth-frame acceleration ``R(phi, theta) f - g e_z`` from body specific forces (yaw ignored);
+    ``vertical_only``: its vertical component alone, ``a_z = -sin(theta) f_x + cos(theta) sin(phi) f_y
+    + cos(theta) cos(phi) f_z - g``."""
     cf, sf, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
+    a_z = -st * f[:, 0] + ct * sf * f[:, 1] + ct * cf * f[:, 2] - GRAVITY
+    if vertical_only:
+        return a_z
     a = np.empty(f.shape)  # filled column by column (np.stack costs more than the arithmetic)
     a[:, 0] = ct * f[:, 0] + st * sf * f[:, 1] + st * cf * f[:, 2]
     a[:, 1] = cf * f[:, 1] - sf * f[:, 2]
-    a[:, 2] = _vertical(f, cf, sf, ct, st)
+    a[:, 2] = a_z
     return a
 
 
-def level_vertical(f, phi, theta):
-    """The vertical component of :func:`level` alone, ``a_z = -sin(theta) f_x + cos(theta) sin(phi) f_y
-    + cos(theta) cos(phi) f_z - g``."""
-    return _vertical(f, np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta))
-
-
-def _vertical(f, cf, sf, ct, st):
-    """``a_z`` from the angles' cosines and sines (shared by :func:`level` and :func:`level_vertical`)."""
-    return -st * f[:, 0] + ct * sf * f[:, 1] + ct * cf * f[:, 2] - GRAVITY
+def _advance(section, x, u_prev, u, starts, restart: bool):
+    """One step of a filter discretised by :func:`_foh`, per channel, restarted (state 0, previous
+    input the current one) where ``starts``; ``restart``: any of them."""
+    P, G1, G2 = section
+    if restart:
+        x, u_prev = np.where(starts[:, None, None], 0.0, x), np.where(starts[:, None], u, u_prev)
+    x = x @ P.T + u_prev[..., None] * G1[:, 0] + (u - u_prev)[..., None] * G2[:, 0]
+    if restart:
+        x[starts] = 0.0
+    return x
 
 
 class _Base:
@@ -161,10 +167,6 @@ class _Base:
         self.h = task.horizon_steps
 
     @staticmethod
-    def _observations(observation) -> tuple[np.ndarray, bool]:
-        return batch_observations(observation, IMU_SHAPE)
-
-    @staticmethod
     def _starts(episode_start, n):
         if episode_start is None:
             return np.zeros(n, dtype=bool)
@@ -172,11 +174,6 @@ class _Base:
         if starts.shape != (n,):  # a scalar or (1,) for every env (np.broadcast_to is slow for the usual (n,))
             starts = np.broadcast_to(starts, (n,))
         return starts.copy()
-
-    @staticmethod
-    def _answer(actions: np.ndarray, single: bool) -> np.ndarray:
-        actions = actions.astype(np.float32)
-        return actions[0] if single else actions
 
 
 class BuoyKalman(_Base):
@@ -232,7 +229,7 @@ class BuoyKalman(_Base):
             self.heave_ahead = np.linalg.matrix_power(F, self.h)[state_index(HEAVE, DISPLACEMENT)]
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        z, single = self._observations(observation)
+        z, single = batch_observations(observation, IMU_SHAPE)
         z = z.copy()  # its vertical channel is levelled in place below
         n = len(z)
         if state is None:
@@ -250,7 +247,7 @@ class BuoyKalman(_Base):
             x[moving] = x[moving] @ self.F.T
         # vertical channel levelled with the predicted roll and pitch (removes g (1 - cos) terms)
         roll, pitch = x[:, state_index(ROLL, DISPLACEMENT)], x[:, state_index(PITCH, DISPLACEMENT)]
-        z[:, HEAVE] = level_vertical(z[:, ACCELEROMETERS], roll, pitch)
+        z[:, HEAVE] = level(z[:, ACCELEROMETERS], roll, pitch, vertical_only=True)
         innov = z - x @ self.H.T
         rows = self.gains.index(k)  # (extends the table first)
         if (rows == rows[0]).all():  # every env at the same step: one gain (the same sums as gathering it n times)
@@ -259,7 +256,7 @@ class BuoyKalman(_Base):
             x = x + np.einsum("nij,nj->ni", self.gains.K[rows], innov)  # K (n, 30, 6)
         k = k + 1
         act = (x @ self.heave_ahead)[:, None] if self.predict_heave else x[:, DISPLACEMENTS]
-        return self._answer(act, single), (x, k)
+        return output(act, single), (x, k)
 
 
 class BuoyHighPass(_Base):
@@ -287,7 +284,7 @@ class BuoyHighPass(_Base):
         self.cos_w0tau, self.sin_w0tau = math.cos(self.w0 * self.tau), math.sin(self.w0 * self.tau)
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        z, single = self._observations(observation)
+        z, single = batch_observations(observation, IMU_SHAPE)
         n = len(z)
         if state is None:
             xa, xd, ua, ud, started = np.zeros((n, 3, 2)), np.zeros((n, 3, 4)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n, bool)
@@ -297,27 +294,17 @@ class BuoyHighPass(_Base):
         restart = starts.any()  # (else the masked writes below have nothing to do)
         # angles from the gyros (roll, pitch, yaw)
         rate = z[:, GYROS]
-        P, G1, G2 = self.ang
-        if restart:
-            xa, ua = np.where(starts[:, None, None], 0.0, xa), np.where(starts[:, None], rate, ua)
-        xa = xa @ P.T + ua[..., None] * G1[:, 0] + (rate - ua)[..., None] * G2[:, 0]
-        if restart:
-            xa[starts] = 0.0
+        xa = _advance(self.ang, xa, ua, rate, starts, restart)
         angles = xa[..., 1]
         acc = level(z[:, ACCELEROMETERS], angles[:, 0], angles[:, 1])  # roll, pitch
-        P, G1, G2 = self.disp
-        if restart:
-            xd, ud = np.where(starts[:, None, None], 0.0, xd), np.where(starts[:, None], acc, ud)
-        xd = xd @ P.T + ud[..., None] * G1[:, 0] + (acc - ud)[..., None] * G2[:, 0]
-        if restart:
-            xd[starts] = 0.0
+        xd = _advance(self.disp, xd, ud, acc, starts, restart)
         disp = xd[..., 3]
         state = (xa, xd, rate.copy(), acc, np.ones(n, bool))  # rate: a view of the caller's observation
         if self.predict_heave:
             v = xd[:, HEAVE, 1]  # first section's output: the high-passed velocity
             pred = disp[:, HEAVE] * self.cos_w0tau + v / self.w0 * self.sin_w0tau
-            return self._answer(pred[:, None], single), state
-        return self._answer(np.concatenate([disp, angles], axis=1), single), state
+            return output(pred[:, None], single), state
+        return output(np.concatenate([disp, angles], axis=1), single), state
 
 
 def buoy_task_of(task_or_env) -> TaskSpec:

@@ -105,9 +105,10 @@ DURATION_MAX = 1000 * 3600.0  # s
 HEADING_MAX = 2 * math.pi  # rad
 
 QUANTITIES = {
-    "translation": ("displacement", "velocity", "acceleration", "jerk"),
-    "rotation": ("angle", "rate", "acceleration"),
+    "translation": (("displacement", "m"), ("velocity", "m/s"), ("acceleration", "m/s^2"), ("jerk", "m/s^3")),
+    "rotation": (("angle", "deg"), ("rate", "deg/s"), ("acceleration", "deg/s^2")),
 }
+"""The quantities of a translation and of a rotation, each with the unit of its amplitudes."""
 
 
 def spreading_norm(s: float) -> float:
@@ -250,21 +251,14 @@ INLINE_SOURCE = np.array([0, 0, 2, 4, 4, 5])
 pitch turned by the wave direction (axial symmetry)."""
 
 
-def direction_factors(c2: float, s2: float) -> np.ndarray:
-    """``E = (<cos^2>, <sin^2>, 1, <sin^2>, <cos^2>, 0)`` of the module docstring."""
-    return np.array([c2, s2, 1.0, s2, c2, 0.0])
-
-
 def response_spectra(inline: np.ndarray, wave_spectrum: np.ndarray, c2: float, s2: float) -> np.ndarray:
     """``S_j(w) = |xi_j^inline(w)|^2 S(w) E_j`` ``(n, 6)`` from the in-line RAOs ``(n, 6)``, the wave
-    spectrum ``(n,)`` and the direction averages ``c2 = <cos^2>``, ``s2 = <sin^2>``."""
-    return np.abs(inline[:, INLINE_SOURCE]) ** 2 * wave_spectrum[:, None] * direction_factors(c2, s2)[None, :]
+    spectrum ``(n,)`` and the direction averages ``c2 = <cos^2>``, ``s2 = <sin^2>`` (module docstring)."""
+    factors = np.array([c2, s2, 1.0, s2, c2, 0.0])  # E
+    return np.abs(inline[:, INLINE_SOURCE]) ** 2 * wave_spectrum[:, None] * factors[None, :]
 
 
-SPECTRAL_POWERS = np.array([0, 2, 4, 6, 8])
-
-
-def spectral_moments(omega: np.ndarray, spectra: np.ndarray, powers=SPECTRAL_POWERS) -> np.ndarray:
+def spectral_moments(omega: np.ndarray, spectra: np.ndarray, powers=(0, 2, 4, 6, 8)) -> np.ndarray:
     """``m_n = int w^n S_j dw`` (trapezoidal rule) of spectra ``(n_omega, n_dof)``, ``(n_dof, len(powers))``."""
     powers = np.asarray(powers)
     return np.trapezoid(omega[None, :, None] ** powers[:, None, None] * spectra[None], omega, axis=1).T
@@ -433,8 +427,7 @@ def analyze(
         raise UserInputError(f"duration must lie in (0, {DURATION_MAX:g}] s, got {duration!r}")
     if not abs(heading) <= HEADING_MAX:
         raise UserInputError(f"heading must lie in [-2 pi, 2 pi] rad, got {heading!r}")
-    if spread is not None:
-        spreading_factors(heading, spread)  # validates s before any work
+    c2, s2 = spreading_factors(heading, spread)  # validates s before any work
     if spectrum is not None:
         if hs is not None or tp is not None:
             raise UserInputError("give either hs/tp or a spectrum, not both")
@@ -472,31 +465,24 @@ def analyze(
     coeffs, bv, wn = motion_coefficients(body, omega, source, g, **bem)
     inline = solve_raos(body, coeffs, bv, g)
     rao = directional_raos(inline, heading)
-    c2, s2 = spreading_factors(heading, spread)
     resp = response_spectra(inline, S, c2, s2)
     moments = spectral_moments(omega, resp)  # (6, 5)
     # every quantity's maximum needs duration >= T_z; name the longest T_z (displacement/angle, usually)
     tz = zero_crossing_period(moments[:, :-1], moments[:, 1:])  # (6, 4): per DOF, per quantity
     if np.any(tz > duration):
         j, q = np.unravel_index(np.nanargmax(tz), tz.shape)
-        quantity = QUANTITIES["rotation" if j >= 3 else "translation"][q]
+        quantity = QUANTITIES["rotation" if j >= 3 else "translation"][q][0]
         raise UserInputError(
             f"duration {duration:.4g} s is shorter than the zero-crossing period T_z = {tz[j, q]:.4g} s of the "
             f"{DOF_NAMES[j]} {quantity}: the most probable maximum needs at least one zero crossing"
         )
 
-    amplitudes = {}
+    amplitudes = {dof: {} for dof in DOF_NAMES}
     for j, dof in enumerate(DOF_NAMES):
-        rot = j >= 3
-        names = QUANTITIES["rotation" if rot else "translation"]
-        units = ("deg", "deg/s", "deg/s^2") if rot else ("m", "m/s", "m/s^2", "m/s^3")
-        scale = math.degrees(1.0) if rot else 1.0
-        amplitudes[dof] = {}
-        for q, (name, unit) in enumerate(zip(names, units)):
+        scale = math.degrees(1.0) if j >= 3 else 1.0
+        for q, (name, unit) in enumerate(QUANTITIES["rotation" if j >= 3 else "translation"]):
             a = probable_amplitudes(moments[j, q], moments[j, q + 1], duration)
-            vals = {k: (v * scale if k != "tz" else v) for k, v in a.items()}
-            vals["unit"] = unit
-            amplitudes[dof][name] = vals
+            amplitudes[dof][name] = {k: (v * scale if k != "tz" else v) for k, v in a.items()} | {"unit": unit}
     periods = {k: (2 * math.pi / v if np.isfinite(v) else None) for k, v in wn.items()}
     return BuoyAnalysis(
         body=body,

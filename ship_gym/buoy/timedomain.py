@@ -36,9 +36,6 @@ from .hydrodynamics import interp_linear
 
 from ship_gym.errors import UserInputError
 
-IMU_CHANNELS = ("accel_x", "accel_y", "accel_z", "gyro_p", "gyro_q", "gyro_r")
-
-
 @dataclass(frozen=True)
 class IMUModel:
     """Noise (per-sample standard deviation) and bias (per-episode standard deviation) of the IMU."""
@@ -101,8 +98,9 @@ def motion(t, omega, coeffs, order: int = 0):
     return np.real(np.einsum("nk,nkj->nj", e, coeffs))
 
 
-def specific_force_and_rates(disp, vel, acc, g: float = GRAVITY):
-    """Exact strap-down kinematics (module docstring): ``(f_b (..., 3), body rates (..., 3))``."""
+def imu_clean(disp, vel, acc, g: float = GRAVITY) -> np.ndarray:
+    """Noise-free IMU channels ``(..., 6)`` by the exact strap-down kinematics (module docstring):
+    three specific forces ``f_b`` and three body rates."""
     phi, theta, psi = disp[..., 3], disp[..., 4], disp[..., 5]
     dphi, dtheta, dpsi = vel[..., 3], vel[..., 4], vel[..., 5]
     cf, sf, ct, st, cp, sp = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
@@ -114,13 +112,7 @@ def specific_force_and_rates(disp, vel, acc, g: float = GRAVITY):
     p = dphi - dpsi * st
     q = dtheta * cf + dpsi * sf * ct
     r = -dtheta * sf + dpsi * cf * ct
-    return np.stack([b0, b1, b2], axis=-1), np.stack([p, q, r], axis=-1)
-
-
-def imu_clean(disp, vel, acc, g: float = GRAVITY) -> np.ndarray:
-    """Noise-free IMU channels ``(..., 6)``: three specific forces and three body rates."""
-    f, w = specific_force_and_rates(disp, vel, acc, g)
-    return np.concatenate([f, w], axis=-1)
+    return np.stack([b0, b1, b2, p, q, r], axis=-1)
 
 
 def bins(omega_lo: float, omega_hi: float, n: int):
