@@ -75,7 +75,6 @@ HIGHPASS_ZETA = 1 / math.sqrt(2)
 N_DOF = 6
 SURGE, SWAY, ROLL, PITCH, YAW = 0, 1, 3, 4, 5
 TRANSLATIONS = (SURGE, SWAY, HEAVE)
-ROTATIONS = (ROLL, PITCH, YAW)
 ACCELEROMETERS = slice(SURGE, HEAVE + 1)  # the IMU channels f_x, f_y, f_z
 GYROS = slice(ROLL, YAW + 1)  # the IMU channels p, q, r
 IMU_SHAPE = (N_DOF,)
@@ -186,7 +185,6 @@ class BuoyKalman(_Base):
         cfg = self.config
         m0, w0 = nominal_response(cfg)
         self.m0, self.w0 = m0, w0
-        g = GRAVITY
         bias_sd = np.maximum(cfg.imu.bias_std, MIN_STD)
         A = np.zeros((N_STATES, N_STATES))
         G = np.zeros((N_STATES, N_DOF * NOISES_PER_DOF))
@@ -211,14 +209,11 @@ class BuoyKalman(_Base):
             P0[b, b] = bias_sd[j] ** 2
         F, Q = van_loan(A, G @ np.diag(np.sqrt(qc)), task.dt)
         H = np.zeros((N_DOF, N_STATES))
-        for j in TRANSLATIONS:  # accelerometers: the translation's y'' + bias
-            H[j, state_index(j, ACCELERATION)] = 1.0
+        for j in range(N_DOF):  # accelerometers: the translation's y'' + bias; gyros: the angle's rate + bias
+            H[j, state_index(j, ACCELERATION if j in TRANSLATIONS else RATE)] = 1.0
             H[j, state_index(j, BIAS)] = 1.0
-        H[SURGE, state_index(PITCH, DISPLACEMENT)] = -g  # f_x = x'' - g theta
-        H[SWAY, state_index(ROLL, DISPLACEMENT)] = g  # f_y = y'' + g phi
-        for j in ROTATIONS:  # gyros: the angle's rate + bias
-            H[j, state_index(j, RATE)] = 1.0
-            H[j, state_index(j, BIAS)] = 1.0
+        H[SURGE, state_index(PITCH, DISPLACEMENT)] = -GRAVITY  # f_x = x'' - g theta
+        H[SWAY, state_index(ROLL, DISPLACEMENT)] = GRAVITY  # f_y = y'' + g phi
         accel = np.isin(np.arange(N_DOF), TRANSLATIONS)
         R = np.diag(np.maximum(cfg.imu.noise_std, MIN_STD) ** 2 + np.where(accel, model_noise, 0.0) ** 2)
         self.F, self.H, self.Q, self.R, self.P0 = F, H, Q, R, P0
@@ -307,20 +302,13 @@ class BuoyHighPass(_Base):
         return output(np.concatenate([disp, angles], axis=1), single), state
 
 
-def buoy_task_of(task_or_env) -> TaskSpec:
-    """The buoy :class:`~ship_gym.task.TaskSpec` of a task, a buoy env (single, wrapped or vector) or
-    a registered buoy id (made with ``gym.make``); ``ValueError`` for any other family."""
+def make_buoy_baseline(name: str, task_or_env):
+    """Build baseline ``name`` (one of :data:`BUOY_BASELINE_NAMES`) for a buoy task, a buoy env
+    (single, wrapped or vector) or a registered buoy id (made with ``gym.make``)."""
+    if name not in BUOY_BASELINE_NAMES:
+        raise UserInputError(f"unknown buoy baseline {name!r}; choose one of {BUOY_BASELINE_NAMES}")
     task, _ = resolve_task(task_or_env)
     if task.family != "buoy":
         raise UserInputError(f"buoy baselines need a buoy task (BuoyEstimate-v0 / BuoyPredict-v0), "
                              f"got a {task.family!r} task ({task.env_id})")
-    return task
-
-
-def make_buoy_baseline(name: str, task_or_env):
-    """Build baseline ``name`` (one of :data:`BUOY_BASELINE_NAMES`) for a buoy task, env or id."""
-    if name not in BUOY_BASELINE_NAMES:
-        raise UserInputError(f"unknown buoy baseline {name!r}; choose one of {BUOY_BASELINE_NAMES}")
-    task = buoy_task_of(task_or_env)
-    cls = BuoyKalman if name == "buoy-kalman" else BuoyHighPass
-    return cls(task)
+    return (BuoyKalman if name == "buoy-kalman" else BuoyHighPass)(task)

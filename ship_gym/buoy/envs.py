@@ -326,37 +326,30 @@ class _BuoyCore:
         return obs[j], state[j], None if future is None else future[j]
 
 
-def buoy_task(env_id: str | None, config: BuoyEnvConfig, predict: bool, episode_steps: int | None,
-              observation_space: spaces.Box, action_space: spaces.Box) -> TaskSpec:
-    """The :class:`~ship_gym.task.TaskSpec` of a buoy id: the heave scored (Predict), or the weighted
-    six-DOF displacement (Estimate, its reward); no Bayes-optimal oracle."""
-    return TaskSpec(
-        env_id=env_id, family="buoy", dt=config.dt, horizon_steps=config.horizon_steps if predict else 0,
-        episode_steps=episode_steps, observation_space=observation_space, action_space=action_space,
-        scored_state=HEAVE, scored_action=0 if predict else HEAVE, weights=None if predict else config.weights,
-        has_oracle=False, sea_kind="jonswap", n_components=config.n_components, sea_size=config.sea_size,
-        model=config, sea_prior={"hs": config.hs_range, "tp": config.tp_range, "gamma": config.gamma,
-                                 "spread": config.spread, "components": config.n_components},
-    )
-
-
-def _config_kwargs(env_cls, kwargs: dict) -> dict:
-    """The :func:`make_config` kwargs of an env: an unknown name is a TypeError listing the valid ones."""
-    return check_argument_names(env_cls, kwargs, argument_names(env_cls, *argument_names(make_config)))
-
-
 class _BuoyTask(DeclaresTask):
     """What the single and the vector buoy env share: the declared task and the construction of the
     config, the simulator and the single spaces."""
 
     def _declare_task(self, env_id, episode_steps, observation_space, action_space) -> TaskSpec:
-        return buoy_task(env_id, self.config, self.predict, episode_steps, observation_space, action_space)
+        """The heave scored (Predict), or the weighted six-DOF displacement (Estimate, its reward);
+        no Bayes-optimal oracle."""
+        config, predict = self.config, self.predict
+        return TaskSpec(
+            env_id=env_id, family="buoy", dt=config.dt, horizon_steps=config.horizon_steps if predict else 0,
+            episode_steps=episode_steps, observation_space=observation_space, action_space=action_space,
+            scored_state=HEAVE, scored_action=0 if predict else HEAVE, weights=None if predict else config.weights,
+            has_oracle=False, sea_kind="jonswap", n_components=config.n_components, sea_size=config.sea_size,
+            model=config, sea_prior={"hs": config.hs_range, "tp": config.tp_range, "gamma": config.gamma,
+                                     "spread": config.spread, "components": config.n_components},
+        )
 
     def _build(self, n: int, render_mode, kwargs: dict) -> tuple[spaces.Box, spaces.Box]:
         """Config and simulator of ``n`` sub-envs; returns the single observation and action spaces."""
         if render_mode is not None:
             raise UserInputError("buoy envs do not render")
-        self.config = make_config(**_config_kwargs(type(self), kwargs))
+        # an unknown name is a TypeError listing the valid ones
+        self.config = make_config(**check_argument_names(type(self), kwargs,
+                                                         argument_names(type(self), *argument_names(make_config))))
         self._core = _BuoyCore(self.config, n, future=self.predict)
         self._weights = np.asarray(self.config.weights)
         self._state = None
