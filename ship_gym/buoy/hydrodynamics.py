@@ -177,12 +177,9 @@ def closed_form_max_frequency(body: Body, g: float = GRAVITY) -> float:
 
 
 def closed_form_domain(body: Body) -> str | None:
-    """Why ``body`` lies outside the closed form's domain (module docstring), or ``None`` inside it.
-
-    Inside: a single immersed :class:`Toroid`, or an immersed hull whose radius
-    ``r(z) = sqrt(A(z) / pi)`` varies by at most ``T tan(WALL_ANGLE_MAX_DEG)`` over
-    ``0 <= z <= T`` (a vertical cylinder, up to walls within that angle of vertical).
-    """
+    """Why ``body`` lies outside the closed form's domain (module docstring), or ``None`` inside it:
+    a single immersed :class:`Toroid`, or an immersed radius ``r(z) = sqrt(A(z) / pi)`` that varies
+    by at most ``T tan(WALL_ANGLE_MAX_DEG)`` over ``0 <= z <= T``."""
     draft = body.equilibrium_draft
     immersed = [p for p in body.parts if p.bottom < draft]
     if any(isinstance(p, Toroid) for p in immersed):
@@ -434,11 +431,8 @@ def _pitch_inertia(M: np.ndarray, A: np.ndarray) -> np.ndarray:
 
 
 def natural_frequencies(body: Body, coeffs: HydroCoefficients, g: float = GRAVITY) -> dict:
-    """Undamped natural frequencies (rad/s) of heave and of roll/pitch on the coefficient grid.
-
-    Heave: ``w^2 (m + A33(w)) = C33``. Pitch with surge eliminated (free in surge):
-    ``w^2 [(I55 + A55) - A15^2 / (m + A11)] = C55``; roll identical.
-    """
+    """Undamped natural frequencies (rad/s) on the coefficient grid: heave ``w^2 (m + A33(w)) = C33``,
+    pitch (roll identical) ``w^2 I(w) = C55`` with the inertia of :func:`_pitch_inertia`."""
     hs = hydrostatics(body, g)
     M = body.mass_matrix()
     A = coeffs.added_mass
@@ -449,15 +443,12 @@ def natural_frequencies(body: Body, coeffs: HydroCoefficients, g: float = GRAVIT
 
 
 def viscous_damping_matrix(body: Body, coeffs: HydroCoefficients, g: float = GRAVITY) -> np.ndarray:
-    """Diagonal 6x6 linear viscous damping from ``body.viscous_damping`` (see geometry).
+    """Diagonal 6x6 linear viscous damping from ``body.viscous_damping`` (module docstring).
 
     Heave/roll/pitch: ``B_v = 2 zeta sqrt(I_eff C)`` with the inertia at the natural frequency;
-    surge/sway/yaw: ``B_v = nu (M + A)`` with the added mass at the heave natural frequency.
-    Surge and sway act on the velocity relative to the water (:func:`viscous_excitation` gives the
-    fluid part); heave, roll and pitch on the absolute velocity (their stiffness, not the damping,
-    sets the long-wave response; the fraction of critical stands for the still-water decay) and yaw
-    on the absolute rate (the incident flow is irrotational: the water has no yaw rate).
-    """
+    surge/sway/yaw: ``B_v = nu (M + A)`` with the added mass at the heave natural frequency. Heave,
+    roll and pitch act on the absolute velocity (their stiffness, not the damping, sets the
+    long-wave response) and yaw on the absolute rate (the incident flow has no yaw rate)."""
     hs = hydrostatics(body, g)
     M = body.mass_matrix()
     wn = natural_frequencies(body, coeffs, g)
