@@ -441,11 +441,10 @@ def analyze(
             raise UserInputError("give hs and tp (or a spectrum)")
         check_sea_state(hs, tp, g)
         gam = 1.0 if gamma is None else float(gamma)
-        S_fn = lambda w: jonswap(w, hs, tp, gam)  # noqa: E731 - validates gamma
-        S_fn(np.array([1.0]))
+        jonswap(np.array([1.0]), hs, tp, gam)  # validates gamma before any work
         wp = 2 * math.pi / tp
         omega, cutoff = analysis_grid(wp, cutoff, n_frequencies)
-        S = S_fn(omega)
+        S = jonswap(omega, hs, tp, gam)
         kind = "Pierson-Moskowitz" if gam == 1.0 else f"JONSWAP gamma={gam:g}"
         sea = {"kind": kind, "hs": hs, "tp": tp, "gamma": gam, "description": f"{kind} Hs={hs:g} m Tp={tp:g} s"}
 

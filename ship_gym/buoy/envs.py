@@ -130,8 +130,7 @@ class BuoyEnvConfig:
 @functools.lru_cache(maxsize=32)
 def inline_raos(body: Body, source: str = "closed-form") -> np.ndarray:
     """The body's heading-0 RAOs on :data:`RAO_GRID` ``(n, 6)`` complex, computed once per body and
-    source and shared, read-only, by every env of that body (they were 70 ms of each env's
-    construction)."""
+    source and shared, read-only, by every env of that body."""
     coeffs, bv, _ = motion_coefficients(body, RAO_GRID, source)
     inline = solve_raos(body, coeffs, bv)
     inline.flags.writeable = False

@@ -53,10 +53,8 @@ or a flat disc within 5 %).
   ignored): ``A33`` 15-25 % high for ``k R_eq <= 1.25`` (Capytaine's changes sign near
   ``k R_eq = 2``, the closed form's does not), the heave natural period 2.8 % long.
 
-Beyond it the fit's one length ``R_eq`` no longer describes the hull: a cone-ended hull of
-stacked frusta, widest at the waterline, has ``A33`` up to 2.1 times Capytaine's and its heave
-natural period 13 % long; a cylinder walled 10 deg off vertical ``A33`` 2.3 times and 8 %
-(docs/buoy.md).
+Beyond it the fit's one length ``R_eq`` no longer describes the hull (a cone-ended hull of stacked
+frusta, a cylinder walled 10 deg off vertical: docs/benchmarks/buoy-capytaine.md).
 
 Viscous damping (:func:`viscous_damping_matrix`): linear, per DOF, from ``Body.viscous_damping``
 — fraction of critical for heave, roll, pitch, a decay rate (1/s) times the inertia for surge, sway, yaw.
