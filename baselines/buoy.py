@@ -52,7 +52,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import expm, solve_continuous_lyapunov
+from scipy.linalg import block_diag, expm, solve_continuous_lyapunov
 
 from baselines.estimators import output, resolve_task
 from baselines.kalman import GainSequence
@@ -265,12 +265,9 @@ class BuoyHighPass(_Base):
         Asec = np.array([[0.0, 1.0], [-(wc**2), -2 * zeta * wc]])
         Bsec = np.array([[0.0], [1.0]])
         # displacement: two sections in series (input acceleration); states [s1 (2), s2 (2)]
-        A4 = np.zeros((4, 4))
-        A4[:2, :2] = Asec
-        A4[2:, 2:] = Asec
+        A4 = block_diag(Asec, Asec)
         A4[3, 1] = 1.0  # second section driven by the first one's output x2
-        B4 = np.zeros((4, 1))
-        B4[1, 0] = 1.0
+        B4 = np.r_[Bsec, np.zeros((2, 1))]
         self.disp = _foh(A4, B4, task.dt)
         self.ang = _foh(Asec, Bsec, task.dt)
         _, w0 = nominal_response(self.config)
