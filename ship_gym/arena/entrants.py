@@ -303,23 +303,25 @@ def _agent(name: str) -> Entrant:
     return Entrant(name, "agent", _LoadAgent(name, env_id, ids), ids)
 
 
-def default_entrants() -> list[Entrant]:
-    """Every baseline on the ids of its family and every shipped agent on the id it was trained for."""
+def _builtins() -> dict:
+    """Every built-in entrant's name and the function that makes it: the baselines (ship, then buoy)
+    and the shipped agents."""
     import agents
     import baselines
     from baselines.buoy import BUOY_BASELINE_NAMES
 
-    return ([_baseline(n) for n in baselines.BASELINE_NAMES] + [_buoy_baseline(n) for n in BUOY_BASELINE_NAMES]
-            + [_agent(n) for n in agents.AGENT_NAMES])
+    return {**dict.fromkeys(baselines.BASELINE_NAMES, _baseline), **dict.fromkeys(BUOY_BASELINE_NAMES, _buoy_baseline),
+            **dict.fromkeys(agents.AGENT_NAMES, _agent)}
+
+
+def default_entrants() -> list[Entrant]:
+    """Every baseline on the ids of its family and every shipped agent on the id it was trained for."""
+    return [make(name) for name, make in _builtins().items()]
 
 
 def builtin_names() -> tuple[str, ...]:
     """The names of every built-in entrant: the baselines (ship and buoy) and the shipped agents."""
-    import agents
-    import baselines
-    from baselines.buoy import BUOY_BASELINE_NAMES
-
-    return tuple(baselines.BASELINE_NAMES) + tuple(BUOY_BASELINE_NAMES) + tuple(agents.AGENT_NAMES)
+    return tuple(_builtins())
 
 
 def check_unique_names(entrants: list[Entrant]) -> None:
@@ -349,12 +351,9 @@ def resolve_entrant(spec: str, timeout: float = DEFAULT_TIMEOUT, memory: int | N
     import baselines
     from baselines.buoy import BUOY_BASELINE_NAMES
 
-    if spec in baselines.BASELINE_NAMES:
-        return _baseline(spec)
-    if spec in BUOY_BASELINE_NAMES:
-        return _buoy_baseline(spec)
-    if spec in agents.AGENT_NAMES:
-        return _agent(spec)
+    make = _builtins().get(spec)
+    if make is not None:
+        return make(spec)
     label, target = split_label(spec)
     if label != spec and label in builtin_names():
         raise UserInputError(f"the label {label!r} of {spec!r} is a built-in entrant's name: choose another LABEL")

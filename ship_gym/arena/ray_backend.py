@@ -139,52 +139,40 @@ def batch_starts(env_id: str, episodes: int, seed: int):
 
 class _BatchEnv:
     """A run's vector env at the start of one batch, for :func:`rollout`: ``reset(seed)`` resets it
-    (the first batch) or takes the autoreset step that starts the batch's episodes; each step's
-    rewards are summed per sub-environment as the rollout sums them (the rollout keeps only their
-    mean, the run needs the episodes')."""
+    (the first batch) or takes the autoreset step that starts the batch's episodes."""
 
     def __init__(self, venv, resumed: bool):
         self.venv, self.resumed = venv, resumed
-        self.num_envs = venv.num_envs
-        self.rewards = np.zeros(venv.num_envs)
+
+    def __getattr__(self, name):
+        return getattr(self.venv, name)
 
     def reset(self, seed=None, options=None):
         if not self.resumed:
             return self.venv.reset(seed=seed)
-        zeros = np.zeros((self.num_envs,) + self.venv.task.action_shape, dtype=np.float32)
-        obs, _, _, _, info = self.venv.step(zeros)
+        obs, _, _, _, info = self.venv.step(np.zeros((self.num_envs,) + self.venv.task.action_shape, dtype=np.float32))
         return obs, info
-
-    def step(self, actions):
-        out = self.venv.step(actions)
-        self.rewards += out[1]
-        return out
-
-    def close(self):
-        self.venv.close()
 
 
 class Batch(NamedTuple):
-    """One batch of a run: its result (over its episodes) and the total reward of each episode."""
+    """One batch of a run: its result over its episodes."""
 
     result: EvaluationResult
-    rewards: np.ndarray
 
 
 def run_batch(entrant: Entrant, env_id: str, episodes: int, seed: int, keep_trace: bool, start: bytes | None) -> Batch:
     """Roll ``entrant`` over one batch of ``episodes`` episodes: from ``reset(seed)`` when ``start``
     is None (the first batch), else from the pickled env of :func:`batch_starts`."""
     venv = pickle.loads(start) if start is not None else make_vector_env(env_id, min(episodes, EVAL_BATCH))
-    env = _BatchEnv(venv, resumed=start is not None)
     try:
         task = venv.task
         estimator = entrant.build(task)
         with one_thread():
-            result = rollout(estimator, env, task, episodes, seed, keep_trace)
+            result = rollout(estimator, _BatchEnv(venv, resumed=start is not None), task, episodes, seed, keep_trace)
         result.entrant = entrant.name
-        return Batch(result, env.rewards[:episodes].copy())
+        return Batch(result)
     finally:
-        env.close()
+        venv.close()
 
 
 def combine_batches(batches: list[Batch]) -> EvaluationResult:

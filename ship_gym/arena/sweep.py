@@ -50,6 +50,7 @@ import tempfile
 import time
 import tomllib
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from agents.config import TrainConfig, field_type
 from ship_gym.arena.leaderboard import FULL_EPISODES, cell, markdown_cell
@@ -113,15 +114,18 @@ SETTINGS = {
 }
 
 
-def _train_kinds() -> dict[str, str]:
-    """The sweepable TrainConfig fields and their kind: "int", "float" or "str"."""
-    kinds = {}
-    for f in dataclasses.fields(TrainConfig):
-        if f.name in NOT_SWEPT:
-            continue
-        kind = field_type(f)
-        kinds[f.name] = "str" if kind is str else "int" if kind is int else "float"
-    return kinds
+def _train_kinds() -> dict[str, type]:
+    """The sweepable TrainConfig fields and their value type: int, float or str."""
+    return {f.name: field_type(f) for f in dataclasses.fields(TrainConfig) if f.name not in NOT_SWEPT}
+
+
+# per value type of a TrainConfig field: the check of a TOML value and what it must be; what suits it instead of
+# a distribution that draws another type
+_VALUE_CHECKS = {int: (_integer, "an integer"), float: (_number, "a number"),
+                 str: (lambda v: isinstance(v, str), "a string")}
+_USE = {int: "an integer: use randint", float: "a number: use uniform or loguniform", str: "a string: use choice"}
+_DRAWS = {"randint": (int, "integers"), "uniform": (float, "real numbers"), "loguniform": (float, "real numbers")}
+"""Per distribution with bounds: the value type it draws."""
 
 
 @dataclass
@@ -149,11 +153,6 @@ class SweepConfig:
     """key -> (distribution, values)"""
 
     @property
-    def searched(self) -> list[str]:
-        """The arguments that vary between trials."""
-        return list(self.grid) + list(self.random)
-
-    @property
     def n_trials(self) -> int:
         return math.prod(len(v) for v in self.grid.values()) * self.samples
 
@@ -179,17 +178,14 @@ def _unknown(path, where: str, key: str, known) -> None:
     _fail(path, f"{where}{key}", f"unknown key{hint}; known: {', '.join(known)}")
 
 
-def _check_train_value(path, where: str, key: str, value, kind: str):
+def _check_train_value(path, where: str, key: str, value, kind: type):
     """``value`` for TrainConfig field ``key`` (ints accepted for floats), checked by TrainConfig's own rules."""
     from agents.training import SHIP_IDS
 
-    if kind == "int" and not _integer(value):
-        _fail(path, where, f"{key} must be an integer, got {value!r}")
-    if kind == "float" and not _number(value):
-        _fail(path, where, f"{key} must be a number, got {value!r}")
-    if kind == "str" and not isinstance(value, str):
-        _fail(path, where, f"{key} must be a string, got {value!r}")
-    value = float(value) if kind == "float" else value
+    check, what = _VALUE_CHECKS[kind]
+    if not check(value):
+        _fail(path, where, f"{key} must be {what}, got {value!r}")
+    value = float(value) if kind is float else value
     if key == "env_id" and value not in SHIP_IDS:
         _fail(path, where, f"env_id {value!r} is not an id the agents train on ({', '.join(SHIP_IDS)})")
     try:
@@ -199,7 +195,7 @@ def _check_train_value(path, where: str, key: str, value, kind: str):
     return value
 
 
-def _check_distribution(path, key: str, spec, kind: str):
+def _check_distribution(path, key: str, spec, kind: type):
     where = f"random.{key}"
     if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in DISTRIBUTIONS:
         _fail(path, where, f"must be one of {', '.join('{' + d + ' = [...]}' for d in DISTRIBUTIONS)}, got {spec!r}")
@@ -211,12 +207,8 @@ def _check_distribution(path, key: str, spec, kind: str):
         return dist, [_check_train_value(path, f"{where}[{i}]", key, v, kind) for i, v in enumerate(values)]
     if len(values) != 2:
         _fail(path, where, f"must be [low, high], got {values!r}")
-    if dist == "randint" and kind != "int":
-        _fail(path, where, f"randint draws integers; {key} is a {'number' if kind == 'float' else 'string'}: use "
-                           f"{'uniform or loguniform' if kind == 'float' else 'choice'}")
-    if dist in ("uniform", "loguniform") and kind != "float":
-        use = "an integer: use randint" if kind == "int" else "a string: use choice"
-        _fail(path, where, f"{dist} draws real numbers; {key} is {use}")
+    if kind is not _DRAWS[dist][0]:
+        _fail(path, where, f"{dist} draws {_DRAWS[dist][1]}; {key} is {_USE[kind]}")
     lo, hi = (_check_train_value(path, f"{where}[{i}]", key, v, kind) for i, v in enumerate(values))
     if not lo < hi:
         _fail(path, where, f"needs low < high, got [{lo}, {hi}]")
@@ -248,8 +240,7 @@ def _arch_env_pairs(path, cfg: SweepConfig) -> None:
 def load_config(path: str) -> SweepConfig:
     """The validated sweep of the TOML file ``path`` (ValueError naming the file and field)."""
     try:
-        with open(path, "rb") as f:
-            raw = f.read()
+        raw = Path(path).read_bytes()
     except OSError as exc:
         raise UserInputError(f"cannot read sweep config {path}: {exc.strerror}") from None
     try:
@@ -320,8 +311,7 @@ def trial(config: dict) -> None:
 
     logging.getLogger("ray.train").setLevel(logging.WARNING)  # not a line per checkpoint in the driver's console
     kinds = _train_kinds()
-    values = {k: (int(v) if kinds.get(k) == "int" else float(v) if kinds.get(k) == "float" else v)
-              for k, v in config.items()}  # Tune's draws may be numpy scalars
+    values = {k: kinds[k](v) for k, v in config.items()}  # Tune's draws may be numpy scalars
     args = argparse.Namespace(**{**dataclasses.asdict(TrainConfig()), **values})
     name = f"{args.arch}-{args.env_id}"
     with tempfile.TemporaryDirectory(prefix="ship-gym-trial-") as tmp:
@@ -527,12 +517,7 @@ def _checkpoint_files(result) -> tuple[str, bytes, bytes] | None:
         names = sorted(f[:-3] for f in os.listdir(d) if f.endswith(".pt"))
         if len(names) != 1:
             return None
-        stem = os.path.join(d, names[0])
-        with open(stem + ".pt", "rb") as f:
-            weights = f.read()
-        with open(stem + ".json", "rb") as f:
-            config = f.read()
-    return names[0], weights, config
+        return names[0], Path(d, names[0] + ".pt").read_bytes(), Path(d, names[0] + ".json").read_bytes()
 
 
 def _score(cfg: SweepConfig, results, progress: bool) -> list[dict]:
@@ -593,7 +578,7 @@ def _one_line(error) -> str:
 
 def columns(cfg: SweepConfig) -> list[tuple[str, str]]:
     """The table's columns (key, header): the trial, what varied, the scores."""
-    varied = [(k, k) for k in cfg.searched if k not in ("arch", "env_id")]
+    varied = [(k, k) for k in [*cfg.grid, *cfg.random] if k not in ("arch", "env_id")]
     return ([("trial", "trial"), ("status", "status"), ("arch", "arch"), ("env_id", "id")] + varied
             + [("rounds", "reports"), ("iterations", "iterations"), ("best_val_mse_db", "validation MSE (dB)"),
                ("position_mse_db", "held-out MSE (dB)"), ("gap_db", "gap to oracle (dB)"),
@@ -610,19 +595,15 @@ def ordered(rows: list[dict]) -> list[dict]:
 
 
 def _text(row: dict, key: str) -> str:
-    value = row["config"].get(key) if key in row["config"] and key not in row else row.get(key)
+    value = row.get(key, row["config"].get(key))
     if key in ("position_mse_db", "gap_db"):
         return cell(row, key)
     if value is None:
         return ""
     if isinstance(value, bool):
         return "yes" if value else ""
-    if key == "best_val_mse_db" and isinstance(value, float):
-        return f"{value:.2f}"
-    if key == "seconds" and isinstance(value, float):
-        return f"{value:.1f}"
     if isinstance(value, float):
-        return f"{value:.4g}"
+        return format(value, {"best_val_mse_db": ".2f", "seconds": ".1f"}.get(key, ".4g"))
     return str(value)
 
 
