@@ -257,14 +257,9 @@ class Score:
     def merge(self, other: "Score") -> "Score":
         """This run's score followed by ``other``'s (the next batches of the same run, played
         apart): the sums added in batch order, as one process adds them, the episodes joined."""
-        self.sum_sq += other.sum_sq
-        self.sum_ratio += other.sum_ratio
-        self.sum_truth_sq += other.sum_truth_sq
-        self.episode_position += other.episode_position
-        self.episode_velocity += other.episode_velocity
-        self.rewards += other.rewards
-        self.env_steps += other.env_steps
-        self.seconds += other.seconds
+        for name in ("sum_sq", "sum_ratio", "sum_truth_sq", "episode_position", "episode_velocity", "rewards",
+                     "env_steps", "seconds"):
+            setattr(self, name, getattr(self, name) + getattr(other, name))
         return self
 
     def result(self, entrant: str, seed: int, num_envs: int, privileged: bool) -> EvaluationResult:

@@ -118,10 +118,6 @@ class ForecastResult:
         d["episode_log_score"] = [float(v) for v in self.episode_log_score]
         return d
 
-    def reference_losses(self) -> np.ndarray:
-        """The per-episode values the gaps and ranks compare: minus the mean log score (lower is better)."""
-        return -self.episode_log_score
-
 
 class ForecastScore:
     """The scores of a forecast run as its batches end (:meth:`add`), mergeable across batches
@@ -166,10 +162,8 @@ class ForecastScore:
         """This run's score followed by ``other``'s (the next batches of the same run)."""
         for k in self.sums:
             self.sums[k] += other.sums[k]
-        self.records += other.records
-        self.rewards += other.rewards
-        self.env_steps += other.env_steps
-        self.seconds += other.seconds
+        for name in ("records", "rewards", "env_steps", "seconds"):
+            setattr(self, name, getattr(self, name) + getattr(other, name))
         return self
 
     def result(self, entrant: str, seed: int, num_envs: int, privileged: bool) -> ForecastResult:
@@ -192,10 +186,8 @@ class ForecastScore:
         put("rmse", per["sq"], lambda a: np.sqrt(np.maximum(a, 0.0)))
         put("skill", per["sq"], lambda a: 1.0 - a / var_q)
         intervals["skill"] = intervals["skill"][:, ::-1]  # 1 - mse: the MSE's upper end is the skill's lower
-        put("log_score", per["ls"])
-        put("crps", per["crps"])
-        put("coverage_50", per["cover_50"])
-        put("coverage_90", per["cover_90"])
+        for key, sums in zip(PER_LEAD[2:], ("ls", "crps", "cover_50", "cover_90")):
+            put(key, per[sums])
         episode_ls = per["ls"].mean(axis=1)
         rewards = np.concatenate(self.rewards)
         result = ForecastResult(

@@ -72,6 +72,7 @@ CONFIG_COPY = "sweep.toml"
 BEST_DIR = "best"
 MAX_TRIALS = 100_000
 MAX_EVAL_SEED = 2**63 - 1
+NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")
 
 NOT_SWEPT = {"save": "each trial's checkpoint goes through Tune", "progress": "a trial shows no bar",
              "env_kwargs": "a sweep trains on the ids as registered"}
@@ -89,31 +90,6 @@ def _integer(v) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
-# (check, what it must be, low, high) of the scalar settings; low/high None: unbounded
-SETTINGS = {
-    "sweep": {
-        "name": (lambda v: isinstance(v, str) and re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}", v),
-                 "a name of letters, digits, '_', '.' and '-'", None, None),
-        "samples": (_integer, "an integer", 1, MAX_TRIALS),
-        "scheduler": (lambda v: v in ("fifo", "asha"), "\"fifo\" or \"asha\"", None, None),
-        "seed": (_integer, "an integer", 0, 2**32 - 1),
-        "cpus_per_trial": (_number, "a number", 0.01, 1024),
-        "max_concurrent": (_integer, "an integer (0: as many as fit)", 0, MAX_TRIALS),
-        "max_failures": (_integer, "an integer", 0, 100),
-        "storage": (lambda v: isinstance(v, str) and bool(v.strip()), "a directory or URI", None, None),
-    },
-    "asha": {
-        "grace_rounds": (_integer, "an integer", 1, 10**6),
-        "reduction_factor": (_number, "a number", 1.01, 100),
-        "max_rounds": (_integer, "an integer", 1, 10**9),
-    },
-    "evaluation": {
-        "episodes": (_integer, "an integer", 2, 1_000_000),
-        "seed": (_integer, "an evaluation seed (training seeds stay below them)", EVAL_SEED, MAX_EVAL_SEED),
-    },
-}
-
-
 def _train_kinds() -> dict[str, type]:
     """The sweepable TrainConfig fields and their value type: int, float or str."""
     return {f.name: field_type(f) for f in dataclasses.fields(TrainConfig) if f.name not in NOT_SWEPT}
@@ -128,25 +104,33 @@ _DRAWS = {"randint": (int, "integers"), "uniform": (float, "real numbers"), "log
 """Per distribution with bounds: the value type it draws."""
 
 
+def _setting(default, check, what: str, low=None, high=None, section: str = "sweep", key: str = ""):
+    """The field of the TOML's setting ``[section] key`` (default: the field's name): ``check`` says whether a
+    value is ``what`` it must be, and it must lie in ``[low, high]`` (None: unbounded)."""
+    return field(default=default, metadata={"section": section, "key": key, "check": (check, what, low, high)})
+
+
 @dataclass
 class SweepConfig:
     """A validated sweep (the module docstring's TOML)."""
 
     path: str
     text: str
-    name: str = TRIALS_DIR
-    samples: int = 1
-    scheduler: str = "fifo"
-    seed: int = 0
-    cpus_per_trial: float = 1.0
-    max_concurrent: int = 0
-    max_failures: int = 0
-    storage: str | None = None
-    grace_rounds: int = 2
-    reduction_factor: float = 3.0
-    max_rounds: int = 100
-    eval_episodes: int = FULL_EPISODES
-    eval_seed: int = EVAL_SEED
+    name: str = _setting(TRIALS_DIR, lambda v: isinstance(v, str) and bool(NAME.fullmatch(v)),
+                         "a name of letters, digits, '_', '.' and '-'")
+    samples: int = _setting(1, _integer, "an integer", 1, MAX_TRIALS)
+    scheduler: str = _setting("fifo", lambda v: v in ("fifo", "asha"), "\"fifo\" or \"asha\"")
+    seed: int = _setting(0, _integer, "an integer", 0, 2**32 - 1)
+    cpus_per_trial: float = _setting(1.0, _number, "a number", 0.01, 1024)
+    max_concurrent: int = _setting(0, _integer, "an integer (0: as many as fit)", 0, MAX_TRIALS)
+    max_failures: int = _setting(0, _integer, "an integer", 0, 100)
+    storage: str | None = _setting(None, lambda v: isinstance(v, str) and bool(v.strip()), "a directory or URI")
+    grace_rounds: int = _setting(2, _integer, "an integer", 1, 10**6, "asha")
+    reduction_factor: float = _setting(3.0, _number, "a number", 1.01, 100, "asha")
+    max_rounds: int = _setting(100, _integer, "an integer", 1, 10**9, "asha")
+    eval_episodes: int = _setting(FULL_EPISODES, _integer, "an integer", 2, 1_000_000, "evaluation", "episodes")
+    eval_seed: int = _setting(EVAL_SEED, _integer, "an evaluation seed (training seeds stay below them)", EVAL_SEED,
+                              MAX_EVAL_SEED, "evaluation", "seed")
     fixed: dict = field(default_factory=dict)
     grid: dict = field(default_factory=dict)
     random: dict = field(default_factory=dict)
@@ -254,16 +238,19 @@ def load_config(path: str) -> SweepConfig:
             _unknown(path, "", section, SECTIONS)
         if not isinstance(body[section], dict):
             _fail(path, section, f"must be a table ([{section}]), got {body[section]!r}")
-    for section, settings in SETTINGS.items():
+    settings = {}  # section -> key -> field of the scalar settings
+    for f in dataclasses.fields(SweepConfig):
+        if f.metadata:
+            settings.setdefault(f.metadata["section"], {})[f.metadata["key"] or f.name] = f
+    for section, fields in settings.items():
         for key, value in body.get(section, {}).items():
-            if key not in settings:
-                _unknown(path, f"{section}.", key, list(settings))
-            check, what, low, high = settings[key]
+            if key not in fields:
+                _unknown(path, f"{section}.", key, list(fields))
+            check, what, low, high = fields[key].metadata["check"]
             if not check(value) or (low is not None and not low <= value <= high):
                 bounds = f" in [{low:,}, {high:,}]" if low is not None else ""
                 _fail(path, f"{section}.{key}", f"must be {what}{bounds}, got {value!r}")
-            attr = {"episodes": "eval_episodes", "seed": "eval_seed"}.get(key, key) if section == "evaluation" else key
-            setattr(cfg, attr, float(value) if attr in ("cpus_per_trial", "reduction_factor") else value)
+            setattr(cfg, fields[key].name, float(value) if fields[key].type == "float" else value)
     if "asha" in body and cfg.scheduler != "asha":
         _fail(path, "asha", 'is read only with scheduler = "asha" in [sweep]')
     if cfg.max_rounds < cfg.grace_rounds:
