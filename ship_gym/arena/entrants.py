@@ -75,9 +75,8 @@ def module_origin(module: str, search: list[str]) -> str | None:
         return None
     if spec is None:
         return None
-    if spec.submodule_search_locations:
-        locations = list(spec.submodule_search_locations)
-        return os.path.realpath(locations[0]) if locations else None
+    if spec.submodule_search_locations:  # a package (a namespace package: its first directory)
+        return os.path.realpath(next(iter(spec.submodule_search_locations)))
     if spec.origin and os.path.isfile(spec.origin):
         return os.path.realpath(spec.origin)
     return None
@@ -224,14 +223,13 @@ class _MakeBaseline:
 
 def _baseline(name: str) -> Entrant:
     import baselines
+    from baselines.buoy import BUOY_BASELINE_NAMES
 
+    if name in BUOY_BASELINE_NAMES:
+        return Entrant(name, "baseline", _MakeBaseline(name, buoy=True), ship_gym.BUOY_ENV_IDS)
     ids = ship_gym.FORECAST_IDS if name in baselines.FORECAST_BASELINE_NAMES else tuple(
         dict.fromkeys(ship_gym.ENV_IDS + ship_gym.RECORDED_IDS + ship_gym.FORECAST_IDS))
     return Entrant(name, "baseline", _MakeBaseline(name), ids)
-
-
-def _buoy_baseline(name: str) -> Entrant:
-    return Entrant(name, "baseline", _MakeBaseline(name, buoy=True), ship_gym.BUOY_ENV_IDS)
 
 
 class _LoadAgent:
@@ -304,24 +302,19 @@ def _agent(name: str) -> Entrant:
 
 
 def _builtins() -> dict:
-    """Every built-in entrant's name and the function that makes it: the baselines (ship, then buoy)
-    and the shipped agents."""
+    """Every built-in entrant's name (the baselines, ship then buoy, and the shipped agents) and the
+    function that makes it."""
     import agents
     import baselines
     from baselines.buoy import BUOY_BASELINE_NAMES
 
-    return {**dict.fromkeys(baselines.BASELINE_NAMES, _baseline), **dict.fromkeys(BUOY_BASELINE_NAMES, _buoy_baseline),
+    return {**dict.fromkeys(baselines.BASELINE_NAMES + BUOY_BASELINE_NAMES, _baseline),
             **dict.fromkeys(agents.AGENT_NAMES, _agent)}
 
 
 def default_entrants() -> list[Entrant]:
     """Every baseline on the ids of its family and every shipped agent on the id it was trained for."""
     return [make(name) for name, make in _builtins().items()]
-
-
-def builtin_names() -> tuple[str, ...]:
-    """The names of every built-in entrant: the baselines (ship and buoy) and the shipped agents."""
-    return tuple(_builtins())
 
 
 def check_unique_names(entrants: list[Entrant]) -> None:
@@ -355,7 +348,7 @@ def resolve_entrant(spec: str, timeout: float = DEFAULT_TIMEOUT, memory: int | N
     if make is not None:
         return make(spec)
     label, target = split_label(spec)
-    if label != spec and label in builtin_names():
+    if label != spec and label in _builtins():
         raise UserInputError(f"the label {label!r} of {spec!r} is a built-in entrant's name: choose another LABEL")
     stem = checkpoint_stem(target)
     if stem is not None:
@@ -375,5 +368,5 @@ def resolve_entrant(spec: str, timeout: float = DEFAULT_TIMEOUT, memory: int | N
     return Entrant(label, "user", spec=target, timeout=timeout, memory=memory, sandboxed=sandboxed)
 
 
-__all__ = ["BAYES", "FAMILIES", "ORACLE", "Entrant", "builtin_names", "check_unique_names", "default_family", "default_entrants",
+__all__ = ["BAYES", "FAMILIES", "ORACLE", "Entrant", "check_unique_names", "default_family", "default_entrants",
            "resolve_entrant", "split_label"]

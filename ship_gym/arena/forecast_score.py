@@ -177,11 +177,8 @@ class ForecastScore:
 
         def put(key, values, transform=lambda a: a):
             series[key] = transform(np.mean(values, axis=0))
-            if E >= 2:
-                lo_hi = np.array([mean_interval(values[:, j]) for j in range(values.shape[1])])
-                intervals[key] = transform(lo_hi)
-            else:
-                intervals[key] = np.full((values.shape[1], 2), math.nan)
+            intervals[key] = (transform(np.array([mean_interval(lead) for lead in values.T])) if E >= 2
+                              else np.full((values.shape[1], 2), math.nan))
 
         put("rmse", per["sq"], lambda a: np.sqrt(np.maximum(a, 0.0)))
         put("skill", per["sq"], lambda a: 1.0 - a / var_q)

@@ -132,15 +132,13 @@ def number_text(key: str, value: float, ci=None) -> str:
     if key == "steps_per_second":
         return f"{value:,.0f}"
     decimals = 1 if key in ONE_DECIMAL else 3 if key in THREE_DECIMALS else 2
-    gap = key.startswith("gap")
-    if gap and abs(value) < 1e-12:  # round-off of two equal filters (bayes on the paper sea is the oracle)
-        value = 0.0
-    if gap and 0 < abs(value) < 0.1:
-        decimals = 3
-    if gap:
-        text = f"{value:+.0e}" if 0 < abs(value) < 0.001 else f"{value:+.{decimals}f}"
-    else:
+    if not key.startswith("gap"):
         text = f"{value:.{decimals}f}"
+    else:
+        if abs(value) < 1e-12:  # round-off of two equal filters (bayes on the paper sea is the oracle)
+            value = 0.0
+        decimals = 3 if 0 < abs(value) < 0.1 else decimals
+        text = f"{value:+.0e}" if 0 < abs(value) < 0.001 else f"{value:+.{decimals}f}"
     if ci is not None:
         try:
             half = (float(ci[1]) - float(ci[0])) / 2

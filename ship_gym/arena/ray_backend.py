@@ -221,13 +221,12 @@ class RayRuns(Runner):
 
     def __init__(self, address: str | None = None):
         self.address = address
-        self._session = None
+        self._session = contextlib.ExitStack()
         self.ray = None
         self.pending: list = []
 
     def outcomes(self, runs, episodes, seed, keep_trace):
-        self._session = ray_session(self.address)
-        self.ray = ray = self._session.__enter__()
+        self.ray = ray = self._session.enter_context(ray_session(self.address))
         task = ray.remote(num_cpus=1)(_ray_task)
         driver = driver_place()
         sizes = batch_sizes(episodes)
@@ -256,9 +255,7 @@ class RayRuns(Runner):
             for ref in refs:
                 self.ray.cancel(ref)
         self.pending.clear()
-        if self._session is not None:
-            session, self._session = self._session, None
-            session.__exit__(None, None, None)
+        self._session.close()
 
 
 __all__ = ["EXTRA", "UNSPLIT", "Batch", "RayRuns", "batch_sizes", "batch_starts", "combine_batches", "joined", "ray_session",

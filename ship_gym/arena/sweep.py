@@ -513,7 +513,7 @@ def _score(cfg: SweepConfig, results, progress: bool) -> list[dict]:
     from tqdm.auto import tqdm
 
     task = ray.remote(num_cpus=1)(evaluate_checkpoint)
-    rows, files, refs = [], {}, {}
+    rows, files, pending = [], {}, {}  # pending: the scoring task -> its trial's row
     for r in results:
         metrics = r.metrics or {}
         values = {**dataclasses.asdict(TrainConfig()), **(r.config or {})}
@@ -526,23 +526,21 @@ def _score(cfg: SweepConfig, results, progress: bool) -> list[dict]:
         found = _checkpoint_files(r)
         if found is not None:
             files[row["trial"]] = found
-            refs[row["trial"]] = task.remote(*found, cfg.eval_episodes, cfg.eval_seed)
+            pending[task.remote(*found, cfg.eval_episodes, cfg.eval_seed)] = row
         rows.append(row)
-    bar = tqdm(total=len(refs), desc="held-out scores", unit="trial", disable=not progress)
-    by_trial = {row["trial"]: row for row in rows}
-    pending = {ref: trial_id for trial_id, ref in refs.items()}
+    bar = tqdm(total=len(pending), desc="held-out scores", unit="trial", disable=not progress)
     while pending:
         ready, _ = ray.wait(list(pending), num_returns=1)
-        trial_id = pending.pop(ready[0])
+        row = pending.pop(ready[0])
         try:
-            by_trial[trial_id].update(ray.get(ready[0]))
+            row.update(ray.get(ready[0]))
         except ray.exceptions.RayError as exc:
             # a checkpoint that does not load or score, or a worker lost, is that trial's error; a bug
             # of the scoring itself (any other exception inside the task) is every trial's: a traceback
             if isinstance(exc, ray.exceptions.RayTaskError) and not isinstance(exc.cause, UserInputError):
                 raise
-            by_trial[trial_id]["error"] = _one_line(exc)
-            files.pop(trial_id)
+            row["error"] = _one_line(exc)
+            files.pop(row["trial"])
         bar.update(1)
     bar.close()
     best = {}
