@@ -63,9 +63,8 @@ class Outcome(NamedTuple):
 
 
 def failure_text(exc: Exception) -> str:
-    """The error row's text of a run that raised ``exc``: an entrant failure's own message (it
-    names the cause: a timeout, a crash, the entrant's exception), else ``Type: message`` -- a
-    bad input said as the ``ValueError`` it is, as a sealed worker says it."""
+    """The error row's text of a run that raised ``exc`` (module docstring): a bad input reads as the
+    ``ValueError`` it is, as a sealed worker says it."""
     return str(exc) if isinstance(exc, EntrantFailure) else error_text(exc)
 
 
@@ -128,11 +127,8 @@ class Runner(abc.ABC):
 
 
 class InProcess(Runner):
-    """Every run in this process, one after another."""
-
     def outcomes(self, runs, episodes, seed, keep_trace):
-        for run in runs:
-            yield run_one(run, episodes, seed, keep_trace)
+        return (run_one(run, episodes, seed, keep_trace) for run in runs)
 
 
 def pool_context(runs: list[Run]):
@@ -151,9 +147,8 @@ def pool_context(runs: list[Run]):
 
 
 class ProcessPool(Runner):
-    """The runs in a pool of ``workers`` processes of this machine (:func:`pool_context`), all
-    submitted in the plan's order, their numerical libraries on one thread each
-    (:mod:`ship_gym.threads`)."""
+    """The runs in a pool of ``workers`` processes (:func:`pool_context`), their numerical libraries
+    on one thread each (:mod:`ship_gym.threads`)."""
 
     def __init__(self, workers: int):
         self.workers = workers
