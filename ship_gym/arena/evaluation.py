@@ -231,20 +231,15 @@ class Score:
         """Score one batch of whole episodes (its actions and true states)."""
         task, T, h = self.task, self.task.episode_steps, self.task.horizon_steps
         qi, ai, weights, actions, states = task.scored_state, task.scored_action, task.weights, played.actions, played.states
-        if h == 0:
-            truth = states[:T, :, qi]
-            pos_err = actions[:, :, ai] - truth
-            if weights is not None:  # six-DOF estimate: the weighted squared error of all displacements
-                sq_err = np.sum(np.asarray(weights) * (actions - states[:T, :, :len(weights)]) ** 2, axis=-1)
-            else:
-                sq_err = pos_err**2
-                if self.has_velocity:
-                    vel_err = actions[:, :, task.velocity_action] - states[:T, :, task.velocity_state]
-                    self.episode_velocity.append(np.mean(vel_err**2, axis=0))
-        else:  # prediction made at k scored against the truth at k + h: the ones the env pays (k + h <= T - 1)
-            truth = states[h:T, :, qi]
-            pos_err = actions[: T - h, :, ai] - truth
-            sq_err = pos_err**2
+        # on Predict ids the prediction made at k against the truth at k + h: the ones the env pays (k + h <= T - 1)
+        truth = states[h:T, :, qi]
+        pos_err = actions[:T - h, :, ai] - truth
+        sq_err = pos_err**2
+        if h == 0 and weights is not None:  # six-DOF estimate: the weighted squared error of all displacements
+            sq_err = np.sum(np.asarray(weights) * (actions - states[:T, :, :len(weights)]) ** 2, axis=-1)
+        if self.has_velocity:
+            vel_err = actions[:, :, task.velocity_action] - states[:T, :, task.velocity_state]
+            self.episode_velocity.append(np.mean(vel_err**2, axis=0))
         self.episode_position.append(np.mean(sq_err, axis=0))
         self.sum_sq += np.sum(sq_err, axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):

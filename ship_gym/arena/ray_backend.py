@@ -191,9 +191,8 @@ def combine_batches(batches: list[Batch]) -> EvaluationResult:
 
 def _ray_task(run: Run, episodes: int, seed: int, keep_trace: bool, driver: DriverPlace, start: bytes | None = None,
               batched: bool = False) -> Outcome:
-    """A Ray task: one run (:func:`~ship_gym.arena.runs.run_one`) or one batch of one run
-    (``batched``: :func:`run_batch`, its :class:`Batch` in the outcome), in a worker process of the
-    arena's whose numerical libraries run one thread each (:mod:`ship_gym.threads`)."""
+    """A Ray task: one run (:func:`~ship_gym.arena.runs.run_one`) or, ``batched``, one batch of one
+    run (:func:`run_batch`), its numerical libraries on one thread each (:mod:`ship_gym.threads`)."""
     as_ship_gym_process()
     if batched:
         entrant = run.entrant
@@ -214,10 +213,8 @@ def joined(parts: list[Outcome]) -> Outcome:
 
 
 class RayRuns(Runner):
-    """The runs as Ray tasks on the cluster at ``address`` (:func:`ray_session`), all submitted at
-    once, a run of more than :data:`~ship_gym.arena.evaluation.EVAL_BATCH` episodes of an entrant
-    that :func:`splits` as one task per batch. :meth:`close` cancels what is left and stops a Ray
-    this object started."""
+    """The runs as Ray tasks on the cluster at ``address`` (:func:`ray_session`; module docstring).
+    :meth:`close` cancels what is left and stops a Ray this object started."""
 
     def __init__(self, address: str | None = None):
         self.address = address

@@ -288,9 +288,8 @@ def load_config(path: str) -> SweepConfig:
 # -- one trial -----------------------------------------------------------------------------------
 
 def trial(config: dict) -> None:
-    """One trial, a Tune function trainable: ``ship-gym train`` with ``config``'s arguments
-    (:func:`agents.config.config_from_args`), reporting :data:`METRIC` after every validation round
-    and checkpointing each new best (module docstring)."""
+    """One trial, a Tune function trainable (module docstring): ``ship-gym train`` with ``config``'s
+    arguments (:func:`agents.config.config_from_args`)."""
     from ray import tune
 
     from agents.config import config_from_args
@@ -450,8 +449,7 @@ def run_sweep(config_path: str, out: str, resume: bool = False, address: str | N
             gc.collect()
             # The saved experiment tells an interrupted fit from a finished one (on Ctrl-C Tune marks
             # the trials of the fit terminated, but saves them as they were)
-            statuses = {t.trial_id: t.status for t in tune.ExperimentAnalysis(path).trials}
-            done = sum(status in ENDED for status in statuses.values())
+            done = sum(t.status in ENDED for t in tune.ExperimentAnalysis(path).trials)
             bar.update(done - bar.n)
         finally:
             bar.close()
