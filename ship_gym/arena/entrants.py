@@ -286,11 +286,8 @@ def _announce_left_out(name: str, env_id: str) -> None:
 
 def _agent(name: str) -> Entrant:
     """A shipped checkpoint on the id it was trained for (and an irregular-sea agent on the
-    recorded id of its task).
-
-    The id is read from the checkpoint's validated JSON; no env is made, so a base install
-    without the extra ``records`` lists every agent, and says in one line that those of the
-    recorded ids are left out."""
+    recorded id of its task), read from the checkpoint's validated JSON: no env is made, so a base
+    install without the extra ``records`` lists every agent (:func:`_announce_left_out`)."""
     import agents
     from agents.checkpoints import read_config
 

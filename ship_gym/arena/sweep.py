@@ -146,10 +146,9 @@ class SweepConfig:
 
         space = dict(self.fixed)
         space.update({k: tune.grid_search(list(v)) for k, v in self.grid.items()})
-        for key, (dist, values) in self.random.items():
-            space[key] = {"choice": lambda v: tune.choice(list(v)), "uniform": lambda v: tune.uniform(*v),
-                          "loguniform": lambda v: tune.loguniform(*v),
-                          "randint": lambda v: tune.randint(v[0], v[1] + 1)}[dist](values)
+        for key, (dist, values) in self.random.items():  # randint's upper end is exclusive in Tune, included here
+            space[key] = (tune.choice(list(values)) if dist == "choice" else tune.randint(values[0], values[1] + 1)
+                          if dist == "randint" else getattr(tune, dist)(*values))
         return space
 
 
