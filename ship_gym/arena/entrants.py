@@ -165,9 +165,9 @@ class Entrant:
                 declared = self.declared().get("env_ids")
             except EntrantFailure:
                 return None  # it runs, and its row records the failure
-            ids = None if declared is None else tuple(declared)
-            if ids is None:
+            if declared is None:
                 return self._probe(task)
+            ids = tuple(declared)
         if ids is not None and task.env_id not in ids:
             return f"it runs on {', '.join(ids)}" if ids else "it declares env_ids empty, no id"
         return None
