@@ -139,52 +139,40 @@ def batch_starts(env_id: str, episodes: int, seed: int):
 
 class _BatchEnv:
     """A run's vector env at the start of one batch, for :func:`rollout`: ``reset(seed)`` resets it
-    (the first batch) or takes the autoreset step that starts the batch's episodes; each step's
-    rewards are summed per sub-environment as the rollout sums them (the rollout keeps only their
-    mean, the run needs the episodes')."""
+    (the first batch) or takes the autoreset step that starts the batch's episodes."""
 
     def __init__(self, venv, resumed: bool):
         self.venv, self.resumed = venv, resumed
-        self.num_envs = venv.num_envs
-        self.rewards = np.zeros(venv.num_envs)
+
+    def __getattr__(self, name):
+        return getattr(self.venv, name)
 
     def reset(self, seed=None, options=None):
         if not self.resumed:
             return self.venv.reset(seed=seed)
-        zeros = np.zeros((self.num_envs,) + self.venv.task.action_shape, dtype=np.float32)
-        obs, _, _, _, info = self.venv.step(zeros)
+        obs, _, _, _, info = self.venv.step(np.zeros((self.num_envs,) + self.venv.task.action_shape, dtype=np.float32))
         return obs, info
-
-    def step(self, actions):
-        out = self.venv.step(actions)
-        self.rewards += out[1]
-        return out
-
-    def close(self):
-        self.venv.close()
 
 
 class Batch(NamedTuple):
-    """One batch of a run: its result (over its episodes) and the total reward of each episode."""
+    """One batch of a run: its result over its episodes."""
 
     result: EvaluationResult
-    rewards: np.ndarray
 
 
 def run_batch(entrant: Entrant, env_id: str, episodes: int, seed: int, keep_trace: bool, start: bytes | None) -> Batch:
     """Roll ``entrant`` over one batch of ``episodes`` episodes: from ``reset(seed)`` when ``start``
     is None (the first batch), else from the pickled env of :func:`batch_starts`."""
     venv = pickle.loads(start) if start is not None else make_vector_env(env_id, min(episodes, EVAL_BATCH))
-    env = _BatchEnv(venv, resumed=start is not None)
     try:
         task = venv.task
         estimator = entrant.build(task)
         with one_thread():
-            result = rollout(estimator, env, task, episodes, seed, keep_trace)
+            result = rollout(estimator, _BatchEnv(venv, resumed=start is not None), task, episodes, seed, keep_trace)
         result.entrant = entrant.name
-        return Batch(result, env.rewards[:episodes].copy())
+        return Batch(result)
     finally:
-        env.close()
+        venv.close()
 
 
 def combine_batches(batches: list[Batch]) -> EvaluationResult:
@@ -203,9 +191,8 @@ def combine_batches(batches: list[Batch]) -> EvaluationResult:
 
 def _ray_task(run: Run, episodes: int, seed: int, keep_trace: bool, driver: DriverPlace, start: bytes | None = None,
               batched: bool = False) -> Outcome:
-    """A Ray task: one run (:func:`~ship_gym.arena.runs.run_one`) or one batch of one run
-    (``batched``: :func:`run_batch`, its :class:`Batch` in the outcome), in a worker process of the
-    arena's whose numerical libraries run one thread each (:mod:`ship_gym.threads`)."""
+    """A Ray task: one run (:func:`~ship_gym.arena.runs.run_one`) or, ``batched``, one batch of one
+    run (:func:`run_batch`), its numerical libraries on one thread each (:mod:`ship_gym.threads`)."""
     as_ship_gym_process()
     if batched:
         entrant = run.entrant
@@ -226,20 +213,17 @@ def joined(parts: list[Outcome]) -> Outcome:
 
 
 class RayRuns(Runner):
-    """The runs as Ray tasks on the cluster at ``address`` (:func:`ray_session`), all submitted at
-    once, a run of more than :data:`~ship_gym.arena.evaluation.EVAL_BATCH` episodes of an entrant
-    that :func:`splits` as one task per batch. :meth:`close` cancels what is left and stops a Ray
-    this object started."""
+    """The runs as Ray tasks on the cluster at ``address`` (:func:`ray_session`; module docstring).
+    :meth:`close` cancels what is left and stops a Ray this object started."""
 
     def __init__(self, address: str | None = None):
         self.address = address
-        self._session = None
+        self._session = contextlib.ExitStack()
         self.ray = None
         self.pending: list = []
 
     def outcomes(self, runs, episodes, seed, keep_trace):
-        self._session = ray_session(self.address)
-        self.ray = ray = self._session.__enter__()
+        self.ray = ray = self._session.enter_context(ray_session(self.address))
         task = ray.remote(num_cpus=1)(_ray_task)
         driver = driver_place()
         sizes = batch_sizes(episodes)
@@ -268,9 +252,7 @@ class RayRuns(Runner):
             for ref in refs:
                 self.ray.cancel(ref)
         self.pending.clear()
-        if self._session is not None:
-            session, self._session = self._session, None
-            session.__exit__(None, None, None)
+        self._session.close()
 
 
 __all__ = ["EXTRA", "UNSPLIT", "Batch", "RayRuns", "batch_sizes", "batch_starts", "combine_batches", "joined", "ray_session",

@@ -50,6 +50,7 @@ import tempfile
 import time
 import tomllib
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from agents.config import TrainConfig, field_type
 from ship_gym.arena.leaderboard import FULL_EPISODES, cell, markdown_cell
@@ -71,6 +72,7 @@ CONFIG_COPY = "sweep.toml"
 BEST_DIR = "best"
 MAX_TRIALS = 100_000
 MAX_EVAL_SEED = 2**63 - 1
+NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")
 
 NOT_SWEPT = {"save": "each trial's checkpoint goes through Tune", "progress": "a trial shows no bar",
              "env_kwargs": "a sweep trains on the ids as registered"}
@@ -88,40 +90,24 @@ def _integer(v) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
-# (check, what it must be, low, high) of the scalar settings; low/high None: unbounded
-SETTINGS = {
-    "sweep": {
-        "name": (lambda v: isinstance(v, str) and re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}", v),
-                 "a name of letters, digits, '_', '.' and '-'", None, None),
-        "samples": (_integer, "an integer", 1, MAX_TRIALS),
-        "scheduler": (lambda v: v in ("fifo", "asha"), "\"fifo\" or \"asha\"", None, None),
-        "seed": (_integer, "an integer", 0, 2**32 - 1),
-        "cpus_per_trial": (_number, "a number", 0.01, 1024),
-        "max_concurrent": (_integer, "an integer (0: as many as fit)", 0, MAX_TRIALS),
-        "max_failures": (_integer, "an integer", 0, 100),
-        "storage": (lambda v: isinstance(v, str) and bool(v.strip()), "a directory or URI", None, None),
-    },
-    "asha": {
-        "grace_rounds": (_integer, "an integer", 1, 10**6),
-        "reduction_factor": (_number, "a number", 1.01, 100),
-        "max_rounds": (_integer, "an integer", 1, 10**9),
-    },
-    "evaluation": {
-        "episodes": (_integer, "an integer", 2, 1_000_000),
-        "seed": (_integer, "an evaluation seed (training seeds stay below them)", EVAL_SEED, MAX_EVAL_SEED),
-    },
-}
+def _train_kinds() -> dict[str, type]:
+    """The sweepable TrainConfig fields and their value type: int, float or str."""
+    return {f.name: field_type(f) for f in dataclasses.fields(TrainConfig) if f.name not in NOT_SWEPT}
 
 
-def _train_kinds() -> dict[str, str]:
-    """The sweepable TrainConfig fields and their kind: "int", "float" or "str"."""
-    kinds = {}
-    for f in dataclasses.fields(TrainConfig):
-        if f.name in NOT_SWEPT:
-            continue
-        kind = field_type(f)
-        kinds[f.name] = "str" if kind is str else "int" if kind is int else "float"
-    return kinds
+# per value type of a TrainConfig field: the check of a TOML value and what it must be; what suits it instead of
+# a distribution that draws another type
+_VALUE_CHECKS = {int: (_integer, "an integer"), float: (_number, "a number"),
+                 str: (lambda v: isinstance(v, str), "a string")}
+_USE = {int: "an integer: use randint", float: "a number: use uniform or loguniform", str: "a string: use choice"}
+_DRAWS = {"randint": (int, "integers"), "uniform": (float, "real numbers"), "loguniform": (float, "real numbers")}
+"""Per distribution with bounds: the value type it draws."""
+
+
+def _setting(default, check, what: str, low=None, high=None, section: str = "sweep", key: str = ""):
+    """The field of the TOML's setting ``[section] key`` (default: the field's name): ``check`` says whether a
+    value is ``what`` it must be, and it must lie in ``[low, high]`` (None: unbounded)."""
+    return field(default=default, metadata={"section": section, "key": key, "check": (check, what, low, high)})
 
 
 @dataclass
@@ -130,28 +116,25 @@ class SweepConfig:
 
     path: str
     text: str
-    name: str = TRIALS_DIR
-    samples: int = 1
-    scheduler: str = "fifo"
-    seed: int = 0
-    cpus_per_trial: float = 1.0
-    max_concurrent: int = 0
-    max_failures: int = 0
-    storage: str | None = None
-    grace_rounds: int = 2
-    reduction_factor: float = 3.0
-    max_rounds: int = 100
-    eval_episodes: int = FULL_EPISODES
-    eval_seed: int = EVAL_SEED
+    name: str = _setting(TRIALS_DIR, lambda v: isinstance(v, str) and bool(NAME.fullmatch(v)),
+                         "a name of letters, digits, '_', '.' and '-'")
+    samples: int = _setting(1, _integer, "an integer", 1, MAX_TRIALS)
+    scheduler: str = _setting("fifo", lambda v: v in ("fifo", "asha"), "\"fifo\" or \"asha\"")
+    seed: int = _setting(0, _integer, "an integer", 0, 2**32 - 1)
+    cpus_per_trial: float = _setting(1.0, _number, "a number", 0.01, 1024)
+    max_concurrent: int = _setting(0, _integer, "an integer (0: as many as fit)", 0, MAX_TRIALS)
+    max_failures: int = _setting(0, _integer, "an integer", 0, 100)
+    storage: str | None = _setting(None, lambda v: isinstance(v, str) and bool(v.strip()), "a directory or URI")
+    grace_rounds: int = _setting(2, _integer, "an integer", 1, 10**6, "asha")
+    reduction_factor: float = _setting(3.0, _number, "a number", 1.01, 100, "asha")
+    max_rounds: int = _setting(100, _integer, "an integer", 1, 10**9, "asha")
+    eval_episodes: int = _setting(FULL_EPISODES, _integer, "an integer", 2, 1_000_000, "evaluation", "episodes")
+    eval_seed: int = _setting(EVAL_SEED, _integer, "an evaluation seed (training seeds stay below them)", EVAL_SEED,
+                              MAX_EVAL_SEED, "evaluation", "seed")
     fixed: dict = field(default_factory=dict)
     grid: dict = field(default_factory=dict)
     random: dict = field(default_factory=dict)
     """key -> (distribution, values)"""
-
-    @property
-    def searched(self) -> list[str]:
-        """The arguments that vary between trials."""
-        return list(self.grid) + list(self.random)
 
     @property
     def n_trials(self) -> int:
@@ -163,10 +146,9 @@ class SweepConfig:
 
         space = dict(self.fixed)
         space.update({k: tune.grid_search(list(v)) for k, v in self.grid.items()})
-        for key, (dist, values) in self.random.items():
-            space[key] = {"choice": lambda v: tune.choice(list(v)), "uniform": lambda v: tune.uniform(*v),
-                          "loguniform": lambda v: tune.loguniform(*v),
-                          "randint": lambda v: tune.randint(v[0], v[1] + 1)}[dist](values)
+        for key, (dist, values) in self.random.items():  # randint's upper end is exclusive in Tune, included here
+            space[key] = (tune.choice(list(values)) if dist == "choice" else tune.randint(values[0], values[1] + 1)
+                          if dist == "randint" else getattr(tune, dist)(*values))
         return space
 
 
@@ -179,17 +161,14 @@ def _unknown(path, where: str, key: str, known) -> None:
     _fail(path, f"{where}{key}", f"unknown key{hint}; known: {', '.join(known)}")
 
 
-def _check_train_value(path, where: str, key: str, value, kind: str):
+def _check_train_value(path, where: str, key: str, value, kind: type):
     """``value`` for TrainConfig field ``key`` (ints accepted for floats), checked by TrainConfig's own rules."""
     from agents.training import SHIP_IDS
 
-    if kind == "int" and not _integer(value):
-        _fail(path, where, f"{key} must be an integer, got {value!r}")
-    if kind == "float" and not _number(value):
-        _fail(path, where, f"{key} must be a number, got {value!r}")
-    if kind == "str" and not isinstance(value, str):
-        _fail(path, where, f"{key} must be a string, got {value!r}")
-    value = float(value) if kind == "float" else value
+    check, what = _VALUE_CHECKS[kind]
+    if not check(value):
+        _fail(path, where, f"{key} must be {what}, got {value!r}")
+    value = float(value) if kind is float else value
     if key == "env_id" and value not in SHIP_IDS:
         _fail(path, where, f"env_id {value!r} is not an id the agents train on ({', '.join(SHIP_IDS)})")
     try:
@@ -199,7 +178,7 @@ def _check_train_value(path, where: str, key: str, value, kind: str):
     return value
 
 
-def _check_distribution(path, key: str, spec, kind: str):
+def _check_distribution(path, key: str, spec, kind: type):
     where = f"random.{key}"
     if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in DISTRIBUTIONS:
         _fail(path, where, f"must be one of {', '.join('{' + d + ' = [...]}' for d in DISTRIBUTIONS)}, got {spec!r}")
@@ -211,12 +190,8 @@ def _check_distribution(path, key: str, spec, kind: str):
         return dist, [_check_train_value(path, f"{where}[{i}]", key, v, kind) for i, v in enumerate(values)]
     if len(values) != 2:
         _fail(path, where, f"must be [low, high], got {values!r}")
-    if dist == "randint" and kind != "int":
-        _fail(path, where, f"randint draws integers; {key} is a {'number' if kind == 'float' else 'string'}: use "
-                           f"{'uniform or loguniform' if kind == 'float' else 'choice'}")
-    if dist in ("uniform", "loguniform") and kind != "float":
-        use = "an integer: use randint" if kind == "int" else "a string: use choice"
-        _fail(path, where, f"{dist} draws real numbers; {key} is {use}")
+    if kind is not _DRAWS[dist][0]:
+        _fail(path, where, f"{dist} draws {_DRAWS[dist][1]}; {key} is {_USE[kind]}")
     lo, hi = (_check_train_value(path, f"{where}[{i}]", key, v, kind) for i, v in enumerate(values))
     if not lo < hi:
         _fail(path, where, f"needs low < high, got [{lo}, {hi}]")
@@ -248,8 +223,7 @@ def _arch_env_pairs(path, cfg: SweepConfig) -> None:
 def load_config(path: str) -> SweepConfig:
     """The validated sweep of the TOML file ``path`` (ValueError naming the file and field)."""
     try:
-        with open(path, "rb") as f:
-            raw = f.read()
+        raw = Path(path).read_bytes()
     except OSError as exc:
         raise UserInputError(f"cannot read sweep config {path}: {exc.strerror}") from None
     try:
@@ -263,16 +237,19 @@ def load_config(path: str) -> SweepConfig:
             _unknown(path, "", section, SECTIONS)
         if not isinstance(body[section], dict):
             _fail(path, section, f"must be a table ([{section}]), got {body[section]!r}")
-    for section, settings in SETTINGS.items():
+    settings = {}  # section -> key -> field of the scalar settings
+    for f in dataclasses.fields(SweepConfig):
+        if f.metadata:
+            settings.setdefault(f.metadata["section"], {})[f.metadata["key"] or f.name] = f
+    for section, fields in settings.items():
         for key, value in body.get(section, {}).items():
-            if key not in settings:
-                _unknown(path, f"{section}.", key, list(settings))
-            check, what, low, high = settings[key]
+            if key not in fields:
+                _unknown(path, f"{section}.", key, list(fields))
+            check, what, low, high = fields[key].metadata["check"]
             if not check(value) or (low is not None and not low <= value <= high):
                 bounds = f" in [{low:,}, {high:,}]" if low is not None else ""
                 _fail(path, f"{section}.{key}", f"must be {what}{bounds}, got {value!r}")
-            attr = {"episodes": "eval_episodes", "seed": "eval_seed"}.get(key, key) if section == "evaluation" else key
-            setattr(cfg, attr, float(value) if attr in ("cpus_per_trial", "reduction_factor") else value)
+            setattr(cfg, fields[key].name, float(value) if fields[key].type == "float" else value)
     if "asha" in body and cfg.scheduler != "asha":
         _fail(path, "asha", 'is read only with scheduler = "asha" in [sweep]')
     if cfg.max_rounds < cfg.grace_rounds:
@@ -310,9 +287,8 @@ def load_config(path: str) -> SweepConfig:
 # -- one trial -----------------------------------------------------------------------------------
 
 def trial(config: dict) -> None:
-    """One trial, a Tune function trainable: ``ship-gym train`` with ``config``'s arguments
-    (:func:`agents.config.config_from_args`), reporting :data:`METRIC` after every validation round
-    and checkpointing each new best (module docstring)."""
+    """One trial, a Tune function trainable (module docstring): ``ship-gym train`` with ``config``'s
+    arguments (:func:`agents.config.config_from_args`)."""
     from ray import tune
 
     from agents.config import config_from_args
@@ -320,8 +296,7 @@ def trial(config: dict) -> None:
 
     logging.getLogger("ray.train").setLevel(logging.WARNING)  # not a line per checkpoint in the driver's console
     kinds = _train_kinds()
-    values = {k: (int(v) if kinds.get(k) == "int" else float(v) if kinds.get(k) == "float" else v)
-              for k, v in config.items()}  # Tune's draws may be numpy scalars
+    values = {k: kinds[k](v) for k, v in config.items()}  # Tune's draws may be numpy scalars
     args = argparse.Namespace(**{**dataclasses.asdict(TrainConfig()), **values})
     name = f"{args.arch}-{args.env_id}"
     with tempfile.TemporaryDirectory(prefix="ship-gym-trial-") as tmp:
@@ -473,8 +448,7 @@ def run_sweep(config_path: str, out: str, resume: bool = False, address: str | N
             gc.collect()
             # The saved experiment tells an interrupted fit from a finished one (on Ctrl-C Tune marks
             # the trials of the fit terminated, but saves them as they were)
-            statuses = {t.trial_id: t.status for t in tune.ExperimentAnalysis(path).trials}
-            done = sum(status in ENDED for status in statuses.values())
+            done = sum(t.status in ENDED for t in tune.ExperimentAnalysis(path).trials)
             bar.update(done - bar.n)
         finally:
             bar.close()
@@ -527,12 +501,7 @@ def _checkpoint_files(result) -> tuple[str, bytes, bytes] | None:
         names = sorted(f[:-3] for f in os.listdir(d) if f.endswith(".pt"))
         if len(names) != 1:
             return None
-        stem = os.path.join(d, names[0])
-        with open(stem + ".pt", "rb") as f:
-            weights = f.read()
-        with open(stem + ".json", "rb") as f:
-            config = f.read()
-    return names[0], weights, config
+        return names[0], Path(d, names[0] + ".pt").read_bytes(), Path(d, names[0] + ".json").read_bytes()
 
 
 def _score(cfg: SweepConfig, results, progress: bool) -> list[dict]:
@@ -541,7 +510,7 @@ def _score(cfg: SweepConfig, results, progress: bool) -> list[dict]:
     from tqdm.auto import tqdm
 
     task = ray.remote(num_cpus=1)(evaluate_checkpoint)
-    rows, files, refs = [], {}, {}
+    rows, files, pending = [], {}, {}  # pending: the scoring task -> its trial's row
     for r in results:
         metrics = r.metrics or {}
         values = {**dataclasses.asdict(TrainConfig()), **(r.config or {})}
@@ -554,23 +523,21 @@ def _score(cfg: SweepConfig, results, progress: bool) -> list[dict]:
         found = _checkpoint_files(r)
         if found is not None:
             files[row["trial"]] = found
-            refs[row["trial"]] = task.remote(*found, cfg.eval_episodes, cfg.eval_seed)
+            pending[task.remote(*found, cfg.eval_episodes, cfg.eval_seed)] = row
         rows.append(row)
-    bar = tqdm(total=len(refs), desc="held-out scores", unit="trial", disable=not progress)
-    by_trial = {row["trial"]: row for row in rows}
-    pending = {ref: trial_id for trial_id, ref in refs.items()}
+    bar = tqdm(total=len(pending), desc="held-out scores", unit="trial", disable=not progress)
     while pending:
         ready, _ = ray.wait(list(pending), num_returns=1)
-        trial_id = pending.pop(ready[0])
+        row = pending.pop(ready[0])
         try:
-            by_trial[trial_id].update(ray.get(ready[0]))
+            row.update(ray.get(ready[0]))
         except ray.exceptions.RayError as exc:
             # a checkpoint that does not load or score, or a worker lost, is that trial's error; a bug
             # of the scoring itself (any other exception inside the task) is every trial's: a traceback
             if isinstance(exc, ray.exceptions.RayTaskError) and not isinstance(exc.cause, UserInputError):
                 raise
-            by_trial[trial_id]["error"] = _one_line(exc)
-            files.pop(trial_id)
+            row["error"] = _one_line(exc)
+            files.pop(row["trial"])
         bar.update(1)
     bar.close()
     best = {}
@@ -593,7 +560,7 @@ def _one_line(error) -> str:
 
 def columns(cfg: SweepConfig) -> list[tuple[str, str]]:
     """The table's columns (key, header): the trial, what varied, the scores."""
-    varied = [(k, k) for k in cfg.searched if k not in ("arch", "env_id")]
+    varied = [(k, k) for k in [*cfg.grid, *cfg.random] if k not in ("arch", "env_id")]
     return ([("trial", "trial"), ("status", "status"), ("arch", "arch"), ("env_id", "id")] + varied
             + [("rounds", "reports"), ("iterations", "iterations"), ("best_val_mse_db", "validation MSE (dB)"),
                ("position_mse_db", "held-out MSE (dB)"), ("gap_db", "gap to oracle (dB)"),
@@ -610,19 +577,15 @@ def ordered(rows: list[dict]) -> list[dict]:
 
 
 def _text(row: dict, key: str) -> str:
-    value = row["config"].get(key) if key in row["config"] and key not in row else row.get(key)
+    value = row.get(key, row["config"].get(key))
     if key in ("position_mse_db", "gap_db"):
         return cell(row, key)
     if value is None:
         return ""
     if isinstance(value, bool):
         return "yes" if value else ""
-    if key == "best_val_mse_db" and isinstance(value, float):
-        return f"{value:.2f}"
-    if key == "seconds" and isinstance(value, float):
-        return f"{value:.1f}"
     if isinstance(value, float):
-        return f"{value:.4g}"
+        return format(value, {"best_val_mse_db": ".2f", "seconds": ".1f"}.get(key, ".4g"))
     return str(value)
 
 
