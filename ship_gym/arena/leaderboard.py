@@ -131,9 +131,8 @@ def seal_entrants(entrants: list[Entrant], out_dir: str | None) -> None:
 
 
 WRITE_EVERY = 5.0
-"""Seconds between two writes of the tables while the runs go on, and the last when they end (a
-write is three atomic, fsynced files of every row so far: one after each of the quick
-leaderboard's 74 rows took 0.8 s in all, one after each of its 8 ids 0.6 s)."""
+"""Seconds between two writes of the tables while the runs go on (a write is three atomic, fsynced
+files of every row so far), and the last when they end."""
 
 
 def run_leaderboard(
@@ -293,19 +292,15 @@ def rank_with_ties(rows: list[dict], env_id: str, per_episode: dict) -> None:
         for i, r in enumerate(done):
             r["tie"], r["rank"] = False, i + 1
         return
-    n = len(done)
-    # beats[j][i]: entrant j is better than entrant i beyond their paired interval
-    beats = [[False] * n for _ in range(n)]
-    for i in range(n):
-        for j in range(n):
-            if i != j:
-                lo, _ = metric.worse_interval(x[i], x[j])  # how much worse i is than j
-                # no interval (an MSE of 0, inf or NaN): the values alone order them
-                beats[j][i] = bool(lo > 0.0) if math.isfinite(lo) else metric.loss(done[j]) < metric.loss(done[i])
-    rank = [1 + sum(beats[j][i] for j in range(n)) for i in range(n)]
-    for i, r in enumerate(done):
-        r["rank"] = rank[i]
-        r["tie"] = rank.count(rank[i]) > 1
+    def beats(j: int, i: int) -> bool:
+        """Whether entrant j is better than entrant i beyond their paired interval."""
+        lo, _ = metric.worse_interval(x[i], x[j])  # how much worse i is than j
+        # no interval (an MSE of 0, inf or NaN): the values alone order them
+        return bool(lo > 0.0) if math.isfinite(lo) else metric.loss(done[j]) < metric.loss(done[i])
+
+    rank = [1 + sum(beats(j, i) for j in range(len(done)) if j != i) for i in range(len(done))]
+    for r, k in zip(done, rank):
+        r["rank"], r["tie"] = k, rank.count(k) > 1
 
 
 COLUMNS = [
@@ -339,16 +334,6 @@ def columns_of(row: dict) -> list[tuple[str, str]]:
     return FORECAST_COLUMNS if metric_of(row["env_id"]).key == "log_score" else COLUMNS
 
 
-def _fmt(key, value) -> str:
-    if value is None or value == "":
-        return ""
-    if isinstance(value, bool):
-        return "yes" if value else ""
-    if isinstance(value, float):
-        return "n/a" if math.isnan(value) else number_text(key, value)
-    return str(value)
-
-
 def horizon_text(value, ci=None) -> str:
     """A usable horizon in seconds with its interval ``[lo, hi]`` (not symmetric; ``inf``: the skill
     never fell below the limit within the leads)."""
@@ -368,14 +353,15 @@ def horizon_text(value, ci=None) -> str:
 def cell(row: dict, key: str) -> str:
     """One table cell of ``row``: the value, its interval as ``± half-width``, the tie mark of a rank."""
     value = row.get(key)
-    if key == "usable_horizon_s" and value is not None and value != "":
+    if value is None or value == "":
+        return ""
+    if key == "usable_horizon_s":
         return horizon_text(value, row.get(f"{key}_ci"))
-    if isinstance(value, float) and not isinstance(value, bool) and math.isfinite(value):
-        return number_text(key, value, row.get(f"{key}_ci"))
-    text = _fmt(key, value)
-    if key == "rank" and text and row.get("tie"):
-        return "=" + text
-    return text
+    if isinstance(value, bool):
+        return "yes" if value else ""
+    if isinstance(value, float):
+        return "n/a" if math.isnan(value) else number_text(key, value, row.get(f"{key}_ci"))
+    return ("=" if key == "rank" and row.get("tie") else "") + str(value)
 
 
 def summary_lines(summary: dict) -> list[str]:
@@ -402,15 +388,18 @@ def markdown_cell(text: str) -> str:
     return " ".join(str(text).split()).replace("\\", "\\\\").replace("|", "\\|")
 
 
+def markdown_table(header: list[str], lines: list[list[str]], right=frozenset()) -> str:
+    """A Markdown table, the columns in ``right`` right-aligned, every cell one escaped line."""
+    rule = "|" + "|".join("---:" if i in right else "---" for i in range(len(header))) + "|"
+    body = ["| " + " | ".join(markdown_cell(c) for c in line) + " |" for line in lines]
+    return "\n".join(["| " + " | ".join(header) + " |", rule, *body])
+
+
 def to_markdown(rows: list[dict]) -> str:
     """The rows as Markdown tables: one of the estimate, predict and buoy ids, one of the Forecast ids."""
-    tables = []
     groups = [(columns, [r for r in ranked(rows) if columns_of(r) is columns]) for columns in (COLUMNS, FORECAST_COLUMNS)]
-    for columns, mine in [g for g in groups if g[1]] or groups[:1]:
-        lines = ["| " + " | ".join(h for _, h in columns) + " |", "|" + "---|" * len(columns)]
-        lines += ["| " + " | ".join(markdown_cell(cell(r, k)) for k, _ in columns) + " |" for r in mine]
-        tables.append("\n".join(lines) + "\n")
-    return "\n".join(tables)
+    return "\n".join(markdown_table([h for _, h in columns], [[cell(r, k) for k, _ in columns] for r in mine]) + "\n"
+                     for columns, mine in [g for g in groups if g[1]] or groups[:1])
 
 
 def to_csv(rows: list[dict]) -> str:

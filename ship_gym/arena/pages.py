@@ -27,7 +27,7 @@ import os
 
 from ship_gym.arena.entrants import BAYES, ORACLE
 from ship_gym.arena.intervals import number_text
-from ship_gym.arena.leaderboard import RANK_RULE, cell, horizon_text, markdown_cell, ranked
+from ship_gym.arena.leaderboard import RANK_RULE, cell, columns_of, horizon_text, markdown_table, ranked
 from ship_gym.arena.metric import metric_of
 from ship_gym.arena.report import family_of, ids_in_order, number, read_leaderboard, run_summary
 from ship_gym.arena.seeding import seal_line
@@ -44,36 +44,19 @@ FORECAST_FIGURES = ("forecast_skill.png", "forecast_reliability.png")
 """The forecast figures the pages show (and the fan charts, ``forecast_fan_*.png``)."""
 BEGIN = "<!-- begin: the verdict, written by ship-gym report; do not edit -->"
 END = "<!-- end: the verdict -->"
+CHART_ALT = ("every entrant on every id: the gap to the oracle, to bayes on the random and irregular seas, the position "
+             "MSE on the buoy ids")
 WRITTEN = ("*Written by `ship-gym report` from the run's `leaderboard.json`, which lies beside this page in the "
            "repository; do not edit: run the command again.*")
 
-_TABLE = [("rank", "rank"), ("entrant", "entrant"), ("family", "family"), ("position_mse_db", "position MSE (dB)"),
-          ("velocity_mse_db", "velocity MSE (dB)"), ("gap_db", "gap to oracle (dB)"),
-          ("gap_bayes_db", "gap to bayes (dB)"), ("mean_reward", "mean episode reward"),
-          ("steps_per_second", "estimator env-steps/s"), ("error", "error")]
-_FORECAST_TABLE = [("rank", "rank"), ("entrant", "entrant"), ("family", "family"), ("log_score", "log score (nats)"),
-                   ("gap_nats", "gap to oracle (nats)"), ("gap_bayes_nats", "gap to bayes (nats)"), ("crps", "CRPS (m)"),
-                   ("usable_horizon_s", "usable horizon (s)"), ("calibration_error", "calibration error (points)"),
-                   ("steps_per_second", "estimator env-steps/s"), ("error", "error")]
 _OPTIONAL = ("velocity_mse_db", "gap_db", "gap_bayes_db", "gap_nats", "gap_bayes_nats", "error")  # shown where a row has one
 FORECAST_LEADS = (2.0, 5.0, 10.0, 20.0)
 """The lead times (s) of the forecasts page's skill and coverage columns."""
 
 
-def _table(header: list[str], lines: list[list[str]], right: set[int]) -> str:
-    """A Markdown table, the columns in ``right`` right-aligned, every cell one escaped line."""
-    rule = "|" + "|".join("---:" if i in right else "---" for i in range(len(header))) + "|"
-    body = ["| " + " | ".join(markdown_cell(c) for c in line) + " |" for line in lines]
-    return "\n".join(["| " + " | ".join(header) + " |", rule, *body]) + "\n"
-
-
 def _gap(row: dict, key: str) -> str:
     value = number(row.get(key))
     return "" if value is None else number_text(key, value, row.get(f"{key}_ci"))
-
-
-def _summary(rows: list[dict], meta: dict) -> str:
-    return run_summary(rows, meta) + "."
 
 
 def _verdict_lines(meta: dict) -> list[dict]:
@@ -91,16 +74,15 @@ def _verdict_lines(meta: dict) -> list[dict]:
 def index_page(rows: list[dict], meta: dict, chart: bool) -> str:
     """The verdict, the chart, the run and its versions."""
     verdict = "\n".join(f"- **{line['env_id']}**: {verdict_sentence(line)}" for line in _verdict_lines(meta))
-    run = [(label, str(meta[key])) for key, label in (("command", "command"), ("seed", "evaluation seed"),
-                                                      ("episodes", "episodes per run")) if key in meta]
-    run = [(label, f"`{value}`" if label == "command" else value) for label, value in run]
+    run = [(label, f"`{meta[key]}`" if key == "command" else str(meta[key])) for key, label in
+           (("command", "command"), ("seed", "evaluation seed"), ("episodes", "episodes per run")) if key in meta]
     if number(meta.get("seconds")) is not None:
         run.append(("wall time", f"{number(meta['seconds']):.1f} s"))
     versions = meta.get("versions") if isinstance(meta.get("versions"), dict) else {}
     seal = seal_line(meta)
     parts = [
         "# Measured results", WRITTEN,
-        f"One run of `ship-gym leaderboard`: {_summary(rows, meta)}" + (f" {seal}" if seal else ""),
+        f"One run of `ship-gym leaderboard`: {run_summary(rows, meta)}." + (f" {seal}" if seal else ""),
         "## Verdict", verdict,
         "Gaps in dB of position MSE (in nats of mean log score on the Forecast ids), ± the 95 % paired interval "
         "over episodes; a negative learned-against-classical gap means the learned estimator is better. The bound is `bayes` on the "
@@ -112,9 +94,9 @@ def index_page(rows: list[dict], meta: dict, chart: bool) -> str:
         "varies from machine to machine and from run to run.",
     ]
     if chart:
-        parts += [f"![every entrant on every id: the gap to the oracle, to bayes on the random and irregular seas, the position MSE on the buoy ids]({CHART})"]
-    parts += ["## The run", _table(["", ""], run, set()).rstrip("\n"),
-              "### Versions", _table(["package", "version"], [[k, str(v)] for k, v in versions.items()], set()).rstrip("\n"),
+        parts += [f"![{CHART_ALT}]({CHART})"]
+    parts += ["## The run", markdown_table(["", ""], run),
+              "### Versions", markdown_table(["package", "version"], [[k, str(v)] for k, v in versions.items()]),
               "```{toctree}\n:maxdepth: 1\n\n" + "\n".join(p[:-3] for p in PAGES[1:]) + "\n```"]
     return "\n\n".join(parts) + "\n"
 
@@ -122,16 +104,17 @@ def index_page(rows: list[dict], meta: dict, chart: bool) -> str:
 def tables_page(rows: list[dict], meta: dict) -> str:
     """One table per id, in the leaderboard's order."""
     rows = ranked(rows)
-    parts = ["# Tables", WRITTEN, f"{_summary(rows, meta)} Lower is better; every ± is a 95 % interval over "
+    parts = ["# Tables", WRITTEN, f"{run_summary(rows, meta)}. Lower is better; every ± is a 95 % interval over "
              "episodes (paired for the gaps). Privileged rows read the true sea: they are references, not "
              f"estimators that could run at sea. {RANK_RULE}"]
     for env_id in ids_in_order(rows):
         mine = [r for r in rows if r["env_id"] == env_id]
-        columns = [(k, h) for k, h in (_FORECAST_TABLE if env_id in FORECAST_ENV_IDS else _TABLE)
-                   if k not in _OPTIONAL or any(r.get(k) not in (None, "") for r in mine)]
+        columns = [("rank", "rank"), ("entrant", "entrant"), ("family", "family")] + [
+            (k, h) for k, h in columns_of({"env_id": env_id}) if k not in ("env_id", "rank", "entrant", "kind", "privileged")
+            and (k not in _OPTIONAL or any(r.get(k) not in (None, "") for r in mine))]
         lines = [[family_of(r) if k == "family" else cell(r, k) for k, _ in columns] for r in mine]
         right = {i for i, (k, _) in enumerate(columns) if k not in ("entrant", "family", "error")}
-        parts += [f"## {env_id}", _table([h for _, h in columns], lines, right).rstrip("\n")]
+        parts += [f"## {env_id}", markdown_table([h for _, h in columns], lines, right)]
     return "\n\n".join(parts) + "\n"
 
 
@@ -163,8 +146,8 @@ def bayes_page(rows: list[dict], meta: dict) -> str:
         parts += [f"## {env_id}",
                   f"`bayes`: {what.split(' (')[0]} {cell(bayes, m.key)} {m.unit}, {_gap(bayes, m.gap)} {m.unit} from "
                   f"the oracle `{ORACLE}` (privileged: it reads the episode's sea).",
-                  _table(["learned agent", what, f"gap to bayes ({m.unit})", f"gap to oracle ({m.unit})"],
-                         lines, {1, 2, 3}).rstrip("\n") if lines else "No learned agent ran on this id."]
+                  markdown_table(["learned agent", what, f"gap to bayes ({m.unit})", f"gap to oracle ({m.unit})"],
+                                 lines, {1, 2, 3}) if lines else "No learned agent ran on this id."]
     return "\n\n".join(parts) + "\n"
 
 
@@ -195,12 +178,10 @@ def sim_to_real_page(rows: list[dict], meta: dict) -> str:
         if env_id in FORECAST_ENV_IDS:
             parts += forecast_sim_to_real(env_id, rows)
             continue
-        lines = []
-        for r in (r for r in rows if r["env_id"] == env_id and not r.get("error")):
-            lines.append([r["entrant"], family_of(r), _origin(r), cell(r, "position_mse_db"), _gap(r, "gap_db"),
-                          _gap(r, "gap_bayes_db")])
-        parts += [f"## {env_id}", _table(["entrant", "family", "trained on", "position MSE (dB)", "gap to oracle (dB)",
-                                          "gap to bayes (dB)"], lines, {3, 4, 5}).rstrip("\n")]
+        lines = [[r["entrant"], family_of(r), _origin(r), cell(r, "position_mse_db"), _gap(r, "gap_db"),
+                  _gap(r, "gap_bayes_db")] for r in rows if r["env_id"] == env_id and not r.get("error")]
+        parts += [f"## {env_id}", markdown_table(["entrant", "family", "trained on", "position MSE (dB)",
+                                                  "gap to oracle (dB)", "gap to bayes (dB)"], lines, {3, 4, 5})]
     return "\n\n".join(parts) + "\n"
 
 
@@ -225,24 +206,24 @@ def forecast_sim_to_real(env_id: str, rows: list[dict]) -> list[str]:
                       cell(r, "usable_horizon_s"), cell(r, "calibration_error"),
                       horizon_text(storm["usable_horizon_s"]) if storm else "",
                       number_text("calibration_error", storm["calibration_error"]) if storm else ""])
-    table = _table(["entrant", "family", "trained on", "log score (nats)", "gap to oracle (nats)", "usable horizon (s)",
-                    "calibration error (points)", f"{STORM}: usable horizon (s)", f"{STORM}: calibration error (points)"],
-                   lines, {3, 4, 5, 6, 7, 8}).rstrip("\n")
-    agents = [r for r in mine if r.get("kind") == "agent"]
-    said = []
-    for r in agents:
-        said.append(f"`{r['entrant']}` (trained on {_origin(r)}): usable horizon {cell(r, 'usable_horizon_s')} s, "
-                    f"calibration error {cell(r, 'calibration_error')} points")
+    table = markdown_table(["entrant", "family", "trained on", "log score (nats)", "gap to oracle (nats)",
+                            "usable horizon (s)", "calibration error (points)", f"{STORM}: usable horizon (s)",
+                            f"{STORM}: calibration error (points)"], lines, {3, 4, 5, 6, 7, 8})
+    said = [f"`{r['entrant']}` (trained on {_origin(r)}): usable horizon {cell(r, 'usable_horizon_s')} s, "
+            f"calibration error {cell(r, 'calibration_error')} points" for r in mine if r.get("kind") == "agent"]
     note = ("The learned forecasters here: " + "; ".join(said) + ". Intervals are 95 % over episodes "
             "(the horizon's: pointwise, from the skill's).") if said else "No learned forecaster ran on this id."
     return [f"## {env_id}", table, note]
 
 
-def _at(curves: dict, key: str, seconds: float):
-    """A per-lead value of ``curves`` at the lead time ``seconds`` (None beyond the leads)."""
+def _at(curves: dict, key: str, seconds: float, scale: float) -> str:
+    """``scale`` times the per-lead ``key`` of ``curves`` at the lead time ``seconds``, with its interval, as
+    the tables print it ('' beyond the leads)."""
     times = curves.get("lead_times") or []
-    hits = [i for i, t in enumerate(times) if abs(float(t) - seconds) < 1e-9]
-    return (curves[key][hits[0]], curves.get(f"{key}_ci", [None] * len(times))[hits[0]]) if hits else (None, None)
+    i = next((i for i, t in enumerate(times) if abs(float(t) - seconds) < 1e-9), None)
+    value, ci = (None, None) if i is None else (curves[key][i], curves.get(f"{key}_ci", [None] * len(times))[i])
+    return "" if value is None else number_text(key.split("_")[0], scale * float(value),
+                                                None if ci is None else [scale * float(c) for c in ci])
 
 
 def forecasts_page(rows: list[dict], meta: dict, figures: tuple[str, ...]) -> str:
@@ -267,17 +248,10 @@ def forecasts_page(rows: list[dict], meta: dict, figures: tuple[str, ...]) -> st
         if not mine:
             parts.append("No finished run.")
         for key, scale, what in (("skill", 1.0, "skill"), ("coverage_90", 100.0, "90 % coverage (%)")):
-            lines = []
-            for r in mine:
-                line = [r["entrant"]]
-                for t in FORECAST_LEADS:
-                    value, ci = _at(r["curves"], key, t)
-                    line.append("" if value is None else number_text(
-                        key.split("_")[0], scale * float(value), None if ci is None else [scale * float(c) for c in ci]))
-                lines.append(line)
+            lines = [[r["entrant"]] + [_at(r["curves"], key, t, scale) for t in FORECAST_LEADS] for r in mine]
             if lines:
                 header = ["entrant"] + [f"{what} at {t:g} s" for t in FORECAST_LEADS]
-                parts.append(_table(header, lines, set(range(1, len(header)))).rstrip("\n"))
+                parts.append(markdown_table(header, lines, set(range(1, len(header)))))
         slug = env_id.replace("-v0", "")
         if f"forecast_fan_{slug}.png" in figures:
             parts.append(f"![{env_id}: one forecast of the best learned entrant beside the oracle's](forecast_fan_{slug}.png)")
@@ -309,15 +283,14 @@ def readme_block(rows: list[dict], meta: dict, docs_link: str, chart: bool) -> s
     link = docs_link.rstrip("/")
     parts = [BEGIN]
     if chart:
-        parts.append(f"![every entrant on every id: the gap to the oracle, to bayes on the random and irregular seas, the position MSE on the buoy ids]"
-                     f"({link}/{CHART})")
-    parts += [f"From one run of `ship-gym leaderboard`: {_summary(rows, meta)} Gaps in dB of position MSE (nats of "
+        parts.append(f"![{CHART_ALT}]({link}/{CHART})")
+    parts += [f"From one run of `ship-gym leaderboard`: {run_summary(rows, meta)}. Gaps in dB of position MSE (nats of "
               "mean log score on the Forecast ids), lower is better; ± the 95 % paired interval over episodes. The bound is `bayes` on the random and irregular seas, "
               f"the oracle `{ORACLE}` elsewhere; a negative learned − classical gap means learning wins. An agent "
               "trained for the row's id is named by its architecture. Every "
               f"table, the Bayes bound and sim to real: [the measured results]({link}/index.md).",
-              _table(["id", "best estimator", "its gap to the bound", "best learned − best classical"],
-                     lines, set()).rstrip("\n"), END]
+              markdown_table(["id", "best estimator", "its gap to the bound", "best learned − best classical"], lines),
+              END]
     return "\n\n".join(parts)
 
 
@@ -345,15 +318,13 @@ def write_pages(results_dir: str, docs_dir: str, readme: str | None = None) -> l
         raise UserInputError(f"no leaderboard at {source}: run ship-gym leaderboard --out {results_dir} first")
     rows, meta = read_leaderboard(source)
     figures = forecast_figures_in(results_dir)
+    chart = os.path.isfile(os.path.join(results_dir, CHART))
     try:
-        pages = render_pages(rows, meta, chart=os.path.isfile(os.path.join(results_dir, CHART)), figures=figures)
+        pages = render_pages(rows, meta, chart=chart, figures=figures)
     except UserInputError as exc:
         raise UserInputError(f"{source}: {exc}") from None
-    chart = os.path.join(results_dir, CHART)
     files = {name: text.encode() for name, text in pages.items()}
-    with open(source, "rb") as f:
-        files[SOURCE] = f.read()
-    for name in (CHART,) * os.path.isfile(chart) + figures:
+    for name in (SOURCE,) + (CHART,) * chart + figures:
         with open(os.path.join(results_dir, name), "rb") as f:
             files[name] = f.read()
     if readme is not None:
@@ -363,12 +334,10 @@ def write_pages(results_dir: str, docs_dir: str, readme: str | None = None) -> l
         except OSError as exc:
             raise UserInputError(f"--readme {readme} cannot be read ({exc.strerror or exc})") from None
         link = os.path.relpath(os.path.abspath(docs_dir), os.path.dirname(os.path.abspath(readme))).replace(os.sep, "/")
-        new_readme = replace_block(text, readme_block(rows, meta, link, os.path.isfile(chart)), readme)
-    written = []
-    for name, data in files.items():
-        path = os.path.join(docs_dir, name)
+        new_readme = replace_block(text, readme_block(rows, meta, link, chart), readme)
+    written = [os.path.join(docs_dir, name) for name in files]
+    for path, data in zip(written, files.values()):
         atomic_write(path, data)
-        written.append(path)
     if readme is not None:
         atomic_write(readme, new_readme)
         written.append(readme)
