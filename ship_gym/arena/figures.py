@@ -23,10 +23,6 @@ from ship_gym.envs.render import pyplot, save_png
 from ship_gym.registration import FORECAST_ENV_IDS, SIM_TO_REAL, registered_sea
 from ship_gym.task import EVAL_SEED
 
-# -- the seed's figures and the leaderboard chart ---------------------------------------------------
-
-_save = save_png
-
 
 def trace_figure(result, title: str, path: str, episode: int = 0) -> str:
     """One Monte Carlo run: true position, measurements and the estimator's output (seed Figs. 1, 2, 4-6)."""
@@ -49,7 +45,7 @@ def trace_figure(result, title: str, path: str, episode: int = 0) -> str:
                  fontsize=10)
     ax.grid(alpha=0.3)
     fig.legend(loc="outside lower center", ncol=3, fontsize=8, frameon=False)  # below the axes: the data stay visible
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def normalized_error_figure(results: dict, title: str, path: str) -> str:
@@ -58,8 +54,7 @@ def normalized_error_figure(results: dict, title: str, path: str) -> str:
     plt = pyplot()
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6.3), sharex=True, layout="constrained")
     for label, res in results.items():
-        dt = res.trace.get("dt", 0.5) if res.trace else 0.5
-        h = res.trace.get("horizon_steps", 0) if res.trace else 0
+        dt, h = (res.trace or {}).get("dt", 0.5), (res.trace or {}).get("horizon_steps", 0)
         t = (np.arange(len(res.normalized_error)) + h) * dt
         top.plot(t, res.normalized_error, lw=1.0, label=f"{label} ({res.position_mse_db:.2f} dB)")
         bottom.plot(t, res.normalized_rmse, lw=1.2, label=label)
@@ -76,7 +71,7 @@ def normalized_error_figure(results: dict, title: str, path: str) -> str:
         ax.grid(alpha=0.3)
     handles, labels = top.get_legend_handles_labels()  # below both axes: the data stay visible
     fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 3), fontsize=8, frameon=False)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 _FAMILY_CMAPS = {"naive": "Greys", "kalman": "Blues", "adaptive": "Greens", "learned": "Oranges",
@@ -103,8 +98,9 @@ def _short_label(name: str, env_id: str) -> str:
 GAPS = ("gap_db", "gap_bayes_db")
 """The row keys of the gaps a panel may show: to the oracle, to ``bayes``."""
 
-_ZERO = {"gap_db": (ORACLE, "oracle"), "gap_bayes_db": (BAYES, "bayes")}
-"""The entrant at the zero of each gap, and what the chart calls it."""
+_ZERO = {"gap_db": (ORACLE, "oracle", "gap to the oracle (dB, symlog axis); 0: the oracle"),
+         "gap_bayes_db": (BAYES, "bayes", "gap to bayes (dB, symlog axis); 0: bayes, the best from the measurements alone")}
+"""The entrant at the zero of each gap, what the chart calls it, and the gap axis's label."""
 
 ORACLE_COLOR = "#8b0000"
 """The colour of the oracle's line on a ``gap_bayes_db`` panel."""
@@ -128,8 +124,7 @@ def _oracle_gap(rows: list, metric: str) -> float | None:
     """The oracle's gap on a ``gap_bayes_db`` panel (its position against ``bayes``: negative), else None."""
     if metric != "gap_bayes_db":
         return None
-    gaps = [number(r.get(metric)) for r in rows if r.get("entrant") == ORACLE and not r.get("error")]
-    return gaps[0] if gaps and gaps[0] is not None else None
+    return next((number(r.get(metric)) for r in rows if r.get("entrant") == ORACLE and not r.get("error")), None)
 
 
 def _value_text(value: float, metric: str, ci) -> str:
@@ -152,8 +147,7 @@ def _panel_slots(rows: list, metric: str) -> list:
         members = [r for r in rows if family_of(r) == family]
         if not members:
             continue
-        members.sort(key=lambda r: (bool(r.get("error")), number(r.get(metric)) is None,
-                                    number(r.get(metric)) if number(r.get(metric)) is not None else 0.0))
+        members.sort(key=lambda r: (bool(r.get("error")), number(r.get(metric)) is None, number(r.get(metric)) or 0.0))
         slots.append(("family", family))
         slots += [("row", r) for r in members]
     return slots
@@ -162,31 +156,21 @@ def _panel_slots(rows: list, metric: str) -> list:
 def _draw_panel(ax, env_id: str, rows: list, metric: str) -> None:
     """One id's horizontal bars of ``metric`` (see :func:`leaderboard_chart`)."""
     plt = pyplot()
-    slots = _panel_slots(rows, metric)
-    y, ys, labels, label_colors = 0.0, [], [], []
-    positions = []
-    for kind, item in slots:
-        if kind == "family":
-            if positions:
-                y += 0.35
-                ax.axhline(y - 0.5 - 0.175, color="#999999", lw=0.6, ls=(0, (4, 3)))
-            positions.append(("family", item, y))
-            y += 0.85
-        else:
-            positions.append(("row", item, y))
-            y += 1.0
+    y, ys, labels, label_colors, positions = 0.0, [], [], [], []
+    for kind, item in _panel_slots(rows, metric):
+        if kind == "family" and positions:  # a dashed line between two families
+            y += 0.35
+            ax.axhline(y - 0.5 - 0.175, color="#999999", lw=0.6, ls=(0, (4, 3)))
+        positions.append((kind, item, y))
+        y += 0.85 if kind == "family" else 1.0
     # the shades: distinct within the panel, darker for the better entrants of a family
     colors = {}
     for family in FAMILIES:
         members = [item for kind, item, _ in positions if kind == "row" and family_of(item) == family
                    and not item.get("error") and number(item.get(metric)) is not None]
-        if members:
-            cmap = plt.get_cmap(_FAMILY_CMAPS[family])
-            shades = np.linspace(0.85, 0.4, len(members)) if len(members) > 1 else [0.7]
-            for member, shade in zip(members, shades):
-                colors[id(member)] = cmap(float(shade))
-    values = [number(item.get(metric)) for kind, item, _ in positions if kind == "row"]
-    values = [v for v in values if v is not None]
+        shades = np.linspace(0.85, 0.4, len(members)) if len(members) > 1 else [0.7]
+        colors.update((id(m), plt.get_cmap(_FAMILY_CMAPS[family])(float(shade))) for m, shade in zip(members, shades))
+    values = [v for v in (number(item.get(metric)) for kind, item, _ in positions if kind == "row") if v is not None]
     his = []
     bars = ([], [])  # (y, value, colour, hatch, xerr) of the bars without and with an interval
     for kind, item, pos in positions:
@@ -207,9 +191,7 @@ def _draw_panel(ax, env_id: str, rows: list, metric: str) -> None:
             continue
         label_colors.append("black")
         ci = interval(row, metric)
-        xerr = None
-        if ci is not None:
-            xerr = [[max(value - ci[0], 0.0)], [max(ci[1] - value, 0.0)]]
+        xerr = None if ci is None else [[max(value - ci[0], 0.0)], [max(ci[1] - value, 0.0)]]
         bars[ci is not None].append((pos, value, colors[id(row)], "///" if family_of(row) == "privileged" else None, xerr))
         his += [value] if ci is None else list(ci)
         text = _value_text(value, metric, ci)
@@ -233,8 +215,7 @@ def _draw_panel(ax, env_id: str, rows: list, metric: str) -> None:
     ax.tick_params(axis="y", length=0)
     ax.set_ylim(y - 0.4, -0.6)
     ax.tick_params(axis="x", labelsize=7.5)
-    lo = min([0.0] + values + his)
-    hi = max([0.0] + values + his)
+    lo, hi = min([0.0] + values + his), max([0.0] + values + his)
     if metric in GAPS:
         ax.set_xscale("symlog", linthresh=_GAP_LINTHRESH, linscale=0.6)
         top = max(hi, 1.0) * 10.0  # a decade of room for the value labels
@@ -244,11 +225,8 @@ def _draw_panel(ax, env_id: str, rows: list, metric: str) -> None:
         ax.xaxis.set_major_locator(plt.FixedLocator(ticks))
         ax.xaxis.set_minor_locator(plt.NullLocator())
         ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda v, _: f"{v:g}".replace("-", "\u2212")))
-        zero, zero_label = _ZERO[metric]
-        if metric == "gap_db":
-            ax.set_xlabel("gap to the oracle (dB, symlog axis); 0: the oracle", fontsize=8)
-        else:
-            ax.set_xlabel("gap to bayes (dB, symlog axis); 0: bayes, the best from the measurements alone", fontsize=8)
+        zero, zero_label, axis_label = _ZERO[metric]
+        ax.set_xlabel(axis_label, fontsize=8)
         at_zero = [r for r in rows if r.get("entrant") == zero and not r.get("error") and number(r.get("position_mse_db")) is not None]
         where = f"; {zero_label} {number(at_zero[0]['position_mse_db']):.2f} dB".replace("-", "\u2212") if at_zero else ""
         ax.set_title(f"{env_id}: gap to {'the oracle' if metric == 'gap_db' else 'bayes'}{where}", fontsize=9.5, loc="left")
@@ -267,8 +245,7 @@ def _draw_panel(ax, env_id: str, rows: list, metric: str) -> None:
     ax.axvline(0, color="black", lw=0.7)
     ax.grid(axis="x", alpha=0.3)
     ax.set_axisbelow(True)
-    for side in ("top", "right"):
-        ax.spines[side].set_visible(False)
+    ax.spines[["top", "right"]].set_visible(False)
 
 
 CHART_DPI = 110
@@ -282,9 +259,8 @@ _PANEL_WIDTH, _PANEL_MARGINS, _HEADER = 7.6, 0.8, 0.42
 and the chart's header's height (inches)."""
 
 
-def panel_lines(rows: list, metric: str | None = None) -> float:
+def panel_lines(rows: list, metric: str) -> float:
     """The height of an id's bars, in lines (:data:`_LINE`); ``metric``: its :func:`_panel_metric`."""
-    metric = metric or _panel_metric(rows)
     return sum(1.0 if kind == "row" else 1.2 for kind, _ in _panel_slots(rows, metric))
 
 
@@ -351,7 +327,7 @@ def leaderboard_chart(rows: list, path: str) -> str:
     showing the position MSE. Failed runs are listed as "error"; privileged runs are hatched.
     Intervals (the rows' ``<key>_ci``), when the rows have them, are drawn as error bars."""
     rows = [r for r in rows if r.get("env_id") not in FORECAST_ENV_IDS]  # forecast ids: forecast_figures
-    return _save(chart_figure(rows), path, dpi=CHART_DPI)
+    return save_png(chart_figure(rows), path, dpi=CHART_DPI)
 
 
 def _best_agent(rows, env_id):

@@ -51,69 +51,64 @@ def _chosen(rows: list[dict]) -> list[tuple[dict, dict]]:
     :data:`MAX_CURVES` in all."""
     fixed = [r for r in rows if r["entrant"] in (ORACLE, BAYES)]
     rest = [r for r in rows if r not in fixed and not r.get("privileged")]
-    styles = []
-    for r in fixed:
-        styles.append((r, {"color": "black", "ls": (0, (5, 2)), "lw": 1.3} if r["entrant"] == ORACLE
-                       else {"color": "tab:purple", "lw": 1.6}))
-    for r, color in zip(rest[:max(MAX_CURVES - len(fixed), 0)], PALETTE):
-        styles.append((r, {"color": color, "lw": 1.2}))
-    return styles
+    styles = [(r, {"color": "black", "ls": (0, (5, 2)), "lw": 1.3} if r["entrant"] == ORACLE
+               else {"color": "tab:purple", "lw": 1.6}) for r in fixed]
+    return styles + [(r, {"color": color, "lw": 1.2}) for r, color in zip(rest[:max(MAX_CURVES - len(fixed), 0)], PALETTE)]
 
 
-def _panels(n: int, title: str):
-    plt = pyplot()
-    cols = min(n, 2)
-    rows = -(-n // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(max(6.2 * cols, 7.6), 3.9 * rows), layout="constrained", squeeze=False)
-    fig.suptitle(title, x=0.01, ha="left", fontsize=12)
-    for ax in axes.flat[n:]:
-        ax.set_visible(False)
-    return fig, list(axes.flat[:n])
-
-
-def skill_figure(rows: list[dict], path: str) -> str | None:
-    """Skill against lead time, one panel per Forecast id of ``rows`` (module docstring); None
-    when no row has curves."""
+def _per_id(rows: list[dict], path: str, title: str, draw) -> str | None:
+    """One panel per Forecast id of ``rows`` (two a line), drawn by ``draw(ax, its rows)``; None without curves."""
     by_id = forecast_rows(rows)
     if not by_id:
         return None
-    fig, axes = _panels(len(by_id), "Forecast skill against lead time (higher is better, 95 % bands)")
-    for ax, (env_id, id_rows) in zip(axes, by_id.items()):
+    n = len(by_id)
+    cols = min(n, 2)
+    lines = -(-n // cols)
+    fig, axes = pyplot().subplots(lines, cols, figsize=(max(6.2 * cols, 7.6), 3.9 * lines), layout="constrained",
+                                  squeeze=False)
+    fig.suptitle(title, x=0.01, ha="left", fontsize=12)
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    for ax, (env_id, id_rows) in zip(axes.flat, by_id.items()):
+        draw(ax, id_rows)
+        ax.set_title(env_id, fontsize=10)
+        ax.grid(alpha=0.3)
+    return save_png(fig, path)
+
+
+def skill_figure(rows: list[dict], path: str) -> str | None:
+    """Skill against lead time, one panel per Forecast id of ``rows`` (module docstring); None without curves."""
+    def draw(ax, id_rows):
         for r, style in _chosen(id_rows):
             c = r["curves"]
             t, skill, ci = np.array(c["lead_times"]), np.array(c["skill"]), np.array(c["skill_ci"])
             ax.plot(t, skill, label=r["entrant"], **style)
             ax.fill_between(t, ci[:, 0], ci[:, 1], color=style["color"], alpha=0.15, lw=0)
         ax.axhline(USABLE_SKILL, color="tab:gray", lw=0.8, ls=":")
-        ax.set_title(env_id, fontsize=10)
         ax.set_xlabel("lead time (s)")
         ax.set_ylabel("skill 1 − MSE / Var(q)")
         ax.set_ylim(max(-0.5, ax.get_ylim()[0]), 1.02)
-        ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="lower left", frameon=False)
-    return save_png(fig, path)
+
+    return _per_id(rows, path, "Forecast skill against lead time (higher is better, 95 % bands)", draw)
 
 
 def reliability_figure(rows: list[dict], path: str) -> str | None:
     """Observed against nominal coverage, one panel per Forecast id of ``rows``; None without curves."""
-    by_id = forecast_rows(rows)
-    if not by_id:
-        return None
-    fig, axes = _panels(len(by_id), "Reliability: observed coverage of the central intervals, all leads (calibrated: on the diagonal)")
-    for ax, (env_id, id_rows) in zip(axes, by_id.items()):
+    def draw(ax, id_rows):
         ax.plot([0, 1], [0, 1], color="tab:gray", lw=0.8)
         for r, style in _chosen(id_rows):
-            c = r["curves"]
-            ax.plot(c["reliability_levels"], c["reliability"], marker="o", ms=3, label=r["entrant"], **style)
-        ax.set_title(env_id, fontsize=10)
+            ax.plot(r["curves"]["reliability_levels"], r["curves"]["reliability"], marker="o", ms=3, label=r["entrant"],
+                    **style)
         ax.set_xlabel("nominal coverage")
         ax.set_ylabel("observed coverage")
         ax.set_xlim(0, 1)
         ax.set_ylim(0, 1)
         ax.set_aspect("equal")
-        ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper left", frameon=False)
-    return save_png(fig, path)
+
+    return _per_id(rows, path, "Reliability: observed coverage of the central intervals, all leads (calibrated: on "
+                   "the diagonal)", draw)
 
 
 def fan_figure(results: list, env_id: str, path: str, episode: int = 0, step: int = FAN_STEP) -> str:
@@ -132,8 +127,7 @@ def fan_figure(results: list, env_id: str, path: str, episode: int = 0, step: in
         ax.plot(t[before], tr["measurement"][episode][before], ".", color="tab:gray", ms=3, label="measurement z(k)")
         ax.plot(t[max(k - 40, 0):k + L + 1], tr["position"][episode][max(k - 40, 0):k + L + 1], color="black", lw=1.4,
                 label="true position q")
-        mean, log_std = tr["forecast"][episode, k, 0], tr["forecast"][episode, k, 1]
-        s = np.exp(log_std)
+        mean, s = tr["forecast"][episode, k, 0], np.exp(tr["forecast"][episode, k, 1])
         lead_t = t[k] + dt * np.arange(L + 1)
         ax.fill_between(lead_t, mean - half[1] * s, mean + half[1] * s, color="tab:red", alpha=0.15, lw=0, label="90 %")
         ax.fill_between(lead_t, mean - half[0] * s, mean + half[0] * s, color="tab:red", alpha=0.3, lw=0, label="50 %")

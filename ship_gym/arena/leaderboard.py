@@ -252,11 +252,10 @@ def run_leaderboard(
             row["seconds"] = seconds
             rows.append(row)
             rank_with_ties(rows, env_id, per_episode)
-            id_done = i + 1 == len(runs) or runs[i + 1].task.env_id != env_id
             if out_dir is not None and time.perf_counter() - last_write >= WRITE_EVERY:
                 write_outputs(rows, out_dir, meta)
                 last_write = time.perf_counter()
-            if on_id_done is not None and id_done:
+            if on_id_done is not None and (i + 1 == len(runs) or runs[i + 1].task.env_id != env_id):
                 on_id_done(env_id, [r for r in rows if r["env_id"] == env_id])
     finally:
         if runner is not None:

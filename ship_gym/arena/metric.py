@@ -39,9 +39,7 @@ class Metric:
     def loss(self, row: dict) -> float:
         """The row's value oriented so that lower is better, missing or NaN last: the sort key."""
         v = self.value(row)
-        if math.isnan(v):
-            return math.inf
-        return -v if self.higher_is_better else v
+        return math.inf if math.isnan(v) else -v if self.higher_is_better else v
 
     def gap_value(self, value: float, reference: float) -> float:
         """How much worse ``value`` is than ``reference``, in the metric's unit."""

@@ -90,9 +90,7 @@ def interval(row: dict, key: str) -> tuple[float, float] | None:
     if not isinstance(ci, (list, tuple)) or len(ci) != 2:
         return None
     lo, hi = number(ci[0]), number(ci[1])
-    if lo is None or hi is None:
-        return None
-    return (min(lo, hi), max(lo, hi))
+    return None if lo is None or hi is None else (min(lo, hi), max(lo, hi))
 
 
 def first_line(text, limit: int = 300) -> str:
@@ -190,17 +188,7 @@ def _e(value) -> str:
     return html.escape(str(value), quote=True)
 
 
-def _fmt_number(key: str, row: dict) -> tuple[str, str]:
-    """(cell text, sort key) of a numeric column, with its interval when the row has one."""
-    value = number(row.get(key))
-    if value is None:
-        shown = "" if row.get("error") or (row.get(key) is None and key != "velocity_mse_db") else "n/a"
-        return shown, ""
-    text = number_text(key, value, interval(row, key)).replace("-", "\u2212")
-    return text, repr(value)
-
-
-_FAMILY_TITLES = {"privileged": ' title="this run read the true sea"'}
+_PRIVILEGED_TITLE = ' title="this run read the true sea"'
 _NUMERIC = ("position_mse_db", "velocity_mse_db", "gap_db", "gap_bayes_db", "mean_reward", "steps_per_second",
             "log_score", "gap_nats", "gap_bayes_nats", "crps", "usable_horizon_s", "calibration_error")
 
@@ -214,16 +202,15 @@ def _cell(key: str, row: dict) -> str:
         if row.get("error"):
             badges += '<span class="badge failed">failed</span>'
         return f'<td class="name" data-sort="{_e(name)}">{_e(name)}{badges}</td>'
-    if key == "usable_horizon_s":
+    if key in _NUMERIC:  # with its interval where the row has one
         value = number(row.get(key))
-        text = "" if row.get("error") else horizon_text(row.get(key), row.get(f"{key}_ci"))
+        if key == "usable_horizon_s":
+            text = "" if row.get("error") else horizon_text(row.get(key), row.get(f"{key}_ci"))
+        elif value is None:
+            text = "" if row.get("error") or (row.get(key) is None and key != "velocity_mse_db") else "n/a"
+        else:
+            text = number_text(key, value, interval(row, key)).replace("-", "\u2212")
         return f'<td class="num" data-sort="{_e("" if value is None else repr(value))}">{_e(text)}</td>'
-    if key in _NUMERIC:
-        text, sort = _fmt_number(key, row)
-        return f'<td class="num" data-sort="{_e(sort)}">{_e(text)}</td>'
-    if key == "privileged":
-        yes = row.get("privileged") is True
-        return f'<td data-sort="{int(yes)}">{"yes" if yes else ""}</td>'
     if key == "error":
         message = first_line(row.get("error"))
         full = str(row.get("error") or "")
@@ -235,34 +222,26 @@ def _cell(key: str, row: dict) -> str:
 
 def _table(env_id: str, rows: list[dict]) -> str:
     metric = metric_of(env_id)
-    has_gap = any(number(r.get(metric.gap)) is not None for r in rows)
-    has_bayes = any(number(r.get(metric.gap_bayes)) is not None for r in rows)
-    has_velocity = any(number(r.get("velocity_mse_db")) is not None for r in rows)
-    has_error = any(r.get("error") for r in rows)
-    table_columns = columns_of({"env_id": env_id})  # the rank is the "#" column
-    columns = [(k, h) for k, h in table_columns
-               if k not in ("env_id", "rank")
-               and (k != metric.gap or has_gap) and (k != metric.gap_bayes or has_bayes) and (k != "velocity_mse_db" or has_velocity)
-               and (k != "error" or has_error) and k != "privileged"]
+    optional = (metric.gap, metric.gap_bayes, "velocity_mse_db", "error")  # shown where a row has one
+    missing = {k for k in optional if not any(r.get(k) if k == "error" else number(r.get(k)) is not None for r in rows)}
+    columns = [(k, h) for k, h in columns_of({"env_id": env_id})  # the rank is the "#" column
+               if k not in ("env_id", "rank", "privileged") and k not in missing]
     head = ['<th class="num" aria-sort="ascending">#</th>', "<th>family</th>"]
     head += [(f'<th class="num">{_e(h)}</th>' if k in _NUMERIC else f"<th>{_e(h)}</th>") for k, h in columns]
     body = []
     for rank, row in enumerate(rows, 1):
-        classes = [c for c, on in (("privileged", family_of(row) == "privileged"), ("error", bool(row.get("error")))) if on]
         family = family_of(row)
+        classes = [c for c, on in (("privileged", family == "privileged"), ("error", bool(row.get("error")))) if on]
         shown_rank = "\u2013" if row.get("error") else ("=" if row.get("tie") else "") + str(row.get("rank", rank))
         cells = [f'<td class="num" data-sort="{rank}">{shown_rank}</td>',
-                 (f'<td class="name" data-sort="{FAMILIES.index(family)}"{_FAMILY_TITLES.get(family, "")}>'
+                 (f'<td class="name" data-sort="{FAMILIES.index(family)}"{_PRIVILEGED_TITLE * (family == "privileged")}>'
                   f'<span class="fam {family}"></span>{_e(FAMILY_LABELS[family])}</td>')]
         cells += [_cell(k, row) for k, _ in columns]
         cls = f' class="{" ".join(classes)}"' if classes else ""
         body.append(f'<tr data-rank="{rank}"{cls}>' + "".join(cells) + "</tr>")
-    notes = []
-    if not has_gap:
-        notes.append("This id has no Bayes-optimal oracle: entrants are ranked by position MSE.")
-    note = f'<p class="muted">{" ".join(notes)}</p>' if notes else ""
-    anchor = _anchor(env_id)
-    return (f'<section class="id" id="{anchor}"><h2>{_e(env_id)}</h2>{note}'
+    note = ('<p class="muted">This id has no Bayes-optimal oracle: entrants are ranked by position MSE.</p>'
+            if metric.gap in missing else "")
+    return (f'<section class="id" id="{_anchor(env_id)}"><h2>{_e(env_id)}</h2>{note}'
             f'<div class="scroll"><table class="sortable" data-env-id="{_e(env_id)}"><thead><tr>{"".join(head)}</tr></thead>'
             f'<tbody>{"".join(body)}</tbody></table></div></section>')
 
@@ -288,25 +267,18 @@ def versions() -> dict[str, str]:
 
 
 def _meta_table(meta: dict) -> str:
-    meta = dict(meta or {})
-    shown = []
     labels = {"command": "command", "seed": "seed", "episodes": "episodes per run", "seconds": "wall time"}
-    for key, label in labels.items():
-        if key in meta and meta[key] not in (None, ""):
-            value = meta[key]
-            if key == "command":
-                cell = f"<code>{_e(value)}</code>"
-            elif key == "seconds" and number(value) is not None:
-                cell = _e(f"{number(value):.1f} s")
-            else:
-                cell = _e(value)
-            shown.append((label, cell))
-    for key, value in meta.items():
-        if key in labels or key == "versions" or isinstance(value, (dict, list)):
-            continue
-        shown.append((str(key).replace("_", " "), _e(value)))
+
+    def shown(key, value) -> str:
+        if key == "command":
+            return f"<code>{_e(value)}</code>"
+        return _e(f"{number(value):.1f} s" if key == "seconds" and number(value) is not None else value)
+
+    run = [(label, shown(key, meta[key])) for key, label in labels.items() if meta.get(key) not in (None, "")]
+    run += [(str(key).replace("_", " "), _e(value)) for key, value in meta.items()
+            if key not in labels and key != "versions" and not isinstance(value, (dict, list))]
     given = meta.get("versions") if isinstance(meta.get("versions"), dict) else None
-    run = "".join(f"<tr><th>{_e(label)}</th><td>{cell}</td></tr>" for label, cell in shown)
+    run = "".join(f"<tr><th>{_e(label)}</th><td>{cell}</td></tr>" for label, cell in run)
     libs = "".join(f"<tr><th>{_e(name)}</th><td>{_e(version)}</td></tr>" for name, version in (given or versions()).items())
     return (f'<table class="meta">{run}</table>' if run else "") + f'<h3>Versions</h3><table class="meta" id="versions">{libs}</table>'
 
@@ -376,9 +348,7 @@ def render_index(rows: list[dict], out_dir: str, meta: dict | None = None, figur
     meta = dict(meta or {})
     summary = run_summary(rows, meta)
     nav = " ".join(f'<a href="#{_anchor(i)}">{_e(i)}</a>' for i in ids)
-    if figures:
-        nav += ' <a href="#figures">figures</a>'
-    nav += ' <a href="#run">run</a>'
+    nav += ' <a href="#figures">figures</a>' * bool(figures) + ' <a href="#run">run</a>'
     tables = "".join(_table(env_id, by_id[env_id]) for env_id in ids) or "<p>No rows.</p>"
     links = " ".join(f'<a href="leaderboard.{ext}">leaderboard.{ext}</a>' for ext in ("md", "csv", "json")
                      if os.path.exists(os.path.join(out_dir, f"leaderboard.{ext}")))
