@@ -99,7 +99,8 @@ GAPS = ("gap_db", "gap_bayes_db")
 """The row keys of the gaps a panel may show: to the oracle, to ``bayes``."""
 
 _ZERO = {"gap_db": (ORACLE, "oracle", "gap to the oracle (dB, symlog axis); 0: the oracle"),
-         "gap_bayes_db": (BAYES, "bayes", "gap to bayes (dB, symlog axis); 0: bayes, the best from the measurements alone")}
+         "gap_bayes_db": (BAYES, "bayes",
+                          "gap to bayes (dB, symlog axis); 0: bayes, the best from the measurements alone")}
 """The entrant at the zero of each gap, what the chart calls it, and the gap axis's label."""
 
 ORACLE_COLOR = "#8b0000"
@@ -156,24 +157,22 @@ def _panel_slots(rows: list, metric: str) -> list:
 def _draw_panel(ax, env_id: str, rows: list, metric: str) -> None:
     """One id's horizontal bars of ``metric`` (see :func:`leaderboard_chart`)."""
     plt = pyplot()
-    y, ys, labels, label_colors, positions = 0.0, [], [], [], []
-    for kind, item in _panel_slots(rows, metric):
-        if kind == "family" and positions:  # a dashed line between two families
-            y += 0.35
-            ax.axhline(y - 0.5 - 0.175, color="#999999", lw=0.6, ls=(0, (4, 3)))
-        positions.append((kind, item, y))
-        y += 0.85 if kind == "family" else 1.0
+    slots = _panel_slots(rows, metric)
     # the shades: distinct within the panel, darker for the better entrants of a family
     colors = {}
     for family in FAMILIES:
-        members = [item for kind, item, _ in positions if kind == "row" and family_of(item) == family
+        members = [item for kind, item in slots if kind == "row" and family_of(item) == family
                    and not item.get("error") and number(item.get(metric)) is not None]
         shades = np.linspace(0.85, 0.4, len(members)) if len(members) > 1 else [0.7]
         colors.update((id(m), plt.get_cmap(_FAMILY_CMAPS[family])(float(shade))) for m, shade in zip(members, shades))
-    values = [v for v in (number(item.get(metric)) for kind, item, _ in positions if kind == "row") if v is not None]
-    his = []
+    values = [v for v in (number(item.get(metric)) for kind, item in slots if kind == "row") if v is not None]
+    y, ys, labels, label_colors, his = 0.0, [], [], [], []
     bars = ([], [])  # (y, value, colour, hatch, xerr) of the bars without and with an interval
-    for kind, item, pos in positions:
+    for kind, item in slots:
+        if kind == "family" and y > 0:  # a dashed line between two families
+            y += 0.35
+            ax.axhline(y - 0.5 - 0.175, color="#999999", lw=0.6, ls=(0, (4, 3)))
+        pos, y = y, y + (0.85 if kind == "family" else 1.0)
         if kind == "family":
             ax.text(0.995, pos - 0.05, FAMILY_LABELS[item],
                     transform=ax.get_yaxis_transform(), ha="right", va="center", fontsize=7.5,
@@ -342,6 +341,11 @@ def _best_agent(rows, env_id):
 SEED_FIGURE_IDS = ("ShipEstimate-v0", "ShipPredict-v0")
 """The ids of the seed's Figs. 1-8 (Simulation I and II)."""
 
+_SEED_RUNS = (("ShipEstimate-v0", "neural", None), ("ShipEstimate-v0", "kalman", "kalman-paper"),
+              ("ShipPredict-v0", "neural", None), ("ShipPredict-v0", "matched", "kalman-matched"),
+              ("ShipPredict-v0", "mismatched", "kalman-mismatched"))
+"""The runs the seed's figures show: (id, role, entrant; None: the best shipped agent)."""
+
 
 def leaderboard_figures(rows, out_dir: str, episodes: int = 100, seed: int | None = None,
                         progress: bool = True, ids=None, results: dict | None = None) -> dict:
@@ -361,21 +365,14 @@ def seed_figures(rows, out_dir: str, episodes: int = 100, seed: int | None = Non
     """The seed's Figs. 1-8 of the ``ids`` among :data:`SEED_FIGURE_IDS` (Figs. 1-3:
     ShipEstimate-v0, Figs. 4-8: ShipPredict-v0), from ``results`` or fresh evaluations."""
     seed = EVAL_SEED if seed is None else seed
-    paths = {}
-    ids = ids or SEED_FIGURE_IDS
-    plan = []
-    if "ShipEstimate-v0" in ids:
-        plan += [("ShipEstimate-v0", _best_agent(rows, "ShipEstimate-v0"), "neural"), ("ShipEstimate-v0", "kalman-paper", "kalman")]
-    if "ShipPredict-v0" in ids:
-        plan += [("ShipPredict-v0", _best_agent(rows, "ShipPredict-v0"), "neural"),
-                 ("ShipPredict-v0", "kalman-matched", "matched"), ("ShipPredict-v0", "kalman-mismatched", "mismatched")]
-    known = results or {}
-    results = {}
+    plan = [(env_id, name or _best_agent(rows, env_id), role) for env_id, role, name in _SEED_RUNS
+            if env_id in (ids or SEED_FIGURE_IDS)]
+    paths, shown = {}, {}
     for env_id, name, role in tqdm([p for p in plan if p[1]], desc="figures", disable=not progress):
-        res = known.get((env_id, name))
+        res = (results or {}).get((env_id, name))
         if res is None or not res.trace:
             res = evaluate(resolve_entrant(name), env_id, episodes=episodes, seed=seed, oracle=False, keep_trace=True)
-        results[(env_id, role)] = res
+        shown[(env_id, role)] = res
     figs = [
         ("fig1", ("ShipEstimate-v0", "neural"), "Fig. 1  Ship position estimation: neural estimator"),
         ("fig2", ("ShipEstimate-v0", "kalman"), "Fig. 2  Ship position estimation: Kalman filter (x(0/0)=0, P(0/0)=100)"),
@@ -384,8 +381,8 @@ def seed_figures(rows, out_dir: str, episodes: int = 100, seed: int | None = Non
         ("fig6", ("ShipPredict-v0", "mismatched"), "Fig. 6  Ship position prediction 2 s ahead: mismatched Kalman filter"),
     ]
     for key, which, title in figs:
-        if which in results:
-            paths[key] = trace_figure(results[which], title, os.path.join(out_dir, f"{key}_{which[0].replace('-v0', '')}_{which[1]}.png"))
+        if which in shown:
+            paths[key] = trace_figure(shown[which], title, os.path.join(out_dir, f"{key}_{which[0].replace('-v0', '')}_{which[1]}.png"))
     groups = [
         ("fig3", "Fig. 3  Estimation, normalized error: comparative evaluation", [("ShipEstimate-v0", "neural"), ("ShipEstimate-v0", "kalman")]),
         ("fig7", "Fig. 7  Prediction, normalized error: comparative evaluation",
@@ -394,7 +391,7 @@ def seed_figures(rows, out_dir: str, episodes: int = 100, seed: int | None = Non
          [("ShipPredict-v0", "neural"), ("ShipPredict-v0", "mismatched")]),
     ]
     for key, title, members in groups:
-        chosen = {results[m].entrant: results[m] for m in members if m in results}
+        chosen = {shown[m].entrant: shown[m] for m in members if m in shown}
         if len(chosen) >= 2:
             paths[key] = normalized_error_figure(chosen, title, os.path.join(out_dir, f"{key}_normalized_error.png"))
     return paths

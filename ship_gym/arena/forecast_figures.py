@@ -53,7 +53,8 @@ def _chosen(rows: list[dict]) -> list[tuple[dict, dict]]:
     rest = [r for r in rows if r not in fixed and not r.get("privileged")]
     styles = [(r, {"color": "black", "ls": (0, (5, 2)), "lw": 1.3} if r["entrant"] == ORACLE
                else {"color": "tab:purple", "lw": 1.6}) for r in fixed]
-    return styles + [(r, {"color": color, "lw": 1.2}) for r, color in zip(rest[:max(MAX_CURVES - len(fixed), 0)], PALETTE)]
+    return styles + [(r, {"color": color, "lw": 1.2})
+                     for r, color in zip(rest[:max(MAX_CURVES - len(fixed), 0)], PALETTE)]
 
 
 def _per_id(rows: list[dict], path: str, title: str, draw) -> str | None:

@@ -116,9 +116,8 @@ def impossible(x, oracle, metric: Metric = MSE) -> bool:
     from scipy.special import stdtrit
 
     lo, hi = metric.worse_interval(x, oracle, z=float(stdtrit(len(x) - 1, 0.9995)))
-    if metric.higher_is_better:
-        return hi < 0
-    return hi < 0 or (hi != hi and float(sum(x)) < float(sum(oracle)))  # nan: a zero error beats any oracle
+    # nan (MSEs only): a zero error beats any oracle
+    return hi < 0 or (not metric.higher_is_better and hi != hi and float(sum(x)) < float(sum(oracle)))
 
 
 def seal_entrants(entrants: list[Entrant], out_dir: str | None) -> None:
@@ -408,12 +407,9 @@ def to_csv(rows: list[dict]) -> str:
     writer = csv.DictWriter(buf, fieldnames=keys + ["tie"] + bounds + ["episodes", "seed", "seconds"], extrasaction="ignore")
     writer.writeheader()
     for r in ranked(rows):
-        flat = dict(r)
-        for k in INTERVALS:
-            ci = r.get(f"{k}_ci")
-            if ci is not None:
-                flat[f"{k}_ci_lo"], flat[f"{k}_ci_hi"] = ci
-        writer.writerow(flat)
+        lo_hi = {f"{k}_ci_{end}": v for k in INTERVALS if r.get(f"{k}_ci") is not None
+                 for end, v in zip(("lo", "hi"), r[f"{k}_ci"])}
+        writer.writerow({**r, **lo_hi})
     return buf.getvalue()
 
 

@@ -44,8 +44,8 @@ FORECAST_FIGURES = ("forecast_skill.png", "forecast_reliability.png")
 """The forecast figures the pages show (and the fan charts, ``forecast_fan_*.png``)."""
 BEGIN = "<!-- begin: the verdict, written by ship-gym report; do not edit -->"
 END = "<!-- end: the verdict -->"
-CHART_ALT = ("every entrant on every id: the gap to the oracle, to bayes on the random and irregular seas, the position "
-             "MSE on the buoy ids")
+CHART_ALT = ("every entrant on every id: the gap to the oracle, to bayes on the random and irregular seas, "
+             "the position MSE on the buoy ids")
 WRITTEN = ("*Written by `ship-gym report` from the run's `leaderboard.json`, which lies beside this page in the "
            "repository; do not edit: run the command again.*")
 
@@ -110,7 +110,8 @@ def tables_page(rows: list[dict], meta: dict) -> str:
     for env_id in ids_in_order(rows):
         mine = [r for r in rows if r["env_id"] == env_id]
         columns = [("rank", "rank"), ("entrant", "entrant"), ("family", "family")] + [
-            (k, h) for k, h in columns_of({"env_id": env_id}) if k not in ("env_id", "rank", "entrant", "kind", "privileged")
+            (k, h) for k, h in columns_of({"env_id": env_id})
+            if k not in ("env_id", "rank", "entrant", "kind", "privileged")
             and (k not in _OPTIONAL or any(r.get(k) not in (None, "") for r in mine))]
         lines = [[family_of(r) if k == "family" else cell(r, k) for k, _ in columns] for r in mine]
         right = {i for i, (k, _) in enumerate(columns) if k not in ("entrant", "family", "error")}
@@ -289,8 +290,8 @@ def readme_block(rows: list[dict], meta: dict, docs_link: str, chart: bool) -> s
               f"the oracle `{ORACLE}` elsewhere; a negative learned − classical gap means learning wins. An agent "
               "trained for the row's id is named by its architecture. Every "
               f"table, the Bayes bound and sim to real: [the measured results]({link}/index.md).",
-              markdown_table(["id", "best estimator", "its gap to the bound", "best learned − best classical"], lines),
-              END]
+              markdown_table(["id", "best estimator", "its gap to the bound", "best learned − best classical"],
+                             lines), END]
     return "\n\n".join(parts)
 
 

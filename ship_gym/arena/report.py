@@ -15,7 +15,6 @@ import math
 import os
 import platform
 import re
-import sys
 from importlib import metadata as importlib_metadata
 from urllib.parse import quote
 
@@ -188,7 +187,7 @@ def _e(value) -> str:
     return html.escape(str(value), quote=True)
 
 
-_PRIVILEGED_TITLE = ' title="this run read the true sea"'
+_FAMILY_TITLES = {"privileged": ' title="this run read the true sea"'}
 _NUMERIC = ("position_mse_db", "velocity_mse_db", "gap_db", "gap_bayes_db", "mean_reward", "steps_per_second",
             "log_score", "gap_nats", "gap_bayes_nats", "crps", "usable_horizon_s", "calibration_error")
 
@@ -234,7 +233,7 @@ def _table(env_id: str, rows: list[dict]) -> str:
         classes = [c for c, on in (("privileged", family == "privileged"), ("error", bool(row.get("error")))) if on]
         shown_rank = "\u2013" if row.get("error") else ("=" if row.get("tie") else "") + str(row.get("rank", rank))
         cells = [f'<td class="num" data-sort="{rank}">{shown_rank}</td>',
-                 (f'<td class="name" data-sort="{FAMILIES.index(family)}"{_PRIVILEGED_TITLE * (family == "privileged")}>'
+                 (f'<td class="name" data-sort="{FAMILIES.index(family)}"{_FAMILY_TITLES.get(family, "")}>'
                   f'<span class="fam {family}"></span>{_e(FAMILY_LABELS[family])}</td>')]
         cells += [_cell(k, row) for k, _ in columns]
         cls = f' class="{" ".join(classes)}"' if classes else ""
@@ -255,10 +254,6 @@ def versions() -> dict[str, str]:
     package that is not installed shows as such)."""
     out = {"python": platform.python_version()}
     for name in VERSION_PACKAGES:
-        module = sys.modules.get(name.replace("-", "_"))
-        if isinstance(getattr(module, "__version__", None), str):  # imported already: no metadata scan
-            out[name] = module.__version__
-            continue
         try:
             out[name] = importlib_metadata.version(name)
         except importlib_metadata.PackageNotFoundError:
@@ -313,10 +308,8 @@ def _figures(figures: dict, out_dir: str) -> str:
 
 def _verdict(lines) -> str:
     """The verdict block (:mod:`ship_gym.arena.verdict`) as HTML ('' without one)."""
-    if not isinstance(lines, list) or not lines:
-        return ""
     items = ""
-    for line in lines:
+    for line in lines if isinstance(lines, list) else ():
         try:
             items += f"<li><b>{_e(line['env_id'])}</b>: {_e(verdict_sentence(line))}</li>"
         except (TypeError, ValueError, KeyError):  # a hand-edited or damaged leaderboard.json: that line left out

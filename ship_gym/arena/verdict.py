@@ -71,7 +71,7 @@ def verdict(rows: list[dict], per_episode: dict) -> list[dict]:
         best = _best([r for r in pool if r["entrant"] != bound], metric)
         if best is not None:
             line["best"] = best["entrant"]
-            gap = best.get(key) if key is not None else None
+            gap = best.get(key)
             if isinstance(gap, (int, float)) and math.isfinite(gap):  # no gap where the bound's run failed
                 line["best_gap"], line["best_gap_ci"] = best[key], best.get(f"{key}_ci")
         learned = _best([r for r in pool if r.get("kind") == "agent"], metric)
@@ -101,10 +101,8 @@ def verdict_sentence(line: dict) -> str:
     """One verdict as the sentence the tables and the page print (without the id)."""
     parts = []
     if "best" in line:
-        best = f"best {line['best']}"
-        if "best_gap" in line:
-            best += f", {gap_text(line, 'best_gap')} from {line['bound']}"
-        parts.append(best)
+        parts.append(f"best {line['best']}" + (f", {gap_text(line, 'best_gap')} from {line['bound']}"
+                                                if "best_gap" in line else ""))
     if "learned" in line:
         parts.append(f"best learned {line['learned']} against best classical {line['classical']}: "
                      f"{gap_text(line, 'learned_minus_classical')}")
