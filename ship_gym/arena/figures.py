@@ -315,17 +315,13 @@ def chart_figure(rows: list):
 
 
 def leaderboard_chart(rows: list, path: str) -> str:
-    """The leaderboard chart of ``rows`` as a PNG at ``path``; returns ``path``. One panel per
-    id, the entrants grouped by family (FAMILIES order, separated, best first within a family) in
-    shades of their family's colour that never repeat within a panel, each bar labelled with its
-    value. Ship ids show a gap on a symlog axis (0.02 dB and 20 dB both readable), each axis naming
-    its zero: on the paper and recorded seas the gap to the oracle (``gap_db``); on the random and
-    irregular seas (:data:`BAYES_SEAS`) the gap to ``bayes`` (``gap_bayes_db``), the achievable
-    bound, with the oracle, which reads the true sea, as a dashed line at its own gap to ``bayes``
-    (negative). The ids without an oracle (buoy) get their own panels, on a line of their own,
-    showing the position MSE. Failed runs are listed as "error"; privileged runs are hatched.
-    Intervals (the rows' ``<key>_ci``), when the rows have them, are drawn as error bars."""
-    rows = [r for r in rows if r.get("env_id") not in FORECAST_ENV_IDS]  # forecast ids: forecast_figures
+    """The leaderboard chart of ``rows`` (but the Forecast ids) as a PNG at ``path``; returns ``path``.
+    One panel per id (:func:`_panel_metric`, :func:`_panel_slots`), each bar labelled with its value,
+    the rows' intervals ``<key>_ci`` as error bars. Gaps are on a symlog axis (0.02 dB and 20 dB both
+    readable) that names its zero; on the random and irregular seas the oracle, which reads the true
+    sea, is a dashed line at its own (negative) gap to ``bayes``. Failed runs are listed as "error";
+    privileged runs are hatched."""
+    rows = [r for r in rows if r.get("env_id") not in FORECAST_ENV_IDS]  # forecast_figures draws those
     return save_png(chart_figure(rows), path, dpi=CHART_DPI)
 
 

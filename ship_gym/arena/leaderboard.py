@@ -162,7 +162,7 @@ def run_leaderboard(
     ``out_dir`` the tables are written as rows finish (:data:`WRITE_EVERY`; ``meta`` goes into them). ``results``, if
     given, receives every ``EvaluationResult`` (with the first runs' traces, for the figures)
     keyed by ``(env_id, entrant name)``. ``on_id_done(env_id, rows of the id)`` is called when the
-    last run of an id has finished (the CLI draws that id's figures in a second process then).
+    last run of an id has finished.
     The runs run in this process, or (``jobs > 1``, local) in that many worker processes of this
     machine, or (``backend="ray"``) as Ray tasks on the cluster at ``address``
     (:mod:`ship_gym.arena.runs`): the same rows, bit for bit, but for the timing columns."""

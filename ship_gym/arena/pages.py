@@ -102,8 +102,7 @@ def index_page(rows: list[dict], meta: dict, chart: bool) -> str:
 
 
 def tables_page(rows: list[dict], meta: dict) -> str:
-    """One table per id, in the leaderboard's order."""
-    rows = ranked(rows)
+    """One table per id of the ranked ``rows``, in the leaderboard's order."""
     parts = ["# Tables", WRITTEN, f"{run_summary(rows, meta)}. Lower is better; every ± is a 95 % interval over "
              "episodes (paired for the gaps). Privileged rows read the true sea: they are references, not "
              f"estimators that could run at sea. {RANK_RULE}"]
@@ -127,7 +126,6 @@ def _bound_ids(rows: list[dict]) -> list[str]:
 
 def bayes_page(rows: list[dict], meta: dict) -> str:
     """Every learned agent against ``bayes`` on the ids where it is the bound."""
-    rows = ranked(rows)
     parts = ["# The Bayes bound", WRITTEN,
              "On the random and irregular seas `bayes` (a Rao-Blackwellized particle filter over the unknown sea) "
              "is the best an estimator that sees only the measurements can reach. Each learned agent's gap to "
@@ -164,7 +162,6 @@ def short_name(entrant: str, env_id: str) -> str:
 
 def sim_to_real_page(rows: list[dict], meta: dict) -> str:
     """The recorded ids' rows: each agent with the sea it was trained on."""
-    rows = ranked(rows)
     parts = ["# Sim to real", WRITTEN,
              "The recorded ids put the ship in seas measured at sea. Agents trained on a simulated sea run here "
              "unchanged; those trained on the records' training windows are named by the recorded id. The "
@@ -229,7 +226,6 @@ def _at(curves: dict, key: str, seconds: float, scale: float) -> str:
 
 def forecasts_page(rows: list[dict], meta: dict, figures: tuple[str, ...]) -> str:
     """The Forecast ids: skill and 90 % coverage at :data:`FORECAST_LEADS`, and the figures."""
-    rows = ranked(rows)
     ids = [i for i in ids_in_order(rows) if i in FORECAST_ENV_IDS]
     parts = ["# Forecasts", WRITTEN,
              "On the Forecast ids every estimator issues, after each measurement, a Gaussian forecast of the position "
@@ -266,6 +262,7 @@ def forecasts_page(rows: list[dict], meta: dict, figures: tuple[str, ...]) -> st
 def render_pages(rows: list[dict], meta: dict, chart: bool, figures: tuple[str, ...] = ()) -> dict[str, str]:
     """Every page's Markdown by file name (:data:`PAGES`); ``figures``: the forecast figures'
     file names present. ValueError for a run without a verdict."""
+    rows = ranked(rows)
     return {"index.md": index_page(rows, meta, chart), "tables.md": tables_page(rows, meta),
             "bayes-bound.md": bayes_page(rows, meta), "sim-to-real.md": sim_to_real_page(rows, meta),
             "forecasts.md": forecasts_page(rows, meta, figures)}

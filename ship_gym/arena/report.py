@@ -30,8 +30,7 @@ from ship_gym.io import atomic_write
 VERSION_PACKAGES = ("ship-gym", "numpy", "gymnasium", "torch", "stable-baselines3")
 """The distributions whose versions the page shows (after Python's own)."""
 
-FAMILY_LABELS = {"naive": "naive", "kalman": "Kalman", "adaptive": "adaptive", "learned": "learned",
-                 "user": "user", "privileged": "privileged"}
+FAMILY_LABELS = {**{family: family for family in FAMILIES}, "kalman": "Kalman"}
 
 FIGURE_CAPTIONS = {
     "chart": ("Every entrant on every id (lower is better): the gap to the oracle on the paper and recorded seas, "
@@ -337,12 +336,11 @@ def render_index(rows: list[dict], out_dir: str, meta: dict | None = None, figur
     """The page's HTML (see :func:`write_index`)."""
     rows = ranked(list(rows or []))
     ids = ids_in_order(rows)
-    by_id = {env_id: [r for r in rows if r["env_id"] == env_id] for env_id in ids}
     meta = dict(meta or {})
     summary = run_summary(rows, meta)
     nav = " ".join(f'<a href="#{_anchor(i)}">{_e(i)}</a>' for i in ids)
     nav += ' <a href="#figures">figures</a>' * bool(figures) + ' <a href="#run">run</a>'
-    tables = "".join(_table(env_id, by_id[env_id]) for env_id in ids) or "<p>No rows.</p>"
+    tables = "".join(_table(i, [r for r in rows if r["env_id"] == i]) for i in ids) or "<p>No rows.</p>"
     links = " ".join(f'<a href="leaderboard.{ext}">leaderboard.{ext}</a>' for ext in ("md", "csv", "json")
                      if os.path.exists(os.path.join(out_dir, f"leaderboard.{ext}")))
     return f"""<!DOCTYPE html>
