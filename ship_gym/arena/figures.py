@@ -9,19 +9,14 @@ from tqdm.auto import tqdm
 
 from ship_gym.arena.entrants import BAYES, FAMILIES, ORACLE, default_entrants, resolve_entrant
 from ship_gym.arena.evaluation import evaluate
-from ship_gym.arena.report import (
-    FAMILY_LABELS,
-    family_of,
-    first_line,
-    ids_in_order,
-    interval,
-    number,
-)
+from ship_gym.arena.report import FAMILY_LABELS, family_of, first_line, ids_in_order, interval, number
 from ship_gym.arena.verdict import BAYES_SEAS
 from ship_gym.arena.forecast_figures import forecast_figures
 from ship_gym.envs.render import pyplot, save_png
 from ship_gym.registration import FORECAST_ENV_IDS, SIM_TO_REAL, registered_sea
 from ship_gym.task import EVAL_SEED
+
+_save = save_png  # one seam: replaced to keep the figures instead of saving them
 
 
 def trace_figure(result, title: str, path: str, episode: int = 0) -> str:
@@ -45,7 +40,7 @@ def trace_figure(result, title: str, path: str, episode: int = 0) -> str:
                  fontsize=10)
     ax.grid(alpha=0.3)
     fig.legend(loc="outside lower center", ncol=3, fontsize=8, frameon=False)  # below the axes: the data stay visible
-    return save_png(fig, path)
+    return _save(fig, path)
 
 
 def normalized_error_figure(results: dict, title: str, path: str) -> str:
@@ -71,7 +66,7 @@ def normalized_error_figure(results: dict, title: str, path: str) -> str:
         ax.grid(alpha=0.3)
     handles, labels = top.get_legend_handles_labels()  # below both axes: the data stay visible
     fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 3), fontsize=8, frameon=False)
-    return save_png(fig, path)
+    return _save(fig, path)
 
 
 _FAMILY_CMAPS = {"naive": "Greys", "kalman": "Blues", "adaptive": "Greens", "learned": "Oranges",
@@ -130,11 +125,9 @@ def _oracle_gap(rows: list, metric: str) -> float | None:
 
 def _value_text(value: float, metric: str, ci) -> str:
     """``+0.024``, ``+2.29``, ``-5.78 ± 0.30``: two decimals, three for gaps under 0.1 dB (the table's)."""
-    decimals = 3 if metric in GAPS and 0 < abs(value) < 0.1 else 2
-    if metric in GAPS:
-        text = f"{value:+.0e}" if 0 < abs(value) < 0.001 else f"{value:+.{decimals}f}"
-    else:
-        text = f"{value:.2f}"
+    gap = metric in GAPS
+    decimals = 3 if gap and 0 < abs(value) < 0.1 else 2
+    text = f"{value:+.0e}" if gap and 0 < abs(value) < 0.001 else f"{value:{'+' if gap else ''}.{decimals}f}"
     if ci is not None:
         text += f" \u00b1 {(ci[1] - ci[0]) / 2:.{decimals}f}"
     return text.replace("-", "\u2212")
@@ -322,7 +315,7 @@ def leaderboard_chart(rows: list, path: str) -> str:
     sea, is a dashed line at its own (negative) gap to ``bayes``. Failed runs are listed as "error";
     privileged runs are hatched."""
     rows = [r for r in rows if r.get("env_id") not in FORECAST_ENV_IDS]  # forecast_figures draws those
-    return save_png(chart_figure(rows), path, dpi=CHART_DPI)
+    return _save(chart_figure(rows), path, dpi=CHART_DPI)
 
 
 def _best_agent(rows, env_id):

@@ -63,12 +63,8 @@ def caption_of(key: str, path: str) -> str:
 def family_of(row: dict) -> str:
     """The row's family (one of FAMILIES): privileged if the run read the true sea, else its own
     (rows of older tables without one: from the kind and the baseline's name)."""
-    if row.get("privileged") is True or row.get("family") == "privileged":
-        return "privileged"
-    family = row.get("family")
-    if family in FAMILIES:
-        return family
-    return default_family(row.get("kind"), row.get("entrant"))
+    family = "privileged" if row.get("privileged") is True else row.get("family")
+    return family if family in FAMILIES else default_family(row.get("kind"), row.get("entrant"))
 
 
 def number(value) -> float | None:
@@ -93,8 +89,7 @@ def interval(row: dict, key: str) -> tuple[float, float] | None:
 
 def first_line(text, limit: int = 300) -> str:
     """The first non-empty line of ``text``, at most ``limit`` characters."""
-    lines = [line.strip() for line in str(text or "").splitlines() if line.strip()]
-    line = lines[0] if lines else ""
+    line = next((line.strip() for line in str(text or "").splitlines() if line.strip()), "")
     return line if len(line) <= limit else line[: limit - 1] + "\u2026"
 
 
