@@ -152,12 +152,9 @@ def best_learned(rows: list[dict], env_id: str) -> str | None:
 def forecast_figures(rows: list[dict], out_dir: str, results: dict | None = None) -> dict[str, str]:
     """The skill and reliability figures of ``rows``, and with ``results`` (the runs with traces,
     keyed by ``(env_id, entrant)``) the fan chart of each Forecast id: best learned beside the oracle."""
-    paths = {}
-    for key, draw, name in (("skill", skill_figure, "forecast_skill.png"),
-                            ("reliability", reliability_figure, "forecast_reliability.png")):
-        drawn = draw(rows, os.path.join(out_dir, name))
-        if drawn:
-            paths[key] = drawn
+    drawn = {key: draw(rows, os.path.join(out_dir, f"forecast_{key}.png"))
+             for key, draw in (("skill", skill_figure), ("reliability", reliability_figure))}
+    paths = {key: path for key, path in drawn.items() if path}
     for env_id in forecast_rows(rows):
         chosen = [results.get((env_id, name)) for name in (best_learned(rows, env_id), ORACLE)] if results else []
         chosen = [r for r in chosen if r is not None and r.trace]
