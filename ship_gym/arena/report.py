@@ -69,13 +69,11 @@ def family_of(row: dict) -> str:
 
 def number(value) -> float | None:
     """``value`` as a finite float, else None (missing, NaN, inf, not a number)."""
-    if isinstance(value, bool) or value is None:
-        return None
     try:
         x = float(value)
     except (TypeError, ValueError):
         return None
-    return x if math.isfinite(x) else None
+    return x if math.isfinite(x) and not isinstance(value, bool) else None
 
 
 def interval(row: dict, key: str) -> tuple[float, float] | None:
@@ -332,7 +330,6 @@ def render_index(rows: list[dict], out_dir: str, meta: dict | None = None, figur
     rows = ranked(list(rows or []))
     ids = ids_in_order(rows)
     meta = dict(meta or {})
-    summary = run_summary(rows, meta)
     nav = " ".join(f'<a href="#{_anchor(i)}">{_e(i)}</a>' for i in ids)
     nav += ' <a href="#figures">figures</a>' * bool(figures) + ' <a href="#run">run</a>'
     tables = "".join(_table(i, [r for r in rows if r["env_id"] == i]) for i in ids) or "<p>No rows.</p>"
@@ -349,7 +346,7 @@ def render_index(rows: list[dict], out_dir: str, meta: dict | None = None, figur
 <body>
 <h1>ship-gym leaderboard</h1>
 {_verdict(meta.get("verdict"))}
-<p class="lead">{_e(summary)}. {_e(seal_line(meta))} Lower is better. The gap is an entrant's position MSE minus the oracle's
+<p class="lead">{_e(run_summary(rows, meta))}. {_e(seal_line(meta))} Lower is better. The gap is an entrant's position MSE minus the oracle's
 (the Bayes-optimal Kalman filter, <code>{_e(ORACLE)}</code>) on the same episodes, in dB.
 On the random and irregular seas the gap to <code>bayes</code> is the gap to the best that an estimator
 without privileged information can reach; on the measured (recorded) seas <code>bayes</code> assumes the
