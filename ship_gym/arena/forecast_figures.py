@@ -145,8 +145,7 @@ def fan_figure(results: list, env_id: str, path: str, episode: int = 0, step: in
 
 def best_learned(rows: list[dict], env_id: str) -> str | None:
     """The shipped agent of best mean log score on ``env_id``, if any finished."""
-    agents = [r for r in forecast_rows(rows).get(env_id, []) if r.get("kind") == "agent"]
-    return agents[0]["entrant"] if agents else None
+    return next((r["entrant"] for r in forecast_rows(rows).get(env_id, []) if r.get("kind") == "agent"), None)
 
 
 def forecast_figures(rows: list[dict], out_dir: str, results: dict | None = None) -> dict[str, str]:

@@ -256,16 +256,16 @@ def versions() -> dict[str, str]:
 def _meta_table(meta: dict) -> str:
     labels = {"command": "command", "seed": "seed", "episodes": "episodes per run", "seconds": "wall time"}
 
-    def shown(key, value) -> str:
+    def cell_of(key, value) -> str:
         if key == "command":
             return f"<code>{_e(value)}</code>"
         return _e(f"{number(value):.1f} s" if key == "seconds" and number(value) is not None else value)
 
-    run = [(label, shown(key, meta[key])) for key, label in labels.items() if meta.get(key) not in (None, "")]
-    run += [(str(key).replace("_", " "), _e(value)) for key, value in meta.items()
-            if key not in labels and key != "versions" and not isinstance(value, (dict, list))]
+    shown = [(label, cell_of(key, meta[key])) for key, label in labels.items() if meta.get(key) not in (None, "")]
+    shown += [(str(key).replace("_", " "), _e(value)) for key, value in meta.items()
+              if key not in labels and key != "versions" and not isinstance(value, (dict, list))]
     given = meta.get("versions") if isinstance(meta.get("versions"), dict) else None
-    run = "".join(f"<tr><th>{_e(label)}</th><td>{cell}</td></tr>" for label, cell in run)
+    run = "".join(f"<tr><th>{_e(label)}</th><td>{cell}</td></tr>" for label, cell in shown)
     libs = "".join(f"<tr><th>{_e(name)}</th><td>{_e(version)}</td></tr>" for name, version in (given or versions()).items())
     return (f'<table class="meta">{run}</table>' if run else "") + f'<h3>Versions</h3><table class="meta" id="versions">{libs}</table>'
 
