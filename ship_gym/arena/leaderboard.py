@@ -301,21 +301,20 @@ def rank_with_ties(rows: list[dict], env_id: str, per_episode: dict) -> None:
         r["rank"], r["tie"] = k, rank.count(k) > 1
 
 
-COLUMNS = [
-    ("env_id", "id"), ("rank", "rank"), ("entrant", "entrant"), ("kind", "kind"), ("privileged", "privileged"),
+_FIRST = [("env_id", "id"), ("rank", "rank"), ("entrant", "entrant"), ("kind", "kind"), ("privileged", "privileged")]
+_LAST = [("steps_per_second", "estimator env-steps/s"), ("error", "error")]
+
+COLUMNS = _FIRST + [
     ("position_mse_db", "position MSE (dB)"), ("velocity_mse_db", "velocity MSE (dB)"),
     ("gap_db", "gap to oracle (dB)"), ("gap_bayes_db", "gap to bayes (dB)"), ("mean_reward", "mean episode reward"),
-    ("steps_per_second", "estimator env-steps/s"), ("error", "error"),
-]
+] + _LAST
 """The table's columns (key, header). An interval ``KEY_ci`` (95 %, over episodes) is shown beside
 its value as ``value ± half-width``; ``rank`` is marked ``=`` where another row shares it (:data:`RANK_RULE`)."""
 
-FORECAST_COLUMNS = [
-    ("env_id", "id"), ("rank", "rank"), ("entrant", "entrant"), ("kind", "kind"), ("privileged", "privileged"),
+FORECAST_COLUMNS = _FIRST + [
     ("log_score", "log score (nats)"), ("gap_nats", "gap to oracle (nats)"), ("gap_bayes_nats", "gap to bayes (nats)"),
     ("crps", "CRPS (m)"), ("usable_horizon_s", "usable horizon (s)"), ("calibration_error", "calibration error (points)"),
-    ("steps_per_second", "estimator env-steps/s"), ("error", "error"),
-]
+] + _LAST
 """The columns of the Forecast ids' table: the mean log score over leads (higher is better) and its
 gaps (positive: worse), the mean CRPS, the usable horizon with its interval, the calibration error."""
 
