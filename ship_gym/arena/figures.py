@@ -29,11 +29,8 @@ def trace_figure(result, title: str, path: str, episode: int = 0) -> str:
     ax.plot(t, tr["measurement"][episode], ".", color="tab:gray", ms=3, label="measurement z(k)")
     ax.plot(t, tr["position"][episode], color="black", lw=1.6, label="true position q(k)")
     a = tr["action"][episode]
-    if h == 0:
-        ax.plot(t[: len(a)], a, color="tab:red", lw=1.2, label="estimate q(k|k)")
-    else:
-        ax.plot((np.arange(len(a)) + h) * dt, a, color="tab:red", lw=1.2,
-                label=f"prediction q(k+{h}|k), drawn at k+{h}")
+    label = "estimate q(k|k)" if h == 0 else f"prediction q(k+{h}|k), drawn at k+{h}"
+    ax.plot((np.arange(len(a)) + h) * dt, a, color="tab:red", lw=1.2, label=label)  # at the step it estimates
     ax.set_xlabel("time (s)")
     ax.set_ylabel("position q (m)")
     ax.set_title(f"{title}\n{result.entrant} on {result.env_id}: position MSE {result.position_mse_db:.2f} dB over {result.episodes} runs",
