@@ -9,23 +9,14 @@ from tqdm.auto import tqdm
 
 from ship_gym.arena.entrants import BAYES, FAMILIES, ORACLE, default_entrants, resolve_entrant
 from ship_gym.arena.evaluation import evaluate
-from ship_gym.arena.report import (
-    FAMILY_LABELS,
-    family_of,
-    first_line,
-    ids_in_order,
-    interval,
-    number,
-)
+from ship_gym.arena.report import FAMILY_LABELS, family_of, first_line, ids_in_order, interval, number
 from ship_gym.arena.verdict import BAYES_SEAS
 from ship_gym.arena.forecast_figures import forecast_figures
 from ship_gym.envs.render import pyplot, save_png
 from ship_gym.registration import FORECAST_ENV_IDS, SIM_TO_REAL, registered_sea
 from ship_gym.task import EVAL_SEED
 
-# -- the seed's figures and the leaderboard chart ---------------------------------------------------
-
-_save = save_png
+_save = save_png  # one seam: replaced to keep the figures instead of saving them
 
 
 def trace_figure(result, title: str, path: str, episode: int = 0) -> str:
@@ -38,11 +29,8 @@ def trace_figure(result, title: str, path: str, episode: int = 0) -> str:
     ax.plot(t, tr["measurement"][episode], ".", color="tab:gray", ms=3, label="measurement z(k)")
     ax.plot(t, tr["position"][episode], color="black", lw=1.6, label="true position q(k)")
     a = tr["action"][episode]
-    if h == 0:
-        ax.plot(t[: len(a)], a, color="tab:red", lw=1.2, label="estimate q(k|k)")
-    else:
-        ax.plot((np.arange(len(a)) + h) * dt, a, color="tab:red", lw=1.2,
-                label=f"prediction q(k+{h}|k), drawn at k+{h}")
+    label = "estimate q(k|k)" if h == 0 else f"prediction q(k+{h}|k), drawn at k+{h}"
+    ax.plot((np.arange(len(a)) + h) * dt, a, color="tab:red", lw=1.2, label=label)  # at the step it estimates
     ax.set_xlabel("time (s)")
     ax.set_ylabel("position q (m)")
     ax.set_title(f"{title}\n{result.entrant} on {result.env_id}: position MSE {result.position_mse_db:.2f} dB over {result.episodes} runs",
@@ -58,8 +46,7 @@ def normalized_error_figure(results: dict, title: str, path: str) -> str:
     plt = pyplot()
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6.3), sharex=True, layout="constrained")
     for label, res in results.items():
-        dt = res.trace.get("dt", 0.5) if res.trace else 0.5
-        h = res.trace.get("horizon_steps", 0) if res.trace else 0
+        dt, h = (res.trace or {}).get("dt", 0.5), (res.trace or {}).get("horizon_steps", 0)
         t = (np.arange(len(res.normalized_error)) + h) * dt
         top.plot(t, res.normalized_error, lw=1.0, label=f"{label} ({res.position_mse_db:.2f} dB)")
         bottom.plot(t, res.normalized_rmse, lw=1.2, label=label)
@@ -103,8 +90,10 @@ def _short_label(name: str, env_id: str) -> str:
 GAPS = ("gap_db", "gap_bayes_db")
 """The row keys of the gaps a panel may show: to the oracle, to ``bayes``."""
 
-_ZERO = {"gap_db": (ORACLE, "oracle"), "gap_bayes_db": (BAYES, "bayes")}
-"""The entrant at the zero of each gap, and what the chart calls it."""
+_ZERO = {"gap_db": (ORACLE, "oracle", "gap to the oracle (dB, symlog axis); 0: the oracle"),
+         "gap_bayes_db": (BAYES, "bayes",
+                          "gap to bayes (dB, symlog axis); 0: bayes, the best from the measurements alone")}
+"""The entrant at the zero of each gap, what the chart calls it, and the gap axis's label."""
 
 ORACLE_COLOR = "#8b0000"
 """The colour of the oracle's line on a ``gap_bayes_db`` panel."""
@@ -128,17 +117,14 @@ def _oracle_gap(rows: list, metric: str) -> float | None:
     """The oracle's gap on a ``gap_bayes_db`` panel (its position against ``bayes``: negative), else None."""
     if metric != "gap_bayes_db":
         return None
-    gaps = [number(r.get(metric)) for r in rows if r.get("entrant") == ORACLE and not r.get("error")]
-    return gaps[0] if gaps and gaps[0] is not None else None
+    return next((number(r.get(metric)) for r in rows if r.get("entrant") == ORACLE and not r.get("error")), None)
 
 
 def _value_text(value: float, metric: str, ci) -> str:
     """``+0.024``, ``+2.29``, ``-5.78 ± 0.30``: two decimals, three for gaps under 0.1 dB (the table's)."""
-    decimals = 3 if metric in GAPS and 0 < abs(value) < 0.1 else 2
-    if metric in GAPS:
-        text = f"{value:+.0e}" if 0 < abs(value) < 0.001 else f"{value:+.{decimals}f}"
-    else:
-        text = f"{value:.2f}"
+    gap = metric in GAPS
+    decimals = 3 if gap and 0 < abs(value) < 0.1 else 2
+    text = f"{value:+.0e}" if gap and 0 < abs(value) < 0.001 else f"{value:{'+' if gap else ''}.{decimals}f}"
     if ci is not None:
         text += f" \u00b1 {(ci[1] - ci[0]) / 2:.{decimals}f}"
     return text.replace("-", "\u2212")
@@ -152,8 +138,7 @@ def _panel_slots(rows: list, metric: str) -> list:
         members = [r for r in rows if family_of(r) == family]
         if not members:
             continue
-        members.sort(key=lambda r: (bool(r.get("error")), number(r.get(metric)) is None,
-                                    number(r.get(metric)) if number(r.get(metric)) is not None else 0.0))
+        members.sort(key=lambda r: (bool(r.get("error")), number(r.get(metric)) is None, number(r.get(metric)) or 0.0))
         slots.append(("family", family))
         slots += [("row", r) for r in members]
     return slots
@@ -163,33 +148,21 @@ def _draw_panel(ax, env_id: str, rows: list, metric: str) -> None:
     """One id's horizontal bars of ``metric`` (see :func:`leaderboard_chart`)."""
     plt = pyplot()
     slots = _panel_slots(rows, metric)
-    y, ys, labels, label_colors = 0.0, [], [], []
-    positions = []
-    for kind, item in slots:
-        if kind == "family":
-            if positions:
-                y += 0.35
-                ax.axhline(y - 0.5 - 0.175, color="#999999", lw=0.6, ls=(0, (4, 3)))
-            positions.append(("family", item, y))
-            y += 0.85
-        else:
-            positions.append(("row", item, y))
-            y += 1.0
     # the shades: distinct within the panel, darker for the better entrants of a family
     colors = {}
     for family in FAMILIES:
-        members = [item for kind, item, _ in positions if kind == "row" and family_of(item) == family
+        members = [item for kind, item in slots if kind == "row" and family_of(item) == family
                    and not item.get("error") and number(item.get(metric)) is not None]
-        if members:
-            cmap = plt.get_cmap(_FAMILY_CMAPS[family])
-            shades = np.linspace(0.85, 0.4, len(members)) if len(members) > 1 else [0.7]
-            for member, shade in zip(members, shades):
-                colors[id(member)] = cmap(float(shade))
-    values = [number(item.get(metric)) for kind, item, _ in positions if kind == "row"]
-    values = [v for v in values if v is not None]
-    his = []
+        shades = np.linspace(0.85, 0.4, len(members)) if len(members) > 1 else [0.7]
+        colors.update((id(m), plt.get_cmap(_FAMILY_CMAPS[family])(float(shade))) for m, shade in zip(members, shades))
+    values = [v for v in (number(item.get(metric)) for kind, item in slots if kind == "row") if v is not None]
+    y, ys, labels, label_colors, his = 0.0, [], [], [], []
     bars = ([], [])  # (y, value, colour, hatch, xerr) of the bars without and with an interval
-    for kind, item, pos in positions:
+    for kind, item in slots:
+        if kind == "family" and y > 0:  # a dashed line between two families
+            y += 0.35
+            ax.axhline(y - 0.5 - 0.175, color="#999999", lw=0.6, ls=(0, (4, 3)))
+        pos, y = y, y + (0.85 if kind == "family" else 1.0)
         if kind == "family":
             ax.text(0.995, pos - 0.05, FAMILY_LABELS[item],
                     transform=ax.get_yaxis_transform(), ha="right", va="center", fontsize=7.5,
@@ -207,9 +180,7 @@ def _draw_panel(ax, env_id: str, rows: list, metric: str) -> None:
             continue
         label_colors.append("black")
         ci = interval(row, metric)
-        xerr = None
-        if ci is not None:
-            xerr = [[max(value - ci[0], 0.0)], [max(ci[1] - value, 0.0)]]
+        xerr = None if ci is None else [[max(value - ci[0], 0.0)], [max(ci[1] - value, 0.0)]]
         bars[ci is not None].append((pos, value, colors[id(row)], "///" if family_of(row) == "privileged" else None, xerr))
         his += [value] if ci is None else list(ci)
         text = _value_text(value, metric, ci)
@@ -233,8 +204,7 @@ def _draw_panel(ax, env_id: str, rows: list, metric: str) -> None:
     ax.tick_params(axis="y", length=0)
     ax.set_ylim(y - 0.4, -0.6)
     ax.tick_params(axis="x", labelsize=7.5)
-    lo = min([0.0] + values + his)
-    hi = max([0.0] + values + his)
+    lo, hi = min([0.0] + values + his), max([0.0] + values + his)
     if metric in GAPS:
         ax.set_xscale("symlog", linthresh=_GAP_LINTHRESH, linscale=0.6)
         top = max(hi, 1.0) * 10.0  # a decade of room for the value labels
@@ -244,11 +214,8 @@ def _draw_panel(ax, env_id: str, rows: list, metric: str) -> None:
         ax.xaxis.set_major_locator(plt.FixedLocator(ticks))
         ax.xaxis.set_minor_locator(plt.NullLocator())
         ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda v, _: f"{v:g}".replace("-", "\u2212")))
-        zero, zero_label = _ZERO[metric]
-        if metric == "gap_db":
-            ax.set_xlabel("gap to the oracle (dB, symlog axis); 0: the oracle", fontsize=8)
-        else:
-            ax.set_xlabel("gap to bayes (dB, symlog axis); 0: bayes, the best from the measurements alone", fontsize=8)
+        zero, zero_label, axis_label = _ZERO[metric]
+        ax.set_xlabel(axis_label, fontsize=8)
         at_zero = [r for r in rows if r.get("entrant") == zero and not r.get("error") and number(r.get("position_mse_db")) is not None]
         where = f"; {zero_label} {number(at_zero[0]['position_mse_db']):.2f} dB".replace("-", "\u2212") if at_zero else ""
         ax.set_title(f"{env_id}: gap to {'the oracle' if metric == 'gap_db' else 'bayes'}{where}", fontsize=9.5, loc="left")
@@ -267,8 +234,7 @@ def _draw_panel(ax, env_id: str, rows: list, metric: str) -> None:
     ax.axvline(0, color="black", lw=0.7)
     ax.grid(axis="x", alpha=0.3)
     ax.set_axisbelow(True)
-    for side in ("top", "right"):
-        ax.spines[side].set_visible(False)
+    ax.spines[["top", "right"]].set_visible(False)
 
 
 CHART_DPI = 110
@@ -282,9 +248,8 @@ _PANEL_WIDTH, _PANEL_MARGINS, _HEADER = 7.6, 0.8, 0.42
 and the chart's header's height (inches)."""
 
 
-def panel_lines(rows: list, metric: str | None = None) -> float:
+def panel_lines(rows: list, metric: str) -> float:
     """The height of an id's bars, in lines (:data:`_LINE`); ``metric``: its :func:`_panel_metric`."""
-    metric = metric or _panel_metric(rows)
     return sum(1.0 if kind == "row" else 1.2 for kind, _ in _panel_slots(rows, metric))
 
 
@@ -340,17 +305,13 @@ def chart_figure(rows: list):
 
 
 def leaderboard_chart(rows: list, path: str) -> str:
-    """The leaderboard chart of ``rows`` as a PNG at ``path``; returns ``path``. One panel per
-    id, the entrants grouped by family (FAMILIES order, separated, best first within a family) in
-    shades of their family's colour that never repeat within a panel, each bar labelled with its
-    value. Ship ids show a gap on a symlog axis (0.02 dB and 20 dB both readable), each axis naming
-    its zero: on the paper and recorded seas the gap to the oracle (``gap_db``); on the random and
-    irregular seas (:data:`BAYES_SEAS`) the gap to ``bayes`` (``gap_bayes_db``), the achievable
-    bound, with the oracle, which reads the true sea, as a dashed line at its own gap to ``bayes``
-    (negative). The ids without an oracle (buoy) get their own panels, on a line of their own,
-    showing the position MSE. Failed runs are listed as "error"; privileged runs are hatched.
-    Intervals (the rows' ``<key>_ci``), when the rows have them, are drawn as error bars."""
-    rows = [r for r in rows if r.get("env_id") not in FORECAST_ENV_IDS]  # forecast ids: forecast_figures
+    """The leaderboard chart of ``rows`` (but the Forecast ids) as a PNG at ``path``; returns ``path``.
+    One panel per id (:func:`_panel_metric`, :func:`_panel_slots`), each bar labelled with its value,
+    the rows' intervals ``<key>_ci`` as error bars. Gaps are on a symlog axis (0.02 dB and 20 dB both
+    readable) that names its zero; on the random and irregular seas the oracle, which reads the true
+    sea, is a dashed line at its own (negative) gap to ``bayes``. Failed runs are listed as "error";
+    privileged runs are hatched."""
+    rows = [r for r in rows if r.get("env_id") not in FORECAST_ENV_IDS]  # forecast_figures draws those
     return _save(chart_figure(rows), path, dpi=CHART_DPI)
 
 
@@ -365,6 +326,11 @@ def _best_agent(rows, env_id):
 
 SEED_FIGURE_IDS = ("ShipEstimate-v0", "ShipPredict-v0")
 """The ids of the seed's Figs. 1-8 (Simulation I and II)."""
+
+_SEED_RUNS = (("ShipEstimate-v0", "neural", None), ("ShipEstimate-v0", "kalman", "kalman-paper"),
+              ("ShipPredict-v0", "neural", None), ("ShipPredict-v0", "matched", "kalman-matched"),
+              ("ShipPredict-v0", "mismatched", "kalman-mismatched"))
+"""The runs the seed's figures show: (id, role, entrant; None: the best shipped agent)."""
 
 
 def leaderboard_figures(rows, out_dir: str, episodes: int = 100, seed: int | None = None,
@@ -385,21 +351,14 @@ def seed_figures(rows, out_dir: str, episodes: int = 100, seed: int | None = Non
     """The seed's Figs. 1-8 of the ``ids`` among :data:`SEED_FIGURE_IDS` (Figs. 1-3:
     ShipEstimate-v0, Figs. 4-8: ShipPredict-v0), from ``results`` or fresh evaluations."""
     seed = EVAL_SEED if seed is None else seed
-    paths = {}
-    ids = ids or SEED_FIGURE_IDS
-    plan = []
-    if "ShipEstimate-v0" in ids:
-        plan += [("ShipEstimate-v0", _best_agent(rows, "ShipEstimate-v0"), "neural"), ("ShipEstimate-v0", "kalman-paper", "kalman")]
-    if "ShipPredict-v0" in ids:
-        plan += [("ShipPredict-v0", _best_agent(rows, "ShipPredict-v0"), "neural"),
-                 ("ShipPredict-v0", "kalman-matched", "matched"), ("ShipPredict-v0", "kalman-mismatched", "mismatched")]
-    known = results or {}
-    results = {}
+    plan = [(env_id, name or _best_agent(rows, env_id), role) for env_id, role, name in _SEED_RUNS
+            if env_id in (ids or SEED_FIGURE_IDS)]
+    paths, shown = {}, {}
     for env_id, name, role in tqdm([p for p in plan if p[1]], desc="figures", disable=not progress):
-        res = known.get((env_id, name))
+        res = (results or {}).get((env_id, name))
         if res is None or not res.trace:
             res = evaluate(resolve_entrant(name), env_id, episodes=episodes, seed=seed, oracle=False, keep_trace=True)
-        results[(env_id, role)] = res
+        shown[(env_id, role)] = res
     figs = [
         ("fig1", ("ShipEstimate-v0", "neural"), "Fig. 1  Ship position estimation: neural estimator"),
         ("fig2", ("ShipEstimate-v0", "kalman"), "Fig. 2  Ship position estimation: Kalman filter (x(0/0)=0, P(0/0)=100)"),
@@ -408,8 +367,8 @@ def seed_figures(rows, out_dir: str, episodes: int = 100, seed: int | None = Non
         ("fig6", ("ShipPredict-v0", "mismatched"), "Fig. 6  Ship position prediction 2 s ahead: mismatched Kalman filter"),
     ]
     for key, which, title in figs:
-        if which in results:
-            paths[key] = trace_figure(results[which], title, os.path.join(out_dir, f"{key}_{which[0].replace('-v0', '')}_{which[1]}.png"))
+        if which in shown:
+            paths[key] = trace_figure(shown[which], title, os.path.join(out_dir, f"{key}_{which[0].replace('-v0', '')}_{which[1]}.png"))
     groups = [
         ("fig3", "Fig. 3  Estimation, normalized error: comparative evaluation", [("ShipEstimate-v0", "neural"), ("ShipEstimate-v0", "kalman")]),
         ("fig7", "Fig. 7  Prediction, normalized error: comparative evaluation",
@@ -418,7 +377,7 @@ def seed_figures(rows, out_dir: str, episodes: int = 100, seed: int | None = Non
          [("ShipPredict-v0", "neural"), ("ShipPredict-v0", "mismatched")]),
     ]
     for key, title, members in groups:
-        chosen = {results[m].entrant: results[m] for m in members if m in results}
+        chosen = {shown[m].entrant: shown[m] for m in members if m in shown}
         if len(chosen) >= 2:
             paths[key] = normalized_error_figure(chosen, title, os.path.join(out_dir, f"{key}_normalized_error.png"))
     return paths

@@ -116,9 +116,8 @@ def impossible(x, oracle, metric: Metric = MSE) -> bool:
     from scipy.special import stdtrit
 
     lo, hi = metric.worse_interval(x, oracle, z=float(stdtrit(len(x) - 1, 0.9995)))
-    if metric.higher_is_better:
-        return hi < 0
-    return hi < 0 or (hi != hi and float(sum(x)) < float(sum(oracle)))  # nan: a zero error beats any oracle
+    # nan (MSEs only): a zero error beats any oracle
+    return hi < 0 or (not metric.higher_is_better and hi != hi and float(sum(x)) < float(sum(oracle)))
 
 
 def seal_entrants(entrants: list[Entrant], out_dir: str | None) -> None:
@@ -131,9 +130,8 @@ def seal_entrants(entrants: list[Entrant], out_dir: str | None) -> None:
 
 
 WRITE_EVERY = 5.0
-"""Seconds between two writes of the tables while the runs go on, and the last when they end (a
-write is three atomic, fsynced files of every row so far: one after each of the quick
-leaderboard's 74 rows took 0.8 s in all, one after each of its 8 ids 0.6 s)."""
+"""Seconds between two writes of the tables while the runs go on (a write is three atomic, fsynced
+files of every row so far), and the last when they end."""
 
 
 def run_leaderboard(
@@ -164,7 +162,7 @@ def run_leaderboard(
     ``out_dir`` the tables are written as rows finish (:data:`WRITE_EVERY`; ``meta`` goes into them). ``results``, if
     given, receives every ``EvaluationResult`` (with the first runs' traces, for the figures)
     keyed by ``(env_id, entrant name)``. ``on_id_done(env_id, rows of the id)`` is called when the
-    last run of an id has finished (the CLI draws that id's figures in a second process then).
+    last run of an id has finished.
     The runs run in this process, or (``jobs > 1``, local) in that many worker processes of this
     machine, or (``backend="ray"``) as Ray tasks on the cluster at ``address``
     (:mod:`ship_gym.arena.runs`): the same rows, bit for bit, but for the timing columns."""
@@ -253,11 +251,10 @@ def run_leaderboard(
             row["seconds"] = seconds
             rows.append(row)
             rank_with_ties(rows, env_id, per_episode)
-            id_done = i + 1 == len(runs) or runs[i + 1].task.env_id != env_id
             if out_dir is not None and time.perf_counter() - last_write >= WRITE_EVERY:
                 write_outputs(rows, out_dir, meta)
                 last_write = time.perf_counter()
-            if on_id_done is not None and id_done:
+            if on_id_done is not None and (i + 1 == len(runs) or runs[i + 1].task.env_id != env_id):
                 on_id_done(env_id, [r for r in rows if r["env_id"] == env_id])
     finally:
         if runner is not None:
@@ -293,36 +290,31 @@ def rank_with_ties(rows: list[dict], env_id: str, per_episode: dict) -> None:
         for i, r in enumerate(done):
             r["tie"], r["rank"] = False, i + 1
         return
-    n = len(done)
-    # beats[j][i]: entrant j is better than entrant i beyond their paired interval
-    beats = [[False] * n for _ in range(n)]
-    for i in range(n):
-        for j in range(n):
-            if i != j:
-                lo, _ = metric.worse_interval(x[i], x[j])  # how much worse i is than j
-                # no interval (an MSE of 0, inf or NaN): the values alone order them
-                beats[j][i] = bool(lo > 0.0) if math.isfinite(lo) else metric.loss(done[j]) < metric.loss(done[i])
-    rank = [1 + sum(beats[j][i] for j in range(n)) for i in range(n)]
-    for i, r in enumerate(done):
-        r["rank"] = rank[i]
-        r["tie"] = rank.count(rank[i]) > 1
+    def beats(j: int, i: int) -> bool:
+        """Whether entrant j is better than entrant i beyond their paired interval."""
+        lo, _ = metric.worse_interval(x[i], x[j])  # how much worse i is than j
+        # no interval (an MSE of 0, inf or NaN): the values alone order them
+        return bool(lo > 0.0) if math.isfinite(lo) else metric.loss(done[j]) < metric.loss(done[i])
+
+    rank = [1 + sum(beats(j, i) for j in range(len(done)) if j != i) for i in range(len(done))]
+    for r, k in zip(done, rank):
+        r["rank"], r["tie"] = k, rank.count(k) > 1
 
 
-COLUMNS = [
-    ("env_id", "id"), ("rank", "rank"), ("entrant", "entrant"), ("kind", "kind"), ("privileged", "privileged"),
+_FIRST = [("env_id", "id"), ("rank", "rank"), ("entrant", "entrant"), ("kind", "kind"), ("privileged", "privileged")]
+_LAST = [("steps_per_second", "estimator env-steps/s"), ("error", "error")]
+
+COLUMNS = _FIRST + [
     ("position_mse_db", "position MSE (dB)"), ("velocity_mse_db", "velocity MSE (dB)"),
     ("gap_db", "gap to oracle (dB)"), ("gap_bayes_db", "gap to bayes (dB)"), ("mean_reward", "mean episode reward"),
-    ("steps_per_second", "estimator env-steps/s"), ("error", "error"),
-]
+] + _LAST
 """The table's columns (key, header). An interval ``KEY_ci`` (95 %, over episodes) is shown beside
 its value as ``value ± half-width``; ``rank`` is marked ``=`` where another row shares it (:data:`RANK_RULE`)."""
 
-FORECAST_COLUMNS = [
-    ("env_id", "id"), ("rank", "rank"), ("entrant", "entrant"), ("kind", "kind"), ("privileged", "privileged"),
+FORECAST_COLUMNS = _FIRST + [
     ("log_score", "log score (nats)"), ("gap_nats", "gap to oracle (nats)"), ("gap_bayes_nats", "gap to bayes (nats)"),
     ("crps", "CRPS (m)"), ("usable_horizon_s", "usable horizon (s)"), ("calibration_error", "calibration error (points)"),
-    ("steps_per_second", "estimator env-steps/s"), ("error", "error"),
-]
+] + _LAST
 """The columns of the Forecast ids' table: the mean log score over leads (higher is better) and its
 gaps (positive: worse), the mean CRPS, the usable horizon with its interval, the calibration error."""
 
@@ -337,16 +329,6 @@ INTERVALS = ("position_mse_db", "velocity_mse_db", "gap_db", "gap_bayes_db", "lo
 def columns_of(row: dict) -> list[tuple[str, str]]:
     """The table columns of a row's id: :data:`FORECAST_COLUMNS` on a Forecast id, else :data:`COLUMNS`."""
     return FORECAST_COLUMNS if metric_of(row["env_id"]).key == "log_score" else COLUMNS
-
-
-def _fmt(key, value) -> str:
-    if value is None or value == "":
-        return ""
-    if isinstance(value, bool):
-        return "yes" if value else ""
-    if isinstance(value, float):
-        return "n/a" if math.isnan(value) else number_text(key, value)
-    return str(value)
 
 
 def horizon_text(value, ci=None) -> str:
@@ -368,14 +350,15 @@ def horizon_text(value, ci=None) -> str:
 def cell(row: dict, key: str) -> str:
     """One table cell of ``row``: the value, its interval as ``± half-width``, the tie mark of a rank."""
     value = row.get(key)
-    if key == "usable_horizon_s" and value is not None and value != "":
+    if value is None or value == "":
+        return ""
+    if key == "usable_horizon_s":
         return horizon_text(value, row.get(f"{key}_ci"))
-    if isinstance(value, float) and not isinstance(value, bool) and math.isfinite(value):
-        return number_text(key, value, row.get(f"{key}_ci"))
-    text = _fmt(key, value)
-    if key == "rank" and text and row.get("tie"):
-        return "=" + text
-    return text
+    if isinstance(value, bool):
+        return "yes" if value else ""
+    if isinstance(value, float):
+        return "n/a" if math.isnan(value) else number_text(key, value, row.get(f"{key}_ci"))
+    return ("=" if key == "rank" and row.get("tie") else "") + str(value)
 
 
 def summary_lines(summary: dict) -> list[str]:
@@ -402,15 +385,18 @@ def markdown_cell(text: str) -> str:
     return " ".join(str(text).split()).replace("\\", "\\\\").replace("|", "\\|")
 
 
+def markdown_table(header: list[str], lines: list[list[str]], right=frozenset()) -> str:
+    """A Markdown table, the columns in ``right`` right-aligned, every cell one escaped line."""
+    rule = "|" + "|".join("---:" if i in right else "---" for i in range(len(header))) + "|"
+    body = ["| " + " | ".join(markdown_cell(c) for c in line) + " |" for line in lines]
+    return "\n".join(["| " + " | ".join(header) + " |", rule, *body])
+
+
 def to_markdown(rows: list[dict]) -> str:
     """The rows as Markdown tables: one of the estimate, predict and buoy ids, one of the Forecast ids."""
-    tables = []
     groups = [(columns, [r for r in ranked(rows) if columns_of(r) is columns]) for columns in (COLUMNS, FORECAST_COLUMNS)]
-    for columns, mine in [g for g in groups if g[1]] or groups[:1]:
-        lines = ["| " + " | ".join(h for _, h in columns) + " |", "|" + "---|" * len(columns)]
-        lines += ["| " + " | ".join(markdown_cell(cell(r, k)) for k, _ in columns) + " |" for r in mine]
-        tables.append("\n".join(lines) + "\n")
-    return "\n".join(tables)
+    return "\n".join(markdown_table([h for _, h in columns], [[cell(r, k) for k, _ in columns] for r in mine]) + "\n"
+                     for columns, mine in [g for g in groups if g[1]] or groups[:1])
 
 
 def to_csv(rows: list[dict]) -> str:
@@ -420,12 +406,9 @@ def to_csv(rows: list[dict]) -> str:
     writer = csv.DictWriter(buf, fieldnames=keys + ["tie"] + bounds + ["episodes", "seed", "seconds"], extrasaction="ignore")
     writer.writeheader()
     for r in ranked(rows):
-        flat = dict(r)
-        for k in INTERVALS:
-            ci = r.get(f"{k}_ci")
-            if ci is not None:
-                flat[f"{k}_ci_lo"], flat[f"{k}_ci_hi"] = ci
-        writer.writerow(flat)
+        lo_hi = {f"{k}_ci_{end}": v for k in INTERVALS if r.get(f"{k}_ci") is not None
+                 for end, v in zip(("lo", "hi"), r[f"{k}_ci"])}
+        writer.writerow({**r, **lo_hi})
     return buf.getvalue()
 
 

@@ -15,7 +15,6 @@ import math
 import os
 import platform
 import re
-import sys
 from importlib import metadata as importlib_metadata
 from urllib.parse import quote
 
@@ -31,8 +30,7 @@ from ship_gym.io import atomic_write
 VERSION_PACKAGES = ("ship-gym", "numpy", "gymnasium", "torch", "stable-baselines3")
 """The distributions whose versions the page shows (after Python's own)."""
 
-FAMILY_LABELS = {"naive": "naive", "kalman": "Kalman", "adaptive": "adaptive", "learned": "learned",
-                 "user": "user", "privileged": "privileged"}
+FAMILY_LABELS = {**{family: family for family in FAMILIES}, "kalman": "Kalman"}
 
 FIGURE_CAPTIONS = {
     "chart": ("Every entrant on every id (lower is better): the gap to the oracle on the paper and recorded seas, "
@@ -65,23 +63,17 @@ def caption_of(key: str, path: str) -> str:
 def family_of(row: dict) -> str:
     """The row's family (one of FAMILIES): privileged if the run read the true sea, else its own
     (rows of older tables without one: from the kind and the baseline's name)."""
-    if row.get("privileged") is True or row.get("family") == "privileged":
-        return "privileged"
-    family = row.get("family")
-    if family in FAMILIES:
-        return family
-    return default_family(row.get("kind"), row.get("entrant"))
+    family = "privileged" if row.get("privileged") is True else row.get("family")
+    return family if family in FAMILIES else default_family(row.get("kind"), row.get("entrant"))
 
 
 def number(value) -> float | None:
     """``value`` as a finite float, else None (missing, NaN, inf, not a number)."""
-    if isinstance(value, bool) or value is None:
-        return None
     try:
         x = float(value)
     except (TypeError, ValueError):
         return None
-    return x if math.isfinite(x) else None
+    return x if math.isfinite(x) and not isinstance(value, bool) else None
 
 
 def interval(row: dict, key: str) -> tuple[float, float] | None:
@@ -90,15 +82,12 @@ def interval(row: dict, key: str) -> tuple[float, float] | None:
     if not isinstance(ci, (list, tuple)) or len(ci) != 2:
         return None
     lo, hi = number(ci[0]), number(ci[1])
-    if lo is None or hi is None:
-        return None
-    return (min(lo, hi), max(lo, hi))
+    return None if lo is None or hi is None else (min(lo, hi), max(lo, hi))
 
 
 def first_line(text, limit: int = 300) -> str:
     """The first non-empty line of ``text``, at most ``limit`` characters."""
-    lines = [line.strip() for line in str(text or "").splitlines() if line.strip()]
-    line = lines[0] if lines else ""
+    line = next((line.strip() for line in str(text or "").splitlines() if line.strip()), "")
     return line if len(line) <= limit else line[: limit - 1] + "\u2026"
 
 
@@ -190,16 +179,6 @@ def _e(value) -> str:
     return html.escape(str(value), quote=True)
 
 
-def _fmt_number(key: str, row: dict) -> tuple[str, str]:
-    """(cell text, sort key) of a numeric column, with its interval when the row has one."""
-    value = number(row.get(key))
-    if value is None:
-        shown = "" if row.get("error") or (row.get(key) is None and key != "velocity_mse_db") else "n/a"
-        return shown, ""
-    text = number_text(key, value, interval(row, key)).replace("-", "\u2212")
-    return text, repr(value)
-
-
 _FAMILY_TITLES = {"privileged": ' title="this run read the true sea"'}
 _NUMERIC = ("position_mse_db", "velocity_mse_db", "gap_db", "gap_bayes_db", "mean_reward", "steps_per_second",
             "log_score", "gap_nats", "gap_bayes_nats", "crps", "usable_horizon_s", "calibration_error")
@@ -214,16 +193,15 @@ def _cell(key: str, row: dict) -> str:
         if row.get("error"):
             badges += '<span class="badge failed">failed</span>'
         return f'<td class="name" data-sort="{_e(name)}">{_e(name)}{badges}</td>'
-    if key == "usable_horizon_s":
+    if key in _NUMERIC:  # with its interval where the row has one
         value = number(row.get(key))
-        text = "" if row.get("error") else horizon_text(row.get(key), row.get(f"{key}_ci"))
+        if key == "usable_horizon_s":
+            text = "" if row.get("error") else horizon_text(row.get(key), row.get(f"{key}_ci"))
+        elif value is None:
+            text = "" if row.get("error") or (row.get(key) is None and key != "velocity_mse_db") else "n/a"
+        else:
+            text = number_text(key, value, interval(row, key)).replace("-", "\u2212")
         return f'<td class="num" data-sort="{_e("" if value is None else repr(value))}">{_e(text)}</td>'
-    if key in _NUMERIC:
-        text, sort = _fmt_number(key, row)
-        return f'<td class="num" data-sort="{_e(sort)}">{_e(text)}</td>'
-    if key == "privileged":
-        yes = row.get("privileged") is True
-        return f'<td data-sort="{int(yes)}">{"yes" if yes else ""}</td>'
     if key == "error":
         message = first_line(row.get("error"))
         full = str(row.get("error") or "")
@@ -235,21 +213,16 @@ def _cell(key: str, row: dict) -> str:
 
 def _table(env_id: str, rows: list[dict]) -> str:
     metric = metric_of(env_id)
-    has_gap = any(number(r.get(metric.gap)) is not None for r in rows)
-    has_bayes = any(number(r.get(metric.gap_bayes)) is not None for r in rows)
-    has_velocity = any(number(r.get("velocity_mse_db")) is not None for r in rows)
-    has_error = any(r.get("error") for r in rows)
-    table_columns = columns_of({"env_id": env_id})  # the rank is the "#" column
-    columns = [(k, h) for k, h in table_columns
-               if k not in ("env_id", "rank")
-               and (k != metric.gap or has_gap) and (k != metric.gap_bayes or has_bayes) and (k != "velocity_mse_db" or has_velocity)
-               and (k != "error" or has_error) and k != "privileged"]
+    optional = (metric.gap, metric.gap_bayes, "velocity_mse_db", "error")  # shown where a row has one
+    missing = {k for k in optional if not any(r.get(k) if k == "error" else number(r.get(k)) is not None for r in rows)}
+    columns = [(k, h) for k, h in columns_of({"env_id": env_id})  # the rank is the "#" column
+               if k not in ("env_id", "rank", "privileged") and k not in missing]
     head = ['<th class="num" aria-sort="ascending">#</th>', "<th>family</th>"]
     head += [(f'<th class="num">{_e(h)}</th>' if k in _NUMERIC else f"<th>{_e(h)}</th>") for k, h in columns]
     body = []
     for rank, row in enumerate(rows, 1):
-        classes = [c for c, on in (("privileged", family_of(row) == "privileged"), ("error", bool(row.get("error")))) if on]
         family = family_of(row)
+        classes = [c for c, on in (("privileged", family == "privileged"), ("error", bool(row.get("error")))) if on]
         shown_rank = "\u2013" if row.get("error") else ("=" if row.get("tie") else "") + str(row.get("rank", rank))
         cells = [f'<td class="num" data-sort="{rank}">{shown_rank}</td>',
                  (f'<td class="name" data-sort="{FAMILIES.index(family)}"{_FAMILY_TITLES.get(family, "")}>'
@@ -257,12 +230,9 @@ def _table(env_id: str, rows: list[dict]) -> str:
         cells += [_cell(k, row) for k, _ in columns]
         cls = f' class="{" ".join(classes)}"' if classes else ""
         body.append(f'<tr data-rank="{rank}"{cls}>' + "".join(cells) + "</tr>")
-    notes = []
-    if not has_gap:
-        notes.append("This id has no Bayes-optimal oracle: entrants are ranked by position MSE.")
-    note = f'<p class="muted">{" ".join(notes)}</p>' if notes else ""
-    anchor = _anchor(env_id)
-    return (f'<section class="id" id="{anchor}"><h2>{_e(env_id)}</h2>{note}'
+    note = ('<p class="muted">This id has no Bayes-optimal oracle: entrants are ranked by position MSE.</p>'
+            if metric.gap in missing else "")
+    return (f'<section class="id" id="{_anchor(env_id)}"><h2>{_e(env_id)}</h2>{note}'
             f'<div class="scroll"><table class="sortable" data-env-id="{_e(env_id)}"><thead><tr>{"".join(head)}</tr></thead>'
             f'<tbody>{"".join(body)}</tbody></table></div></section>')
 
@@ -276,10 +246,6 @@ def versions() -> dict[str, str]:
     package that is not installed shows as such)."""
     out = {"python": platform.python_version()}
     for name in VERSION_PACKAGES:
-        module = sys.modules.get(name.replace("-", "_"))
-        if isinstance(getattr(module, "__version__", None), str):  # imported already: no metadata scan
-            out[name] = module.__version__
-            continue
         try:
             out[name] = importlib_metadata.version(name)
         except importlib_metadata.PackageNotFoundError:
@@ -288,23 +254,16 @@ def versions() -> dict[str, str]:
 
 
 def _meta_table(meta: dict) -> str:
-    meta = dict(meta or {})
-    shown = []
     labels = {"command": "command", "seed": "seed", "episodes": "episodes per run", "seconds": "wall time"}
-    for key, label in labels.items():
-        if key in meta and meta[key] not in (None, ""):
-            value = meta[key]
-            if key == "command":
-                cell = f"<code>{_e(value)}</code>"
-            elif key == "seconds" and number(value) is not None:
-                cell = _e(f"{number(value):.1f} s")
-            else:
-                cell = _e(value)
-            shown.append((label, cell))
-    for key, value in meta.items():
-        if key in labels or key == "versions" or isinstance(value, (dict, list)):
-            continue
-        shown.append((str(key).replace("_", " "), _e(value)))
+
+    def cell_of(key, value) -> str:
+        if key == "command":
+            return f"<code>{_e(value)}</code>"
+        return _e(f"{number(value):.1f} s" if key == "seconds" and number(value) is not None else value)
+
+    shown = [(label, cell_of(key, meta[key])) for key, label in labels.items() if meta.get(key) not in (None, "")]
+    shown += [(str(key).replace("_", " "), _e(value)) for key, value in meta.items()
+              if key not in labels and key != "versions" and not isinstance(value, (dict, list))]
     given = meta.get("versions") if isinstance(meta.get("versions"), dict) else None
     run = "".join(f"<tr><th>{_e(label)}</th><td>{cell}</td></tr>" for label, cell in shown)
     libs = "".join(f"<tr><th>{_e(name)}</th><td>{_e(version)}</td></tr>" for name, version in (given or versions()).items())
@@ -341,10 +300,8 @@ def _figures(figures: dict, out_dir: str) -> str:
 
 def _verdict(lines) -> str:
     """The verdict block (:mod:`ship_gym.arena.verdict`) as HTML ('' without one)."""
-    if not isinstance(lines, list) or not lines:
-        return ""
     items = ""
-    for line in lines:
+    for line in lines if isinstance(lines, list) else ():
         try:
             items += f"<li><b>{_e(line['env_id'])}</b>: {_e(verdict_sentence(line))}</li>"
         except (TypeError, ValueError, KeyError):  # a hand-edited or damaged leaderboard.json: that line left out
@@ -372,14 +329,10 @@ def render_index(rows: list[dict], out_dir: str, meta: dict | None = None, figur
     """The page's HTML (see :func:`write_index`)."""
     rows = ranked(list(rows or []))
     ids = ids_in_order(rows)
-    by_id = {env_id: [r for r in rows if r["env_id"] == env_id] for env_id in ids}
     meta = dict(meta or {})
-    summary = run_summary(rows, meta)
     nav = " ".join(f'<a href="#{_anchor(i)}">{_e(i)}</a>' for i in ids)
-    if figures:
-        nav += ' <a href="#figures">figures</a>'
-    nav += ' <a href="#run">run</a>'
-    tables = "".join(_table(env_id, by_id[env_id]) for env_id in ids) or "<p>No rows.</p>"
+    nav += ' <a href="#figures">figures</a>' * bool(figures) + ' <a href="#run">run</a>'
+    tables = "".join(_table(i, [r for r in rows if r["env_id"] == i]) for i in ids) or "<p>No rows.</p>"
     links = " ".join(f'<a href="leaderboard.{ext}">leaderboard.{ext}</a>' for ext in ("md", "csv", "json")
                      if os.path.exists(os.path.join(out_dir, f"leaderboard.{ext}")))
     return f"""<!DOCTYPE html>
@@ -393,7 +346,7 @@ def render_index(rows: list[dict], out_dir: str, meta: dict | None = None, figur
 <body>
 <h1>ship-gym leaderboard</h1>
 {_verdict(meta.get("verdict"))}
-<p class="lead">{_e(summary)}. {_e(seal_line(meta))} Lower is better. The gap is an entrant's position MSE minus the oracle's
+<p class="lead">{_e(run_summary(rows, meta))}. {_e(seal_line(meta))} Lower is better. The gap is an entrant's position MSE minus the oracle's
 (the Bayes-optimal Kalman filter, <code>{_e(ORACLE)}</code>) on the same episodes, in dB.
 On the random and irregular seas the gap to <code>bayes</code> is the gap to the best that an estimator
 without privileged information can reach; on the measured (recorded) seas <code>bayes</code> assumes the
