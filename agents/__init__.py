@@ -11,6 +11,7 @@ named ``ARCH-ENV_ID``); every agent is an SB3 ``PolicyPredictor`` with an ``env_
 
 from __future__ import annotations
 
+import importlib
 from pathlib import Path
 
 from agents.config import AGENT_NAMES, CHECKPOINT_DIR, checkpoint_files
@@ -38,21 +39,15 @@ def load_agent(name: str, env_id: str | None = None):
     return LearnedEstimator(net, meta["env_id"], name=meta.get("name", path.stem), config=meta)
 
 
+_LAZY = {"train": "agents.training", "TrainConfig": "agents.config", "LearnedEstimator": "agents.estimator"}
+"""Names imported on first use: torch is imported only by what needs it (and `python -m agents.training`
+runs cleanly)."""
+
+
 def __getattr__(name: str):
-    # torch is imported only by what needs it (and `python -m agents.training` runs cleanly)
-    if name == "train":
-        from agents.training import train
-
-        return train
-    if name == "TrainConfig":
-        from agents.config import TrainConfig
-
-        return TrainConfig
-    if name == "LearnedEstimator":
-        from agents.estimator import LearnedEstimator
-
-        return LearnedEstimator
-    raise AttributeError(f"module 'agents' has no attribute {name!r}")
+    if name not in _LAZY:
+        raise AttributeError(f"module 'agents' has no attribute {name!r}")
+    return getattr(importlib.import_module(_LAZY[name]), name)
 
 
 __all__ = ["AGENT_NAMES", "CHECKPOINT_DIR", "load_agent", "train", "TrainConfig", "LearnedEstimator"]

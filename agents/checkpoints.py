@@ -89,18 +89,6 @@ def read_config(path) -> dict:
     return meta
 
 
-def _size_problem(key: str, value) -> str | None:
-    low, limit = (0 if key == "n_time" else 1), SIZE_LIMITS[key]  # n_time 0: a GRU without time features
-    values = value if isinstance(value, list) else [value]
-    if isinstance(value, list) and len(value) > 16:
-        return f"{key} lists {len(value)} sizes (at most 16)"
-    for v in values:
-        if not isinstance(v, int) or isinstance(v, bool) or not low <= v <= limit:
-            what = "a list of integers" if isinstance(value, list) else "an integer"
-            return f"{key} must be {what} in [{low}, {limit}], got {value!r}"
-    return None
-
-
 _SIMULATED_TWIN = {recorded: simulated for simulated, recorded in SIM_TO_REAL.items()}
 
 
@@ -111,16 +99,27 @@ def action_size(env_id: str) -> int:
     return math.prod(task_of(_SIMULATED_TWIN.get(env_id, env_id)).action_shape)
 
 
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
 def _is_real(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def _size(kind: str):
-    """A size argument: ``"int"`` one integer, ``"list"`` a list of them (:data:`SIZE_LIMITS`)."""
+    """A size argument of :data:`SIZE_LIMITS`: ``"int"`` one integer, ``"list"`` a list of at most 16."""
     def check(key, value, task, kwargs):
-        if kind == "int" and isinstance(value, list) or kind == "list" and not isinstance(value, list):
-            return f"{key} must be {'an integer' if kind == 'int' else 'a list of integers'}, got {value!r}"
-        return _size_problem(key, value)
+        listed = kind == "list"
+        what = "a list of integers" if listed else "an integer"
+        if listed != isinstance(value, list):
+            return f"{key} must be {what}, got {value!r}"
+        if listed and len(value) > 16:
+            return f"{key} lists {len(value)} sizes (at most 16)"
+        low, limit = (0 if key == "n_time" else 1), SIZE_LIMITS[key]  # n_time 0: a GRU without time features
+        if not all(_is_int(v) and low <= v <= limit for v in (value if listed else [value])):
+            return f"{key} must be {what} in [{low}, {limit}], got {value!r}"
+        return None
     return check
 
 
@@ -145,22 +144,15 @@ def _reals(size, low: float = 0.0, optional: bool = True):
     return check
 
 
-def _dt(key, value, task, kwargs):
-    if not _is_real(value) or value != task.dt:
-        return f"{key} must be the sample period of {task.env_id} ({task.dt:g} s), got {value!r}"
-    return None
-
-
-def _horizon(key, value, task, kwargs):
-    if not isinstance(value, int) or isinstance(value, bool) or value != task.horizon_steps:
-        return f"{key} must be the prediction horizon of {task.env_id} in steps ({task.horizon_steps}), got {value!r}"
-    return None
-
-
-def _lead_steps(key, value, task, kwargs):
-    if not isinstance(value, int) or isinstance(value, bool) or value != task.lead_steps:
-        return f"{key} must be the longest lead of {task.env_id} in steps ({task.lead_steps}), got {value!r}"
-    return None
+def _fixed(attr: str, what: str):
+    """The value the id fixes, ``task.<attr>``: the sample period ``dt`` (a number) or a number of steps."""
+    def check(key, value, task, kwargs):
+        want = getattr(task, attr)
+        if not (_is_real(value) if attr == "dt" else _is_int(value)) or value != want:
+            unit = f"({want:g} s)" if attr == "dt" else f"in steps ({want})"
+            return f"{key} must be {what} of {task.env_id} {unit}, got {value!r}"
+        return None
+    return check
 
 
 def _ship(key, value, task, kwargs):
@@ -173,13 +165,15 @@ def _ship(key, value, task, kwargs):
 _OUT = _reals(lambda task, kw: 1 if task.forecasts else task.action_shape[0])  # a forecast head: the position's one scale
 _STATES = _reals(lambda task, kw: 2 + 2 * (kw.get("n_waves", 8) if isinstance(kw.get("n_waves", 8), int) else 0))
 _SCALED = {"z_scale": _real(0.0), "y_scale": _OUT}
-_SHIP_WAVES = {**_SCALED, "ship": _ship, "dt": _dt, "horizon": _horizon, "n_waves": _size("int"), "w_min": _real(0.0),
-               "w_max": _real(0.0), "x_scale": _STATES, "gain_bound": _real(0.0)}
+_DT = _fixed("dt", "the sample period")
+_SHIP_WAVES = {**_SCALED, "ship": _ship, "dt": _DT, "horizon": _fixed("horizon_steps", "the prediction horizon"),
+               "n_waves": _size("int"), "w_min": _real(0.0), "w_max": _real(0.0), "x_scale": _STATES,
+               "gain_bound": _real(0.0)}
 NET_KWARGS = {
     "paper-rmlp": {**_SCALED, "hidden": _size("list")},
     "paper-tdl": {**_SCALED, "taps": _size("int"), "hidden": _size("list")},
     "gru": {**_SCALED, "hidden": _size("int"), "layers": _size("int"), "n_time": _size("int"), "w_max": _real(0.0),
-            "dt": _dt, "lead_steps": _lead_steps},
+            "dt": _DT, "lead_steps": _fixed("lead_steps", "the longest lead")},
     "kalmannet": {**_SHIP_WAVES, "hidden": _size("int"), "feature_clip": _real(0.0, False),
                   "output_adapt": _real(0.0, False)},
     "linear-filter": {**_SHIP_WAVES, "n_gains": _size("int")},
@@ -208,7 +202,7 @@ def config_problem(meta: dict) -> str | None:
     out_dim = math.prod(task.action_shape)
     if task.forecasts and arch not in FORECAST_ARCHS:
         return f"arch {arch!r} has no forecast head: on {env_id} use {', '.join(FORECAST_ARCHS)}"
-    if meta["out_dim"] != out_dim or not isinstance(meta["out_dim"], int) or isinstance(meta["out_dim"], bool):
+    if meta["out_dim"] != out_dim or not _is_int(meta["out_dim"]):
         return f"out_dim {meta['out_dim']!r} is not the action size of {env_id} ({out_dim})"
     if not isinstance(meta["net_kwargs"], dict):
         return "net_kwargs must be a JSON object"
@@ -221,7 +215,7 @@ def config_problem(meta: dict) -> str | None:
         problem = allowed[key](key, value, task, meta["net_kwargs"])
         if problem:
             return f"net_kwargs.{problem}"
-    if not isinstance(meta["seed"], int) or isinstance(meta["seed"], bool) or not 0 <= meta["seed"] < MAX_TRAIN_SEED:
+    if not _is_int(meta["seed"]) or not 0 <= meta["seed"] < MAX_TRAIN_SEED:
         return f"seed must be a training seed, an integer in [0, {MAX_TRAIN_SEED}), got {meta['seed']!r}"
     sha = meta["weights_sha256"]
     if not (isinstance(sha, str) and len(sha) == 64 and all(c in "0123456789abcdef" for c in sha)):
@@ -276,17 +270,12 @@ def load_checkpoint(path, env_id: str | None = None, builder=None) -> tuple[torc
     except (TypeError, ValueError, KeyError) as exc:
         raise UserInputError(f"checkpoint config {js} describes no valid network ({exc})") from None
     own = net.state_dict()
-    missing = sorted(set(own) - set(state))
-    unexpected = sorted(set(state) - set(own))
-    bad_shape = sorted(k for k in set(own) & set(state) if own[k].shape != state[k].shape)
-    if missing or unexpected or bad_shape:
-        parts = []
-        if missing:
-            parts.append(f"missing {', '.join(missing)}")
-        if unexpected:
-            parts.append(f"unexpected {', '.join(unexpected)}")
-        if bad_shape:
-            parts.append("wrong shape " + ", ".join(f"{k} {tuple(state[k].shape)} != {tuple(own[k].shape)}" for k in bad_shape))
+    bad_shape = sorted(k for k in own.keys() & state.keys() if own[k].shape != state[k].shape)
+    parts = [f"{what} {', '.join(sorted(keys))}" for what, keys in
+             (("missing", own.keys() - state.keys()), ("unexpected", state.keys() - own.keys())) if keys]
+    if bad_shape:
+        parts.append("wrong shape " + ", ".join(f"{k} {tuple(state[k].shape)} != {tuple(own[k].shape)}" for k in bad_shape))
+    if parts:
         raise UserInputError(f"checkpoint weights {pt} do not fit architecture {meta['arch']!r}: {'; '.join(parts)}")
     if any(state[k].dtype != own[k].dtype for k in own):
         raise UserInputError(f"checkpoint weights {pt} have other dtypes than architecture {meta['arch']!r}")

@@ -16,6 +16,7 @@ import argparse
 import dataclasses
 import math
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -56,51 +57,48 @@ SEED_STRIDE = 10_000
 MAX_TRAIN_SEED = 800
 VALIDATION_SEED = 9_000_000
 
+
+def _arg(default, help: str):
+    """A :class:`TrainConfig` field with its ``--help`` text (``metadata["help"]``)."""
+    return field(default=default, metadata={"help": help})
+
+
 @dataclass
 class TrainConfig:
-    """Every argument of a training run (CleanRL style); the CLI mirrors these fields."""
+    """Every argument of a training run (CleanRL style); the CLI mirrors these fields, each field's
+    ``metadata["help"]`` is its ``--help`` text."""
 
     arch: str = "gru"
-    """architecture: paper-rmlp | paper-tdl | gru | kalmannet | linear-filter"""
     env_id: str = "ShipEstimate-v0"
-    seed: int = 0
-    """training seed in [0, 800): torch/numpy seed and the block of training env seeds"""
-    train_episodes: int = 4096
-    """episodes in the training pool (gru/kalmannet/linear-filter; the paper networks use `paper_pairs`)"""
-    val_episodes: int = 256
-    batch_size: int = 128
-    bptt: int = 50
-    """truncated BPTT length in steps (the state is carried, detached, between chunks)"""
-    lr: float = 3e-3
-    max_iters: int = 100_000
-    """maximum passes over a batch of whole episodes"""
-    max_seconds: float = 600.0
-    eval_every: int = 20
-    patience: int = 12
-    """early stopping: evaluations without a new best validation MSE (lr halves at patience/3)"""
-    grad_clip: float = 1.0
-    hidden: int = 64
-    layers: int = 1
-    n_time: int = 24
-    n_waves: int = 8
-    gain_bound: float = 2.0
-    """kalmannet, linear-filter: soft bound of the normalised gain"""
-    feature_clip: float = 5.0
-    """kalmannet: soft clip of the normalised features (0 = off)"""
-    output_adapt: float = 0.0
-    """kalmannet on Predict ids: bound of the GRU's correction to the prediction row (0 = off)"""
+    seed: int = _arg(0, "training seed in [0, 800): weights, batch order and the block of training env seeds")
+    train_episodes: int = _arg(4096, "episodes in the training pool (gru, kalmannet, linear-filter)")
+    val_episodes: int = _arg(256, "validation episodes (env seed 9 000 000) for early stopping and the bar")
+    batch_size: int = _arg(128, "episodes per batch")
+    bptt: int = _arg(50, "truncated BPTT length in steps")
+    lr: float = _arg(3e-3, "Adam learning rate (gru, kalmannet, linear-filter)")
+    max_iters: int = _arg(100_000, "maximum batches")
+    max_seconds: float = _arg(600.0, "wall-time budget of the training loop")
+    eval_every: int = _arg(20, "batches between validations")
+    patience: int = _arg(12, "validations without improvement before stopping (lr halves every patience/3)")
+    grad_clip: float = _arg(1.0, "gradient-norm clip")
+    hidden: int = _arg(64, "GRU units (gru, kalmannet)")
+    layers: int = _arg(1, "GRU layers (gru)")
+    n_time: int = _arg(24, "learned time-feature frequencies (gru)")
+    n_waves: int = _arg(8, "learned oscillators of the predict step (kalmannet, linear-filter)")
+    gain_bound: float = _arg(2.0, "soft bound of the normalised gain (kalmannet, linear-filter)")
+    feature_clip: float = _arg(5.0, "soft clip of the normalised features, 0 = off (kalmannet)")
+    output_adapt: float = _arg(0.0, "bound of the GRU's correction to the prediction row, 0 = off "
+                                    "(kalmannet, Predict ids)")
     # the seed's back-propagation (paper-rmlp / paper-tdl)
-    paper_pairs: int = 150
-    paper_lr: float | None = None
-    """None = the seed's value: 0.005 (rmlp) / 0.001 (tdl)"""
-    paper_momentum: float | None = None
-    """None = the seed's value: 0.2 (rmlp) / 0.1 (tdl)"""
-    paper_tolerance: float = 0.01
-    paper_max_passes: int = 5000
-    teacher: str | None = None
-    """a baseline whose outputs on the training episodes are the targets (distillation), e.g. bayes;
-    None: the true states (Estimate) or the future measurements (Predict)"""
-    threads: int = 1
+    paper_pairs: int = _arg(150, "training pairs of the seed's networks")
+    paper_lr: float | None = _arg(None, "learning rate of the seed's networks (default 0.005 rmlp / 0.001 tdl)")
+    paper_momentum: float | None = _arg(None, "momentum of the seed's networks (default 0.2 rmlp / 0.1 tdl)")
+    paper_tolerance: float = _arg(0.01, "stop when the training error falls below this")
+    paper_max_passes: int = _arg(5000, "stop after this many passes")
+    teacher: str | None = _arg(None, "a baseline whose outputs on the training episodes are the targets "
+                                     "(distillation), e.g. bayes")
+    """None: the true states (Estimate) or the future measurements (Predict)"""
+    threads: int = _arg(1, "torch threads")
     progress: bool = True
     save: str | None = None
     """checkpoint path stem to write (None: do not save)"""
@@ -137,44 +135,16 @@ class TrainConfig:
                 raise UserInputError(f"{name} must be >= 0, got {v}")
 
 
-_HELP = {
-    "seed": "training seed in [0, 800): weights, batch order and the block of training env seeds",
-    "train_episodes": "episodes in the training pool (gru, kalmannet, linear-filter)",
-    "val_episodes": "validation episodes (env seed 9 000 000) for early stopping and the bar",
-    "batch_size": "episodes per batch",
-    "bptt": "truncated BPTT length in steps",
-    "lr": "Adam learning rate (gru, kalmannet, linear-filter)",
-    "max_iters": "maximum batches",
-    "max_seconds": "wall-time budget of the training loop",
-    "eval_every": "batches between validations",
-    "patience": "validations without improvement before stopping (lr halves every patience/3)",
-    "grad_clip": "gradient-norm clip",
-    "hidden": "GRU units (gru, kalmannet)",
-    "layers": "GRU layers (gru)",
-    "n_time": "learned time-feature frequencies (gru)",
-    "n_waves": "learned oscillators of the predict step (kalmannet, linear-filter)",
-    "gain_bound": "soft bound of the normalised gain (kalmannet, linear-filter)",
-    "feature_clip": "soft clip of the normalised features, 0 = off (kalmannet)",
-    "output_adapt": "bound of the GRU's correction to the prediction row, 0 = off (kalmannet, Predict ids)",
-    "paper_pairs": "training pairs of the seed's networks",
-    "paper_lr": "learning rate of the seed's networks (default 0.005 rmlp / 0.001 tdl)",
-    "paper_momentum": "momentum of the seed's networks (default 0.2 rmlp / 0.1 tdl)",
-    "paper_tolerance": "stop when the training error falls below this",
-    "paper_max_passes": "stop after this many passes",
-    "threads": "torch threads",
-    "teacher": "a baseline whose outputs on the training episodes are the targets (distillation), e.g. bayes",
-}
-
-
 _METAVARS = {"teacher": "BASELINE"}
+_NO_FLAG = ("arch", "env_id", "env_kwargs", "progress", "save")
+"""The :class:`TrainConfig` fields without a ``--flag`` of their own (positional, or spelled otherwise)."""
 
 
 def field_type(f: dataclasses.Field) -> type:
     """The value type of a :class:`TrainConfig` field: its default's, or for an optional field
     (default None) the type its annotation names first (``str | None``: str, ``float | None``: float)."""
-    default = f.default
-    if default is not None:
-        return type(default)
+    if f.default is not None:
+        return type(f.default)
     return str if str(f.type).startswith("str") else float
 
 
@@ -186,11 +156,7 @@ def default_save_stem(arch: str, env_id: str) -> str:
 def checkpoint_stem(path) -> Path:
     """The stem of a checkpoint named ``NAME``, ``NAME.pt`` or ``NAME.json`` (only those two
     suffixes are stripped: ``run.best`` is the stem of ``run.best.pt``)."""
-    text = str(path)
-    for suffix in (".pt", ".json"):
-        if text.endswith(suffix):
-            return Path(text[: -len(suffix)])
-    return Path(text)
+    return Path(re.sub(r"\.(pt|json)\Z", "", str(path)))
 
 
 def checkpoint_files(path) -> tuple[Path, Path]:
@@ -252,10 +218,10 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("env_id")
     defaults = TrainConfig()
     for f in dataclasses.fields(TrainConfig):
-        if f.name in ("arch", "env_id", "env_kwargs", "progress", "save", "force"):
+        if f.name in _NO_FLAG:
             continue
         default, kind = getattr(defaults, f.name), field_type(f)
-        text = _HELP.get(f.name, "")
+        text = f.metadata["help"]
         if "(default" not in text:  # a help that states its default says it once
             text += " (default %(default)s)" if default is not None else " (default: none)"
         p.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=kind, default=default,
@@ -280,7 +246,7 @@ def train_command(cfg: TrainConfig) -> str | None:
     words = ["python", "-m", "agents.training", "train", cfg.arch, cfg.env_id]
     for f in dataclasses.fields(TrainConfig):
         value = getattr(cfg, f.name)
-        if f.name in ("arch", "env_id", "env_kwargs", "progress", "save") or value == getattr(defaults, f.name):
+        if f.name in _NO_FLAG or value == getattr(defaults, f.name):
             continue
         words += ["--" + f.name.replace("_", "-"), str(value)]
     words += ["--save", cfg.save if cfg.save is not None else "none"]
@@ -291,12 +257,9 @@ def config_from_args(args) -> TrainConfig:
     """The :class:`TrainConfig` of parsed ``train`` arguments, its save stem checked (see :func:`check_save_stem`)."""
     values = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig) if hasattr(args, f.name)}
     save = values.get("save")
-    if save is None:
-        save = default_save_stem(args.arch, args.env_id)
-    if save.lower() == "none":
-        values["save"] = None
-    else:
-        values["save"] = str(check_save_stem(save, force=bool(getattr(args, "force", False))))
+    save = default_save_stem(args.arch, args.env_id) if save is None else save
+    force = bool(getattr(args, "force", False))
+    values["save"] = None if save.lower() == "none" else str(check_save_stem(save, force=force))
     cfg = TrainConfig(**values)
     cfg.validate()
     return cfg

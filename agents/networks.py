@@ -216,25 +216,18 @@ class _ShipWaves(_Scaled):
         A[0, 1] = 1.0
         A[1, 0] = -c / a
         A[1, 1] = -b / a
-        idx = torch.arange(self.n_waves)
-        s = 2 + 2 * idx
+        s = 2 + 2 * torch.arange(self.n_waves)
         A[1, s] = 1.0 / a
         A = A.index_put((s, s + 1), self.wave_freq.abs())
         A = A.index_put((s + 1, s), -self.wave_freq.abs())
         return torch.linalg.matrix_exp(A * self.dt)
 
     def _transitions(self) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """``(F, F^h or None)`` in float32; cached while no gradient is taken (``predict``)."""
-        key = (self.wave_freq._version, self.wave_freq.data_ptr())
-        if torch.is_grad_enabled() or getattr(self, "_cache_key", None) != key:
-            F = self.transition()
-            Fh = torch.linalg.matrix_power(F, self.horizon).float() if self.horizon else None
-            out = (F.float(), Fh)
-            if torch.is_grad_enabled():
-                self._cache_key = None
-                return out
-            self._cache_key, self._cache = key, out
-        return self._cache
+        """``(F, F^h or None)`` in float32."""
+        F = self.transition()
+        # F^h before F.float(): backward sums F's gradients in the reverse order of their making
+        Fh = torch.linalg.matrix_power(F, self.horizon).float() if self.horizon else None
+        return F.float(), Fh
 
     def _prior_mean(self) -> torch.Tensor:
         """``x(-1|-1) = [0, 0, m_w]`` float32."""
@@ -518,10 +511,7 @@ class LinearFilter(_ShipWaves):
         innov = z - x_prior[:, :1]
         x_prior += arrays["K"][np.minimum(k.astype(np.int64), self.n_gains - 1)] * innov
         y = x_prior[:, :self.out_dim] if arrays["out"] is None else x_prior @ arrays["out"]
-        new_state = np.empty_like(state)
-        new_state[:, 0] = k + 1
-        np.subtract(x_prior, arrays["m0"], out=new_state[:, 1:])
-        return y, new_state
+        return y, np.concatenate([k[:, None] + 1, x_prior - arrays["m0"]], axis=1)
 
 
 def forecast_head(y: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:

@@ -136,13 +136,12 @@ def train_rl(arch: str, env_id: str, seed: int = 0, timesteps: int = 200_000, n_
         raise UserInputError(f"unknown RL architecture {arch!r}; choose from {', '.join(RL_ARCHS)}")
     if vec not in ("native", "dummy"):
         raise UserInputError(f"vec must be 'native' (SB3VecEnv) or 'dummy' (DummyVecEnv), got {vec!r}")
-    for label, value in (("timesteps", timesteps), ("n_envs", n_envs), ("val_episodes", val_episodes)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+    counts = {"timesteps": timesteps, "n_envs": n_envs, "val_episodes": val_episodes, "eval_every": eval_every}
+    for label, value in counts.items():
+        if (value is not None or label != "eval_every") and (type(value) is not int or value < 1):
             raise UserInputError(f"{label} must be a positive integer, got {value!r}")
     if max_seconds is not None and not max_seconds > 0:
         raise UserInputError(f"max_seconds must be positive, got {max_seconds!r}")
-    if eval_every is not None and (isinstance(eval_every, bool) or not isinstance(eval_every, int) or eval_every < 1):
-        raise UserInputError(f"eval_every must be a positive integer, got {eval_every!r}")
     if lr_decay and max_seconds is None:
         raise UserInputError("lr_decay decays over the wall-clock budget: give max_seconds too")
     log = log or (lambda msg: None)
@@ -220,18 +219,16 @@ def train_rl(arch: str, env_id: str, seed: int = 0, timesteps: int = 200_000, n_
     model.learn(total_timesteps=timesteps, callback=curve, progress_bar=False)
     seconds = time.perf_counter() - t0
     steps = int(model.num_timesteps)
-    if eval_every:
-        validate(steps)
-        model.policy.load_state_dict(best["state"])
     metrics = {"timesteps": steps, "train_seconds": round(seconds, 1), "gamma": gamma,
                "steps_per_second": round(steps / seconds, 1), "stop_reason": curve.stop_reason, "n_envs": n_envs,
                "n_steps": n_steps, "batch_size": batch_size, "learning_rate": learning_rate, "lr_decay": lr_decay, "vec": vec}
-    if eval_every:
-        metrics.update(best_env_steps=best["steps"], best_val_position_mse_db=best["mse_db"])
     config.update({"metrics": metrics, "torch": torch.__version__})
     if eval_every:
-        config["history"] = history
-        config["seeds"] = {"train_env_seed": env_seed, "validation_env_seeds": [VALIDATION_SEED, val_episodes]}
+        validate(steps)
+        model.policy.load_state_dict(best["state"])
+        metrics.update(best_env_steps=best["steps"], best_val_position_mse_db=best["mse_db"])
+        config.update(history=history, seeds={"train_env_seed": env_seed,
+                                              "validation_env_seeds": [VALIDATION_SEED, val_episodes]})
     if command:
         config["command"] = command
     venv.close()

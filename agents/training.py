@@ -1,9 +1,10 @@
 """Training the learned estimators against the environments' own simulator.
 
-Read top to bottom: :class:`TrainConfig` (every argument), the data (:func:`collect_episodes`,
-rolled from the id's native vector env with zero actions), the Kalman reference, the seed's
-back-propagation procedure for the paper networks (:func:`train_paper`), truncated BPTT for the
-GRU and the KalmanNet hybrid (:func:`train_recurrent`), then :func:`train` and the CLI.
+Read top to bottom: the data (:func:`collect_episodes`, rolled from the id's native vector env
+with zero actions), the targets and scores, the seed's back-propagation procedure for the paper
+networks (:func:`train_paper`), truncated BPTT for the GRU, the KalmanNet hybrid and the linear
+filter (:func:`train_recurrent`), then :func:`train` and the CLI. The arguments are
+:class:`agents.config.TrainConfig`'s.
 
 **Targets.** Estimate ids train on the true state ``info["state"] = x(k) = [q, q'](k)`` of each
 observation ``z(k)``. Predict ids train on measurements only: the target of the output made
@@ -16,19 +17,18 @@ forecasts ``N(m_l(k), s_l(k)^2)`` against the true positions ``q(k + l)`` (``k +
 :func:`forecast_loss`); their validation score, and the checkpoint selection, is that mean log
 score on the validation episodes (nats, higher is better).
 
-**Seeds.** Evaluation and the leaderboard use env seeds from 10_000_000 upward; everything here
-stays below. The training episodes of training seed ``s`` (``0 <= s < 800``) are played by the
-id's vector env (256 sub-envs) reset with seed ``TRAIN_SEED_BASE + s * SEED_STRIDE``
-(1_000_000 ... 8_990_000); the validation episodes (early stopping, the progress bar) by one reset
-with ``VALIDATION_SEED`` = 9_000_000, the same for every run; torch and numpy draws of the run
-(initial weights, batch order) use ``s`` itself. A run is deterministic for its seed with
-single-threaded torch kernels (``threads=1``, the default) and a fixed iteration budget
-(``max_seconds`` cuts by wall time).
+**Seeds** (:mod:`agents.config`). The training episodes of training seed ``s`` are played by the
+id's vector env (256 sub-envs) reset once with ``TRAIN_SEED_BASE + s * SEED_STRIDE``, the
+validation episodes (early stopping, the progress bar) by one reset with ``VALIDATION_SEED``, the
+same for every run; torch and numpy draws of the run (initial weights, batch order) use ``s``
+itself. A run is deterministic for its seed with single-threaded torch kernels (``threads=1``, the
+default) and a fixed iteration budget (``max_seconds`` cuts by wall time).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
 import dataclasses
 import math
@@ -72,11 +72,9 @@ def task_info(env_id: str, env_kwargs: dict | None = None) -> TaskSpec:
     if env_id not in SHIP_IDS:
         raise UserInputError(f"unknown env id {env_id!r}; the learned estimators train on the ship ids "
                              f"{', '.join(SHIP_IDS)}")
-    venv = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
-    try:
+    with contextlib.closing(gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point",
+                                         **(env_kwargs or {}))) as venv:
         task = venv.task
-    finally:
-        venv.close()
     if task.episode_steps is None:
         raise UserInputError(f"{env_id} has no max_episode_steps: training needs fixed-length episodes")
     return task
@@ -232,15 +230,29 @@ def _outputs(net, z: np.ndarray, chunk: int = 1024) -> np.ndarray:
     return np.concatenate(out)
 
 
-def _outputs_q(net, z: np.ndarray, horizon: int, chunk: int = 1024) -> np.ndarray:
-    """Position output ``(N, T)`` of ``net`` on whole episodes ``z (N, T, 1)``."""
-    return _outputs(net, z, chunk)[..., 0].astype(float)
-
-
 def forecasts_of(net, task: TaskSpec, ep: Episodes) -> np.ndarray:
     """The forecasts ``(N, T, 2, L + 1)`` of a network with a forecast head on episodes ``ep``."""
     y = _outputs(net, ep.z[:, : task.episode_steps])
     return y.reshape(y.shape[:2] + (2, task.lead_steps + 1))
+
+
+def validation_loss(net, task: TaskSpec, ep: Episodes) -> float:
+    """What a run minimises on the validation episodes ``ep``: the position MSE in dB, on a Forecast
+    id minus the mean log score (nats); inf where it is not finite."""
+    if task.forecasts:
+        val = -forecast_metrics(task, ep, forecasts_of(net, task, ep))["log_score"]
+    else:
+        val = db(position_mse(task, ep, _outputs(net, ep.z[:, : task.episode_steps])[..., 0].astype(float)))
+    return val if math.isfinite(val) else math.inf
+
+
+def val_metrics(task: TaskSpec, val: float, reference: float) -> dict:
+    """A checkpoint's validation metrics: the score ``val`` (position MSE in dB, or on a Forecast
+    id the mean log score) beside the reference's (kalman-matched, or the climatology)."""
+    if task.forecasts:
+        return {"val_log_score": round(val, 4), "climatology_val_log_score": round(reference, 4)}
+    return {"val_position_mse_db": round(val, 4), "kalman_matched_val_db": round(reference, 4),
+            "gap_db": round(val - reference, 4)}
 
 
 # -------------------------------------------------------- the seed's back-propagation procedure
@@ -345,9 +357,10 @@ def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, v
     recurrent state carried (detached) from chunk to chunk. Every ``eval_every`` batches the
     validation position MSE is measured; the best weights are kept, the learning rate halves
     after ``patience // 3`` evaluations without improvement and training stops after
-    ``patience`` (or ``max_iters`` / ``max_seconds``). ``on_validation(record, best_state)``, if
-    given, is called after every validation with the round's ``record`` (iteration, seconds, loss,
-    validation and best validation MSE in dB, the best round's iteration) and the best weights so far.
+    ``patience`` (or ``max_iters`` / ``max_seconds``). ``on_validation(record, best_state, history)``,
+    if given, is called after every validation with the round's ``record`` (iteration, seconds, loss,
+    validation and best validation MSE in dB, the best round's iteration), the best weights so far
+    and the rounds so far (the returned ``history``).
     ``teacher``: the targets are these outputs of a filter on the training episodes (:func:`targets`).
 
     On a Forecast id the loss of a chunk is :func:`forecast_loss`, minus the mean log score over
@@ -358,14 +371,8 @@ def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, v
     """
     from tqdm import tqdm
 
-    forecasting = task.forecasts
-    if forecasting and teacher is not None:
-        raise UserInputError("a forecast head trains on the true positions: no teacher on a Forecast id")
-    if forecasting:
-        y_all = train_ep.states
-        m_all = None
-    else:
-        y_all, m_all = targets(task, train_ep, teacher)
+    forecasting = task.forecasts  # train() refused a teacher there
+    y_all, m_all = (train_ep.states, None) if forecasting else targets(task, train_ep, teacher)
     z_all = train_ep.z[:, : task.episode_steps]
     scale = net.y_scale.detach().clone()
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
@@ -374,16 +381,14 @@ def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, v
     t0 = time.perf_counter()
     bar = _BudgetBar(tqdm(total=cfg.max_iters, disable=not cfg.progress, dynamic_ncols=True, mininterval=1.0,
                           desc=f"{cfg.arch} {task.env_id}", unit="it"), cfg.max_iters, cfg.max_seconds)
-    stop = "max_iters"
-    it = 0
+    stop, it = "max_iters", 0
     for it in range(1, cfg.max_iters + 1):
         idx = rng.choice(train_ep.n, size=min(cfg.batch_size, train_ep.n), replace=False)
         z = torch.from_numpy(z_all[idx])
         if forecasting:  # the truths of a batch's forecasts, (B, T, L + 1), built per batch
             y, m = (torch.from_numpy(a) for a in forecast_targets(task, y_all[idx]))
         else:
-            y = torch.from_numpy(y_all[idx])
-            m = torch.from_numpy(m_all[idx]).float()
+            y, m = torch.from_numpy(y_all[idx]), torch.from_numpy(m_all[idx]).float()
         state = net.initial_state(len(idx))
         net.train()
         for c0 in range(0, task.episode_steps, cfg.bptt):
@@ -410,11 +415,7 @@ def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, v
         bar.update(it, elapsed)
         if it % cfg.eval_every == 0 or elapsed > cfg.max_seconds:
             net.eval()
-            if forecasting:  # minimised: minus the mean log score
-                val = -forecast_metrics(task, val_ep, forecasts_of(net, task, val_ep))["log_score"]
-            else:
-                val = db(position_mse(task, val_ep, _outputs_q(net, val_ep.z[:, : task.episode_steps], task.horizon_steps)))
-            val = val if math.isfinite(val) else math.inf
+            val = validation_loss(net, task, val_ep)
             history.append((it, round(elapsed, 1), running, -val if forecasting else val))
             if val < best - 1e-4:
                 best, best_it, bad = val, it, 0
@@ -433,7 +434,7 @@ def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, v
                 record = {"val_position_mse_db": val, "best_val_position_mse_db": best}
             if on_validation is not None:
                 on_validation({"iteration": it, "seconds": round(elapsed, 1), "loss": running, **record,
-                               "best_iteration": best_it}, best_state)
+                               "best_iteration": best_it}, best_state, history)
             if bad >= cfg.patience:
                 stop = "early_stopping"
                 break
@@ -441,11 +442,10 @@ def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, v
             stop = "max_seconds"
             break
     bar.bar.close()
-    if best_state is not None:
-        net.load_state_dict(best_state)
-    net.eval()
     if best_state is None:
         raise RuntimeError(f"{cfg.arch} on {task.env_id}: no finite validation result in {it} iterations")
+    net.load_state_dict(best_state)
+    net.eval()
     return {"iterations": it, "best_iteration": best_it, "stop_reason": stop, "skipped_batches": skipped, "train_seconds": round(time.perf_counter() - t0, 1),
             "history": history}
 
@@ -488,11 +488,8 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
     paper = cfg.arch.startswith("paper-")
     n_train = 1 if paper else cfg.train_episodes
     train_seed = TRAIN_SEED_BASE + cfg.seed * SEED_STRIDE
-    if cfg.teacher is None:
-        train_ep, teacher = collect_episodes(task, n_train, train_seed, cfg.env_kwargs), None
-    else:
-        train_ep, teacher = collect_episodes(task, n_train, train_seed, cfg.env_kwargs, reference=cfg.teacher,
-                                             all_outputs=True)
+    collected = collect_episodes(task, n_train, train_seed, cfg.env_kwargs, reference=cfg.teacher, all_outputs=True)
+    train_ep, teacher = (collected, None) if cfg.teacher is None else collected
     if task.forecasts:  # the reference beside the validation score: the skill-free climatology
         val_ep = collect_episodes(task, cfg.val_episodes, VALIDATION_SEED, cfg.env_kwargs)
         kf_val = climatology_log_score(task, val_ep)
@@ -516,27 +513,18 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
                           "validation_env_seeds": [VALIDATION_SEED, cfg.val_episodes]},
                 "torch": torch.__version__, **({"command": command} if command else {})}
 
-    hook, history = None, []
+    hook = None
     if on_validation is not None:
-        def hook(record, best_state):
-            history.append((record["iteration"], record["seconds"], record["loss"],
-                            record["val_log_score" if task.forecasts else "val_position_mse_db"]))
-
+        def hook(record, best_state, history):
             def save(stem):
                 if best_state is None:
                     raise ValueError("no finite validation result yet: no weights to save")
                 best = copy.deepcopy(net)
                 best.load_state_dict(best_state)
-                so_far = {"iterations": record["iteration"], "best_iteration": record["best_iteration"],
-                          "stop_reason": "running", "history": list(history)}
-                if task.forecasts:
-                    so_far.update(val_log_score=round(record["best_val_log_score"], 4),
-                                  climatology_val_log_score=round(kf_val, 4))
-                else:
-                    so_far.update(val_position_mse_db=round(record["best_val_position_mse_db"], 4),
-                                  kalman_matched_val_db=round(kf_val, 4),
-                                  gap_db=round(record["best_val_position_mse_db"] - kf_val, 4))
-                save_checkpoint(stem, best, checkpoint_config(so_far))
+                best_val = record["best_val_log_score" if task.forecasts else "best_val_position_mse_db"]
+                save_checkpoint(stem, best, checkpoint_config({
+                    "iterations": record["iteration"], "best_iteration": record["best_iteration"],
+                    "stop_reason": "running", "history": list(history), **val_metrics(task, best_val, kf_val)}))
 
             on_validation(record, save)
 
@@ -547,20 +535,18 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
         info = train_recurrent(cfg, task, net, train_ep, val_ep, kf_val, rng, on_validation=hook, teacher=teacher)
     if task.forecasts:
         scores = forecast_metrics(task, val_ep, forecasts_of(net, task, val_ep))
-        info.update(val_log_score=round(scores["log_score"], 4),
-                    val_log_score_over_leads=round(scores["log_score_over_leads"], 4),
-                    val_coverage=scores["coverage"], val_calibration_error_points=round(scores["calibration_error_points"], 3),
-                    val_log_score_per_lead=scores["log_score_per_lead"], val_rmse_per_lead=scores["rmse_per_lead"],
-                    climatology_val_log_score=round(kf_val, 4), total_seconds=round(time.perf_counter() - t_start, 1))
-        log(f"{cfg.arch} on {cfg.env_id}: validation log score {scores['log_score']:.4f} nats (over leads "
-            f"{scores['log_score_over_leads']:.4f}), climatology {kf_val:.4f}; coverage {scores['coverage']}, "
-            f"calibration error {scores['calibration_error_points']:.2f} points, {info['total_seconds']} s")
+        val = scores["log_score"]
+        info.update(val_log_score_over_leads=round(scores["log_score_over_leads"], 4), val_coverage=scores["coverage"],
+                    val_calibration_error_points=round(scores["calibration_error_points"], 3),
+                    val_log_score_per_lead=scores["log_score_per_lead"], val_rmse_per_lead=scores["rmse_per_lead"])
+        summary = (f"validation log score {val:.4f} nats (over leads {scores['log_score_over_leads']:.4f}), "
+                   f"climatology {kf_val:.4f}; coverage {scores['coverage']}, "
+                   f"calibration error {scores['calibration_error_points']:.2f} points")
     else:
-        val = db(position_mse(task, val_ep, _outputs_q(net, val_ep.z[:, : task.episode_steps], task.horizon_steps)))
-        info.update(val_position_mse_db=round(val, 4), kalman_matched_val_db=round(kf_val, 4),
-                    gap_db=round(val - kf_val, 4), total_seconds=round(time.perf_counter() - t_start, 1))
-        log(f"{cfg.arch} on {cfg.env_id}: validation position MSE {val:.3f} dB, kalman-matched {kf_val:.3f} dB "
-            f"(gap {val - kf_val:+.3f} dB), {info['total_seconds']} s")
+        val = validation_loss(net, task, val_ep)
+        summary = f"validation position MSE {val:.3f} dB, kalman-matched {kf_val:.3f} dB (gap {val - kf_val:+.3f} dB)"
+    info.update(val_metrics(task, val, kf_val), total_seconds=round(time.perf_counter() - t_start, 1))
+    log(f"{cfg.arch} on {cfg.env_id}: {summary}, {info['total_seconds']} s")
     config = checkpoint_config(info)
     if cfg.save:
         save_checkpoint(cfg.save, net, config)
