@@ -7,14 +7,13 @@ env id, the training seed and configuration, the measured metrics, and the SHA-2
 ``torch.load(path, weights_only=True)`` (no pickled code is executed). Both files are written
 atomically (temporary file in the same directory, then ``os.replace``).
 
-Every problem with a checkpoint -- missing, truncated or corrupt file, bad JSON (also nested too
-deeply to parse), a missing key, an id that is not a ship-gym ship id, an unknown architecture, a
-constructor argument the architecture does not take or of the wrong type or range (a sample period
-or horizon other than the id's, a longest lead other than a Forecast id's ``lead_steps``, an
-architecture without a forecast head on a Forecast id), an output size that is not the id's
-action size, weights that do not fit the architecture, a checkpoint for another env id -- raises one ``ValueError`` naming the file and the problem. The JSON is
-validated before anything is built or imported: its ``env_id`` never reaches ``gym.make``
-unchecked (Gymnasium would import the module of a ``module:Id`` string).
+Every problem with a checkpoint -- a missing, truncated or corrupt file, bad JSON (also nested too
+deeply to parse), a missing key, a field of the wrong type or range (:func:`config_problem`: an id
+that is not a ship id, a constructor argument or output size that does not fit the architecture
+and the id), weights that do not fit the architecture, a checkpoint for another env id -- raises
+one ``ValueError`` naming the file and the problem. The JSON is validated before anything is built
+or imported: its ``env_id`` never reaches ``gym.make`` unchecked (Gymnasium would import the
+module of a ``module:Id`` string).
 
 Reading a config builds no env that needs an extra: a checkpoint's id comes from its JSON, and
 the output size of a recorded id is checked against the task of its simulated twin (the same
@@ -30,10 +29,10 @@ import json
 import math
 from pathlib import Path
 
-import ship_gym
 from ship_gym.errors import UserInputError
 from agents.config import (
-    ARCHITECTURES, CHECKPOINT_DIR, FORECAST_ARCHS, MAX_TRAIN_SEED, RL_ARCHS, SIZE_LIMITS, checkpoint_files, checkpoint_stem,
+    ARCHITECTURES, CHECKPOINT_DIR, FORECAST_ARCHS, MAX_TRAIN_SEED, RL_ARCHS, SHIP_IDS, SIZE_LIMITS, checkpoint_files,
+    checkpoint_stem,
 )
 from ship_gym.io import atomic_write
 from ship_gym.registration import SIM_TO_REAL
@@ -193,9 +192,8 @@ def config_problem(meta: dict) -> str | None:
     """What is wrong with a checkpoint config, in a few words (None: nothing): every field is
     checked by type and range (:data:`NET_KWARGS`, :data:`_OPTIONAL_KEYS`)."""
     env_id, arch = meta["env_id"], meta["arch"]
-    ship_ids = tuple(dict.fromkeys(ship_gym.ENV_IDS + ship_gym.RECORDED_IDS + ship_gym.FORECAST_IDS))
-    if not isinstance(env_id, str) or env_id not in ship_ids:
-        return f"env_id {env_id!r} is not a ship-gym ship id ({', '.join(ship_ids)})"
+    if not isinstance(env_id, str) or env_id not in SHIP_IDS:
+        return f"env_id {env_id!r} is not a ship-gym ship id ({', '.join(SHIP_IDS)})"
     if not isinstance(arch, str) or arch not in ARCHITECTURES + RL_ARCHS:
         return f"arch {arch!r} is not one of {', '.join(ARCHITECTURES + RL_ARCHS)}"
     task = task_of(_SIMULATED_TWIN.get(env_id, env_id))  # a recorded id's twin: no env that needs an extra
@@ -247,9 +245,8 @@ def load_checkpoint(path, env_id: str | None = None, builder=None) -> tuple[torc
     ``builder(config) -> nn.Module`` makes the empty module (default: the architecture of
     :mod:`agents.networks` from ``arch``, ``out_dim``, ``net_kwargs``).
 
-    Raises ValueError (naming the file) for a missing/truncated/corrupt file, a weights hash that
-    does not match the config, weights that do not fit the architecture, or ``env_id`` given and
-    different from the checkpoint's."""
+    Every problem (module docstring) raises one ValueError naming the file, also ``env_id`` given
+    and not the checkpoint's."""
     import torch  # here, not at import: reading a config (the leaderboard's plan) needs no torch
 
     from agents.networks import build_network

@@ -20,6 +20,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ship_gym import ENV_IDS, FORECAST_IDS, RECORDED_IDS
 from ship_gym.errors import UserInputError
 from ship_gym.io import check_output_dir
 from ship_gym.task import EVAL_SEED
@@ -36,6 +37,10 @@ RL_ARCHS = ("ppo", "recurrent-ppo")
 """The SB3 policies of :mod:`agents.rl`."""
 FORECAST_ARCHS = ("gru",)
 """The architectures with a probabilistic multi-lead head, the ones that train on the Forecast ids."""
+
+SHIP_IDS = tuple(dict.fromkeys(ENV_IDS + RECORDED_IDS + FORECAST_IDS))
+"""The ids the learned estimators train on: the ship ids, simulated and recorded (whose training
+seeds draw training windows only), Estimate, Predict and Forecast."""
 
 SIZE_LIMITS = {"hidden": 4096, "layers": 16, "n_time": 1024, "n_waves": 1024, "taps": 256,
                "lstm_hidden_size": 4096, "net_arch": 4096, "n_gains": 1_000_000}
@@ -266,8 +271,8 @@ def config_from_args(args) -> TrainConfig:
 
 
 __all__ = [
-    "AGENT_NAMES", "ARCHITECTURES", "CHECKPOINT_DIR", "DEFAULT_SAVE_DIR", "FORECAST_ARCHS", "MAX_TRAIN_SEED", "RL_ARCHS", "SEED_STRIDE",
-    "SIZE_LIMITS", "TRAIN_SEED_BASE", "TrainConfig", "VALIDATION_SEED", "add_train_parser", "check_save_stem",
-    "checkpoint_files", "checkpoint_stem", "field_type",
-    "config_from_args", "default_save_stem", "train_command",
+    "AGENT_NAMES", "ARCHITECTURES", "CHECKPOINT_DIR", "DEFAULT_SAVE_DIR", "FORECAST_ARCHS", "MAX_TRAIN_SEED", "RL_ARCHS",
+    "SEED_STRIDE", "SHIP_IDS", "SIZE_LIMITS", "TRAIN_SEED_BASE", "TrainConfig", "VALIDATION_SEED", "add_train_parser",
+    "check_save_stem", "checkpoint_files", "checkpoint_stem", "config_from_args", "default_save_stem", "field_type",
+    "train_command",
 ]

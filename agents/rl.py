@@ -31,14 +31,7 @@ import numpy as np
 import torch
 
 from agents.checkpoints import load_checkpoint, save_checkpoint
-from agents.config import (
-    RL_ARCHS,
-    SEED_STRIDE,
-    TRAIN_SEED_BASE,
-    VALIDATION_SEED,
-    check_save_stem,
-    default_save_stem,
-)
+from agents.config import RL_ARCHS, SEED_STRIDE, TRAIN_SEED_BASE, VALIDATION_SEED, check_save_stem, default_save_stem
 from ship_gym.errors import UserInputError
 from ship_gym.task import batch_observations, task_of
 
@@ -69,9 +62,7 @@ def _build_policy(meta: dict):
     if meta["arch"] == "ppo":
         from stable_baselines3.common.policies import ActorCriticPolicy as Policy
     else:
-        from sb3_contrib.common.recurrent.policies import (
-            RecurrentActorCriticPolicy as Policy,
-        )
+        from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy as Policy
     # An inference-only policy: SB3 builds an optimizer in the constructor, and a torch optimizer's
     # first use imports torch._dynamo (about 1.4 s); the loaded weights never need one.
     kwargs["optimizer_class"] = _NoOptimizer
@@ -107,12 +98,9 @@ def train_rl(arch: str, env_id: str, seed: int = 0, timesteps: int = 200_000, n_
              vec: str = "native", command: str | None = None, log=None) -> RLEstimator:
     """Train PPO / RecurrentPPO for ``timesteps`` env steps (or ``max_seconds``) on the reward alone.
 
-    The ``n_envs`` training sub-environments are one native vector env behind
-    :class:`ship_gym.wrappers.SB3VecEnv` (``vec="dummy"``: SB3's ``DummyVecEnv`` of single envs,
-    for comparison), reset once with the env seed ``TRAIN_SEED_BASE + seed * SEED_STRIDE`` (below
-    the validation and evaluation seeds) and continued through their autoresets. SB3's
-    ``BaseAlgorithm(seed=seed)`` reseeds the env with ``seed`` itself, so the env seed is set
-    again after the model is built.
+    The ``n_envs`` training sub-environments (``vec``: module docstring) are reset once with the env
+    seed ``TRAIN_SEED_BASE + seed * SEED_STRIDE`` (below the validation and evaluation seeds) and
+    continued through their autoresets.
 
     Learning curve: every ``eval_every`` env steps (at the start of a rollout, i.e. after the last
     update) and at the end, the deterministic policy is scored by ``ship_gym.arena.evaluate`` on

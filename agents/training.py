@@ -41,29 +41,17 @@ import torch
 
 from agents.checkpoints import save_checkpoint
 from agents.config import (
-    FORECAST_ARCHS,
-    SEED_STRIDE,
-    TRAIN_SEED_BASE,
-    VALIDATION_SEED,
-    TrainConfig,
-    add_train_parser,
-    config_from_args,
-    train_command,
+    FORECAST_ARCHS, SEED_STRIDE, SHIP_IDS, TRAIN_SEED_BASE, VALIDATION_SEED, TrainConfig, add_train_parser,
+    config_from_args, train_command,
 )
 from agents.estimator import LearnedEstimator
 from agents.networks import build_network, count_parameters
 from baselines import make_baseline
-from ship_gym import ENV_IDS, FORECAST_IDS, RECORDED_IDS
 from ship_gym.data import Episodes, play_episodes
 from ship_gym.errors import UserInputError
 from ship_gym.forecast import LOG_STD_BOUNDS, NOMINAL_COVERAGE, interval_half_widths, log_score
 from ship_gym.play import db
 from ship_gym.task import TaskSpec
-
-SHIP_IDS = tuple(dict.fromkeys(ENV_IDS + RECORDED_IDS + FORECAST_IDS))
-"""The ids the learned estimators train on: the ship ids, simulated and recorded (whose training
-seeds draw training windows only), Estimate, Predict and Forecast."""
-
 
 # ------------------------------------------------------------------------------------------ data
 
@@ -306,10 +294,7 @@ def train_paper(cfg: TrainConfig, task: TaskSpec, net, record: Episodes, log=pri
     feedback = torch.zeros(1, P, 1)
     stop, passes, err = "max_passes", 0, float("nan")
     for passes in range(1, cfg.paper_max_passes + 1):
-        if net.arch == "paper-rmlp":
-            y = net.forward_feedback(z, feedback)
-        else:
-            y = net.mlp(win)
+        y = net.forward_feedback(z, feedback) if net.arch == "paper-rmlp" else net.mlp(win)
         loss = ((y - t) ** 2).mean()
         err = float(loss.detach())
         if err < cfg.paper_tolerance:
@@ -363,11 +348,9 @@ def train_recurrent(cfg: TrainConfig, task: TaskSpec, net, train_ep: Episodes, v
     and the rounds so far (the returned ``history``).
     ``teacher``: the targets are these outputs of a filter on the training episodes (:func:`targets`).
 
-    On a Forecast id the loss of a chunk is :func:`forecast_loss`, minus the mean log score over
-    its paid ``(k, l)`` against the true positions ``q(k + l)`` (:func:`forecast_targets`), and the
-    validation score is the mean log score over the paid forecasts of the validation episodes
-    (nats, higher is better: the record's ``val_log_score``, ``best_val_log_score``);
-    ``kf_val_db`` is then the reference shown beside it (the climatology's log score).
+    On a Forecast id the loss of a chunk is :func:`forecast_loss` and the validation score the mean
+    log score (the record's ``val_log_score``, ``best_val_log_score``); ``kf_val_db`` is then the
+    reference shown beside it, the climatology's log score.
     """
     from tqdm import tqdm
 
