@@ -103,7 +103,7 @@ def train_rl(arch: str, env_id: str, seed: int = 0, timesteps: int = 200_000, n_
     continued through their autoresets.
 
     Learning curve: every ``eval_every`` env steps (at the start of a rollout, i.e. after the last
-    update) and at the end, the deterministic policy is scored by ``ship_gym.arena.evaluate`` on
+    update) and at the end, the deterministic policy is scored as the arena plays it on
     ``val_episodes`` validation episodes from ``VALIDATION_SEED``; ``(env_steps, wall_seconds,
     val_position_mse_db)`` goes to the checkpoint's ``history``, and the policy of the best
     validation MSE is the one returned and saved (``metrics["best_env_steps"]``).
@@ -114,7 +114,6 @@ def train_rl(arch: str, env_id: str, seed: int = 0, timesteps: int = 200_000, n_
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
 
-    import ship_gym  # noqa: F401
     from agents.training import position_mse
     from ship_gym.data import play_episodes
     from ship_gym.play import db
@@ -260,11 +259,8 @@ def main(argv=None) -> int:
     command = "python -m agents.rl " + " ".join(kept)
     try:
         save = str(check_save_stem(args.save or default_save_stem(args.arch, args.env_id), force=args.force))
-        est = train_rl(args.arch, args.env_id, args.seed, args.timesteps, args.n_envs, save, threads=args.threads,
-                       max_seconds=args.max_seconds, eval_every=args.eval_every, val_episodes=args.val_episodes,
-                       n_steps=args.n_steps, batch_size=args.batch_size, learning_rate=args.learning_rate,
-                       lr_decay=args.lr_decay, log_std_init=args.log_std_init, vec=args.vec, command=command,
-                       log=lambda msg: print(msg, flush=True))
+        options = {k: v for k, v in vars(args).items() if k not in ("save", "force")}  # train_rl's own names
+        est = train_rl(**options, save=save, command=command, log=lambda msg: print(msg, flush=True))
     except UserInputError as exc:  # a bug stays a traceback
         print(f"agents.rl: error: {exc}", file=sys.stderr)
         return 2
