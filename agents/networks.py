@@ -298,16 +298,12 @@ class KalmanNet(_ShipWaves):
         return 1 + 3 * self.dim_x + 1 + self.hidden
 
     def forward(self, z, state):
-        B, T, _ = z.shape
+        T = z.shape[1]
         F32, Fh = self._transitions()
-        d = self.dim_x
-        m0 = self._prior_mean()
-        k0 = state[:, :1]
-        x_post = state[:, 1:1 + d] + m0
-        upd_prev = state[:, 1 + d:1 + 2 * d]  # x(k-1|k-1) - x(k-1|k-2)
-        evo_prev = state[:, 1 + 2 * d:1 + 3 * d]  # x(k-1|k-1) - x(k-2|k-2)
-        z_prev = state[:, 1 + 3 * d:2 + 3 * d]
-        h = state[:, 2 + 3 * d:]
+        m0, d = self._prior_mean(), self.dim_x
+        # upd_prev = x(k-1|k-1) - x(k-1|k-2), evo_prev = x(k-1|k-1) - x(k-2|k-2)
+        k0, x_post, upd_prev, evo_prev, z_prev, h = state.split([1, d, d, d, 1, self.hidden], dim=1)
+        x_post = x_post + m0
         first = (k0 == 0).float()
         outs = []
         for k in range(T):

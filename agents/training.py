@@ -68,12 +68,6 @@ def task_info(env_id: str, env_kwargs: dict | None = None) -> TaskSpec:
     return task
 
 
-def out_dim(task: TaskSpec) -> int:
-    """Outputs of a network for ``task``: ``[q, q']`` on Estimate ids, ``q(k+h)`` on Predict ids,
-    the means and log standard deviations of ``q(k + l)``, ``l = 0 .. L``, on Forecast ids."""
-    return math.prod(task.action_shape)
-
-
 def collect_episodes(task: TaskSpec, n_episodes: int, seed: int, env_kwargs: dict | None = None,
                      num_envs: int = 256, reference: str | None = None, all_outputs: bool = False):
     """:func:`ship_gym.data.play_episodes` of ``task``'s id; with ``reference`` (a baseline name, bound
@@ -103,8 +97,8 @@ def targets(task: TaskSpec, ep: Episodes, teacher: np.ndarray | None = None) -> 
     mask = np.zeros((ep.n, T), dtype=bool)
     mask[:, : T - h] = True
     if teacher is not None:
-        if teacher.shape != (ep.n, T, out_dim(task)):
-            raise ValueError(f"teacher outputs must have shape {(ep.n, T, out_dim(task))}, got {teacher.shape}")
+        if teacher.shape != (ep.n, T) + task.action_shape:
+            raise ValueError(f"teacher outputs must have shape {(ep.n, T) + task.action_shape}, got {teacher.shape}")
         return np.ascontiguousarray(teacher, dtype=np.float32), mask
     if h == 0:
         return ep.states[:, :T].astype(np.float32), mask
@@ -204,7 +198,7 @@ def make_network(cfg: TrainConfig, task: TaskSpec, ep: Episodes):
                 kwargs.update(output_adapt=cfg.output_adapt)
         else:
             kwargs.update(n_gains=task.episode_steps)
-    return build_network(cfg.arch, out_dim(task), **kwargs), kwargs
+    return build_network(cfg.arch, math.prod(task.action_shape), **kwargs), kwargs
 
 
 def _outputs(net, z: np.ndarray, chunk: int = 1024) -> np.ndarray:
@@ -489,7 +483,7 @@ def train(arch: str | TrainConfig = "gru", env_id: str | None = None, seed: int 
     command = train_command(cfg)
 
     def checkpoint_config(info: dict) -> dict:  # the JSON beside the weights
-        return {"arch": cfg.arch, "env_id": cfg.env_id, "out_dim": out_dim(task), "net_kwargs": net_kwargs,
+        return {"arch": cfg.arch, "env_id": cfg.env_id, "out_dim": net.out_dim, "net_kwargs": net_kwargs,
                 "seed": cfg.seed, "metrics": {k: v for k, v in info.items() if k != "history"},
                 "history": info.get("history", []), "train_config": dataclasses.asdict(cfg),
                 "seeds": {"train_env_seeds": [train_seed, n_train],
