@@ -119,9 +119,10 @@ class TrainConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or not low <= value <= high:
                 raise UserInputError(f"{name} must be an integer in [{low:,}, {high:,}], got {value!r}")
-        for name in ("feature_clip", "output_adapt"):
-            if not (getattr(self, name) >= 0 and math.isfinite(getattr(self, name))):
-                raise UserInputError(f"{name} must be >= 0, got {getattr(self, name)}")
+        for name in ("feature_clip", "output_adapt", "paper_lr", "paper_momentum"):  # the paper's None: the seed's
+            v = getattr(self, name)
+            if (v is not None or not name.startswith("paper_")) and not (v >= 0 and math.isfinite(v)):
+                raise UserInputError(f"{name} must be >= 0, got {v}")
         if self.output_adapt and self.arch != "kalmannet":
             raise UserInputError(f"output_adapt is a kalmannet option, not {self.arch}'s")
         for name in ("lr", "max_seconds", "grad_clip", "paper_tolerance", "gain_bound"):
@@ -134,10 +135,6 @@ class TrainConfig:
                 raise UserInputError(f"teacher must be a baseline ({', '.join(BASELINE_NAMES)}), got {self.teacher!r}")
             if self.arch.startswith("paper-"):
                 raise UserInputError(f"{self.arch} follows the seed's procedure and takes no teacher")
-        for name in ("paper_lr", "paper_momentum"):
-            v = getattr(self, name)
-            if v is not None and not (0 <= v and math.isfinite(v)):
-                raise UserInputError(f"{name} must be >= 0, got {v}")
 
 
 _METAVARS = {"teacher": "BASELINE"}

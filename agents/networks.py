@@ -253,10 +253,9 @@ class KalmanNet(_ShipWaves):
     each divided by its scale and soft-clipped at ``c = feature_clip`` (5); the normalised gain is
     soft-bounded by ``g = gain_bound`` (2): both keep a filter that goes unstable during training
     from feeding exploding features back into its own gain (off when 0 / large).
-    This is the "ship model but not the sea" choice: the exosystem's structure is kept, its
-    frequencies and initial state are learned (on the paper sea they converge to the one sea of
-    every episode; on random seas they form an assumed frequency grid and the GRU gain tracks the
-    episode's sea through the wave states).
+    The learned frequencies and initial state converge on the paper sea to its one sea; on random
+    seas they form an assumed frequency grid and the GRU gain tracks the episode's sea through the
+    wave states.
     The output is ``[q, q'](k|k)`` or ``H F(w)^h x(k|k)`` (Predict ids). With ``output_adapt = b > 0``
     (Predict ids) the prediction row also follows the GRU state,
 
@@ -500,8 +499,7 @@ class LinearFilter(_ShipWaves):
                     "out": None if Fh is None else np.ascontiguousarray(Fh[:1].T.numpy())}
 
     def inference_step(self, z: np.ndarray, state: np.ndarray, arrays: dict) -> tuple[np.ndarray, np.ndarray]:
-        """One step of :meth:`forward` on numpy float32 ``z (n, 1)``, ``state (n, state_dim)``
-        with :meth:`inference_arrays`' ``arrays``: ``(y (n, out_dim), new state)``."""
+        """As :meth:`KalmanNet.inference_step`: one step of :meth:`forward` in numpy, ``(y, new state)``."""
         k = state[:, 0]
         x_prior = (state[:, 1:] + arrays["m0"]) @ arrays["FT"]
         innov = z - x_prior[:, :1]
