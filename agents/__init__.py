@@ -14,7 +14,7 @@ from __future__ import annotations
 import importlib
 from pathlib import Path
 
-from agents.config import AGENT_NAMES, CHECKPOINT_DIR, checkpoint_files
+from agents.config import AGENT_NAMES, CHECKPOINT_DIR, RL_ARCHS, checkpoint_files
 from ship_gym.errors import UserInputError
 
 
@@ -31,7 +31,7 @@ def load_agent(name: str, env_id: str | None = None):
     from agents.estimator import LearnedEstimator
 
     meta = read_config(path)
-    if meta["arch"] in ("ppo", "recurrent-ppo"):
+    if meta["arch"] in RL_ARCHS:
         from agents.rl import load_rl_agent
 
         return load_rl_agent(path, env_id=env_id)

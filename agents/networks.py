@@ -532,8 +532,7 @@ def _mlp(n_in: int, hidden: tuple[int, ...], n_out: int) -> nn.Sequential:
 
 def build_network(arch: str, out_dim: int, **kwargs) -> _Scaled:
     """The network of a named architecture (``ARCHITECTURES``); kwargs are its constructor's."""
-    classes = {"paper-rmlp": PaperRMLP, "paper-tdl": PaperTDL, "gru": GRUEstimator, "kalmannet": KalmanNet,
-               "linear-filter": LinearFilter}
+    classes = {net.arch: net for net in (PaperRMLP, PaperTDL, GRUEstimator, KalmanNet, LinearFilter)}
     if arch not in classes:
         raise UserInputError(f"unknown architecture {arch!r}; choose from {', '.join(ARCHITECTURES)}")
     return classes[arch](out_dim, **kwargs)

@@ -57,16 +57,14 @@ class RLEstimator:
 
 def _build_policy(meta: dict):
     task = task_of(meta["env_id"])  # a validated ship id (agents.checkpoints.read_config)
-    obs_space, act_space = task.observation_space, task.action_space
-    kwargs = dict(meta["net_kwargs"])
     if meta["arch"] == "ppo":
         from stable_baselines3.common.policies import ActorCriticPolicy as Policy
     else:
         from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy as Policy
     # An inference-only policy: SB3 builds an optimizer in the constructor, and a torch optimizer's
     # first use imports torch._dynamo (about 1.4 s); the loaded weights never need one.
-    kwargs["optimizer_class"] = _NoOptimizer
-    return Policy(obs_space, act_space, lambda _: 0.0, **kwargs)
+    return Policy(task.observation_space, task.action_space, lambda _: 0.0, **meta["net_kwargs"],
+                  optimizer_class=_NoOptimizer)
 
 
 class _NoOptimizer:
