@@ -137,7 +137,6 @@ class TrainConfig:
                 raise UserInputError(f"{self.arch} follows the seed's procedure and takes no teacher")
 
 
-_METAVARS = {"teacher": "BASELINE"}
 _NO_FLAG = ("arch", "env_id", "env_kwargs", "progress", "save")
 """The :class:`TrainConfig` fields without a ``--flag`` of their own (positional, or spelled otherwise)."""
 
@@ -218,16 +217,14 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
                     "ship-gym leaderboard --entrant checkpoints/ARCH-ENV_ID (the same stem).")
     p.add_argument("arch", choices=ARCHITECTURES)
     p.add_argument("env_id")
-    defaults = TrainConfig()
     for f in dataclasses.fields(TrainConfig):
         if f.name in _NO_FLAG:
             continue
-        default, kind = getattr(defaults, f.name), field_type(f)
-        text = f.metadata["help"]
+        kind, text = field_type(f), f.metadata["help"]
         if "(default" not in text:  # a help that states its default says it once
-            text += " (default %(default)s)" if default is not None else " (default: none)"
-        p.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=kind, default=default,
-                       metavar=_METAVARS.get(f.name, kind.__name__.upper()), help=text)
+            text += " (default %(default)s)" if f.default is not None else " (default: none)"
+        p.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=kind, default=f.default,
+                       metavar="BASELINE" if f.name == "teacher" else kind.__name__.upper(), help=text)
     p.add_argument("--save", default=None, metavar="STEM",
                    help=f"checkpoint stem: writes STEM.pt and STEM.json (default ./{DEFAULT_SAVE_DIR}/ARCH-ENV_ID; "
                         "'none' to skip); --entrant STEM ranks it")
@@ -244,11 +241,10 @@ def train_command(cfg: TrainConfig) -> str | None:
 
     if cfg.env_kwargs:
         return None
-    defaults = TrainConfig()
     words = ["python", "-m", "agents.training", "train", cfg.arch, cfg.env_id]
     for f in dataclasses.fields(TrainConfig):
         value = getattr(cfg, f.name)
-        if f.name in _NO_FLAG or value == getattr(defaults, f.name):
+        if f.name in _NO_FLAG or value == f.default:
             continue
         words += ["--" + f.name.replace("_", "-"), str(value)]
     words += ["--save", cfg.save if cfg.save is not None else "none"]
