@@ -1,10 +1,9 @@
 """Training the learned estimators against the environments' own simulator.
 
 Read top to bottom: the data (:func:`collect_episodes`, rolled from the id's native vector env
-with zero actions), the targets and scores, the seed's back-propagation procedure for the paper
-networks (:func:`train_paper`), truncated BPTT for the GRU, the KalmanNet hybrid and the linear
-filter (:func:`train_recurrent`), then :func:`train` and the CLI. The arguments are
-:class:`agents.config.TrainConfig`'s.
+with zero actions), the targets and scores, the seed's back-propagation for the paper networks
+(:func:`train_paper`), truncated BPTT for the others (:func:`train_recurrent`), then :func:`train`
+(the arguments of :class:`agents.config.TrainConfig`) and the CLI.
 
 **Targets.** Estimate ids train on the true state ``info["state"] = x(k) = [q, q'](k)`` of each
 observation ``z(k)``. Predict ids train on measurements only: the target of the output made
