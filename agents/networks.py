@@ -216,25 +216,18 @@ class _ShipWaves(_Scaled):
         A[0, 1] = 1.0
         A[1, 0] = -c / a
         A[1, 1] = -b / a
-        idx = torch.arange(self.n_waves)
-        s = 2 + 2 * idx
+        s = 2 + 2 * torch.arange(self.n_waves)
         A[1, s] = 1.0 / a
         A = A.index_put((s, s + 1), self.wave_freq.abs())
         A = A.index_put((s + 1, s), -self.wave_freq.abs())
         return torch.linalg.matrix_exp(A * self.dt)
 
     def _transitions(self) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """``(F, F^h or None)`` in float32; cached while no gradient is taken (``predict``)."""
-        key = (self.wave_freq._version, self.wave_freq.data_ptr())
-        if torch.is_grad_enabled() or getattr(self, "_cache_key", None) != key:
-            F = self.transition()
-            Fh = torch.linalg.matrix_power(F, self.horizon).float() if self.horizon else None
-            out = (F.float(), Fh)
-            if torch.is_grad_enabled():
-                self._cache_key = None
-                return out
-            self._cache_key, self._cache = key, out
-        return self._cache
+        """``(F, F^h or None)`` in float32."""
+        F = self.transition()
+        # F^h before F.float(): backward sums F's gradients in the reverse order of their making
+        Fh = torch.linalg.matrix_power(F, self.horizon).float() if self.horizon else None
+        return F.float(), Fh
 
     def _prior_mean(self) -> torch.Tensor:
         """``x(-1|-1) = [0, 0, m_w]`` float32."""
@@ -260,10 +253,9 @@ class KalmanNet(_ShipWaves):
     each divided by its scale and soft-clipped at ``c = feature_clip`` (5); the normalised gain is
     soft-bounded by ``g = gain_bound`` (2): both keep a filter that goes unstable during training
     from feeding exploding features back into its own gain (off when 0 / large).
-    This is the "ship model but not the sea" choice: the exosystem's structure is kept, its
-    frequencies and initial state are learned (on the paper sea they converge to the one sea of
-    every episode; on random seas they form an assumed frequency grid and the GRU gain tracks the
-    episode's sea through the wave states).
+    The learned frequencies and initial state converge on the paper sea to its one sea; on random
+    seas they form an assumed frequency grid and the GRU gain tracks the episode's sea through the
+    wave states.
     The output is ``[q, q'](k|k)`` or ``H F(w)^h x(k|k)`` (Predict ids). With ``output_adapt = b > 0``
     (Predict ids) the prediction row also follows the GRU state,
 
@@ -305,16 +297,12 @@ class KalmanNet(_ShipWaves):
         return 1 + 3 * self.dim_x + 1 + self.hidden
 
     def forward(self, z, state):
-        B, T, _ = z.shape
+        T = z.shape[1]
         F32, Fh = self._transitions()
-        d = self.dim_x
-        m0 = self._prior_mean()
-        k0 = state[:, :1]
-        x_post = state[:, 1:1 + d] + m0
-        upd_prev = state[:, 1 + d:1 + 2 * d]  # x(k-1|k-1) - x(k-1|k-2)
-        evo_prev = state[:, 1 + 2 * d:1 + 3 * d]  # x(k-1|k-1) - x(k-2|k-2)
-        z_prev = state[:, 1 + 3 * d:2 + 3 * d]
-        h = state[:, 2 + 3 * d:]
+        m0, d = self._prior_mean(), self.dim_x
+        # upd_prev = x(k-1|k-1) - x(k-1|k-2), evo_prev = x(k-1|k-1) - x(k-2|k-2)
+        k0, x_post, upd_prev, evo_prev, z_prev, h = state.split([1, d, d, d, 1, self.hidden], dim=1)
+        x_post = x_post + m0
         first = (k0 == 0).float()
         outs = []
         for k in range(T):
@@ -511,17 +499,13 @@ class LinearFilter(_ShipWaves):
                     "out": None if Fh is None else np.ascontiguousarray(Fh[:1].T.numpy())}
 
     def inference_step(self, z: np.ndarray, state: np.ndarray, arrays: dict) -> tuple[np.ndarray, np.ndarray]:
-        """One step of :meth:`forward` on numpy float32 ``z (n, 1)``, ``state (n, state_dim)``
-        with :meth:`inference_arrays`' ``arrays``: ``(y (n, out_dim), new state)``."""
+        """As :meth:`KalmanNet.inference_step`: one step of :meth:`forward` in numpy, ``(y, new state)``."""
         k = state[:, 0]
         x_prior = (state[:, 1:] + arrays["m0"]) @ arrays["FT"]
         innov = z - x_prior[:, :1]
         x_prior += arrays["K"][np.minimum(k.astype(np.int64), self.n_gains - 1)] * innov
         y = x_prior[:, :self.out_dim] if arrays["out"] is None else x_prior @ arrays["out"]
-        new_state = np.empty_like(state)
-        new_state[:, 0] = k + 1
-        np.subtract(x_prior, arrays["m0"], out=new_state[:, 1:])
-        return y, new_state
+        return y, np.concatenate([k[:, None] + 1, x_prior - arrays["m0"]], axis=1)
 
 
 def forecast_head(y: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
@@ -548,8 +532,7 @@ def _mlp(n_in: int, hidden: tuple[int, ...], n_out: int) -> nn.Sequential:
 
 def build_network(arch: str, out_dim: int, **kwargs) -> _Scaled:
     """The network of a named architecture (``ARCHITECTURES``); kwargs are its constructor's."""
-    classes = {"paper-rmlp": PaperRMLP, "paper-tdl": PaperTDL, "gru": GRUEstimator, "kalmannet": KalmanNet,
-               "linear-filter": LinearFilter}
+    classes = {net.arch: net for net in (PaperRMLP, PaperTDL, GRUEstimator, KalmanNet, LinearFilter)}
     if arch not in classes:
         raise UserInputError(f"unknown architecture {arch!r}; choose from {', '.join(ARCHITECTURES)}")
     return classes[arch](out_dim, **kwargs)

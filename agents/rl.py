@@ -31,14 +31,7 @@ import numpy as np
 import torch
 
 from agents.checkpoints import load_checkpoint, save_checkpoint
-from agents.config import (
-    RL_ARCHS,
-    SEED_STRIDE,
-    TRAIN_SEED_BASE,
-    VALIDATION_SEED,
-    check_save_stem,
-    default_save_stem,
-)
+from agents.config import RL_ARCHS, SEED_STRIDE, TRAIN_SEED_BASE, VALIDATION_SEED, check_save_stem, default_save_stem
 from ship_gym.errors import UserInputError
 from ship_gym.task import batch_observations, task_of
 
@@ -64,18 +57,14 @@ class RLEstimator:
 
 def _build_policy(meta: dict):
     task = task_of(meta["env_id"])  # a validated ship id (agents.checkpoints.read_config)
-    obs_space, act_space = task.observation_space, task.action_space
-    kwargs = dict(meta["net_kwargs"])
     if meta["arch"] == "ppo":
         from stable_baselines3.common.policies import ActorCriticPolicy as Policy
     else:
-        from sb3_contrib.common.recurrent.policies import (
-            RecurrentActorCriticPolicy as Policy,
-        )
+        from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy as Policy
     # An inference-only policy: SB3 builds an optimizer in the constructor, and a torch optimizer's
     # first use imports torch._dynamo (about 1.4 s); the loaded weights never need one.
-    kwargs["optimizer_class"] = _NoOptimizer
-    return Policy(obs_space, act_space, lambda _: 0.0, **kwargs)
+    return Policy(task.observation_space, task.action_space, lambda _: 0.0, **meta["net_kwargs"],
+                  optimizer_class=_NoOptimizer)
 
 
 class _NoOptimizer:
@@ -107,15 +96,12 @@ def train_rl(arch: str, env_id: str, seed: int = 0, timesteps: int = 200_000, n_
              vec: str = "native", command: str | None = None, log=None) -> RLEstimator:
     """Train PPO / RecurrentPPO for ``timesteps`` env steps (or ``max_seconds``) on the reward alone.
 
-    The ``n_envs`` training sub-environments are one native vector env behind
-    :class:`ship_gym.wrappers.SB3VecEnv` (``vec="dummy"``: SB3's ``DummyVecEnv`` of single envs,
-    for comparison), reset once with the env seed ``TRAIN_SEED_BASE + seed * SEED_STRIDE`` (below
-    the validation and evaluation seeds) and continued through their autoresets. SB3's
-    ``BaseAlgorithm(seed=seed)`` reseeds the env with ``seed`` itself, so the env seed is set
-    again after the model is built.
+    The ``n_envs`` training sub-environments (``vec``: module docstring) are reset once with the env
+    seed ``TRAIN_SEED_BASE + seed * SEED_STRIDE`` (below the validation and evaluation seeds) and
+    continued through their autoresets.
 
     Learning curve: every ``eval_every`` env steps (at the start of a rollout, i.e. after the last
-    update) and at the end, the deterministic policy is scored by ``ship_gym.arena.evaluate`` on
+    update) and at the end, the deterministic policy is scored as the arena plays it on
     ``val_episodes`` validation episodes from ``VALIDATION_SEED``; ``(env_steps, wall_seconds,
     val_position_mse_db)`` goes to the checkpoint's ``history``, and the policy of the best
     validation MSE is the one returned and saved (``metrics["best_env_steps"]``).
@@ -126,7 +112,6 @@ def train_rl(arch: str, env_id: str, seed: int = 0, timesteps: int = 200_000, n_
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
 
-    import ship_gym  # noqa: F401
     from agents.training import position_mse
     from ship_gym.data import play_episodes
     from ship_gym.play import db
@@ -136,13 +121,12 @@ def train_rl(arch: str, env_id: str, seed: int = 0, timesteps: int = 200_000, n_
         raise UserInputError(f"unknown RL architecture {arch!r}; choose from {', '.join(RL_ARCHS)}")
     if vec not in ("native", "dummy"):
         raise UserInputError(f"vec must be 'native' (SB3VecEnv) or 'dummy' (DummyVecEnv), got {vec!r}")
-    for label, value in (("timesteps", timesteps), ("n_envs", n_envs), ("val_episodes", val_episodes)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+    counts = {"timesteps": timesteps, "n_envs": n_envs, "val_episodes": val_episodes, "eval_every": eval_every}
+    for label, value in counts.items():
+        if (value is not None or label != "eval_every") and (type(value) is not int or value < 1):
             raise UserInputError(f"{label} must be a positive integer, got {value!r}")
     if max_seconds is not None and not max_seconds > 0:
         raise UserInputError(f"max_seconds must be positive, got {max_seconds!r}")
-    if eval_every is not None and (isinstance(eval_every, bool) or not isinstance(eval_every, int) or eval_every < 1):
-        raise UserInputError(f"eval_every must be a positive integer, got {eval_every!r}")
     if lr_decay and max_seconds is None:
         raise UserInputError("lr_decay decays over the wall-clock budget: give max_seconds too")
     log = log or (lambda msg: None)
@@ -220,18 +204,16 @@ def train_rl(arch: str, env_id: str, seed: int = 0, timesteps: int = 200_000, n_
     model.learn(total_timesteps=timesteps, callback=curve, progress_bar=False)
     seconds = time.perf_counter() - t0
     steps = int(model.num_timesteps)
-    if eval_every:
-        validate(steps)
-        model.policy.load_state_dict(best["state"])
     metrics = {"timesteps": steps, "train_seconds": round(seconds, 1), "gamma": gamma,
                "steps_per_second": round(steps / seconds, 1), "stop_reason": curve.stop_reason, "n_envs": n_envs,
                "n_steps": n_steps, "batch_size": batch_size, "learning_rate": learning_rate, "lr_decay": lr_decay, "vec": vec}
-    if eval_every:
-        metrics.update(best_env_steps=best["steps"], best_val_position_mse_db=best["mse_db"])
     config.update({"metrics": metrics, "torch": torch.__version__})
     if eval_every:
-        config["history"] = history
-        config["seeds"] = {"train_env_seed": env_seed, "validation_env_seeds": [VALIDATION_SEED, val_episodes]}
+        validate(steps)
+        model.policy.load_state_dict(best["state"])
+        metrics.update(best_env_steps=best["steps"], best_val_position_mse_db=best["mse_db"])
+        config.update(history=history, seeds={"train_env_seed": env_seed,
+                                              "validation_env_seeds": [VALIDATION_SEED, val_episodes]})
     if command:
         config["command"] = command
     venv.close()
@@ -275,11 +257,8 @@ def main(argv=None) -> int:
     command = "python -m agents.rl " + " ".join(kept)
     try:
         save = str(check_save_stem(args.save or default_save_stem(args.arch, args.env_id), force=args.force))
-        est = train_rl(args.arch, args.env_id, args.seed, args.timesteps, args.n_envs, save, threads=args.threads,
-                       max_seconds=args.max_seconds, eval_every=args.eval_every, val_episodes=args.val_episodes,
-                       n_steps=args.n_steps, batch_size=args.batch_size, learning_rate=args.learning_rate,
-                       lr_decay=args.lr_decay, log_std_init=args.log_std_init, vec=args.vec, command=command,
-                       log=lambda msg: print(msg, flush=True))
+        options = {k: v for k, v in vars(args).items() if k not in ("save", "force")}  # train_rl's own names
+        est = train_rl(**options, save=save, command=command, log=lambda msg: print(msg, flush=True))
     except UserInputError as exc:  # a bug stays a traceback
         print(f"agents.rl: error: {exc}", file=sys.stderr)
         return 2
