@@ -95,14 +95,12 @@ def validate_model(model: LinearGaussianModel, what: str = "model") -> None:
     if model.F.shape[-2] != d:
         raise UserInputError(f"{what}: F must be square, got shape {model.F.shape}")
     m = model.H.shape[-2]
-    for name, shape in (("H", (m, d)), ("Q", (d, d)), ("R", (m, m)), ("P0", (d, d)), ("m0", (d,))):
+    for name, shape in (("H", (m, d)), ("Q", (d, d)), ("R", (m, m)), ("P0", (d, d)), ("m0", (d,)), ("F", (d, d))):
         arr = getattr(model, name)
         if arr.shape[-len(shape):] != shape:
             raise UserInputError(f"{what}: {name} must end in shape {shape}, got {arr.shape}")
         if not np.all(np.isfinite(arr)):
             raise UserInputError(f"{what}: {name} must be finite")
-    if not np.all(np.isfinite(model.F)):
-        raise UserInputError(f"{what}: F must be finite")
     check_psd(model.Q, f"{what}: process noise covariance Q")
     check_psd(model.P0, f"{what}: prior covariance P0")
     check_psd(model.R, f"{what}: measurement noise covariance R")
@@ -117,35 +115,24 @@ def kf_predict(x: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray) -> tu
     return apply(F, x), symmetrize(F @ P @ _t(F) + Q)
 
 
-def innovation_covariance(P: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """``S = H P H^T + R``."""
-    return H @ P @ _t(H) + R
-
-
-def kalman_gain(P: np.ndarray, H: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``K = P H^T S^-1`` and ``S = H P H^T + R`` (S solved, not inverted; scalar z divides)."""
-    S = innovation_covariance(P, H, R)
+def measurement_update(P: np.ndarray, H: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``P(k|k-1) -> K(k), S(k), P(k|k)``: ``S = H P H^T + R``, ``K = P H^T S^-1`` (S solved, not
+    inverted; a scalar z divides) and the Joseph form ``(I - K H) P (I - K H)^T + K R K^T``, symmetrised."""
     PHt = P @ _t(H)
-    if S.shape[-1] == 1:
-        return PHt / S[..., 0:1, 0:1], S
-    return _t(np.linalg.solve(S, _t(PHt))), S
-
-
-def joseph_update(P: np.ndarray, K: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """``P(k|k) = (I - K H) P (I - K H)^T + K R K^T`` (Joseph form), symmetrised."""
+    S = H @ PHt + R
+    K = PHt / S if S.shape[-1] == 1 else _t(np.linalg.solve(S, _t(PHt)))
     I_KH = np.eye(P.shape[-1]) - K @ H
-    return symmetrize(I_KH @ P @ _t(I_KH) + K @ R @ _t(K))
+    return K, S, symmetrize(I_KH @ P @ _t(I_KH) + K @ R @ _t(K))
 
 
 def kf_update(
     x: np.ndarray, P: np.ndarray, z: np.ndarray, H: np.ndarray, R: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Measurement update. Returns ``x(k|k), P(k|k), nu(k), S(k)``.
-
-    ``nu = z - H x``, ``S = H P H^T + R``, ``K = P H^T S^-1``, ``x + K nu`` and the Joseph-form P."""
-    K, S = kalman_gain(P, H, R)
+    """Measurement update. Returns ``x(k|k), P(k|k), nu(k), S(k)``: ``nu = z - H x``, ``x + K nu``
+    and :func:`measurement_update`'s ``K``, ``S`` and Joseph-form P."""
+    K, S, P_post = measurement_update(P, H, R)
     nu = z - apply(H, x)
-    return x + apply(K, nu), joseph_update(P, K, H, R), nu, S
+    return x + apply(K, nu), P_post, nu, S
 
 
 def log_sum_exp(a: np.ndarray, axis: int = -1) -> np.ndarray:
@@ -201,17 +188,9 @@ def riccati_step(
     P_prior: np.ndarray, F: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One step of the covariance recursion: ``P(k|k-1) -> K(k), S(k), P(k|k), P(k+1|k)``
-    (:func:`kalman_gain`, :func:`joseph_update`, then ``F P(k|k) F^T + Q``; written out inline
-    because the long runs of the shared gains are bound by per-call overhead)."""
-    Ht = _t(H)
-    PHt = P_prior @ Ht
-    S = H @ PHt + R
-    K = PHt / S if S.shape[-1] == 1 else _t(np.linalg.solve(S, _t(PHt)))
-    I_KH = np.eye(P_prior.shape[-1]) - K @ H
-    P_post = I_KH @ P_prior @ _t(I_KH) + K @ R @ _t(K)
-    P_post = 0.5 * (P_post + _t(P_post))
-    P_next = F @ P_post @ _t(F) + Q
-    return K, S, P_post, 0.5 * (P_next + _t(P_next))
+    (:func:`measurement_update`, then ``F P(k|k) F^T + Q``)."""
+    K, S, P_post = measurement_update(P_prior, H, R)
+    return K, S, P_post, symmetrize(F @ P_post @ _t(F) + Q)
 
 
 def steady_state_covariance(F: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -285,18 +264,10 @@ class GainSequence:
     converged: bool = field(init=False, default=False)
 
     def __post_init__(self):
-        if self.steady:
-            P = self._steady_prior()
-            K, S, P_post, _ = riccati_step(P, self.F, self.H, self.Q, self.R)
-            self.K, self.S, self.P_post, self.P_prior = K[None], S[None], P_post[None], P[None]
-            self.converged = True
-            return
-        self._next_prior = np.array(self.P0, dtype=float)
-        self.K = np.empty((0,) + self.P0.shape[:-1] + (self.H.shape[-2],))
-        self.S = np.empty((0,) + self.P0.shape[:-2] + (self.H.shape[-2],) * 2)
-        self.P_post = np.empty((0,) + self.P0.shape)
-        self.P_prior = np.empty((0,) + self.P0.shape)
-        self.extend(1)
+        P = self._steady_prior() if self.steady else np.array(self.P0, dtype=float)
+        K, S, P_post, self._next_prior = riccati_step(P, self.F, self.H, self.Q, self.R)
+        self.K, self.S, self.P_post, self.P_prior = K[None], S[None], P_post[None], P[None]
+        self.converged = self.steady
 
     def _steady_prior(self) -> np.ndarray:
         F, H, Q, R = (np.asarray(a, dtype=float) for a in (self.F, self.H, self.Q, self.R))
@@ -315,23 +286,17 @@ class GainSequence:
         """Compute entries up to ``length`` (no-op once stationary)."""
         if self.converged or length <= len(self):
             return
-        n = max(length, 2 * len(self)) - len(self)
-        K, S, Pp, Pr = [], [], [], []
-        P = self._next_prior
-        for _ in range(n):
-            k, s, p_post, p_next = riccati_step(P, self.F, self.H, self.Q, self.R)
-            K.append(k), S.append(s), Pp.append(p_post), Pr.append(P)
-            scale = np.abs(P).max()
-            done = np.abs(p_next - P).max() <= CONVERGENCE_RTOL * scale
-            P = p_next
-            if done and len(K) + len(self) > 1:
-                self.converged = True
+        rows, P = [], self._next_prior
+        for _ in range(max(length, 2 * len(self)) - len(self)):
+            K, S, P_post, P_next = riccati_step(P, self.F, self.H, self.Q, self.R)
+            rows.append((K, S, P_post, P))
+            self.converged = bool(np.abs(P_next - P).max() <= CONVERGENCE_RTOL * np.abs(P).max())
+            P = P_next
+            if self.converged:
                 break
         self._next_prior = P
-        self.K = np.concatenate([self.K, np.stack(K)])
-        self.S = np.concatenate([self.S, np.stack(S)])
-        self.P_post = np.concatenate([self.P_post, np.stack(Pp)])
-        self.P_prior = np.concatenate([self.P_prior, np.stack(Pr)])
+        old = (self.K, self.S, self.P_post, self.P_prior)
+        self.K, self.S, self.P_post, self.P_prior = (np.concatenate([t, np.stack(r)]) for t, r in zip(old, zip(*rows)))
 
     def index(self, k: np.ndarray) -> np.ndarray:
         """Table rows for the step counts k (extending the table, clamping once stationary)."""
