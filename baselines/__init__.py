@@ -66,19 +66,22 @@ PRIVILEGED_ON_RANDOM_SEAS = ("kalman-matched", "kalman-paper", "kalman-steady-st
 recorded sea: its measured excitation, as a known input)."""
 
 
-def _single(name, design, task: TaskSpec, env, **kw) -> KalmanEstimator:
+_DESIGNS = {  # the model each single Kalman filter assumes (kalman-steady-state: matched, with the DARE gain)
+    "kalman-matched": matched_design, "kalman-paper": paper_prior_design, "kalman-mismatched": mismatched_design,
+    "kalman-steady-state": matched_design, "kalman-augmented": augmented_design,
+}
+
+
+def _single(name: str, task: TaskSpec, env) -> KalmanEstimator:
     clairvoyant = task.sea_kind != "paper" and name in PRIVILEGED_ON_RANDOM_SEAS
+    design, kw = _DESIGNS[name](task), dict(horizon_steps=task.horizon_steps, lead_steps=task.lead_steps,
+                                                 env_id=task.env_id, steady=name == "kalman-steady-state")
     if clairvoyant and task.sea_kind == "recorded":  # the measured excitation as a known input
-        est = KnownInputKalmanEstimator(name, design, task.model, horizon_steps=task.horizon_steps,
-                                        lead_steps=task.lead_steps, env_id=task.env_id, **kw)
-        return est.bind(env) if env is not None else est
-    est = KalmanEstimator(
-        name, LinearGaussianModel.stack([design]), horizon_steps=task.horizon_steps, lead_steps=task.lead_steps,
-        env_id=task.env_id, privileged=clairvoyant, sea_model=task.model if clairvoyant else None, **kw,
-    )
-    if clairvoyant and env is not None:
-        est.bind(env)
-    return est
+        est = KnownInputKalmanEstimator(name, design, task.model, **kw)
+    else:
+        est = KalmanEstimator(name, LinearGaussianModel.stack([design]), privileged=clairvoyant,
+                              sea_model=task.model if clairvoyant else None, **kw)
+    return est.bind(env) if clairvoyant and env is not None else est
 
 
 def baseline_names(task: TaskSpec) -> tuple[str, ...]:
@@ -105,16 +108,8 @@ def make_baseline(name: str, task_or_env, *, particles: int | None = None):
                                    lead_variance=persistence)
     elif name == "climatology":
         est = ClimatologyEstimator(climatology(task).lead_variance, task.lead_steps, task.env_id)
-    elif name == "kalman-matched":
-        est = _single(name, matched_design(task), task, env)
-    elif name == "kalman-paper":
-        est = _single(name, paper_prior_design(task), task, env)
-    elif name == "kalman-mismatched":
-        est = _single(name, mismatched_design(task), task, env)
-    elif name == "kalman-steady-state":
-        est = _single(name, matched_design(task), task, env, steady=True)
-    elif name == "kalman-augmented":
-        est = _single(name, augmented_design(task), task, env)
+    elif name in _DESIGNS:
+        est = _single(name, task, env)
     elif name == "lainiotis":
         bank, _ = lainiotis_bank(task)
         est = KalmanEstimator(name, bank, horizon_steps=task.horizon_steps, lead_steps=task.lead_steps,

@@ -30,6 +30,8 @@ exosystem, ship states [q, q'] first, then [s_i, c_i] per wave component).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ship_gym.model import SHIP_STATES, LinearGaussianModel, ShipModel, sea_independent_part
@@ -41,16 +43,6 @@ MISMATCH_FREQUENCY_FACTOR = 0.8
 
 PAPER_PRIOR_VAR = 100.0
 """The seed's P(0/0) = 100 (Simulation I)."""
-
-
-def with_ship_prior(model: LinearGaussianModel, mean, var) -> LinearGaussianModel:
-    """The model with the ship states' prior replaced by ``N(mean, diag(var))``."""
-    m0, P0 = model.m0.copy(), model.P0.copy()
-    m0[:SHIP_STATES] = mean
-    P0[:SHIP_STATES, :] = 0.0
-    P0[:, :SHIP_STATES] = 0.0
-    P0[:SHIP_STATES, :SHIP_STATES] = np.diag(np.broadcast_to(var, (SHIP_STATES,)))
-    return LinearGaussianModel(model.F, model.H, model.Q, model.R, m0, P0)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -70,7 +62,13 @@ def matched_design(task: TaskSpec) -> LinearGaussianModel:
 
 def paper_prior_design(task: TaskSpec) -> LinearGaussianModel:
     """Matched, with the seed's x(0/0) = 0, P(0/0) = 100 I on the ship states."""
-    return with_ship_prior(matched_design(task), 0.0, PAPER_PRIOR_VAR)
+    model = matched_design(task)
+    m0, P0 = model.m0.copy(), model.P0.copy()
+    m0[:SHIP_STATES] = 0.0
+    P0[:SHIP_STATES, :] = 0.0
+    P0[:, :SHIP_STATES] = 0.0
+    P0[:SHIP_STATES, :SHIP_STATES] = PAPER_PRIOR_VAR * np.eye(SHIP_STATES)
+    return dataclasses.replace(model, m0=m0, P0=P0)
 
 
 def mismatched_design(task: TaskSpec) -> LinearGaussianModel:
@@ -121,4 +119,4 @@ def augmented_design(task: TaskSpec) -> LinearGaussianModel:
     P0 = lgm.P0.copy()
     waves = np.arange(SHIP_STATES, lgm.dim_x)
     P0[waves, waves] = np.repeat(var, 2)
-    return LinearGaussianModel(lgm.F, lgm.H, lgm.Q, lgm.R, lgm.m0, P0)
+    return dataclasses.replace(lgm, P0=P0)
