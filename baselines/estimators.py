@@ -258,10 +258,9 @@ class KalmanEstimator:
                            f"{name} hypothesis {i}")
         if bank.H.shape[-2] != 1:
             raise UserInputError(f"{name}: the estimators take a scalar measurement z(k); H has {bank.H.shape[-2]} rows")
-        if not isinstance(horizon_steps, (int, np.integer)) or horizon_steps < 0:
-            raise UserInputError(f"horizon_steps must be an integer >= 0, got {horizon_steps!r}")
-        if not isinstance(lead_steps, (int, np.integer)) or lead_steps < 0:
-            raise UserInputError(f"lead_steps must be an integer >= 0, got {lead_steps!r}")
+        for what, steps in (("horizon_steps", horizon_steps), ("lead_steps", lead_steps)):
+            if not isinstance(steps, (int, np.integer)) or steps < 0:
+                raise UserInputError(f"{what} must be an integer >= 0, got {steps!r}")
         if horizon_steps and lead_steps:
             raise UserInputError("an estimator predicts at one horizon or forecasts at every lead, not both")
         if sea_model is not None and M != 1:
@@ -530,7 +529,7 @@ class KalmanEstimator:
             raise UserInputError(f"{self.name} was built for a task without lead times: it does not forecast")
         k = state[1]
         if self.clairvoyant:
-            return self._clairvoyant_moments(state[0][:SHIP_STATES], state[3], self._gain_rows(k, int(k.min()), int(k.max())))
+            return self._ship_moments(state[0][:SHIP_STATES], state[3], self._gain_rows(k, int(k.min()), int(k.max())))
         w = np.exp(state[2]) if self.n_hypotheses > 1 else None
         return self._bank_moments(state[0][:, :self.dim_x, :], w, self.gains.index(k))
 
@@ -645,20 +644,18 @@ class KalmanEstimator:
         rows = self._gain_rows(k, waves.lo, waves.hi)
         xg = self._ship_step(xg, z, g, mask, rows)
         if self.lead_steps:
-            action = gaussian_forecast(*self._clairvoyant_moments(xg[:SHIP_STATES], waves, rows))
+            action = gaussian_forecast(*self._ship_moments(xg[:SHIP_STATES], waves, rows))
             return (action[0] if single else action), (xg, k, log_w, waves)
         ahead = waves.ahead[waves.col].real if self.horizon_steps else None
         return self._ship_actions(xg[:SHIP_STATES], ahead, single), (xg, k, log_w, waves)
 
-    def _clairvoyant_moments(self, x: np.ndarray, waves: HarmonicWaves, rows) -> tuple[np.ndarray, np.ndarray]:
-        """The forecasts' means and variances ``(n, L + 1)`` of the clairvoyant filter with ship
-        means ``x (2, n)`` at gain ``rows``:
-
-            m_l = [F_ss^l x_s(k|k)]_0 + Re(sum_i eta_i^(l) p_i(k)),   v_l = the ship block's variance,
-
-        (module docstring), the wave states being known."""
+    def _ship_moments(self, x: np.ndarray, forcing, rows) -> tuple[np.ndarray, np.ndarray]:
+        """The forecasts' means and variances ``(n, L + 1)`` of the ship filter with a known forcing,
+        with ship means ``x (2, n)`` at gain ``rows``: ``m_l = [F_ss^l x_s(k|k)]_0 + W_l(k)``, W_l the
+        forcing's part ``forcing.wave`` (:class:`HarmonicWaves`, ``KnownLeads``), and the ship block's
+        variance (module docstring)."""
         mean = np.ascontiguousarray(x.T) @ self._ship_reach
-        mean += waves.wave
+        mean += forcing.wave
         return mean, self._lead_variance(rows)[:, 0]
 
     @staticmethod
@@ -677,8 +674,8 @@ class KalmanEstimator:
         ahead_phasors, ahead = waves.ahead_phasors, waves.ahead
         if self.horizon_steps:
             ahead_phasors, ahead = self._run_waves(ahead_phasors, waves.rotation[:self.n_components], WAVE_BLOCK)
-        return HarmonicWaves(0, lo, hi, waves.rotation, waves.p0, phasors, forcing, ahead_phasors, ahead, waves.now,
-                             waves.last, waves.wave)
+        return waves._replace(col=0, lo=lo, hi=hi, phasors=phasors, forcing=forcing, ahead_phasors=ahead_phasors,
+                              ahead=ahead)
 
     def _next_wave(self, waves: HarmonicWaves) -> HarmonicWaves:
         """The waves' part of the forecasts one step on, O(L + N) per environment: a forecast of
@@ -696,11 +693,6 @@ class KalmanEstimator:
         newest = waves.last * now
         wave[:, L] = newest.real.sum(axis=0)
         return waves._replace(now=now, wave=wave)
-
-    def _first_wave(self, leads: np.ndarray, p0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(eta^(L) (N, m), W (m, L + 1))`` of new episodes at their step 0 from their ``eta``
-        table ``leads (m, L + 1, N)`` and phasors ``p0 (N, m)``: ``W_l(0) = Re(sum_i eta_i^(l) p_i(0))``."""
-        return np.ascontiguousarray(leads[:, -1].T), np.einsum("mli,im->ml", leads, p0).real.copy()
 
     def _run_waves(self, phasors: np.ndarray, rotation: np.ndarray, cols: int, copy: bool = True):
         """``(phasors cols steps on, sums (cols, m))``: the sums of the phasors at ``cols`` steps,
@@ -738,18 +730,14 @@ class KalmanEstimator:
         if self.horizon_steps:
             # eta_i = gamma_0i P_0(rho_i) + gamma_1i P_1(rho_i), P_r(rho) = sum_j [F_ss^(h-1-j)]_0r rho^j
             # (Horner's rule)
-            rho, reach = blocks.rotation, self._reach
-            P0 = np.full(rho.shape, reach[-1, 0], dtype=complex)
-            P1 = np.full(rho.shape, reach[-1, 1], dtype=complex)
-            for j in range(self.horizon_steps - 2, -1, -1):
-                P0 *= rho
-                P0 += reach[j, 0]
-                P1 *= rho
-                P1 += reach[j, 1]
-            P0 *= gamma[:, 0]
-            P1 *= gamma[:, 1]
-            P0 += P1
-            ahead_phasors = np.ascontiguousarray(P0.T * p0)
+            rho, reach, eta = blocks.rotation, self._reach, []
+            for r in range(SHIP_STATES):
+                P = np.full(rho.shape, reach[-1, r], dtype=complex)
+                for j in range(self.horizon_steps - 2, -1, -1):
+                    P *= rho
+                    P += reach[j, r]
+                eta.append(P * gamma[:, r])
+            ahead_phasors = np.ascontiguousarray((eta[0] + eta[1]).T * p0)
         leads = None
         if self.lead_steps:
             # eta^(0) = 0, eta^(l+1) = rho eta^(l) + c_l,  c_l = [F_ss^l]_00 gamma_0 + [F_ss^l]_01 gamma_1
@@ -761,14 +749,8 @@ class KalmanEstimator:
 
     def _start_waves(self, n: int) -> HarmonicWaves:
         """The waves of new episodes in every environment, a block starting now."""
-        rotation, p0, phasors, ahead_phasors, leads = self._episode_waves(self._seas(np.arange(n), n))
-        phasors, forcing = self._run_waves(phasors, rotation, WAVE_BLOCK, copy=False)
-        ahead = None
-        if self.horizon_steps:
-            ahead_phasors, ahead = self._run_waves(ahead_phasors, rotation[:self.n_components], WAVE_BLOCK, copy=False)
-        last, wave = self._first_wave(leads, p0) if self.lead_steps else (None, None)
-        return HarmonicWaves(0, 0, 0, rotation, p0, phasors, forcing, ahead_phasors, ahead,
-                             p0 if self.lead_steps else None, last, wave)
+        none = self.initial_state(n)[3]._replace(col=0)
+        return self._restart_waves(none, np.arange(n), n, np.zeros(n, dtype=np.int64))
 
     def _restart_waves(self, waves: HarmonicWaves, idx: np.ndarray, n: int, k: np.ndarray) -> HarmonicWaves:
         """``waves`` with new episodes in the environments ``idx`` from the current column on (new
@@ -789,10 +771,9 @@ class KalmanEstimator:
             new.update(ahead_phasors=put(waves.ahead_phasors, ahead_phasors),
                        ahead=put(waves.ahead, ahead, slice(c, None)))
         if self.lead_steps:
-            last, wave = self._first_wave(leads, p0)
             table = waves.wave.copy()
-            table[idx] = wave
-            new.update(now=put(waves.now, p0), last=put(waves.last, last), wave=table)
+            table[idx] = np.einsum("mli,im->ml", leads, p0).real  # W_l(0) = Re(sum_i eta_i^(l) p_i(0))
+            new.update(now=put(waves.now, p0), last=put(waves.last, leads[:, -1].T), wave=table)
         return waves._replace(**new)
 
     # -- beliefs for analysis -------------------------------------------------------------------

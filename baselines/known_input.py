@@ -136,7 +136,7 @@ class KnownInputKalmanEstimator(KalmanEstimator):
         gain_rows = self._gain_rows(k, int(k.min()), int(k.max()))
         xg = self._ship_step(xg, z, g, mask, gain_rows)
         if self.lead_steps:
-            action = gaussian_forecast(*self._known_input_moments(xg, ahead, gain_rows))
+            action = gaussian_forecast(*self._ship_moments(xg[:SHIP_STATES], ahead, gain_rows))
             return (action[0] if single else action), (xg, k, forcing, ahead)
         a = ahead[rows, np.clip(k, 0, ahead.shape[1] - 1)] if self.horizon_steps else None
         return self._ship_actions(xg[:SHIP_STATES], a, single), (xg, k, forcing, ahead)
@@ -150,18 +150,6 @@ class KnownInputKalmanEstimator(KalmanEstimator):
         np.subtract(leads.wave[:, 1:], g @ self._ship_reach_short, out=wave[:, :L])
         wave[:, L] = leads.newest[rows, np.clip(k, 0, leads.newest.shape[1] - 1)]
         return leads._replace(wave=wave)
-
-    def _known_input_moments(self, xg, ahead: "KnownLeads", gain_rows) -> tuple[np.ndarray, np.ndarray]:
-        """``m_l = [F^l x(k|k)]_0 + f_l(k)`` and the ship filter's ``v_l``, ``(n, L + 1)`` each."""
-        f = np.ascontiguousarray(xg[:SHIP_STATES].T) @ self._ship_reach
-        f += ahead.wave
-        return f, self._lead_variance(gain_rows)[:, 0]
-
-    def forecast_moments(self, state) -> tuple[np.ndarray, np.ndarray]:
-        if not self.lead_steps:
-            raise UserInputError(f"{self.name} was built for a task without lead times: it does not forecast")
-        xg, k, _, ahead = state
-        return self._known_input_moments(xg, ahead, self._gain_rows(k, int(k.min()), int(k.max())))
 
     def belief(self, state) -> tuple[np.ndarray, np.ndarray]:
         """The mean ``(n, 2)`` and covariance ``(n, 2, 2)`` of x(k|k)."""
