@@ -86,6 +86,7 @@ from scipy.special import expit, ndtri
 
 from baselines.estimators import batch_observation, episode_starts, output_columns
 from baselines.kalman import GainSequence, innovation_loglik, log_sum_exp
+from ship_gym.checks import check_count
 from ship_gym.errors import UserInputError
 from ship_gym.forecast import gaussian_forecast
 from ship_gym.model import SHIP_STATES, ShipModel, expm_batched, sea_independent_part
@@ -118,6 +119,26 @@ def _split(a: np.ndarray, lead: tuple) -> np.ndarray:
     view = a.view()
     view.shape = tuple(lead) + a.shape[-2:]
     return view
+
+
+def _couple(Fsw: np.ndarray, C: np.ndarray, out: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """``F_sw C`` of each component into ``out (2, N, 2, ...)``, ``[Fs cc - Fc ss, Fs ss + Fc cc]``
+    (``Fsw (2, N, 2, ...)``, ``C = [cc, ss]``; ``half``: scratch)."""
+    Fs, Fc = Fsw[:, :, 0], Fsw[:, :, 1]
+    np.multiply(Fs, C[0], out=out[:, :, 0])
+    out[:, :, 0] -= np.multiply(Fc, C[1], out=half)
+    np.multiply(Fs, C[1], out=out[:, :, 1])
+    out[:, :, 1] += np.multiply(Fc, C[0], out=half)
+    return out
+
+
+def _turn(a: np.ndarray, b: np.ndarray, rc: np.ndarray, rs: np.ndarray, t: np.ndarray, t2: np.ndarray) -> None:
+    """``[a, b] <- [a rc - b rs, b rc + a rs]`` in place, each pair turned (``t``, ``t2``: scratch)."""
+    np.multiply(a, rs, out=t)
+    a *= rc
+    a -= np.multiply(b, rs, out=t2)
+    b *= rc
+    b += t
 
 
 # ---------------------------------------------------------------------------------------------
@@ -396,9 +417,7 @@ class BayesEstimator:
                  name: str = "bayes"):
         if task.family != "ship":
             raise UserInputError(f"{name} is a ship baseline; {task.env_id} is a {task.family} id")
-        if particles is not None and (isinstance(particles, bool) or not isinstance(particles, (int, np.integer))
-                                      or particles < 1):
-            raise UserInputError(f"particles must be a positive integer, got {particles!r}")
+        particles = check_count("particles", particles, allow_none=True)
         if not 0.0 < shrinkage <= 1.0:
             raise UserInputError(f"shrinkage must lie in (0, 1], got {shrinkage!r}")
         if not 0.0 <= ess_threshold <= 1.0:
@@ -470,12 +489,9 @@ class BayesEstimator:
 
     def _work(self, n: int) -> dict:
         """The scratch arrays of one ``predict`` for ``n`` environments, allocated once per n and
-        thread: the steps write their intermediates into them (``out=``) instead of allocating a few
-        MB of temporaries a step, which the allocator hands back to the OS and the next step faults
-        in again. Few and reused (every product of m planes goes through ``tmp``), so that they stay
-        in cache as freed temporaries would. Nothing returned to the caller points into them. A
-        ``predict`` takes them once, as one (owner, arrays) pair: a call from another thread makes
-        its own, so two threads never share them."""
+        thread (a call from another thread makes its own): the steps write their intermediates into
+        them (``out=``) instead of allocating a few MB of temporaries a step. Few and reused, so that
+        they stay in cache; nothing returned to the caller points into them."""
         owner = (n, threading.get_ident())
         key, work = self._scratch
         if key != owner:
@@ -550,14 +566,7 @@ class BayesEstimator:
         ws = self._work(n)
         tmp = ws["tmp"]
         half = tmp.reshape(2, N, n, P)
-        Fs, Fc = b.Fsw[:, :, 0], b.Fsw[:, :, 1]  # (2, N, n, P)
-        cc, ss = b.C[0], b.C[1]
-        W = ws["W"]
-        np.multiply(Fs, cc, out=W[:, :, 0])
-        W[:, :, 0] -= np.multiply(Fc, ss, out=half)
-        np.multiply(Fs, ss, out=W[:, :, 1])
-        W[:, :, 1] += np.multiply(Fc, cc, out=half)
-        W = W.reshape(2, m, n, P)
+        W = _couple(b.Fsw, b.C, ws["W"], half).reshape(2, m, n, P)
         D0, D1 = b.D[0], b.D[1]
         (f00, f01), (f10, f11) = self._Fss_list
         g = W[0]  # H D^-(k), (m, n, P)
@@ -570,16 +579,10 @@ class BayesEstimator:
             g[:, idx] = 0.0
             D1[:, idx] = 0.0
         # the frame turns: C(k) = Rot C(k-1), C(0) = I
-        rc, rs = b.rot[0], b.rot[1]
-        t, t2 = half[0], half[1]
-        np.multiply(cc, rs, out=t)
-        cc *= rc
-        cc -= np.multiply(ss, rs, out=t2)
-        ss *= rc
-        ss += t
+        _turn(b.C[0], b.C[1], b.rot[0], b.rot[1], half[0], half[1])
         if idx.size:
-            cc[:, idx] = 1.0
-            ss[:, idx] = 0.0
+            b.C[0][:, idx] = 1.0
+            b.C[1][:, idx] = 0.0
         # the regression update of each particle's wave states
         u = self._pa_times(b.Pa, g, W[1], ws["buf"])  # W[1] is spent
         s = np.einsum("mnp,mnp->np", g, u, out=ws["s"])
@@ -680,13 +683,8 @@ class BayesEstimator:
         ship_mean, ship_var = ship[0][:, cols], ship[1][:, cols]
         # V = F_ss D + F_sw C - D Rot (as predict's W = F_sw C(k-1), one frame later)
         V, tmp = blk["V"], blk["tmp"]
-        half, V4 = _split(tmp[0], (2, N)), _split(V, (2, N, 2))
-        Fs, Fc = Fsw[:, :, 0], Fsw[:, :, 1]
-        cc, ss = C[0], C[1]
-        np.multiply(Fs, cc, out=V4[:, :, 0])
-        V4[:, :, 0] -= np.multiply(Fc, ss, out=half)
-        np.multiply(Fs, ss, out=V4[:, :, 1])
-        V4[:, :, 1] += np.multiply(Fc, cc, out=half)
+        half = _split(tmp[0], (2, N))
+        V4 = _couple(Fsw, C, _split(V, (2, N, 2)), half)
         rc, rs = rot[0], rot[1]
         for row, (f0, f1) in zip(V, self._Fss_list):
             row += np.multiply(D[0], f0, out=tmp[0])
@@ -709,13 +707,7 @@ class BayesEstimator:
             v = self._quadratic(Pa2, G, blk["v"], blk["row"])
             yield lead, ship_mean[lead], ship_var[lead], c, v
             if lead < last:  # G <- G Rot + h_l V
-                ga, gb = G2[:, 0], G2[:, 1]
-                np.multiply(gb, rs, out=rt2[:, 0])
-                np.multiply(ga, rs, out=rt2[:, 1])
-                ga *= rc
-                ga -= rt2[:, 0]
-                gb *= rc
-                gb += rt2[:, 1]
+                _turn(G2[:, 0], G2[:, 1], rc, rs, rt2[:, 1], rt2[:, 0])
                 G += np.multiply(V[0], h0, out=rt)
                 G += np.multiply(V[1], h1, out=rt)
 
@@ -861,10 +853,5 @@ class BayesEstimator:
         return x, cov
 
 
-def make_bayes(task: TaskSpec, particles: int | None = None, **kwargs) -> BayesEstimator:
-    """``bayes`` for a ship task (:class:`BayesEstimator`)."""
-    return BayesEstimator(task, particles, **kwargs)
-
-
 __all__ = ["DEFAULT_PARTICLES", "ESS_THRESHOLD", "SHRINKAGE", "BayesBelief", "BayesEstimator", "harmonic_blocks",
-           "make_bayes", "sea_parameters"]
+           "sea_parameters"]
