@@ -89,7 +89,7 @@ from baselines.kalman import GainSequence, innovation_loglik, log_sum_exp
 from ship_gym.checks import check_count
 from ship_gym.errors import UserInputError
 from ship_gym.forecast import gaussian_forecast
-from ship_gym.model import SHIP_STATES, ShipModel, expm_batched, sea_independent_part
+from ship_gym.model import SHIP_STATES, ShipModel, continuous_matrix, expm_batched, sea_independent_part
 from ship_gym.task import TaskSpec
 from ship_gym.waves import encounter_frequency, irregular_sea_components
 
@@ -354,15 +354,7 @@ def _harmonic(model: ShipModel, we: np.ndarray, plan) -> list:
         F -= FY[:, 0]
         F -= FY[:, 1]
         if idx is not None:
-            w = we[idx].astype(float)
-            M = np.zeros((w.size, 4, 4))
-            M[:, 0, 1] = 1.0
-            M[:, 1, 0] = -c / a
-            M[:, 1, 1] = -b / a
-            M[:, 1, 2] = 1.0 / a
-            M[:, 2, 3] = w
-            M[:, 3, 2] = -w
-            E = expm_batched(M * T)
+            E = expm_batched(continuous_matrix(a, b, c, we[idx].astype(float)[:, None]) * T)
             for r in range(rows):
                 for col in range(2):
                     F[(r, col) + idx] = E[:, r, 2 + col]

@@ -229,10 +229,8 @@ class KalmanEstimator:
     (:meth:`means` rebuilds the whole x(k|k) from them, the wave states being ``Rot^k x_w(0)``).
 
     Lockstep (every environment at the same gain row, none or all starting: the common case, and
-    always once the gains are stationary) runs the bank's whole predict + update as one matmul,
-    ``[[(I - K H) F, K], [H F, 0]] @ [x(k-1|k-1); z(k)]``; otherwise the two-step form with
-    each environment's gain gathered from the table. The clairvoyant filter uses one gain row in
-    lockstep and gathers the ship part of the gains otherwise.
+    always once the gains are stationary) runs the whole step as one matmul (:meth:`_fused`,
+    :meth:`_ship_fused`); otherwise each environment's gain is gathered from the table.
     """
 
     def __init__(
@@ -580,11 +578,7 @@ class KalmanEstimator:
         return W
 
     def _ship_step(self, xg, z, g, start, rows) -> np.ndarray:
-        """One step of the ship filter with a known forcing, state-major:
-
-            x_s(k|k-1) = F_ss x_s(k-1|k-1) + g(k-1),   nu(k) = z(k) - [x_s(k|k-1)]_0,
-            x_s(k|k) = x_s(k|k-1) + K_s(k) nu(k).
-
+        """One step of the ship filter with a known forcing (module docstring), state-major.
         ``xg (5, n)``: x_s(k-1|k-1) in rows 0-1, the other rows scratch; ``g (2, n)`` the forcing of
         the previous step. Where an episode starts (``start``: a mask, None for none, True for every
         environment, xg and g then unused) the prior is the ship's m0. ``rows``: the gain rows
@@ -625,22 +619,18 @@ class KalmanEstimator:
         start = episode_starts(episode_start, state, n)
         if state is not None:
             check_state(state, n, 4, self.name)
-        any_start = bool(start.any())
-        if any_start and bool(start.all()):
-            waves = self._start_waves(n)
-            k = np.zeros(n, dtype=np.int64)
-            xg, g, log_w, mask = None, None, np.zeros((1, n)), True
+        if start.all():  # new episodes everywhere, a block of forcing starting now
+            k, xg, g, log_w, mask = np.zeros(n, dtype=np.int64), None, None, np.zeros((1, n)), True
+            waves = self._restart_waves(self.initial_state(n)[3]._replace(col=0), np.arange(n), n, k)
         else:
             xg, k, log_w, waves = state
             g = self._forcing_of(waves)  # g(k-1): the forcing of the previous step
             waves = self._next_column(waves)
-            if any_start:
-                k = np.where(start, 0, k + 1)
+            if start.any():
+                k, mask = np.where(start, 0, k + 1), start
                 waves = self._restart_waves(waves, np.flatnonzero(start), n, k)
-                mask = start
             else:
-                k = k + 1
-                mask = None
+                k, mask = k + 1, None
         rows = self._gain_rows(k, waves.lo, waves.hi)
         xg = self._ship_step(xg, z, g, mask, rows)
         if self.lead_steps:
@@ -678,13 +668,9 @@ class KalmanEstimator:
                               ahead=ahead)
 
     def _next_wave(self, waves: HarmonicWaves) -> HarmonicWaves:
-        """The waves' part of the forecasts one step on, O(L + N) per environment: a forecast of
-        q(k+l) made at k + 1 has one forcing term fewer than the one of lead l + 1 made at k,
-
-            W_l(k+1) = W_(l+1)(k) - [F_ss^l]_0 g(k)   (l < L),    W_L(k+1) = Re(sum_i eta_i^(L) p_i(k+1)),
-
-        with ``p_i(k+1) = rho_i p_i(k)`` (each entry lives L steps, so the rounding stays that of
-        L subtractions)."""
+        """The waves' part of the forecasts one step on, O(L + N) per environment (module docstring),
+        ``W_L(k+1) = Re(sum_i eta_i^(L) p_i(k+1))`` with ``p_i(k+1) = rho_i p_i(k)`` (each entry lives
+        L steps, so the rounding stays that of L subtractions)."""
         L = self.lead_steps
         g = np.ascontiguousarray(self._forcing_of(waves).T)  # g(k) (n, 2)
         now = waves.now * waves.rotation[:self.n_components]
@@ -746,11 +732,6 @@ class KalmanEstimator:
             for l in range(self.lead_steps):
                 leads[:, l + 1] = rho * leads[:, l] + reach[l, 0] * gamma[:, 0] + reach[l, 1] * gamma[:, 1]
         return rotation, p0, phasors, ahead_phasors, leads
-
-    def _start_waves(self, n: int) -> HarmonicWaves:
-        """The waves of new episodes in every environment, a block starting now."""
-        none = self.initial_state(n)[3]._replace(col=0)
-        return self._restart_waves(none, np.arange(n), n, np.zeros(n, dtype=np.int64))
 
     def _restart_waves(self, waves: HarmonicWaves, idx: np.ndarray, n: int, k: np.ndarray) -> HarmonicWaves:
         """``waves`` with new episodes in the environments ``idx`` from the current column on (new

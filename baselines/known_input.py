@@ -52,11 +52,15 @@ class KnownLeads(NamedTuple):
     newest: np.ndarray
     wave: np.ndarray
 
-    def put(self, idx: np.ndarray, new: "KnownLeads") -> "KnownLeads":
-        """A copy with the windows ``new`` in the environments ``idx``."""
-        newest, wave = self.newest.copy(), self.wave.copy()
-        newest[idx], wave[idx] = new.newest, new.wave
-        return KnownLeads(newest, wave)
+
+def _put(old, idx: np.ndarray, new):
+    """A copy of ``old`` (an array, environments first, or :class:`KnownLeads`) with ``new`` in the
+    environments ``idx``."""
+    if isinstance(old, KnownLeads):
+        return KnownLeads(*(_put(o, idx, m) for o, m in zip(old, new)))
+    out = old.copy()
+    out[idx] = new
+    return out
 
 
 class KnownInputKalmanEstimator(KalmanEstimator):
@@ -113,26 +117,21 @@ class KnownInputKalmanEstimator(KalmanEstimator):
         check_state(state, n, 4, self.name)
         xg, k, forcing, ahead = state
         k = np.where(start, 0, k + 1)
-        any_start = bool(start.any())
-        if self.lead_steps and not (any_start and start.all()):
+        all_start = bool(start.all())
+        mask = True if all_start else (start if start.any() else None)
+        if self.lead_steps and not all_start:
             ahead = self._next_leads(ahead, forcing, k)
-        if any_start:
+        if all_start:
+            forcing, ahead = self._read_seas(np.arange(n), n)
+        elif mask is not None:
             idx = np.flatnonzero(start)
             f_new, a_new = self._read_seas(idx, n)
-            if not start.all():
-                if f_new.shape[1:] != forcing.shape[1:]:
-                    raise ValueError(f"{self.name}: windows of {f_new.shape[1] - self.horizon_steps} steps start "
-                                     f"beside ones of {forcing.shape[1] - self.horizon_steps}")
-                forcing = forcing.copy()
-                forcing[idx] = f_new
-                ahead = ahead.put(idx, a_new) if self.lead_steps else ahead.copy()
-                if not self.lead_steps:
-                    ahead[idx] = a_new
-            else:
-                forcing, ahead = f_new, a_new
+            if f_new.shape[1:] != forcing.shape[1:]:
+                raise ValueError(f"{self.name}: windows of {f_new.shape[1] - self.horizon_steps} steps start "
+                                 f"beside ones of {forcing.shape[1] - self.horizon_steps}")
+            forcing, ahead = _put(forcing, idx, f_new), _put(ahead, idx, a_new)
         rows = np.arange(n)
         g = forcing[rows, np.clip(k - 1, 0, forcing.shape[1] - 1)].T  # g(k-1), (2, n)
-        mask = (True if bool(start.all()) else start) if any_start else None
         gain_rows = self._gain_rows(k, int(k.min()), int(k.max()))
         xg = self._ship_step(xg, z, g, mask, gain_rows)
         if self.lead_steps:
