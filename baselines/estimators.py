@@ -197,8 +197,7 @@ def env_sea_source(env) -> SeaSource:
             sea = np.stack(env.get_attr("sea"))
         if sea is None:
             raise UserInputError(f"cannot read the episode's sea from {type(env).__name__}: it has no .sea")
-        sea = np.asarray(sea)
-        sea = sea[None] if sea.ndim == 1 else sea
+        sea = np.atleast_2d(sea)
         if sea.shape[0] != n:
             raise UserInputError(f"the bound env holds {sea.shape[0]} sub-environments, the observation {n}")
         return sea[idx]
@@ -275,9 +274,7 @@ class KalmanEstimator:
         self.n_hypotheses = M
         self.dim_x = bank.F.shape[-1]
         self.weight_floor = float(weight_floor)
-        if log_prior is None:
-            log_prior = np.full(M, -np.log(M))
-        log_prior = np.asarray(log_prior, dtype=float)
+        log_prior = np.full(M, -np.log(M)) if log_prior is None else np.asarray(log_prior, dtype=float)
         if log_prior.shape != (M,) or not np.all(np.isfinite(log_prior)):
             raise UserInputError(f"log_prior must be {M} finite log-weights, got {log_prior!r}")
         self.log_prior = log_prior - log_sum_exp(log_prior)
