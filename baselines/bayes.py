@@ -668,7 +668,7 @@ class BayesEstimator:
             G_0 = D_j[0],   G_{l+1} = G_l Rot + h_l V_j,   V_j = F_ss D_j + F_sw C - D_j Rot,
 
         V_j once per step; per lead a rotation, two scaled adds and one packed quadratic form."""
-        N, m = self.n_components, self.m
+        N = self.n_components
         D, alpha, Pa, C, rot, Fsw = (a[..., cols, :] for a in (b.D, b.alpha, b.Pa, b.C, b.rot, b.Fsw))
         r = D.shape[-2]
         blk = {key: a[..., :r, :] for key, a in ws["blocks"].items()}  # scratch of this block's size
