@@ -146,7 +146,6 @@ def run_leaderboard(
     meta: dict | None = None,
     entrant_timeout: float = DEFAULT_TIMEOUT,
     log: Callable[[str], None] = _stderr,
-    on_id_done: Callable[[str, list[dict]], None] | None = None,
     backend: str = "local",
     address: str | None = None,
     jobs: int = 1,
@@ -161,8 +160,7 @@ def run_leaderboard(
     run has finished). With
     ``out_dir`` the tables are written as rows finish (:data:`WRITE_EVERY`; ``meta`` goes into them). ``results``, if
     given, receives every ``EvaluationResult`` (with the first runs' traces, for the figures)
-    keyed by ``(env_id, entrant name)``. ``on_id_done(env_id, rows of the id)`` is called when the
-    last run of an id has finished.
+    keyed by ``(env_id, entrant name)``.
     The runs run in this process, or (``jobs > 1``, local) in that many worker processes of this
     machine, or (``backend="ray"``) as Ray tasks on the cluster at ``address``
     (:mod:`ship_gym.arena.runs`): the same rows, bit for bit, but for the timing columns."""
@@ -214,7 +212,7 @@ def run_leaderboard(
             runner = InProcess()
         outcomes = runner.outcomes(runs, episodes, seed, keep_trace=results is not None)
         bar = tqdm(zip(runs, outcomes), total=len(runs), desc="leaderboard", unit="run", disable=not progress)
-        for i, ((task, entrant), (result, error, seconds)) in enumerate(bar):
+        for (task, entrant), (result, error, seconds) in bar:
             env_id, metric = task.env_id, metric_of(task.env_id)
             bar.set_postfix_str(f"{env_id} {entrant.name}")
             row = {"env_id": env_id, "entrant": entrant.name, "kind": entrant.kind, "family": entrant.family}
@@ -254,8 +252,6 @@ def run_leaderboard(
             if out_dir is not None and time.perf_counter() - last_write >= WRITE_EVERY:
                 write_outputs(rows, out_dir, meta)
                 last_write = time.perf_counter()
-            if on_id_done is not None and (i + 1 == len(runs) or runs[i + 1].task.env_id != env_id):
-                on_id_done(env_id, [r for r in rows if r["env_id"] == env_id])
     finally:
         if runner is not None:
             runner.close()
