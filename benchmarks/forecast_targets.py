@@ -16,7 +16,9 @@ the evaluation seed 10 000 000, every entrant of an id on the same episodes.
 * **ShipForecastRandomSea-v0, ShipForecastIrregular-v0**: ``bayes`` and every shipped learned
   forecaster of the id. Per lead the paired gap ``mean_i (LS_bayes,il - LS_il)`` with its 95 %
   interval; targets for the best learned forecaster: the gap at most 0.03 nats at every lead, its
-  throughput inside ``predict`` at least 100x that of ``bayes``, its calibration error at most 2 points.
+  throughput inside ``predict`` at least 100x that of ``bayes`` per CPU-second of this process
+  (:class:`CPUTimed`: what a shared machine's load does not move; the wall-clock rate is shown
+  beside it), its calibration error at most 2 points.
 * **ShipForecastRecorded-v0**: the usable horizon and the calibration error of every family, over
   every record and in the Gullfaks storm alone; whether the forecaster trained on the records'
   training windows reaches further than the one trained on the irregular simulated sea.
@@ -27,6 +29,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -55,9 +58,47 @@ RECORDED_ENTRANTS = ("kalman-matched", "bayes", "kalman-augmented", "lainiotis",
                      "climatology")
 
 
+class CPUTimed:
+    """An estimator whose ``predict`` counts the CPU-seconds of this process spent inside it and
+    the env-steps it answered (every thread of the process counts: the arena runs one)."""
+
+    def __init__(self, estimator):
+        self.estimator, self.name = estimator, getattr(estimator, "name", None)
+        self.cpu_seconds, self.env_steps = 0.0, 0
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        start = time.process_time()
+        try:
+            return self.estimator.predict(observation, state=state, episode_start=episode_start,
+                                          deterministic=deterministic)
+        finally:
+            self.cpu_seconds += time.process_time() - start
+            self.env_steps += len(observation)
+
+    @property
+    def cpu_steps_per_second(self) -> float:
+        return self.env_steps / self.cpu_seconds if self.cpu_seconds > 0 else math.inf
+
+
 def run(name: str, env_id: str, episodes: int, keep_trace: bool = False):
     return evaluate(resolve_entrant(name), env_id, episodes=episodes, seed=EVAL_SEED, oracle=False,
                     keep_trace=keep_trace)
+
+
+def timed_run(name: str, env_id: str, episodes: int):
+    """The run of :func:`run` and its entrant's env-steps per CPU-second inside ``predict``."""
+    entrant, timed = resolve_entrant(name), []
+
+    def make(task):
+        timed.append(CPUTimed(entrant.build(task)))
+        return timed[-1]
+
+    try:
+        res = evaluate(make, env_id, episodes=episodes, seed=EVAL_SEED, oracle=False)
+    finally:
+        entrant.close()
+    res.entrant = name
+    return res, timed[0].cpu_steps_per_second
 
 
 def agents_of(env_id: str) -> list[str]:
@@ -87,24 +128,26 @@ def matched_section(episodes: int) -> dict:
 
 
 def bound_section(env_id: str, episodes: int) -> dict:
-    bayes = run(BAYES, env_id, episodes)
+    bayes, bayes_cpu = timed_run(BAYES, env_id, episodes)
     ref = per_lead_ls(bayes)
     rows = []
     for name in agents_of(env_id):
-        res = run(name, env_id, episodes)
+        res, cpu = timed_run(name, env_id, episodes)
         x = per_lead_ls(res)
         gaps = ref.mean(axis=0) - x.mean(axis=0)
         upper = np.array([difference_interval(ref[:, j], x[:, j])[1] for j in range(x.shape[1])])
-        speed = res.steps_per_second / bayes.steps_per_second
+        speed = cpu / bayes_cpu
         rows.append({"entrant": name, "log_score": res.log_score, "gap_nats": bayes.log_score - res.log_score,
                      "max_lead_gap": float(gaps.max()), "max_lead_gap_upper": float(upper.max()),
                      "worst_lead_s": float(res.lead_times[int(gaps.argmax())]),
                      "calibration_error": res.calibration_error, "usable_horizon_s": res.usable_horizon_s,
-                     "steps_per_second": res.steps_per_second, "speed_ratio": speed,
+                     "steps_per_second": res.steps_per_second, "cpu_steps_per_second": cpu, "speed_ratio": speed,
+                     "wall_speed_ratio": res.steps_per_second / bayes.steps_per_second,
                      "gap_met": bool(gaps.max() <= GAP_TARGET), "speed_met": bool(speed >= SPEED_TARGET),
                      "calibration_met": bool(res.calibration_error <= CALIBRATION_TARGET)})
     rows.sort(key=lambda r: r["max_lead_gap"])
     return {"episodes": bayes.episodes, "bayes": {"log_score": bayes.log_score, "steps_per_second": bayes.steps_per_second,
+                                                  "cpu_steps_per_second": bayes_cpu,
                                                   "calibration_error": bayes.calibration_error,
                                                   "usable_horizon_s": bayes.usable_horizon_s},
             "agents": rows}
@@ -147,14 +190,15 @@ def render_page(data: dict) -> str:
         b = sec["bayes"]
         lines = [f"## {env_id}: the learned forecasters against bayes ({sec['episodes']} episodes)",
                  f"`bayes`: mean log score {b['log_score']:.4f} nats, calibration error {b['calibration_error']:.2f} "
-                 f"points, {b['steps_per_second']:,.0f} env-steps/s.",
+                 f"points, {b['cpu_steps_per_second']:,.0f} env-steps per CPU-second ({b['steps_per_second']:,.0f} "
+                 "per second of wall time).",
                  "| agent | log score (nats) | worst lead gap to bayes (nats) [upper 95 %] | at lead (s) | calibration "
-                 "error (points) | env-steps/s | × bayes | gap ≤ 0.03 | × ≥ 100 | calibration ≤ 2 |\n"
-                 "|---|---:|---:|---:|---:|---:|---:|---|---|---|"]
+                 "error (points) | env-steps per CPU-second | × bayes | × bayes, wall time | gap ≤ 0.03 | × ≥ 100 "
+                 "| calibration ≤ 2 |\n|---|---:|---:|---:|---:|---:|---:|---:|---|---|---|"]
         for r in sec["agents"]:
             lines[-1] += (f"\n| {r['entrant']} | {r['log_score']:.4f} | {r['max_lead_gap']:+.4f} [{r['max_lead_gap_upper']:+.4f}] "
-                          f"| {r['worst_lead_s']:g} | {r['calibration_error']:.2f} | {r['steps_per_second']:,.0f} | "
-                          f"{r['speed_ratio']:.1f} | {yes(r['gap_met'])} | {yes(r['speed_met'])} | {yes(r['calibration_met'])} |")
+                          f"| {r['worst_lead_s']:g} | {r['calibration_error']:.2f} | {r['cpu_steps_per_second']:,.0f} | "
+                          f"{r['speed_ratio']:.1f} | {r['wall_speed_ratio']:.1f} | {yes(r['gap_met'])} | {yes(r['speed_met'])} | {yes(r['calibration_met'])} |")
         if not sec["agents"]:
             lines.append("No shipped learned forecaster runs on this id.")
         out.append("\n\n".join(lines))
