@@ -173,7 +173,6 @@ def main(argv=None) -> int:
     atomic_write(out / "bayes_bound.json", json.dumps(report, indent=2) + "\n")
     if args.page is not None:
         write_page(args.page, render_page(report), report)
-        print(f"wrote {args.page}")
     return 0
 
 

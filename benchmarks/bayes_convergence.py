@@ -384,7 +384,6 @@ def main(argv=None) -> int:
     data = {"meta": page_meta("bayes_convergence.py", argv), "parts": {part: runs[part]() for part in chosen}}
     if args.page is not None:
         write_page(args.page, render_page(data), data)
-        print(f"wrote {args.page}")
     return 0
 
 if __name__ == "__main__":

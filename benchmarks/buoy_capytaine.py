@@ -223,7 +223,6 @@ def main(argv=None) -> int:
     print(text)
     if args.page is not None:
         write_page(args.page, text, data)
-        print(f"wrote {args.page}")
     return 0
 
 

@@ -180,7 +180,6 @@ def main(argv=None) -> int:
         print(text, end="")
     else:
         write_page(args.page, text)
-        print(f"wrote {args.page}")
     return 0
 
 

@@ -419,7 +419,6 @@ def main(argv=None) -> int:
               + mse_text(data["mse"]))
     if args.page is not None:
         write_page(args.page, render_page(data), data)
-        print(f"wrote {args.page}")
     return 0
 
 if __name__ == "__main__":

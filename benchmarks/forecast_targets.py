@@ -38,11 +38,11 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from harness import check_page_option, page_header, page_meta, write_page  # noqa: E402
+from harness import add_page_option, check_page_option, page_header, page_meta, write_page  # noqa: E402
 from ship_gym.arena.entrants import BAYES, ORACLE, default_entrants, resolve_entrant  # noqa: E402
 from ship_gym.arena.evaluation import evaluate  # noqa: E402
 from ship_gym.arena.intervals import difference_interval  # noqa: E402
-from ship_gym.arena.leaderboard import horizon_text  # noqa: E402
+from ship_gym.arena.leaderboard import horizon_text, markdown_table  # noqa: E402
 from ship_gym.io import json_value  # noqa: E402
 from ship_gym.task import EVAL_SEED  # noqa: E402
 from ship_gym.threads import as_ship_gym_process  # noqa: E402
@@ -63,7 +63,7 @@ class CPUTimed:
     the env-steps it answered (every thread of the process counts: the arena runs one)."""
 
     def __init__(self, estimator):
-        self.estimator, self.name = estimator, getattr(estimator, "name", None)
+        self.estimator = estimator
         self.cpu_seconds, self.env_steps = 0.0, 0
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
@@ -192,25 +192,26 @@ def render_page(data: dict) -> str:
                  f"`bayes`: mean log score {b['log_score']:.4f} nats, calibration error {b['calibration_error']:.2f} "
                  f"points, {b['cpu_steps_per_second']:,.0f} env-steps per CPU-second ({b['steps_per_second']:,.0f} "
                  "per second of wall time).",
-                 "| agent | log score (nats) | worst lead gap to bayes (nats) [upper 95 %] | at lead (s) | calibration "
-                 "error (points) | env-steps per CPU-second | × bayes | × bayes, wall time | gap ≤ 0.03 | × ≥ 100 "
-                 "| calibration ≤ 2 |\n|---|---:|---:|---:|---:|---:|---:|---:|---|---|---|"]
-        for r in sec["agents"]:
-            lines[-1] += (f"\n| {r['entrant']} | {r['log_score']:.4f} | {r['max_lead_gap']:+.4f} [{r['max_lead_gap_upper']:+.4f}] "
-                          f"| {r['worst_lead_s']:g} | {r['calibration_error']:.2f} | {r['cpu_steps_per_second']:,.0f} | "
-                          f"{r['speed_ratio']:.1f} | {r['wall_speed_ratio']:.1f} | {yes(r['gap_met'])} | {yes(r['speed_met'])} | {yes(r['calibration_met'])} |")
+                 markdown_table(
+                     ["agent", "log score (nats)", "worst lead gap to bayes (nats) [upper 95 %]", "at lead (s)",
+                      "calibration error (points)", "env-steps per CPU-second", "× bayes", "× bayes, wall time",
+                      "gap ≤ 0.03", "× ≥ 100", "calibration ≤ 2"],
+                     [[r["entrant"], f"{r['log_score']:.4f}", f"{r['max_lead_gap']:+.4f} [{r['max_lead_gap_upper']:+.4f}]",
+                       f"{r['worst_lead_s']:g}", f"{r['calibration_error']:.2f}", f"{r['cpu_steps_per_second']:,.0f}",
+                       f"{r['speed_ratio']:.1f}", f"{r['wall_speed_ratio']:.1f}", yes(r["gap_met"]), yes(r["speed_met"]),
+                       yes(r["calibration_met"])] for r in sec["agents"]], right=range(1, 8))]
         if not sec["agents"]:
             lines.append("No shipped learned forecaster runs on this id.")
         out.append("\n\n".join(lines))
     rec = report.get("recorded")
     if rec:
         lines = [f"## {RECORDED}: horizons and calibration on measured seas ({rec['episodes']} episodes)",
-                 "| entrant | log score (nats) | usable horizon (s) | calibration error (points) | Gullfaks: usable "
-                 "horizon (s) | Gullfaks: calibration error (points) |\n|---|---:|---:|---:|---:|---:|"]
-        for r in rec["rows"]:
-            lines[-1] += (f"\n| {r['entrant']} | {r['log_score']:.4f} | {horizon_text(r['usable_horizon_s'], r['usable_horizon_s_ci'])} "
-                          f"| {r['calibration_error']:.2f} | {horizon_text(r['gullfaks_usable_horizon_s'])} "
-                          f"| {float(r['gullfaks_calibration_error']):.2f} |")
+                 markdown_table(
+                     ["entrant", "log score (nats)", "usable horizon (s)", "calibration error (points)",
+                      "Gullfaks: usable horizon (s)", "Gullfaks: calibration error (points)"],
+                     [[r["entrant"], f"{r['log_score']:.4f}", horizon_text(r["usable_horizon_s"], r["usable_horizon_s_ci"]),
+                       f"{r['calibration_error']:.2f}", horizon_text(r["gullfaks_usable_horizon_s"]),
+                       f"{float(r['gullfaks_calibration_error']):.2f}"] for r in rec["rows"]], right=range(1, 6))]
         out.append("\n\n".join(lines))
     return "\n\n".join(out) + "\n"
 
@@ -224,8 +225,7 @@ def main(argv=None) -> int:
                              "its mean log score is wider than the 0.005-nat target)")
     parser.add_argument("--sections", nargs="*", default=["matched", "bound", "recorded"],
                         choices=["matched", "bound", "recorded"], help="which targets to measure")
-    parser.add_argument("--page", metavar="FILE", default=None,
-                        help="also write the tables as a Markdown page, the run's numbers as JSON beside it")
+    add_page_option(parser)
     args = parser.parse_args(argv)
     if min(args.episodes, args.matched_episodes) < 2:
         parser.error("--episodes and --matched-episodes must be at least 2 (the intervals need two episodes)")
@@ -242,7 +242,6 @@ def main(argv=None) -> int:
     print(text)
     if args.page is not None:
         write_page(args.page, text, data)
-        print(f"wrote {args.page}")
     return 0
 
 

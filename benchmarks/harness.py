@@ -228,7 +228,8 @@ def page_header(title: str, meta: dict, about: str = "") -> str:
 
 def write_page(page: str | os.PathLike, text: str, data: dict | None = None) -> None:
     """``text`` to ``page`` and, given ``data``, ``data`` as JSON beside it (:func:`page_data_path`),
-    each atomically: the data first, so that a page is never newer than what it was rendered from."""
+    each atomically: the data first, so that a page is never newer than what it was rendered from;
+    then says so on standard output."""
     import json
 
     from ship_gym.io import atomic_write
@@ -236,6 +237,7 @@ def write_page(page: str | os.PathLike, text: str, data: dict | None = None) -> 
     if data is not None:
         atomic_write(page_data_path(page), json.dumps(data, indent=1, sort_keys=False) + "\n")
     atomic_write(page, text)
+    print(f"wrote {page}")
 
 
 def rows_data(rows: list[BenchRow]) -> list[dict]:

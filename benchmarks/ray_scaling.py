@@ -153,7 +153,6 @@ def main(argv=None) -> int:
     if args.page is not None:
         data = {"meta": page_meta("ray_scaling.py", argv), "cores": cores, "rows": rows_data(timings), "same": same}
         write_page(args.page, render_page(data), data)
-        print(f"wrote {args.page}")
     return 0 if same and not sweep_errors else 1
 
 

@@ -148,7 +148,6 @@ def main(argv=None) -> int:
     if args.page is not None:
         data = {"meta": page_meta("run_all.py", argv), "rows": rows_data(rows)}
         write_page(args.page, render_page(data), data)
-        print(f"wrote {args.page}")
     return 0
 
 if __name__ == "__main__":

@@ -158,7 +158,6 @@ def main(argv=None) -> int:
         print(f"{env_id}: position MSE (dB)\n" + table_text(data["ids"][-1]), flush=True)
     if args.page is not None:
         write_page(args.page, render_page(data), data)
-        print(f"wrote {args.page}")
     return 0
 
 
